@@ -1,0 +1,16 @@
+//! uavbeam — keep a millimetre-wave beam locked on moving UAVs.
+//!
+//! The library is a pure, synchronous core (geometry, arrays, channel, Gaussian
+//! process, tracker, metrics: state in, state out, time passed in) plus the thin
+//! tokio shell of the ground-station service. The same tracker code runs live,
+//! in tlog replay and in Monte Carlo experiments.
+
+pub mod array;
+pub mod channel;
+pub mod crb;
+pub mod frames;
+pub mod geodesy;
+pub mod gpr;
+pub mod metrics;
+pub mod motion;
+pub mod sensors;
