@@ -14,3 +14,4 @@ pub mod gpr;
 pub mod metrics;
 pub mod motion;
 pub mod sensors;
+pub mod testdata;
