@@ -1,0 +1,65 @@
+//! `perturbation`: adaptive beamforming by perturbation (Fakharzadeh 2009,
+//! Zhao 2018). From the prediction, each iteration measures x ± δe_j on both
+//! axes (4 pilots), forms the finite-difference gradient, steps uphill and
+//! measures the new point (1 pilot), until the measured magnitude changes by
+//! less than ε or t_max is reached. Perturbed beams are off-grid, so this is
+//! a hybrid (exact-beam) scheme.
+use super::{BlockContext, Scheme, SchemeOutput};
+use crate::array::Beam;
+use crate::frontend::{FrontEnd, FrontEndError};
+
+pub struct Perturbation;
+
+/// The finite-difference gradient from the four perturbed magnitudes
+/// (u+δ, u−δ, v+δ, v−δ).
+pub fn fd_gradient(y: &[f64; 4], delta: f64) -> [f64; 2] {
+    [(y[0] - y[1]) / (2.0 * delta), (y[2] - y[3]) / (2.0 * delta)]
+}
+
+impl Scheme for Perturbation {
+    fn name(&self) -> &'static str {
+        "perturbation"
+    }
+    fn analog(&self) -> bool {
+        false
+    }
+    fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError> {
+        let p = ctx.params;
+        let d = p.perturbation_delta;
+        // Stay inside the span D_s would have: the same search region as the
+        // GP schemes, so the comparison is like for like.
+        let cs = ctx.candidate_set();
+        let mut x = ctx.pred;
+        let y0 = fe.measure(&[Beam::exact(x[0], x[1])])?.magnitudes[0];
+        // Normalise by the first magnitude so η is scale-free, as for the GP
+        // schemes (the receiver does not know the absolute path gain).
+        let scale = if y0 > 0.0 { 1.0 / y0 } else { 1.0 };
+        let mut y_prev = y0 * scale;
+        let mut iterations = 0;
+        while iterations < p.max_iterations {
+            iterations += 1;
+            let probe = [
+                Beam::exact(x[0] + d, x[1]),
+                Beam::exact(x[0] - d, x[1]),
+                Beam::exact(x[0], x[1] + d),
+                Beam::exact(x[0], x[1] - d),
+            ];
+            let m = fe.measure(&probe)?.magnitudes;
+            let g = fd_gradient(&[m[0] * scale, m[1] * scale, m[2] * scale, m[3] * scale], d);
+            x = cs.clamp(x[0] + p.perturbation_eta * g[0], x[1] + p.perturbation_eta * g[1]);
+            let y = fe.measure(&[Beam::exact(x[0], x[1])])?.magnitudes[0] * scale;
+            let change = (y - y_prev).abs();
+            y_prev = y;
+            if change < p.epsilon {
+                break;
+            }
+        }
+        Ok(SchemeOutput {
+            uv: x,
+            iterations,
+            span: SchemeOutput::span_of(&cs),
+            peak_magnitude: Some(y_prev / scale),
+            angle_std: None,
+        })
+    }
+}
