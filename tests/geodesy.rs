@@ -38,7 +38,7 @@ fn geo_err_m(a: &Geodetic, b: &Geodetic) -> f64 {
 fn epsg_gn7_2_geographic_geocentric_9602() {
     let g = geo(dms(53.0, 48.0, 33.820), dms(2.0, 7.0, 46.380), 73.0);
     let x = geodetic_to_ecef(&g).unwrap();
-    let want = Vector3::new(3_771_793.968, 140_253.342, 5_124_304.349);
+    let want = Vector3::new(3771793.968, 140253.342, 5124304.349);
     assert!((x - want).abs().max() < 0.6e-3, "forward {x:?} vs {want:?}");
     // and back (the published reverse returns the same point)
     let back = ecef_to_geodetic(&want).unwrap();
@@ -55,16 +55,16 @@ fn epsg_gn7_2_geographic_geocentric_9602() {
 fn epsg_gn7_2_topocentric_9836_9837() {
     let frame = LocalFrame::new(geo(55.0, 5.0, 200.0)).unwrap();
     let o = frame.origin_ecef();
-    let want_o = Vector3::new(3_652_755.3058, 319_574.6799, 5_201_547.3536);
+    let want_o = Vector3::new(3652755.3058, 319574.6799, 5201547.3536);
     assert!((o - want_o).abs().max() < 0.6e-4, "origin {o:?}");
 
-    let want_enu = Vector3::new(-189_013.869, -128_642.040, -4_220.171);
+    let want_enu = Vector3::new(-189013.869, -128642.040, -4220.171);
     // 9837: geographic → topocentric
     let p = geo(dms(53.0, 48.0, 33.820), dms(2.0, 7.0, 46.380), 73.0);
     let enu = frame.to_enu(&p);
     assert!((enu - want_enu).abs().max() < 1e-3, "9837 {enu:?}");
     // 9836: geocentric → topocentric
-    let enu = frame.ecef_to_enu(&Vector3::new(3_771_793.968, 140_253.342, 5_124_304.349));
+    let enu = frame.ecef_to_enu(&Vector3::new(3771793.968, 140253.342, 5124304.349));
     assert!((enu - want_enu).abs().max() < 1e-3, "9836 {enu:?}");
     // reverse (topocentric → geographic)
     let back = frame.to_geodetic(&want_enu);
@@ -77,7 +77,7 @@ fn epsg_gn7_2_topocentric_9836_9837() {
 fn pymap3d_geodetic2ecef_lla0() {
     let g = geo(42.0, -82.0, 200.0);
     let x = geodetic_to_ecef(&g).unwrap();
-    let want = Vector3::new(660_675.251_824_7, -4_700_948.683_16, 4_245_737.662_22);
+    let want = Vector3::new(660675.2518247, -4700948.68316, 4245737.66222);
     assert!((x - want).abs().max() < 1e-5, "forward {x:?}");
     let back = ecef_to_geodetic(&want).unwrap();
     assert!(geo_err_m(&back, &g) < 1e-5, "reverse {back:?}");
@@ -112,7 +112,7 @@ const SITES: [(f64, f64, f64); 7] = [
     (-89.9, -120.0, 2800.0),      // near the south pole
     (-33.45, -70.66, 520.0),      // southern, negative longitude
     (27.988, 86.925, 8848.0),     // high altitude (Everest)
-    (12.0, 179.99, 20_000.0),     // antimeridian, stratospheric
+    (12.0, 179.99, 20000.0),     // antimeridian, stratospheric
 ];
 
 fn check_roundtrips(site: Geodetic, enu: Vector3<f64>) {
@@ -185,7 +185,7 @@ proptest! {
     fn prop_geodetic_ecef_geodetic(
         lat in -90.0f64..=90.0,
         lon in -180.0f64..180.0,
-        alt in -10_000.0f64..1.0e7,
+        alt in -10000.0f64..1.0e7,
     ) {
         let g = geo(lat, lon, alt);
         let g2 = ecef_to_geodetic(&g.to_ecef()).unwrap();
@@ -202,7 +202,7 @@ proptest! {
 fn point_straight_above_site_is_0_0_h() {
     for &(lat, lon, alt) in &SITES {
         let frame = LocalFrame::new(geo(lat, lon, alt)).unwrap();
-        for h in [1.0, 175.0, 10_000.0] {
+        for h in [1.0, 175.0, 10000.0] {
             let enu = frame.to_enu(&geo(lat, lon, alt + h));
             assert!(
                 (enu - Vector3::new(0.0, 0.0, h)).norm() < 1e-6,
@@ -222,7 +222,7 @@ fn enu_axes_point_east_north() {
     let north = frame.to_enu(&geo(47.001, 8.0, 400.0));
     assert!(north.y > 100.0 && north.x.abs() < 1e-6, "{north:?}");
     // curvature: a point 10 km away at the same altitude lies below the tangent plane
-    let far = frame.to_enu(&geo(47.0 + 10e3 / 111_200.0, 8.0, 400.0));
+    let far = frame.to_enu(&geo(47.0 + 10e3 / 111200.0, 8.0, 400.0));
     let drop = far.y * far.y / (2.0 * 6.37e6);
     assert!(
         (far.z + drop).abs() < 0.05 * drop,
@@ -245,7 +245,7 @@ fn enu_ned_swap() {
 fn local_to_site_rotation_matches_normal_tilt() {
     let frame = LocalFrame::new(geo(45.0, 10.0, 0.0)).unwrap();
     // 20 km north: the local "up" there tilts north by ≈ 20 km / R ≈ 0.18°
-    let at = frame.to_enu(&geo(45.0 + 20e3 / 111_130.0, 10.0, 0.0));
+    let at = frame.to_enu(&geo(45.0 + 20e3 / 111130.0, 10.0, 0.0));
     let r = frame.local_to_site_rotation(&at);
     let up_there = r * Vector3::z();
     let tilt = up_there.y.atan2(up_there.z).to_degrees();
