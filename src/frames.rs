@@ -13,7 +13,7 @@
 //!   of the array.
 //! - **Azimuth / elevation** (beam commands): compass azimuth from North, clockwise,
 //!   in [0, 360); elevation above the local horizon, in [−90, 90]; degrees.
-//! - **Attitude**: MAVLink `ATTITUDE` roll φ, pitch θ, yaw ψ [rad], aeronautical ZYX in
+//! - **Attitude**: MAVLink `ATTITUDE` roll φ, pitch θ, yaw ψ \[rad\], aeronautical ZYX in
 //!   the vehicle's NED frame: yaw from North clockwise (nose east = +90°), pitch nose-up
 //!   positive, roll right-wing-down positive. The nav→body DCM is the paper's
 //!   C = T3(roll)·T2(pitch)·T1(yaw).
@@ -27,7 +27,7 @@ use nalgebra::{Matrix3, RowVector3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-/// Wrap an angle [rad] to (−π, π].
+/// Wrap an angle \[rad\] to (−π, π].
 pub fn wrap_pi(a: f64) -> f64 {
     let w = (a + PI).rem_euclid(TAU) - PI;
     if w <= -PI {
@@ -37,7 +37,7 @@ pub fn wrap_pi(a: f64) -> f64 {
     }
 }
 
-/// Wrap an angle [deg] to [0, 360).
+/// Wrap an angle \[deg\] to [0, 360).
 pub fn wrap_360(a: f64) -> f64 {
     let w = a.rem_euclid(360.0);
     if w >= 360.0 {
@@ -47,13 +47,13 @@ pub fn wrap_360(a: f64) -> f64 {
     }
 }
 
-/// NED yaw [rad] (from North, clockwise) of a course with ENU heading φ_v [rad]
+/// NED yaw \[rad\] (from North, clockwise) of a course with ENU heading φ_v \[rad\]
 /// (from East, counter-clockwise): ψ = π/2 − φ_v, wrapped to (−π, π].
 pub fn yaw_from_enu_heading(heading: f64) -> f64 {
     wrap_pi(FRAC_PI_2 - heading)
 }
 
-/// ENU heading [rad] (from East, counter-clockwise) of a NED yaw ψ [rad]:
+/// ENU heading \[rad\] (from East, counter-clockwise) of a NED yaw ψ \[rad\]:
 /// φ_v = π/2 − ψ, wrapped to (−π, π].
 pub fn enu_heading_from_yaw(yaw: f64) -> f64 {
     wrap_pi(FRAC_PI_2 - yaw)
@@ -67,9 +67,9 @@ pub fn enu_heading_from_yaw(yaw: f64) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct ArrayMount {
-    /// Yaw of the array x-axis about Up, from East toward North [deg].
+    /// Yaw of the array x-axis about Up, from East toward North \[deg\].
     pub yaw_deg: f64,
-    /// Tilt of the boresight from zenith [deg], a rotation about the array x-axis that
+    /// Tilt of the boresight from zenith \[deg\], a rotation about the array x-axis that
     /// leans the boresight toward the array's +y. 0 = boresight straight up.
     pub tilt_deg: f64,
 }
@@ -226,7 +226,7 @@ pub fn az_el_deg(d_enu: &Vector3<f64>) -> Option<(f64, f64)> {
     Some((az, d.z.atan2(horiz).to_degrees()))
 }
 
-/// Unit ENU direction of a compass azimuth / elevation [deg].
+/// Unit ENU direction of a compass azimuth / elevation \[deg\].
 pub fn enu_dir_from_az_el_deg(az_deg: f64, el_deg: f64) -> Vector3<f64> {
     let (sa, ca) = az_deg.to_radians().sin_cos();
     let (se, ce) = el_deg.to_radians().sin_cos();
@@ -240,16 +240,16 @@ pub fn enu_dir_from_az_el_deg(az_deg: f64, el_deg: f64) -> Vector3<f64> {
 /// Vehicle attitude, MAVLink `ATTITUDE` convention: NED, aeronautical ZYX, radians.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Attitude {
-    /// Roll φ [rad], right wing down positive.
+    /// Roll φ \[rad\], right wing down positive.
     pub roll: f64,
-    /// Pitch θ [rad], nose up positive.
+    /// Pitch θ \[rad\], nose up positive.
     pub pitch: f64,
-    /// Yaw ψ [rad], from North clockwise (nose east = +π/2).
+    /// Yaw ψ \[rad\], from North clockwise (nose east = +π/2).
     pub yaw: f64,
 }
 
 impl Attitude {
-    /// An attitude from roll, pitch, yaw [rad].
+    /// An attitude from roll, pitch, yaw \[rad\].
     pub fn new(roll: f64, pitch: f64, yaw: f64) -> Self {
         Attitude { roll, pitch, yaw }
     }
@@ -282,7 +282,7 @@ pub fn t3(roll: f64) -> Matrix3<f64> {
     ])
 }
 
-/// nav(NED)→body DCM C = T3(roll)·T2(pitch)·T1(yaw) [rad] (paper (coord_trans),
+/// nav(NED)→body DCM C = T3(roll)·T2(pitch)·T1(yaw) \[rad\] (paper (coord_trans),
 /// aeronautical ZYX): `C * v_ned` gives the body components (x forward, y right wing,
 /// z down) of a NED vector.
 pub fn dcm_nav_to_body(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {

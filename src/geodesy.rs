@@ -30,19 +30,19 @@ use nalgebra::{Matrix3, RowVector3, Vector3};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// WGS84 semi-major axis a [m].
+/// WGS84 semi-major axis a \[m\].
 pub const WGS84_A: f64 = 6_378_137.0;
 /// WGS84 flattening f.
 pub const WGS84_F: f64 = 1.0 / 298.257_223_563;
 /// WGS84 first eccentricity squared e² = f(2 − f).
 pub const WGS84_E2: f64 = WGS84_F * (2.0 - WGS84_F);
-/// WGS84 semi-minor axis b = a(1 − f) [m].
+/// WGS84 semi-minor axis b = a(1 − f) \[m\].
 pub const WGS84_B: f64 = WGS84_A * (1.0 - WGS84_F);
 
-/// Lowest accepted altitude [m]: far below any terrain, but keeps the exact inverse
+/// Lowest accepted altitude \[m\]: far below any terrain, but keeps the exact inverse
 /// in its domain and rejects garbage (e.g. a corrupted MAVLink field).
 pub const ALT_MIN_M: f64 = -100_000.0;
-/// Highest accepted altitude [m] (well beyond GEO; rejects garbage).
+/// Highest accepted altitude \[m\] (well beyond GEO; rejects garbage).
 pub const ALT_MAX_M: f64 = 100_000_000.0;
 
 /// Why a geodetic / geocentric input was rejected.
@@ -72,11 +72,11 @@ pub enum GeodesyError {
 /// (see the module docs for the MSL-vs-ellipsoid convention).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Geodetic {
-    /// Latitude [deg], north positive, in [-90, 90].
+    /// Latitude \[deg\], north positive, in [-90, 90].
     pub lat_deg: f64,
-    /// Longitude [deg], east positive (any finite value; outputs are in (-180, 180]).
+    /// Longitude \[deg\], east positive (any finite value; outputs are in (-180, 180]).
     pub lon_deg: f64,
-    /// Altitude [m] (MAVLink MSL altitude, used as ellipsoidal height).
+    /// Altitude \[m\] (MAVLink MSL altitude, used as ellipsoidal height).
     pub alt_m: f64,
 }
 
@@ -121,7 +121,7 @@ impl Geodetic {
         Ok(())
     }
 
-    /// ECEF position [m] (no validation; see [`geodetic_to_ecef`]).
+    /// ECEF position \[m\] (no validation; see [`geodetic_to_ecef`]).
     pub fn to_ecef(&self) -> Vector3<f64> {
         let (phi, lam) = (self.lat_deg.to_radians(), self.lon_deg.to_radians());
         let (sp, cp) = phi.sin_cos();
@@ -135,13 +135,13 @@ impl Geodetic {
     }
 }
 
-/// Geodetic → ECEF [m], validating the input.
+/// Geodetic → ECEF \[m\], validating the input.
 pub fn geodetic_to_ecef(g: &Geodetic) -> Result<Vector3<f64>, GeodesyError> {
     g.validate()?;
     Ok(g.to_ecef())
 }
 
-/// ECEF [m] → geodetic (exact closed form, Vermeille 2002). Longitude in (-180, 180].
+/// ECEF \[m\] → geodetic (exact closed form, Vermeille 2002). Longitude in (-180, 180].
 pub fn ecef_to_geodetic(ecef: &Vector3<f64>) -> Result<Geodetic, GeodesyError> {
     for (field, value) in [("ECEF x", ecef.x), ("ECEF y", ecef.y), ("ECEF z", ecef.z)] {
         if !value.is_finite() {
@@ -185,7 +185,7 @@ pub fn ecef_to_geodetic(ecef: &Vector3<f64>) -> Result<Geodetic, GeodesyError> {
     })
 }
 
-/// Rotation taking ECEF vector components to ENU components at (lat, lon) [deg].
+/// Rotation taking ECEF vector components to ENU components at (lat, lon) \[deg\].
 /// Rows are the east, north and up unit vectors expressed in ECEF.
 pub fn rot_ecef_to_enu(lat_deg: f64, lon_deg: f64) -> Matrix3<f64> {
     let (sp, cp) = lat_deg.to_radians().sin_cos();
@@ -242,7 +242,7 @@ impl LocalFrame {
         self.site
     }
 
-    /// The origin in ECEF [m].
+    /// The origin in ECEF \[m\].
     pub fn origin_ecef(&self) -> Vector3<f64> {
         self.origin_ecef
     }
@@ -252,28 +252,28 @@ impl LocalFrame {
         self.r_ecef_to_enu
     }
 
-    /// ECEF point → site ENU [m].
+    /// ECEF point → site ENU \[m\].
     pub fn ecef_to_enu(&self, ecef: &Vector3<f64>) -> Vector3<f64> {
         self.r_ecef_to_enu * (ecef - self.origin_ecef)
     }
 
-    /// Site ENU [m] → ECEF point.
+    /// Site ENU \[m\] → ECEF point.
     pub fn enu_to_ecef(&self, enu: &Vector3<f64>) -> Vector3<f64> {
         self.origin_ecef + self.r_ecef_to_enu.transpose() * enu
     }
 
-    /// Geodetic → site ENU [m]. Expects a validated [`Geodetic`] (non-finite input
+    /// Geodetic → site ENU \[m\]. Expects a validated [`Geodetic`] (non-finite input
     /// propagates as NaN); use [`LocalFrame::try_to_enu`] for untrusted input.
     pub fn to_enu(&self, g: &Geodetic) -> Vector3<f64> {
         self.ecef_to_enu(&g.to_ecef())
     }
 
-    /// Geodetic → site ENU [m], validating the input.
+    /// Geodetic → site ENU \[m\], validating the input.
     pub fn try_to_enu(&self, g: &Geodetic) -> Result<Vector3<f64>, GeodesyError> {
         Ok(self.ecef_to_enu(&geodetic_to_ecef(g)?))
     }
 
-    /// Site ENU [m] → geodetic. A non-finite input yields a NaN-filled result; use
+    /// Site ENU \[m\] → geodetic. A non-finite input yields a NaN-filled result; use
     /// [`LocalFrame::try_to_geodetic`] for untrusted input.
     pub fn to_geodetic(&self, enu: &Vector3<f64>) -> Geodetic {
         self.try_to_geodetic(enu).unwrap_or(Geodetic {
@@ -283,7 +283,7 @@ impl LocalFrame {
         })
     }
 
-    /// Site ENU [m] → geodetic, with an error for non-finite input.
+    /// Site ENU \[m\] → geodetic, with an error for non-finite input.
     pub fn try_to_geodetic(&self, enu: &Vector3<f64>) -> Result<Geodetic, GeodesyError> {
         ecef_to_geodetic(&self.enu_to_ecef(enu))
     }

@@ -112,7 +112,7 @@ const SITES: [(f64, f64, f64); 7] = [
     (-89.9, -120.0, 2800.0),      // near the south pole
     (-33.45, -70.66, 520.0),      // southern, negative longitude
     (27.988, 86.925, 8848.0),     // high altitude (Everest)
-    (12.0, 179.99, 20000.0),     // antimeridian, stratospheric
+    (12.0, 179.99, 20000.0),      // antimeridian, stratospheric
 ];
 
 fn check_roundtrips(site: Geodetic, enu: Vector3<f64>) {
