@@ -15,3 +15,8 @@ pub mod metrics;
 pub mod motion;
 pub mod sensors;
 pub mod testdata;
+pub mod frontend;
+pub mod ml_fit;
+pub mod schemes;
+pub mod tracker;
+pub mod scenario;

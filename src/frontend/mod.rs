@@ -19,7 +19,7 @@ pub struct Measurement {
 
 /// Acknowledgement of a data-beam steer. A simulator also reports what the
 /// beam achieved against the truth; hardware reports `None`.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct SteerAck {
     pub t: f64,
     pub gain_achieved: Option<f64>,

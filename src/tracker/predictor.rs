@@ -4,13 +4,8 @@ use nalgebra::{Matrix3, Vector3};
 
 /// A position fix as the tracker consumes it (from MAVLink
 /// GLOBAL_POSITION_INT, a tlog, or the simulated GPS), already in the site's
-/// ENU frame. `t` is the fix's own timestamp on the tracker clock (s).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PositionFix {
-    pub t: f64,
-    pub pos_enu: Vector3<f64>,
-    pub vel_enu: Vector3<f64>,
-}
+/// ENU frame; `t` is the fix's own timestamp on the tracker clock (s).
+pub use crate::sensors::GpsFix as PositionFix;
 
 /// A prediction: position, velocity and (if the predictor tracks one) its
 /// position covariance.
