@@ -53,6 +53,32 @@ pub fn dirichlet_sum_deriv(n: usize, d: f64) -> Complex64 {
         .sum()
 }
 
+/// The real (signed) Dirichlet amplitude and its derivative:
+/// D(d) = Σ_{k<n} cos(π (k − c) d) with c = (n−1)/2, so that
+/// [`dirichlet_sum`]`(n, d) = exp(−jπ (n−1) d / 2) · D(d)` and
+/// D(d) = sin(π n d/2)/sin(π d/2) away from d ∈ 2ℤ.
+///
+/// Returns (D(d), D′(d)). Evaluated by a rotation recurrence (two sin/cos
+/// pairs and n complex products), so it is exact up to rounding everywhere,
+/// including the removable singularities where the closed form cancels.
+/// The phase factor has a constant rate −π(n−1)/2 in d, which is what makes
+/// the magnitude-only Fisher information of steering beams separable.
+pub fn dirichlet_real(n: usize, d: f64) -> (f64, f64) {
+    let c = 0.5 * (n as f64 - 1.0);
+    // z_k = exp(−jπ (k − c) d), z_0 = exp(jπ c d), z_{k+1} = z_k · exp(−jπ d).
+    let mut z = Complex64::from_polar(1.0, PI * c * d);
+    let step = Complex64::from_polar(1.0, -PI * d);
+    let (mut amp, mut deriv) = (0.0, 0.0);
+    for k in 0..n {
+        let m = PI * (k as f64 - c);
+        amp += z.re;
+        // d/dd cos(m d) = −m sin(m d) = m · Im z_k.
+        deriv += m * z.im;
+        z *= step;
+    }
+    (amp, deriv)
+}
+
 /// Coupling of a unit-norm ULA beam toward ψ with the response at u:
 /// a(ψ)ᴴ a(u)/√N = Σ exp(−jπ k (u−ψ))/√N.
 pub fn ula_coupling(n: usize, psi: f64, u: f64) -> Complex64 {
@@ -322,6 +348,20 @@ mod tests {
                 let direct: Complex64 = (0..n).map(|k| Complex64::from_polar(1.0, -PI * k as f64 * d)).sum();
                 let c = dirichlet_sum(n, d);
                 assert!((c - direct).norm() < 1e-9, "n={n} d={d}: {c} vs {direct}");
+            }
+        }
+    }
+
+    #[test]
+    fn dirichlet_real_matches_complex_sum() {
+        for n in [1usize, 2, 7, 8, 16] {
+            for &d in &[0.0, 1e-12, 0.013, -0.25, 0.5, 1.0, 2.0, -2.0, 3.7, 4.0] {
+                let (a, da) = dirichlet_real(n, d);
+                let phase = Complex64::from_polar(1.0, -0.5 * PI * (n as f64 - 1.0) * d);
+                assert!((phase * a - dirichlet_sum(n, d)).norm() < 1e-9, "n={n} d={d}");
+                let h = 1e-6;
+                let fd = (dirichlet_real(n, d + h).0 - dirichlet_real(n, d - h).0) / (2.0 * h);
+                assert!((fd - da).abs() < 1e-6 * (1.0 + da.abs()), "n={n} d={d}: {fd} vs {da}");
             }
         }
     }
