@@ -152,7 +152,11 @@ impl Upa {
 
     /// The l-bit phase code (0 … 2^l − 1) of every element for a beam:
     /// the integer c with phase ≡ c·2π/2^l (mod 2π), rounded to nearest.
+    ///
+    /// # Panics
+    /// If `bits > 32` (the codes would not fit a `u32`).
     pub fn phase_codes(&self, psi_u: f64, psi_v: f64, bits: u8) -> Vec<u32> {
+        assert!(bits <= 32, "phase codes of {bits}-bit shifters do not fit u32");
         let levels = 1u64 << bits;
         let step = 2.0 * PI / levels as f64;
         self.steering_phases(psi_u, psi_v)
@@ -171,10 +175,12 @@ impl Upa {
                 .map(|p| Complex64::from_polar(s, p))
                 .collect(),
             Some(bits) => {
-                let step = 2.0 * PI / (1u64 << bits) as f64;
-                self.phase_codes(beam.u, beam.v, bits)
+                // Round each phase to the nearest multiple of 2π/2^l. (Not via
+                // `phase_codes`: its u32 codes truncate for l > 32.)
+                let step = 2.0 * PI / 2f64.powi(bits as i32);
+                self.steering_phases(beam.u, beam.v)
                     .into_iter()
-                    .map(|c| Complex64::from_polar(s, c as f64 * step))
+                    .map(|p| Complex64::from_polar(s, (p / step).round() * step))
                     .collect()
             }
         }
@@ -255,7 +261,8 @@ pub struct Lattice {
 
 impl Lattice {
     pub fn new(bits: u8) -> Self {
-        Lattice { bits, step: 2.0 / (1u64 << bits) as f64 }
+        // powi, not a shift: exact, and no overflow for l ≥ 64.
+        Lattice { bits, step: 2.0 / 2f64.powi(bits as i32) }
     }
 
     /// Nearest lattice point.
