@@ -80,7 +80,10 @@ fn lobe_factor(delta: f64, n: usize) -> f64 {
     if delta.is_nan() {
         return f64::NAN;
     }
-    let d = delta.abs().min(2.0 / n as f64);
+    let d = delta.abs();
+    if d >= 2.0 / n as f64 {
+        return 0.0; // at or past the first null (exactly 0, not rounding noise)
+    }
     (dirichlet_real(n, d).0 / (n as f64).sqrt()).max(0.0)
 }
 
