@@ -205,7 +205,7 @@ impl ErrorStats {
     pub fn mean(&self) -> f64 {
         self.per(self.sum)
     }
-    /// Mean squared value E[x²] (the MSE, for errors).
+    /// Mean squared value E(x²) (the MSE, for errors).
     pub fn mse(&self) -> f64 {
         self.per(self.sum_sq)
     }
@@ -216,7 +216,7 @@ impl ErrorStats {
     pub fn rmse(&self) -> f64 {
         self.mse().sqrt()
     }
-    /// Population variance E[x²] − E[x]² (clamped at 0).
+    /// Population variance E(x²) − E(x)² (clamped at 0).
     pub fn variance(&self) -> f64 {
         let m = self.mean();
         (self.mse() - m * m).max(0.0)
