@@ -139,10 +139,11 @@ impl Scenario {
         }
         let gs = Vector3::zeros();
         let (u, v) = self.frame.uv(&truth.pos_enu).ok_or_else(|| ScenarioError::Params("UAV at the array".into()))?;
-        let u_a = departure_cosine_enu(&gs, &truth.pos_enu, &truth.attitude());
+        let u_a = departure_cosine_enu(&gs, &truth.pos_enu, &truth.attitude())
+            .ok_or_else(|| ScenarioError::Params("UAV at the array".into()))?;
         // The UAV's precoder uses its own EGI (position and attitude).
         let u_a_hat = match &self.last_egi {
-            Some(e) => departure_cosine_enu(&gs, &e.pos_enu, &e.attitude()),
+            Some(e) => departure_cosine_enu(&gs, &e.pos_enu, &e.attitude()).unwrap_or(u_a),
             None => u_a,
         };
         self.fe.begin_block(t, u, v, u_a, u_a_hat);
