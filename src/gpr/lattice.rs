@@ -1,0 +1,1045 @@
+//! Structured GP on a full grid `us × vs` (Kronecker eigen-decomposition) plus extra
+//! off-lattice points handled through a bordered system.
+//!
+//! With `Ku = Qu Λu Quᵀ`, `Kv = Qv Λv Qvᵀ` (unit signal variance) and the row-major
+//! vectorisation `y[i*nv + j]`, `K = (Qu⊗Qv) S (Qu⊗Qv)ᵀ` with `S_ij = σs² λu_i λv_j + σn²`,
+//! and `(Qu⊗Qv)ᵀ vec(Y) = vec(Quᵀ Y Qv)`. Everything of the lattice part is computed in that
+//! eigen basis ("~" quantities): `α̃ = Ỹ / S`, `log|K| = Σ log S`, and for the gradient
+//! `D̃ = Qᵀ (∂K/∂log ℓ) Q` per axis. Extras `E` (m points) border the system:
+//! `K_all = [[K_L, B], [Bᵀ, C]]`, Schur complement `Sc = C − Bᵀ K_L⁻¹ B` kept as a growing
+//! packed Cholesky factor; `B`'s columns are separable (`σs² ku ⊗ kv`) so `W̃ = B̃ / S` costs
+//! O(nu² + nv² + N) per point.
+
+use super::eigen::sym_eigen;
+use super::optim::{minimise_box, OptimOptions};
+use super::{
+    check_point, kernel, mean_of, Bounds, FitReport, GprError, Hyper, MeanMode, Posterior, LN_2PI,
+};
+
+const STACK: usize = 256;
+
+/// Run `f` with a zeroed scratch slice of length `n` (on the stack when small).
+#[inline]
+fn with_buf<R>(n: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
+    if n <= STACK {
+        let mut b = [0.0f64; STACK];
+        f(&mut b[..n])
+    } else {
+        let mut v = vec![0.0; n];
+        f(&mut v)
+    }
+}
+
+/// One grid axis and the eigen-decomposition of its unit-variance kernel matrix.
+#[derive(Debug, Clone)]
+struct Axis {
+    /// Grid coordinates.
+    pts: Vec<f64>,
+    /// pts − pts[0]: the kernel matrix depends only on these (cache key with `length`).
+    rel: Vec<f64>,
+    /// Grid symmetric about its midpoint → K centrosymmetric → split eigenproblem.
+    centro: bool,
+    /// Length scale of the cached decomposition (NaN: none).
+    length: f64,
+    /// Eigenvectors as columns, row-major n×n.
+    q: Vec<f64>,
+    /// Eigenvalues (clamped at 0).
+    lam: Vec<f64>,
+    /// Qᵀ D Q with D = ∂K/∂log ℓ = K ⊙ Δ²/ℓ².
+    dt: Vec<f64>,
+    /// Qᵀ 1.
+    ones_t: Vec<f64>,
+    // scratch
+    kmat: Vec<f64>,
+    tmp: Vec<f64>,
+    e: Vec<f64>,
+    /// Number of decompositions computed (diagnostics).
+    decompositions: usize,
+}
+
+impl Axis {
+    fn new() -> Self {
+        Axis {
+            pts: Vec::new(),
+            rel: Vec::new(),
+            centro: false,
+            length: f64::NAN,
+            q: Vec::new(),
+            lam: Vec::new(),
+            dt: Vec::new(),
+            ones_t: Vec::new(),
+            kmat: Vec::new(),
+            tmp: Vec::new(),
+            e: Vec::new(),
+            decompositions: 0,
+        }
+    }
+
+    fn n(&self) -> usize {
+        self.pts.len()
+    }
+
+    /// Set the grid; keeps the cached decomposition when only the origin moved.
+    fn set_points(&mut self, pts: &[f64]) -> Result<(), GprError> {
+        if pts.is_empty() {
+            return Err(GprError::Empty);
+        }
+        if pts.iter().any(|v| !v.is_finite()) {
+            return Err(GprError::NonFinite("grid coordinate"));
+        }
+        let same_shape = pts.len() == self.pts.len()
+            && pts.iter().zip(&self.rel).all(|(p, r)| p - pts[0] == *r);
+        self.pts.clear();
+        self.pts.extend_from_slice(pts);
+        if same_shape {
+            return Ok(());
+        }
+        let n = pts.len();
+        self.rel.clear();
+        self.rel.extend(pts.iter().map(|p| p - pts[0]));
+        let span = self.rel.iter().fold(0.0f64, |m, r| m.max(r.abs())).max(f64::MIN_POSITIVE);
+        self.centro = n >= 2
+            && (0..n).all(|i| ((self.rel[i]) - (self.rel[n - 1] - self.rel[n - 1 - i])).abs() <= 1e-12 * span);
+        self.length = f64::NAN;
+        for v in [&mut self.q, &mut self.kmat, &mut self.tmp, &mut self.dt] {
+            v.clear();
+            v.resize(n * n, 0.0);
+        }
+        for v in [&mut self.lam, &mut self.e, &mut self.ones_t] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        Ok(())
+    }
+
+    /// Ensure the decomposition for length scale `ell` (cached).
+    fn ensure(&mut self, ell: f64) -> Result<(), GprError> {
+        if ell == self.length {
+            return Ok(());
+        }
+        self.length = f64::NAN;
+        let n = self.n();
+        let c = -0.5 / (ell * ell);
+        for i in 0..n {
+            for j in 0..=i {
+                let d = self.rel[i] - self.rel[j];
+                let k = (c * d * d).exp();
+                self.kmat[i * n + j] = k;
+                self.kmat[j * n + i] = k;
+            }
+        }
+        if self.centro {
+            self.eigen_centro()?;
+        } else {
+            self.q.copy_from_slice(&self.kmat);
+            sym_eigen(n, &mut self.q, &mut self.lam, &mut self.e)?;
+        }
+        for l in self.lam.iter_mut() {
+            *l = l.max(0.0);
+        }
+        // D = K ⊙ Δ²/ℓ² (into kmat), tmp = D Q, dt = Qᵀ tmp.
+        let inv = 1.0 / (ell * ell);
+        for i in 0..n {
+            for j in 0..n {
+                let d = self.rel[i] - self.rel[j];
+                self.kmat[i * n + j] *= d * d * inv;
+            }
+        }
+        matmul(n, n, n, &self.kmat, &self.q, &mut self.tmp);
+        matmul_tn(n, n, n, &self.q, &self.tmp, &mut self.dt);
+        for k in 0..n {
+            let mut s = 0.0;
+            for i in 0..n {
+                s += self.q[i * n + k];
+            }
+            self.ones_t[k] = s;
+        }
+        self.length = ell;
+        self.decompositions += 1;
+        Ok(())
+    }
+
+    /// Eigen-decomposition of a centrosymmetric K via its even/odd halves:
+    /// eigenvectors are symmetric ([a; c; Ja]) or skew ([a; 0; −Ja]).
+    fn eigen_centro(&mut self) -> Result<(), GprError> {
+        let n = self.n();
+        let m = n / 2;
+        let odd = n % 2 == 1;
+        let ns = m + odd as usize;
+        let na = m;
+        let r2 = std::f64::consts::SQRT_2;
+        // Reuse tmp for the two half matrices: sym block at [0, ns²), skew at [ns², ns²+na²).
+        let (sym, rest) = self.tmp.split_at_mut(ns * ns);
+        let skew = &mut rest[..na * na];
+        let k = &self.kmat;
+        for a in 0..m {
+            for b in 0..m {
+                let kab = k[a * n + b];
+                let kaj = k[a * n + (n - 1 - b)];
+                sym[a * ns + b] = kab + kaj;
+                skew[a * na + b] = kab - kaj;
+            }
+            if odd {
+                let v = r2 * k[a * n + m];
+                sym[a * ns + m] = v;
+                sym[m * ns + a] = v;
+            }
+        }
+        if odd {
+            sym[m * ns + m] = k[m * n + m];
+        }
+        let (lam_s, lam_a) = self.lam.split_at_mut(ns);
+        sym_eigen(ns, sym, lam_s, &mut self.e)?;
+        sym_eigen(na, skew, lam_a, &mut self.e)?;
+        // Assemble full eigenvectors: columns 0..ns symmetric, ns..n skew.
+        let inv_r2 = 1.0 / r2;
+        self.q.fill(0.0);
+        for c in 0..ns {
+            for a in 0..m {
+                let v = sym[a * ns + c] * inv_r2;
+                self.q[a * n + c] = v;
+                self.q[(n - 1 - a) * n + c] = v;
+            }
+            if odd {
+                self.q[m * n + c] = sym[m * ns + c];
+            }
+        }
+        for c in 0..na {
+            for a in 0..m {
+                let v = skew[a * na + c] * inv_r2;
+                self.q[a * n + ns + c] = v;
+                self.q[(n - 1 - a) * n + ns + c] = -v;
+            }
+        }
+        Ok(())
+    }
+
+    /// out = Qᵀ k(x) with k_i = exp(−½ (x − p_i)²/ℓ²) (unit variance), optionally weighted
+    /// by `(x − p_i)²/ℓ²` (for ∂/∂log ℓ).
+    fn project_kvec(&self, x: f64, ell: f64, weighted: bool, out: &mut [f64]) {
+        let n = self.n();
+        out.fill(0.0);
+        let c = -0.5 / (ell * ell);
+        for i in 0..n {
+            let d = x - self.pts[i];
+            let mut ki = (c * d * d).exp();
+            if weighted {
+                ki *= d * d / (ell * ell);
+            }
+            let qi = &self.q[i * n..(i + 1) * n];
+            for k in 0..n {
+                out[k] += qi[k] * ki;
+            }
+        }
+    }
+}
+
+/// C (m×n) = A (m×k) · B (k×n), row-major.
+fn matmul(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+    c[..m * n].fill(0.0);
+    for i in 0..m {
+        let ci = &mut c[i * n..(i + 1) * n];
+        for p in 0..k {
+            let aip = a[i * k + p];
+            let bp = &b[p * n..(p + 1) * n];
+            for j in 0..n {
+                ci[j] += aip * bp[j];
+            }
+        }
+    }
+}
+
+/// C (m×n) = Aᵀ · B with A (k×m), B (k×n), row-major.
+fn matmul_tn(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+    c[..m * n].fill(0.0);
+    for p in 0..k {
+        let bp = &b[p * n..(p + 1) * n];
+        for i in 0..m {
+            let api = a[p * m + i];
+            let ci = &mut c[i * n..(i + 1) * n];
+            for j in 0..n {
+                ci[j] += api * bp[j];
+            }
+        }
+    }
+}
+
+/// C (m×n) = A (m×k) · Bᵀ with B (n×k), row-major.
+fn matmul_nt(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) {
+    for i in 0..m {
+        let ai = &a[i * k..(i + 1) * k];
+        for j in 0..n {
+            let bj = &b[j * k..(j + 1) * k];
+            let mut s = 0.0;
+            for p in 0..k {
+                s += ai[p] * bj[p];
+            }
+            c[i * n + j] = s;
+        }
+    }
+}
+
+#[inline]
+fn row_start(i: usize) -> usize {
+    i * (i + 1) / 2
+}
+
+/// Off-lattice training points bordering the lattice system.
+#[derive(Debug, Clone, Default)]
+struct Extras {
+    x: Vec<[f64; 2]>,
+    y: Vec<f64>,
+    /// B̃ columns: (Qu⊗Qv)ᵀ k(X_L, x_k), m × N.
+    bt: Vec<f64>,
+    /// W̃ = B̃ / S, m × N.
+    wt: Vec<f64>,
+    /// Packed Cholesky factor of the Schur complement.
+    lc: Vec<f64>,
+    /// Weights of the extras in α (α_E = Sc⁻¹ r).
+    c: Vec<f64>,
+    /// Scratch r = y_E − offset − B̃ᵀ α̃0.
+    r: Vec<f64>,
+}
+
+impl Extras {
+    fn clear(&mut self) {
+        self.x.clear();
+        self.y.clear();
+        self.bt.clear();
+        self.wt.clear();
+        self.lc.clear();
+        self.c.clear();
+        self.r.clear();
+    }
+    fn m(&self) -> usize {
+        self.x.len()
+    }
+}
+
+/// A GP whose training inputs are the full grid `us × vs` (see module docs), plus
+/// optional off-lattice points added with [`LatticeGp::append`].
+#[derive(Debug, Clone)]
+pub struct LatticeGp {
+    hyper: Hyper,
+    mean_mode: MeanMode,
+    offset: f64,
+    au: Axis,
+    av: Axis,
+    /// Lattice observations, row-major nu × nv.
+    y: Vec<f64>,
+    /// Ỹ = Quᵀ Y Qv of the raw y, valid for (`yt_key`).
+    yt: Vec<f64>,
+    yt_key: (f64, f64),
+    yt_valid: bool,
+    /// S_ij = σs² λu_i λv_j + σn².
+    s: Vec<f64>,
+    /// α̃0 = (Ỹ − offset·1̃) / S (lattice-only solution).
+    at0: Vec<f64>,
+    /// α̃ of the lattice part of the full solution (= at0 without extras).
+    at: Vec<f64>,
+    /// Qu α̃ Qvᵀ: lattice weights in natural coordinates (for prediction).
+    a_nat: Vec<f64>,
+    tmp: Vec<f64>,
+    ex: Extras,
+    lml: f64,
+}
+
+impl LatticeGp {
+    fn empty(mean_mode: MeanMode, hyper: Hyper) -> Self {
+        LatticeGp {
+            hyper,
+            mean_mode,
+            offset: 0.0,
+            au: Axis::new(),
+            av: Axis::new(),
+            y: Vec::new(),
+            yt: Vec::new(),
+            yt_key: (f64::NAN, f64::NAN),
+            yt_valid: false,
+            s: Vec::new(),
+            at0: Vec::new(),
+            at: Vec::new(),
+            a_nat: Vec::new(),
+            tmp: Vec::new(),
+            ex: Extras::default(),
+            lml: f64::NAN,
+        }
+    }
+
+    /// Fit with fixed hyperparameters on the grid `us × vs`, `y[i*nv + j]` at `(us[i], vs[j])`.
+    pub fn fit(
+        us: &[f64],
+        vs: &[f64],
+        y: &[f64],
+        hyper: Hyper,
+        mean_mode: MeanMode,
+    ) -> Result<Self, GprError> {
+        let mut gp = LatticeGp::empty(mean_mode, hyper);
+        gp.set_data(us, vs, y)?;
+        gp.set_hyper(hyper)?;
+        Ok(gp)
+    }
+
+    /// Maximum-likelihood fit from `start` within `bounds` (new model).
+    pub fn optimise(
+        us: &[f64],
+        vs: &[f64],
+        y: &[f64],
+        mean_mode: MeanMode,
+        start: Hyper,
+        bounds: &Bounds,
+        opts: &OptimOptions,
+    ) -> Result<(Self, FitReport), GprError> {
+        let mut gp = LatticeGp::empty(mean_mode, start);
+        let rep = gp.reoptimise(us, vs, y, start, bounds, opts)?;
+        Ok((gp, rep))
+    }
+
+    /// Refit in place on new lattice data with hyperparameter optimisation warm-started
+    /// from `start` (typically `self.hyper()` of the previous block). Clears the extras and
+    /// reuses every buffer; eigen-decompositions are reused when the grid shape and a length
+    /// scale are unchanged. On error the model must be refitted before use.
+    pub fn reoptimise(
+        &mut self,
+        us: &[f64],
+        vs: &[f64],
+        y: &[f64],
+        start: Hyper,
+        bounds: &Bounds,
+        opts: &OptimOptions,
+    ) -> Result<FitReport, GprError> {
+        let (lo, hi) = bounds.to_log()?;
+        start.validate()?;
+        self.set_data(us, vs, y)?;
+        let start = bounds.clamp(&start);
+        let res = minimise_box(
+            |t, g| {
+                let (f, gl) = self.eval_lattice(&Hyper::from_log(*t)).ok()?;
+                for i in 0..4 {
+                    g[i] = -gl[i];
+                }
+                Some(-f)
+            },
+            start.to_log(),
+            lo,
+            hi,
+            opts,
+        )?;
+        let hyper = Hyper::from_log(res.x);
+        self.set_hyper(hyper)?;
+        Ok(FitReport {
+            hyper,
+            lml: self.lml,
+            grad_log: [-res.g[0], -res.g[1], -res.g[2], -res.g[3]],
+            evaluations: res.evaluations,
+            iterations: res.iterations,
+            converged: res.reason.converged(),
+            reason: res.reason,
+        })
+    }
+
+    /// Replace the lattice data (clears extras; hyperparameters unchanged, call
+    /// [`LatticeGp::set_hyper`] or [`LatticeGp::reoptimise`] next).
+    fn set_data(&mut self, us: &[f64], vs: &[f64], y: &[f64]) -> Result<(), GprError> {
+        let n = us.len() * vs.len();
+        if y.len() != n {
+            return Err(GprError::LengthMismatch {
+                what: "y (nu*nv)",
+                expected: n,
+                got: y.len(),
+            });
+        }
+        if y.iter().any(|v| !v.is_finite()) {
+            return Err(GprError::NonFinite("training output"));
+        }
+        self.au.set_points(us)?;
+        self.av.set_points(vs)?;
+        self.y.clear();
+        self.y.extend_from_slice(y);
+        for v in [
+            &mut self.yt,
+            &mut self.s,
+            &mut self.at0,
+            &mut self.at,
+            &mut self.a_nat,
+            &mut self.tmp,
+        ] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        self.yt_valid = false;
+        self.ex.clear();
+        self.offset = match self.mean_mode {
+            MeanMode::Zero => 0.0,
+            MeanMode::SampleMean => mean_of(y),
+        };
+        self.lml = f64::NAN;
+        Ok(())
+    }
+
+    /// Decompositions for `h.length` and Ỹ (cached).
+    fn prepare(&mut self, h: &Hyper) -> Result<(), GprError> {
+        h.validate()?;
+        self.au.ensure(h.length[0])?;
+        self.av.ensure(h.length[1])?;
+        let key = (h.length[0], h.length[1]);
+        if !(self.yt_valid && self.yt_key == key) {
+            let (nu, nv) = (self.au.n(), self.av.n());
+            // tmp = Quᵀ Y (nu×nv), yt = tmp Qv.
+            matmul_tn(nu, nu, nv, &self.au.q, &self.y, &mut self.tmp);
+            matmul(nu, nv, nv, &self.tmp, &self.av.q, &mut self.yt);
+            self.yt_key = key;
+            self.yt_valid = true;
+        }
+        Ok(())
+    }
+
+    /// Lattice-only lml and gradient wrt θ_log at `h` (extras ignored), with the offset
+    /// fixed by the lattice data. Leaves S and α̃0 for `h` in the buffers.
+    fn eval_lattice(&mut self, h: &Hyper) -> Result<(f64, [f64; 4]), GprError> {
+        self.prepare(h)?;
+        let (nu, nv) = (self.au.n(), self.av.n());
+        let (ss, sn) = (h.signal_var, h.noise_var);
+        let m = self.offset;
+        let (lu, lv) = (&self.au.lam, &self.av.lam);
+        let (ou, ov) = (&self.au.ones_t, &self.av.ones_t);
+        let (du, dv) = (&self.au.dt, &self.av.dt);
+        let mut quad = 0.0;
+        let mut logdet = 0.0;
+        let (mut g_s, mut g_n, mut tr_u, mut tr_v) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..nu {
+            let lui = lu[i];
+            let dui = du[i * nu + i];
+            for j in 0..nv {
+                let k = i * nv + j;
+                let pf = ss * lui * lv[j];
+                let s = pf + sn;
+                if !(s > 0.0 && s.is_finite()) {
+                    return Err(GprError::NotPsd("lattice eigenvalue <= 0"));
+                }
+                let inv = 1.0 / s;
+                let yc = self.yt[k] - m * ou[i] * ov[j];
+                let a = yc * inv;
+                self.s[k] = s;
+                self.at0[k] = a;
+                quad += yc * a;
+                logdet += s.ln();
+                let w = a * a - inv;
+                g_s += pf * w;
+                g_n += w;
+                tr_u += dui * lv[j] * inv;
+                tr_v += lui * dv[j * nv + j] * inv;
+            }
+        }
+        // Quadratic forms α̃ᵀ (D̃u ⊗ Λv) α̃ and α̃ᵀ (Λu ⊗ D̃v) α̃.
+        let a = &self.at0;
+        matmul(nu, nu, nv, du, a, &mut self.tmp);
+        let mut q_u = 0.0;
+        for i in 0..nu {
+            for j in 0..nv {
+                q_u += a[i * nv + j] * self.tmp[i * nv + j] * lv[j];
+            }
+        }
+        matmul(nu, nv, nv, a, dv, &mut self.tmp);
+        let mut q_v = 0.0;
+        for i in 0..nu {
+            let mut r = 0.0;
+            for j in 0..nv {
+                r += a[i * nv + j] * self.tmp[i * nv + j];
+            }
+            q_v += lu[i] * r;
+        }
+        let n = (nu * nv) as f64;
+        let lml = -0.5 * quad - 0.5 * logdet - 0.5 * n * LN_2PI;
+        let grad = [
+            0.5 * g_s,
+            0.5 * ss * (q_u - tr_u),
+            0.5 * ss * (q_v - tr_v),
+            0.5 * sn * g_n,
+        ];
+        Ok((lml, grad))
+    }
+
+    /// Set fixed hyperparameters and refit (keeps the lattice data; the extras are
+    /// re-bordered with the new hyperparameters).
+    pub fn set_hyper(&mut self, hyper: Hyper) -> Result<(), GprError> {
+        hyper.validate()?;
+        self.eval_lattice(&hyper)?;
+        self.hyper = hyper;
+        if self.ex.m() > 0 {
+            let xs = std::mem::take(&mut self.ex.x);
+            let ys = std::mem::take(&mut self.ex.y);
+            self.ex.clear();
+            self.finish();
+            for (x, y) in xs.iter().zip(&ys) {
+                self.append_inner(*x, *y)?;
+            }
+            self.finish();
+        } else {
+            self.finish();
+        }
+        Ok(())
+    }
+
+    /// Recompute offset, α̃0, extras weights, α̃, natural-coordinate weights and the lml.
+    fn finish(&mut self) {
+        let (nu, nv) = (self.au.n(), self.av.n());
+        let n = nu * nv;
+        let me = self.ex.m();
+        self.offset = match self.mean_mode {
+            MeanMode::Zero => 0.0,
+            MeanMode::SampleMean => {
+                (self.y.iter().sum::<f64>() + self.ex.y.iter().sum::<f64>()) / (n + me) as f64
+            }
+        };
+        let m = self.offset;
+        let (ou, ov) = (&self.au.ones_t, &self.av.ones_t);
+        let mut quad = 0.0;
+        let mut logdet = 0.0;
+        for i in 0..nu {
+            for j in 0..nv {
+                let k = i * nv + j;
+                let yc = self.yt[k] - m * ou[i] * ov[j];
+                let a = yc / self.s[k];
+                self.at0[k] = a;
+                quad += yc * a;
+                logdet += self.s[k].ln();
+            }
+        }
+        self.at.copy_from_slice(&self.at0);
+        if me > 0 {
+            let ex = &mut self.ex;
+            ex.r.clear();
+            for k in 0..me {
+                let b = &ex.bt[k * n..(k + 1) * n];
+                let d: f64 = b.iter().zip(&self.at0).map(|(x, y)| x * y).sum();
+                ex.r.push(ex.y[k] - m - d);
+            }
+            // c = Sc⁻¹ r; quad += rᵀ c.
+            ex.c.clear();
+            ex.c.extend_from_slice(&ex.r);
+            forward_solve(&ex.lc, &mut ex.c);
+            quad += ex.c.iter().map(|v| v * v).sum::<f64>();
+            back_solve(&ex.lc, &mut ex.c);
+            for k in 0..me {
+                logdet += 2.0 * ex.lc[row_start(k) + k].ln();
+                let ck = ex.c[k];
+                let w = &ex.wt[k * n..(k + 1) * n];
+                for (a, wv) in self.at.iter_mut().zip(w) {
+                    *a -= ck * wv;
+                }
+            }
+        }
+        // a_nat = Qu α̃ Qvᵀ.
+        matmul(nu, nu, nv, &self.au.q, &self.at, &mut self.tmp);
+        matmul_nt(nu, nv, nv, &self.tmp, &self.av.q, &mut self.a_nat);
+        self.lml = -0.5 * quad - 0.5 * logdet - 0.5 * (n + me) as f64 * LN_2PI;
+    }
+
+    /// Add an off-lattice training point (e.g. a measured ascent iterate) with the current
+    /// hyperparameters. Predictions, lml and its gradient are then exactly those of the
+    /// dense GP on the union of points. Cost O(nu² + nv² + m·N + m²) plus the O(N^{3/2})
+    /// refresh of the prediction weights. On error the model is unchanged.
+    pub fn append(&mut self, x: [f64; 2], y: f64) -> Result<(), GprError> {
+        check_point(x, "appended input")?;
+        if !y.is_finite() {
+            return Err(GprError::NonFinite("appended output"));
+        }
+        self.append_inner(x, y)?;
+        self.finish();
+        Ok(())
+    }
+
+    fn append_inner(&mut self, x: [f64; 2], y: f64) -> Result<(), GprError> {
+        let h = self.hyper;
+        let (nu, nv) = (self.au.n(), self.av.n());
+        let n = nu * nv;
+        let me = self.ex.m();
+        let ex = &mut self.ex;
+        let b_start = ex.bt.len();
+        ex.bt.resize(b_start + n, 0.0);
+        ex.wt.resize(b_start + n, 0.0);
+        let mut wb = 0.0;
+        with_buf(nu, |ku| {
+            with_buf(nv, |kv| {
+                self.au.project_kvec(x[0], h.length[0], false, ku);
+                self.av.project_kvec(x[1], h.length[1], false, kv);
+                for i in 0..nu {
+                    for j in 0..nv {
+                        let k = i * nv + j;
+                        let b = h.signal_var * ku[i] * kv[j];
+                        let w = b / self.s[k];
+                        ex.bt[b_start + k] = b;
+                        ex.wt[b_start + k] = w;
+                        wb += w * b;
+                    }
+                }
+            })
+        });
+        // New Schur row: s_k = k(x_k, x) − w̃_kᵀ b̃_new, then forward-solve with Lc.
+        let l_start = ex.lc.len();
+        let bnew = &ex.bt[b_start..b_start + n];
+        for k in 0..me {
+            let wk = &ex.wt[k * n..(k + 1) * n];
+            let d: f64 = wk.iter().zip(bnew).map(|(a, b)| a * b).sum();
+            ex.lc.push(kernel(&h, ex.x[k], x) - d);
+        }
+        for j in 0..me {
+            let rj = row_start(j);
+            let mut s = ex.lc[l_start + j];
+            for k in 0..j {
+                s -= ex.lc[rj + k] * ex.lc[l_start + k];
+            }
+            ex.lc[l_start + j] = s / ex.lc[rj + j];
+        }
+        let row = &ex.lc[l_start..l_start + me];
+        let l22sq = h.signal_var + h.noise_var - wb - row.iter().map(|v| v * v).sum::<f64>();
+        if !(l22sq > 0.0 && l22sq.is_finite()) {
+            ex.lc.truncate(l_start);
+            ex.bt.truncate(b_start);
+            ex.wt.truncate(b_start);
+            return Err(GprError::NotPsd("appended point makes K singular"));
+        }
+        ex.lc.push(l22sq.sqrt());
+        ex.x.push(x);
+        ex.y.push(y);
+        Ok(())
+    }
+
+    /// Remove all off-lattice points.
+    pub fn clear_extras(&mut self) {
+        self.ex.clear();
+        self.finish();
+    }
+
+    /// Number of off-lattice points.
+    pub fn n_extras(&self) -> usize {
+        self.ex.m()
+    }
+
+    /// Grid sizes (nu, nv).
+    pub fn grid_shape(&self) -> (usize, usize) {
+        (self.au.n(), self.av.n())
+    }
+
+    /// Grid axes.
+    pub fn grid(&self) -> (&[f64], &[f64]) {
+        (&self.au.pts, &self.av.pts)
+    }
+
+    /// Whether the centrosymmetric split eigen-solver is used for (u, v).
+    pub fn uses_centro_split(&self) -> (bool, bool) {
+        (self.au.centro, self.av.centro)
+    }
+
+    /// Eigen-decompositions computed so far for (u, v) (cache diagnostics).
+    pub fn decompositions(&self) -> (usize, usize) {
+        (self.au.decompositions, self.av.decompositions)
+    }
+
+    /// Posterior mean at every lattice point (row-major), written into `out`.
+    pub fn mean_on_grid(&self, out: &mut [f64]) -> Result<(), GprError> {
+        let (nu, nv) = (self.au.n(), self.av.n());
+        if out.len() != nu * nv {
+            return Err(GprError::LengthMismatch {
+                what: "mean_on_grid output",
+                expected: nu * nv,
+                got: out.len(),
+            });
+        }
+        for i in 0..nu {
+            for j in 0..nv {
+                out[i * nv + j] = self.mean([self.au.pts[i], self.av.pts[j]]);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Solve L z = b in place (L packed lower).
+fn forward_solve(l: &[f64], b: &mut [f64]) {
+    for i in 0..b.len() {
+        let ri = row_start(i);
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[ri + k] * b[k];
+        }
+        b[i] = s / l[ri + i];
+    }
+}
+
+/// Solve Lᵀ x = b in place (L packed lower).
+fn back_solve(l: &[f64], b: &mut [f64]) {
+    for k in (0..b.len()).rev() {
+        let rk = row_start(k);
+        b[k] /= l[rk + k];
+        let bk = b[k];
+        for i in 0..k {
+            b[i] -= l[rk + i] * bk;
+        }
+    }
+}
+
+impl Posterior for LatticeGp {
+    fn mean(&self, x: [f64; 2]) -> f64 {
+        self.mean_and_grad_impl(x, false).0
+    }
+
+    fn mean_and_grad(&self, x: [f64; 2]) -> (f64, [f64; 2]) {
+        self.mean_and_grad_impl(x, true)
+    }
+
+    fn variance(&self, x: [f64; 2]) -> f64 {
+        let h = &self.hyper;
+        let (nu, nv) = (self.au.n(), self.av.n());
+        let n = nu * nv;
+        let me = self.ex.m();
+        with_buf(nu, |ku| {
+            with_buf(nv, |kv| {
+                self.au.project_kvec(x[0], h.length[0], false, ku);
+                self.av.project_kvec(x[1], h.length[1], false, kv);
+                let ss = h.signal_var;
+                let mut quad = 0.0;
+                for i in 0..nu {
+                    for j in 0..nv {
+                        let kt = ss * ku[i] * kv[j];
+                        quad += kt * kt / self.s[i * nv + j];
+                    }
+                }
+                if me > 0 {
+                    quad += with_buf(me, |q| {
+                        for k in 0..me {
+                            let w = &self.ex.wt[k * n..(k + 1) * n];
+                            let mut d = 0.0;
+                            for i in 0..nu {
+                                let mut r = 0.0;
+                                for j in 0..nv {
+                                    r += w[i * nv + j] * kv[j];
+                                }
+                                d += r * ku[i];
+                            }
+                            q[k] = kernel(h, x, self.ex.x[k]) - ss * d;
+                        }
+                        forward_solve(&self.ex.lc, q);
+                        q.iter().map(|v| v * v).sum::<f64>()
+                    });
+                }
+                (ss - quad).max(0.0)
+            })
+        })
+    }
+
+    fn lml(&self) -> f64 {
+        self.lml
+    }
+
+    fn lml_grad_log(&self) -> [f64; 4] {
+        self.grad_full()
+    }
+
+    fn hyper(&self) -> Hyper {
+        self.hyper
+    }
+
+    fn n_train(&self) -> usize {
+        self.au.n() * self.av.n() + self.ex.m()
+    }
+
+    fn offset(&self) -> f64 {
+        self.offset
+    }
+}
+
+impl LatticeGp {
+    #[inline]
+    fn mean_and_grad_impl(&self, x: [f64; 2], want_grad: bool) -> (f64, [f64; 2]) {
+        let h = &self.hyper;
+        let (nu, nv) = (self.au.n(), self.av.n());
+        let cu = -0.5 / (h.length[0] * h.length[0]);
+        let cv = -0.5 / (h.length[1] * h.length[1]);
+        let (mut m, mut gu, mut gv) = (0.0, 0.0, 0.0);
+        with_buf(2 * nv, |buf| {
+            let (kv, kvd) = buf.split_at_mut(nv);
+            for j in 0..nv {
+                let d = self.av.pts[j] - x[1];
+                kv[j] = (cv * d * d).exp();
+                kvd[j] = kv[j] * d;
+            }
+            for i in 0..nu {
+                let d = self.au.pts[i] - x[0];
+                let ku = (cu * d * d).exp();
+                let row = &self.a_nat[i * nv..(i + 1) * nv];
+                let mut r = 0.0;
+                let mut rd = 0.0;
+                if want_grad {
+                    for j in 0..nv {
+                        r += row[j] * kv[j];
+                        rd += row[j] * kvd[j];
+                    }
+                } else {
+                    for j in 0..nv {
+                        r += row[j] * kv[j];
+                    }
+                }
+                m += ku * r;
+                gu += ku * d * r;
+                gv += ku * rd;
+            }
+        });
+        let ss = h.signal_var;
+        m *= ss;
+        gu *= ss;
+        gv *= ss;
+        for (xk, ck) in self.ex.x.iter().zip(&self.ex.c) {
+            let ak = ck * kernel(h, x, *xk);
+            m += ak;
+            gu += ak * (xk[0] - x[0]);
+            gv += ak * (xk[1] - x[1]);
+        }
+        let inv_u = 1.0 / (h.length[0] * h.length[0]);
+        let inv_v = 1.0 / (h.length[1] * h.length[1]);
+        (m + self.offset, [gu * inv_u, gv * inv_v])
+    }
+
+    /// Apply G̃^p (∂K_L/∂θ_log,p in the eigen basis) to `x` (nu×nv) into `out`.
+    fn apply_dk(&self, p: usize, x: &[f64], out: &mut [f64]) {
+        let h = &self.hyper;
+        let (nu, nv) = (self.au.n(), self.av.n());
+        let (lu, lv) = (&self.au.lam, &self.av.lam);
+        match p {
+            0 => {
+                for i in 0..nu {
+                    for j in 0..nv {
+                        out[i * nv + j] = h.signal_var * lu[i] * lv[j] * x[i * nv + j];
+                    }
+                }
+            }
+            1 => {
+                matmul(nu, nu, nv, &self.au.dt, x, out);
+                for i in 0..nu {
+                    for j in 0..nv {
+                        out[i * nv + j] *= h.signal_var * lv[j];
+                    }
+                }
+            }
+            2 => {
+                matmul(nu, nv, nv, x, &self.av.dt, out);
+                for i in 0..nu {
+                    for j in 0..nv {
+                        out[i * nv + j] *= h.signal_var * lu[i];
+                    }
+                }
+            }
+            _ => {
+                for (o, v) in out.iter_mut().zip(x) {
+                    *o = h.noise_var * v;
+                }
+            }
+        }
+    }
+
+    /// Full lml gradient wrt θ_log including the extras (block-inverse formula, see module
+    /// docs). Allocates O(m·N + m²); not used by the optimiser.
+    fn grad_full(&self) -> [f64; 4] {
+        let h = &self.hyper;
+        let (nu, nv) = (self.au.n(), self.av.n());
+        let n = nu * nv;
+        let me = self.ex.m();
+        let ex = &self.ex;
+        // Sc⁻¹ (m×m) from its Cholesky factor.
+        let mut sinv = vec![0.0; me * me];
+        let mut col = vec![0.0; me];
+        for j in 0..me {
+            col.fill(0.0);
+            col[j] = 1.0;
+            forward_solve(&ex.lc, &mut col);
+            back_solve(&ex.lc, &mut col);
+            for i in 0..me {
+                sinv[i * me + j] = col[i];
+            }
+        }
+        // d̃B^p_l for all l (m × N) per parameter, computed on the fly.
+        let mut dbt = vec![0.0; me * n];
+        let mut gx = vec![0.0; n];
+        let mut ku = vec![0.0; nu];
+        let mut kv = vec![0.0; nv];
+        let mut out = [0.0; 4];
+        for (p, o) in out.iter_mut().enumerate() {
+            // d̃B columns.
+            for l in 0..me {
+                let xl = ex.x[l];
+                let dst = &mut dbt[l * n..(l + 1) * n];
+                match p {
+                    0 => dst.copy_from_slice(&ex.bt[l * n..(l + 1) * n]),
+                    3 => dst.fill(0.0),
+                    _ => {
+                        self.au.project_kvec(xl[0], h.length[0], p == 1, &mut ku);
+                        self.av.project_kvec(xl[1], h.length[1], p == 2, &mut kv);
+                        for i in 0..nu {
+                            for j in 0..nv {
+                                dst[i * nv + j] = h.signal_var * ku[i] * kv[j];
+                            }
+                        }
+                    }
+                }
+            }
+            let dc = |k: usize, l: usize| -> f64 {
+                let (a, b) = (ex.x[k], ex.x[l]);
+                let kf = kernel(h, a, b);
+                match p {
+                    0 => kf,
+                    1 => kf * (a[0] - b[0]).powi(2) / (h.length[0] * h.length[0]),
+                    2 => kf * (a[1] - b[1]).powi(2) / (h.length[1] * h.length[1]),
+                    _ => {
+                        if k == l {
+                            h.noise_var
+                        } else {
+                            0.0
+                        }
+                    }
+                }
+            };
+            // term1 = ãᵀ G̃ ã, tr1 = Σ diag(G̃)/S.
+            self.apply_dk(p, &self.at, &mut gx);
+            let mut term = dotv(&self.at, &gx);
+            let mut tr = 0.0;
+            for i in 0..nu {
+                for j in 0..nv {
+                    let diag = match p {
+                        0 => h.signal_var * self.au.lam[i] * self.av.lam[j],
+                        1 => h.signal_var * self.au.dt[i * nu + i] * self.av.lam[j],
+                        2 => h.signal_var * self.au.lam[i] * self.av.dt[j * nv + j],
+                        _ => h.noise_var,
+                    };
+                    tr += diag / self.s[i * nv + j];
+                }
+            }
+            if me > 0 {
+                // term2 = 2 Σ_l c_l ãᵀ d̃B_l; term3 = cᵀ dC c.
+                for l in 0..me {
+                    term += 2.0 * ex.c[l] * dotv(&self.at, &dbt[l * n..(l + 1) * n]);
+                    for k in 0..me {
+                        term += ex.c[k] * ex.c[l] * dc(k, l);
+                    }
+                }
+                // tr2 = Σ Sinv_kl w̃_kᵀ G̃ w̃_l; tr3 = −2 Σ Sinv_kl w̃_kᵀ d̃B_l; tr4 = Σ Sinv_kl dC_kl.
+                for l in 0..me {
+                    self.apply_dk(p, &ex.wt[l * n..(l + 1) * n], &mut gx);
+                    for k in 0..me {
+                        let wk = &ex.wt[k * n..(k + 1) * n];
+                        let s_kl = sinv[k * me + l];
+                        tr += s_kl
+                            * (dotv(wk, &gx) - 2.0 * dotv(wk, &dbt[l * n..(l + 1) * n])
+                                + dc(k, l));
+                    }
+                }
+            }
+            *o = 0.5 * (term - tr);
+        }
+        out
+    }
+}
+
+fn dotv(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
