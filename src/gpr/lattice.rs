@@ -11,7 +11,7 @@
 //! O(nu² + nv² + N) per point.
 
 use super::eigen::sym_eigen;
-use super::optim::{minimise_box, OptimOptions};
+use super::optim::{minimise_box_warm, LbfgsMemory, OptimOptions};
 use super::{
     check_point, kernel, mean_of, Bounds, FitReport, GprError, Hyper, MeanMode, Posterior, LN_2PI,
 };
@@ -342,6 +342,8 @@ pub struct LatticeGp {
     tmp: Vec<f64>,
     ex: Extras,
     lml: f64,
+    /// L-BFGS curvature pairs of the last optimisation (warm starts of [`LatticeGp::reoptimise`]).
+    curvature: LbfgsMemory<4>,
 }
 
 impl LatticeGp {
@@ -363,6 +365,7 @@ impl LatticeGp {
             tmp: Vec::new(),
             ex: Extras::default(),
             lml: f64::NAN,
+            curvature: LbfgsMemory::default(),
         }
     }
 
@@ -412,7 +415,8 @@ impl LatticeGp {
         start.validate()?;
         self.set_data(us, vs, y)?;
         let start = bounds.clamp(&start);
-        let res = minimise_box(
+        let mut curvature = self.curvature;
+        let res = minimise_box_warm(
             |t, g| {
                 let (f, gl) = self.eval_lattice(&Hyper::from_log(*t)).ok()?;
                 for i in 0..4 {
@@ -424,7 +428,9 @@ impl LatticeGp {
             lo,
             hi,
             opts,
+            &mut curvature,
         )?;
+        self.curvature = curvature;
         let hyper = Hyper::from_log(res.x);
         self.set_hyper(hyper)?;
         Ok(FitReport {
@@ -451,6 +457,9 @@ impl LatticeGp {
         }
         if y.iter().any(|v| !v.is_finite()) {
             return Err(GprError::NonFinite("training output"));
+        }
+        if (us.len(), vs.len()) != (self.au.n(), self.av.n()) {
+            self.curvature.clear();
         }
         self.au.set_points(us)?;
         self.av.set_points(vs)?;
@@ -704,6 +713,13 @@ impl LatticeGp {
         ex.x.push(x);
         ex.y.push(y);
         Ok(())
+    }
+
+    /// Forget the optimiser's curvature memory (the next [`LatticeGp::reoptimise`] then
+    /// starts like a cold start from its `start`). Kept automatically otherwise: it is what
+    /// makes warm-started refits take ~3–6 evaluations.
+    pub fn forget_curvature(&mut self) {
+        self.curvature.clear();
     }
 
     /// Remove all off-lattice points.

@@ -53,10 +53,11 @@ mod dense;
 pub mod eigen;
 mod lattice;
 pub mod optim;
+pub mod synth;
 
 pub use dense::DenseGp;
 pub use lattice::LatticeGp;
-pub use optim::{OptimOptions, OptimResult, StopReason};
+pub use optim::{LbfgsMemory, OptimOptions, OptimResult, StopReason};
 
 /// Errors of the GPR module. No function of this module panics on bad input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

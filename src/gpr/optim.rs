@@ -86,7 +86,9 @@ impl OptimOptions {
 pub enum StopReason {
     /// Projected gradient below `pgtol`.
     ProjectedGradient,
-    /// Relative decrease below `ftol`.
+    /// Relative decrease below `ftol`: either the last step decreased f by less than
+    /// `ftol·max(|f|,1)`, or the line search's first-order prediction `t·|gᵀd|` for every
+    /// step it could still take fell below that (no resolvable progress left).
     RelativeDecrease,
     /// `max_iter` reached.
     MaxIterations,
@@ -123,17 +125,76 @@ fn dot<const N: usize>(a: &[f64; N], b: &[f64; N]) -> f64 {
     s
 }
 
+/// L-BFGS curvature memory. Keeping it between related problems (the tracker's per-block
+/// refits, whose lml surfaces differ only slightly) lets a warm start take quasi-Newton
+/// steps from the first iteration instead of re-learning the scaling by steepest descent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LbfgsMemory<const N: usize> {
+    s: [[f64; N]; MAX_MEM],
+    y: [[f64; N]; MAX_MEM],
+    rho: [f64; MAX_MEM],
+    len: usize,
+    head: usize,
+    gamma: f64,
+}
+
+impl<const N: usize> Default for LbfgsMemory<N> {
+    fn default() -> Self {
+        LbfgsMemory {
+            s: [[0.0; N]; MAX_MEM],
+            y: [[0.0; N]; MAX_MEM],
+            rho: [0.0; MAX_MEM],
+            len: 0,
+            head: 0,
+            gamma: 1.0,
+        }
+    }
+}
+
+impl<const N: usize> LbfgsMemory<N> {
+    /// Forget all curvature pairs.
+    pub fn clear(&mut self) {
+        self.len = 0;
+        self.head = 0;
+        self.gamma = 1.0;
+    }
+    /// Number of stored pairs.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    /// No pairs stored.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
 /// Minimise `f` over the box `[lo, hi]` from `x0` (projected into the box).
 ///
 /// `f(x, grad)` returns the objective and writes its gradient, or `None` when the
 /// objective cannot be evaluated at `x` (treated as +∞ by the line search). Fails only if the
 /// start point cannot be evaluated or the bounds are invalid.
 pub fn minimise_box<const N: usize, F>(
+    f: F,
+    x0: [f64; N],
+    lo: [f64; N],
+    hi: [f64; N],
+    opts: &OptimOptions,
+) -> Result<OptimResult<N>, GprError>
+where
+    F: FnMut(&[f64; N], &mut [f64; N]) -> Option<f64>,
+{
+    let mut mem = LbfgsMemory::default();
+    minimise_box_warm(f, x0, lo, hi, opts, &mut mem)
+}
+
+/// [`minimise_box`] starting from (and updating) the curvature memory `memory`.
+pub fn minimise_box_warm<const N: usize, F>(
     mut f: F,
     x0: [f64; N],
     lo: [f64; N],
     hi: [f64; N],
     opts: &OptimOptions,
+    memory: &mut LbfgsMemory<N>,
 ) -> Result<OptimResult<N>, GprError>
 where
     F: FnMut(&[f64; N], &mut [f64; N]) -> Option<f64>,
@@ -152,12 +213,7 @@ where
         }
     };
     let mem = opts.memory.clamp(1, MAX_MEM);
-    let mut s_mem = [[0.0; N]; MAX_MEM];
-    let mut y_mem = [[0.0; N]; MAX_MEM];
-    let mut rho = [0.0; MAX_MEM];
-    let mut n_mem = 0usize; // number of stored pairs
-    let mut head = 0usize; // index of the next slot to write
-    let mut gamma = 1.0;
+    memory.len = memory.len.min(mem);
 
     let mut x = x0;
     proj(&mut x);
@@ -198,27 +254,28 @@ where
         let mut accepted = false;
         let mut tried_sd = false;
         let mut f_new = f64::NAN;
+        let mut tiny = false;
         while !accepted {
             let mut d = [0.0; N];
-            let mut steepest = n_mem == 0 || tried_sd;
+            let mut steepest = memory.len == 0 || tried_sd;
             if !steepest {
                 let mut r = qmask;
                 let mut a = [0.0; MAX_MEM];
-                for k in 0..n_mem {
-                    let slot = (head + MAX_MEM - 1 - k) % MAX_MEM;
-                    a[k] = rho[slot] * dot(&s_mem[slot], &r);
+                for k in 0..memory.len {
+                    let slot = (memory.head + MAX_MEM - 1 - k) % MAX_MEM;
+                    a[k] = memory.rho[slot] * dot(&memory.s[slot], &r);
                     for i in 0..N {
-                        r[i] -= a[k] * y_mem[slot][i];
+                        r[i] -= a[k] * memory.y[slot][i];
                     }
                 }
                 for ri in r.iter_mut() {
-                    *ri *= gamma;
+                    *ri *= memory.gamma;
                 }
-                for k in (0..n_mem).rev() {
-                    let slot = (head + MAX_MEM - 1 - k) % MAX_MEM;
-                    let b = rho[slot] * dot(&y_mem[slot], &r);
+                for k in (0..memory.len).rev() {
+                    let slot = (memory.head + MAX_MEM - 1 - k) % MAX_MEM;
+                    let b = memory.rho[slot] * dot(&memory.y[slot], &r);
                     for i in 0..N {
-                        r[i] += s_mem[slot][i] * (a[k] - b);
+                        r[i] += memory.s[slot][i] * (a[k] - b);
                     }
                 }
                 for i in 0..N {
@@ -242,8 +299,16 @@ where
             let dg = dot(&g, &d);
             // Backtracking Armijo along the projected path.
             let mut ls_ok = false;
+            let f_tol_abs = opts.ftol * fx.abs().max(1.0);
             for _ in 0..40 {
                 if evals >= opts.max_evals {
+                    break;
+                }
+                if t * dg.abs() <= f_tol_abs {
+                    // The first-order decrease at this step is below the relative-decrease
+                    // tolerance (and at the rounding level of f): the step cannot make the
+                    // progress the `ftol` test asks for.
+                    tiny = true;
                     break;
                 }
                 for i in 0..N {
@@ -282,17 +347,21 @@ where
             }
             if ls_ok {
                 accepted = true;
+            } else if tiny {
+                break;
             } else if !steepest {
                 // Memory misled us: clear it and retry with steepest descent.
-                n_mem = 0;
-                head = 0;
+                memory.len = 0;
+                memory.head = 0;
                 tried_sd = true;
             } else {
                 break;
             }
         }
         if !accepted {
-            break if evals >= opts.max_evals {
+            break if tiny {
+                StopReason::RelativeDecrease
+            } else if evals >= opts.max_evals {
                 StopReason::MaxEvaluations
             } else {
                 StopReason::LineSearchFailed
@@ -308,12 +377,12 @@ where
         let sy = dot(&s, &yv);
         let yy = dot(&yv, &yv);
         if sy > 1e-10 * yy && sy > 0.0 {
-            s_mem[head] = s;
-            y_mem[head] = yv;
-            rho[head] = 1.0 / sy;
-            head = (head + 1) % MAX_MEM;
-            n_mem = (n_mem + 1).min(mem);
-            gamma = sy / yy;
+            memory.s[memory.head] = s;
+            memory.y[memory.head] = yv;
+            memory.rho[memory.head] = 1.0 / sy;
+            memory.head = (memory.head + 1) % MAX_MEM;
+            memory.len = (memory.len + 1).min(mem);
+            memory.gamma = sy / yy;
         }
         let rel = (fx - f_new) / fx.abs().max(f_new.abs()).max(1.0);
         x = xt;
