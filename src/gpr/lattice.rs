@@ -323,6 +323,8 @@ pub struct LatticeGp {
     hyper: Hyper,
     mean_mode: MeanMode,
     offset: f64,
+    /// Offset of the lattice data alone (used by the optimiser's objective).
+    lat_offset: f64,
     au: Axis,
     av: Axis,
     /// Lattice observations, row-major nu × nv.
@@ -352,6 +354,7 @@ impl LatticeGp {
             hyper,
             mean_mode,
             offset: 0.0,
+            lat_offset: 0.0,
             au: Axis::new(),
             av: Axis::new(),
             y: Vec::new(),
@@ -482,6 +485,7 @@ impl LatticeGp {
             MeanMode::Zero => 0.0,
             MeanMode::SampleMean => mean_of(y),
         };
+        self.lat_offset = self.offset;
         self.lml = f64::NAN;
         Ok(())
     }
@@ -509,7 +513,7 @@ impl LatticeGp {
         self.prepare(h)?;
         let (nu, nv) = (self.au.n(), self.av.n());
         let (ss, sn) = (h.signal_var, h.noise_var);
-        let m = self.offset;
+        let m = self.lat_offset;
         let (lu, lv) = (&self.au.lam, &self.av.lam);
         let (ou, ov) = (&self.au.ones_t, &self.av.ones_t);
         let (du, dv) = (&self.au.dt, &self.av.dt);
@@ -722,6 +726,14 @@ impl LatticeGp {
         self.curvature.clear();
     }
 
+    /// Access to the lattice-only objective (lml and d lml/d θ_log at arbitrary
+    /// hyperparameters, with the same caches the optimiser uses), e.g. for another optimiser
+    /// or finite-difference checks. The model is restored to its fitted state when the
+    /// returned guard is dropped.
+    pub fn objective(&mut self) -> LatticeObjective<'_> {
+        LatticeObjective { gp: self }
+    }
+
     /// Remove all off-lattice points.
     pub fn clear_extras(&mut self) {
         self.ex.clear();
@@ -769,6 +781,27 @@ impl LatticeGp {
             }
         }
         Ok(())
+    }
+}
+
+/// Guard returned by [`LatticeGp::objective`].
+pub struct LatticeObjective<'a> {
+    gp: &'a mut LatticeGp,
+}
+
+impl LatticeObjective<'_> {
+    /// Lattice-only log marginal likelihood and its gradient wrt θ_log at `h`
+    /// (offset fixed by the lattice data as in [`LatticeGp::reoptimise`]).
+    pub fn eval(&mut self, h: &Hyper) -> Result<(f64, [f64; 4]), GprError> {
+        self.gp.eval_lattice(h)
+    }
+}
+
+impl Drop for LatticeObjective<'_> {
+    fn drop(&mut self) {
+        let h = self.gp.hyper;
+        // The model was valid at `h` before, so this cannot fail; keep the state if it did.
+        let _ = self.gp.set_hyper(h);
     }
 }
 

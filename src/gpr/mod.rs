@@ -49,6 +49,7 @@
 //! [`Posterior::mean_and_grad`], [`LatticeGp::reoptimise`] — reuse buffers) and return
 //! [`GprError`] instead of panicking on bad input.
 
+pub mod argmin_backend;
 mod dense;
 pub mod eigen;
 mod lattice;
@@ -56,7 +57,7 @@ pub mod optim;
 pub mod synth;
 
 pub use dense::DenseGp;
-pub use lattice::LatticeGp;
+pub use lattice::{LatticeGp, LatticeObjective};
 pub use optim::{LbfgsMemory, OptimOptions, OptimResult, StopReason};
 
 /// Errors of the GPR module. No function of this module panics on bad input.
