@@ -101,7 +101,8 @@ pub enum MeanMode {
 }
 
 /// Kernel hyperparameters in natural units.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Hyper {
     /// Signal variance σs².
     pub signal_var: f64,
@@ -167,7 +168,8 @@ impl Hyper {
 }
 
 /// Box bounds on the hyperparameters, in natural units (the optimiser works on their logs).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Bounds {
     pub signal_var: (f64, f64),
     pub length: [(f64, f64); 2],
