@@ -1,4 +1,32 @@
-//! `uavbeam` — ground-station binary.
-fn main() {
-    println!("uavbeam {}", env!("CARGO_PKG_VERSION"));
+//! `uavbeam` — the ground-station binary and its operator/experiment tools.
+//!
+//! Each subcommand's arguments live beside the code that runs it; this file
+//! only dispatches. Adding a subcommand is one variant and one match arm.
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "uavbeam", version, about = "Keep a mmWave beam locked on moving UAVs")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result: anyhow::Result<()> = match cli.command {};
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
 }
