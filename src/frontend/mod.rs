@@ -4,6 +4,7 @@
 //! front-end process (the bundled emulator, or hardware).
 use crate::array::Beam;
 
+pub mod emulator;
 pub mod sim;
 
 /// Magnitudes of a measured batch of beams, in request order.

@@ -44,7 +44,7 @@ impl SimFrontEnd {
         let b = self.block.as_ref()?;
         let g = self.upa.normalised_gain(beam, b.channel.u, b.channel.v);
         let ga = b.channel.uav_gain(b.u_a_hat);
-        let se = (1.0 + db_to_linear(self.snr_db) * (self.upa.len() * self.nu) as f64 * g * ga).log2();
+        let se = crate::metrics::spectral_efficiency(self.snr_db, self.upa.nx, self.upa.ny, self.nu, g, ga);
         Some((g, se))
     }
 }

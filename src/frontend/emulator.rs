@@ -1,0 +1,208 @@
+//! Front-end emulator core: computes pilot magnitudes from a vehicle's TRUE
+//! state, received as MAVLink SIM_STATE (SPEC §8 "Truth channel"), so any
+//! simulator — ours, a pymavlink script, an autopilot SITL — can drive it.
+//!
+//! Pure and synchronous: the caller passes SIM_STATE messages with their
+//! receive time, and measure/steer requests with the measurement time, all
+//! on the emulator's own clock (SIM_STATE carries no timestamp). Truth is
+//! interpolated between samples and extrapolated with its velocity for up to
+//! [`Emulator::max_extrapolation_s`]. The UAV precoder direction û_a comes
+//! from a NAMED_VALUE_FLOAT named `UA_HAT` on the truth channel when the
+//! simulator sends one (its EGI-based precoder); otherwise the precoder is
+//! taken as perfectly aligned.
+//!
+//! The ground station never uses this module's truth: only the pilots.
+use super::{FrontEndError, Measurement, SteerAck};
+use crate::array::{Beam, Upa};
+use crate::channel::{db_to_linear, LosChannel, PilotBlock};
+use crate::frames::{departure_cosine_enu, ArrayFrame, ArrayMount, Attitude};
+use crate::geodesy::{Geodetic, LocalFrame};
+use crate::metrics::spectral_efficiency;
+use mavlink::dialects::common::SIM_STATE_DATA;
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::collections::{HashMap, VecDeque};
+
+/// One truth sample on the emulator clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthSample {
+    pub t: f64,
+    pub pos_enu: Vector3<f64>,
+    pub vel_enu: Vector3<f64>,
+    pub attitude: Attitude,
+}
+
+/// Why a truth message was not used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TruthError {
+    #[error("SIM_STATE field {0} is not finite or out of range")]
+    BadField(&'static str),
+    #[error("SIM_STATE position lat/lon 0/0 (no fix)")]
+    NoPosition,
+    #[error("too many vehicles on the truth channel (cap {0})")]
+    TooManyVehicles(usize),
+}
+
+#[derive(Debug, Default)]
+struct VehicleTruth {
+    samples: VecDeque<TruthSample>,
+    ua_hat: Option<f64>,
+}
+
+/// The emulated front end for any number of vehicles (keyed by sysid).
+pub struct Emulator {
+    site: LocalFrame,
+    frame: ArrayFrame,
+    pub upa: Upa,
+    pub nu: usize,
+    pub snr_db: f64,
+    /// Truth older than this past the newest sample is not extrapolated.
+    pub max_extrapolation_s: f64,
+    rng: ChaCha8Rng,
+    vehicles: HashMap<u8, VehicleTruth>,
+    max_vehicles: usize,
+    /// Truth messages rejected, by reason.
+    pub rejected: u64,
+}
+
+const HISTORY: usize = 64;
+
+impl Emulator {
+    pub fn new(site: Geodetic, mount: ArrayMount, upa: Upa, nu: usize, snr_db: f64, seed: u64) -> Result<Self, String> {
+        let site = LocalFrame::new(site).map_err(|e| format!("site: {e}"))?;
+        Ok(Emulator {
+            site,
+            frame: mount.frame(),
+            upa,
+            nu,
+            snr_db,
+            max_extrapolation_s: 0.5,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            vehicles: HashMap::new(),
+            max_vehicles: 256,
+            rejected: 0,
+        })
+    }
+
+    /// A SIM_STATE from vehicle `sysid`, received at `t`.
+    pub fn on_sim_state(&mut self, sysid: u8, t: f64, s: &SIM_STATE_DATA) -> Result<(), TruthError> {
+        let r = self.decode(t, s).and_then(|sample| {
+            let n = self.vehicles.len();
+            let cap = self.max_vehicles;
+            let v = match self.vehicles.get_mut(&sysid) {
+                Some(v) => v,
+                None if n >= cap => return Err(TruthError::TooManyVehicles(cap)),
+                None => self.vehicles.entry(sysid).or_default(),
+            };
+            // Keep samples time-ordered; a late one replaces nothing.
+            if v.samples.back().is_some_and(|b| b.t > sample.t) {
+                return Ok(());
+            }
+            if v.samples.len() == HISTORY {
+                v.samples.pop_front();
+            }
+            v.samples.push_back(sample);
+            Ok(())
+        });
+        if r.is_err() {
+            self.rejected += 1;
+        }
+        r
+    }
+
+    /// The UAV's precoder direction (û_a) for vehicle `sysid`.
+    pub fn on_precoder(&mut self, sysid: u8, ua_hat: f64) {
+        if ua_hat.is_finite() && ua_hat.abs() <= 1.0 {
+            if let Some(v) = self.vehicles.get_mut(&sysid) {
+                v.ua_hat = Some(ua_hat);
+            }
+        } else {
+            self.rejected += 1;
+        }
+    }
+
+    fn decode(&self, t: f64, s: &SIM_STATE_DATA) -> Result<TruthSample, TruthError> {
+        let finite = |x: f32, name| if x.is_finite() { Ok(x as f64) } else { Err(TruthError::BadField(name)) };
+        let (roll, pitch, yaw) = (finite(s.roll, "roll")?, finite(s.pitch, "pitch")?, finite(s.yaw, "yaw")?);
+        let alt = finite(s.alt, "alt")?;
+        let (vn, ve, vd) = (finite(s.vn, "vn")?, finite(s.ve, "ve")?, finite(s.vd, "vd")?);
+        if s.lat_int == 0 && s.lon_int == 0 {
+            return Err(TruthError::NoPosition);
+        }
+        let g = Geodetic::new(s.lat_int as f64 * 1e-7, s.lon_int as f64 * 1e-7, alt).map_err(|_| TruthError::BadField("lat_int/lon_int/alt"))?;
+        let pos_enu = self.site.try_to_enu(&g).map_err(|_| TruthError::BadField("position"))?;
+        // NED velocity in the vehicle's local level frame, rotated to the site's ENU.
+        let vel_local_enu = Vector3::new(ve, vn, -vd);
+        let vel_enu = self.site.local_to_site_rotation(&pos_enu) * vel_local_enu;
+        Ok(TruthSample { t, pos_enu, vel_enu, attitude: Attitude::new(roll, pitch, yaw) })
+    }
+
+    /// The truth of vehicle `sysid` at time `t`.
+    pub fn truth_at(&self, sysid: u8, t: f64) -> Option<TruthSample> {
+        let s = &self.vehicles.get(&sysid)?.samples;
+        let last = s.back()?;
+        if t >= last.t {
+            if t - last.t > self.max_extrapolation_s {
+                return None;
+            }
+            return Some(TruthSample { t, pos_enu: last.pos_enu + last.vel_enu * (t - last.t), ..*last });
+        }
+        // Interpolate between the bracketing samples (or hold the oldest).
+        let i = s.iter().position(|x| x.t > t)?;
+        if i == 0 {
+            return Some(s[0]);
+        }
+        let (a, b) = (&s[i - 1], &s[i]);
+        let w = if b.t > a.t { (t - a.t) / (b.t - a.t) } else { 1.0 };
+        let lerp = |x: f64, y: f64| x + (y - x) * w;
+        let ang = |x: f64, y: f64| x + crate::frames::wrap_pi(y - x) * w;
+        Some(TruthSample {
+            t,
+            pos_enu: a.pos_enu.lerp(&b.pos_enu, w),
+            vel_enu: a.vel_enu.lerp(&b.vel_enu, w),
+            attitude: Attitude::new(lerp(a.attitude.roll, b.attitude.roll), lerp(a.attitude.pitch, b.attitude.pitch), ang(a.attitude.yaw, b.attitude.yaw)),
+        })
+    }
+
+    /// The true channel geometry (u, v, u_a) and the precoder û_a at `t`.
+    pub fn geometry(&self, sysid: u8, t: f64) -> Option<(f64, f64, f64, f64)> {
+        let truth = self.truth_at(sysid, t)?;
+        let (u, v) = self.frame.uv(&truth.pos_enu)?;
+        let u_a = departure_cosine_enu(&Vector3::zeros(), &truth.pos_enu, &truth.attitude)?;
+        let ua_hat = self.vehicles.get(&sysid).and_then(|v| v.ua_hat).unwrap_or(u_a);
+        Some((u, v, u_a, ua_hat))
+    }
+
+    fn block(&mut self, sysid: u8, t: f64) -> Result<PilotBlock, FrontEndError> {
+        let (u, v, u_a, ua_hat) = self
+            .geometry(sysid, t)
+            .ok_or_else(|| FrontEndError::Refused(format!("no current truth for vehicle {sysid}")))?;
+        let channel = LosChannel { upa: self.upa, nu: self.nu, u, v, u_a };
+        Ok(PilotBlock::new(channel, ua_hat, self.snr_db, &mut self.rng))
+    }
+
+    /// Measure beams for vehicle `sysid` at time `t`.
+    pub fn measure(&mut self, sysid: u8, t: f64, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
+        let block = self.block(sysid, t)?;
+        let magnitudes = block.measure(beams, &mut self.rng);
+        Ok(Measurement { t, magnitudes, noise_var: Some(1.0 / db_to_linear(self.snr_db)) })
+    }
+
+    /// Steer the data beam; acknowledged with the achieved gain and SE.
+    pub fn steer(&mut self, sysid: u8, t: f64, beam: &Beam) -> Result<SteerAck, FrontEndError> {
+        let (u, v, u_a, ua_hat) = self
+            .geometry(sysid, t)
+            .ok_or_else(|| FrontEndError::Refused(format!("no current truth for vehicle {sysid}")))?;
+        let g = self.upa.normalised_gain(beam, u, v);
+        let channel = LosChannel { upa: self.upa, nu: self.nu, u, v, u_a };
+        let ga = channel.uav_gain(ua_hat);
+        let se = spectral_efficiency(self.snr_db, self.upa.nx, self.upa.ny, self.nu, g, ga);
+        Ok(SteerAck { t, gain_achieved: Some(g), se_achieved: Some(se) })
+    }
+
+    /// Vehicles with truth.
+    pub fn vehicles(&self) -> impl Iterator<Item = u8> + '_ {
+        self.vehicles.keys().copied()
+    }
+}
