@@ -15,3 +15,5 @@ pub mod metrics;
 pub mod motion;
 pub mod sensors;
 pub mod testdata;
+pub mod link;
+pub mod tlog;
