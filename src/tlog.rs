@@ -286,6 +286,11 @@ impl<R: Read> TlogReader<R> {
     /// end). Returns the number of bytes skipped.
     fn resync(&mut self) -> io::Result<u64> {
         self.stats.resyncs += 1;
+        self.seek_next_record()
+    }
+
+    /// [`Self::resync`] without counting a resync.
+    fn seek_next_record(&mut self) -> io::Result<u64> {
         let mut skipped = 0u64;
         self.pos += 1;
         skipped += 1;
@@ -361,12 +366,13 @@ impl<R: Read> TlogReader<R> {
                     // Possibly a record torn by the end of the file; anything
                     // valid after it (a corrupted length byte) is still found.
                     let before = self.avail().len() as u64;
-                    let resynced = self.resync()?;
+                    let skipped = self.seek_next_record()?;
                     if self.avail().is_empty() {
                         self.stats.truncated_tail_bytes += before;
                     } else {
+                        self.stats.resyncs += 1;
                         self.stats.corrupt_frames += 1;
-                        self.stats.skipped_bytes += resynced;
+                        self.stats.skipped_bytes += skipped;
                     }
                 }
                 Check::Invalid(err) => {
