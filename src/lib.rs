@@ -17,3 +17,4 @@ pub mod sensors;
 pub mod testdata;
 pub mod link;
 pub mod tlog;
+pub mod config;
