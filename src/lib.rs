@@ -18,3 +18,4 @@ pub mod testdata;
 pub mod link;
 pub mod tlog;
 pub mod config;
+pub mod publish;

@@ -1,0 +1,455 @@
+//! Beam-steering command publisher: one JSON line per vehicle per pilot
+//! block, plus a status line per second, to UDP subscribers and optionally
+//! stdout. The schema is documented in `docs/beam-command.md`.
+//!
+//! Every line is a JSON object with a `"type"` (`"beam"` | `"status"`) and a
+//! `"schema"` version. Over UDP, one line per datagram (newline-terminated).
+//! Sends never block the control loop: a full socket buffer drops the line
+//! and counts it.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::io::{self, Write};
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use crate::link::{LinkCounters, RejectReason, VehicleStatus};
+
+/// Version of the line schema; bumped on any incompatible change.
+pub const SCHEMA_VERSION: u32 = 1;
+/// Largest line we send in one datagram.
+pub const MAX_DATAGRAM: usize = 65_000;
+
+/// One beam-steering command (per vehicle, per block).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BeamCommand {
+    pub schema: u32,
+    /// Block time, µs since the Unix epoch.
+    pub t_us: u64,
+    pub sysid: u8,
+    pub compid: u8,
+    /// Pilot-block index.
+    pub k: u64,
+    /// Scheme name (config names, e.g. "gpr-hybrid").
+    pub scheme: String,
+    /// Steered spatial frequencies in the array frame.
+    pub u: f64,
+    pub v: f64,
+    /// The same direction as azimuth (degrees, from the array x-axis towards
+    /// y) and elevation (degrees above the array plane).
+    pub az_deg: f64,
+    pub el_deg: f64,
+    /// Phase code of every element, `0..2^phase_bits`, element order
+    /// n = ix·ny + iy.
+    pub phase_codes: Vec<u16>,
+    /// Pilot measurements spent in this block.
+    pub pilots: u32,
+    /// Estimator iterations in this block.
+    pub iterations: u32,
+    /// Predicted normalised beamforming gain (0..1) and spectral efficiency (bit/s/Hz).
+    pub gain_pred: Option<f64>,
+    pub se_pred: Option<f64>,
+    /// Age of the newest GPS fix used, ms.
+    pub gps_age_ms: Option<f64>,
+    /// Estimated vehicle position, ENU metres from the site.
+    pub enu_m: [f64; 3],
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    /// m above mean sea level.
+    pub alt_m: f64,
+    /// Reported by a (simulated) front end after steering, when available.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gain_achieved: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub se_achieved: Option<f64>,
+}
+
+/// Per-second rates over the last status period.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Rates {
+    pub datagrams_per_s: f64,
+    pub frames_per_s: f64,
+    pub position_per_s: f64,
+    pub attitude_per_s: f64,
+    pub rejected_per_s: f64,
+    pub blocks_per_s: f64,
+    pub beams_per_s: f64,
+}
+
+/// Link state of one vehicle in a status line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleLine {
+    pub sysid: u8,
+    pub compid: u8,
+    pub addr: String,
+    /// "up" | "lost".
+    pub link: String,
+    pub silent_ms: u64,
+    pub streams_confirmed: u32,
+}
+
+/// Periodic status line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StatusLine {
+    pub schema: u32,
+    pub t_us: u64,
+    pub uptime_s: f64,
+    pub rates: Rates,
+    /// Cumulative rejections per reason (every reason present).
+    pub rejections: BTreeMap<String, u64>,
+    /// Cumulative pilot blocks that missed their deadline.
+    pub deadline_misses: u64,
+    pub vehicles: Vec<VehicleLine>,
+    /// Cumulative lines that could not be published.
+    pub publish_errors: u64,
+}
+
+/// A published line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum Line {
+    Beam(BeamCommand),
+    Status(StatusLine),
+}
+
+impl Line {
+    /// Parse one line (for subscribers and tests).
+    pub fn parse(s: &str) -> serde_json::Result<Self> {
+        serde_json::from_str(s.trim_end())
+    }
+}
+
+/// Cumulative totals the status line computes rates from.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Totals {
+    pub datagrams: u64,
+    pub frames: u64,
+    pub position: u64,
+    pub attitude: u64,
+    pub rejected: u64,
+    pub blocks: u64,
+    pub beams: u64,
+}
+
+impl Totals {
+    pub fn from_link(c: &LinkCounters, blocks: u64, beams: u64) -> Self {
+        Self {
+            datagrams: c.datagrams,
+            frames: c.frames,
+            position: c.position_accepted,
+            attitude: c.attitude_accepted,
+            rejected: c.rejected_total(),
+            blocks,
+            beams,
+        }
+    }
+}
+
+/// Builds status lines, turning cumulative totals into rates.
+#[derive(Debug, Clone, Default)]
+pub struct StatusBuilder {
+    last: Option<(Duration, Totals)>,
+}
+
+impl StatusBuilder {
+    /// `now`: monotonic time; `t_us`: wall clock for the line.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(
+        &mut self,
+        now: Duration,
+        t_us: u64,
+        uptime: Duration,
+        link: &LinkCounters,
+        vehicles: &[VehicleStatus],
+        totals: Totals,
+        deadline_misses: u64,
+        publish_errors: u64,
+    ) -> StatusLine {
+        let rates = match self.last {
+            Some((t, prev)) if now > t => {
+                let dt = (now - t).as_secs_f64();
+                let r = |a: u64, b: u64| a.saturating_sub(b) as f64 / dt;
+                Rates {
+                    datagrams_per_s: r(totals.datagrams, prev.datagrams),
+                    frames_per_s: r(totals.frames, prev.frames),
+                    position_per_s: r(totals.position, prev.position),
+                    attitude_per_s: r(totals.attitude, prev.attitude),
+                    rejected_per_s: r(totals.rejected, prev.rejected),
+                    blocks_per_s: r(totals.blocks, prev.blocks),
+                    beams_per_s: r(totals.beams, prev.beams),
+                }
+            }
+            _ => Rates::default(),
+        };
+        self.last = Some((now, totals));
+        StatusLine {
+            schema: SCHEMA_VERSION,
+            t_us,
+            uptime_s: uptime.as_secs_f64(),
+            rates,
+            rejections: RejectReason::ALL
+                .iter()
+                .map(|r| (r.as_str().to_string(), link.rejected_for(*r)))
+                .collect(),
+            deadline_misses,
+            vehicles: vehicles
+                .iter()
+                .map(|v| VehicleLine {
+                    sysid: v.sysid,
+                    compid: v.compid,
+                    addr: v.addr.clone(),
+                    link: v.link.to_string(),
+                    silent_ms: v.silent_ms,
+                    streams_confirmed: v.streams_confirmed,
+                })
+                .collect(),
+            publish_errors,
+        }
+    }
+}
+
+// --------------------------------------------------------------- sinks --
+
+/// Somewhere lines go.
+pub trait Sink: Send {
+    /// Send one newline-terminated line.
+    fn send_line(&mut self, line: &str) -> io::Result<()>;
+    fn describe(&self) -> String;
+}
+
+/// One UDP subscriber (non-blocking socket; one datagram per line).
+#[derive(Debug)]
+pub struct UdpSink {
+    socket: UdpSocket,
+    target: SocketAddr,
+}
+
+impl UdpSink {
+    pub fn new(target: SocketAddr) -> io::Result<Self> {
+        let bind: SocketAddr = if target.is_ipv4() {
+            ([0, 0, 0, 0], 0).into()
+        } else {
+            (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+        };
+        let socket = UdpSocket::bind(bind)?;
+        socket.set_nonblocking(true)?;
+        Ok(Self { socket, target })
+    }
+}
+
+impl Sink for UdpSink {
+    fn send_line(&mut self, line: &str) -> io::Result<()> {
+        if line.len() > MAX_DATAGRAM {
+            return Err(io::Error::new(io::ErrorKind::InvalidInput, "line too long for one datagram"));
+        }
+        self.socket.send_to(line.as_bytes(), self.target).map(|_| ())
+    }
+    fn describe(&self) -> String {
+        format!("udp:{}", self.target)
+    }
+}
+
+/// Standard output.
+#[derive(Debug, Default)]
+pub struct StdoutSink;
+
+impl Sink for StdoutSink {
+    fn send_line(&mut self, line: &str) -> io::Result<()> {
+        let mut out = io::stdout().lock();
+        out.write_all(line.as_bytes())?;
+        out.flush()
+    }
+    fn describe(&self) -> String {
+        "stdout".into()
+    }
+}
+
+/// In-memory sink (tests, embedding).
+#[derive(Debug, Clone, Default)]
+pub struct MemorySink(pub Arc<Mutex<Vec<String>>>);
+
+impl Sink for MemorySink {
+    fn send_line(&mut self, line: &str) -> io::Result<()> {
+        self.0
+            .lock()
+            .map_err(|_| io::Error::other("memory sink poisoned"))?
+            .push(line.to_string());
+        Ok(())
+    }
+    fn describe(&self) -> String {
+        "memory".into()
+    }
+}
+
+/// Fans lines out to every sink.
+#[derive(Default)]
+pub struct Publisher {
+    sinks: Vec<Box<dyn Sink>>,
+    lines: u64,
+    errors: u64,
+    buf: String,
+}
+
+impl std::fmt::Debug for Publisher {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let sinks: Vec<String> = self.sinks.iter().map(|s| s.describe()).collect();
+        f.debug_struct("Publisher")
+            .field("sinks", &sinks)
+            .field("lines", &self.lines)
+            .field("errors", &self.errors)
+            .finish()
+    }
+}
+
+impl Publisher {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Sinks for the `[publish]` section (targets resolved now).
+    pub fn from_config(cfg: &crate::config::PublishConfig) -> io::Result<Self> {
+        let mut p = Self::new();
+        for t in &cfg.targets {
+            let addr = t.resolve()?;
+            p.add(Box::new(UdpSink::new(addr)?));
+        }
+        if cfg.stdout {
+            p.add(Box::new(StdoutSink));
+        }
+        Ok(p)
+    }
+
+    pub fn add(&mut self, sink: Box<dyn Sink>) {
+        self.sinks.push(sink);
+    }
+
+    /// Serialise once, send to every sink; returns the sinks that took it.
+    pub fn publish(&mut self, line: &Line) -> usize {
+        self.buf.clear();
+        match serde_json::to_string(line) {
+            Ok(s) => self.buf.push_str(&s),
+            Err(e) => {
+                self.errors += 1;
+                tracing::error!(error = %e, "cannot serialise published line");
+                return 0;
+            }
+        }
+        self.buf.push('\n');
+        let mut ok = 0;
+        for sink in &mut self.sinks {
+            match sink.send_line(&self.buf) {
+                Ok(()) => ok += 1,
+                Err(e) => {
+                    self.errors += 1;
+                    tracing::debug!(sink = %sink.describe(), error = %e, "publish failed");
+                }
+            }
+        }
+        self.lines += 1;
+        ok
+    }
+
+    pub fn beam(&mut self, cmd: BeamCommand) -> usize {
+        self.publish(&Line::Beam(cmd))
+    }
+
+    pub fn status(&mut self, status: StatusLine) -> usize {
+        self.publish(&Line::Status(status))
+    }
+
+    /// Lines published (to any number of sinks).
+    pub fn lines(&self) -> u64 {
+        self.lines
+    }
+
+    /// Failed sends (per sink).
+    pub fn errors(&self) -> u64 {
+        self.errors
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn sample() -> BeamCommand {
+        BeamCommand {
+            schema: SCHEMA_VERSION,
+            t_us: 1_700_000_000_123_456,
+            sysid: 1,
+            compid: 1,
+            k: 42,
+            scheme: "gpr-hybrid".into(),
+            u: 0.1504,
+            v: 0.0868,
+            az_deg: 30.0,
+            el_deg: 80.0,
+            phase_codes: (0..64).map(|i| (i * 5 % 64) as u16).collect(),
+            pilots: 292,
+            iterations: 3,
+            gain_pred: Some(0.97),
+            se_pred: Some(11.2),
+            gps_age_ms: Some(20.0),
+            enu_m: [10.0, 20.0, 175.0],
+            lat_deg: -35.36,
+            lon_deg: 149.16,
+            alt_m: 784.0,
+            gain_achieved: None,
+            se_achieved: None,
+        }
+    }
+
+    #[test]
+    fn beam_line_has_type_schema_and_round_trips() {
+        let line = Line::Beam(sample());
+        let s = serde_json::to_string(&line).expect("json");
+        assert!(s.starts_with("{\"type\":\"beam\",\"schema\":1,"), "{s}");
+        assert!(!s.contains("gain_achieved"), "absent optional fields are omitted");
+        assert_eq!(Line::parse(&s).expect("parse"), line);
+        let mut with = sample();
+        with.gain_achieved = Some(0.95);
+        with.gain_pred = None;
+        let s = serde_json::to_string(&Line::Beam(with.clone())).expect("json");
+        assert!(s.contains("\"gain_achieved\":0.95") && s.contains("\"gain_pred\":null"));
+        assert_eq!(Line::parse(&s).expect("parse"), Line::Beam(with));
+    }
+
+    #[test]
+    fn status_rates_and_rejections() {
+        let mut b = StatusBuilder::default();
+        let mut c = LinkCounters::new();
+        let s0 = b.build(Duration::ZERO, 1, Duration::ZERO, &c, &[], Totals::from_link(&c, 0, 0), 0, 0);
+        assert_eq!(s0.rates, Rates::default());
+        c.frames = 500;
+        c.reject(RejectReason::BadCrc);
+        c.reject(RejectReason::BadCrc);
+        let s1 = b.build(Duration::from_secs(2), 2, Duration::from_secs(2), &c, &[], Totals::from_link(&c, 200, 200), 3, 0);
+        assert_eq!(s1.rates.frames_per_s, 250.0);
+        assert_eq!(s1.rates.blocks_per_s, 100.0);
+        assert_eq!(s1.rates.rejected_per_s, 1.0);
+        assert_eq!(s1.rejections["bad_crc"], 2);
+        assert_eq!(s1.rejections.len(), RejectReason::ALL.len());
+        let text = serde_json::to_string(&Line::Status(s1.clone())).expect("json");
+        assert!(text.starts_with("{\"type\":\"status\",\"schema\":1,"));
+        assert_eq!(Line::parse(&text).expect("parse"), Line::Status(s1));
+    }
+
+    #[test]
+    fn publisher_fans_out_over_udp_and_memory() {
+        let rx = UdpSocket::bind("127.0.0.1:0").expect("bind");
+        rx.set_read_timeout(Some(Duration::from_secs(2))).expect("timeout");
+        let mem = MemorySink::default();
+        let mut p = Publisher::new();
+        p.add(Box::new(UdpSink::new(rx.local_addr().expect("addr")).expect("sink")));
+        p.add(Box::new(mem.clone()));
+        assert_eq!(p.beam(sample()), 2);
+        let mut buf = [0u8; 65_536];
+        let n = rx.recv(&mut buf).expect("datagram");
+        let text = std::str::from_utf8(&buf[..n]).expect("utf8");
+        assert!(text.ends_with('\n') && text.matches('\n').count() == 1);
+        assert_eq!(Line::parse(text).expect("parse"), Line::Beam(sample()));
+        assert_eq!(mem.0.lock().expect("lock")[0], text);
+        assert_eq!((p.lines(), p.errors()), (1, 0));
+    }
+}
