@@ -19,3 +19,4 @@ pub mod link;
 pub mod tlog;
 pub mod config;
 pub mod publish;
+pub mod frontend;
