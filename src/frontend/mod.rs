@@ -5,6 +5,7 @@
 use crate::array::Beam;
 
 pub mod emulator;
+pub mod protocol;
 pub mod sim;
 
 /// Magnitudes of a measured batch of beams, in request order.
