@@ -21,6 +21,7 @@ pub mod link;
 pub mod ml_fit;
 pub mod publish;
 pub mod scenario;
+pub mod service;
 pub mod schemes;
 pub mod tlog;
 pub mod tracker;

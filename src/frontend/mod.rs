@@ -5,6 +5,7 @@
 use crate::array::Beam;
 
 pub mod emulator;
+pub mod udp;
 pub mod protocol;
 pub mod sim;
 

@@ -1,0 +1,384 @@
+//! `uavbeam gs`: the ground-station service — MAVLink in, beam steering
+//! commands out, every pilot period, for any number of vehicles.
+//!
+//! [`run`] takes its sockets and a shutdown future (the mini-redis shape), so
+//! tests drive it on ephemeral loopback ports and the binary on SIGINT/SIGTERM.
+//! Inside: the link task (owns the MAVLink socket, records the tlog) emits
+//! typed events; the router maps vehicle clocks to the service clock,
+//! converts telemetry to the site's ENU frame and hands it to the worker
+//! owning the vehicle; workers run the tracker every T_p against the
+//! vehicle's front end; their reports become beam commands and, once per
+//! status period, a status line.
+use crate::frontend::emulator::Emulator;
+use crate::frontend::udp::UdpFrontEnd;
+use crate::frontend::FrontEnd;
+use crate::frames::az_el_deg;
+use crate::geodesy::{ned_to_enu, Geodetic, LocalFrame};
+use crate::link::task::{self as link_task, LinkTaskOptions};
+use crate::link::{LinkConfig, LinkEvent, TelemetryData, VehicleKey};
+use crate::metrics::ErrorStats;
+use crate::publish::{BeamCommand, Publisher, StatusBuilder, Totals, SCHEMA_VERSION};
+use crate::tlog::unix_time_us;
+use crate::tracker::{PositionFix, TrackerParams};
+use anyhow::Context;
+use nalgebra::Vector3;
+use serde::Serialize;
+use std::collections::{BTreeMap, HashMap};
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::net::UdpSocket;
+
+pub mod clock;
+pub mod sim_frontend;
+pub mod worker;
+
+use clock::VehicleClock;
+use worker::{FrontEndFactory, WorkerConfig, WorkerMsg, WorkerReport};
+
+/// Which front end drives the array.
+#[derive(Debug, Clone)]
+pub enum FrontEndSpec {
+    /// The emulator in process, fed by SIM_STATE on the `truth` socket.
+    Sim { snr_db: f64, seed: u64 },
+    /// A front-end process at `addr`.
+    Udp { addr: SocketAddr, timeout: Duration },
+}
+
+/// Everything the service needs, validated (built from `config::Config`).
+#[derive(Debug, Clone)]
+pub struct ServiceOptions {
+    pub site: Geodetic,
+    pub tracker: TrackerParams,
+    pub scheme: String,
+    pub pilot_period: Duration,
+    pub link: LinkConfig,
+    pub tlog: Option<PathBuf>,
+    pub frontend: FrontEndSpec,
+    pub publish_targets: Vec<SocketAddr>,
+    pub stdout: bool,
+    pub status_period: Duration,
+    /// Tracker worker threads (default: the machine's cores).
+    pub workers: usize,
+}
+
+/// The sockets the service runs on (bound by the caller, so tests can use
+/// port 0 and read the ports back).
+pub struct Sockets {
+    pub mavlink: UdpSocket,
+    /// Truth channel for `FrontEndSpec::Sim`.
+    pub truth: Option<UdpSocket>,
+}
+
+/// Per-vehicle results, for the operator summary at the end.
+#[derive(Debug, Clone, Serialize)]
+pub struct VehicleSummary {
+    pub sysid: u8,
+    pub compid: u8,
+    pub scheme: String,
+    pub blocks: u64,
+    pub gain_mean: f64,
+    pub gain_p5: f64,
+    pub se_mean: f64,
+    pub pilots_mean: f64,
+    pub iterations_mean: f64,
+    pub compute_us_median: f64,
+    pub compute_us_p99: f64,
+    pub deadline_misses: u64,
+    pub blocks_skipped: u64,
+    pub msgs_in: u64,
+    pub msgs_rejected: u64,
+}
+
+/// What a run ends with.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub uptime_s: f64,
+    pub vehicles: Vec<VehicleSummary>,
+    pub deadline_misses: u64,
+    pub frames_in: u64,
+    pub frames_rejected: u64,
+    pub tlog_frames: u64,
+    pub lines_published: u64,
+}
+
+#[derive(Default)]
+struct VehicleStats {
+    scheme: String,
+    gain: ErrorStats,
+    se: ErrorStats,
+    pilots: ErrorStats,
+    iterations: ErrorStats,
+    compute_us: ErrorStats,
+    blocks: u64,
+    misses: u64,
+    skipped: u64,
+    msgs_in: u64,
+    rejected: u64,
+}
+
+impl VehicleStats {
+    fn new() -> Self {
+        VehicleStats { gain: ErrorStats::with_samples(4096), compute_us: ErrorStats::with_samples(4096), ..Default::default() }
+    }
+}
+
+/// Run the ground station until `shutdown` completes.
+pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<Output = ()>) -> anyhow::Result<Summary> {
+    let epoch = Instant::now();
+    let epoch_unix_us = unix_time_us();
+    let site = LocalFrame::new(opts.site).map_err(|e| anyhow::anyhow!("site: {e}"))?;
+
+    // Front ends, one per vehicle, made on first contact.
+    let mut truth_task = None;
+    let factory: FrontEndFactory = match opts.frontend.clone() {
+        FrontEndSpec::Sim { snr_db, seed } => {
+            let p = &opts.tracker;
+            let emu = Emulator::new(opts.site, p.mount, p.upa, p.nu, snr_db, seed).map_err(|e| anyhow::anyhow!(e))?;
+            let emu = Arc::new(Mutex::new(emu));
+            let truth = sockets.truth.context("the sim front end needs a truth socket")?;
+            tracing::info!(addr = ?truth.local_addr().ok(), "in-process front-end emulator: truth channel listening");
+            truth_task = Some(tokio::spawn(sim_frontend::truth_listener(truth, emu.clone(), epoch)));
+            Arc::new(move |key: VehicleKey| {
+                Ok(Box::new(sim_frontend::EmulatorFrontEnd { emu: emu.clone(), sysid: key.sysid, epoch }) as Box<dyn FrontEnd + Send>)
+            })
+        }
+        FrontEndSpec::Udp { addr, timeout } => Arc::new(move |key: VehicleKey| {
+            let fe = UdpFrontEnd::connect(addr, key, timeout, epoch, epoch_unix_us).with_context(|| format!("front end {addr}"))?;
+            Ok(Box::new(fe) as Box<dyn FrontEnd + Send>)
+        }),
+    };
+
+    let link_opts = LinkTaskOptions { tlog: opts.tlog.clone(), ..LinkTaskOptions::default() };
+    let (link, mut events) = link_task::spawn_on(sockets.mavlink, opts.link.clone(), link_opts)?;
+
+    let (report_tx, mut reports) = tokio::sync::mpsc::unbounded_channel();
+    let n_workers = opts.workers.max(1);
+    let mut workers = Vec::with_capacity(n_workers);
+    for i in 0..n_workers {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let cfg = WorkerConfig {
+            tracker: opts.tracker.clone(),
+            scheme: opts.scheme.clone(),
+            pilot_period: opts.pilot_period,
+            epoch,
+            factory: factory.clone(),
+        };
+        let out = report_tx.clone();
+        let join = std::thread::Builder::new()
+            .name(format!("tracker-{i}"))
+            .spawn(move || worker::run(cfg, rx, out))
+            .context("cannot start a tracker worker thread")?;
+        workers.push((tx, join));
+    }
+    drop(report_tx);
+
+    let mut publisher = Publisher::new();
+    for t in &opts.publish_targets {
+        publisher.add(Box::new(crate::publish::UdpSink::new(*t).with_context(|| format!("publish target {t}"))?));
+    }
+    if opts.stdout {
+        publisher.add(Box::new(crate::publish::StdoutSink));
+    }
+
+    let mut clocks: HashMap<VehicleKey, VehicleClock> = HashMap::new();
+    let mut stats: BTreeMap<VehicleKey, VehicleStats> = BTreeMap::new();
+    let mut status = StatusBuilder::default();
+    let mut status_timer = tokio::time::interval(opts.status_period);
+    status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let (mut blocks_total, mut beams_total, mut misses_total) = (0u64, 0u64, 0u64);
+    let route = |key: &VehicleKey| (key.sysid as usize * 256 + key.compid as usize) % n_workers;
+
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            ev = events.recv() => {
+                let Some(ev) = ev else { tracing::error!("link task ended"); break };
+                let rx = epoch.elapsed().as_secs_f64();
+                let msg = match ev {
+                    LinkEvent::Telemetry { vehicle, data, .. } => {
+                        stats.entry(vehicle).or_insert_with(VehicleStats::new).msgs_in += 1;
+                        let t = clocks.entry(vehicle).or_default().map(data.time_boot_ms(), rx);
+                        match data {
+                            TelemetryData::Position(p) => match position_fix(&site, &p, t) {
+                                Some(fix) => Some(WorkerMsg::Fix(vehicle, fix)),
+                                None => {
+                                    stats.entry(vehicle).or_insert_with(VehicleStats::new).rejected += 1;
+                                    None
+                                }
+                            },
+                            TelemetryData::Attitude(a) => Some(WorkerMsg::Attitude(vehicle, t, [a.roll_rad, a.pitch_rad, a.yaw_rad])),
+                        }
+                    }
+                    LinkEvent::VehicleNew { vehicle, addr } => {
+                        tracing::info!(%vehicle, %addr, "new vehicle");
+                        None
+                    }
+                    LinkEvent::VehicleRebooted { vehicle } => {
+                        tracing::warn!(%vehicle, "vehicle rebooted: new time base, track kept");
+                        clocks.entry(vehicle).or_default().reset();
+                        Some(WorkerMsg::Rebooted(vehicle))
+                    }
+                    LinkEvent::LinkLost { vehicle, silent_for } => {
+                        tracing::warn!(%vehicle, silent_ms = silent_for.as_millis() as u64, "telemetry link lost: track coasting, search widened");
+                        Some(WorkerMsg::LinkLost(vehicle))
+                    }
+                    LinkEvent::LinkRestored { vehicle, silent_for } => {
+                        tracing::info!(%vehicle, silent_ms = silent_for.as_millis() as u64, "telemetry link restored");
+                        Some(WorkerMsg::LinkRestored(vehicle))
+                    }
+                    LinkEvent::VehicleEvicted { vehicle } => {
+                        clocks.remove(&vehicle);
+                        Some(WorkerMsg::Evicted(vehicle))
+                    }
+                    LinkEvent::Rejected { vehicle: Some(v), .. } => {
+                        stats.entry(v).or_insert_with(VehicleStats::new).rejected += 1;
+                        None
+                    }
+                    _ => None,
+                };
+                if let Some(msg) = msg {
+                    let key = match &msg {
+                        WorkerMsg::Fix(k, _) | WorkerMsg::Attitude(k, _, _) | WorkerMsg::Rebooted(k)
+                        | WorkerMsg::LinkLost(k) | WorkerMsg::LinkRestored(k) | WorkerMsg::Evicted(k) => *k,
+                    };
+                    if workers[route(&key)].0.send(msg).is_err() {
+                        anyhow::bail!("tracker worker {} stopped", route(&key));
+                    }
+                }
+            }
+            rep = reports.recv() => {
+                let Some(rep) = rep else { break };
+                match rep {
+                    WorkerReport::Block { key, report, compute, missed } => {
+                        blocks_total += 1;
+                        beams_total += report.pilots as u64;
+                        let s = stats.entry(key).or_insert_with(VehicleStats::new);
+                        s.scheme = report.scheme.to_string();
+                        s.blocks += 1;
+                        if missed {
+                            s.misses += 1;
+                            misses_total += 1;
+                        }
+                        s.pilots.push(report.pilots as f64);
+                        s.iterations.push(report.iterations as f64);
+                        s.compute_us.push(compute.as_secs_f64() * 1e6);
+                        if let Some(ack) = report.ack {
+                            if let Some(g) = ack.gain_achieved { s.gain.push(g); }
+                            if let Some(se) = ack.se_achieved { s.se.push(se); }
+                        }
+                        let cmd = beam_command(&site, key, &report, epoch_unix_us);
+                        publisher.beam(cmd);
+                    }
+                    WorkerReport::Missed { key, slots } => {
+                        stats.entry(key).or_insert_with(VehicleStats::new).misses += slots;
+                        misses_total += slots;
+                    }
+                    WorkerReport::Skipped { key, reason } => {
+                        tracing::debug!(%key, %reason, "block skipped");
+                        stats.entry(key).or_insert_with(VehicleStats::new).skipped += 1;
+                    }
+                    WorkerReport::FrontEndUnavailable { key, reason } => {
+                        tracing::error!(%key, %reason, "no front end for vehicle");
+                    }
+                }
+            }
+            _ = status_timer.tick() => {
+                let snap = link.snapshot();
+                let now = epoch.elapsed();
+                let totals = Totals::from_link(&snap.counters, blocks_total, beams_total);
+                let errors = publisher.errors();
+                let line = status.build(now, unix_time_us(), now, &snap.counters, &snap.vehicles, totals, misses_total, errors);
+                publisher.status(line);
+            }
+        }
+    }
+
+    // Orderly stop: workers first (no more reports), then the link (flushes the tlog).
+    for (tx, join) in workers {
+        drop(tx);
+        let _ = join.join();
+    }
+    while let Ok(rep) = reports.try_recv() {
+        if let WorkerReport::Block { key, report, .. } = rep {
+            publisher.beam(beam_command(&site, key, &report, epoch_unix_us));
+        }
+    }
+    if let Some(t) = truth_task {
+        t.abort();
+    }
+    let snap = link.stop().await?;
+    let vehicles = stats
+        .into_iter()
+        .map(|(k, s)| VehicleSummary {
+            sysid: k.sysid,
+            compid: k.compid,
+            scheme: if s.scheme.is_empty() { opts.scheme.clone() } else { s.scheme },
+            blocks: s.blocks,
+            gain_mean: s.gain.mean(),
+            gain_p5: s.gain.percentile(5.0).unwrap_or(f64::NAN),
+            se_mean: s.se.mean(),
+            pilots_mean: s.pilots.mean(),
+            iterations_mean: s.iterations.mean(),
+            compute_us_median: s.compute_us.percentile(50.0).unwrap_or(f64::NAN),
+            compute_us_p99: s.compute_us.percentile(99.0).unwrap_or(f64::NAN),
+            deadline_misses: s.misses,
+            blocks_skipped: s.skipped,
+            msgs_in: s.msgs_in,
+            msgs_rejected: s.rejected,
+        })
+        .collect();
+    Ok(Summary {
+        uptime_s: epoch.elapsed().as_secs_f64(),
+        vehicles,
+        deadline_misses: misses_total,
+        frames_in: snap.counters.frames,
+        frames_rejected: snap.counters.rejected_total(),
+        tlog_frames: snap.tlog_frames,
+        lines_published: publisher.lines(),
+    })
+}
+
+/// GLOBAL_POSITION_INT (validated, SI) → a fix in the site's ENU frame.
+pub fn position_fix(site: &LocalFrame, p: &crate::link::Position, t: f64) -> Option<PositionFix> {
+    let g = Geodetic::new(p.lat_deg, p.lon_deg, p.alt_msl_m).ok()?;
+    let pos_enu = site.try_to_enu(&g).ok()?;
+    // NED in the vehicle's local level frame → ENU there → the site's ENU.
+    let v_local = ned_to_enu(&Vector3::new(p.vel_ned_mps[0], p.vel_ned_mps[1], p.vel_ned_mps[2]));
+    let vel_enu = site.local_to_site_rotation(&pos_enu) * v_local;
+    Some(PositionFix { t, pos_enu, vel_enu })
+}
+
+/// A block report as the published beam command.
+pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &crate::tracker::BlockReport, epoch_unix_us: u64) -> BeamCommand {
+    let pos = Vector3::new(r.pos_enu[0], r.pos_enu[1], r.pos_enu[2]);
+    let geo = site.to_geodetic(&pos);
+    let (az_deg, el_deg) = az_el_deg(&pos).unwrap_or((f64::NAN, f64::NAN));
+    BeamCommand {
+        schema: SCHEMA_VERSION,
+        t_us: epoch_unix_us + (r.t * 1e6).max(0.0) as u64,
+        sysid: key.sysid,
+        compid: key.compid,
+        k: r.k,
+        scheme: r.scheme.to_string(),
+        u: r.uv[0],
+        v: r.uv[1],
+        az_deg,
+        el_deg,
+        phase_codes: r.phase_codes.iter().map(|&c| c as u16).collect(),
+        pilots: r.pilots as u32,
+        iterations: r.iterations as u32,
+        gain_pred: Some(r.gain_pred),
+        se_pred: Some(r.se_pred),
+        gps_age_ms: r.gps_age.map(|a| a * 1e3),
+        enu_m: r.pos_enu,
+        lat_deg: geo.lat_deg,
+        lon_deg: geo.lon_deg,
+        alt_m: geo.alt_m,
+        gain_achieved: r.ack.and_then(|a| a.gain_achieved),
+        se_achieved: r.ack.and_then(|a| a.se_achieved),
+    }
+}

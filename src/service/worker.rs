@@ -1,0 +1,159 @@
+//! Tracker workers: OS threads that own a share of the vehicles and run a
+//! pilot block for each every T_p on a monotonic clock.
+//!
+//! Threads, not tasks: a block is CPU-bound (the GP fit) and its front-end
+//! calls block on a short timeout, so it must not stall the tokio runtime.
+//! Each vehicle lives on one worker (chosen by its key), so its tracker needs
+//! no locking; workers receive typed events and send reports back.
+use crate::frontend::FrontEnd;
+use crate::link::VehicleKey;
+use crate::tracker::{BlockReport, PositionFix, Tracker, TrackerError, TrackerParams};
+use std::collections::BTreeMap;
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Builds a vehicle's front end when the vehicle first appears.
+pub type FrontEndFactory = Arc<dyn Fn(VehicleKey) -> anyhow::Result<Box<dyn FrontEnd + Send>> + Send + Sync>;
+
+/// Events for a worker.
+#[derive(Debug)]
+pub enum WorkerMsg {
+    Fix(VehicleKey, PositionFix),
+    Attitude(VehicleKey, f64, [f64; 3]),
+    Rebooted(VehicleKey),
+    LinkLost(VehicleKey),
+    LinkRestored(VehicleKey),
+    Evicted(VehicleKey),
+}
+
+/// What a worker reports.
+#[derive(Debug)]
+pub enum WorkerReport {
+    Block { key: VehicleKey, report: Box<BlockReport>, compute: Duration, missed: bool },
+    /// Slots that passed without a block (the worker was behind).
+    Missed { key: VehicleKey, slots: u64 },
+    /// The block could not run (front end failed): skipped and counted.
+    Skipped { key: VehicleKey, reason: String },
+    /// The vehicle's front end could not be created.
+    FrontEndUnavailable { key: VehicleKey, reason: String },
+}
+
+pub struct WorkerConfig {
+    pub tracker: TrackerParams,
+    pub scheme: String,
+    pub pilot_period: Duration,
+    pub epoch: Instant,
+    pub factory: FrontEndFactory,
+}
+
+struct Slot {
+    tracker: Tracker,
+    fe: Box<dyn FrontEnd + Send>,
+    /// Start of the next block's slot; `None` until the first fix.
+    next: Option<Instant>,
+}
+
+/// The worker loop; returns when the sender side is dropped.
+pub fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: tokio::sync::mpsc::UnboundedSender<WorkerReport>) {
+    let mut slots: BTreeMap<VehicleKey, Slot> = BTreeMap::new();
+    let tp = cfg.pilot_period;
+    let secs = |i: Instant| i.saturating_duration_since(cfg.epoch).as_secs_f64();
+    loop {
+        let now = Instant::now();
+        let next_due = slots.values().filter_map(|s| s.next).min();
+        let wait = next_due.map_or(Duration::from_millis(50), |d| d.saturating_duration_since(now));
+        if !wait.is_zero() {
+            match rx.recv_timeout(wait) {
+                Ok(msg) => {
+                    handle(&cfg, &mut slots, msg, &out);
+                    // Drain whatever else is queued before looking at deadlines.
+                    while let Ok(msg) = rx.try_recv() {
+                        handle(&cfg, &mut slots, msg, &out);
+                    }
+                    continue;
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return,
+            }
+        }
+        let now = Instant::now();
+        for (key, slot) in slots.iter_mut() {
+            let Some(start) = slot.next else { continue };
+            if start > now {
+                continue;
+            }
+            // Fell a whole period (or more) behind: those slots are lost.
+            let behind = now.duration_since(start);
+            let lost = (behind.as_nanos() / tp.as_nanos().max(1)) as u64;
+            let start = if lost > 0 {
+                let _ = out.send(WorkerReport::Missed { key: *key, slots: lost });
+                start + tp * lost as u32
+            } else {
+                start
+            };
+            let t0 = Instant::now();
+            let result = slot.tracker.run_block(secs(t0), slot.fe.as_mut());
+            let finish = Instant::now();
+            slot.next = Some(start + tp);
+            let report = match result {
+                Ok(r) => WorkerReport::Block {
+                    key: *key,
+                    report: Box::new(r),
+                    compute: finish - t0,
+                    missed: finish > start + tp,
+                },
+                Err(TrackerError::NoFix) => continue,
+                Err(e) => WorkerReport::Skipped { key: *key, reason: e.to_string() },
+            };
+            if out.send(report).is_err() {
+                return;
+            }
+        }
+    }
+}
+
+fn handle(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, msg: WorkerMsg, out: &tokio::sync::mpsc::UnboundedSender<WorkerReport>) {
+    let key = match &msg {
+        WorkerMsg::Fix(k, _) | WorkerMsg::Attitude(k, _, _) | WorkerMsg::Rebooted(k) | WorkerMsg::LinkLost(k) | WorkerMsg::LinkRestored(k) | WorkerMsg::Evicted(k) => *k,
+    };
+    if let WorkerMsg::Evicted(_) = msg {
+        slots.remove(&key);
+        return;
+    }
+    if !slots.contains_key(&key) {
+        // Only telemetry creates a slot; a stray state change does not.
+        if !matches!(msg, WorkerMsg::Fix(..) | WorkerMsg::Attitude(..)) {
+            return;
+        }
+        let fe = match (cfg.factory)(key) {
+            Ok(fe) => fe,
+            Err(e) => {
+                let _ = out.send(WorkerReport::FrontEndUnavailable { key, reason: format!("{e:#}") });
+                return;
+            }
+        };
+        let tracker = match Tracker::new(cfg.tracker.clone(), &cfg.scheme) {
+            Ok(t) => t,
+            Err(e) => {
+                let _ = out.send(WorkerReport::FrontEndUnavailable { key, reason: e.to_string() });
+                return;
+            }
+        };
+        slots.insert(key, Slot { tracker, fe, next: None });
+    }
+    let Some(slot) = slots.get_mut(&key) else { return };
+    match msg {
+        WorkerMsg::Fix(_, fix) => {
+            slot.tracker.on_fix(fix);
+            // The first fix starts the block schedule.
+            slot.next.get_or_insert_with(Instant::now);
+        }
+        WorkerMsg::Attitude(_, t, rpy) => slot.tracker.on_attitude(t, rpy),
+        // A reboot restarts the vehicle's clock (handled by the router), not the track.
+        WorkerMsg::Rebooted(_) => {}
+        WorkerMsg::LinkLost(_) => slot.tracker.set_link_lost(true),
+        WorkerMsg::LinkRestored(_) => slot.tracker.set_link_lost(false),
+        WorkerMsg::Evicted(_) => {}
+    }
+}
