@@ -279,7 +279,8 @@ impl HostPort {
     pub fn parse(s: &str) -> std::result::Result<Self, String> {
         let (host, port) = if let Some(rest) = s.strip_prefix('[') {
             let (h, p) = rest.split_once("]:").ok_or("[IPV6]:PORT")?;
-            h.parse::<std::net::Ipv6Addr>().map_err(|_| "a valid IPv6 address in brackets")?;
+            h.parse::<std::net::Ipv6Addr>()
+                .map_err(|_| "a valid IPv6 address in brackets")?;
             (h, p)
         } else {
             let (h, p) = s.rsplit_once(':').ok_or("HOST:PORT")?;
@@ -295,7 +296,9 @@ impl HostPort {
         if !valid_host {
             return Err("a host name or IP address before the port".into());
         }
-        let port: u16 = port.parse().map_err(|_| "a port number 0..=65535 after the host")?;
+        let port: u16 = port
+            .parse()
+            .map_err(|_| "a port number 0..=65535 after the host")?;
         Ok(Self {
             host: host.to_string(),
             port,
@@ -315,7 +318,9 @@ impl HostPort {
         (self.host.as_str(), self.port)
             .to_socket_addrs()?
             .next()
-            .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::NotFound, format!("{self}: no address")))
+            .ok_or_else(|| {
+                std::io::Error::new(std::io::ErrorKind::NotFound, format!("{self}: no address"))
+            })
     }
 }
 
@@ -390,8 +395,14 @@ pub struct MavlinkConfig {
 
 impl MavlinkConfig {
     /// Build the link settings, reading the signing key file if configured.
-    pub fn link_config(&self) -> std::result::Result<LinkConfig, crate::link::signing::SigningKeyError> {
-        let signing_key = self.signing_key_file.as_deref().map(SigningKey::from_file).transpose()?;
+    pub fn link_config(
+        &self,
+    ) -> std::result::Result<LinkConfig, crate::link::signing::SigningKeyError> {
+        let signing_key = self
+            .signing_key_file
+            .as_deref()
+            .map(SigningKey::from_file)
+            .transpose()?;
         Ok(LinkConfig {
             gs_sysid: self.gs_sysid,
             gs_compid: self.gs_compid,
@@ -459,13 +470,21 @@ pub fn parse_endpoint(key: &str, scheme: &str, s: &str) -> Result<HostPort> {
         .strip_prefix(scheme)
         .and_then(|r| r.strip_prefix(':'))
         .ok_or_else(|| ConfigError::invalid(key, expected.clone(), format!("{s:?}")))?;
-    HostPort::parse(rest).map_err(|why| ConfigError::invalid(key, format!("{expected} with {why}"), format!("{s:?}")))
+    HostPort::parse(rest).map_err(|why| {
+        ConfigError::invalid(key, format!("{expected} with {why}"), format!("{s:?}"))
+    })
 }
 
 /// Parse `LAT,LON,ALT_M`.
 pub fn parse_site(key: &str, s: &str) -> Result<Site> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    let bad = || ConfigError::invalid(key, "LAT,LON,ALT_M (three numbers: degrees, degrees, metres MSL)", format!("{s:?}"));
+    let bad = || {
+        ConfigError::invalid(
+            key,
+            "LAT,LON,ALT_M (three numbers: degrees, degrees, metres MSL)",
+            format!("{s:?}"),
+        )
+    };
     let [lat, lon, alt] = parts.as_slice() else {
         return Err(bad());
     };
@@ -474,7 +493,13 @@ pub fn parse_site(key: &str, s: &str) -> Result<Site> {
 }
 
 fn validate_site(prefix: &str, lat: f64, lon: f64, alt: f64) -> Result<Site> {
-    let k = |f: &str| if prefix.starts_with("--") { prefix.to_string() } else { format!("{prefix}.{f}") };
+    let k = |f: &str| {
+        if prefix.starts_with("--") {
+            prefix.to_string()
+        } else {
+            format!("{prefix}.{f}")
+        }
+    };
     Ok(Site {
         lat_deg: float_in(&k("lat"), lat, -90.0, 90.0)?,
         lon_deg: float_in(&k("lon"), lon, -180.0, 180.0)?,
@@ -486,7 +511,11 @@ fn float_in(key: &str, v: f64, lo: f64, hi: f64) -> Result<f64> {
     if v.is_finite() && (lo..=hi).contains(&v) {
         Ok(v)
     } else {
-        Err(ConfigError::invalid(key, format!("a number in [{lo}, {hi}]"), v))
+        Err(ConfigError::invalid(
+            key,
+            format!("a number in [{lo}, {hi}]"),
+            v,
+        ))
     }
 }
 
@@ -502,7 +531,11 @@ fn int_in(key: &str, v: i64, lo: i64, hi: i64) -> Result<i64> {
     if (lo..=hi).contains(&v) {
         Ok(v)
     } else {
-        Err(ConfigError::invalid(key, format!("an integer in {lo}..={hi}"), v))
+        Err(ConfigError::invalid(
+            key,
+            format!("an integer in {lo}..={hi}"),
+            v,
+        ))
     }
 }
 
@@ -515,12 +548,17 @@ fn bounds(key: &str, b: [f64; 2]) -> Result<Bounds> {
     if lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi {
         Ok(Bounds { lo, hi })
     } else {
-        Err(ConfigError::invalid(key, "[lower, upper] with 0 < lower < upper", format!("[{lo}, {hi}]")))
+        Err(ConfigError::invalid(
+            key,
+            "[lower, upper] with 0 < lower < upper",
+            format!("[{lo}, {hi}]"),
+        ))
     }
 }
 
 fn parse_scheme(key: &str, s: &str) -> Result<Scheme> {
-    s.parse().map_err(|expected| ConfigError::invalid(key, expected, format!("{s:?}")))
+    s.parse()
+        .map_err(|expected| ConfigError::invalid(key, expected, format!("{s:?}")))
 }
 
 fn parse_frontend(key: &str, s: &str) -> Result<FrontendKind> {
@@ -530,7 +568,11 @@ fn parse_frontend(key: &str, s: &str) -> Result<FrontendKind> {
     if s.starts_with("udp:") {
         return parse_endpoint(key, "udp", s).map(FrontendKind::Udp);
     }
-    Err(ConfigError::invalid(key, "\"sim\" or \"udp:HOST:PORT\"", format!("{s:?}")))
+    Err(ConfigError::invalid(
+        key,
+        "\"sim\" or \"udp:HOST:PORT\"",
+        format!("{s:?}"),
+    ))
 }
 
 /// Merge `over` into `base`, table by table; other values are replaced.
@@ -573,10 +615,12 @@ impl Config {
             }
             None => "built-in config/default.toml",
         };
-        let raw: RawConfig = table.try_into().map_err(|e: toml::de::Error| ConfigError::Parse {
-            origin: origin.to_string(),
-            message: e.to_string().trim_end().replace('\n', " "),
-        })?;
+        let raw: RawConfig = table
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse {
+                origin: origin.to_string(),
+                message: e.to_string().trim_end().replace('\n', " "),
+            })?;
         Self::validate(raw)
     }
 
@@ -647,7 +691,13 @@ impl Config {
             predictor: match t.predictor.as_str() {
                 "paper" => Predictor::Paper,
                 "kalman" => Predictor::Kalman,
-                other => return Err(ConfigError::invalid("tracker.predictor", "\"paper\" or \"kalman\"", format!("{other:?}"))),
+                other => {
+                    return Err(ConfigError::invalid(
+                        "tracker.predictor",
+                        "\"paper\" or \"kalman\"",
+                        format!("{other:?}"),
+                    ))
+                }
             },
             pilot_period: millis("tracker.pilot_period_ms", t.pilot_period_ms, 1, 1000)?,
             eta: positive("tracker.eta", t.eta)?,
@@ -661,7 +711,12 @@ impl Config {
             sigma_n: bounds("gpr.sigma_n", r.gpr.sigma_n)?,
         };
         let m = &r.mavlink;
-        let heartbeat_period = millis("mavlink.heartbeat_period_ms", m.heartbeat_period_ms, 100, 60_000)?;
+        let heartbeat_period = millis(
+            "mavlink.heartbeat_period_ms",
+            m.heartbeat_period_ms,
+            100,
+            60_000,
+        )?;
         let mavlink = MavlinkConfig {
             listen: parse_endpoint("mavlink.listen", "udpin", &m.listen)?,
             gs_sysid: int_in("mavlink.gs_sysid", m.gs_sysid, 1, 255)? as u8,
@@ -670,18 +725,47 @@ impl Config {
                 "antenna-tracker" => GsType::AntennaTracker,
                 "gcs" => GsType::Gcs,
                 other => {
-                    return Err(ConfigError::invalid("mavlink.gs_type", "\"antenna-tracker\" or \"gcs\"", format!("{other:?}")));
+                    return Err(ConfigError::invalid(
+                        "mavlink.gs_type",
+                        "\"antenna-tracker\" or \"gcs\"",
+                        format!("{other:?}"),
+                    ));
                 }
             },
-            position_interval: millis("mavlink.position_interval_ms", m.position_interval_ms, 1, 60_000)?,
-            attitude_interval: millis("mavlink.attitude_interval_ms", m.attitude_interval_ms, 1, 60_000)?,
+            position_interval: millis(
+                "mavlink.position_interval_ms",
+                m.position_interval_ms,
+                1,
+                60_000,
+            )?,
+            attitude_interval: millis(
+                "mavlink.attitude_interval_ms",
+                m.attitude_interval_ms,
+                1,
+                60_000,
+            )?,
             heartbeat_period,
-            link_loss_heartbeats: int_in("mavlink.link_loss_heartbeats", m.link_loss_heartbeats, 1, 1000)? as u32,
+            link_loss_heartbeats: int_in(
+                "mavlink.link_loss_heartbeats",
+                m.link_loss_heartbeats,
+                1,
+                1000,
+            )? as u32,
             command_retry: millis("mavlink.command_retry_ms", m.command_retry_ms, 10, 60_000)?,
             stale_after: millis("mavlink.stale_after_ms", m.stale_after_ms, 1, 3_600_000)?,
-            reboot_backstep: millis("mavlink.reboot_backstep_ms", m.reboot_backstep_ms, 1, 3_600_000)?,
+            reboot_backstep: millis(
+                "mavlink.reboot_backstep_ms",
+                m.reboot_backstep_ms,
+                1,
+                3_600_000,
+            )?,
             max_vehicles: int_in("mavlink.max_vehicles", m.max_vehicles, 1, 65_536)? as usize,
-            evict_after: Duration::from_secs(int_in("mavlink.evict_after_s", m.evict_after_s, 1, 7 * 86_400)? as u64),
+            evict_after: Duration::from_secs(int_in(
+                "mavlink.evict_after_s",
+                m.evict_after_s,
+                1,
+                7 * 86_400,
+            )? as u64),
             signing_key_file: m.signing_key_file.clone(),
             require_signed: m.require_signed,
             tlog: m.tlog.clone(),
@@ -713,7 +797,12 @@ impl Config {
                 .map(|(i, s)| parse_endpoint(&format!("publish.targets[{i}]"), "udp", s))
                 .collect::<Result<_>>()?,
             stdout: r.publish.stdout,
-            status_period: millis("publish.status_period_ms", r.publish.status_period_ms, 100, 3_600_000)?,
+            status_period: millis(
+                "publish.status_period_ms",
+                r.publish.status_period_ms,
+                100,
+                3_600_000,
+            )?,
         };
         Ok(Self {
             site,

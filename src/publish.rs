@@ -241,9 +241,14 @@ impl UdpSink {
 impl Sink for UdpSink {
     fn send_line(&mut self, line: &str) -> io::Result<()> {
         if line.len() > MAX_DATAGRAM {
-            return Err(io::Error::new(io::ErrorKind::InvalidInput, "line too long for one datagram"));
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                "line too long for one datagram",
+            ));
         }
-        self.socket.send_to(line.as_bytes(), self.target).map(|_| ())
+        self.socket
+            .send_to(line.as_bytes(), self.target)
+            .map(|_| ())
     }
     fn describe(&self) -> String {
         format!("udp:{}", self.target)
@@ -405,7 +410,10 @@ mod tests {
         let line = Line::Beam(sample());
         let s = serde_json::to_string(&line).expect("json");
         assert!(s.starts_with("{\"type\":\"beam\",\"schema\":1,"), "{s}");
-        assert!(!s.contains("gain_achieved"), "absent optional fields are omitted");
+        assert!(
+            !s.contains("gain_achieved"),
+            "absent optional fields are omitted"
+        );
         assert_eq!(Line::parse(&s).expect("parse"), line);
         let mut with = sample();
         with.gain_achieved = Some(0.95);
@@ -419,12 +427,30 @@ mod tests {
     fn status_rates_and_rejections() {
         let mut b = StatusBuilder::default();
         let mut c = LinkCounters::new();
-        let s0 = b.build(Duration::ZERO, 1, Duration::ZERO, &c, &[], Totals::from_link(&c, 0, 0), 0, 0);
+        let s0 = b.build(
+            Duration::ZERO,
+            1,
+            Duration::ZERO,
+            &c,
+            &[],
+            Totals::from_link(&c, 0, 0),
+            0,
+            0,
+        );
         assert_eq!(s0.rates, Rates::default());
         c.frames = 500;
         c.reject(RejectReason::BadCrc);
         c.reject(RejectReason::BadCrc);
-        let s1 = b.build(Duration::from_secs(2), 2, Duration::from_secs(2), &c, &[], Totals::from_link(&c, 200, 200), 3, 0);
+        let s1 = b.build(
+            Duration::from_secs(2),
+            2,
+            Duration::from_secs(2),
+            &c,
+            &[],
+            Totals::from_link(&c, 200, 200),
+            3,
+            0,
+        );
         assert_eq!(s1.rates.frames_per_s, 250.0);
         assert_eq!(s1.rates.blocks_per_s, 100.0);
         assert_eq!(s1.rates.rejected_per_s, 1.0);
@@ -438,10 +464,13 @@ mod tests {
     #[test]
     fn publisher_fans_out_over_udp_and_memory() {
         let rx = UdpSocket::bind("127.0.0.1:0").expect("bind");
-        rx.set_read_timeout(Some(Duration::from_secs(2))).expect("timeout");
+        rx.set_read_timeout(Some(Duration::from_secs(2)))
+            .expect("timeout");
         let mem = MemorySink::default();
         let mut p = Publisher::new();
-        p.add(Box::new(UdpSink::new(rx.local_addr().expect("addr")).expect("sink")));
+        p.add(Box::new(
+            UdpSink::new(rx.local_addr().expect("addr")).expect("sink"),
+        ));
         p.add(Box::new(mem.clone()));
         assert_eq!(p.beam(sample()), 2);
         let mut buf = [0u8; 65_536];

@@ -51,7 +51,12 @@ impl TlogWriter<BufWriter<File>> {
             .create(true)
             .append(true)
             .open(path)
-            .map_err(|e| io::Error::new(e.kind(), format!("cannot open tlog {}: {e}", path.display())))?;
+            .map_err(|e| {
+                io::Error::new(
+                    e.kind(),
+                    format!("cannot open tlog {}: {e}", path.display()),
+                )
+            })?;
         Ok(Self::new(BufWriter::with_capacity(64 * 1024, f)))
     }
 }
@@ -341,7 +346,13 @@ impl<R: Read> TlogReader<R> {
                         Ok(msg) => {
                             self.stats.messages += 1;
                             *self.stats.per_msg_id.entry(msg_id).or_insert(0) += 1;
-                            return Ok(Some(TlogRecord { t_us, header, version, msg, raw }));
+                            return Ok(Some(TlogRecord {
+                                t_us,
+                                header,
+                                version,
+                                msg,
+                                raw,
+                            }));
                         }
                         Err(e) => {
                             tracing::debug!(msg_id, error = %e, "undecodable frame in tlog");
@@ -376,10 +387,15 @@ impl<R: Read> TlogReader<R> {
                     }
                 }
                 Check::Invalid(err) => {
-                    let framed = matches!(err, codec::FrameError::BadCrc | codec::FrameError::UnsupportedFlags);
+                    let framed = matches!(
+                        err,
+                        codec::FrameError::BadCrc | codec::FrameError::UnsupportedFlags
+                    );
                     let next_start = codec::frame_len_from_header(frame_buf).map(|l| 8 + l);
                     let aligned = next_start.is_some_and(|n| {
-                        avail.get(n..).is_some_and(|next| next.is_empty() || plausible_record_start(next))
+                        avail
+                            .get(n..)
+                            .is_some_and(|next| next.is_empty() || plausible_record_start(next))
                     });
                     if framed {
                         self.stats.corrupt_frames += 1;
@@ -427,7 +443,10 @@ fn sniff_hint(b: &[u8]) -> &'static str {
         return " (it looks like a raw MAVLink stream without timestamps)";
     }
     let head = &b[..b.len().min(512)];
-    if head.iter().all(|&c| c.is_ascii_graphic() || c.is_ascii_whitespace()) {
+    if head
+        .iter()
+        .all(|&c| c.is_ascii_graphic() || c.is_ascii_whitespace())
+    {
         return " (it looks like a text file)";
     }
     ""

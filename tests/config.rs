@@ -24,23 +24,45 @@ fn user(text: &str) -> Result<Config, ConfigError> {
 #[test]
 fn default_toml_has_the_documented_values() {
     let c = Config::default();
-    assert_eq!((c.site.lat_deg, c.site.lon_deg, c.site.alt_m), (-35.363261, 149.165230, 609.0));
+    assert_eq!(
+        (c.site.lat_deg, c.site.lon_deg, c.site.alt_m),
+        (-35.363261, 149.165230, 609.0)
+    );
     assert_eq!((c.array.nx, c.array.ny, c.array.phase_bits), (8, 8, 6));
     assert_eq!((c.array.yaw_deg, c.array.tilt_deg), (0.0, 0.0));
     assert_eq!(c.uav.nu, 8);
     assert_eq!(c.tracker.scheme, Scheme::GprHybrid);
     assert_eq!(c.tracker.predictor, Predictor::Paper);
     assert_eq!(c.tracker.pilot_period, Duration::from_millis(10));
-    assert_eq!((c.tracker.eta, c.tracker.epsilon, c.tracker.max_iterations), (0.01, 1e-4, 50));
+    assert_eq!(
+        (c.tracker.eta, c.tracker.epsilon, c.tracker.max_iterations),
+        (0.01, 1e-4, 50)
+    );
     assert_eq!((c.gpr.length_u.lo, c.gpr.length_u.hi), (1e-3, 1.0));
     let m = &c.mavlink;
-    assert_eq!(m.listen, HostPort { host: "0.0.0.0".into(), port: 14550 });
-    assert_eq!((m.gs_sysid, m.gs_compid, m.gs_type), (250, 190, GsType::AntennaTracker));
+    assert_eq!(
+        m.listen,
+        HostPort {
+            host: "0.0.0.0".into(),
+            port: 14550
+        }
+    );
+    assert_eq!(
+        (m.gs_sysid, m.gs_compid, m.gs_type),
+        (250, 190, GsType::AntennaTracker)
+    );
     assert_eq!(m.position_interval, Duration::from_millis(50));
     assert_eq!(m.attitude_interval, Duration::from_millis(20));
     assert_eq!(m.heartbeat_period, Duration::from_millis(1000));
     assert_eq!(m.link_loss_heartbeats, 5);
-    assert_eq!((m.signing_key_file.as_ref(), m.require_signed, m.tlog.as_ref()), (None, false, None));
+    assert_eq!(
+        (
+            m.signing_key_file.as_ref(),
+            m.require_signed,
+            m.tlog.as_ref()
+        ),
+        (None, false, None)
+    );
     assert_eq!(c.frontend.kind, FrontendKind::Sim);
     assert_eq!(c.frontend.timeout, Duration::from_millis(5));
     assert!(c.publish.targets.is_empty() && !c.publish.stdout);
@@ -57,18 +79,38 @@ fn user_file_overrides_only_what_it_sets() {
         .expect("valid");
     assert_eq!((c.array.phase_bits, c.array.nx), (4, 8));
     assert_eq!(c.tracker.scheme, Scheme::Codebook);
-    assert_eq!(c.publish.targets[1], HostPort { host: "::1".into(), port: 9001 });
+    assert_eq!(
+        c.publish.targets[1],
+        HostPort {
+            host: "::1".into(),
+            port: 9001
+        }
+    );
     assert_eq!(c.publish.targets[1].to_string(), "[::1]:9001");
     assert_eq!(c.tracker.eta, 0.01, "untouched key keeps its default");
 }
 
 #[test]
 fn every_scheme_name_is_accepted() {
-    for s in ["gps-only", "codebook", "codebook-tracking", "perturbation", "gpr-analog", "gpr-hybrid", "gpr-ml"] {
+    for s in [
+        "gps-only",
+        "codebook",
+        "codebook-tracking",
+        "perturbation",
+        "gpr-analog",
+        "gpr-hybrid",
+        "gpr-ml",
+    ] {
         let c = user(&format!("[tracker]\nscheme = \"{s}\"\n")).expect(s);
         assert_eq!(c.tracker.scheme.as_str(), s);
     }
-    assert_eq!(user("[tracker]\npredictor = \"kalman\"\n").expect("kalman").tracker.predictor, Predictor::Kalman);
+    assert_eq!(
+        user("[tracker]\npredictor = \"kalman\"\n")
+            .expect("kalman")
+            .tracker
+            .predictor,
+        Predictor::Kalman
+    );
 }
 
 /// Each bad key or value gives an error naming the key (and what was expected).
@@ -79,33 +121,77 @@ fn bad_keys_and_values_name_the_key() {
         ("[arrays]\nnx = 8\n", &["arrays"]),
         ("[array]\nnx = \"eight\"\n", &["array.nx"]),
         ("[array]\nnx = 0\n", &["array.nx", "1..=64"]),
-        ("[array]\nphase_bits = 12\n", &["array.phase_bits", "1..=8", "12"]),
+        (
+            "[array]\nphase_bits = 12\n",
+            &["array.phase_bits", "1..=8", "12"],
+        ),
         ("[array]\ntilt_deg = 95.0\n", &["array.tilt_deg"]),
         ("[site]\nlat = 91.0\n", &["site.lat", "[-90, 90]"]),
         ("[site]\nlon = -181\n", &["site.lon"]),
         ("[site]\nalt_m = nan\n", &["site.alt_m"]),
         ("[uav]\nnu = -1\n", &["uav.nu"]),
-        ("[tracker]\nscheme = \"gpr\"\n", &["tracker.scheme", "gpr-hybrid", "\"gpr\""]),
-        ("[tracker]\npredictor = \"ekf\"\n", &["tracker.predictor", "kalman"]),
+        (
+            "[tracker]\nscheme = \"gpr\"\n",
+            &["tracker.scheme", "gpr-hybrid", "\"gpr\""],
+        ),
+        (
+            "[tracker]\npredictor = \"ekf\"\n",
+            &["tracker.predictor", "kalman"],
+        ),
         ("[tracker]\neta = -0.1\n", &["tracker.eta", "> 0"]),
-        ("[tracker]\npilot_period_ms = 0\n", &["tracker.pilot_period_ms"]),
-        ("[gpr]\nsigma_n = [1.0, 0.5]\n", &["gpr.sigma_n", "lower < upper"]),
+        (
+            "[tracker]\npilot_period_ms = 0\n",
+            &["tracker.pilot_period_ms"],
+        ),
+        (
+            "[gpr]\nsigma_n = [1.0, 0.5]\n",
+            &["gpr.sigma_n", "lower < upper"],
+        ),
         ("[gpr]\nlength_u = [0.1]\n", &["length_u"]),
-        ("[mavlink]\nlisten = \"udp:0.0.0.0:14550\"\n", &["mavlink.listen", "udpin:HOST:PORT"]),
-        ("[mavlink]\nlisten = \"udpin:0.0.0.0:99999\"\n", &["mavlink.listen", "port"]),
-        ("[mavlink]\ngs_sysid = 0\n", &["mavlink.gs_sysid", "1..=255"]),
-        ("[mavlink]\ngs_type = \"rover\"\n", &["mavlink.gs_type", "antenna-tracker"]),
-        ("[mavlink]\nrequire_signed = true\n", &["mavlink.require_signed", "signing_key_file"]),
-        ("[mavlink]\nheartbeat_period_ms = 10\n", &["mavlink.heartbeat_period_ms"]),
+        (
+            "[mavlink]\nlisten = \"udp:0.0.0.0:14550\"\n",
+            &["mavlink.listen", "udpin:HOST:PORT"],
+        ),
+        (
+            "[mavlink]\nlisten = \"udpin:0.0.0.0:99999\"\n",
+            &["mavlink.listen", "port"],
+        ),
+        (
+            "[mavlink]\ngs_sysid = 0\n",
+            &["mavlink.gs_sysid", "1..=255"],
+        ),
+        (
+            "[mavlink]\ngs_type = \"rover\"\n",
+            &["mavlink.gs_type", "antenna-tracker"],
+        ),
+        (
+            "[mavlink]\nrequire_signed = true\n",
+            &["mavlink.require_signed", "signing_key_file"],
+        ),
+        (
+            "[mavlink]\nheartbeat_period_ms = 10\n",
+            &["mavlink.heartbeat_period_ms"],
+        ),
         ("[mavlink]\nevict_after_s = 2\n", &["mavlink.evict_after_s"]),
-        ("[frontend]\nkind = \"tcp:1.2.3.4:5\"\n", &["frontend.kind", "sim"]),
-        ("[frontend]\nkind = \"udp:nohost\"\n", &["frontend.kind", "HOST:PORT"]),
-        ("[publish]\ntargets = [\"udp:127.0.0.1:9000\", \"127.0.0.1:9001\"]\n", &["publish.targets[1]"]),
+        (
+            "[frontend]\nkind = \"tcp:1.2.3.4:5\"\n",
+            &["frontend.kind", "sim"],
+        ),
+        (
+            "[frontend]\nkind = \"udp:nohost\"\n",
+            &["frontend.kind", "HOST:PORT"],
+        ),
+        (
+            "[publish]\ntargets = [\"udp:127.0.0.1:9000\", \"127.0.0.1:9001\"]\n",
+            &["publish.targets[1]"],
+        ),
         ("[publish]\nstdout = \"yes\"\n", &["publish.stdout"]),
         ("[array\nnx = 8\n", &["test.toml", "line 1"]),
     ];
     for (text, needles) in cases {
-        let err = user(text).err().unwrap_or_else(|| panic!("{text:?} must be rejected"));
+        let err = user(text)
+            .err()
+            .unwrap_or_else(|| panic!("{text:?} must be rejected"));
         let msg = err.to_string();
         for n in *needles {
             assert!(msg.contains(n), "{text:?}: error {msg:?} lacks {n:?}");
@@ -133,15 +219,33 @@ fn cli_flags_override_the_file() {
         "--stdout",
     ]);
     let c = Config::build(&a).expect("valid");
-    assert_eq!((c.site.lat_deg, c.site.lon_deg, c.site.alt_m), (-35.1, 149.2, 612.5));
-    assert_eq!(c.mavlink.listen.resolve().expect("ip").to_string(), "127.0.0.1:14551");
-    assert_eq!(c.frontend.kind, FrontendKind::Udp(HostPort { host: "localhost".into(), port: 7700 }));
+    assert_eq!(
+        (c.site.lat_deg, c.site.lon_deg, c.site.alt_m),
+        (-35.1, 149.2, 612.5)
+    );
+    assert_eq!(
+        c.mavlink.listen.resolve().expect("ip").to_string(),
+        "127.0.0.1:14551"
+    );
+    assert_eq!(
+        c.frontend.kind,
+        FrontendKind::Udp(HostPort {
+            host: "localhost".into(),
+            port: 7700
+        })
+    );
     assert_eq!(c.publish.targets.len(), 2);
-    assert_eq!(c.mavlink.tlog.as_deref(), Some(std::path::Path::new("/tmp/x.tlog")));
+    assert_eq!(
+        c.mavlink.tlog.as_deref(),
+        Some(std::path::Path::new("/tmp/x.tlog"))
+    );
     assert_eq!(c.tracker.scheme, Scheme::Perturbation);
     assert!(c.publish.stdout);
     // No flags: the defaults.
-    assert_eq!(Config::build(&args(&[])).expect("defaults"), Config::default());
+    assert_eq!(
+        Config::build(&args(&[])).expect("defaults"),
+        Config::default()
+    );
 }
 
 #[test]
@@ -155,7 +259,9 @@ fn bad_flags_name_the_flag() {
         (&["--scheme", "best"], &["--scheme", "gps-only"]),
     ];
     for (argv, needles) in cases {
-        let msg = Config::build(&args(argv)).err().expect("must fail").to_string();
+        let msg = Config::build(&args(argv))
+            .expect_err("must fail")
+            .to_string();
         for n in *needles {
             assert!(msg.contains(n), "{argv:?}: {msg:?} lacks {n:?}");
         }
@@ -167,24 +273,43 @@ fn config_file_on_disk_and_signing_key() {
     let dir = std::env::temp_dir().join(format!("uavbeam-config-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("tmp");
     let key = dir.join("mav.key");
-    std::fs::write(&key, "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff\n").expect("key");
+    std::fs::write(
+        &key,
+        "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff\n",
+    )
+    .expect("key");
     let file = dir.join("gs.toml");
     std::fs::write(
         &file,
-        format!("[mavlink]\nsigning_key_file = {:?}\nrequire_signed = true\n", key.display().to_string()),
+        format!(
+            "[mavlink]\nsigning_key_file = {:?}\nrequire_signed = true\n",
+            key.display().to_string()
+        ),
     )
     .expect("cfg");
-    let c = Config::build(&GsArgs { config: Some(file.clone()), ..GsArgs::default() }).expect("valid");
+    let c = Config::build(&GsArgs {
+        config: Some(file.clone()),
+        ..GsArgs::default()
+    })
+    .expect("valid");
     let l = c.mavlink.link_config().expect("key loads");
     assert!(l.require_signed && l.signing_key.is_some());
-    assert!(!format!("{l:?}").contains("0011223344"), "the key is never printed");
+    assert!(
+        !format!("{l:?}").contains("0011223344"),
+        "the key is never printed"
+    );
     // A missing file names itself.
     let missing = dir.join("nope.toml");
-    let msg = Config::from_file(&missing).err().expect("missing").to_string();
+    let msg = Config::from_file(&missing)
+        .expect_err("missing")
+        .to_string();
     assert!(msg.contains("nope.toml"), "{msg}");
     // A bad key file names itself.
     std::fs::write(&key, "not a key").expect("key");
-    let msg = c.mavlink.link_config().err().expect("bad key").to_string();
-    assert!(msg.contains("mav.key") && msg.contains("64 hex digits"), "{msg}");
+    let msg = c.mavlink.link_config().expect_err("bad key").to_string();
+    assert!(
+        msg.contains("mav.key") && msg.contains("64 hex digits"),
+        "{msg}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

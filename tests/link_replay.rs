@@ -8,8 +8,9 @@ use uavbeam::tlog::TlogReader;
 
 #[test]
 fn real_log_through_the_link() {
-    let Some(path) = uavbeam::testdata::shared_file("data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog")
-    else {
+    let Some(path) = uavbeam::testdata::shared_file(
+        "data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog",
+    ) else {
         eprintln!("SKIP: shared flight log not found");
         return;
     };
@@ -24,10 +25,20 @@ fn real_log_through_the_link() {
         let rec = rec.expect("record");
         let t0 = *t0.get_or_insert(rec.t_us);
         let now = Duration::from_micros(rec.t_us - t0);
-        for e in s.on_datagram(now, src, &rec.raw).into_iter().chain(s.tick(now)) {
+        for e in s
+            .on_datagram(now, src, &rec.raw)
+            .into_iter()
+            .chain(s.tick(now))
+        {
             let name = match &e {
                 LinkEvent::Telemetry { vehicle, data, .. } => {
-                    assert_eq!(*vehicle, VehicleKey { sysid: 1, compid: 1 });
+                    assert_eq!(
+                        *vehicle,
+                        VehicleKey {
+                            sysid: 1,
+                            compid: 1
+                        }
+                    );
                     match data {
                         TelemetryData::Position(_) => pos += 1,
                         TelemetryData::Attitude(_) => att += 1,
@@ -68,7 +79,10 @@ fn real_log_through_the_link() {
     assert_eq!(c.reboots, 1);
     // A 6.2 s radio gap at 236..242 s (lost, then restored), and the vehicle
     // goes quiet at 1052 s while the GCS keeps logging (lost for good).
-    assert_eq!((events.get("lost"), events.get("restored")), (Some(&2), Some(&1)));
+    assert_eq!(
+        (events.get("lost"), events.get("restored")),
+        (Some(&2), Some(&1))
+    );
     assert_eq!(c.msg_count(33), 2833);
     assert_eq!(c.msg_count(30), 2829);
     // Every GLOBAL_POSITION_INT / ATTITUDE is either used or rejected with a
@@ -76,10 +90,16 @@ fn real_log_through_the_link() {
     // the radio more than `stale_after` (1 s) beyond the best transit time as
     // `stale` (the slow 3DR link buffers bursts: ~2 % here). There are no
     // duplicate or reordered timestamps in this log.
-    let nofix = rejected.get(&(RejectReason::NoFix, Some("lat/lon"))).copied().unwrap_or(0);
+    let nofix = rejected
+        .get(&(RejectReason::NoFix, Some("lat/lon")))
+        .copied()
+        .unwrap_or(0);
     assert_eq!(nofix, 2833 - 2684);
     let stale = c.rejected_for(RejectReason::Stale);
-    assert_eq!(c.rejected_for(RejectReason::Duplicate) + c.rejected_for(RejectReason::OutOfOrder), 0);
+    assert_eq!(
+        c.rejected_for(RejectReason::Duplicate) + c.rejected_for(RejectReason::OutOfOrder),
+        0
+    );
     assert_eq!(pos + att + nofix + stale, 2833 + 2829);
     assert!(stale > 0 && stale < (2833 + 2829) / 30, "stale {stale}");
     assert_eq!(c.rejected_total(), nofix + stale);

@@ -2,13 +2,14 @@
 //! the mavlink crate (MAVLink 1 and 2) and explicit time.
 
 use mavlink::dialects::common::*;
-use mavlink::{MavHeader, MavlinkVersion, MavlinkReader, SigningConfig, SigningData};
+use mavlink::{MavHeader, MavlinkReader, MavlinkVersion, SigningConfig, SigningData};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::net::SocketAddr;
 use std::time::Duration;
 use uavbeam::link::{
-    LinkConfig, LinkEvent, LinkState, OutgoingKind, RejectReason, SigningKey, TelemetryData, VehicleKey,
+    LinkConfig, LinkEvent, LinkState, OutgoingKind, RejectReason, SigningKey, TelemetryData,
+    VehicleKey,
 };
 
 const A: &str = "10.0.0.1:14555";
@@ -89,8 +90,13 @@ fn ack(result: MavResult) -> MavMessage {
 /// our scanner): exactly one MAVLink 2 frame.
 fn decode_out(bytes: &[u8]) -> (MavHeader, MavMessage) {
     let mut r = MavlinkReader::new(bytes);
-    let (h, m) = r.read_message::<MavMessage>(MavlinkVersion::V2).expect("our frame decodes");
-    assert!(r.read_any_message::<MavMessage>().is_err(), "one frame per datagram");
+    let (h, m) = r
+        .read_message::<MavMessage>(MavlinkVersion::V2)
+        .expect("our frame decodes");
+    assert!(
+        r.read_any_message::<MavMessage>().is_err(),
+        "one frame per datagram"
+    );
     assert_eq!(bytes[0], 0xFD, "MAVLink 2 out");
     (h, m)
 }
@@ -122,12 +128,21 @@ fn rejections(events: &[LinkEvent]) -> Vec<RejectReason> {
         .collect()
 }
 
-const V1KEY: VehicleKey = VehicleKey { sysid: 1, compid: 1 };
+const V1KEY: VehicleKey = VehicleKey {
+    sysid: 1,
+    compid: 1,
+};
 
 fn contacted() -> LinkState {
     let mut s = LinkState::new(LinkConfig::default());
     let ev = s.on_datagram(ms(0), addr(A), &v2(1, &heartbeat()));
-    assert_eq!(ev, vec![LinkEvent::VehicleNew { vehicle: V1KEY, addr: addr(A) }]);
+    assert_eq!(
+        ev,
+        vec![LinkEvent::VehicleNew {
+            vehicle: V1KEY,
+            addr: addr(A)
+        }]
+    );
     s
 }
 
@@ -151,7 +166,10 @@ fn new_vehicle_gets_heartbeat_and_stream_requests_retried_until_ack() {
     let c = command_of(&out[1].bytes);
     assert_eq!(c.command, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL);
     assert_eq!((c.param1, c.param2), (33.0, 50_000.0));
-    assert_eq!((c.target_system, c.target_component, c.confirmation), (1, 1, 0));
+    assert_eq!(
+        (c.target_system, c.target_component, c.confirmation),
+        (1, 1, 0)
+    );
 
     // Nothing due half a second later.
     assert!(s.poll(ms(500)).is_empty());
@@ -160,7 +178,13 @@ fn new_vehicle_gets_heartbeat_and_stream_requests_retried_until_ack() {
     let kinds: Vec<_> = out.iter().map(|o| o.kind).collect();
     assert_eq!(
         kinds,
-        vec![OutgoingKind::Heartbeat, OutgoingKind::StreamRequest { msg_id: 33, attempt: 2 }]
+        vec![
+            OutgoingKind::Heartbeat,
+            OutgoingKind::StreamRequest {
+                msg_id: 33,
+                attempt: 2
+            }
+        ]
     );
     assert_eq!(command_of(&out[1].bytes).confirmation, 1);
     // Still no ack: retried again.
@@ -168,14 +192,35 @@ fn new_vehicle_gets_heartbeat_and_stream_requests_retried_until_ack() {
     assert_eq!(command_of(&out[1].bytes).confirmation, 2);
 
     // ACK → next request (ATTITUDE at 20 ms) goes out immediately.
-    let ev = s.on_datagram(ms(2100), addr(A), &v2(1, &ack(MavResult::MAV_RESULT_ACCEPTED)));
-    assert!(matches!(ev[..], [LinkEvent::StreamRequestAcked { msg_id: 33, accepted: true, .. }]), "{ev:?}");
+    let ev = s.on_datagram(
+        ms(2100),
+        addr(A),
+        &v2(1, &ack(MavResult::MAV_RESULT_ACCEPTED)),
+    );
+    assert!(
+        matches!(
+            ev[..],
+            [LinkEvent::StreamRequestAcked {
+                msg_id: 33,
+                accepted: true,
+                ..
+            }]
+        ),
+        "{ev:?}"
+    );
     let out = s.poll(ms(2110));
     assert_eq!(out.len(), 1);
     let c = command_of(&out[0].bytes);
     assert_eq!((c.param1, c.param2, c.confirmation), (30.0, 20_000.0, 0));
-    let ev = s.on_datagram(ms(2200), addr(A), &v2(1, &ack(MavResult::MAV_RESULT_ACCEPTED)));
-    assert!(matches!(ev[..], [LinkEvent::StreamRequestAcked { msg_id: 30, .. }]));
+    let ev = s.on_datagram(
+        ms(2200),
+        addr(A),
+        &v2(1, &ack(MavResult::MAV_RESULT_ACCEPTED)),
+    );
+    assert!(matches!(
+        ev[..],
+        [LinkEvent::StreamRequestAcked { msg_id: 30, .. }]
+    ));
     // Done: only heartbeats from now on.
     for t in (2300..4000).step_by(100) {
         s.on_datagram(ms(t), addr(A), &v2(1, &heartbeat()));
@@ -184,7 +229,10 @@ fn new_vehicle_gets_heartbeat_and_stream_requests_retried_until_ack() {
         }
     }
     let c = s.counters();
-    assert_eq!((c.commands_sent, c.command_retries, c.command_acks), (4, 2, 2));
+    assert_eq!(
+        (c.commands_sent, c.command_retries, c.command_acks),
+        (4, 2, 2)
+    );
     assert_eq!(s.vehicle(&V1KEY).expect("vehicle").streams_confirmed, 2);
 }
 
@@ -192,8 +240,19 @@ fn new_vehicle_gets_heartbeat_and_stream_requests_retried_until_ack() {
 fn refused_request_is_reported_and_not_retried() {
     let mut s = contacted();
     s.poll(ms(0));
-    let ev = s.on_datagram(ms(100), addr(A), &v2(1, &ack(MavResult::MAV_RESULT_UNSUPPORTED)));
-    assert!(matches!(ev[..], [LinkEvent::StreamRequestAcked { msg_id: 33, accepted: false, .. }]));
+    let ev = s.on_datagram(
+        ms(100),
+        addr(A),
+        &v2(1, &ack(MavResult::MAV_RESULT_UNSUPPORTED)),
+    );
+    assert!(matches!(
+        ev[..],
+        [LinkEvent::StreamRequestAcked {
+            msg_id: 33,
+            accepted: false,
+            ..
+        }]
+    ));
     assert_eq!(s.counters().command_failures, 1);
     // An ack for somebody else's command is ignored.
     let mut other = ack(MavResult::MAV_RESULT_ACCEPTED);
@@ -208,24 +267,49 @@ fn refused_request_is_reported_and_not_retried() {
 fn reboot_triggers_new_stream_requests() {
     let mut s = contacted();
     s.poll(ms(0));
-    s.on_datagram(ms(10), addr(A), &v2(1, &ack(MavResult::MAV_RESULT_ACCEPTED)));
+    s.on_datagram(
+        ms(10),
+        addr(A),
+        &v2(1, &ack(MavResult::MAV_RESULT_ACCEPTED)),
+    );
     s.poll(ms(20));
-    s.on_datagram(ms(30), addr(A), &v2(1, &ack(MavResult::MAV_RESULT_ACCEPTED)));
+    s.on_datagram(
+        ms(30),
+        addr(A),
+        &v2(1, &ack(MavResult::MAV_RESULT_ACCEPTED)),
+    );
     assert!(s.poll(ms(40)).is_empty());
-    let ev = s.on_datagram(ms(100), addr(A), &v2(1, &MavMessage::ATTITUDE(att(600_000))));
+    let ev = s.on_datagram(
+        ms(100),
+        addr(A),
+        &v2(1, &MavMessage::ATTITUDE(att(600_000))),
+    );
     assert_eq!(telemetry(&ev).len(), 1);
-    let ev = s.on_datagram(ms(200), addr(A), &v2(1, &MavMessage::ATTITUDE(att(600_100))));
+    let ev = s.on_datagram(
+        ms(200),
+        addr(A),
+        &v2(1, &MavMessage::ATTITUDE(att(600_100))),
+    );
     assert_eq!(telemetry(&ev).len(), 1);
     // time_boot_ms back to 1.2 s: reboot, and the message itself is used.
     let ev = s.on_datagram(ms(5000), addr(A), &v2(1, &MavMessage::ATTITUDE(att(1_200))));
     assert_eq!(ev[0], LinkEvent::VehicleRebooted { vehicle: V1KEY });
     assert_eq!(telemetry(&ev).len(), 1);
     let out = s.poll(ms(5010));
-    let c = command_of(&out.iter().find(|o| o.kind != OutgoingKind::Heartbeat).expect("request").bytes);
+    let c = command_of(
+        &out.iter()
+            .find(|o| o.kind != OutgoingKind::Heartbeat)
+            .expect("request")
+            .bytes,
+    );
     assert_eq!(c.param1, 33.0);
     assert_eq!(s.counters().reboots, 1);
     // Positions restart from the new time base too.
-    let ev = s.on_datagram(ms(5020), addr(A), &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(1_220))));
+    let ev = s.on_datagram(
+        ms(5020),
+        addr(A),
+        &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(1_220))),
+    );
     assert_eq!(telemetry(&ev).len(), 1);
 }
 
@@ -234,15 +318,34 @@ fn silence_loses_the_link_after_five_heartbeat_periods_then_restores() {
     let mut s = contacted();
     assert!(s.tick(ms(4999)).is_empty());
     let ev = s.tick(ms(5000));
-    assert_eq!(ev, vec![LinkEvent::LinkLost { vehicle: V1KEY, silent_for: ms(5000) }]);
+    assert_eq!(
+        ev,
+        vec![LinkEvent::LinkLost {
+            vehicle: V1KEY,
+            silent_for: ms(5000)
+        }]
+    );
     assert!(s.tick(ms(6000)).is_empty(), "reported once");
     // While lost: heartbeats continue, stream requests pause.
     let out = s.poll(ms(6000));
     assert!(out.iter().all(|o| o.kind == OutgoingKind::Heartbeat) && !out.is_empty());
-    let ev = s.on_datagram(ms(7000), addr(A), &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(7_000))));
-    assert_eq!(ev[0], LinkEvent::LinkRestored { vehicle: V1KEY, silent_for: ms(7000) });
+    let ev = s.on_datagram(
+        ms(7000),
+        addr(A),
+        &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(7_000))),
+    );
+    assert_eq!(
+        ev[0],
+        LinkEvent::LinkRestored {
+            vehicle: V1KEY,
+            silent_for: ms(7000)
+        }
+    );
     assert_eq!(telemetry(&ev).len(), 1);
-    assert!(s.poll(ms(7001)).iter().any(|o| matches!(o.kind, OutgoingKind::StreamRequest { .. })));
+    assert!(s
+        .poll(ms(7001))
+        .iter()
+        .any(|o| matches!(o.kind, OutgoingKind::StreamRequest { .. })));
     let c = s.counters();
     assert_eq!((c.links_lost, c.links_restored), (1, 1));
     // Eventually forgotten.
@@ -257,23 +360,48 @@ fn two_vehicles_with_their_own_addresses() {
     s.on_datagram(ms(0), addr(A), &v2(1, &heartbeat()));
     s.on_datagram(ms(1), addr(B), &frame(MavlinkVersion::V1, 2, &heartbeat()));
     let out = s.poll(ms(2));
-    let hb: Vec<_> = out.iter().filter(|o| o.kind == OutgoingKind::Heartbeat).map(|o| o.addr).collect();
+    let hb: Vec<_> = out
+        .iter()
+        .filter(|o| o.kind == OutgoingKind::Heartbeat)
+        .map(|o| o.addr)
+        .collect();
     assert_eq!(hb, vec![addr(A), addr(B)]);
     for o in out.iter().filter(|o| o.kind != OutgoingKind::Heartbeat) {
         let c = command_of(&o.bytes);
         let expected = if o.addr == addr(A) { 1 } else { 2 };
-        assert_eq!(c.target_system, expected, "request goes to its vehicle's address");
+        assert_eq!(
+            c.target_system, expected,
+            "request goes to its vehicle's address"
+        );
     }
-    let ev = s.on_datagram(ms(10), addr(B), &v2(2, &MavMessage::GLOBAL_POSITION_INT(gpi(100))));
+    let ev = s.on_datagram(
+        ms(10),
+        addr(B),
+        &v2(2, &MavMessage::GLOBAL_POSITION_INT(gpi(100))),
+    );
     let t = telemetry(&ev);
-    assert_eq!(t[0].0, VehicleKey { sysid: 2, compid: 1 });
+    assert_eq!(
+        t[0].0,
+        VehicleKey {
+            sysid: 2,
+            compid: 1
+        }
+    );
     // Both at the same message time: separate histories, no "duplicate".
-    let ev = s.on_datagram(ms(11), addr(A), &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(100))));
+    let ev = s.on_datagram(
+        ms(11),
+        addr(A),
+        &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(100))),
+    );
     assert_eq!(telemetry(&ev)[0].0, V1KEY);
     // Vehicle 2 moves to a new address; replies follow it.
     s.on_datagram(ms(20), addr("10.0.0.3:999"), &v2(2, &heartbeat()));
     let out = s.poll(ms(1100));
-    let hb: Vec<_> = out.iter().filter(|o| o.kind == OutgoingKind::Heartbeat).map(|o| o.addr).collect();
+    let hb: Vec<_> = out
+        .iter()
+        .filter(|o| o.kind == OutgoingKind::Heartbeat)
+        .map(|o| o.addr)
+        .collect();
     assert_eq!(hb, vec![addr(A), addr("10.0.0.3:999")]);
     assert_eq!(s.counters().address_changes, 1);
     assert_eq!(s.vehicle_status(ms(1100)).len(), 2);
@@ -282,9 +410,17 @@ fn two_vehicles_with_their_own_addresses() {
 #[test]
 fn si_conversion_and_timestamps_reach_the_tracker() {
     let mut s = contacted();
-    let ev = s.on_datagram(ms(40), addr(A), &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(1234))));
+    let ev = s.on_datagram(
+        ms(40),
+        addr(A),
+        &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(1234))),
+    );
     match ev.as_slice() {
-        [LinkEvent::Telemetry { vehicle, rx, data: TelemetryData::Position(p) }] => {
+        [LinkEvent::Telemetry {
+            vehicle,
+            rx,
+            data: TelemetryData::Position(p),
+        }] => {
             assert_eq!((*vehicle, *rx), (V1KEY, ms(40)));
             assert_eq!(p.time_boot_ms, 1234);
             assert!((p.lat_deg - -35.363261).abs() < 1e-9 && (p.lon_deg - 149.16523).abs() < 1e-9);
@@ -294,10 +430,19 @@ fn si_conversion_and_timestamps_reach_the_tracker() {
         }
         other => panic!("{other:?}"),
     }
-    let unknown_hdg = GLOBAL_POSITION_INT_DATA { hdg: u16::MAX, ..gpi(1300) };
-    let ev = s.on_datagram(ms(50), addr(A), &v2(1, &MavMessage::GLOBAL_POSITION_INT(unknown_hdg)));
+    let unknown_hdg = GLOBAL_POSITION_INT_DATA {
+        hdg: u16::MAX,
+        ..gpi(1300)
+    };
+    let ev = s.on_datagram(
+        ms(50),
+        addr(A),
+        &v2(1, &MavMessage::GLOBAL_POSITION_INT(unknown_hdg)),
+    );
     match telemetry(&ev)[0].1 {
-        TelemetryData::Position(p) => assert_eq!(p.heading_rad, None, "UINT16_MAX is not a heading"),
+        TelemetryData::Position(p) => {
+            assert_eq!(p.heading_rad, None, "UINT16_MAX is not a heading")
+        }
         other => panic!("{other:?}"),
     }
 }
@@ -315,7 +460,11 @@ fn raw_v2(msg_id: u32, payload: &[u8]) -> Vec<u8> {
 fn each_rejection_reason_is_triggered_and_counted() {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut s = contacted();
-    s.on_datagram(ms(1), addr(A), &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(1000))));
+    s.on_datagram(
+        ms(1),
+        addr(A),
+        &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(1000))),
+    );
     s.on_datagram(ms(1), addr(A), &v2(1, &MavMessage::ATTITUDE(att(1000))));
     let good_att = v2(1, &MavMessage::ATTITUDE(att(2000)));
     let mut bad_crc = good_att.clone();
@@ -328,23 +477,44 @@ fn each_rejection_reason_is_triggered_and_counted() {
             }
         })
         .collect();
-    assert!(!uavbeam::link::codec::is_known_message(0x00AB_CDEF & 0xFF_FFFF));
+    assert!(!uavbeam::link::codec::is_known_message(
+        0x00AB_CDEF & 0xFF_FFFF
+    ));
     let cases: Vec<(&str, Vec<u8>, RejectReason, Option<&str>)> = vec![
         (
             "NaN in ATTITUDE",
-            v2(1, &MavMessage::ATTITUDE(ATTITUDE_DATA { roll: f32::NAN, ..att(1100) })),
+            v2(
+                1,
+                &MavMessage::ATTITUDE(ATTITUDE_DATA {
+                    roll: f32::NAN,
+                    ..att(1100)
+                }),
+            ),
             RejectReason::NonFinite,
             Some("roll"),
         ),
         (
             "lat/lon 0/0",
-            v2(1, &MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA { lat: 0, lon: 0, ..gpi(1100) })),
+            v2(
+                1,
+                &MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                    lat: 0,
+                    lon: 0,
+                    ..gpi(1100)
+                }),
+            ),
             RejectReason::NoFix,
             Some("lat/lon"),
         ),
         (
             "lat out of range",
-            v2(1, &MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA { lat: 910_000_000, ..gpi(1100) })),
+            v2(
+                1,
+                &MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                    lat: 910_000_000,
+                    ..gpi(1100)
+                }),
+            ),
             RejectReason::OutOfRange,
             Some("lat"),
         ),
@@ -362,8 +532,18 @@ fn each_rejection_reason_is_triggered_and_counted() {
         ),
         ("CRC error", bad_crc, RejectReason::BadCrc, None),
         ("random bytes", random, RejectReason::Noise, None),
-        ("truncated frame", good_att[..good_att.len() - 4].to_vec(), RejectReason::Truncated, None),
-        ("unknown message id", raw_v2(0x00AB_CDEF, &[1, 2, 3]), RejectReason::UnknownMessage, None),
+        (
+            "truncated frame",
+            good_att[..good_att.len() - 4].to_vec(),
+            RejectReason::Truncated,
+            None,
+        ),
+        (
+            "unknown message id",
+            raw_v2(0x00AB_CDEF, &[1, 2, 3]),
+            RejectReason::UnknownMessage,
+            None,
+        ),
         (
             "unsupported incompat flags",
             {
@@ -378,7 +558,10 @@ fn each_rejection_reason_is_triggered_and_counted() {
     for (name, bytes, reason, field) in &cases {
         let before = s.counters().rejected_for(*reason);
         let ev = s.on_datagram(ms(10), addr(A), bytes);
-        assert!(telemetry(&ev).is_empty(), "{name}: nothing reaches the tracker");
+        assert!(
+            telemetry(&ev).is_empty(),
+            "{name}: nothing reaches the tracker"
+        );
         assert_eq!(rejections(&ev), vec![*reason], "{name}: {ev:?}");
         if let Some(LinkEvent::Rejected { field: f, .. }) = ev.first() {
             assert_eq!(f, field, "{name}");
@@ -386,7 +569,11 @@ fn each_rejection_reason_is_triggered_and_counted() {
         assert_eq!(s.counters().rejected_for(*reason), before + 1, "{name}");
     }
     // Stale: sent at 1.5 s vehicle time but received 3 s late.
-    let ev = s.on_datagram(ms(4500), addr(A), &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(1500))));
+    let ev = s.on_datagram(
+        ms(4500),
+        addr(A),
+        &v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(1500))),
+    );
     assert_eq!(rejections(&ev), vec![RejectReason::Stale]);
     // The good frame still works after all that.
     let ev = s.on_datagram(ms(2000), addr(A), &good_att);
@@ -401,7 +588,11 @@ fn several_frames_in_one_datagram_mixed_versions() {
     let mut s = LinkState::new(LinkConfig::default());
     let mut dgram = frame(MavlinkVersion::V1, 1, &heartbeat());
     dgram.extend(v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(100))));
-    dgram.extend(frame(MavlinkVersion::V1, 1, &MavMessage::ATTITUDE(att(100))));
+    dgram.extend(frame(
+        MavlinkVersion::V1,
+        1,
+        &MavMessage::ATTITUDE(att(100)),
+    ));
     dgram.extend([0x00, 0x01, 0x02]); // trailing noise
     dgram.extend(v2(1, &MavMessage::ATTITUDE(att(120))));
     let ev = s.on_datagram(ms(0), addr(A), &dgram);
@@ -410,12 +601,18 @@ fn several_frames_in_one_datagram_mixed_versions() {
     assert_eq!(rejections(&ev), vec![RejectReason::Noise]);
     let c = s.counters();
     assert_eq!((c.frames, c.frames_v1, c.frames_v2), (4, 2, 2));
-    assert_eq!((c.msg_count(0), c.msg_count(30), c.msg_count(33)), (1, 2, 1));
+    assert_eq!(
+        (c.msg_count(0), c.msg_count(30), c.msg_count(33)),
+        (1, 2, 1)
+    );
 }
 
 #[test]
 fn non_vehicles_are_ignored_and_the_table_is_bounded() {
-    let cfg = LinkConfig { max_vehicles: 2, ..LinkConfig::default() };
+    let cfg = LinkConfig {
+        max_vehicles: 2,
+        ..LinkConfig::default()
+    };
     let mut s = LinkState::new(cfg);
     // Another ground station's heartbeat does not create a vehicle.
     let gcs = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
@@ -433,7 +630,15 @@ fn non_vehicles_are_ignored_and_the_table_is_bounded() {
     s.on_datagram(ms(4000), addr(A), &v2(1, &heartbeat()));
     s.tick(ms(6000));
     let ev = s.on_datagram(ms(6000), addr(A), &v2(3, &heartbeat()));
-    assert_eq!(ev[0], LinkEvent::VehicleEvicted { vehicle: VehicleKey { sysid: 2, compid: 1 } });
+    assert_eq!(
+        ev[0],
+        LinkEvent::VehicleEvicted {
+            vehicle: VehicleKey {
+                sysid: 2,
+                compid: 1
+            }
+        }
+    );
     assert!(matches!(ev[1], LinkEvent::VehicleNew { .. }));
     assert_eq!(s.vehicle_count(), 2);
 }
@@ -444,7 +649,11 @@ fn vehicle_signer(key: [u8; 32]) -> SigningData {
 }
 
 fn signed_frame(sd: &SigningData, sysid: u8, msg: &MavMessage) -> Vec<u8> {
-    let header = MavHeader { system_id: u32::from(sysid), component_id: 1, sequence: 0 };
+    let header = MavHeader {
+        system_id: u32::from(sysid),
+        component_id: 1,
+        sequence: 0,
+    };
     let mut out = Vec::new();
     mavlink::write_v2_msg_signed(&mut out, header, msg, Some(sd)).expect("sign");
     out
@@ -461,25 +670,47 @@ fn signing_required_rejects_unsigned_and_wrongly_signed_frames() {
     let mut s = LinkState::new(cfg);
     let ev = s.on_datagram(ms(0), addr(B), &v2(1, &heartbeat()));
     assert_eq!(rejections(&ev), vec![RejectReason::Unsigned]);
-    let ev = s.on_datagram(ms(0), addr(B), &signed_frame(&vehicle_signer([8u8; 32]), 1, &heartbeat()));
+    let ev = s.on_datagram(
+        ms(0),
+        addr(B),
+        &signed_frame(&vehicle_signer([8u8; 32]), 1, &heartbeat()),
+    );
     assert_eq!(rejections(&ev), vec![RejectReason::BadSignature]);
     let ev = s.on_datagram(ms(0), addr(B), &frame(MavlinkVersion::V1, 1, &heartbeat()));
-    assert_eq!(rejections(&ev), vec![RejectReason::Unsigned], "MAVLink 1 cannot be signed");
-    assert_eq!(s.vehicle_count(), 0, "no address learned from a failed frame");
+    assert_eq!(
+        rejections(&ev),
+        vec![RejectReason::Unsigned],
+        "MAVLink 1 cannot be signed"
+    );
+    assert_eq!(
+        s.vehicle_count(),
+        0,
+        "no address learned from a failed frame"
+    );
     let signer = vehicle_signer(key);
     let ev = s.on_datagram(ms(10), addr(A), &signed_frame(&signer, 1, &heartbeat()));
-    assert_eq!(ev, vec![LinkEvent::VehicleNew { vehicle: V1KEY, addr: addr(A) }]);
+    assert_eq!(
+        ev,
+        vec![LinkEvent::VehicleNew {
+            vehicle: V1KEY,
+            addr: addr(A)
+        }]
+    );
     // A replayed (identical) signed frame fails the timestamp rule.
     let replay = signed_frame(&signer, 1, &MavMessage::GLOBAL_POSITION_INT(gpi(50)));
     assert_eq!(telemetry(&s.on_datagram(ms(20), addr(A), &replay)).len(), 1);
-    assert_eq!(rejections(&s.on_datagram(ms(21), addr(B), &replay)), vec![RejectReason::BadSignature]);
+    assert_eq!(
+        rejections(&s.on_datagram(ms(21), addr(B), &replay)),
+        vec![RejectReason::BadSignature]
+    );
     assert_eq!(s.vehicle(&V1KEY).expect("vehicle").addr, addr(A));
     // Our own frames are signed.
     for o in s.poll(ms(30)) {
         assert_eq!(o.bytes[2] & 0x01, 0x01, "signed flag");
         let mut r = MavlinkReader::new(&o.bytes[..]);
         let sd = SigningData::from_config(SigningConfig::new(key, 0, false, false));
-        r.read_any_message_signed::<MavMessage>(Some(&sd)).expect("valid signature");
+        r.read_any_message_signed::<MavMessage>(Some(&sd))
+            .expect("valid signature");
     }
 }
 
@@ -494,7 +725,9 @@ fn fuzzed_datagrams_never_leak_invalid_telemetry() {
         let mut d = match i % 3 {
             0 => v2(1, &MavMessage::GLOBAL_POSITION_INT(gpi(10 * i))),
             1 => frame(MavlinkVersion::V1, 1, &MavMessage::ATTITUDE(att(10 * i))),
-            _ => (0..rng.random_range(0..300)).map(|_| rng.random()).collect(),
+            _ => (0..rng.random_range(0..300))
+                .map(|_| rng.random())
+                .collect(),
         };
         if !d.is_empty() && rng.random_bool(0.5) {
             for _ in 0..rng.random_range(1..4) {
@@ -514,7 +747,10 @@ fn fuzzed_datagrams_never_leak_invalid_telemetry() {
                         assert!(p.vel_ned_mps.iter().all(|v| v.is_finite()));
                     }
                     TelemetryData::Attitude(a) => {
-                        assert!(a.roll_rad.is_finite() && a.pitch_rad.abs() <= std::f64::consts::FRAC_PI_2);
+                        assert!(
+                            a.roll_rad.is_finite()
+                                && a.pitch_rad.abs() <= std::f64::consts::FRAC_PI_2
+                        );
                     }
                 }
             }

@@ -11,13 +11,20 @@ use uavbeam::link::{LinkConfig, LinkEvent, TelemetryData, VehicleKey};
 use uavbeam::tlog::TlogReader;
 
 fn frame(msg: &MavMessage, seq: u8) -> Vec<u8> {
-    let h = MavHeader { system_id: 7, component_id: 1, sequence: seq };
+    let h = MavHeader {
+        system_id: 7,
+        component_id: 1,
+        sequence: seq,
+    };
     let mut out = Vec::new();
     mavlink::write_versioned_msg(&mut out, MavlinkVersion::V2, h, msg).expect("encode");
     out
 }
 
-async fn next_event(rx: &mut tokio::sync::mpsc::Receiver<LinkEvent>, want: impl Fn(&LinkEvent) -> bool) -> LinkEvent {
+async fn next_event(
+    rx: &mut tokio::sync::mpsc::Receiver<LinkEvent>,
+    want: impl Fn(&LinkEvent) -> bool,
+) -> LinkEvent {
     loop {
         let ev = timeout(Duration::from_secs(5), rx.recv())
             .await
@@ -41,8 +48,13 @@ async fn loopback_vehicle_and_ground_station() {
         command_retry: Duration::from_millis(100),
         ..LinkConfig::default()
     };
-    let opts = LinkTaskOptions { tlog: Some(tlog.clone()), ..LinkTaskOptions::default() };
-    let (gs, mut events) = task::spawn("127.0.0.1:0".parse().expect("addr"), cfg, opts).await.expect("spawn");
+    let opts = LinkTaskOptions {
+        tlog: Some(tlog.clone()),
+        ..LinkTaskOptions::default()
+    };
+    let (gs, mut events) = task::spawn("127.0.0.1:0".parse().expect("addr"), cfg, opts)
+        .await
+        .expect("spawn");
     let vehicle = UdpSocket::bind("127.0.0.1:0").await.expect("bind vehicle");
     let gs_addr = gs.local_addr;
 
@@ -68,12 +80,24 @@ async fn loopback_vehicle_and_ground_station() {
     ));
     vehicle.send_to(&dgram, gs_addr).await.expect("send");
 
-    let key = VehicleKey { sysid: 7, compid: 1 };
+    let key = VehicleKey {
+        sysid: 7,
+        compid: 1,
+    };
     let ev = next_event(&mut events, |e| matches!(e, LinkEvent::VehicleNew { .. })).await;
-    assert_eq!(ev, LinkEvent::VehicleNew { vehicle: key, addr: vehicle.local_addr().expect("addr") });
+    assert_eq!(
+        ev,
+        LinkEvent::VehicleNew {
+            vehicle: key,
+            addr: vehicle.local_addr().expect("addr")
+        }
+    );
     let ev = next_event(&mut events, |e| matches!(e, LinkEvent::Telemetry { .. })).await;
     match ev {
-        LinkEvent::Telemetry { data: TelemetryData::Position(p), .. } => {
+        LinkEvent::Telemetry {
+            data: TelemetryData::Position(p),
+            ..
+        } => {
             assert!((p.lat_deg - 47.397742).abs() < 1e-9);
             assert_eq!(p.heading_rad, None);
         }
@@ -109,14 +133,20 @@ async fn loopback_vehicle_and_ground_station() {
                         target_component: 190,
                         ..COMMAND_ACK_DATA::default()
                     });
-                    vehicle.send_to(&frame(&ack, 2), gs_addr).await.expect("ack");
+                    vehicle
+                        .send_to(&frame(&ack, 2), gs_addr)
+                        .await
+                        .expect("ack");
                 }
             }
             other => panic!("unexpected {other:?}"),
         }
     }
     assert_eq!(acked, vec![33, 30]);
-    next_event(&mut events, |e| matches!(e, LinkEvent::StreamRequestAcked { msg_id: 30, .. })).await;
+    next_event(&mut events, |e| {
+        matches!(e, LinkEvent::StreamRequestAcked { msg_id: 30, .. })
+    })
+    .await;
 
     // Silence → link lost after 5 heartbeat periods (1 s here).
     let ev = next_event(&mut events, |e| matches!(e, LinkEvent::LinkLost { .. })).await;
@@ -129,11 +159,16 @@ async fn loopback_vehicle_and_ground_station() {
     assert_eq!(snap.tlog_frames, 4);
 
     // Every received frame is in the tlog, flushed on stop.
-    let recs: Vec<_> = TlogReader::open(&tlog).expect("tlog").map(|r| r.expect("record")).collect();
+    let recs: Vec<_> = TlogReader::open(&tlog)
+        .expect("tlog")
+        .map(|r| r.expect("record"))
+        .collect();
     assert_eq!(recs.len(), 4);
     assert_eq!(recs[0].raw, dgram[..recs[0].raw.len()]);
     assert!(matches!(recs[3].msg, MavMessage::COMMAND_ACK(_)));
     let now_us = uavbeam::tlog::unix_time_us();
-    assert!(recs.iter().all(|r| r.t_us <= now_us && now_us - r.t_us < 60_000_000));
+    assert!(recs
+        .iter()
+        .all(|r| r.t_us <= now_us && now_us - r.t_us < 60_000_000));
     let _ = std::fs::remove_dir_all(&dir);
 }

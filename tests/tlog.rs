@@ -1,7 +1,9 @@
 //! tlog recorder/reader: round trip, corruption, truncation, non-tlog input,
 //! and the counts of a real ArduCopter log.
 
-use mavlink::dialects::common::{ATTITUDE_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA, MavMessage};
+use mavlink::dialects::common::{
+    MavMessage, ATTITUDE_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA,
+};
 use mavlink::{MavHeader, MavlinkVersion};
 use proptest::prelude::*;
 use std::io::Cursor;
@@ -33,7 +35,11 @@ fn frame(i: u32) -> Vec<u8> {
             ..Default::default()
         }),
     };
-    let version = if i % 2 == 0 { MavlinkVersion::V2 } else { MavlinkVersion::V1 };
+    let version = if i.is_multiple_of(2) {
+        MavlinkVersion::V2
+    } else {
+        MavlinkVersion::V1
+    };
     codec::encode(version, header, &msg).expect("encode")
 }
 
@@ -59,7 +65,10 @@ fn read_all(bytes: &[u8]) -> (Vec<(u64, Vec<u8>)>, TlogStats) {
 #[test]
 fn round_trip_mixed_versions() {
     let (bytes, frames) = write_log(300);
-    assert_eq!(bytes.len(), frames.iter().map(|f| 8 + f.len()).sum::<usize>());
+    assert_eq!(
+        bytes.len(),
+        frames.iter().map(|f| 8 + f.len()).sum::<usize>()
+    );
     // Big-endian timestamp first.
     assert_eq!(&bytes[..8], &T0.to_be_bytes());
     let (recs, stats) = read_all(&bytes);
@@ -69,7 +78,10 @@ fn round_trip_mixed_versions() {
         assert_eq!(raw, &frames[i]);
     }
     assert_eq!(stats.messages, 300);
-    assert_eq!(stats.corrupt_frames + stats.skipped_bytes + stats.resyncs + stats.truncated_tail_bytes, 0);
+    assert_eq!(
+        stats.corrupt_frames + stats.skipped_bytes + stats.resyncs + stats.truncated_tail_bytes,
+        0
+    );
     assert_eq!(stats.per_msg_id.get(&30), Some(&100));
 }
 
@@ -145,7 +157,9 @@ fn refuses_non_tlog_input_with_a_hint() {
     assert!(matches!(e, TlogError::NotTlog { .. }));
     assert!(e.to_string().contains("raw MAVLink stream"), "{e}");
     let text = "lat,lon\n1,2\n".repeat(100);
-    let e = TlogReader::new(Cursor::new(text.as_bytes())).err().expect("must fail");
+    let e = TlogReader::new(Cursor::new(text.as_bytes()))
+        .err()
+        .expect("must fail");
     assert!(e.to_string().contains("text file"), "{e}");
     let bin = [0xA3u8, 0x95, 0x80, 0x80, 0x59].repeat(100);
     let e = TlogReader::new(Cursor::new(&bin)).err().expect("must fail");
@@ -154,7 +168,9 @@ fn refuses_non_tlog_input_with_a_hint() {
     let (recs, _) = read_all(&[]);
     assert!(recs.is_empty());
     // A missing file says which.
-    let e = TlogReader::open(std::path::Path::new("/nonexistent/x.tlog")).err().expect("must fail");
+    let e = TlogReader::open(std::path::Path::new("/nonexistent/x.tlog"))
+        .err()
+        .expect("must fail");
     assert!(e.to_string().contains("/nonexistent/x.tlog"), "{e}");
 }
 
@@ -166,7 +182,9 @@ fn writer_flushes_at_most_once_per_period() {
     w.write_frame(T0, &frame(1)).expect("write");
     assert!(!w.flush_if_due(Duration::from_millis(500)).expect("flush"));
     assert!(w.flush_if_due(Duration::from_millis(1000)).expect("flush"));
-    assert!(!w.flush_if_due(Duration::from_millis(2500)).expect("nothing new"));
+    assert!(!w
+        .flush_if_due(Duration::from_millis(2500))
+        .expect("nothing new"));
     assert_eq!(w.frames(), 2);
 }
 
@@ -179,7 +197,8 @@ fn file_recorder_appends_and_is_readable() {
     for round in 0..2 {
         let mut w = TlogWriter::create(&path).expect("create");
         for i in 0..10 {
-            w.write_frame(T0 + round * 1_000_000 + i, &frame(i as u32)).expect("write");
+            w.write_frame(T0 + round * 1_000_000 + i, &frame(i as u32))
+                .expect("write");
         }
         w.finish().expect("finish");
     }
@@ -237,8 +256,9 @@ proptest! {
 /// ardupilotmega CRC_EXTRA table); the final record is cut 6 bytes short.
 #[test]
 fn real_arducopter_log_counts() {
-    let Some(path) = uavbeam::testdata::shared_file("data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog")
-    else {
+    let Some(path) = uavbeam::testdata::shared_file(
+        "data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog",
+    ) else {
         eprintln!("SKIP: shared flight log not found");
         return;
     };
@@ -275,7 +295,11 @@ fn real_arducopter_log_counts() {
     assert_eq!(reboots, 1);
     assert_eq!(st.corrupt_frames, 1314);
     assert_eq!(st.unknown_frames, 18_595);
-    assert_eq!(st.messages + st.parse_errors, 56_882, "CRC-valid common-dialect frames");
+    assert_eq!(
+        st.messages + st.parse_errors,
+        56_882,
+        "CRC-valid common-dialect frames"
+    );
     assert_eq!(st.resyncs, 0);
     assert_eq!(st.skipped_bytes, 0);
     assert!(st.truncated_tail_bytes > 0 && st.truncated_tail_bytes < 8 + 263);

@@ -47,7 +47,11 @@ pub enum Phase {
     Quantised { bits: u8 },
     /// Explicit per-element phase codes `0..2^bits`, `n_elements` per beam,
     /// beam-major, element order n = ix·ny + iy; the (u, v) are nominal.
-    Codes { bits: u8, n_elements: u16, codes: Vec<u8> },
+    Codes {
+        bits: u8,
+        n_elements: u16,
+        codes: Vec<u8>,
+    },
 }
 
 /// A beam direction in the array frame.
@@ -193,14 +197,20 @@ pub enum EncodeError {
 }
 
 fn invalid(field: &'static str, why: impl Into<String>) -> DecodeError {
-    DecodeError::Invalid { field, why: why.into() }
+    DecodeError::Invalid {
+        field,
+        why: why.into(),
+    }
 }
 
 impl From<DecodeError> for EncodeError {
     fn from(e: DecodeError) -> Self {
         match e {
             DecodeError::Invalid { field, why } => Self::Invalid { field, why },
-            other => Self::Invalid { field: "packet", why: other.to_string() },
+            other => Self::Invalid {
+                field: "packet",
+                why: other.to_string(),
+            },
         }
     }
 }
@@ -210,7 +220,10 @@ impl From<DecodeError> for EncodeError {
 fn check_uv(field: &'static str, b: &Beam) -> Result<(), DecodeError> {
     for (x, name) in [(b.u, "u"), (b.v, "v")] {
         if !x.is_finite() || x.abs() > 1.0 {
-            return Err(invalid(field, format!("{name} = {x} is not a finite value in [-1, 1]")));
+            return Err(invalid(
+                field,
+                format!("{name} = {x} is not a finite value in [-1, 1]"),
+            ));
         }
     }
     Ok(())
@@ -221,13 +234,23 @@ fn check_phase(phase: &Phase, n_beams: usize) -> Result<(), DecodeError> {
     match phase {
         Phase::Ideal => Ok(()),
         Phase::Quantised { bits } if bits_ok(*bits) => Ok(()),
-        Phase::Codes { bits, n_elements, codes } if bits_ok(*bits) => {
+        Phase::Codes {
+            bits,
+            n_elements,
+            codes,
+        } if bits_ok(*bits) => {
             let n = usize::from(*n_elements);
             if n == 0 || n > MAX_ELEMENTS {
-                return Err(invalid("n_elements", format!("{n} not in 1..={MAX_ELEMENTS}")));
+                return Err(invalid(
+                    "n_elements",
+                    format!("{n} not in 1..={MAX_ELEMENTS}"),
+                ));
             }
             if codes.len() != n * n_beams {
-                return Err(invalid("phase_codes", format!("{} codes for {n_beams} beams × {n} elements", codes.len())));
+                return Err(invalid(
+                    "phase_codes",
+                    format!("{} codes for {n_beams} beams × {n} elements", codes.len()),
+                ));
             }
             let limit = 1u16 << bits;
             if let Some(c) = codes.iter().find(|&&c| u16::from(c) >= limit) {
@@ -253,16 +276,24 @@ fn check_body(body: &Body) -> Result<(), DecodeError> {
     match body {
         Body::Measure(m) => {
             if m.beams.is_empty() || m.beams.len() > MAX_BEAMS {
-                return Err(invalid("n_beams", format!("{} not in 1..={MAX_BEAMS}", m.beams.len())));
+                return Err(invalid(
+                    "n_beams",
+                    format!("{} not in 1..={MAX_BEAMS}", m.beams.len()),
+                ));
             }
             m.beams.iter().try_for_each(|b| check_uv("beam", b))?;
             check_phase(&m.phase, m.beams.len())
         }
         Body::MeasureReply(r) => {
             if r.magnitudes.is_empty() || r.magnitudes.len() > MAX_BEAMS {
-                return Err(invalid("n_beams", format!("{} not in 1..={MAX_BEAMS}", r.magnitudes.len())));
+                return Err(invalid(
+                    "n_beams",
+                    format!("{} not in 1..={MAX_BEAMS}", r.magnitudes.len()),
+                ));
             }
-            r.magnitudes.iter().try_for_each(|&x| check_nonneg("magnitude", x))
+            r.magnitudes
+                .iter()
+                .try_for_each(|&x| check_nonneg("magnitude", x))
         }
         Body::Steer(s) => {
             check_uv("beam", &s.beam)?;
@@ -279,7 +310,10 @@ fn check_body(body: &Body) -> Result<(), DecodeError> {
         }
         Body::Error(e) => {
             if e.message.len() > MAX_ERROR_MESSAGE {
-                return Err(invalid("message", format!("{} bytes > {MAX_ERROR_MESSAGE}", e.message.len())));
+                return Err(invalid(
+                    "message",
+                    format!("{} bytes > {MAX_ERROR_MESSAGE}", e.message.len()),
+                ));
             }
             Ok(())
         }
@@ -292,7 +326,9 @@ fn phase_header(p: &Phase) -> (u8, u8, u16) {
     match p {
         Phase::Ideal => (MODE_IDEAL, 0, 0),
         Phase::Quantised { bits } => (MODE_QUANTISED, *bits, 0),
-        Phase::Codes { bits, n_elements, .. } => (MODE_CODES, *bits, *n_elements),
+        Phase::Codes {
+            bits, n_elements, ..
+        } => (MODE_CODES, *bits, *n_elements),
     }
 }
 
@@ -350,7 +386,8 @@ pub fn encode(p: &Packet) -> Result<Vec<u8>, EncodeError> {
             }
         }
         Body::SteerAck(a) => {
-            let flags = if a.gain.is_some() { ACK_HAS_GAIN } else { 0 } | if a.se.is_some() { ACK_HAS_SE } else { 0 };
+            let flags = if a.gain.is_some() { ACK_HAS_GAIN } else { 0 }
+                | if a.se.is_some() { ACK_HAS_SE } else { 0 };
             b.extend_from_slice(&[a.vehicle.sysid, a.vehicle.compid, flags, 0]);
             b.extend_from_slice(&0u32.to_le_bytes());
             b.extend_from_slice(&a.t_us.to_le_bytes());
@@ -388,7 +425,10 @@ impl<'a> Reader<'a> {
                 self.pos = end;
                 Ok(s)
             }
-            None => Err(invalid(field, format!("body ends early (need {n} more bytes)"))),
+            None => Err(invalid(
+                field,
+                format!("body ends early (need {n} more bytes)"),
+            )),
         }
     }
     fn arr<const N: usize>(&mut self, field: &'static str) -> Result<[u8; N], DecodeError> {
@@ -426,16 +466,28 @@ impl<'a> Reader<'a> {
     }
     fn finish(&self) -> Result<(), DecodeError> {
         if self.pos != self.b.len() {
-            return Err(invalid("body", format!("{} trailing bytes", self.b.len() - self.pos)));
+            return Err(invalid(
+                "body",
+                format!("{} trailing bytes", self.b.len() - self.pos),
+            ));
         }
         Ok(())
     }
 }
 
-fn phase_from(mode: u8, bits: u8, n_el: u16, n_beams: usize, r: &mut Reader<'_>) -> Result<Phase, DecodeError> {
+fn phase_from(
+    mode: u8,
+    bits: u8,
+    n_el: u16,
+    n_beams: usize,
+    r: &mut Reader<'_>,
+) -> Result<Phase, DecodeError> {
     match mode {
         MODE_IDEAL if bits == 0 && n_el == 0 => Ok(Phase::Ideal),
-        MODE_IDEAL => Err(invalid("phase_bits", "must be 0 (and n_elements 0) for ideal phases")),
+        MODE_IDEAL => Err(invalid(
+            "phase_bits",
+            "must be 0 (and n_elements 0) for ideal phases",
+        )),
         MODE_QUANTISED if n_el == 0 => Ok(Phase::Quantised { bits }),
         MODE_QUANTISED => Err(invalid("n_elements", "must be 0 for quantised phases")),
         MODE_CODES => {
@@ -456,7 +508,10 @@ fn phase_from(mode: u8, bits: u8, n_el: u16, n_beams: usize, r: &mut Reader<'_>)
 /// Decode one datagram.
 pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
     if d.len() < HEADER_LEN {
-        return Err(DecodeError::TooShort { len: d.len(), need: HEADER_LEN });
+        return Err(DecodeError::TooShort {
+            len: d.len(),
+            need: HEADER_LEN,
+        });
     }
     if d[..4] != MAGIC {
         return Err(DecodeError::BadMagic);
@@ -465,7 +520,10 @@ pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
         return Err(DecodeError::UnsupportedVersion(d[4]));
     }
     let kind = d[5];
-    if !matches!(kind, KIND_MEASURE | KIND_MEASURE_REPLY | KIND_STEER | KIND_STEER_ACK | KIND_ERROR) {
+    if !matches!(
+        kind,
+        KIND_MEASURE | KIND_MEASURE_REPLY | KIND_STEER | KIND_STEER_ACK | KIND_ERROR
+    ) {
         return Err(DecodeError::UnknownKind(kind));
     }
     if d[6] != 0 || d[7] != 0 {
@@ -477,7 +535,10 @@ pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
     if declared != actual {
         return Err(DecodeError::LengthMismatch { declared, actual });
     }
-    let mut r = Reader { b: &d[HEADER_LEN..], pos: 0 };
+    let mut r = Reader {
+        b: &d[HEADER_LEN..],
+        pos: 0,
+    };
     let body = match kind {
         KIND_MEASURE => {
             let vehicle = r.vehicle()?;
@@ -486,14 +547,25 @@ pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
             let n_el = r.u16("n_elements")?;
             let k = r.u64("k")?;
             if n_beams == 0 || n_beams > MAX_BEAMS {
-                return Err(invalid("n_beams", format!("{n_beams} not in 1..={MAX_BEAMS}")));
+                return Err(invalid(
+                    "n_beams",
+                    format!("{n_beams} not in 1..={MAX_BEAMS}"),
+                ));
             }
             let mut beams = Vec::with_capacity(n_beams);
             for _ in 0..n_beams {
-                beams.push(Beam { u: r.f64("beam")?, v: r.f64("beam")? });
+                beams.push(Beam {
+                    u: r.f64("beam")?,
+                    v: r.f64("beam")?,
+                });
             }
             let phase = phase_from(mode, bits, n_el, n_beams, &mut r)?;
-            Body::Measure(MeasureRequest { vehicle, k, phase, beams })
+            Body::Measure(MeasureRequest {
+                vehicle,
+                k,
+                phase,
+                beams,
+            })
         }
         KIND_MEASURE_REPLY => {
             let vehicle = r.vehicle()?;
@@ -507,7 +579,12 @@ pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
             for _ in 0..n {
                 magnitudes.push(r.f64("magnitude")?);
             }
-            Body::MeasureReply(MeasureReply { vehicle, t_meas_us, duration_us, magnitudes })
+            Body::MeasureReply(MeasureReply {
+                vehicle,
+                t_meas_us,
+                duration_us,
+                magnitudes,
+            })
         }
         KIND_STEER => {
             let vehicle = r.vehicle()?;
@@ -515,9 +592,17 @@ pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
             let n_el = r.u16("n_elements")?;
             r.zero::<2>("reserved")?;
             let k = r.u64("k")?;
-            let beam = Beam { u: r.f64("beam")?, v: r.f64("beam")? };
+            let beam = Beam {
+                u: r.f64("beam")?,
+                v: r.f64("beam")?,
+            };
             let phase = phase_from(mode, bits, n_el, 1, &mut r)?;
-            Body::Steer(SteerRequest { vehicle, k, phase, beam })
+            Body::Steer(SteerRequest {
+                vehicle,
+                k,
+                phase,
+                beam,
+            })
         }
         KIND_STEER_ACK => {
             let vehicle = r.vehicle()?;
@@ -530,8 +615,13 @@ pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
             let t_us = r.u64("t_us")?;
             let (gain, se) = (r.f64("gain")?, r.f64("se")?);
             // Absent values are sent as +0.0 (one encoding per message).
-            if (flags & ACK_HAS_GAIN == 0 && gain.to_bits() != 0) || (flags & ACK_HAS_SE == 0 && se.to_bits() != 0) {
-                return Err(invalid("ack_flags", "a value marked absent must be sent as 0.0"));
+            if (flags & ACK_HAS_GAIN == 0 && gain.to_bits() != 0)
+                || (flags & ACK_HAS_SE == 0 && se.to_bits() != 0)
+            {
+                return Err(invalid(
+                    "ack_flags",
+                    "a value marked absent must be sent as 0.0",
+                ));
             }
             Body::SteerAck(SteerAck {
                 vehicle,
@@ -560,31 +650,87 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    const V: VehicleKey = VehicleKey { sysid: 1, compid: 1 };
+    const V: VehicleKey = VehicleKey {
+        sysid: 1,
+        compid: 1,
+    };
 
     fn samples() -> Vec<Packet> {
         let beams: Vec<Beam> = (0..289)
-            .map(|i| Beam { u: -0.25 + (i % 17) as f64 / 32.0, v: 0.1 + (i / 17) as f64 / 64.0 })
+            .map(|i| Beam {
+                u: -0.25 + (i % 17) as f64 / 32.0,
+                v: 0.1 + (i / 17) as f64 / 64.0,
+            })
             .collect();
         vec![
-            Packet { request_id: 1, body: Body::Measure(MeasureRequest { vehicle: V, k: 7, phase: Phase::Quantised { bits: 6 }, beams: beams.clone() }) },
-            Packet { request_id: 2, body: Body::Measure(MeasureRequest { vehicle: V, k: 8, phase: Phase::Ideal, beams: vec![Beam { u: 0.15, v: 0.0868 }] }) },
+            Packet {
+                request_id: 1,
+                body: Body::Measure(MeasureRequest {
+                    vehicle: V,
+                    k: 7,
+                    phase: Phase::Quantised { bits: 6 },
+                    beams: beams.clone(),
+                }),
+            },
+            Packet {
+                request_id: 2,
+                body: Body::Measure(MeasureRequest {
+                    vehicle: V,
+                    k: 8,
+                    phase: Phase::Ideal,
+                    beams: vec![Beam { u: 0.15, v: 0.0868 }],
+                }),
+            },
             Packet {
                 request_id: 3,
                 body: Body::Measure(MeasureRequest {
                     vehicle: V,
                     k: 9,
-                    phase: Phase::Codes { bits: 6, n_elements: 64, codes: (0..2 * 64).map(|i| (i % 64) as u8).collect() },
+                    phase: Phase::Codes {
+                        bits: 6,
+                        n_elements: 64,
+                        codes: (0..2 * 64).map(|i| (i % 64) as u8).collect(),
+                    },
                     beams: beams[..2].to_vec(),
                 }),
             },
             Packet {
                 request_id: 1,
-                body: Body::MeasureReply(MeasureReply { vehicle: V, t_meas_us: 1_700_000_000_000_001, duration_us: 900, magnitudes: (0..289).map(|i| i as f64 * 0.1).collect() }),
+                body: Body::MeasureReply(MeasureReply {
+                    vehicle: V,
+                    t_meas_us: 1_700_000_000_000_001,
+                    duration_us: 900,
+                    magnitudes: (0..289).map(|i| i as f64 * 0.1).collect(),
+                }),
             },
-            Packet { request_id: 4, body: Body::Steer(SteerRequest { vehicle: V, k: 9, phase: Phase::Ideal, beam: Beam { u: 0.1504, v: -0.0868 } }) },
-            Packet { request_id: 4, body: Body::SteerAck(SteerAck { vehicle: V, t_us: 5, gain: Some(0.97), se: None }) },
-            Packet { request_id: 5, body: Body::Error(ErrorReply { code: ErrorCode::UnknownVehicle, message: "no vehicle 1/1".into() }) },
+            Packet {
+                request_id: 4,
+                body: Body::Steer(SteerRequest {
+                    vehicle: V,
+                    k: 9,
+                    phase: Phase::Ideal,
+                    beam: Beam {
+                        u: 0.1504,
+                        v: -0.0868,
+                    },
+                }),
+            },
+            Packet {
+                request_id: 4,
+                body: Body::SteerAck(SteerAck {
+                    vehicle: V,
+                    t_us: 5,
+                    gain: Some(0.97),
+                    se: None,
+                }),
+            },
+            Packet {
+                request_id: 5,
+                body: Body::Error(ErrorReply {
+                    code: ErrorCode::UnknownVehicle,
+                    message: "no vehicle 1/1".into(),
+                }),
+            },
         ]
     }
 
@@ -594,7 +740,10 @@ mod tests {
             let d = encode(&p).expect("encode");
             assert_eq!(&d[..4], b"UBFE");
             assert_eq!(d[4], VERSION);
-            assert_eq!(u32::from_le_bytes([d[12], d[13], d[14], d[15]]) as usize, d.len() - HEADER_LEN);
+            assert_eq!(
+                u32::from_le_bytes([d[12], d[13], d[14], d[15]]) as usize,
+                d.len() - HEADER_LEN
+            );
             assert_eq!(decode(&d).expect("decode"), p);
         }
         // 289 beams: 16 + 16 + 289 × 16 bytes.
@@ -606,7 +755,10 @@ mod tests {
     #[test]
     fn refuses_bad_datagrams_with_reasons() {
         let good = encode(&samples()[0]).expect("encode");
-        assert!(matches!(decode(&good[..10]), Err(DecodeError::TooShort { .. })));
+        assert!(matches!(
+            decode(&good[..10]),
+            Err(DecodeError::TooShort { .. })
+        ));
         let mut v = good.clone();
         v[4] = 2;
         assert_eq!(decode(&v), Err(DecodeError::UnsupportedVersion(2)));
@@ -616,26 +768,76 @@ mod tests {
         let mut v = good.clone();
         v[5] = 9;
         assert_eq!(decode(&v), Err(DecodeError::UnknownKind(9)));
-        assert!(matches!(decode(&good[..good.len() - 1]), Err(DecodeError::LengthMismatch { .. })));
+        assert!(matches!(
+            decode(&good[..good.len() - 1]),
+            Err(DecodeError::LengthMismatch { .. })
+        ));
         // A NaN beam.
         let mut v = good.clone();
         v[32..40].copy_from_slice(&f64::NAN.to_le_bytes());
-        assert!(matches!(decode(&v), Err(DecodeError::Invalid { field: "beam", .. })));
+        assert!(matches!(
+            decode(&v),
+            Err(DecodeError::Invalid { field: "beam", .. })
+        ));
         // Bits out of range.
         let mut v = good.clone();
         v[19] = 9;
-        assert!(matches!(decode(&v), Err(DecodeError::Invalid { field: "phase_bits", .. })));
+        assert!(matches!(
+            decode(&v),
+            Err(DecodeError::Invalid {
+                field: "phase_bits",
+                ..
+            })
+        ));
         // Encode refuses what decode would refuse.
-        let bad = Packet { request_id: 0, body: Body::Measure(MeasureRequest { vehicle: V, k: 0, phase: Phase::Ideal, beams: vec![] }) };
-        assert!(matches!(encode(&bad), Err(EncodeError::Invalid { field: "n_beams", .. })));
+        let bad = Packet {
+            request_id: 0,
+            body: Body::Measure(MeasureRequest {
+                vehicle: V,
+                k: 0,
+                phase: Phase::Ideal,
+                beams: vec![],
+            }),
+        };
+        assert!(matches!(
+            encode(&bad),
+            Err(EncodeError::Invalid {
+                field: "n_beams",
+                ..
+            })
+        ));
         let codes = Packet {
             request_id: 0,
-            body: Body::Steer(SteerRequest { vehicle: V, k: 0, phase: Phase::Codes { bits: 2, n_elements: 2, codes: vec![0, 4] }, beam: Beam { u: 0.0, v: 0.0 } }),
+            body: Body::Steer(SteerRequest {
+                vehicle: V,
+                k: 0,
+                phase: Phase::Codes {
+                    bits: 2,
+                    n_elements: 2,
+                    codes: vec![0, 4],
+                },
+                beam: Beam { u: 0.0, v: 0.0 },
+            }),
         };
-        assert!(matches!(encode(&codes), Err(EncodeError::Invalid { field: "phase_codes", .. })));
+        assert!(matches!(
+            encode(&codes),
+            Err(EncodeError::Invalid {
+                field: "phase_codes",
+                ..
+            })
+        ));
         let huge = Packet {
             request_id: 0,
-            body: Body::Measure(MeasureRequest { vehicle: V, k: 0, phase: Phase::Codes { bits: 6, n_elements: 64, codes: vec![0; 2000 * 64] }, beams: vec![Beam { u: 0.0, v: 0.0 }; 2000] }),
+            body: Body::Measure(MeasureRequest {
+                vehicle: V,
+                k: 0,
+                phase: Phase::Codes {
+                    bits: 6,
+                    n_elements: 64,
+                    codes: vec![0; 2000 * 64],
+                },
+                beams: vec![Beam { u: 0.0, v: 0.0 }; 2000],
+            }),
         };
         assert!(matches!(encode(&huge), Err(EncodeError::TooLarge(_))));
     }

@@ -117,7 +117,11 @@ pub enum Scanned<'a> {
     Unknown(RawFrame<'a>),
     /// Bytes `offset..offset+len` that formed no frame, classified by the
     /// first failure in the region.
-    Bad { error: FrameError, offset: usize, len: usize },
+    Bad {
+        error: FrameError,
+        offset: usize,
+        len: usize,
+    },
 }
 
 /// Outcome of looking for a frame at the start of a buffer.
@@ -140,7 +144,11 @@ pub fn frame_len_from_header(buf: &[u8]) -> Option<usize> {
         STX_V1 => Some(V1_HEADER + usize::from(*buf.get(1)?) + 2),
         STX_V2 => {
             let len = usize::from(*buf.get(1)?);
-            let sig = if *buf.get(2)? & IFLAG_SIGNED != 0 { SIGNATURE_LEN } else { 0 };
+            let sig = if *buf.get(2)? & IFLAG_SIGNED != 0 {
+                SIGNATURE_LEN
+            } else {
+                0
+            };
             Some(V2_HEADER + len + 2 + sig)
         }
         _ => None,
@@ -394,7 +402,14 @@ mod tests {
         buf.extend(&good);
         let items: Vec<_> = scan(&buf).collect();
         assert_eq!(items.len(), 3, "{items:?}");
-        assert!(matches!(items[0], Scanned::Bad { error: FrameError::Noise, offset: 0, len: 2 }));
+        assert!(matches!(
+            items[0],
+            Scanned::Bad {
+                error: FrameError::Noise,
+                offset: 0,
+                len: 2
+            }
+        ));
         assert!(
             matches!(items[1], Scanned::Bad { error: FrameError::BadCrc, offset: 2, len } if len == bad.len())
         );
@@ -406,7 +421,14 @@ mod tests {
         let f = att_frame(MavlinkVersion::V2);
         let items: Vec<_> = scan(&f[..f.len() - 3]).collect();
         assert_eq!(items.len(), 1);
-        assert!(matches!(items[0], Scanned::Bad { error: FrameError::Truncated, offset: 0, .. }));
+        assert!(matches!(
+            items[0],
+            Scanned::Bad {
+                error: FrameError::Truncated,
+                offset: 0,
+                ..
+            }
+        ));
     }
 
     #[test]
@@ -417,7 +439,9 @@ mod tests {
             let n = scan(&buf[..cut]).count();
             assert!(n <= cut + 1);
         }
-        let noise: Vec<u8> = (0..4096u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
+        let noise: Vec<u8> = (0..4096u32)
+            .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+            .collect();
         let total: usize = scan(&noise)
             .map(|i| match i {
                 Scanned::Bad { len, .. } => len,

@@ -17,8 +17,8 @@ pub mod validate;
 pub mod vehicles;
 
 use mavlink::dialects::common::{
-    COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavMessage,
-    MavModeFlag, MavResult, MavState, MavType,
+    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType, COMMAND_ACK_DATA,
+    COMMAND_LONG_DATA, HEARTBEAT_DATA,
 };
 use mavlink::{MavHeader, MavlinkVersion, SigningConfig, SigningData};
 use serde::Serialize;
@@ -144,14 +144,23 @@ pub enum LinkEvent {
         data: TelemetryData,
     },
     /// First contact with a vehicle.
-    VehicleNew { vehicle: VehicleKey, addr: SocketAddr },
+    VehicleNew {
+        vehicle: VehicleKey,
+        addr: SocketAddr,
+    },
     /// `time_boot_ms` went backwards: the vehicle rebooted (new time base;
     /// streams are requested again).
     VehicleRebooted { vehicle: VehicleKey },
     /// No valid frame for `link_loss_heartbeats` heartbeat periods.
-    LinkLost { vehicle: VehicleKey, silent_for: Duration },
+    LinkLost {
+        vehicle: VehicleKey,
+        silent_for: Duration,
+    },
     /// A lost vehicle was heard again.
-    LinkRestored { vehicle: VehicleKey, silent_for: Duration },
+    LinkRestored {
+        vehicle: VehicleKey,
+        silent_for: Duration,
+    },
     /// Silent for `evict_after` (or displaced from a full table): forgotten.
     VehicleEvicted { vehicle: VehicleKey },
     /// A stream request was answered (`accepted` = MAV_RESULT_ACCEPTED).
@@ -282,7 +291,10 @@ impl LinkState {
                 Scanned::Bad { error, .. } => self.reject(&mut events, None, error.into(), None),
                 Scanned::Unknown(f) => {
                     record(f.bytes);
-                    let key = VehicleKey { sysid: f.sysid, compid: f.compid };
+                    let key = VehicleKey {
+                        sysid: f.sysid,
+                        compid: f.compid,
+                    };
                     let known = self.vehicles.get(&key).map(|_| key);
                     self.reject(&mut events, known, RejectReason::UnknownMessage, None);
                 }
@@ -303,10 +315,20 @@ impl LinkState {
         field: Option<&'static str>,
     ) {
         self.counters.reject(reason);
-        events.push(LinkEvent::Rejected { vehicle, reason, field });
+        events.push(LinkEvent::Rejected {
+            vehicle,
+            reason,
+            field,
+        });
     }
 
-    fn on_frame(&mut self, now: Duration, src: SocketAddr, f: &RawFrame<'_>, events: &mut Vec<LinkEvent>) {
+    fn on_frame(
+        &mut self,
+        now: Duration,
+        src: SocketAddr,
+        f: &RawFrame<'_>,
+        events: &mut Vec<LinkEvent>,
+    ) {
         let c = &mut self.counters;
         c.frames += 1;
         match f.version {
@@ -317,7 +339,10 @@ impl LinkState {
             c.frames_signed += 1;
         }
         c.msg(f.msg_id);
-        let key = VehicleKey { sysid: f.sysid, compid: f.compid };
+        let key = VehicleKey {
+            sysid: f.sysid,
+            compid: f.compid,
+        };
         let known = self.vehicles.get(&key).map(|_| key);
 
         // Signing policy: nothing below (not even the reply address) is
@@ -372,7 +397,10 @@ impl LinkState {
             self.vehicles.insert(v);
             self.counters.vehicles_new += 1;
             tracing::info!(vehicle = %key, %src, "new vehicle");
-            events.push(LinkEvent::VehicleNew { vehicle: key, addr: src });
+            events.push(LinkEvent::VehicleNew {
+                vehicle: key,
+                addr: src,
+            });
         }
 
         let requests = self.stream_requests();
@@ -387,7 +415,10 @@ impl LinkState {
             v.requests = requests.clone();
             self.counters.links_restored += 1;
             tracing::info!(vehicle = %key, ?silent_for, "link restored");
-            events.push(LinkEvent::LinkRestored { vehicle: key, silent_for });
+            events.push(LinkEvent::LinkRestored {
+                vehicle: key,
+                silent_for,
+            });
         }
         v.last_rx = v.last_rx.max(now);
         if v.addr != src {
@@ -399,11 +430,25 @@ impl LinkState {
         match msg {
             MavMessage::HEARTBEAT(h) => v.mav_type = Some(h.mavtype as u32),
             MavMessage::GLOBAL_POSITION_INT(m) => match validate::position(&m) {
-                Ok(p) => self.telemetry(events, key, now, Stream::Position, TelemetryData::Position(p), requests),
+                Ok(p) => self.telemetry(
+                    events,
+                    key,
+                    now,
+                    Stream::Position,
+                    TelemetryData::Position(p),
+                    requests,
+                ),
                 Err(bad) => self.reject(events, Some(key), bad.reason, Some(bad.field)),
             },
             MavMessage::ATTITUDE(m) => match validate::attitude(&m) {
-                Ok(a) => self.telemetry(events, key, now, Stream::Attitude, TelemetryData::Attitude(a), requests),
+                Ok(a) => self.telemetry(
+                    events,
+                    key,
+                    now,
+                    Stream::Attitude,
+                    TelemetryData::Attitude(a),
+                    requests,
+                ),
                 Err(bad) => self.reject(events, Some(key), bad.reason, Some(bad.field)),
             },
             MavMessage::COMMAND_ACK(ack) => self.on_command_ack(events, key, now, &ack),
@@ -425,7 +470,9 @@ impl LinkState {
             return;
         };
         match v.clock.check(stream, data.time_boot_ms(), now, &rules) {
-            TimeVerdict::Reject(reason) => return self.reject(events, Some(key), reason, Some("time_boot_ms")),
+            TimeVerdict::Reject(reason) => {
+                return self.reject(events, Some(key), reason, Some("time_boot_ms"))
+            }
             TimeVerdict::Rebooted => {
                 v.requests = requests;
                 v.streams_confirmed = 0;
@@ -439,10 +486,20 @@ impl LinkState {
             Stream::Position => self.counters.position_accepted += 1,
             Stream::Attitude => self.counters.attitude_accepted += 1,
         }
-        events.push(LinkEvent::Telemetry { vehicle: key, rx: now, data });
+        events.push(LinkEvent::Telemetry {
+            vehicle: key,
+            rx: now,
+            data,
+        });
     }
 
-    fn on_command_ack(&mut self, events: &mut Vec<LinkEvent>, key: VehicleKey, now: Duration, ack: &COMMAND_ACK_DATA) {
+    fn on_command_ack(
+        &mut self,
+        events: &mut Vec<LinkEvent>,
+        key: VehicleKey,
+        now: Duration,
+        ack: &COMMAND_ACK_DATA,
+    ) {
         if ack.command != MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL {
             return;
         }
@@ -518,7 +575,10 @@ impl LinkState {
                 v.lost = true;
                 self.counters.links_lost += 1;
                 tracing::warn!(vehicle = %key, ?silent_for, "link lost");
-                events.push(LinkEvent::LinkLost { vehicle: key, silent_for });
+                events.push(LinkEvent::LinkLost {
+                    vehicle: key,
+                    silent_for,
+                });
             }
         }
         events
@@ -544,12 +604,20 @@ impl LinkState {
             for addr in addrs {
                 if let Some(bytes) = self.encode(&hb) {
                     self.counters.heartbeats_sent += 1;
-                    out.push(Outgoing { addr, bytes, kind: OutgoingKind::Heartbeat });
+                    out.push(Outgoing {
+                        addr,
+                        bytes,
+                        kind: OutgoingKind::Heartbeat,
+                    });
                 }
             }
             // Stay on the grid unless we fell behind by more than a period.
             let next = self.next_heartbeat + self.cfg.heartbeat_period;
-            self.next_heartbeat = if next > now { next } else { now + self.cfg.heartbeat_period };
+            self.next_heartbeat = if next > now {
+                next
+            } else {
+                now + self.cfg.heartbeat_period
+            };
         }
         let retry = self.cfg.command_retry;
         for key in self.vehicles.keys_sorted() {
@@ -586,14 +654,21 @@ impl LinkState {
             if r.attempts > 0 {
                 self.counters.command_retries += 1;
             }
-            if let Some(head) = self.vehicles.get_mut(&key).and_then(|v| v.requests.first_mut()) {
+            if let Some(head) = self
+                .vehicles
+                .get_mut(&key)
+                .and_then(|v| v.requests.first_mut())
+            {
                 head.attempts += 1;
                 head.next_send = Some(now + retry);
             }
             out.push(Outgoing {
                 addr,
                 bytes,
-                kind: OutgoingKind::StreamRequest { msg_id: r.msg_id, attempt: r.attempts + 1 },
+                kind: OutgoingKind::StreamRequest {
+                    msg_id: r.msg_id,
+                    attempt: r.attempts + 1,
+                },
             });
         }
         out

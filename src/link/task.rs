@@ -12,7 +12,7 @@ use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
 
 use super::{LinkConfig, LinkCounters, LinkEvent, LinkState, VehicleStatus};
-use crate::tlog::{TlogWriter, unix_time_us};
+use crate::tlog::{unix_time_us, TlogWriter};
 
 /// Options of the link task.
 #[derive(Debug, Clone)]
@@ -92,7 +92,9 @@ pub fn spawn_on(
     cfg: LinkConfig,
     opts: LinkTaskOptions,
 ) -> anyhow::Result<(LinkHandle, mpsc::Receiver<LinkEvent>)> {
-    let local_addr = socket.local_addr().context("MAVLink socket has no local address")?;
+    let local_addr = socket
+        .local_addr()
+        .context("MAVLink socket has no local address")?;
     let recorder = match &opts.tlog {
         Some(p) => Some(TlogWriter::create(p).with_context(|| format!("tlog {}", p.display()))?),
         None => None,
@@ -102,7 +104,15 @@ pub fn spawn_on(
     let snapshot = Arc::new(Mutex::new(LinkSnapshot::default()));
     let state = LinkState::new(cfg);
     tracing::info!(%local_addr, tlog = ?opts.tlog, "MAVLink link listening");
-    let join = tokio::spawn(run(socket, state, recorder, tx, stop_rx, snapshot.clone(), opts.tick));
+    let join = tokio::spawn(run(
+        socket,
+        state,
+        recorder,
+        tx,
+        stop_rx,
+        snapshot.clone(),
+        opts.tick,
+    ));
     Ok((
         LinkHandle {
             local_addr,

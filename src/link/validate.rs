@@ -283,19 +283,66 @@ mod tests {
         assert_eq!(p.rel_alt_m, 10.0);
         assert_eq!(p.vel_ned_mps, [1.0, -2.5, 0.3]);
         assert!((p.heading_rad.expect("hdg") - FRAC_PI_2).abs() < 1e-12);
-        let unknown = position(&GLOBAL_POSITION_INT_DATA { hdg: u16::MAX, ..gpi() }).expect("valid");
+        let unknown = position(&GLOBAL_POSITION_INT_DATA {
+            hdg: u16::MAX,
+            ..gpi()
+        })
+        .expect("valid");
         assert_eq!(unknown.heading_rad, None);
     }
 
     #[test]
     fn position_rejections_name_the_field() {
         let cases = [
-            (GLOBAL_POSITION_INT_DATA { lat: 0, lon: 0, ..gpi() }, RejectReason::NoFix, "lat/lon"),
-            (GLOBAL_POSITION_INT_DATA { lat: 900_000_001, ..gpi() }, RejectReason::OutOfRange, "lat"),
-            (GLOBAL_POSITION_INT_DATA { lon: -1_800_000_001, ..gpi() }, RejectReason::OutOfRange, "lon"),
-            (GLOBAL_POSITION_INT_DATA { alt: 40_000_000, ..gpi() }, RejectReason::OutOfRange, "alt"),
-            (GLOBAL_POSITION_INT_DATA { vz: 20_000, ..gpi() }, RejectReason::OutOfRange, "vz"),
-            (GLOBAL_POSITION_INT_DATA { hdg: 36_000, ..gpi() }, RejectReason::OutOfRange, "hdg"),
+            (
+                GLOBAL_POSITION_INT_DATA {
+                    lat: 0,
+                    lon: 0,
+                    ..gpi()
+                },
+                RejectReason::NoFix,
+                "lat/lon",
+            ),
+            (
+                GLOBAL_POSITION_INT_DATA {
+                    lat: 900_000_001,
+                    ..gpi()
+                },
+                RejectReason::OutOfRange,
+                "lat",
+            ),
+            (
+                GLOBAL_POSITION_INT_DATA {
+                    lon: -1_800_000_001,
+                    ..gpi()
+                },
+                RejectReason::OutOfRange,
+                "lon",
+            ),
+            (
+                GLOBAL_POSITION_INT_DATA {
+                    alt: 40_000_000,
+                    ..gpi()
+                },
+                RejectReason::OutOfRange,
+                "alt",
+            ),
+            (
+                GLOBAL_POSITION_INT_DATA {
+                    vz: 20_000,
+                    ..gpi()
+                },
+                RejectReason::OutOfRange,
+                "vz",
+            ),
+            (
+                GLOBAL_POSITION_INT_DATA {
+                    hdg: 36_000,
+                    ..gpi()
+                },
+                RejectReason::OutOfRange,
+                "hdg",
+            ),
         ];
         for (m, reason, field) in cases {
             assert_eq!(position(&m), Err(Invalid { reason, field }), "{m:?}");
@@ -304,15 +351,41 @@ mod tests {
 
     #[test]
     fn attitude_checks() {
-        let ok = ATTITUDE_DATA { roll: 0.5, pitch: -0.2, yaw: 4.0, ..Default::default() };
+        let ok = ATTITUDE_DATA {
+            roll: 0.5,
+            pitch: -0.2,
+            yaw: 4.0,
+            ..Default::default()
+        };
         let a = attitude(&ok).expect("valid");
         assert!((a.yaw_rad - (4.0f32 as f64 - 2.0 * PI)).abs() < 1e-12);
-        let nan = ATTITUDE_DATA { pitch: f32::NAN, ..ok };
-        assert_eq!(attitude(&nan), Err(Invalid { reason: RejectReason::NonFinite, field: "pitch" }));
-        let inf = ATTITUDE_DATA { yawspeed: f32::INFINITY, ..ok };
-        assert_eq!(attitude(&inf).map_err(|e| e.reason), Err(RejectReason::NonFinite));
+        let nan = ATTITUDE_DATA {
+            pitch: f32::NAN,
+            ..ok
+        };
+        assert_eq!(
+            attitude(&nan),
+            Err(Invalid {
+                reason: RejectReason::NonFinite,
+                field: "pitch"
+            })
+        );
+        let inf = ATTITUDE_DATA {
+            yawspeed: f32::INFINITY,
+            ..ok
+        };
+        assert_eq!(
+            attitude(&inf).map_err(|e| e.reason),
+            Err(RejectReason::NonFinite)
+        );
         let big = ATTITUDE_DATA { pitch: 2.0, ..ok };
-        assert_eq!(attitude(&big), Err(Invalid { reason: RejectReason::OutOfRange, field: "pitch" }));
+        assert_eq!(
+            attitude(&big),
+            Err(Invalid {
+                reason: RejectReason::OutOfRange,
+                field: "pitch"
+            })
+        );
     }
 
     #[test]

@@ -75,7 +75,13 @@ pub struct MessageClock {
 impl MessageClock {
     /// Check a message stamped `t_ms` received at `rx`; updates the clock when
     /// the message is accepted.
-    pub fn check(&mut self, stream: Stream, t_ms: u32, rx: Duration, rules: &ClockRules) -> TimeVerdict {
+    pub fn check(
+        &mut self,
+        stream: Stream,
+        t_ms: u32,
+        rx: Duration,
+        rules: &ClockRules,
+    ) -> TimeVerdict {
         let back_ms = rules.reboot_backstep.as_secs_f64() * 1e3;
         let mut verdict = TimeVerdict::Accept;
         if let Some(max) = self.max_ms {
@@ -238,26 +244,59 @@ mod tests {
     fn clock_accepts_monotonic_and_rejects_duplicates_reorders() {
         let r = ClockRules::default();
         let mut c = MessageClock::default();
-        assert_eq!(c.check(Stream::Position, 1000, ms(5000), &r), TimeVerdict::Accept);
-        assert_eq!(c.check(Stream::Position, 1000, ms(5001), &r), TimeVerdict::Reject(RejectReason::Duplicate));
-        assert_eq!(c.check(Stream::Position, 1050, ms(5050), &r), TimeVerdict::Accept);
-        assert_eq!(c.check(Stream::Position, 1020, ms(5060), &r), TimeVerdict::Reject(RejectReason::OutOfOrder));
+        assert_eq!(
+            c.check(Stream::Position, 1000, ms(5000), &r),
+            TimeVerdict::Accept
+        );
+        assert_eq!(
+            c.check(Stream::Position, 1000, ms(5001), &r),
+            TimeVerdict::Reject(RejectReason::Duplicate)
+        );
+        assert_eq!(
+            c.check(Stream::Position, 1050, ms(5050), &r),
+            TimeVerdict::Accept
+        );
+        assert_eq!(
+            c.check(Stream::Position, 1020, ms(5060), &r),
+            TimeVerdict::Reject(RejectReason::OutOfOrder)
+        );
         // Other stream has its own history.
-        assert_eq!(c.check(Stream::Attitude, 1020, ms(5060), &r), TimeVerdict::Accept);
+        assert_eq!(
+            c.check(Stream::Attitude, 1020, ms(5060), &r),
+            TimeVerdict::Accept
+        );
     }
 
     #[test]
     fn clock_detects_reboot_and_stale() {
         let r = ClockRules::default();
         let mut c = MessageClock::default();
-        assert_eq!(c.check(Stream::Attitude, 600_000, ms(10_000), &r), TimeVerdict::Accept);
+        assert_eq!(
+            c.check(Stream::Attitude, 600_000, ms(10_000), &r),
+            TimeVerdict::Accept
+        );
         // 1.5 s late relative to the best delay: stale.
-        assert_eq!(c.check(Stream::Attitude, 600_100, ms(11_600), &r), TimeVerdict::Reject(RejectReason::Stale));
-        assert_eq!(c.check(Stream::Attitude, 601_700, ms(11_700), &r), TimeVerdict::Accept);
+        assert_eq!(
+            c.check(Stream::Attitude, 600_100, ms(11_600), &r),
+            TimeVerdict::Reject(RejectReason::Stale)
+        );
+        assert_eq!(
+            c.check(Stream::Attitude, 601_700, ms(11_700), &r),
+            TimeVerdict::Accept
+        );
         // Back to 3 s: reboot, new time base, the old delay floor is forgotten.
-        assert_eq!(c.check(Stream::Attitude, 3_000, ms(20_000), &r), TimeVerdict::Rebooted);
-        assert_eq!(c.check(Stream::Attitude, 3_020, ms(20_020), &r), TimeVerdict::Accept);
-        assert_eq!(c.check(Stream::Position, 3_000, ms(20_020), &r), TimeVerdict::Accept);
+        assert_eq!(
+            c.check(Stream::Attitude, 3_000, ms(20_000), &r),
+            TimeVerdict::Rebooted
+        );
+        assert_eq!(
+            c.check(Stream::Attitude, 3_020, ms(20_020), &r),
+            TimeVerdict::Accept
+        );
+        assert_eq!(
+            c.check(Stream::Position, 3_000, ms(20_020), &r),
+            TimeVerdict::Accept
+        );
     }
 
     #[test]
