@@ -49,6 +49,12 @@ pub struct GsArgs {
     /// Also print beam commands and status lines on stdout.
     #[arg(long)]
     pub stdout: bool,
+    /// `--frontend sim`: where the simulator's SIM_STATE truth arrives.
+    #[arg(long, value_name = "udpin:HOST:PORT")]
+    pub truth: Option<String>,
+    /// `--frontend sim`: per-element pilot SNR in dB.
+    #[arg(long, value_name = "DB", allow_hyphen_values = true)]
+    pub snr: Option<f64>,
 }
 
 // -------------------------------------------------------------- errors --
@@ -174,6 +180,9 @@ struct RawMavlink {
 struct RawFrontend {
     kind: String,
     timeout_ms: i64,
+    truth: String,
+    snr_db: f64,
+    seed: i64,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -439,6 +448,12 @@ pub enum FrontendKind {
 pub struct FrontendConfig {
     pub kind: FrontendKind,
     pub timeout: Duration,
+    /// `sim` only: where SIM_STATE truth arrives (`udpin:` stripped).
+    pub truth: HostPort,
+    /// `sim` only: per-element pilot SNR (dB).
+    pub snr_db: f64,
+    /// `sim` only: seed of the pilot noise.
+    pub seed: u64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -670,6 +685,12 @@ impl Config {
         if args.stdout {
             self.publish.stdout = true;
         }
+        if let Some(s) = &args.truth {
+            self.frontend.truth = parse_endpoint("--truth", "udpin", s)?;
+        }
+        if let Some(db) = args.snr {
+            self.frontend.snr_db = float_in("--snr", db, -50.0, 100.0)?;
+        }
         Ok(())
     }
 
@@ -787,6 +808,9 @@ impl Config {
         let frontend = FrontendConfig {
             kind: parse_frontend("frontend.kind", &r.frontend.kind)?,
             timeout: millis("frontend.timeout_ms", r.frontend.timeout_ms, 1, 10_000)?,
+            truth: parse_endpoint("frontend.truth", "udpin", &r.frontend.truth)?,
+            snr_db: float_in("frontend.snr_db", r.frontend.snr_db, -50.0, 100.0)?,
+            seed: int_in("frontend.seed", r.frontend.seed, 0, i64::MAX)? as u64,
         };
         let publish = PublishConfig {
             targets: r

@@ -13,7 +13,10 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Run the ground-station service (MAVLink in, beam commands out).
+    Gs(uavbeam::config::GsArgs),
+}
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
@@ -21,7 +24,9 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
-    let result: anyhow::Result<()> = match cli.command {};
+    let result: anyhow::Result<()> = match cli.command {
+        Command::Gs(args) => gs(args),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -29,4 +34,18 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn gs(args: uavbeam::config::GsArgs) -> anyhow::Result<()> {
+    use uavbeam::service;
+    let cfg = uavbeam::config::Config::build(&args)?;
+    let opts = service::ServiceOptions::from_config(&cfg)?;
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    let summary = rt.block_on(async {
+        let sockets = service::bind_sockets(&cfg).await?;
+        tracing::info!(scheme = %opts.scheme, site = ?opts.site, "ground station running");
+        service::run(opts, sockets, service::shutdown_signal()).await
+    })?;
+    eprintln!("{}", serde_json::to_string_pretty(&summary)?);
+    Ok(())
 }

@@ -382,3 +382,105 @@ pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &crate::tracker::Bloc
         se_achieved: r.ack.and_then(|a| a.se_achieved),
     }
 }
+
+impl ServiceOptions {
+    /// Build the service's options from the validated configuration
+    /// (resolving addresses and reading the signing key, if any).
+    pub fn from_config(cfg: &crate::config::Config) -> anyhow::Result<Self> {
+        use crate::array::Upa;
+        use crate::config::FrontendKind;
+        use crate::frames::ArrayMount;
+        use crate::gpr::Bounds;
+        use crate::schemes::SchemeParams;
+        use crate::tracker::PredictorKind;
+        let site = Geodetic::new(cfg.site.lat_deg, cfg.site.lon_deg, cfg.site.alt_m).map_err(|e| anyhow::anyhow!("site: {e}"))?;
+        let g = &cfg.gpr;
+        let sq = |b: crate::config::Bounds| (b.lo * b.lo, b.hi * b.hi);
+        let scheme = SchemeParams {
+            bits: cfg.array.phase_bits,
+            eta: cfg.tracker.eta,
+            epsilon: cfg.tracker.epsilon,
+            max_iterations: cfg.tracker.max_iterations as usize,
+            gp_bounds: Bounds {
+                signal_var: sq(g.sigma_s),
+                length: [(g.length_u.lo, g.length_u.hi), (g.length_v.lo, g.length_v.hi)],
+                noise_var: sq(g.sigma_n),
+            },
+            ..SchemeParams::default()
+        };
+        let tracker = TrackerParams {
+            upa: Upa::new(cfg.array.nx, cfg.array.ny),
+            nu: cfg.uav.nu,
+            mount: ArrayMount { yaw_deg: cfg.array.yaw_deg, tilt_deg: cfg.array.tilt_deg },
+            scheme,
+            predictor: match cfg.tracker.predictor {
+                crate::config::Predictor::Paper => PredictorKind::Paper,
+                crate::config::Predictor::Kalman => PredictorKind::Kalman,
+            },
+            nominal_snr_db: cfg.frontend.snr_db,
+            ..TrackerParams::default()
+        };
+        let frontend = match &cfg.frontend.kind {
+            FrontendKind::Sim => FrontEndSpec::Sim { snr_db: cfg.frontend.snr_db, seed: cfg.frontend.seed },
+            FrontendKind::Udp(hp) => FrontEndSpec::Udp {
+                addr: hp.resolve().with_context(|| format!("frontend address {hp:?}"))?,
+                timeout: cfg.frontend.timeout,
+            },
+        };
+        let publish_targets = cfg
+            .publish
+            .targets
+            .iter()
+            .map(|hp| hp.resolve().with_context(|| format!("publish target {hp:?}")))
+            .collect::<anyhow::Result<_>>()?;
+        Ok(ServiceOptions {
+            site,
+            tracker,
+            scheme: cfg.tracker.scheme.as_str().to_string(),
+            pilot_period: cfg.tracker.pilot_period,
+            link: cfg.mavlink.link_config().context("mavlink signing key")?,
+            tlog: cfg.mavlink.tlog.clone(),
+            frontend,
+            publish_targets,
+            stdout: cfg.publish.stdout,
+            status_period: cfg.publish.status_period,
+            workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
+        })
+    }
+}
+
+/// Bind the sockets the configuration names.
+pub async fn bind_sockets(cfg: &crate::config::Config) -> anyhow::Result<Sockets> {
+    let listen = cfg.mavlink.listen.resolve().context("mavlink.listen")?;
+    let mavlink = UdpSocket::bind(listen).await.with_context(|| format!("cannot bind MAVLink socket {listen}"))?;
+    let truth = match cfg.frontend.kind {
+        crate::config::FrontendKind::Sim => {
+            let a = cfg.frontend.truth.resolve().context("frontend.truth")?;
+            Some(UdpSocket::bind(a).await.with_context(|| format!("cannot bind truth socket {a}"))?)
+        }
+        _ => None,
+    };
+    Ok(Sockets { mavlink, truth })
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => tracing::info!("SIGINT: shutting down"),
+        _ = term => tracing::info!("SIGTERM: shutting down"),
+    }
+}

@@ -1,0 +1,148 @@
+#!/usr/bin/env python3
+"""A small simulated vehicle written with pymavlink: the pattern for pairing
+your own vehicle or simulator with the uavbeam ground station.
+
+It flies a circle at constant altitude above the ground station and sends
+  * to the GS (--gcs):   HEARTBEAT 1 Hz, GLOBAL_POSITION_INT (noisy GPS, 20 Hz),
+                         ATTITUDE (50 Hz); it honours MAV_CMD_SET_MESSAGE_INTERVAL
+                         with a COMMAND_ACK and changes its rates;
+  * to the front-end emulator's truth channel (--truth): its TRUE state as
+    SIM_STATE (with the degE7 lat_int/lon_int extension fields) every 10 ms.
+
+    python examples/pymavlink_vehicle.py --gcs 127.0.0.1:14550 \
+        --truth 127.0.0.1:14560 --site -35.363261,149.165230,609 --duration 20
+"""
+import argparse
+import math
+import os
+import random
+import socket
+import sys
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
+
+A = 6378137.0
+F = 1 / 298.257223563
+E2 = F * (2 - F)
+
+
+def geodetic_to_ecef(lat, lon, h):
+    lat, lon = math.radians(lat), math.radians(lon)
+    n = A / math.sqrt(1 - E2 * math.sin(lat) ** 2)
+    return ((n + h) * math.cos(lat) * math.cos(lon),
+            (n + h) * math.cos(lat) * math.sin(lon),
+            (n * (1 - E2) + h) * math.sin(lat))
+
+
+def ecef_to_geodetic(x, y, z):
+    lon = math.atan2(y, x)
+    p = math.hypot(x, y)
+    lat = math.atan2(z, p * (1 - E2))
+    for _ in range(10):  # converges to < 1e-12 rad in a few steps
+        n = A / math.sqrt(1 - E2 * math.sin(lat) ** 2)
+        h = p / math.cos(lat) - n
+        lat = math.atan2(z, p * (1 - E2 * n / (n + h)))
+    n = A / math.sqrt(1 - E2 * math.sin(lat) ** 2)
+    h = p / math.cos(lat) - n
+    return math.degrees(lat), math.degrees(lon), h
+
+
+def enu_to_geodetic(site, e, n, u):
+    lat0, lon0 = math.radians(site[0]), math.radians(site[1])
+    x0, y0, z0 = geodetic_to_ecef(*site)
+    sl, cl, so, co = math.sin(lat0), math.cos(lat0), math.sin(lon0), math.cos(lon0)
+    dx = -so * e - sl * co * n + cl * co * u
+    dy = co * e - sl * so * n + cl * so * u
+    dz = cl * n + sl * u
+    return ecef_to_geodetic(x0 + dx, y0 + dy, z0 + dz)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--gcs", default="127.0.0.1:14550")
+    ap.add_argument("--truth", default="127.0.0.1:14560")
+    ap.add_argument("--site", default="-35.363261,149.165230,609")
+    ap.add_argument("--sysid", type=int, default=42)
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--gps-sigma", type=float, default=5.0, help="GPS noise per horizontal axis (m)")
+    ap.add_argument("--height", type=float, default=175.0, help="above the array (m)")
+    ap.add_argument("--radius", type=float, default=60.0)
+    ap.add_argument("--speed", type=float, default=25.0, help="m/s")
+    ap.add_argument("--seed", type=int, default=1)
+    a = ap.parse_args()
+
+    site = tuple(float(x) for x in a.site.split(","))
+    gcs = (a.gcs.rsplit(":", 1)[0], int(a.gcs.rsplit(":", 1)[1]))
+    truth = (a.truth.rsplit(":", 1)[0], int(a.truth.rsplit(":", 1)[1]))
+    rng = random.Random(a.seed)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setblocking(False)
+
+    class Out:
+        def __init__(self, dest):
+            self.dest = dest
+
+        def write(self, b):
+            sock.sendto(b, self.dest)
+
+    mav = mavlink2.MAVLink(Out(gcs), srcSystem=a.sysid, srcComponent=1)
+    mav_truth = mavlink2.MAVLink(Out(truth), srcSystem=a.sysid, srcComponent=1)
+    intervals = {33: 0.05, 30: 0.02}  # GLOBAL_POSITION_INT, ATTITUDE
+    due = {33: 0.0, 30: 0.0, "hb": 0.0, "truth": 0.0}
+    centre = (50.0, 50.0)
+    omega = a.speed / a.radius
+    t0 = time.monotonic()
+    acks = 0
+    while True:
+        t = time.monotonic() - t0
+        if t > a.duration:
+            break
+        ang = omega * t
+        e = centre[0] + a.radius * math.cos(ang)
+        n = centre[1] + a.radius * math.sin(ang)
+        ve, vn = -a.speed * math.sin(ang), a.speed * math.cos(ang)
+        yaw = math.atan2(ve, vn)  # NED yaw from north, clockwise
+        roll = math.atan(a.speed * omega / 9.80665)  # coordinated left turn: left wing down
+        roll = -roll
+        boot_ms = int(t * 1000)
+        if t >= due["hb"]:
+            mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_GENERIC, 0, 0, mavlink2.MAV_STATE_ACTIVE)
+            due["hb"] = t + 1.0
+        if intervals[33] > 0 and t >= due[33]:
+            gn = enu_to_geodetic(site, e + rng.gauss(0, a.gps_sigma), n + rng.gauss(0, a.gps_sigma), a.height)
+            mav.global_position_int_send(boot_ms, int(round(gn[0] * 1e7)), int(round(gn[1] * 1e7)),
+                                         int(round(gn[2] * 1000)), int(round(a.height * 1000)),
+                                         int(round(vn * 100)), int(round(ve * 100)), 0,
+                                         int(round(math.degrees(yaw) % 360 * 100)))
+            due[33] = t + intervals[33]
+        if intervals[30] > 0 and t >= due[30]:
+            mav.attitude_send(boot_ms, roll, 0.0, yaw, 0.0, 0.0, omega)
+            due[30] = t + intervals[30]
+        if t >= due["truth"]:
+            g = enu_to_geodetic(site, e, n, a.height)
+            cy, sy, cr, sr = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(roll / 2), math.sin(roll / 2)
+            mav_truth.sim_state_send(cr * cy, sr * cy, sr * sy, cr * sy, roll, 0.0, yaw, 0, 0, -9.81, 0, 0, omega,
+                                     g[0], g[1], g[2], 0, 0, vn, ve, 0.0,
+                                     int(round(g[0] * 1e7)), int(round(g[1] * 1e7)))
+            due["truth"] = t + 0.01
+        # Answer stream requests.
+        try:
+            while True:
+                data, _ = sock.recvfrom(65536)
+                for m in mav.parse_buffer(data) or []:
+                    if m.get_type() == "COMMAND_LONG" and m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL:
+                        msg_id, us = int(m.param1), m.param2
+                        if msg_id in intervals:
+                            intervals[msg_id] = -1 if us < 0 else (us / 1e6 if us > 0 else intervals[msg_id])
+                        mav.command_ack_send(m.command, mavlink2.MAV_RESULT_ACCEPTED)
+                        acks += 1
+        except BlockingIOError:
+            pass
+        time.sleep(0.002)
+    print(f"vehicle {a.sysid}: flew {a.duration:.0f} s, acknowledged {acks} stream requests", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
