@@ -23,3 +23,11 @@ pub fn shared_file(rel: &str) -> Option<PathBuf> {
     let p = shared_dir()?.join(rel);
     p.is_file().then_some(p)
 }
+
+/// The repository's Python virtualenv interpreter (`.venv/bin/python`, made
+/// by `.ci/run`), for the pymavlink/MAVSDK interoperability tests; `None`
+/// (the caller skips, saying so) when it has not been created.
+pub fn venv_python() -> Option<PathBuf> {
+    let py = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    py.is_file().then_some(py)
+}
