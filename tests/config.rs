@@ -36,9 +36,10 @@ fn default_toml_has_the_documented_values() {
     assert_eq!(c.tracker.pilot_period, Duration::from_millis(10));
     assert_eq!(
         (c.tracker.eta, c.tracker.epsilon, c.tracker.max_iterations),
-        (0.01, 1e-4, 50)
+        (0.01, 1e-4, 30)
     );
-    assert_eq!((c.gpr.length_u.lo, c.gpr.length_u.hi), (1e-3, 1.0));
+    assert_eq!((c.gpr.length_u.lo, c.gpr.length_u.hi), (0.015, 2.0));
+    assert_eq!((c.gpr.sigma_n.lo, c.gpr.sigma_n.hi), (1e-4, 1.0));
     let m = &c.mavlink;
     assert_eq!(
         m.listen,
@@ -65,6 +66,8 @@ fn default_toml_has_the_documented_values() {
     );
     assert_eq!(c.frontend.kind, FrontendKind::Sim);
     assert_eq!(c.frontend.timeout, Duration::from_millis(5));
+    assert_eq!((c.frontend.snr_db, c.frontend.seed), (10.0, 1));
+    assert_eq!(c.frontend.truth.to_string(), "127.0.0.1:14560");
     assert!(c.publish.targets.is_empty() && !c.publish.stdout);
     assert_eq!(c.publish.status_period, Duration::from_secs(1));
     // The link settings follow.
