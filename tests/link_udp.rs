@@ -152,18 +152,29 @@ async fn loopback_vehicle_and_ground_station() {
     let ev = next_event(&mut events, |e| matches!(e, LinkEvent::LinkLost { .. })).await;
     assert!(matches!(ev, LinkEvent::LinkLost { vehicle, .. } if vehicle == key));
 
+    // A burst right before a clean stop: nothing received is lost.
+    for i in 0..50u32 {
+        let att = MavMessage::ATTITUDE(ATTITUDE_DATA {
+            time_boot_ms: 2000 + 20 * i,
+            ..ATTITUDE_DATA::default()
+        });
+        vehicle
+            .send_to(&frame(&att, 3 + i as u8), gs_addr)
+            .await
+            .expect("send");
+    }
     let snap = gs.stop().await.expect("clean stop");
-    assert_eq!(snap.counters.frames, 4);
+    assert_eq!(snap.counters.frames, 54);
     assert_eq!(snap.counters.vehicles_new, 1);
     assert!(snap.counters.heartbeats_sent >= 2);
-    assert_eq!(snap.tlog_frames, 4);
+    assert_eq!(snap.tlog_frames, 54);
 
     // Every received frame is in the tlog, flushed on stop.
     let recs: Vec<_> = TlogReader::open(&tlog)
         .expect("tlog")
         .map(|r| r.expect("record"))
         .collect();
-    assert_eq!(recs.len(), 4);
+    assert_eq!(recs.len(), 54);
     assert_eq!(recs[0].raw, dgram[..recs[0].raw.len()]);
     assert!(matches!(recs[3].msg, MavMessage::COMMAND_ACK(_)));
     let now_us = uavbeam::tlog::unix_time_us();

@@ -215,6 +215,27 @@ async fn run(
         }
     }
 
+    // Clean stop: what already sits in the socket buffer was received too.
+    // (`try_recv_from` would only see readiness the reactor has observed, so
+    // wait briefly instead: until 20 ms of quiet, at most 1 s.)
+    let drain_until = tokio::time::Instant::now() + Duration::from_secs(1);
+    while tokio::time::Instant::now() < drain_until {
+        let Ok(Ok((n, src))) =
+            tokio::time::timeout(Duration::from_millis(20), socket.recv_from(&mut buf)).await
+        else {
+            break;
+        };
+        let now = t0.elapsed();
+        let wall = unix_time_us();
+        let events = state.on_datagram_record(now, src, &buf[..n], |frame| {
+            if let Some(w) = recorder.as_mut() {
+                if w.write_frame(wall, frame).is_err() {
+                    snap.tlog_errors += 1;
+                }
+            }
+        });
+        forward(events, &mut snap, &mut consumer_gone);
+    }
     if let Some(w) = recorder.take() {
         snap.tlog_frames = w.frames();
         w.finish().context("flushing tlog on shutdown")?;
