@@ -5,6 +5,9 @@
 //! tokio shell of the ground-station service. The same tracker code runs live,
 //! in tlog replay and in Monte Carlo experiments.
 
+// Index loops read better than iterator chains in the numerical kernels.
+#![allow(clippy::needless_range_loop)]
+
 pub mod array;
 pub mod channel;
 pub mod crb;

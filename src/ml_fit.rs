@@ -95,7 +95,7 @@ pub fn fit_pattern(
     span: [[f64; 2]; 2],
     max_iterations: usize,
 ) -> Option<MlFit> {
-    if beams.len() != y.len() || beams.len() < 3 || !(noise_var > 0.0) {
+    if beams.len() != y.len() || beams.len() < 3 || noise_var.is_nan() || noise_var <= 0.0 {
         return None;
     }
     let s2 = noise_var / 2.0;

@@ -104,7 +104,6 @@ pub struct Summary {
     pub lines_published: u64,
 }
 
-#[derive(Default)]
 struct VehicleStats {
     scheme: String,
     gain: ErrorStats,
@@ -119,9 +118,22 @@ struct VehicleStats {
     rejected: u64,
 }
 
-impl VehicleStats {
-    fn new() -> Self {
-        VehicleStats { gain: ErrorStats::with_samples(4096), compute_us: ErrorStats::with_samples(4096), ..Default::default() }
+impl Default for VehicleStats {
+    /// Gains and compute times keep samples (for percentiles), capped.
+    fn default() -> Self {
+        VehicleStats {
+            scheme: String::new(),
+            gain: ErrorStats::with_samples(4096),
+            se: ErrorStats::new(),
+            pilots: ErrorStats::new(),
+            iterations: ErrorStats::new(),
+            compute_us: ErrorStats::with_samples(4096),
+            blocks: 0,
+            misses: 0,
+            skipped: 0,
+            msgs_in: 0,
+            rejected: 0,
+        }
     }
 }
 
@@ -200,13 +212,13 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                 let rx = epoch.elapsed().as_secs_f64();
                 let msg = match ev {
                     LinkEvent::Telemetry { vehicle, data, .. } => {
-                        stats.entry(vehicle).or_insert_with(VehicleStats::new).msgs_in += 1;
+                        stats.entry(vehicle).or_default().msgs_in += 1;
                         let t = clocks.entry(vehicle).or_default().map(data.time_boot_ms(), rx);
                         match data {
                             TelemetryData::Position(p) => match position_fix(&site, &p, t) {
                                 Some(fix) => Some(WorkerMsg::Fix(vehicle, fix)),
                                 None => {
-                                    stats.entry(vehicle).or_insert_with(VehicleStats::new).rejected += 1;
+                                    stats.entry(vehicle).or_default().rejected += 1;
                                     None
                                 }
                             },
@@ -235,7 +247,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                         Some(WorkerMsg::Evicted(vehicle))
                     }
                     LinkEvent::Rejected { vehicle: Some(v), .. } => {
-                        stats.entry(v).or_insert_with(VehicleStats::new).rejected += 1;
+                        stats.entry(v).or_default().rejected += 1;
                         None
                     }
                     _ => None,
@@ -256,7 +268,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                     WorkerReport::Block { key, report, compute, missed } => {
                         blocks_total += 1;
                         beams_total += report.pilots as u64;
-                        let s = stats.entry(key).or_insert_with(VehicleStats::new);
+                        let s = stats.entry(key).or_default();
                         s.scheme = report.scheme.to_string();
                         s.blocks += 1;
                         if missed {
@@ -274,12 +286,12 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                         publisher.beam(cmd);
                     }
                     WorkerReport::Missed { key, slots } => {
-                        stats.entry(key).or_insert_with(VehicleStats::new).misses += slots;
+                        stats.entry(key).or_default().misses += slots;
                         misses_total += slots;
                     }
                     WorkerReport::Skipped { key, reason } => {
                         tracing::debug!(%key, %reason, "block skipped");
-                        stats.entry(key).or_insert_with(VehicleStats::new).skipped += 1;
+                        stats.entry(key).or_default().skipped += 1;
                     }
                     WorkerReport::FrontEndUnavailable { key, reason } => {
                         tracing::error!(%key, %reason, "no front end for vehicle");

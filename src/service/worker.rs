@@ -121,28 +121,30 @@ fn handle(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, msg: Worke
         slots.remove(&key);
         return;
     }
-    if !slots.contains_key(&key) {
-        // Only telemetry creates a slot; a stray state change does not.
-        if !matches!(msg, WorkerMsg::Fix(..) | WorkerMsg::Attitude(..)) {
-            return;
+    let slot = match slots.entry(key) {
+        std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+        std::collections::btree_map::Entry::Vacant(e) => {
+            // Only telemetry creates a slot; a stray state change does not.
+            if !matches!(msg, WorkerMsg::Fix(..) | WorkerMsg::Attitude(..)) {
+                return;
+            }
+            let fe = match (cfg.factory)(key) {
+                Ok(fe) => fe,
+                Err(err) => {
+                    let _ = out.send(WorkerReport::FrontEndUnavailable { key, reason: format!("{err:#}") });
+                    return;
+                }
+            };
+            let tracker = match Tracker::new(cfg.tracker.clone(), &cfg.scheme) {
+                Ok(t) => t,
+                Err(err) => {
+                    let _ = out.send(WorkerReport::FrontEndUnavailable { key, reason: err.to_string() });
+                    return;
+                }
+            };
+            e.insert(Slot { tracker, fe, next: None })
         }
-        let fe = match (cfg.factory)(key) {
-            Ok(fe) => fe,
-            Err(e) => {
-                let _ = out.send(WorkerReport::FrontEndUnavailable { key, reason: format!("{e:#}") });
-                return;
-            }
-        };
-        let tracker = match Tracker::new(cfg.tracker.clone(), &cfg.scheme) {
-            Ok(t) => t,
-            Err(e) => {
-                let _ = out.send(WorkerReport::FrontEndUnavailable { key, reason: e.to_string() });
-                return;
-            }
-        };
-        slots.insert(key, Slot { tracker, fe, next: None });
-    }
-    let Some(slot) = slots.get_mut(&key) else { return };
+    };
     match msg {
         WorkerMsg::Fix(_, fix) => {
             slot.tracker.on_fix(fix);
