@@ -32,6 +32,7 @@ use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 
 pub mod clock;
+pub mod ingest_bench;
 pub mod sim_frontend;
 pub mod worker;
 
