@@ -1,0 +1,252 @@
+//! The `uavbeam-sim` command line: flags → [`VehicleOptions`] /
+//! [`FrontendOptions`]. Errors name the flag.
+
+use crate::fleet::VehicleOptions;
+use crate::frontend::{FrontendOptions, FrontendParams};
+use crate::vehicle::{Faults, Outage};
+use crate::world::{VehicleType, WorldFile};
+use anyhow::Context;
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+use std::time::Duration;
+use uavbeam::config::{parse_endpoint, parse_site, Config, HostPort};
+
+#[derive(Debug, Parser)]
+#[command(name = "uavbeam-sim", version, about = "uavbeam's simulated world: UAVs and the array front-end emulator")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Simulated UAV(s): MAVLink telemetry to the GS, truth to the front-end emulator.
+    Vehicle(VehicleArgs),
+    /// Front-end emulator: serves the front-end datagram protocol from the truth channel.
+    Frontend(FrontendArgs),
+}
+
+/// `uavbeam-sim vehicle` flags.
+#[derive(Debug, Clone, Args)]
+pub struct VehicleArgs {
+    /// Ground station's MAVLink address.
+    #[arg(long, value_name = "udpout:HOST:PORT")]
+    pub gcs: String,
+    /// Truth channel (SIM_STATE + UA_HAT) to the front-end emulator.
+    #[arg(long, value_name = "udpout:HOST:PORT")]
+    pub truth: Option<String>,
+    /// GS array reference element: latitude, longitude (deg), altitude (m MSL).
+    /// Default: the config file's [site], else the built-in GS default.
+    #[arg(long, value_name = "LAT,LON,ALT_M", allow_hyphen_values = true)]
+    pub site: Option<String>,
+    /// World file ([site], [motion], [gps], [egi], [vehicle]; a GS config is accepted for its [site]).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// MAVLink system id of the first vehicle.
+    #[arg(long, default_value_t = 1)]
+    pub sysid: u8,
+    /// Number of vehicles (sysids sysid..sysid+N−1, one socket each).
+    #[arg(long, default_value_t = 1)]
+    pub vehicles: u8,
+    /// Run seed (trajectories, noise, loss).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// GPS horizontal noise σ_G per axis, m.
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub gps_sigma: Option<f64>,
+    /// EGI horizontal position noise σ_G,ins per axis, m.
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    pub egi_sigma: Option<f64>,
+    /// EGI attitude noise σ_I per angle, degrees.
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub att_sigma_deg: Option<f64>,
+    /// HEARTBEAT vehicle type.
+    #[arg(long, value_name = "fixed-wing|quadrotor")]
+    pub mav_type: Option<String>,
+    /// GPS outage: no GLOBAL_POSITION_INT in [START, START+DURATION) s (repeatable).
+    #[arg(long = "gps-outage", value_name = "START_S:DURATION_S")]
+    pub gps_outage: Vec<String>,
+    /// Fraction of telemetry datagrams lost, each direction (seeded).
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub loss: f64,
+    /// Reboot at this time, s (repeatable): time_boot_ms restarts near 0.
+    #[arg(long = "reboot-at", value_name = "S", allow_hyphen_values = true)]
+    pub reboot_at: Vec<f64>,
+    /// Stop after this many seconds (default: run until interrupted).
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub duration: Option<f64>,
+}
+
+/// `uavbeam-sim frontend` flags.
+#[derive(Debug, Clone, Args)]
+pub struct FrontendArgs {
+    /// Request socket (front-end protocol).
+    #[arg(long, value_name = "HOST:PORT")]
+    pub listen: String,
+    /// Truth channel socket.
+    #[arg(long, value_name = "udpin:HOST:PORT")]
+    pub truth: String,
+    /// GS array reference element (overrides the config file's [site]).
+    #[arg(long, value_name = "LAT,LON,ALT_M", allow_hyphen_values = true)]
+    pub site: Option<String>,
+    /// GS config file: [site], [array] and [uav] are used.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Pilot SNR per element, dB.
+    #[arg(long, value_name = "DB", default_value_t = crate::frontend::DEFAULT_SNR_DB, allow_hyphen_values = true)]
+    pub snr: f64,
+    /// Seed of the pilot noise and block phases.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Log the counters every this many seconds.
+    #[arg(long, value_name = "S")]
+    pub stats_every: Option<f64>,
+}
+
+fn seconds(flag: &str, s: f64) -> anyhow::Result<Duration> {
+    Duration::try_from_secs_f64(s).map_err(|_| anyhow::anyhow!("{flag}: expected a non-negative number of seconds, found {s}"))
+}
+
+fn sigma(flag: &str, v: f64) -> anyhow::Result<f64> {
+    anyhow::ensure!(v.is_finite() && v >= 0.0, "{flag}: expected a finite value ≥ 0, found {v}");
+    Ok(v)
+}
+
+impl VehicleArgs {
+    /// Validate the flags (and read the world file).
+    pub fn options(&self) -> anyhow::Result<VehicleOptions> {
+        let world = match &self.config {
+            Some(p) => WorldFile::from_file(p).with_context(|| format!("--config {}", p.display()))?,
+            None => WorldFile::default(),
+        };
+        let site = match &self.site {
+            Some(s) => parse_site("--site", s)?,
+            None => world.site.unwrap_or(Config::default().site),
+        };
+        let mut params = world.params;
+        if let Some(v) = self.gps_sigma {
+            params.gps.sigma_h_m = sigma("--gps-sigma", v)?;
+        }
+        if let Some(v) = self.egi_sigma {
+            params.egi.sigma_pos_h_m = sigma("--egi-sigma", v)?;
+        }
+        if let Some(v) = self.att_sigma_deg {
+            params.egi.sigma_att_deg = sigma("--att-sigma-deg", v)?;
+        }
+        if let Some(t) = &self.mav_type {
+            params.vehicle_type = VehicleType::parse(t).map_err(|e| anyhow::anyhow!("--mav-type: {e}"))?;
+        }
+        params.validate()?;
+        anyhow::ensure!(self.loss.is_finite() && (0.0..=1.0).contains(&self.loss), "--loss: expected a fraction in [0, 1], found {}", self.loss);
+        let gps_outages = self
+            .gps_outage
+            .iter()
+            .map(|s| Outage::parse(s).map_err(|e| anyhow::anyhow!("--gps-outage: {e}")))
+            .collect::<anyhow::Result<_>>()?;
+        for &r in &self.reboot_at {
+            seconds("--reboot-at", r)?;
+        }
+        let mut o = VehicleOptions::new(parse_endpoint("--gcs", "udpout", &self.gcs)?, site);
+        o.truth = self.truth.as_deref().map(|s| parse_endpoint("--truth", "udpout", s)).transpose()?;
+        o.sysid = self.sysid;
+        o.vehicles = self.vehicles;
+        o.seed = self.seed;
+        o.params = params;
+        o.faults = Faults { gps_outages, loss: self.loss, reboot_at: self.reboot_at.clone() };
+        o.duration = self.duration.map(|d| seconds("--duration", d)).transpose()?;
+        Ok(o)
+    }
+}
+
+/// `HOST:PORT`, optionally written `udp:HOST:PORT` or `udpin:HOST:PORT`.
+fn listen_addr(flag: &str, s: &str) -> anyhow::Result<HostPort> {
+    let rest = s.strip_prefix("udpin:").or_else(|| s.strip_prefix("udp:")).unwrap_or(s);
+    HostPort::parse(rest).map_err(|why| anyhow::anyhow!("{flag}: expected HOST:PORT with {why}, found {s:?}"))
+}
+
+impl FrontendArgs {
+    /// Validate the flags (and read the config file).
+    pub fn options(&self) -> anyhow::Result<FrontendOptions> {
+        let mut cfg = match &self.config {
+            Some(p) => Config::from_file(p)?,
+            None => Config::default(),
+        };
+        if let Some(s) = &self.site {
+            cfg.site = parse_site("--site", s)?;
+        }
+        let mut params = FrontendParams::from_config(&cfg);
+        anyhow::ensure!(self.snr.is_finite(), "--snr: expected a finite number of dB, found {}", self.snr);
+        params.snr_db = self.snr;
+        params.seed = self.seed;
+        let mut o = FrontendOptions::new(listen_addr("--listen", &self.listen)?, parse_endpoint("--truth", "udpin", &self.truth)?, params);
+        o.stats_period = self.stats_every.map(|s| seconds("--stats-every", s)).transpose()?.filter(|d| !d.is_zero());
+        Ok(o)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vehicle(args: &[&str]) -> anyhow::Result<VehicleOptions> {
+        let mut full = vec!["uavbeam-sim", "vehicle"];
+        full.extend_from_slice(args);
+        match Cli::try_parse_from(full)?.command {
+            Command::Vehicle(v) => v.options(),
+            Command::Frontend(_) => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn vehicle_flags() {
+        let o = vehicle(&[
+            "--gcs", "udpout:127.0.0.1:14550", "--truth", "udpout:127.0.0.1:14600", "--site", "-35.36,149.16,609", "--sysid", "7",
+            "--vehicles", "3", "--seed", "9", "--gps-sigma", "5", "--egi-sigma", "1", "--att-sigma-deg", "0.05", "--gps-outage", "2:1.5",
+            "--gps-outage", "10:1", "--loss", "0.1", "--reboot-at", "5", "--duration", "12",
+        ])
+        .expect("valid");
+        assert_eq!(o.gcs.port, 14550);
+        assert_eq!(o.truth.as_ref().map(|t| t.port), Some(14600));
+        assert_eq!((o.sysid, o.vehicles, o.seed), (7, 3, 9));
+        assert_eq!(o.site.lat_deg, -35.36);
+        assert_eq!(o.params.gps.sigma_h_m, 5.0);
+        assert_eq!(o.params.egi.sigma_pos_h_m, 1.0);
+        assert_eq!(o.params.egi.sigma_att_deg, 0.05);
+        assert_eq!(o.faults.gps_outages, vec![Outage { start_s: 2.0, duration_s: 1.5 }, Outage { start_s: 10.0, duration_s: 1.0 }]);
+        assert_eq!(o.faults.loss, 0.1);
+        assert_eq!(o.faults.reboot_at, vec![5.0]);
+        assert_eq!(o.duration, Some(Duration::from_secs(12)));
+    }
+
+    #[test]
+    fn vehicle_flag_errors_name_the_flag() {
+        for (args, flag) in [
+            (vec!["--gcs", "127.0.0.1:14550"], "--gcs"),
+            (vec!["--gcs", "udpout:127.0.0.1:1", "--loss", "1.5"], "--loss"),
+            (vec!["--gcs", "udpout:127.0.0.1:1", "--gps-sigma", "-1"], "--gps-sigma"),
+            (vec!["--gcs", "udpout:127.0.0.1:1", "--gps-outage", "3"], "--gps-outage"),
+            (vec!["--gcs", "udpout:127.0.0.1:1", "--site", "1,2"], "--site"),
+            (vec!["--gcs", "udpout:127.0.0.1:1", "--truth", "udpin:1.2.3.4:5"], "--truth"),
+            (vec!["--gcs", "udpout:127.0.0.1:1", "--duration", "-3"], "--duration"),
+        ] {
+            let e = vehicle(&args).expect_err("invalid");
+            assert!(format!("{e:#}").contains(flag), "{args:?}: {e:#}");
+        }
+    }
+
+    #[test]
+    fn frontend_flags() {
+        let cli = Cli::try_parse_from([
+            "uavbeam-sim", "frontend", "--listen", "127.0.0.1:15000", "--truth", "udpin:127.0.0.1:14600", "--snr", "-3", "--seed", "4",
+        ])
+        .expect("parse");
+        let Command::Frontend(f) = cli.command else { panic!("frontend") };
+        let o = f.options().expect("valid");
+        assert_eq!(o.listen.port, 15000);
+        assert_eq!(o.truth.port, 14600);
+        assert_eq!(o.params.snr_db, -3.0);
+        assert_eq!(o.params.seed, 4);
+        assert_eq!(o.params.upa.len(), 64);
+        assert_eq!(o.params.site, Config::default().site);
+    }
+}
