@@ -464,7 +464,7 @@ impl SimVehicle {
                 self.seq = 0;
                 for s in &mut self.streams {
                     s.interval = Some(s.default);
-                    s.next_due = s.next_due.max(self.up_at).max(t);
+                    s.next_due = self.up_at;
                     s.last_sent = None;
                 }
                 self.stats.reboots += 1;
