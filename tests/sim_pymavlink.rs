@@ -116,3 +116,56 @@ fn pymavlink_parses_the_simulated_vehicle() {
     assert_eq!(m[5]["result"], 0, "MAV_RESULT_ACCEPTED");
     assert_eq!((m[5]["target_system"].as_i64(), m[5]["target_component"].as_i64()), (Some(250), Some(190)));
 }
+
+#[test]
+fn a_pymavlink_truth_script_drives_the_frontend_emulator() {
+    use uavbeam::config::Config;
+    use uavbeam::frontend::protocol::{self, Beam, Body, Packet, Phase, SteerRequest};
+    use uavbeam::geodesy::LocalFrame;
+    use uavbeam::link::VehicleKey;
+    use uavbeam_sim::{FrontendParams, FrontendServer};
+
+    let Some(py) = python() else { return };
+    // As in docs/truth-channel.md: SIM_STATE + UA_HAT packed by pymavlink.
+    let script = r#"
+import os
+os.environ["MAVLINK20"] = "1"
+from pymavlink.dialects.v20 import common as m2
+mav = m2.MAVLink(None, srcSystem=9, srcComponent=1)
+msg = m2.MAVLink_sim_state_message(
+    q1=1, q2=0, q3=0, q4=0, roll=0, pitch=0, yaw=0.3,
+    xacc=0, yacc=0, zacc=-9.81, xgyro=0, ygyro=0, zgyro=0,
+    lat=-35.3627610, lon=149.1656300, alt=784.0, std_dev_horz=0, std_dev_vert=0,
+    vn=0.0, ve=0.0, vd=0.0, lat_int=-353627610, lon_int=1491656300)
+ua = m2.MAVLink_named_value_float_message(time_boot_ms=0, name=b"UA_HAT", value=-0.41)
+print((msg.pack(mav) + ua.pack(mav)).hex())
+"#;
+    let out = Command::new(&py).arg("-c").arg(script).output().expect("run python");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let h = String::from_utf8(out.stdout).expect("utf8");
+    let h = h.trim();
+    let bytes: Vec<u8> = (0..h.len()).step_by(2).map(|i| u8::from_str_radix(&h[i..i + 2], 16).expect("hex")).collect();
+
+    let cfg = Config::default();
+    let mut fe = FrontendServer::new(FrontendParams { snr_db: 20.0, ..FrontendParams::from_config(&cfg) }).expect("server");
+    fe.on_truth(0.0, &bytes);
+    assert_eq!((fe.stats().sim_states, fe.stats().ua_hats, fe.stats().sim_states_rejected), (1, 1, 0));
+    // Where that is, computed here from the degE7 fields.
+    let s = cfg.site;
+    let frame = LocalFrame::new(Geodetic::new(s.lat_deg, s.lon_deg, s.alt_m).expect("site")).expect("frame");
+    let p = frame.to_enu(&Geodetic::new(-35.3627610, 149.1656300, 784.0).expect("uav"));
+    let (u, v) = (p.x / p.norm(), p.y / p.norm());
+    let mut steer = |u: f64, v: f64| {
+        let req = Packet { request_id: 1, body: Body::Steer(SteerRequest { vehicle: VehicleKey { sysid: 9, compid: 1 }, k: 0, phase: Phase::Ideal, beam: Beam { u, v } }) };
+        let r = fe_reply(&mut fe, &protocol::encode(&req).expect("encode"));
+        match r.body {
+            Body::SteerAck(a) => a.gain.expect("gain"),
+            other => panic!("{other:?}"),
+        }
+    };
+    fn fe_reply(fe: &mut FrontendServer, req: &[u8]) -> Packet {
+        protocol::decode(&fe.on_request(0.01, 0, req).expect("reply")).expect("decode")
+    }
+    assert!(steer(u, v) > 0.999, "beam at the scripted position");
+    assert!(steer(u + 0.1, v) < 0.7);
+}
