@@ -11,7 +11,9 @@ use super::GprError;
 ///
 /// On return `v` holds the orthonormal eigenvectors as **columns** (`v[i*n + k]` is
 /// component `i` of eigenvector `k`) and `d[k]` the matching eigenvalue (unsorted).
-/// `e` is scratch of length `n`. Only the lower triangle of the input is read.
+/// `e` is scratch of length `n`. Only the lower triangle of the input is read. Entries must
+/// be below ~1e150 in magnitude (rotations use `sqrt(p² + q²)` instead of `hypot`, which is
+/// 10% of the lattice fit time; kernel matrices are bounded by their size).
 pub fn sym_eigen(n: usize, v: &mut [f64], d: &mut [f64], e: &mut [f64]) -> Result<(), GprError> {
     if v.len() < n * n || d.len() < n || e.len() < n {
         return Err(GprError::LengthMismatch {
@@ -162,7 +164,7 @@ fn tql2(n: usize, v: &mut [f64], d: &mut [f64], e: &mut [f64]) -> Result<(), Gpr
                 }
                 let mut g = d[l];
                 let mut p = (d[l + 1] - g) / (2.0 * e[l]);
-                let mut r = p.hypot(1.0);
+                let mut r = (p * p + 1.0).sqrt();
                 if p < 0.0 {
                     r = -r;
                 }
@@ -187,7 +189,7 @@ fn tql2(n: usize, v: &mut [f64], d: &mut [f64], e: &mut [f64]) -> Result<(), Gpr
                     s2 = s;
                     g = c * e[i];
                     h = c * p;
-                    r = p.hypot(e[i]);
+                    r = (p * p + e[i] * e[i]).sqrt();
                     e[i + 1] = s * r;
                     s = e[i] / r;
                     c = p / r;

@@ -39,19 +39,31 @@ struct Axis {
     rel: Vec<f64>,
     /// Grid symmetric about its midpoint → K centrosymmetric → split eigenproblem.
     centro: bool,
+    /// Uniform spacing → K Toeplitz (n exponentials per decomposition).
+    uniform: bool,
+    /// Spacing of a uniform grid.
+    step: f64,
     /// Length scale of the cached decomposition (NaN: none).
     length: f64,
-    /// Eigenvectors as columns, row-major n×n.
+    /// Eigenvectors as columns, row-major n×n (Q = P E).
     q: Vec<f64>,
+    /// E: eigenvectors in the folded basis, block diagonal (n×n, zeros off the blocks).
+    ebd: Vec<f64>,
     /// Eigenvalues (clamped at 0).
     lam: Vec<f64>,
-    /// Qᵀ D Q with D = ∂K/∂log ℓ = K ⊙ Δ²/ℓ².
+    /// Qᵀ D Q with D = ∂K/∂log ℓ = K ⊙ Δ²/ℓ² (block diagonal for centro axes).
     dt: Vec<f64>,
     /// Qᵀ 1.
     ones_t: Vec<f64>,
     // scratch
     kmat: Vec<f64>,
+    dmat: Vec<f64>,
+    kblk: Vec<f64>,
+    dblk: Vec<f64>,
+    tvec: Vec<f64>,
+    tdvec: Vec<f64>,
     tmp: Vec<f64>,
+    tmp2: Vec<f64>,
     e: Vec<f64>,
     /// Number of decompositions computed (diagnostics).
     decompositions: usize,
@@ -63,13 +75,22 @@ impl Axis {
             pts: Vec::new(),
             rel: Vec::new(),
             centro: false,
+            uniform: false,
+            step: 0.0,
             length: f64::NAN,
             q: Vec::new(),
+            ebd: Vec::new(),
             lam: Vec::new(),
             dt: Vec::new(),
             ones_t: Vec::new(),
             kmat: Vec::new(),
+            dmat: Vec::new(),
+            kblk: Vec::new(),
+            dblk: Vec::new(),
+            tvec: Vec::new(),
+            tdvec: Vec::new(),
             tmp: Vec::new(),
+            tmp2: Vec::new(),
             e: Vec::new(),
             decompositions: 0,
         }
@@ -100,12 +121,25 @@ impl Axis {
         let span = self.rel.iter().fold(0.0f64, |m, r| m.max(r.abs())).max(f64::MIN_POSITIVE);
         self.centro = n >= 2
             && (0..n).all(|i| ((self.rel[i]) - (self.rel[n - 1] - self.rel[n - 1 - i])).abs() <= 1e-12 * span);
+        self.step = if n >= 2 { self.rel[n - 1] / (n - 1) as f64 } else { 0.0 };
+        self.uniform = n >= 2
+            && (0..n).all(|i| (self.rel[i] - i as f64 * self.step).abs() <= 1e-12 * span);
         self.length = f64::NAN;
-        for v in [&mut self.q, &mut self.kmat, &mut self.tmp, &mut self.dt] {
+        for v in [
+            &mut self.q,
+            &mut self.ebd,
+            &mut self.kmat,
+            &mut self.dmat,
+            &mut self.kblk,
+            &mut self.dblk,
+            &mut self.tmp,
+            &mut self.tmp2,
+            &mut self.dt,
+        ] {
             v.clear();
             v.resize(n * n, 0.0);
         }
-        for v in [&mut self.lam, &mut self.e, &mut self.ones_t] {
+        for v in [&mut self.lam, &mut self.e, &mut self.ones_t, &mut self.tvec, &mut self.tdvec] {
             v.clear();
             v.resize(n, 0.0);
         }
@@ -120,33 +154,51 @@ impl Axis {
         self.length = f64::NAN;
         let n = self.n();
         let c = -0.5 / (ell * ell);
-        for i in 0..n {
-            for j in 0..=i {
-                let d = self.rel[i] - self.rel[j];
-                let k = (c * d * d).exp();
-                self.kmat[i * n + j] = k;
-                self.kmat[j * n + i] = k;
+        let inv = 1.0 / (ell * ell);
+        // K (kmat) and D = ∂K/∂log ℓ = K ⊙ Δ²/ℓ² (dmat).
+        if self.uniform {
+            // Toeplitz: n exponentials instead of n(n+1)/2.
+            let h = self.step;
+            for k in 0..n {
+                let d = k as f64 * h;
+                let kv = (c * d * d).exp();
+                self.tvec[k] = kv;
+                self.tdvec[k] = kv * d * d * inv;
+            }
+            for i in 0..n {
+                for j in 0..n {
+                    let k = i.abs_diff(j);
+                    self.kmat[i * n + j] = self.tvec[k];
+                    self.dmat[i * n + j] = self.tdvec[k];
+                }
+            }
+        } else {
+            for i in 0..n {
+                for j in 0..=i {
+                    let d = self.rel[i] - self.rel[j];
+                    let k = (c * d * d).exp();
+                    let dk = k * d * d * inv;
+                    self.kmat[i * n + j] = k;
+                    self.kmat[j * n + i] = k;
+                    self.dmat[i * n + j] = dk;
+                    self.dmat[j * n + i] = dk;
+                }
             }
         }
+        self.ebd.fill(0.0);
+        self.dt.fill(0.0);
         if self.centro {
             self.eigen_centro()?;
         } else {
-            self.q.copy_from_slice(&self.kmat);
-            sym_eigen(n, &mut self.q, &mut self.lam, &mut self.e)?;
+            self.ebd.copy_from_slice(&self.kmat);
+            sym_eigen(n, &mut self.ebd, &mut self.lam, &mut self.e)?;
+            self.q.copy_from_slice(&self.ebd);
+            matmul(n, n, n, &self.dmat, &self.q, &mut self.tmp);
+            matmul_tn(n, n, n, &self.q, &self.tmp, &mut self.dt);
         }
         for l in self.lam.iter_mut() {
             *l = l.max(0.0);
         }
-        // D = K ⊙ Δ²/ℓ² (into kmat), tmp = D Q, dt = Qᵀ tmp.
-        let inv = 1.0 / (ell * ell);
-        for i in 0..n {
-            for j in 0..n {
-                let d = self.rel[i] - self.rel[j];
-                self.kmat[i * n + j] *= d * d * inv;
-            }
-        }
-        matmul(n, n, n, &self.kmat, &self.q, &mut self.tmp);
-        matmul_tn(n, n, n, &self.q, &self.tmp, &mut self.dt);
         for k in 0..n {
             let mut s = 0.0;
             for i in 0..n {
@@ -160,58 +212,117 @@ impl Axis {
     }
 
     /// Eigen-decomposition of a centrosymmetric K via its even/odd halves:
-    /// eigenvectors are symmetric ([a; c; Ja]) or skew ([a; 0; −Ja]).
+    /// eigenvectors are symmetric ([a; c; Ja]) or skew ([a; 0; −Ja]). With the orthogonal
+    /// fold P (columns (e_a ± e_{n−1−a})/√2 and e_mid), PᵀKP and PᵀDP are block diagonal;
+    /// Q = P·E with E = blockdiag(E_s, E_a) and D̃ = blockdiag(E_sᵀ D_s E_s, E_aᵀ D_a E_a).
     fn eigen_centro(&mut self) -> Result<(), GprError> {
         let n = self.n();
         let m = n / 2;
         let odd = n % 2 == 1;
         let ns = m + odd as usize;
         let na = m;
-        let r2 = std::f64::consts::SQRT_2;
-        // Reuse tmp for the two half matrices: sym block at [0, ns²), skew at [ns², ns²+na²).
-        let (sym, rest) = self.tmp.split_at_mut(ns * ns);
-        let skew = &mut rest[..na * na];
-        let k = &self.kmat;
-        for a in 0..m {
-            for b in 0..m {
-                let kab = k[a * n + b];
-                let kaj = k[a * n + (n - 1 - b)];
-                sym[a * ns + b] = kab + kaj;
-                skew[a * na + b] = kab - kaj;
-            }
-            if odd {
-                let v = r2 * k[a * n + m];
-                sym[a * ns + m] = v;
-                sym[m * ns + a] = v;
-            }
-        }
-        if odd {
-            sym[m * ns + m] = k[m * n + m];
-        }
+        // Half blocks of K (into kblk) and D (into dblk): sym at [0, ns²), skew after.
+        fold_centro(n, &self.kmat, &mut self.kblk);
+        fold_centro(n, &self.dmat, &mut self.dblk);
+        let (ks, ka) = self.kblk.split_at_mut(ns * ns);
         let (lam_s, lam_a) = self.lam.split_at_mut(ns);
-        sym_eigen(ns, sym, lam_s, &mut self.e)?;
-        sym_eigen(na, skew, lam_a, &mut self.e)?;
-        // Assemble full eigenvectors: columns 0..ns symmetric, ns..n skew.
-        let inv_r2 = 1.0 / r2;
+        sym_eigen(ns, ks, lam_s, &mut self.e)?;
+        sym_eigen(na, &mut ka[..na * na], lam_a, &mut self.e)?;
+        // D̃ blocks = E_bᵀ D_b E_b, scattered into dt; E blocks into ebd.
+        for &(off, len) in &[(0usize, ns), (ns, na)] {
+            let boff = if off == 0 { 0 } else { ns * ns };
+            let eb = &self.kblk[boff..boff + len * len];
+            let db = &self.dblk[boff..boff + len * len];
+            matmul(len, len, len, db, eb, &mut self.tmp);
+            matmul_tn(len, len, len, eb, &self.tmp[..len * len], &mut self.tmp2);
+            for i in 0..len {
+                for j in 0..len {
+                    self.dt[(off + i) * n + off + j] = self.tmp2[i * len + j];
+                    self.ebd[(off + i) * n + off + j] = eb[i * len + j];
+                }
+            }
+        }
+        // Full eigenvectors Q = P E: columns 0..ns symmetric, ns..n skew.
+        let inv_r2 = std::f64::consts::FRAC_1_SQRT_2;
         self.q.fill(0.0);
+        let es = &self.kblk[..ns * ns];
         for c in 0..ns {
             for a in 0..m {
-                let v = sym[a * ns + c] * inv_r2;
+                let v = es[a * ns + c] * inv_r2;
                 self.q[a * n + c] = v;
                 self.q[(n - 1 - a) * n + c] = v;
             }
             if odd {
-                self.q[m * n + c] = sym[m * ns + c];
+                self.q[m * n + c] = es[m * ns + c];
             }
         }
+        let ea = &self.kblk[ns * ns..ns * ns + na * na];
         for c in 0..na {
             for a in 0..m {
-                let v = skew[a * na + c] * inv_r2;
+                let v = ea[a * na + c] * inv_r2;
                 self.q[a * n + ns + c] = v;
                 self.q[(n - 1 - a) * n + ns + c] = -v;
             }
         }
         Ok(())
+    }
+
+    /// Blocks of the eigen basis: [(0, ns), (ns, na)] for centro axes, [(0, n)] otherwise.
+    fn blocks(&self) -> ([(usize, usize); 2], usize) {
+        let n = self.n();
+        if self.centro {
+            let ns = n / 2 + n % 2;
+            ([(0, ns), (ns, n - ns)], 2)
+        } else {
+            ([(0, n), (0, 0)], 1)
+        }
+    }
+
+    /// dst (n × nc, row-major) = Pᵀ src: fold the rows of `src` (identity if not centro).
+    fn fold_rows(&self, nc: usize, src: &[f64], dst: &mut [f64]) {
+        let n = self.n();
+        if !self.centro {
+            dst[..n * nc].copy_from_slice(&src[..n * nc]);
+            return;
+        }
+        let m = n / 2;
+        let ns = m + n % 2;
+        let r = std::f64::consts::FRAC_1_SQRT_2;
+        for a in 0..m {
+            let b = n - 1 - a;
+            for j in 0..nc {
+                let (x, y) = (src[a * nc + j], src[b * nc + j]);
+                dst[a * nc + j] = (x + y) * r;
+                dst[(ns + a) * nc + j] = (x - y) * r;
+            }
+        }
+        if n % 2 == 1 {
+            dst[m * nc..(m + 1) * nc].copy_from_slice(&src[m * nc..(m + 1) * nc]);
+        }
+    }
+
+    /// dst (nr × n) = src P: fold the columns of `src` (identity if not centro).
+    fn fold_cols(&self, nr: usize, src: &[f64], dst: &mut [f64]) {
+        let n = self.n();
+        if !self.centro {
+            dst[..nr * n].copy_from_slice(&src[..nr * n]);
+            return;
+        }
+        let m = n / 2;
+        let ns = m + n % 2;
+        let r = std::f64::consts::FRAC_1_SQRT_2;
+        for i in 0..nr {
+            let row = &src[i * n..(i + 1) * n];
+            let out = &mut dst[i * n..(i + 1) * n];
+            for a in 0..m {
+                let (x, y) = (row[a], row[n - 1 - a]);
+                out[a] = (x + y) * r;
+                out[ns + a] = (x - y) * r;
+            }
+            if n % 2 == 1 {
+                out[m] = row[m];
+            }
+        }
     }
 
     /// out = Qᵀ k(x) with k_i = exp(−½ (x − p_i)²/ℓ²) (unit variance), optionally weighted
@@ -279,6 +390,70 @@ fn matmul_nt(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) 
     }
 }
 
+/// Half blocks of a centrosymmetric n×n matrix M: PᵀMP = blockdiag(M_s, M_a), written as
+/// M_s (ns×ns) followed by M_a (na×na) into `out`.
+fn fold_centro(n: usize, k: &[f64], out: &mut [f64]) {
+    let m = n / 2;
+    let odd = n % 2 == 1;
+    let ns = m + odd as usize;
+    let na = m;
+    let r2 = std::f64::consts::SQRT_2;
+    let (sym, rest) = out.split_at_mut(ns * ns);
+    let skew = &mut rest[..na * na];
+    for a in 0..m {
+        for b in 0..m {
+            let kab = k[a * n + b];
+            let kaj = k[a * n + (n - 1 - b)];
+            sym[a * ns + b] = kab + kaj;
+            skew[a * na + b] = kab - kaj;
+        }
+        if odd {
+            let v = r2 * k[a * n + m];
+            sym[a * ns + m] = v;
+            sym[m * ns + a] = v;
+        }
+    }
+    if odd {
+        sym[m * ns + m] = k[m * n + m];
+    }
+}
+
+/// out (n×nc) = Bᵀ X for block-diagonal B (n×n, row-major, zero off the blocks).
+fn bd_tmul(blocks: &[(usize, usize)], b: &[f64], n: usize, x: &[f64], nc: usize, out: &mut [f64]) {
+    out[..n * nc].fill(0.0);
+    for &(s, l) in blocks {
+        for i in s..s + l {
+            let xi = &x[i * nc..(i + 1) * nc];
+            for k in s..s + l {
+                let bik = b[i * n + k];
+                let ok = &mut out[k * nc..(k + 1) * nc];
+                for j in 0..nc {
+                    ok[j] += bik * xi[j];
+                }
+            }
+        }
+    }
+}
+
+/// out (nr×n) = X B for block-diagonal B (n×n).
+fn bd_rmul(x: &[f64], nr: usize, blocks: &[(usize, usize)], b: &[f64], n: usize, out: &mut [f64]) {
+    for r in 0..nr {
+        let xr = &x[r * n..(r + 1) * n];
+        let or = &mut out[r * n..(r + 1) * n];
+        or.fill(0.0);
+        for &(s, l) in blocks {
+            for j in s..s + l {
+                let xrj = xr[j];
+                let bj = &b[j * n + s..j * n + s + l];
+                let oc = &mut or[s..s + l];
+                for c in 0..l {
+                    oc[c] += xrj * bj[c];
+                }
+            }
+        }
+    }
+}
+
 #[inline]
 fn row_start(i: usize) -> usize {
     i * (i + 1) / 2
@@ -329,6 +504,8 @@ pub struct LatticeGp {
     av: Axis,
     /// Lattice observations, row-major nu × nv.
     y: Vec<f64>,
+    /// Puᵀ Y Pv (folded observations; = Y for non-centro axes).
+    y_fold: Vec<f64>,
     /// Ỹ = Quᵀ Y Qv of the raw y, valid for (`yt_key`).
     yt: Vec<f64>,
     yt_key: (f64, f64),
@@ -358,6 +535,7 @@ impl LatticeGp {
             au: Axis::new(),
             av: Axis::new(),
             y: Vec::new(),
+            y_fold: Vec::new(),
             yt: Vec::new(),
             yt_key: (f64::NAN, f64::NAN),
             yt_valid: false,
@@ -469,6 +647,7 @@ impl LatticeGp {
         self.y.clear();
         self.y.extend_from_slice(y);
         for v in [
+            &mut self.y_fold,
             &mut self.yt,
             &mut self.s,
             &mut self.at0,
@@ -479,6 +658,9 @@ impl LatticeGp {
             v.clear();
             v.resize(n, 0.0);
         }
+        let nv = vs.len();
+        self.au.fold_rows(nv, &self.y, &mut self.tmp);
+        self.av.fold_cols(us.len(), &self.tmp, &mut self.y_fold);
         self.yt_valid = false;
         self.ex.clear();
         self.offset = match self.mean_mode {
@@ -498,9 +680,11 @@ impl LatticeGp {
         let key = (h.length[0], h.length[1]);
         if !(self.yt_valid && self.yt_key == key) {
             let (nu, nv) = (self.au.n(), self.av.n());
-            // tmp = Quᵀ Y (nu×nv), yt = tmp Qv.
-            matmul_tn(nu, nu, nv, &self.au.q, &self.y, &mut self.tmp);
-            matmul(nu, nv, nv, &self.tmp, &self.av.q, &mut self.yt);
+            // Ỹ = Quᵀ Y Qv = Euᵀ (Puᵀ Y Pv) Ev with block-diagonal E.
+            let (bu, nbu) = self.au.blocks();
+            let (bv, nbv) = self.av.blocks();
+            bd_tmul(&bu[..nbu], &self.au.ebd, nu, &self.y_fold, nv, &mut self.tmp);
+            bd_rmul(&self.tmp, nu, &bv[..nbv], &self.av.ebd, nv, &mut self.yt);
             self.yt_key = key;
             self.yt_valid = true;
         }
@@ -523,6 +707,10 @@ impl LatticeGp {
         for i in 0..nu {
             let lui = lu[i];
             let dui = du[i * nu + i];
+            // log|K| row by row: Σ_j ln S_ij = ln Π_j S_ij in chunks of 8 (one ln per chunk;
+            // 8 factors in [1e-30, 1e30] cannot leave the normal range).
+            let mut prod = 1.0;
+            let mut cnt = 0;
             for j in 0..nv {
                 let k = i * nv + j;
                 let pf = ss * lui * lv[j];
@@ -536,24 +724,37 @@ impl LatticeGp {
                 self.s[k] = s;
                 self.at0[k] = a;
                 quad += yc * a;
-                logdet += s.ln();
+                if (1e-30..=1e30).contains(&s) {
+                    prod *= s;
+                    cnt += 1;
+                    if cnt == 8 {
+                        logdet += prod.ln();
+                        prod = 1.0;
+                        cnt = 0;
+                    }
+                } else {
+                    logdet += s.ln();
+                }
                 let w = a * a - inv;
                 g_s += pf * w;
                 g_n += w;
                 tr_u += dui * lv[j] * inv;
                 tr_v += lui * dv[j * nv + j] * inv;
             }
+            logdet += prod.ln();
         }
         // Quadratic forms α̃ᵀ (D̃u ⊗ Λv) α̃ and α̃ᵀ (Λu ⊗ D̃v) α̃.
         let a = &self.at0;
-        matmul(nu, nu, nv, du, a, &mut self.tmp);
+        let (bu, nbu) = self.au.blocks();
+        let (bv, nbv) = self.av.blocks();
+        bd_tmul(&bu[..nbu], du, nu, a, nv, &mut self.tmp);
         let mut q_u = 0.0;
         for i in 0..nu {
             for j in 0..nv {
                 q_u += a[i * nv + j] * self.tmp[i * nv + j] * lv[j];
             }
         }
-        matmul(nu, nv, nv, a, dv, &mut self.tmp);
+        bd_rmul(a, nu, &bv[..nbv], dv, nv, &mut self.tmp);
         let mut q_v = 0.0;
         for i in 0..nu {
             let mut r = 0.0;
