@@ -4,6 +4,11 @@
 //! `docs/BENCHMARKS.md`; the GP fits use the bounded projected L-BFGS. argmin calls the
 //! cost and the gradient separately; a one-entry cache makes each (cost, gradient) pair at
 //! the same point cost one objective evaluation, so evaluation counts are comparable.
+//!
+//! Found while testing: argmin 0.11's More–Thuente line search does not bound its own
+//! iterations; near a minimum where f is flat to rounding (e.g. `tol_cost = 0`) it can spin
+//! forever. We therefore cap the evaluations (`max_evals`) by failing the cost function and
+//! return the best point seen.
 
 use std::cell::RefCell;
 
@@ -25,13 +30,20 @@ pub struct ArgminResult<const N: usize> {
     pub status: String,
 }
 
-struct Problem<F, const N: usize> {
+struct Problem<'b, F, const N: usize> {
     f: RefCell<F>,
     cache: RefCell<Option<([f64; N], f64, [f64; N])>>,
-    evals: RefCell<usize>,
+    book: &'b RefCell<Book<N>>,
 }
 
-impl<F, const N: usize> Problem<F, N>
+/// Evaluation count and best point seen (survives an aborted run).
+struct Book<const N: usize> {
+    evals: usize,
+    max_evals: usize,
+    best: Option<([f64; N], f64)>,
+}
+
+impl<F, const N: usize> Problem<'_, F, N>
 where
     F: FnMut(&[f64; N], &mut [f64; N]) -> Option<f64>,
 {
@@ -44,15 +56,25 @@ where
             }
         }
         let mut g = [0.0; N];
-        *self.evals.borrow_mut() += 1;
+        {
+            let mut b = self.book.borrow_mut();
+            if b.evals >= b.max_evals {
+                return Err(argmin::core::Error::msg("evaluation budget exhausted"));
+            }
+            b.evals += 1;
+        }
         // Failed evaluations become +inf so the line search backs off.
         let v = (self.f.borrow_mut())(&x, &mut g).unwrap_or(f64::INFINITY);
         *self.cache.borrow_mut() = Some((x, v, g));
+        let mut b = self.book.borrow_mut();
+        if v.is_finite() && b.best.is_none_or(|(_, bf)| v < bf) {
+            b.best = Some((x, v));
+        }
         Ok((v, g))
     }
 }
 
-impl<F, const N: usize> CostFunction for Problem<F, N>
+impl<F, const N: usize> CostFunction for Problem<'_, F, N>
 where
     F: FnMut(&[f64; N], &mut [f64; N]) -> Option<f64>,
 {
@@ -63,7 +85,7 @@ where
     }
 }
 
-impl<F, const N: usize> Gradient for Problem<F, N>
+impl<F, const N: usize> Gradient for Problem<'_, F, N>
 where
     F: FnMut(&[f64; N], &mut [f64; N]) -> Option<f64>,
 {
@@ -74,7 +96,8 @@ where
     }
 }
 
-/// Minimise `f` without bounds with argmin's L-BFGS (memory `m`, More–Thuente line search).
+/// Minimise `f` without bounds with argmin's L-BFGS (memory `m`, More–Thuente line search),
+/// at most `max_iters` iterations and `max_evals` objective evaluations.
 pub fn minimise_unbounded_argmin<const N: usize, F>(
     f: F,
     x0: [f64; N],
@@ -82,39 +105,60 @@ pub fn minimise_unbounded_argmin<const N: usize, F>(
     tol_grad: f64,
     tol_cost: f64,
     max_iters: u64,
+    max_evals: usize,
 ) -> Result<ArgminResult<N>, GprError>
 where
     F: FnMut(&[f64; N], &mut [f64; N]) -> Option<f64>,
 {
+    let book = RefCell::new(Book {
+        evals: 0,
+        max_evals,
+        best: None,
+    });
     let problem = Problem {
         f: RefCell::new(f),
         cache: RefCell::new(None),
-        evals: RefCell::new(0),
+        book: &book,
     };
     let ls = MoreThuenteLineSearch::new();
     let solver = LBFGS::new(ls, m)
         .with_tolerance_grad(tol_grad)
         .and_then(|s| s.with_tolerance_cost(tol_cost))
         .map_err(|_| GprError::InvalidBounds("argmin tolerances"))?;
-    let res = Executor::new(problem, solver)
+    let run = Executor::new(problem, solver)
         .configure(|s| s.param(x0.to_vec()).max_iters(max_iters))
-        .run()
-        .map_err(|_| GprError::NotPsd("argmin run failed"))?;
-    let state = res.state();
-    let best = state
-        .get_best_param()
-        .ok_or(GprError::NotPsd("argmin returned no parameter"))?;
-    let mut x = [0.0; N];
-    x.copy_from_slice(&best[..N]);
-    let evaluations = match res.problem().problem.as_ref() {
-        Some(p) => *p.evals.borrow(),
-        None => 0,
+        .run();
+    let (iterations, status, argmin_best) = match &run {
+        Ok(res) => {
+            let st = res.state();
+            let best = st.get_best_param().map(|p| {
+                let mut x = [0.0; N];
+                x.copy_from_slice(&p[..N]);
+                (x, st.get_best_cost())
+            });
+            (st.get_iter(), format!("{:?}", st.get_termination_status()), best)
+        }
+        Err(e) => (0, format!("aborted: {e}"), None),
+    };
+    drop(run);
+    let b = book.into_inner();
+    let (x, fbest) = match (argmin_best, b.best) {
+        (Some(a), Some(o)) => {
+            if a.1 <= o.1 {
+                a
+            } else {
+                o
+            }
+        }
+        (Some(a), None) => a,
+        (None, Some(o)) => o,
+        (None, None) => return Err(GprError::NotPsd("argmin found no finite point")),
     };
     Ok(ArgminResult {
         x,
-        f: state.get_best_cost(),
-        evaluations,
-        iterations: state.get_iter(),
-        status: format!("{:?}", state.get_termination_status()),
+        f: fbest,
+        evaluations: b.evals,
+        iterations,
+        status,
     })
 }
