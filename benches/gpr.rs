@@ -51,7 +51,10 @@ fn random_blocks(n: usize, count: usize, seed: u64) -> Vec<Block> {
     (0..count)
         .map(|_| {
             let c = [rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5)];
-            let p = [c[0] + rng.random_range(-0.06..0.06), c[1] + rng.random_range(-0.06..0.06)];
+            let p = [
+                c[0] + rng.random_range(-0.06..0.06),
+                c[1] + rng.random_range(-0.06..0.06),
+            ];
             block(n, c, p, &mut rng)
         })
         .collect()
@@ -86,7 +89,11 @@ fn stats(mut t: Vec<Duration>, mut evals: Vec<usize>) -> Stats {
         median: q(0.5),
         p99: q(0.99),
         samples: t.len(),
-        evals_median: if evals.is_empty() { f64::NAN } else { evals[evals.len() / 2] as f64 },
+        evals_median: if evals.is_empty() {
+            f64::NAN
+        } else {
+            evals[evals.len() / 2] as f64
+        },
     }
 }
 
@@ -102,7 +109,9 @@ fn fmt(d: Duration) -> String {
 }
 
 fn row(name: &str, gs: usize, dense: Option<&Stats>, lat: &Stats) {
-    let d = dense.map_or("—".to_string(), |d| format!("{} / {}", fmt(d.median), fmt(d.p99)));
+    let d = dense.map_or("—".to_string(), |d| {
+        format!("{} / {}", fmt(d.median), fmt(d.p99))
+    });
     let de = dense.map_or("—".to_string(), |d| format!("{}", d.evals_median));
     let ratio = dense.map_or("—".to_string(), |d| {
         format!("{:.0}×", d.median.as_secs_f64() / lat.median.as_secs_f64())
@@ -162,30 +171,46 @@ fn table() {
         for b in blocks.iter().take(5) {
             let _ = LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &precise);
         }
-        for (label, opts) in [("fit+optimise, cold, precise", &precise), ("fit+optimise, cold, tracking tol.", &tracking)] {
+        for (label, opts) in [
+            ("fit+optimise, cold, precise", &precise),
+            ("fit+optimise, cold, tracking tol.", &tracking),
+        ] {
             let d = time_fit(dense_blocks, 1, |b| {
-                DenseGp::optimise(&b.x, &b.y, mode, start, &bounds, opts).unwrap().1
+                DenseGp::optimise(&b.x, &b.y, mode, start, &bounds, opts)
+                    .unwrap()
+                    .1
             });
             let l = time_fit(&blocks, 25, |b| {
-                LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, opts).unwrap().1
+                LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, opts)
+                    .unwrap()
+                    .1
             });
             row(label, gs, Some(&d), &l);
         }
         // Warm-started refits along a tracking sequence.
         let seq = track_blocks(n, 400, 99 + n as u64);
-        for (label, opts) in [("warm refit, precise", &precise), ("warm refit, tracking tol.", &tracking)] {
-            let (mut lat, r0) =
-                LatticeGp::optimise(&seq[0].us, &seq[0].vs, &seq[0].y, mode, start, &bounds, opts).unwrap();
+        for (label, opts) in [
+            ("warm refit, precise", &precise),
+            ("warm refit, tracking tol.", &tracking),
+        ] {
+            let (mut lat, r0) = LatticeGp::optimise(
+                &seq[0].us, &seq[0].vs, &seq[0].y, mode, start, &bounds, opts,
+            )
+            .unwrap();
             let mut h = r0.hyper;
             let l = time_fit(&seq[1..], 1, |b| {
-                let r = lat.reoptimise(&b.us, &b.vs, &b.y, h, &bounds, opts).unwrap();
+                let r = lat
+                    .reoptimise(&b.us, &b.vs, &b.y, h, &bounds, opts)
+                    .unwrap();
                 h = r.hyper;
                 r
             });
             let dn = if n == 17 { 12 } else { 60 };
             let mut hd = r0.hyper;
             let d = time_fit(&seq[1..dn], 1, |b| {
-                let r = DenseGp::optimise(&b.x, &b.y, mode, hd, &bounds, opts).unwrap().1;
+                let r = DenseGp::optimise(&b.x, &b.y, mode, hd, &bounds, opts)
+                    .unwrap()
+                    .1;
                 hd = r.hyper;
                 r
             });
@@ -193,11 +218,17 @@ fn table() {
         }
         // Posterior queries on a fitted model.
         let b = &blocks[0];
-        let (lat, rep) = LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &precise).unwrap();
+        let (lat, rep) =
+            LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &precise).unwrap();
         let den = DenseGp::fit(&b.x, &b.y, rep.hyper, mode).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let pts: Vec<[f64; 2]> = (0..1024)
-            .map(|_| [b.peak[0] + rng.random_range(-0.1..0.1), b.peak[1] + rng.random_range(-0.1..0.1)])
+            .map(|_| {
+                [
+                    b.peak[0] + rng.random_range(-0.1..0.1),
+                    b.peak[1] + rng.random_range(-0.1..0.1),
+                ]
+            })
             .collect();
         let q = |gp: &dyn Posterior, k: usize| {
             let (m, g) = gp.mean_and_grad(pts[k % pts.len()]);
@@ -226,7 +257,12 @@ fn table() {
                 td.push(t0.elapsed());
             }
         }
-        row("append off-lattice point (1st–10th)", gs, Some(&stats(td, vec![])), &stats(ta, vec![]));
+        row(
+            "append off-lattice point (1st–10th)",
+            gs,
+            Some(&stats(td, vec![])),
+            &stats(ta, vec![]),
+        );
         // Same lattice fit with argmin's unbounded L-BFGS on the same objective (comparison).
         let mut ev = Vec::new();
         let mut ta = Vec::new();
@@ -260,7 +296,9 @@ fn table() {
                 ev.push(r.evaluations);
                 black_box(gp.lml());
                 let t0 = Instant::now();
-                let rr = LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &precise).unwrap().1;
+                let rr = LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &precise)
+                    .unwrap()
+                    .1;
                 tl.push(t0.elapsed());
                 el.push(rr.evaluations);
             }
@@ -276,7 +314,9 @@ fn table() {
 }
 
 fn criterion_benches() {
-    let mut c = Criterion::default().configure_from_args().warm_up_time(Duration::from_millis(500));
+    let mut c = Criterion::default()
+        .configure_from_args()
+        .warm_up_time(Duration::from_millis(500));
     let bounds = Bounds::beam_default();
     let opts = OptimOptions::default();
     let start = Hyper::beam_default();
@@ -285,21 +325,27 @@ fn criterion_benches() {
         let gs = n * n;
         let b = &random_blocks(n, 1, 3)[0];
         let mut g = c.benchmark_group(format!("gpr_fit_optimise_{gs}"));
-        g.sample_size(10).measurement_time(Duration::from_secs(if n == 17 { 4 } else { 2 }));
+        g.sample_size(10)
+            .measurement_time(Duration::from_secs(if n == 17 { 4 } else { 2 }));
         g.bench_function("dense", |bch| {
             bch.iter(|| DenseGp::optimise(&b.x, &b.y, mode, start, &bounds, &opts).unwrap())
         });
         g.bench_function("structured", |bch| {
-            bch.iter(|| LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &opts).unwrap())
+            bch.iter(|| {
+                LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &opts).unwrap()
+            })
         });
         g.finish();
-        let (lat, rep) = LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &opts).unwrap();
+        let (lat, rep) =
+            LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &opts).unwrap();
         let den = DenseGp::fit(&b.x, &b.y, rep.hyper, mode).unwrap();
         let x = [b.peak[0] + 0.01, b.peak[1] - 0.02];
         let mut g = c.benchmark_group(format!("gpr_mean_grad_{gs}"));
         g.measurement_time(Duration::from_secs(2));
         g.bench_function("dense", |bch| bch.iter(|| den.mean_and_grad(black_box(x))));
-        g.bench_function("structured", |bch| bch.iter(|| lat.mean_and_grad(black_box(x))));
+        g.bench_function("structured", |bch| {
+            bch.iter(|| lat.mean_and_grad(black_box(x)))
+        });
         g.finish();
     }
     c.final_summary();

@@ -6,7 +6,9 @@ use uavbeam::gpr::synth::{beam_magnitude, beam_problem};
 use uavbeam::gpr::{DenseGp, Hyper, LatticeGp, MeanMode, Posterior};
 
 fn grid_points(us: &[f64], vs: &[f64]) -> Vec<[f64; 2]> {
-    us.iter().flat_map(|&u| vs.iter().map(move |&v| [u, v])).collect()
+    us.iter()
+        .flat_map(|&u| vs.iter().map(move |&v| [u, v]))
+        .collect()
 }
 
 /// Central difference of `f` at `t` along coordinate `k` in log space.
@@ -34,8 +36,16 @@ fn check_grad(analytic: [f64; 4], numeric: [f64; 4], what: &str) {
 
 fn hypers() -> Vec<Hyper> {
     vec![
-        Hyper { signal_var: 0.2, length: [0.1, 0.14], noise_var: 1e-3 },
-        Hyper { signal_var: 0.7, length: [0.25, 0.06], noise_var: 1e-2 },
+        Hyper {
+            signal_var: 0.2,
+            length: [0.1, 0.14],
+            noise_var: 1e-3,
+        },
+        Hyper {
+            signal_var: 0.7,
+            length: [0.25, 0.06],
+            noise_var: 1e-2,
+        },
     ]
 }
 
@@ -45,11 +55,18 @@ fn dense_lml_gradient_matches_finite_differences() {
     let x: Vec<[f64; 2]> = (0..30)
         .map(|_| [rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)])
         .collect();
-    let y: Vec<f64> = x.iter().map(|&p| beam_magnitude(p, [0.05, -0.02]) + 0.02 * rng.random::<f64>()).collect();
+    let y: Vec<f64> = x
+        .iter()
+        .map(|&p| beam_magnitude(p, [0.05, -0.02]) + 0.02 * rng.random::<f64>())
+        .collect();
     for mode in [MeanMode::Zero, MeanMode::SampleMean] {
         for h in hypers() {
             let gp = DenseGp::fit(&x, &y, h, mode).unwrap();
-            let f = |t: [f64; 4]| DenseGp::fit(&x, &y, Hyper::from_log(t), mode).unwrap().lml();
+            let f = |t: [f64; 4]| {
+                DenseGp::fit(&x, &y, Hyper::from_log(t), mode)
+                    .unwrap()
+                    .lml()
+            };
             let t = h.to_log();
             let num = [0, 1, 2, 3].map(|k| fd(&f, t, k, 1e-5));
             check_grad(gp.lml_grad_log(), num, "dense lml grad");
@@ -114,7 +131,11 @@ fn lattice_lml_gradient_matches_finite_differences() {
 fn posterior_mean_gradient_matches_finite_differences() {
     let mut rng = ChaCha8Rng::seed_from_u64(12);
     let (us, vs, y) = beam_problem([-0.1, 0.3], [-0.08, 0.27], 17, 0.03, &mut rng);
-    let h = Hyper { signal_var: 0.15, length: [0.12, 0.1], noise_var: 1e-3 };
+    let h = Hyper {
+        signal_var: 0.15,
+        length: [0.12, 0.1],
+        noise_var: 1e-3,
+    };
     let mut lat = LatticeGp::fit(&us, &vs, &y, h, MeanMode::SampleMean).unwrap();
     let mut den = DenseGp::fit(&grid_points(&us, &vs), &y, h, MeanMode::SampleMean).unwrap();
     for stage in 0..2 {

@@ -27,7 +27,14 @@ fn close(got: f64, want: f64, rel: f64, scale: f64, what: &str) {
 }
 
 /// Compare every posterior quantity of `a` and `b` at random points around the grid.
-fn compare(a: &dyn Posterior, b: &dyn Posterior, rng: &mut ChaCha8Rng, lo: [f64; 2], hi: [f64; 2], tol: f64) {
+fn compare(
+    a: &dyn Posterior,
+    b: &dyn Posterior,
+    rng: &mut ChaCha8Rng,
+    lo: [f64; 2],
+    hi: [f64; 2],
+    tol: f64,
+) {
     assert_eq!(a.n_train(), b.n_train());
     let lml_scale = b.lml().abs().max(1.0);
     close(a.lml(), b.lml(), tol, lml_scale, "lml");
@@ -38,7 +45,10 @@ fn compare(a: &dyn Posterior, b: &dyn Posterior, rng: &mut ChaCha8Rng, lo: [f64;
     }
     close(a.offset(), b.offset(), tol, 1.0, "offset");
     for _ in 0..40 {
-        let x = [rng.random_range(lo[0]..hi[0]), rng.random_range(lo[1]..hi[1])];
+        let x = [
+            rng.random_range(lo[0]..hi[0]),
+            rng.random_range(lo[1]..hi[1]),
+        ];
         let (ma, gra) = a.mean_and_grad(x);
         let (mb, grb) = b.mean_and_grad(x);
         close(ma, mb, tol, 1.0, "mean");
@@ -46,15 +56,33 @@ fn compare(a: &dyn Posterior, b: &dyn Posterior, rng: &mut ChaCha8Rng, lo: [f64;
         let gs = grb[0].abs().max(grb[1].abs()).max(1.0);
         close(gra[0], grb[0], tol, gs, "dmean/du");
         close(gra[1], grb[1], tol, gs, "dmean/dv");
-        close(a.variance(x), b.variance(x), tol, b.hyper().signal_var, "variance");
+        close(
+            a.variance(x),
+            b.variance(x),
+            tol,
+            b.hyper().signal_var,
+            "variance",
+        );
     }
 }
 
 fn hypers() -> Vec<Hyper> {
     vec![
-        Hyper { signal_var: 0.3, length: [0.12, 0.09], noise_var: 1e-3 },
-        Hyper { signal_var: 0.05, length: [0.2, 0.2], noise_var: 2.5e-3 },
-        Hyper { signal_var: 1.3, length: [0.05, 0.31], noise_var: 0.02 },
+        Hyper {
+            signal_var: 0.3,
+            length: [0.12, 0.09],
+            noise_var: 1e-3,
+        },
+        Hyper {
+            signal_var: 0.05,
+            length: [0.2, 0.2],
+            noise_var: 2.5e-3,
+        },
+        Hyper {
+            signal_var: 1.3,
+            length: [0.05, 0.31],
+            noise_var: 0.02,
+        },
     ]
 }
 
@@ -109,7 +137,11 @@ fn appended_off_lattice_points_match_dense_union() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     for &n in &[9usize, 17] {
         for mode in [MeanMode::Zero, MeanMode::SampleMean] {
-            let h = Hyper { signal_var: 0.25, length: [0.11, 0.13], noise_var: 4e-4 };
+            let h = Hyper {
+                signal_var: 0.25,
+                length: [0.11, 0.13],
+                noise_var: 4e-4,
+            };
             let peak = [0.02, 0.04];
             let (us, vs, y) = beam_problem([0.0, 0.0], peak, n, 0.02, &mut rng);
             let mut lat = LatticeGp::fit(&us, &vs, &y, h, mode).unwrap();
@@ -130,11 +162,18 @@ fn appended_off_lattice_points_match_dense_union() {
                 let hi = [us[n - 1] + 0.05, vs[n - 1] + 0.05];
                 compare(&lat, &den, &mut rng, lo, hi, 1e-9);
                 compare(&den_inc, &den, &mut rng, lo, hi, 1e-9);
-                x = [0.5 * (x[0] + peak[0]) + 0.003, 0.5 * (x[1] + peak[1]) - 0.002];
+                x = [
+                    0.5 * (x[0] + peak[0]) + 0.003,
+                    0.5 * (x[1] + peak[1]) - 0.002,
+                ];
             }
             assert_eq!(lat.n_extras(), 6);
             // Changing hyperparameters re-borders the extras.
-            let h2 = Hyper { signal_var: 0.4, length: [0.09, 0.15], noise_var: 1e-3 };
+            let h2 = Hyper {
+                signal_var: 0.4,
+                length: [0.09, 0.15],
+                noise_var: 1e-3,
+            };
             lat.set_hyper(h2).unwrap();
             let den = DenseGp::fit(&xs, &ys, h2, mode).unwrap();
             compare(&lat, &den, &mut rng, [-0.3, -0.3], [0.3, 0.3], 1e-9);
@@ -179,24 +218,49 @@ fn warm_refit_on_shifted_grid_reuses_decompositions() {
     let bounds = Bounds::beam_default();
     let opts = OptimOptions::default();
     let (us, vs, y) = beam_problem([0.1, 0.2], [0.11, 0.21], 17, 0.02, &mut rng);
-    let (mut lat, r0) =
-        LatticeGp::optimise(&us, &vs, &y, MeanMode::SampleMean, Hyper::beam_default(), &bounds, &opts)
-            .unwrap();
+    let (mut lat, r0) = LatticeGp::optimise(
+        &us,
+        &vs,
+        &y,
+        MeanMode::SampleMean,
+        Hyper::beam_default(),
+        &bounds,
+        &opts,
+    )
+    .unwrap();
     // Refit the same data from its own optimum: converged at once, no new decomposition.
     let d0 = lat.decompositions();
-    let r1 = lat.reoptimise(&us, &vs, &y, r0.hyper, &bounds, &opts).unwrap();
+    let r1 = lat
+        .reoptimise(&us, &vs, &y, r0.hyper, &bounds, &opts)
+        .unwrap();
     assert!(r1.evaluations <= 2, "{r1:?}");
     assert_eq!(lat.decompositions(), d0);
     // Shifted block: new centre, moved peak.
     let (us2, vs2, y2) = beam_problem([0.1 + 2.0 / 64.0, 0.2], [0.125, 0.205], 17, 0.02, &mut rng);
-    let r2 = lat.reoptimise(&us2, &vs2, &y2, r0.hyper, &bounds, &opts).unwrap();
-    let (_, rc) = LatticeGp::optimise(&us2, &vs2, &y2, MeanMode::SampleMean, Hyper::beam_default(), &bounds, &opts)
+    let r2 = lat
+        .reoptimise(&us2, &vs2, &y2, r0.hyper, &bounds, &opts)
         .unwrap();
+    let (_, rc) = LatticeGp::optimise(
+        &us2,
+        &vs2,
+        &y2,
+        MeanMode::SampleMean,
+        Hyper::beam_default(),
+        &bounds,
+        &opts,
+    )
+    .unwrap();
     eprintln!("cold {rc:?}\nwarm {r2:?}");
     assert!(r2.converged);
     assert!(r2.evaluations < rc.evaluations);
     close(r2.lml, rc.lml, 1e-8, 1.0, "warm vs cold lml");
-    let den = DenseGp::fit(&grid_points(&us2, &vs2), &y2, r2.hyper, MeanMode::SampleMean).unwrap();
+    let den = DenseGp::fit(
+        &grid_points(&us2, &vs2),
+        &y2,
+        r2.hyper,
+        MeanMode::SampleMean,
+    )
+    .unwrap();
     compare(&lat, &den, &mut rng, [0.0, 0.0], [0.3, 0.4], 1e-9);
 }
 
@@ -212,41 +276,89 @@ fn bad_input_is_an_error_not_a_panic() {
     ));
     let mut yn = y;
     yn[2] = f64::NAN;
-    assert!(matches!(LatticeGp::fit(&us, &vs, &yn, h, MeanMode::Zero), Err(GprError::NonFinite(_))));
+    assert!(matches!(
+        LatticeGp::fit(&us, &vs, &yn, h, MeanMode::Zero),
+        Err(GprError::NonFinite(_))
+    ));
     assert!(matches!(
         LatticeGp::fit(&[0.0, f64::INFINITY, 0.2], &vs, &y, h, MeanMode::Zero),
         Err(GprError::NonFinite(_))
     ));
-    assert!(matches!(LatticeGp::fit(&[], &vs, &[], h, MeanMode::Zero), Err(GprError::Empty)));
-    let bad = Hyper { signal_var: -1.0, ..h };
-    assert!(matches!(LatticeGp::fit(&us, &vs, &y, bad, MeanMode::Zero), Err(GprError::InvalidHyper(_))));
-    let nanh = Hyper { length: [f64::NAN, 0.1], ..h };
-    assert!(matches!(DenseGp::fit(&[[0.0, 0.0]], &[1.0], nanh, MeanMode::Zero), Err(GprError::NonFinite(_))));
+    assert!(matches!(
+        LatticeGp::fit(&[], &vs, &[], h, MeanMode::Zero),
+        Err(GprError::Empty)
+    ));
+    let bad = Hyper {
+        signal_var: -1.0,
+        ..h
+    };
+    assert!(matches!(
+        LatticeGp::fit(&us, &vs, &y, bad, MeanMode::Zero),
+        Err(GprError::InvalidHyper(_))
+    ));
+    let nanh = Hyper {
+        length: [f64::NAN, 0.1],
+        ..h
+    };
+    assert!(matches!(
+        DenseGp::fit(&[[0.0, 0.0]], &[1.0], nanh, MeanMode::Zero),
+        Err(GprError::NonFinite(_))
+    ));
     assert!(matches!(
         DenseGp::fit(&[[0.0, 0.0]], &[1.0, 2.0], h, MeanMode::Zero),
         Err(GprError::LengthMismatch { .. })
     ));
-    assert!(matches!(DenseGp::fit(&[], &[], h, MeanMode::Zero), Err(GprError::Empty)));
+    assert!(matches!(
+        DenseGp::fit(&[], &[], h, MeanMode::Zero),
+        Err(GprError::Empty)
+    ));
     // Duplicate points without noise: not positive definite.
-    let h0 = Hyper { noise_var: 0.0, ..h };
+    let h0 = Hyper {
+        noise_var: 0.0,
+        ..h
+    };
     assert!(matches!(
         DenseGp::fit(&[[0.0, 0.0], [0.0, 0.0]], &[1.0, 1.0], h0, MeanMode::Zero),
         Err(GprError::NotPsd(_))
     ));
     let mut d = DenseGp::fit(&[[0.0, 0.0]], &[1.0], h0, MeanMode::Zero).unwrap();
-    assert!(matches!(d.append([0.0, 0.0], 1.0), Err(GprError::NotPsd(_))));
+    assert!(matches!(
+        d.append([0.0, 0.0], 1.0),
+        Err(GprError::NotPsd(_))
+    ));
     assert_eq!(d.n_train(), 1);
     assert!(d.append([f64::NAN, 0.0], 1.0).is_err());
     // Lattice append of a point onto a noiseless lattice point: singular, model unchanged.
-    let mut lat = LatticeGp::fit(&us, &vs, &y, Hyper { noise_var: 1e-6, ..h }, MeanMode::Zero).unwrap();
+    let mut lat = LatticeGp::fit(
+        &us,
+        &vs,
+        &y,
+        Hyper {
+            noise_var: 1e-6,
+            ..h
+        },
+        MeanMode::Zero,
+    )
+    .unwrap();
     let before = lat.mean([0.05, 0.05]);
     assert!(lat.append([0.1, f64::NAN], 0.3).is_err());
     assert_eq!(lat.n_extras(), 0);
     assert_eq!(lat.mean([0.05, 0.05]), before);
     // Bad bounds.
-    let bb = Bounds { noise_var: (1.0, 0.1), ..Bounds::beam_default() };
+    let bb = Bounds {
+        noise_var: (1.0, 0.1),
+        ..Bounds::beam_default()
+    };
     assert!(matches!(
-        LatticeGp::optimise(&us, &vs, &y, MeanMode::Zero, h, &bb, &OptimOptions::default()),
+        LatticeGp::optimise(
+            &us,
+            &vs,
+            &y,
+            MeanMode::Zero,
+            h,
+            &bb,
+            &OptimOptions::default()
+        ),
         Err(GprError::InvalidBounds(_))
     ));
 }

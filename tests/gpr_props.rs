@@ -14,7 +14,10 @@ fn hyper_strategy() -> impl Strategy<Value = Hyper> {
 }
 
 fn points_strategy(max: usize) -> impl Strategy<Value = Vec<[f64; 2]>> {
-    prop::collection::vec((-0.5f64..0.5, -0.5f64..0.5).prop_map(|(u, v)| [u, v]), 1..max)
+    prop::collection::vec(
+        (-0.5f64..0.5, -0.5f64..0.5).prop_map(|(u, v)| [u, v]),
+        1..max,
+    )
 }
 
 fn cfg() -> ProptestConfig {
@@ -136,7 +139,12 @@ fn assert_same(a: &dyn Posterior, b: &dyn Posterior) -> Result<(), TestCaseError
     // length scales) lose digits in *both* computations.
     let tol = 1e-7;
     let s = b.lml().abs().max(1.0);
-    prop_assert!((a.lml() - b.lml()).abs() <= tol * s, "lml {} vs {}", a.lml(), b.lml());
+    prop_assert!(
+        (a.lml() - b.lml()).abs() <= tol * s,
+        "lml {} vs {}",
+        a.lml(),
+        b.lml()
+    );
     for &x in &[[0.0, 0.0], [0.1, -0.05], [0.3, 0.2], [-0.4, 0.45]] {
         let (ma, ga) = a.mean_and_grad(x);
         let (mb, gb) = b.mean_and_grad(x);

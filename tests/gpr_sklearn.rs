@@ -6,7 +6,9 @@ use uavbeam::gpr::{Bounds, DenseGp, Hyper, MeanMode, OptimOptions, Posterior};
 
 fn fixture() -> Option<Value> {
     let Some(p) = uavbeam::testdata::shared_file("fixtures/gpr_sklearn.json") else {
-        eprintln!("note: shared/fixtures/gpr_sklearn.json not found; skipping sklearn fixture test");
+        eprintln!(
+            "note: shared/fixtures/gpr_sklearn.json not found; skipping sklearn fixture test"
+        );
         return None;
     };
     let text = std::fs::read_to_string(p).expect("read fixture");
@@ -14,7 +16,11 @@ fn fixture() -> Option<Value> {
 }
 
 fn vecf(v: &Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 fn points(v: &Value) -> Vec<[f64; 2]> {
@@ -69,7 +75,13 @@ fn fixed_hyperparameters_match_sklearn() {
     // Natural parameters: d/dp = d/dlog p / p.
     let nat = [h.signal_var, h.length[0], h.length[1], h.noise_var];
     for (k, want) in vecf(&f["lml_grad_wrt_natural_params"]).iter().enumerate() {
-        close(g[k] / nat[k], *want, 1e-9, 0.0, "lml grad wrt natural params");
+        close(
+            g[k] / nat[k],
+            *want,
+            1e-9,
+            0.0,
+            "lml grad wrt natural params",
+        );
     }
     for (a, b) in gp.alpha().iter().zip(vecf(&f["alpha_vector"])) {
         close(*a, b, 1e-9, 1e-12, "alpha");
@@ -84,7 +96,13 @@ fn fixed_hyperparameters_match_sklearn() {
         let v = gp.variance(p);
         close(v, var_f[i], 1e-9, 1e-15, "latent variance");
         close(v.sqrt(), std_f[i], 1e-9, 1e-15, "latent std");
-        close((v + h.noise_var).sqrt(), std_sk[i], 1e-9, 1e-15, "sklearn std (with noise)");
+        close(
+            (v + h.noise_var).sqrt(),
+            std_sk[i],
+            1e-9,
+            1e-15,
+            "sklearn std (with noise)",
+        );
         let (m, gr) = gp.mean_and_grad(p);
         close(m, mean[i], 1e-9, 1e-13, "mean (from mean_and_grad)");
         close(gr[0], grads[i][0], 1e-9, 1e-12, "dmean/du");
@@ -104,7 +122,13 @@ fn fixed_hyperparameters_match_sklearn() {
         close(*a, *b, 1e-9, 1e-14, "l12");
     }
     close(row[n - 1], l22, 1e-9, 0.0, "l22");
-    close(gp2.lml(), f["lml"].as_f64().unwrap(), 1e-9, 0.0, "lml after append");
+    close(
+        gp2.lml(),
+        f["lml"].as_f64().unwrap(),
+        1e-9,
+        0.0,
+        "lml after append",
+    );
     for (i, &p) in xt.iter().enumerate() {
         close(gp2.mean(p), mean[i], 1e-9, 1e-13, "mean after append");
     }
@@ -128,16 +152,34 @@ fn optimised_hyperparameters_match_sklearn() {
         length: [pair(&b["length_scale"]), pair(&b["length_scale"])],
         noise_var: pair(&b["noise_variance"]),
     };
-    let (gp, rep) =
-        DenseGp::optimise(&x, &y, MeanMode::Zero, start, &bounds, &OptimOptions::default())
-            .unwrap();
+    let (gp, rep) = DenseGp::optimise(
+        &x,
+        &y,
+        MeanMode::Zero,
+        start,
+        &bounds,
+        &OptimOptions::default(),
+    )
+    .unwrap();
     eprintln!("sklearn optimise: {rep:?}");
     assert!(rep.converged);
     let want = hyper_of(o);
-    close(rep.lml, o["lml"].as_f64().unwrap(), 1e-6, 0.0, "optimised lml");
+    close(
+        rep.lml,
+        o["lml"].as_f64().unwrap(),
+        1e-6,
+        0.0,
+        "optimised lml",
+    );
     // Our optimum must be at least as good as scipy's (to rounding).
     assert!(rep.lml >= o["lml"].as_f64().unwrap() - 1e-9);
-    close(rep.hyper.signal_var, want.signal_var, 1e-3, 0.0, "signal_var");
+    close(
+        rep.hyper.signal_var,
+        want.signal_var,
+        1e-3,
+        0.0,
+        "signal_var",
+    );
     close(rep.hyper.length[0], want.length[0], 1e-3, 0.0, "length_u");
     close(rep.hyper.length[1], want.length[1], 1e-3, 0.0, "length_v");
     close(rep.hyper.noise_var, want.noise_var, 1e-3, 0.0, "noise_var");
@@ -150,7 +192,13 @@ fn optimised_hyperparameters_match_sklearn() {
     let std_sk = vecf(&o["std_sklearn_including_noise"]);
     for (i, &p) in xt.iter().enumerate() {
         close(gp.mean(p), mean[i], 1e-3, 1e-6, "optimised mean");
-        close(gp.variance(p).sqrt(), std_f[i], 1e-3, 1e-6, "optimised latent std");
+        close(
+            gp.variance(p).sqrt(),
+            std_f[i],
+            1e-3,
+            1e-6,
+            "optimised latent std",
+        );
         close(
             (gp.variance(p) + rep.hyper.noise_var).sqrt(),
             std_sk[i],
@@ -182,13 +230,32 @@ fn local_optima_from_listed_starts() {
     for run in o["local_optima_from_each_start"].as_array().unwrap() {
         let st = vecf(&run["start_theta"]);
         let start = Hyper::from_log([st[0], st[1], st[2], st[3]]);
-        let (_, rep) =
-            DenseGp::optimise(&x, &y, MeanMode::Zero, start, &bounds, &OptimOptions::default())
-                .unwrap();
+        let (_, rep) = DenseGp::optimise(
+            &x,
+            &y,
+            MeanMode::Zero,
+            start,
+            &bounds,
+            &OptimOptions::default(),
+        )
+        .unwrap();
         let want = run["lml"].as_f64().unwrap();
-        eprintln!("start {st:?}: lml {} (scipy {want}), evals {}", rep.lml, rep.evaluations);
-        assert!(rep.lml >= want - 1e-5 * want.abs(), "lml {} < scipy {want}", rep.lml);
+        eprintln!(
+            "start {st:?}: lml {} (scipy {want}), evals {}",
+            rep.lml, rep.evaluations
+        );
+        assert!(
+            rep.lml >= want - 1e-5 * want.abs(),
+            "lml {} < scipy {want}",
+            rep.lml
+        );
         best = best.max(rep.lml);
     }
-    close(best, o["lml"].as_f64().unwrap(), 1e-6, 0.0, "best over restarts");
+    close(
+        best,
+        o["lml"].as_f64().unwrap(),
+        1e-6,
+        0.0,
+        "best over restarts",
+    );
 }

@@ -30,9 +30,12 @@ pub struct ArgminResult<const N: usize> {
     pub status: String,
 }
 
+/// Last evaluation: (x, f(x), ∇f(x)).
+type Cached<const N: usize> = Option<([f64; N], f64, [f64; N])>;
+
 struct Problem<'b, F, const N: usize> {
     f: RefCell<F>,
-    cache: RefCell<Option<([f64; N], f64, [f64; N])>>,
+    cache: RefCell<Cached<N>>,
     book: &'b RefCell<Book<N>>,
 }
 
@@ -136,7 +139,11 @@ where
                 x.copy_from_slice(&p[..N]);
                 (x, st.get_best_cost())
             });
-            (st.get_iter(), format!("{:?}", st.get_termination_status()), best)
+            (
+                st.get_iter(),
+                format!("{:?}", st.get_termination_status()),
+                best,
+            )
         }
         Err(e) => (0, format!("aborted: {e}"), None),
     };

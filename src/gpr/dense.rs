@@ -1,5 +1,8 @@
 //! Dense GP on arbitrary training points (Cholesky, O(n³) fit, O(n²) append).
 
+// Index loops are the clearest way to write these small dense linear-algebra kernels.
+#![allow(clippy::needless_range_loop)]
+
 use super::optim::{minimise_box, OptimOptions};
 use super::{
     check_point, kernel, mean_of, Bounds, FitReport, GprError, Hyper, MeanMode, Posterior, LN_2PI,
@@ -362,7 +365,11 @@ impl Posterior for DenseGp {
 
     /// Allocates an n-vector (L⁻¹ k*); not meant for the 10 ms hot loop.
     fn variance(&self, x: [f64; 2]) -> f64 {
-        let mut v: Vec<f64> = self.x.iter().map(|xi| kernel(&self.hyper, x, *xi)).collect();
+        let mut v: Vec<f64> = self
+            .x
+            .iter()
+            .map(|xi| kernel(&self.hyper, x, *xi))
+            .collect();
         forward_solve(&self.l, &mut v);
         (self.hyper.signal_var - v.iter().map(|a| a * a).sum::<f64>()).max(0.0)
     }

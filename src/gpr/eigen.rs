@@ -5,6 +5,9 @@
 //! buffers so the lattice GP can re-decompose its 17×17 factors at every optimiser
 //! evaluation without touching the allocator. Tested against nalgebra's `SymmetricEigen`.
 
+// Index loops are the clearest way to write these small dense linear-algebra kernels.
+#![allow(clippy::needless_range_loop)]
+
 use super::GprError;
 
 /// Decompose the symmetric `n×n` row-major matrix stored in `v` in place.
@@ -249,7 +252,11 @@ mod tests {
         let m = nalgebra::DMatrix::from_row_slice(n, n, a);
         let mut ours = d.clone();
         ours.sort_by(|x, y| x.partial_cmp(y).unwrap());
-        let mut theirs: Vec<f64> = nalgebra::SymmetricEigen::new(m).eigenvalues.iter().copied().collect();
+        let mut theirs: Vec<f64> = nalgebra::SymmetricEigen::new(m)
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect();
         theirs.sort_by(|x, y| x.partial_cmp(y).unwrap());
         for (x, y) in ours.iter().zip(&theirs) {
             assert!((x - y).abs() < 1e-12 * scale * n as f64, "{x} vs {y}");
@@ -284,7 +291,9 @@ mod tests {
             }
             check(n, &a);
         }
-        let id: Vec<f64> = (0..25).map(|k| if k % 6 == 0 { 2.0 } else { 0.0 }).collect();
+        let id: Vec<f64> = (0..25)
+            .map(|k| if k % 6 == 0 { 2.0 } else { 0.0 })
+            .collect();
         check(5, &id);
     }
 

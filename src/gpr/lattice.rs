@@ -10,6 +10,9 @@
 //! packed Cholesky factor; `B`'s columns are separable (`σs² ku ⊗ kv`) so `W̃ = B̃ / S` costs
 //! O(nu² + nv² + N) per point.
 
+// Index loops are the clearest way to write these small dense linear-algebra kernels.
+#![allow(clippy::needless_range_loop)]
+
 use super::eigen::sym_eigen;
 use super::optim::{minimise_box_warm, LbfgsMemory, OptimOptions};
 use super::{
@@ -108,8 +111,8 @@ impl Axis {
         if pts.iter().any(|v| !v.is_finite()) {
             return Err(GprError::NonFinite("grid coordinate"));
         }
-        let same_shape = pts.len() == self.pts.len()
-            && pts.iter().zip(&self.rel).all(|(p, r)| p - pts[0] == *r);
+        let same_shape =
+            pts.len() == self.pts.len() && pts.iter().zip(&self.rel).all(|(p, r)| p - pts[0] == *r);
         self.pts.clear();
         self.pts.extend_from_slice(pts);
         if same_shape {
@@ -118,12 +121,22 @@ impl Axis {
         let n = pts.len();
         self.rel.clear();
         self.rel.extend(pts.iter().map(|p| p - pts[0]));
-        let span = self.rel.iter().fold(0.0f64, |m, r| m.max(r.abs())).max(f64::MIN_POSITIVE);
+        let span = self
+            .rel
+            .iter()
+            .fold(0.0f64, |m, r| m.max(r.abs()))
+            .max(f64::MIN_POSITIVE);
         self.centro = n >= 2
-            && (0..n).all(|i| ((self.rel[i]) - (self.rel[n - 1] - self.rel[n - 1 - i])).abs() <= 1e-12 * span);
-        self.step = if n >= 2 { self.rel[n - 1] / (n - 1) as f64 } else { 0.0 };
-        self.uniform = n >= 2
-            && (0..n).all(|i| (self.rel[i] - i as f64 * self.step).abs() <= 1e-12 * span);
+            && (0..n).all(|i| {
+                ((self.rel[i]) - (self.rel[n - 1] - self.rel[n - 1 - i])).abs() <= 1e-12 * span
+            });
+        self.step = if n >= 2 {
+            self.rel[n - 1] / (n - 1) as f64
+        } else {
+            0.0
+        };
+        self.uniform =
+            n >= 2 && (0..n).all(|i| (self.rel[i] - i as f64 * self.step).abs() <= 1e-12 * span);
         self.length = f64::NAN;
         for v in [
             &mut self.q,
@@ -139,7 +152,13 @@ impl Axis {
             v.clear();
             v.resize(n * n, 0.0);
         }
-        for v in [&mut self.lam, &mut self.e, &mut self.ones_t, &mut self.tvec, &mut self.tdvec] {
+        for v in [
+            &mut self.lam,
+            &mut self.e,
+            &mut self.ones_t,
+            &mut self.tvec,
+            &mut self.tdvec,
+        ] {
             v.clear();
             v.resize(n, 0.0);
         }
@@ -683,7 +702,14 @@ impl LatticeGp {
             // Ỹ = Quᵀ Y Qv = Euᵀ (Puᵀ Y Pv) Ev with block-diagonal E.
             let (bu, nbu) = self.au.blocks();
             let (bv, nbv) = self.av.blocks();
-            bd_tmul(&bu[..nbu], &self.au.ebd, nu, &self.y_fold, nv, &mut self.tmp);
+            bd_tmul(
+                &bu[..nbu],
+                &self.au.ebd,
+                nu,
+                &self.y_fold,
+                nv,
+                &mut self.tmp,
+            );
             bd_rmul(&self.tmp, nu, &bv[..nbv], &self.av.ebd, nv, &mut self.yt);
             self.yt_key = key;
             self.yt_valid = true;
@@ -1279,8 +1305,7 @@ impl LatticeGp {
                         let wk = &ex.wt[k * n..(k + 1) * n];
                         let s_kl = sinv[k * me + l];
                         tr += s_kl
-                            * (dotv(wk, &gx) - 2.0 * dotv(wk, &dbt[l * n..(l + 1) * n])
-                                + dc(k, l));
+                            * (dotv(wk, &gx) - 2.0 * dotv(wk, &dbt[l * n..(l + 1) * n]) + dc(k, l));
                     }
                 }
             }

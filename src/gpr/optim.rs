@@ -18,6 +18,9 @@
 //! 5. stop when the projected gradient `‖P(x − g) − x‖∞ ≤ pgtol`, when the relative decrease
 //!    `(f_k − f_{k+1}) ≤ ftol · max(|f_k|, |f_{k+1}|, 1)` (scipy's `factr` test), or on limits.
 
+// Index loops are the clearest way to write these small dense linear-algebra kernels.
+#![allow(clippy::needless_range_loop)]
+
 use super::GprError;
 
 const MAX_MEM: usize = 10;
@@ -101,7 +104,10 @@ pub enum StopReason {
 impl StopReason {
     /// Whether this counts as convergence.
     pub fn converged(self) -> bool {
-        matches!(self, StopReason::ProjectedGradient | StopReason::RelativeDecrease)
+        matches!(
+            self,
+            StopReason::ProjectedGradient | StopReason::RelativeDecrease
+        )
     }
 }
 
@@ -218,7 +224,8 @@ where
     let mut x = x0;
     proj(&mut x);
     let mut g = [0.0; N];
-    let mut fx = f(&x, &mut g).ok_or(GprError::NotPsd("objective not finite at the start point"))?;
+    let mut fx =
+        f(&x, &mut g).ok_or(GprError::NotPsd("objective not finite at the start point"))?;
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
         return Err(GprError::NotPsd("objective not finite at the start point"));
     }
