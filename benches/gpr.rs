@@ -359,8 +359,11 @@ fn main() {
         println!("gpr bench: run with `cargo bench --bench gpr`");
         return;
     }
+    let load = || std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!("load average at start: {}", load().trim());
     if which != "criterion" {
         table();
+        println!("load average after the table: {}", load().trim());
     }
     if which != "table" {
         criterion_benches();

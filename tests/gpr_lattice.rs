@@ -362,3 +362,88 @@ fn bad_input_is_an_error_not_a_panic() {
         Err(GprError::InvalidBounds(_))
     ));
 }
+
+#[test]
+fn tracking_tolerances_stay_close_to_the_precise_optimum() {
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let bounds = Bounds::beam_default();
+    let (mut max_dt, mut max_dl) = (0.0f64, 0.0f64);
+    for _ in 0..20 {
+        let c = [rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5)];
+        let p = [
+            c[0] + rng.random_range(-0.06..0.06),
+            c[1] + rng.random_range(-0.06..0.06),
+        ];
+        let (us, vs, y) = beam_problem(c, p, 17, 0.03, &mut rng);
+        let start = Hyper::beam_default();
+        let mode = MeanMode::SampleMean;
+        let (_, rp) =
+            LatticeGp::optimise(&us, &vs, &y, mode, start, &bounds, &OptimOptions::default())
+                .unwrap();
+        let (_, rt) = LatticeGp::optimise(
+            &us,
+            &vs,
+            &y,
+            mode,
+            start,
+            &bounds,
+            &OptimOptions::tracking(),
+        )
+        .unwrap();
+        assert!(rp.converged && rt.converged);
+        assert!(rt.lml <= rp.lml + 1e-9 * rp.lml.abs());
+        max_dl = max_dl.max((rp.lml - rt.lml).abs() / rp.lml.abs());
+        for (a, b) in rp.hyper.to_log().iter().zip(rt.hyper.to_log()) {
+            max_dt = max_dt.max((a - b).abs());
+        }
+    }
+    eprintln!("tracking vs precise: max |Δθ_log| {max_dt:.2e}, max rel Δlml {max_dl:.2e}");
+    assert!(max_dl < 1e-8, "{max_dl}");
+    assert!(max_dt < 1e-3, "{max_dt}");
+}
+
+#[test]
+fn failed_refits_fall_back_to_the_prior() {
+    let h = Hyper {
+        signal_var: 0.3,
+        length: [0.1, 0.1],
+        noise_var: 1e-3,
+    };
+    let x = [[0.0, 0.0], [0.0, 0.0], [0.1, 0.0]];
+    let y = [0.5, 0.6, 0.2];
+    let mut d = DenseGp::fit(&x, &y, h, MeanMode::SampleMean).unwrap();
+    assert!(d.is_fitted());
+    let err = d.refit_hyper(Hyper {
+        noise_var: 0.0,
+        ..h
+    });
+    assert!(matches!(err, Err(GprError::NotPsd(_))));
+    assert!(!d.is_fitted());
+    let off = d.offset();
+    assert_eq!(d.mean_and_grad([0.05, 0.0]), (off, [0.0, 0.0]));
+    assert_eq!(d.variance([0.05, 0.0]), 0.3);
+    assert!(d.lml().is_nan());
+    assert!(d.append([0.2, 0.0], 0.1).is_err());
+    d.refit_hyper(h).unwrap();
+    assert!(d.is_fitted() && d.lml().is_finite());
+
+    // Lattice with a repeated coordinate and no noise: S has zeros.
+    let us = [0.0, 0.0, 0.05];
+    let vs = [0.0, 0.05];
+    let yl = [0.1, 0.2, 0.15, 0.25, 0.3, 0.1];
+    let mut l = LatticeGp::fit(&us, &vs, &yl, h, MeanMode::Zero).unwrap();
+    assert!(matches!(
+        l.set_hyper(Hyper {
+            noise_var: 0.0,
+            ..h
+        }),
+        Err(GprError::NotPsd(_))
+    ));
+    assert!(!l.is_fitted());
+    assert_eq!(l.mean_and_grad([0.02, 0.02]), (0.0, [0.0, 0.0]));
+    assert_eq!(l.variance([0.02, 0.02]), 0.3);
+    assert!(l.lml().is_nan() && l.lml_grad_log()[0].is_nan());
+    assert!(l.append([0.01, 0.01], 0.2).is_err());
+    l.set_hyper(h).unwrap();
+    assert!(l.is_fitted() && l.lml().is_finite());
+}

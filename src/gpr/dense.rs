@@ -29,6 +29,8 @@ pub struct DenseGp {
     alpha: Vec<f64>,
     /// Σ log L_ii = ½ log|K|.
     half_logdet: f64,
+    /// False after a failed factorisation: the posterior then falls back to the prior.
+    fitted: bool,
 }
 
 #[inline]
@@ -55,14 +57,15 @@ impl DenseGp {
             z1: Vec::new(),
             alpha: Vec::new(),
             half_logdet: 0.0,
+            fitted: false,
         };
         gp.refit(x, y, hyper)?;
         Ok(gp)
     }
 
     /// Refit in place (new data and/or hyperparameters), reusing the buffers.
-    /// On error the model is left empty-but-valid only if the data were invalid; call
-    /// again with good input.
+    /// Errors: invalid input leaves the model unchanged; a failed factorisation (K not
+    /// positive definite) leaves it unfitted ([`DenseGp::is_fitted`]).
     pub fn refit(&mut self, x: &[[f64; 2]], y: &[f64], hyper: Hyper) -> Result<(), GprError> {
         hyper.validate()?;
         if x.len() != y.len() {
@@ -92,6 +95,7 @@ impl DenseGp {
     }
 
     fn factorise(&mut self) -> Result<(), GprError> {
+        self.fitted = false;
         let n = self.x.len();
         let h = self.hyper;
         self.l.clear();
@@ -129,7 +133,15 @@ impl DenseGp {
         self.z1.resize(n, 1.0);
         forward_solve(&self.l, &mut self.z1);
         self.finish();
+        self.fitted = true;
         Ok(())
+    }
+
+    /// Whether the model holds a valid fit. After a failed factorisation it does not, and
+    /// the [`Posterior`] methods return the prior (mean = offset, gradient 0, variance σs²,
+    /// lml NaN) until the next successful fit.
+    pub fn is_fitted(&self) -> bool {
+        self.fitted
     }
 
     fn finish(&mut self) {
@@ -151,6 +163,9 @@ impl DenseGp {
         check_point(x, "appended input")?;
         if !y.is_finite() {
             return Err(GprError::NonFinite("appended output"));
+        }
+        if !self.fitted {
+            return Err(GprError::NotPsd("model not fitted (a previous fit failed)"));
         }
         let n = self.x.len();
         let h = self.hyper;
@@ -235,7 +250,7 @@ impl DenseGp {
             opts,
         )?;
         let hyper = Hyper::from_log(res.x);
-        if gp.hyper != hyper {
+        if gp.hyper != hyper || !gp.is_fitted() {
             gp.refit_hyper(hyper)?;
         }
         let grad_log = gp.grad_with(&mut scratch);
@@ -252,6 +267,7 @@ impl DenseGp {
     }
 
     /// Refactorise with new hyperparameters, same data.
+    /// Errors as [`DenseGp::refit`].
     pub fn refit_hyper(&mut self, hyper: Hyper) -> Result<(), GprError> {
         hyper.validate()?;
         self.hyper = hyper;
@@ -339,6 +355,9 @@ fn back_solve(l: &[f64], b: &mut [f64]) {
 
 impl Posterior for DenseGp {
     fn mean(&self, x: [f64; 2]) -> f64 {
+        if !self.fitted {
+            return self.offset;
+        }
         let mut m = self.offset;
         for (xi, a) in self.x.iter().zip(&self.alpha) {
             m += a * kernel(&self.hyper, x, *xi);
@@ -348,6 +367,9 @@ impl Posterior for DenseGp {
 
     fn mean_and_grad(&self, x: [f64; 2]) -> (f64, [f64; 2]) {
         let h = &self.hyper;
+        if !self.fitted {
+            return (self.offset, [0.0; 2]);
+        }
         let inv = [
             1.0 / (h.length[0] * h.length[0]),
             1.0 / (h.length[1] * h.length[1]),
@@ -365,6 +387,9 @@ impl Posterior for DenseGp {
 
     /// Allocates an n-vector (L⁻¹ k*); not meant for the 10 ms hot loop.
     fn variance(&self, x: [f64; 2]) -> f64 {
+        if !self.fitted {
+            return self.hyper.signal_var;
+        }
         let mut v: Vec<f64> = self
             .x
             .iter()
@@ -375,6 +400,9 @@ impl Posterior for DenseGp {
     }
 
     fn lml(&self) -> f64 {
+        if !self.fitted {
+            return f64::NAN;
+        }
         let m = self.offset;
         let quad: f64 = self
             .zy
@@ -390,6 +418,9 @@ impl Posterior for DenseGp {
 
     /// Allocates an n² scratch for K⁻¹ (O(n³)).
     fn lml_grad_log(&self) -> [f64; 4] {
+        if !self.fitted {
+            return [f64::NAN; 4];
+        }
         let mut s = Vec::new();
         self.grad_with(&mut s)
     }

@@ -542,6 +542,8 @@ pub struct LatticeGp {
     lml: f64,
     /// L-BFGS curvature pairs of the last optimisation (warm starts of [`LatticeGp::reoptimise`]).
     curvature: LbfgsMemory<4>,
+    /// False after a failed (re)fit: the posterior then falls back to the prior.
+    fitted: bool,
 }
 
 impl LatticeGp {
@@ -566,6 +568,7 @@ impl LatticeGp {
             ex: Extras::default(),
             lml: f64::NAN,
             curvature: LbfgsMemory::default(),
+            fitted: false,
         }
     }
 
@@ -601,7 +604,9 @@ impl LatticeGp {
     /// Refit in place on new lattice data with hyperparameter optimisation warm-started
     /// from `start` (typically `self.hyper()` of the previous block). Clears the extras and
     /// reuses every buffer; eigen-decompositions are reused when the grid shape and a length
-    /// scale are unchanged. On error the model must be refitted before use.
+    /// scale are unchanged. Errors: invalid input leaves the model unchanged; a numerical
+    /// failure (e.g. the start point's K not positive definite) leaves it unfitted
+    /// ([`LatticeGp::is_fitted`]).
     pub fn reoptimise(
         &mut self,
         us: &[f64],
@@ -658,9 +663,16 @@ impl LatticeGp {
         if y.iter().any(|v| !v.is_finite()) {
             return Err(GprError::NonFinite("training output"));
         }
+        if us.is_empty() || vs.is_empty() {
+            return Err(GprError::Empty);
+        }
+        if us.iter().chain(vs).any(|v| !v.is_finite()) {
+            return Err(GprError::NonFinite("grid coordinate"));
+        }
         if (us.len(), vs.len()) != (self.au.n(), self.av.n()) {
             self.curvature.clear();
         }
+        self.fitted = false;
         self.au.set_points(us)?;
         self.av.set_points(vs)?;
         self.y.clear();
@@ -802,23 +814,40 @@ impl LatticeGp {
 
     /// Set fixed hyperparameters and refit (keeps the lattice data; the extras are
     /// re-bordered with the new hyperparameters).
+    ///
+    /// Errors: invalid `hyper` leaves the model unchanged; a numerical failure of the lattice
+    /// part leaves it unfitted ([`LatticeGp::is_fitted`] false, posterior = prior); if an
+    /// extra point can no longer be bordered (singular with the new hyperparameters) it and
+    /// the later extras are dropped and the error is returned with the rest fitted.
     pub fn set_hyper(&mut self, hyper: Hyper) -> Result<(), GprError> {
         hyper.validate()?;
-        self.eval_lattice(&hyper)?;
+        if let Err(e) = self.eval_lattice(&hyper) {
+            self.fitted = false;
+            return Err(e);
+        }
         self.hyper = hyper;
+        let mut result = Ok(());
         if self.ex.m() > 0 {
             let xs = std::mem::take(&mut self.ex.x);
             let ys = std::mem::take(&mut self.ex.y);
             self.ex.clear();
             self.finish();
             for (x, y) in xs.iter().zip(&ys) {
-                self.append_inner(*x, *y)?;
+                if let Err(e) = self.append_inner(*x, *y) {
+                    result = Err(e);
+                    break;
+                }
             }
-            self.finish();
-        } else {
-            self.finish();
         }
-        Ok(())
+        self.finish();
+        result
+    }
+
+    /// Whether the model holds a valid fit. After a failed (re)fit it does not, and the
+    /// [`Posterior`] methods return the prior (mean = offset, gradient 0, variance σs²,
+    /// lml NaN) until the next successful fit.
+    pub fn is_fitted(&self) -> bool {
+        self.fitted
     }
 
     /// Recompute offset, α̃0, extras weights, α̃, natural-coordinate weights and the lml.
@@ -874,6 +903,7 @@ impl LatticeGp {
         matmul(nu, nu, nv, &self.au.q, &self.at, &mut self.tmp);
         matmul_nt(nu, nv, nv, &self.tmp, &self.av.q, &mut self.a_nat);
         self.lml = -0.5 * quad - 0.5 * logdet - 0.5 * (n + me) as f64 * LN_2PI;
+        self.fitted = true;
     }
 
     /// Add an off-lattice training point (e.g. a measured ascent iterate) with the current
@@ -884,6 +914,9 @@ impl LatticeGp {
         check_point(x, "appended input")?;
         if !y.is_finite() {
             return Err(GprError::NonFinite("appended output"));
+        }
+        if !self.fitted {
+            return Err(GprError::NotPsd("model not fitted (a previous fit failed)"));
         }
         self.append_inner(x, y)?;
         self.finish();
@@ -1067,6 +1100,9 @@ impl Posterior for LatticeGp {
 
     fn variance(&self, x: [f64; 2]) -> f64 {
         let h = &self.hyper;
+        if !self.fitted {
+            return h.signal_var;
+        }
         let (nu, nv) = (self.au.n(), self.av.n());
         let n = nu * nv;
         let me = self.ex.m();
@@ -1106,10 +1142,17 @@ impl Posterior for LatticeGp {
     }
 
     fn lml(&self) -> f64 {
-        self.lml
+        if self.fitted {
+            self.lml
+        } else {
+            f64::NAN
+        }
     }
 
     fn lml_grad_log(&self) -> [f64; 4] {
+        if !self.fitted {
+            return [f64::NAN; 4];
+        }
         self.grad_full()
     }
 
@@ -1130,6 +1173,9 @@ impl LatticeGp {
     #[inline]
     fn mean_and_grad_impl(&self, x: [f64; 2], want_grad: bool) -> (f64, [f64; 2]) {
         let h = &self.hyper;
+        if !self.fitted {
+            return (self.offset, [0.0; 2]);
+        }
         let (nu, nv) = (self.au.n(), self.av.n());
         let cu = -0.5 / (h.length[0] * h.length[0]);
         let cv = -0.5 / (h.length[1] * h.length[1]);

@@ -43,7 +43,35 @@
 //!   a [`FitReport`] (lml, evaluations, iterations, converged).
 //!
 //! Defaults for the beam problem (lattice step 2/64, main-lobe half-width 0.25, magnitudes
-//! in 0..1): [`Hyper::beam_default`] and [`Bounds::beam_default`].
+//! in 0..1): [`Hyper::beam_default`] and [`Bounds::beam_default`]. Options:
+//! [`OptimOptions::default`] (precise) and [`OptimOptions::tracking`] (per-block refits).
+//!
+//! # Tracker usage
+//! ```
+//! use uavbeam::gpr::{synth, Bounds, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior};
+//! # use rand::SeedableRng;
+//! # let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+//! let (bounds, opts) = (Bounds::beam_default(), OptimOptions::tracking());
+//! // Block 0: lattice us × vs around the prediction, y[i*nv + j] measured at (us[i], vs[j]).
+//! let (us, vs, y) = synth::beam_problem([0.1, 0.2], [0.11, 0.19], 9, 0.03, &mut rng);
+//! let (mut gp, rep) = LatticeGp::optimise(
+//!     &us, &vs, &y, MeanMode::SampleMean, Hyper::beam_default(), &bounds, &opts)?;
+//! assert!(rep.converged);
+//! // Ascent on the posterior mean (x ← x + η g); hybrid scheme: measure and append each iterate.
+//! let mut x = [us[4], vs[4]];
+//! for _ in 0..5 {
+//!     let (m, g) = gp.mean_and_grad(x);
+//!     x = [x[0] + 0.005 * g[0], x[1] + 0.005 * g[1]];
+//!     let measured = synth::beam_magnitude(x, [0.11, 0.19]);
+//!     gp.append(x, measured)?;            // off-lattice point, exact bordered update
+//!     let _ = (m, gp.variance(x));
+//! }
+//! // Next block: warm start from this block's hyperparameters, buffers reused in place.
+//! let (us2, vs2, y2) = synth::beam_problem([0.1, 0.2], [0.112, 0.188], 9, 0.03, &mut rng);
+//! let rep2 = gp.reoptimise(&us2, &vs2, &y2, rep.hyper, &bounds, &opts)?;
+//! assert!(rep2.converged && gp.n_extras() == 0);
+//! # Ok::<(), uavbeam::gpr::GprError>(())
+//! ```
 //!
 //! All functions are synchronous, allocation-light (hot paths — [`Posterior::mean`],
 //! [`Posterior::mean_and_grad`], [`LatticeGp::reoptimise`] — reuse buffers) and return

@@ -73,8 +73,10 @@ impl OptimOptions {
     }
 
     /// For the tracker's per-block refit: stop once the lml changes by less than 1e-9
-    /// relative or the projected gradient is below 1e-4 (hyperparameters then agree with the
-    /// precise optimum to ~1e-4 relative, far below their statistical spread).
+    /// relative or the projected gradient is below 1e-4. On 17×17 beam lattices the
+    /// hyperparameters then agree with the precise optimum to ≤ 2e-4 in log space and the lml
+    /// to < 1e-9 relative (`tests/gpr_lattice.rs`), far below the block-to-block spread
+    /// of the hyperparameters (~0.1 in log space).
     pub fn tracking() -> Self {
         OptimOptions {
             pgtol: 1e-4,
