@@ -216,6 +216,36 @@ fn table() {
             });
             row(label, gs, Some(&d), &l);
         }
+        // One objective evaluation (lml + gradient): new length scales (re-decomposition)
+        // vs only σs²/σn² changed (cached decompositions and Ỹ).
+        {
+            let b = &blocks[1];
+            let mut gp = LatticeGp::fit(&b.us, &b.vs, &b.y, start, mode).unwrap();
+            let mut dn = DenseGp::fit(&b.x, &b.y, start, mode).unwrap();
+            let mut scratch = Vec::new();
+            let hs: Vec<Hyper> = (0..64)
+                .map(|k| Hyper {
+                    length: [0.1 + 0.001 * k as f64, 0.12 - 0.0005 * k as f64],
+                    ..start
+                })
+                .collect();
+            let hsig: Vec<Hyper> = (0..64)
+                .map(|k| Hyper {
+                    signal_var: 0.1 + 0.002 * k as f64,
+                    noise_var: 1e-3 * (1.0 + 0.01 * k as f64),
+                    ..start
+                })
+                .collect();
+            let d = time_query(if n == 17 { 40 } else { 400 }, 1, |k| {
+                dn.refit_hyper(hs[k % 64]).unwrap();
+                dn.grad_with(&mut scratch)[0]
+            });
+            let mut obj = gp.objective();
+            let l = time_query(4000, 1, |k| obj.eval(&hs[k % 64]).unwrap().0);
+            row("objective eval (lml + grad), new ℓ", gs, Some(&d), &l);
+            let l = time_query(4000, 1, |k| obj.eval(&hsig[k % 64]).unwrap().0);
+            row("objective eval, only σs²/σn² changed", gs, None, &l);
+        }
         // Posterior queries on a fitted model.
         let b = &blocks[0];
         let (lat, rep) =
@@ -324,6 +354,11 @@ fn criterion_benches() {
     for &n in &[9usize, 17] {
         let gs = n * n;
         let b = &random_blocks(n, 1, 3)[0];
+        let (_, r) = LatticeGp::optimise(&b.us, &b.vs, &b.y, mode, start, &bounds, &opts).unwrap();
+        println!(
+            "criterion data set G_s = {gs}: {} evaluations, {r:?}",
+            r.evaluations
+        );
         let mut g = c.benchmark_group(format!("gpr_fit_optimise_{gs}"));
         g.sample_size(10)
             .measurement_time(Duration::from_secs(if n == 17 { 4 } else { 2 }));
