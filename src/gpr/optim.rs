@@ -3,7 +3,7 @@
 //! Why not argmin: argmin 0.11's L-BFGS has no box constraints (a transform flattens the
 //! objective at the bounds, where the fixture's restarts and our noise variance do end up),
 //! and its executor allocates per iteration. For 4 hyperparameters a fixed-size,
-//! allocation-free projected L-BFGS is ~100 lines; `docs/BENCHMARKS.md` has the measured
+//! allocation-free projected L-BFGS is ~250 lines; `docs/BENCHMARKS.md` has the measured
 //! comparison and `tests/gpr_optim.rs` tests it against argmin and on bound-active problems.
 //!
 //! Algorithm (in the spirit of L-BFGS-B without the Cauchy-point subproblem, cf.
