@@ -148,7 +148,8 @@ fn appended_off_lattice_points_match_dense_union() {
             let mut xs = grid_points(&us, &vs);
             let mut ys = y.clone();
             let mut den_inc = DenseGp::fit(&xs, &ys, h, mode).unwrap();
-            // A hybrid-scheme-like sequence of iterates converging to the peak.
+            // A hybrid-scheme-like sequence of iterates converging to the peak; the first
+            // iterate is a lattice point itself (Algorithm 1 starts from the best beam).
             let mut x = [us[2], vs[n - 3]];
             for _ in 0..6 {
                 let yx = uavbeam::gpr::synth::beam_magnitude(x, peak)
@@ -235,6 +236,20 @@ fn warm_refit_on_shifted_grid_reuses_decompositions() {
         .unwrap();
     assert!(r1.evaluations <= 2, "{r1:?}");
     assert_eq!(lat.decompositions(), d0);
+    // Changing only σs²/σn² reuses the decompositions.
+    lat.set_hyper(Hyper {
+        signal_var: 0.3,
+        noise_var: 2e-3,
+        ..r0.hyper
+    })
+    .unwrap();
+    assert_eq!(lat.decompositions(), d0);
+    lat.set_hyper(Hyper {
+        length: [0.2, r0.hyper.length[1]],
+        ..r0.hyper
+    })
+    .unwrap();
+    assert_eq!(lat.decompositions(), (d0.0 + 1, d0.1));
     // Shifted block: new centre, moved peak.
     let (us2, vs2, y2) = beam_problem([0.1 + 2.0 / 64.0, 0.2], [0.125, 0.205], 17, 0.02, &mut rng);
     let r2 = lat
@@ -446,4 +461,44 @@ fn failed_refits_fall_back_to_the_prior() {
     assert!(l.append([0.01, 0.01], 0.2).is_err());
     l.set_hyper(h).unwrap();
     assert!(l.is_fitted() && l.lml().is_finite());
+}
+
+#[test]
+fn degenerate_data_optimises_without_error() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let bounds = Bounds::beam_default();
+    let (us, vs) = uavbeam::gpr::synth::lattice([0.0, 0.0], 17, 2.0 / 64.0);
+    let noise: Vec<f64> = (0..289)
+        .map(|_| 0.05 * (rng.random::<f64>() - 0.5))
+        .collect();
+    let cases: Vec<(&str, Vec<f64>, MeanMode)> = vec![
+        (
+            "constant, sample mean",
+            vec![0.5; 289],
+            MeanMode::SampleMean,
+        ),
+        ("zeros, zero mean", vec![0.0; 289], MeanMode::Zero),
+        ("pure noise", noise, MeanMode::SampleMean),
+        (
+            "far peak (tail only)",
+            beam_lattice(&us, &vs, [0.6, -0.6], 0.01, &mut rng),
+            MeanMode::SampleMean,
+        ),
+    ];
+    for (name, y, mode) in cases {
+        for opts in [OptimOptions::default(), OptimOptions::tracking()] {
+            let (gp, r) =
+                LatticeGp::optimise(&us, &vs, &y, mode, Hyper::beam_default(), &bounds, &opts)
+                    .unwrap();
+            eprintln!("{name}: {r:?}");
+            assert!(r.lml.is_finite() && gp.is_fitted(), "{name}");
+            assert!(
+                r.converged || r.evaluations >= opts.max_evals || r.iterations >= opts.max_iter,
+                "{name}: {r:?}"
+            );
+            assert_eq!(bounds.clamp(&r.hyper), r.hyper, "{name}: outside bounds");
+            let (m, g) = gp.mean_and_grad([0.01, 0.02]);
+            assert!(m.is_finite() && g[0].is_finite() && g[1].is_finite());
+        }
+    }
 }

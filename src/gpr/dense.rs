@@ -249,7 +249,8 @@ impl DenseGp {
             hi,
             opts,
         )?;
-        let hyper = Hyper::from_log(res.x);
+        // exp(ln(b)) can miss a natural bound by an ulp: snap into the box.
+        let hyper = bounds.clamp(&Hyper::from_log(res.x));
         if gp.hyper != hyper || !gp.is_fitted() {
             gp.refit_hyper(hyper)?;
         }

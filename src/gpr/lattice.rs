@@ -636,7 +636,8 @@ impl LatticeGp {
             &mut curvature,
         )?;
         self.curvature = curvature;
-        let hyper = Hyper::from_log(res.x);
+        // exp(ln(b)) can miss a natural bound by an ulp: snap into the box.
+        let hyper = bounds.clamp(&Hyper::from_log(res.x));
         self.set_hyper(hyper)?;
         Ok(FitReport {
             hyper,
