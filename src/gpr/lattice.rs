@@ -8,7 +8,16 @@
 //! `D̃ = Qᵀ (∂K/∂log ℓ) Q` per axis. Extras `E` (m points) border the system:
 //! `K_all = [[K_L, B], [Bᵀ, C]]`, Schur complement `Sc = C − Bᵀ K_L⁻¹ B` kept as a growing
 //! packed Cholesky factor; `B`'s columns are separable (`σs² ku ⊗ kv`) so `W̃ = B̃ / S` costs
-//! O(nu² + nv² + N) per point.
+//! O(nu² + nv² + N) per point. With `r = y_E − Bᵀ K_L⁻¹ y_L`: `α_E = Sc⁻¹ r`,
+//! `α_L = K_L⁻¹ (y_L − B α_E)`, `yᵀK⁻¹y = y_Lᵀ K_L⁻¹ y_L + rᵀ Sc⁻¹ r`,
+//! `log|K| = log|K_L| + log|Sc|`, and the gradient uses the block inverse
+//! `tr(K⁻¹ dK) = tr(K_L⁻¹ dK_L) + tr(Sc⁻¹ Wᵀ dK_L W) − 2 tr(Sc⁻¹ Wᵀ dB) + tr(Sc⁻¹ dC)`.
+//!
+//! Speed (see `docs/BENCHMARKS.md`): per axis the decomposition is cached by length scale
+//! and survives translations of the grid; a grid symmetric about its centre (the tracker's
+//! uniform lattice) gives a centrosymmetric K whose eigenvectors are symmetric or skew, so
+//! with the orthogonal fold P the problem splits into two half-size blocks (`Q = P E`, E and
+//! D̃ block diagonal) and all products are done block-wise on the folded data `Pᵀ Y P`.
 
 // Index loops are the clearest way to write these small dense linear-algebra kernels.
 #![allow(clippy::needless_range_loop)]

@@ -32,7 +32,8 @@ pub fn beam_magnitude(x: [f64; 2], peak: [f64; 2]) -> f64 {
     (dirichlet(8, x[0] - peak[0]) * dirichlet(8, x[1] - peak[1])).abs()
 }
 
-/// Noisy magnitudes on the lattice `us × vs` (row-major), noise std `noise_std`.
+/// Noisy magnitudes on the lattice `us × vs` (row-major), noise std `noise_std`
+/// (non-finite or negative: no noise).
 pub fn beam_lattice<R: Rng + ?Sized>(
     us: &[f64],
     vs: &[f64],
@@ -40,11 +41,18 @@ pub fn beam_lattice<R: Rng + ?Sized>(
     noise_std: f64,
     rng: &mut R,
 ) -> Vec<f64> {
-    let normal = Normal::new(0.0, noise_std.max(0.0)).expect("finite std");
+    // A non-finite or negative std means no noise (this is a test-data helper).
+    let std = if noise_std.is_finite() && noise_std > 0.0 {
+        noise_std
+    } else {
+        0.0
+    };
+    let normal = Normal::new(0.0, std).ok();
     let mut y = Vec::with_capacity(us.len() * vs.len());
     for &u in us {
         for &v in vs {
-            y.push(beam_magnitude([u, v], peak) + normal.sample(rng));
+            let e = normal.as_ref().map_or(0.0, |n| n.sample(rng));
+            y.push(beam_magnitude([u, v], peak) + e);
         }
     }
     y
