@@ -313,7 +313,7 @@ fn table() {
                             Some(-f)
                         },
                         start.to_log(),
-                        6,
+                        precise.memory,
                         1e-6,
                         1e-12,
                         200,

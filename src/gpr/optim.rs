@@ -23,7 +23,7 @@
 
 use super::GprError;
 
-const MAX_MEM: usize = 10;
+const MAX_MEM: usize = 20;
 
 /// Options of [`minimise_box`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,7 +36,7 @@ pub struct OptimOptions {
     pub pgtol: f64,
     /// Relative-decrease tolerance (scipy: factr · eps = 2.2e-9).
     pub ftol: f64,
-    /// L-BFGS memory (clamped to 1..=10).
+    /// L-BFGS memory (clamped to 1..=20; 20 pairs keep curvature from earlier blocks in warm refits).
     pub memory: usize,
     /// Armijo constant.
     pub c1: f64,
@@ -54,7 +54,7 @@ impl Default for OptimOptions {
             max_evals: 400,
             pgtol: 1e-6,
             ftol: 1e-12,
-            memory: 6,
+            memory: 20,
             c1: 1e-4,
             max_first_step: 0.5,
             max_step: 4.0,
