@@ -5,13 +5,18 @@
 //! buffers so the lattice GP can re-decompose its 17×17 factors at every optimiser
 //! evaluation without touching the allocator. Tested against nalgebra's `SymmetricEigen`.
 
+// Index loops are the clearest way to write these small dense linear-algebra kernels.
+#![allow(clippy::needless_range_loop)]
+
 use super::GprError;
 
 /// Decompose the symmetric `n×n` row-major matrix stored in `v` in place.
 ///
 /// On return `v` holds the orthonormal eigenvectors as **columns** (`v[i*n + k]` is
 /// component `i` of eigenvector `k`) and `d[k]` the matching eigenvalue (unsorted).
-/// `e` is scratch of length `n`. Only the lower triangle of the input is read.
+/// `e` is scratch of length `n`. Only the lower triangle of the input is read. Entries must
+/// be below ~1e150 in magnitude (rotations use `sqrt(p² + q²)` instead of `hypot`, which is
+/// 10% of the lattice fit time; kernel matrices are bounded by their size).
 pub fn sym_eigen(n: usize, v: &mut [f64], d: &mut [f64], e: &mut [f64]) -> Result<(), GprError> {
     if v.len() < n * n || d.len() < n || e.len() < n {
         return Err(GprError::LengthMismatch {
@@ -162,7 +167,7 @@ fn tql2(n: usize, v: &mut [f64], d: &mut [f64], e: &mut [f64]) -> Result<(), Gpr
                 }
                 let mut g = d[l];
                 let mut p = (d[l + 1] - g) / (2.0 * e[l]);
-                let mut r = p.hypot(1.0);
+                let mut r = (p * p + 1.0).sqrt();
                 if p < 0.0 {
                     r = -r;
                 }
@@ -187,7 +192,7 @@ fn tql2(n: usize, v: &mut [f64], d: &mut [f64], e: &mut [f64]) -> Result<(), Gpr
                     s2 = s;
                     g = c * e[i];
                     h = c * p;
-                    r = p.hypot(e[i]);
+                    r = (p * p + e[i] * e[i]).sqrt();
                     e[i + 1] = s * r;
                     s = e[i] / r;
                     c = p / r;
@@ -247,7 +252,11 @@ mod tests {
         let m = nalgebra::DMatrix::from_row_slice(n, n, a);
         let mut ours = d.clone();
         ours.sort_by(|x, y| x.partial_cmp(y).unwrap());
-        let mut theirs: Vec<f64> = nalgebra::SymmetricEigen::new(m).eigenvalues.iter().copied().collect();
+        let mut theirs: Vec<f64> = nalgebra::SymmetricEigen::new(m)
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect();
         theirs.sort_by(|x, y| x.partial_cmp(y).unwrap());
         for (x, y) in ours.iter().zip(&theirs) {
             assert!((x - y).abs() < 1e-12 * scale * n as f64, "{x} vs {y}");
@@ -282,7 +291,9 @@ mod tests {
             }
             check(n, &a);
         }
-        let id: Vec<f64> = (0..25).map(|k| if k % 6 == 0 { 2.0 } else { 0.0 }).collect();
+        let id: Vec<f64> = (0..25)
+            .map(|k| if k % 6 == 0 { 2.0 } else { 0.0 })
+            .collect();
         check(5, &id);
     }
 

@@ -3,7 +3,7 @@
 //! Why not argmin: argmin 0.11's L-BFGS has no box constraints (a transform flattens the
 //! objective at the bounds, where the fixture's restarts and our noise variance do end up),
 //! and its executor allocates per iteration. For 4 hyperparameters a fixed-size,
-//! allocation-free projected L-BFGS is ~100 lines; `docs/BENCHMARKS.md` has the measured
+//! allocation-free projected L-BFGS is ~250 lines; `docs/BENCHMARKS.md` has the measured
 //! comparison and `tests/gpr_optim.rs` tests it against argmin and on bound-active problems.
 //!
 //! Algorithm (in the spirit of L-BFGS-B without the Cauchy-point subproblem, cf.
@@ -18,9 +18,12 @@
 //! 5. stop when the projected gradient `‖P(x − g) − x‖∞ ≤ pgtol`, when the relative decrease
 //!    `(f_k − f_{k+1}) ≤ ftol · max(|f_k|, |f_{k+1}|, 1)` (scipy's `factr` test), or on limits.
 
+// Index loops are the clearest way to write these small dense linear-algebra kernels.
+#![allow(clippy::needless_range_loop)]
+
 use super::GprError;
 
-const MAX_MEM: usize = 10;
+const MAX_MEM: usize = 20;
 
 /// Options of [`minimise_box`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,7 +36,7 @@ pub struct OptimOptions {
     pub pgtol: f64,
     /// Relative-decrease tolerance (scipy: factr · eps = 2.2e-9).
     pub ftol: f64,
-    /// L-BFGS memory (clamped to 1..=10).
+    /// L-BFGS memory (clamped to 1..=20; 20 pairs keep curvature from earlier blocks in warm refits).
     pub memory: usize,
     /// Armijo constant.
     pub c1: f64,
@@ -51,7 +54,7 @@ impl Default for OptimOptions {
             max_evals: 400,
             pgtol: 1e-6,
             ftol: 1e-12,
-            memory: 6,
+            memory: 20,
             c1: 1e-4,
             max_first_step: 0.5,
             max_step: 4.0,
@@ -70,8 +73,10 @@ impl OptimOptions {
     }
 
     /// For the tracker's per-block refit: stop once the lml changes by less than 1e-9
-    /// relative or the projected gradient is below 1e-4 (hyperparameters then agree with the
-    /// precise optimum to ~1e-4 relative, far below their statistical spread).
+    /// relative or the projected gradient is below 1e-4. On 17×17 beam lattices the
+    /// hyperparameters then agree with the precise optimum to ≤ 2e-4 in log space and the lml
+    /// to < 1e-9 relative (`tests/gpr_lattice.rs`), far below the block-to-block spread
+    /// of the hyperparameters (~0.1 in log space).
     pub fn tracking() -> Self {
         OptimOptions {
             pgtol: 1e-4,
@@ -101,7 +106,10 @@ pub enum StopReason {
 impl StopReason {
     /// Whether this counts as convergence.
     pub fn converged(self) -> bool {
-        matches!(self, StopReason::ProjectedGradient | StopReason::RelativeDecrease)
+        matches!(
+            self,
+            StopReason::ProjectedGradient | StopReason::RelativeDecrease
+        )
     }
 }
 
@@ -218,7 +226,8 @@ where
     let mut x = x0;
     proj(&mut x);
     let mut g = [0.0; N];
-    let mut fx = f(&x, &mut g).ok_or(GprError::NotPsd("objective not finite at the start point"))?;
+    let mut fx =
+        f(&x, &mut g).ok_or(GprError::NotPsd("objective not finite at the start point"))?;
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
         return Err(GprError::NotPsd("objective not finite at the start point"));
     }
