@@ -24,6 +24,70 @@ pub enum Command {
     Vehicle(VehicleArgs),
     /// Front-end emulator: serves the front-end datagram protocol from the truth channel.
     Frontend(FrontendArgs),
+    /// Vehicle(s), front-end emulator and the ground station in one process
+    /// over loopback: live view, then a summary per vehicle.
+    Demo(DemoArgs),
+}
+
+/// `uavbeam-sim demo` flags (defaults: the paper's poor-accuracy case).
+#[derive(Debug, Clone, Args)]
+pub struct DemoArgs {
+    /// How long to fly.
+    #[arg(long, default_value_t = 20.0)]
+    pub seconds: f64,
+    /// Number of vehicles.
+    #[arg(long, default_value_t = 1)]
+    pub vehicles: u8,
+    /// Tracking scheme of the ground station.
+    #[arg(long, default_value = "gpr-hybrid")]
+    pub scheme: String,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// GPS σ per horizontal axis (m).
+    #[arg(long, default_value_t = 5.0)]
+    pub gps_sigma: f64,
+    /// Pilot SNR per element (dB).
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
+    pub snr: f64,
+    /// Also publish the beam commands here (e.g. for `uavbeam monitor`).
+    #[arg(long = "publish", value_name = "udp:HOST:PORT")]
+    pub publish: Vec<String>,
+    /// Print the summary as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// No live view.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl DemoArgs {
+    pub fn options(&self) -> anyhow::Result<crate::demo::DemoOptions> {
+        if !(self.seconds > 0.0 && self.seconds.is_finite()) {
+            anyhow::bail!("--seconds must be a positive number, got {}", self.seconds);
+        }
+        if !(self.gps_sigma >= 0.0 && self.gps_sigma.is_finite()) {
+            anyhow::bail!("--gps-sigma must be a non-negative number, got {}", self.gps_sigma);
+        }
+        let publish = self
+            .publish
+            .iter()
+            .map(|s| {
+                let hp = parse_endpoint("--publish", "udp", s)?;
+                hp.resolve().with_context(|| format!("--publish {s}"))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(crate::demo::DemoOptions {
+            seconds: self.seconds,
+            vehicles: self.vehicles.max(1),
+            scheme: self.scheme.clone(),
+            seed: self.seed,
+            gps_sigma: self.gps_sigma,
+            snr_db: self.snr,
+            live: !self.quiet && !self.json,
+            publish,
+            ..crate::demo::DemoOptions::default()
+        })
+    }
 }
 
 /// `uavbeam-sim vehicle` flags.

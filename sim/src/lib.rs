@@ -25,3 +25,4 @@ pub use fleet::{run_vehicles, spawn_vehicles, FleetHandle, VehicleInfo, VehicleO
 pub use frontend::{run_frontend, spawn_frontend, FrontendHandle, FrontendOptions, FrontendParams, FrontendServer, FrontendStats};
 pub use vehicle::{Dest, Faults, OutKind, Outage, Outgoing, SimVehicle, VehicleStats};
 pub use world::{VehicleParams, VehicleType, WorldFile};
+pub mod demo;

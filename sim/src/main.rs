@@ -38,6 +38,14 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             let stats = uavbeam_sim::run_frontend(args.options()?, shutdown_signal()).await?;
             println!("{}", serde_json::to_string(&stats)?);
         }
+        Command::Demo(args) => {
+            let summary = uavbeam_sim::demo::run_demo(args.options()?).await?;
+            if args.json {
+                println!("{}", serde_json::to_string(&summary)?);
+            } else {
+                print!("{}", uavbeam_sim::demo::summary_table(&summary));
+            }
+        }
     }
     Ok(())
 }
