@@ -53,12 +53,20 @@ pub fn hp(a: SocketAddr) -> HostPort {
 }
 
 /// Start the GS with `opts` (its publish target is added here).
-pub async fn start(mut opts: ServiceOptions) -> Gs {
+pub async fn start(opts: ServiceOptions) -> Gs {
+    start_with(opts, None).await
+}
+
+/// As [`start`]; with `external_truth`, the truth relay forwards to that
+/// address (a separate front-end emulator) instead of the GS's in-process one.
+pub async fn start_with(mut opts: ServiceOptions, external_truth: Option<SocketAddr>) -> Gs {
     let mavlink = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let truth = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let sub = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let relay = UdpSocket::bind("127.0.0.1:0").await.unwrap();
-    let (mav_addr, truth_addr, relay_addr) = (mavlink.local_addr().unwrap(), truth.local_addr().unwrap(), relay.local_addr().unwrap());
+    let (mav_addr, relay_addr) = (mavlink.local_addr().unwrap(), relay.local_addr().unwrap());
+    let truth_addr = external_truth.unwrap_or_else(|| truth.local_addr().unwrap());
+    let gs_truth = if external_truth.is_some() { None } else { Some(truth) };
     opts.publish_targets.push(sub.local_addr().unwrap());
 
     let beams = Arc::new(Mutex::new(Vec::new()));
@@ -101,7 +109,7 @@ pub async fn start(mut opts: ServiceOptions) -> Gs {
 
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let o2 = opts.clone();
-    let join = tokio::spawn(service::run(o2, Sockets { mavlink, truth: Some(truth) }, async {
+    let join = tokio::spawn(service::run(o2, Sockets { mavlink, truth: gs_truth }, async {
         let _ = stop_rx.await;
     }));
     Gs { mavlink: mav_addr, truth_relay: relay_addr, opts, stop: Some(stop_tx), join, beams, status, truth: truth_log }
@@ -141,6 +149,11 @@ impl Gs {
         let ((ta, a), (tb, b)) = (s[i - 1], s[i]);
         let w = if tb > ta { (t_us - ta) as f64 / (tb - ta) as f64 } else { 0.0 };
         Some([a[0] + (b[0] - a[0]) * w, a[1] + (b[1] - a[1]) * w])
+    }
+
+    /// Achieved gains of `sysid`'s beams in [from, to] µs.
+    pub fn gains(&self, sysid: u8, from_us: u64, to_us: u64) -> Vec<f64> {
+        self.beams_of(sysid).iter().filter(|b| b.t_us >= from_us && b.t_us <= to_us).filter_map(|b| b.gain_achieved).collect()
     }
 
     /// Largest |(û, v̂) − (u, v)| over the beams of `sysid` in [from, to] µs.
