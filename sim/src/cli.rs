@@ -27,6 +27,27 @@ pub enum Command {
     /// Vehicle(s), front-end emulator and the ground station in one process
     /// over loopback: live view, then a summary per vehicle.
     Demo(DemoArgs),
+    /// Benchmark: vehicles one ground station keeps at T_p with zero deadline misses.
+    Capacity(CapacityArgs),
+}
+
+/// `uavbeam-sim capacity` flags.
+#[derive(Debug, Clone, Args)]
+pub struct CapacityArgs {
+    /// Fleet sizes to try.
+    #[arg(long, value_delimiter = ',', default_value = "8,16,24,32,40")]
+    pub vehicles: Vec<u8>,
+    /// Seconds per fleet size.
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
+    #[arg(long, default_value = "gpr-hybrid")]
+    pub scheme: String,
+    /// Tracker worker threads (default: the machine's cores).
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `uavbeam-sim demo` flags (defaults: the paper's poor-accuracy case).

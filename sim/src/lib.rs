@@ -26,3 +26,4 @@ pub use frontend::{run_frontend, spawn_frontend, FrontendHandle, FrontendOptions
 pub use vehicle::{Dest, Faults, OutKind, Outage, Outgoing, SimVehicle, VehicleStats};
 pub use world::{VehicleParams, VehicleType, WorldFile};
 pub mod demo;
+pub mod capacity;

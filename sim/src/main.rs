@@ -38,6 +38,14 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             let stats = uavbeam_sim::run_frontend(args.options()?, shutdown_signal()).await?;
             println!("{}", serde_json::to_string(&stats)?);
         }
+        Command::Capacity(a) => {
+            let r = uavbeam_sim::capacity::run(&a.vehicles, a.seconds, &a.scheme, a.workers).await?;
+            if a.json {
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
+                println!("max vehicles with zero deadline misses: {} ({} workers, {})", r.max_vehicles_zero_misses, r.workers, r.scheme);
+            }
+        }
         Command::Demo(args) => {
             let summary = uavbeam_sim::demo::run_demo(args.options()?).await?;
             if args.json {

@@ -1,0 +1,107 @@
+//! `uavbeam-sim capacity`: how many vehicles one ground station keeps at
+//! T_p = 10 ms with zero deadline misses.
+//!
+//! For each fleet size N: the GS (default config, gpr-hybrid, in-process
+//! front-end emulator) and N simulated vehicles run for `seconds` on this
+//! machine over loopback; we count deadline misses (a block finishing after
+//! its slot, or slots lost while behind) and blocks, and report per-block
+//! compute time. Everything shares the same cores — the vehicles and the
+//! emulator's pilot computation included — so this is a conservative figure
+//! for the GS alone.
+use crate::fleet::{spawn_vehicles, VehicleOptions};
+use serde::Serialize;
+use std::time::Duration;
+use tokio::net::UdpSocket;
+use uavbeam::config::{Config, HostPort, Site};
+use uavbeam::service::{self, FrontEndSpec, ServiceOptions, Sockets};
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CapacityRow {
+    pub vehicles: u8,
+    pub seconds: f64,
+    pub blocks: u64,
+    /// Blocks expected: N × seconds / T_p (less the start-up).
+    pub blocks_expected: u64,
+    pub deadline_misses: u64,
+    pub compute_us_median: f64,
+    pub compute_us_p99: f64,
+    pub gain_mean: f64,
+    pub gain_min_vehicle: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CapacityReport {
+    pub scheme: String,
+    pub workers: usize,
+    pub rows: Vec<CapacityRow>,
+    /// Largest N with zero deadline misses.
+    pub max_vehicles_zero_misses: u8,
+}
+
+pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize>) -> anyhow::Result<CapacityReport> {
+    let cfg = Config::from_sources(None)?;
+    let mut rows = Vec::new();
+    let mut used_workers = 0;
+    for &n in sizes {
+        let mut opts = ServiceOptions::from_config(&cfg)?;
+        opts.scheme = scheme.to_string();
+        opts.frontend = FrontEndSpec::Sim { snr_db: 10.0, seed: 1 };
+        if let Some(w) = workers {
+            opts.workers = w;
+        }
+        used_workers = opts.workers;
+        opts.link.max_vehicles = opts.link.max_vehicles.max(n as usize + 4);
+        let tp = opts.pilot_period.as_secs_f64();
+        let mavlink = UdpSocket::bind("127.0.0.1:0").await?;
+        let truth = UdpSocket::bind("127.0.0.1:0").await?;
+        let (gs_addr, truth_addr) = (mavlink.local_addr()?, truth.local_addr()?);
+        let site = Site { lat_deg: opts.site.lat_deg, lon_deg: opts.site.lon_deg, alt_m: opts.site.alt_m };
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+            let _ = stop_rx.await;
+        }));
+        let hp = |a: std::net::SocketAddr| HostPort::parse(&a.to_string()).map_err(anyhow::Error::msg);
+        let mut v = VehicleOptions::new(hp(gs_addr)?, site);
+        v.truth = Some(hp(truth_addr)?);
+        v.vehicles = n;
+        v.seed = n as u64;
+        v.bind_ip = Some("127.0.0.1".parse()?);
+        let fleet = spawn_vehicles(v).await?;
+        tokio::time::sleep(Duration::from_secs_f64(seconds)).await;
+        fleet.stop().await?;
+        let _ = stop_tx.send(());
+        let s = gs.await??;
+        let blocks: u64 = s.vehicles.iter().map(|v| v.blocks).sum();
+        let median = median_of(s.vehicles.iter().map(|v| v.compute_us_median));
+        let p99 = s.vehicles.iter().map(|v| v.compute_us_p99).fold(0.0, f64::max);
+        let gain_mean = s.vehicles.iter().map(|v| v.gain_mean).sum::<f64>() / s.vehicles.len().max(1) as f64;
+        let gain_min_vehicle = s.vehicles.iter().map(|v| v.gain_mean).fold(f64::INFINITY, f64::min);
+        let row = CapacityRow {
+            vehicles: n,
+            seconds,
+            blocks,
+            blocks_expected: (n as f64 * seconds / tp) as u64,
+            deadline_misses: s.deadline_misses,
+            compute_us_median: median,
+            compute_us_p99: p99,
+            gain_mean,
+            gain_min_vehicle,
+        };
+        eprintln!(
+            "{:>3} vehicles  {:>4.0} s  blocks {:>8} (≈{:>8} expected)  misses {:>5}  compute median {:>6.0} µs  p99 {:>6.0} µs  gain {:.4} (worst vehicle {:.4})",
+            row.vehicles, row.seconds, row.blocks, row.blocks_expected, row.deadline_misses, row.compute_us_median, row.compute_us_p99, row.gain_mean, row.gain_min_vehicle
+        );
+        rows.push(row);
+    }
+    let max_vehicles_zero_misses = rows.iter().filter(|r| r.deadline_misses == 0).map(|r| r.vehicles).max().unwrap_or(0);
+    Ok(CapacityReport { scheme: scheme.to_string(), workers: used_workers, rows, max_vehicles_zero_misses })
+}
+
+fn median_of(it: impl Iterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = it.filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
