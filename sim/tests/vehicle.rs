@@ -177,7 +177,8 @@ fn reboot_restarts_time_boot_ms_sequence_and_rates() {
     let faults = Faults { reboot_at: vec![5.0], ..Faults::default() };
     let mut v = vehicle(faults, 4);
     v.poll(ms(1_000));
-    ack_of(&v.on_datagram(ms(1_000), &set_interval(MSG_GLOBAL_POSITION_INT, 200_000.0)));
+    // 300 ms: off the 5 s reboot instant, so the restart is visible.
+    ack_of(&v.on_datagram(ms(1_000), &set_interval(MSG_GLOBAL_POSITION_INT, 300_000.0)));
     let out = run(&mut v, ms(1_001), ms(8_001), ms(4));
     let gpi: Vec<(Duration, u32)> = out.iter().filter(|o| o.kind == OutKind::Position).map(|o| (o.t, time_boot_ms(o))).collect();
     for &(t, tb) in &gpi {
@@ -186,10 +187,10 @@ fn reboot_restarts_time_boot_ms_sequence_and_rates() {
     }
     let first_after = gpi.iter().find(|(t, _)| *t >= ms(5_000)).expect("after reboot");
     assert!(first_after.1 < 100, "restarts near 0: {}", first_after.1);
-    // Rates back to the defaults after the reboot: 200 ms before, 50 ms after.
+    // Rates back to the defaults after the reboot: 300 ms before, 50 ms after.
     let before = gpi.iter().filter(|(t, _)| *t < ms(5_000)).count();
     let after = gpi.iter().filter(|(t, _)| *t >= ms(5_000)).count();
-    assert!((19..=21).contains(&before), "{before}");
+    assert_eq!(before, 13, "1.3 … 4.9 s");
     assert_eq!(after, 61);
     // The MAVLink sequence restarts with the first frame after the reboot.
     let first = out.iter().find(|o| o.dest == Dest::Gcs && o.t >= ms(5_000)).expect("frame after reboot");
