@@ -12,7 +12,7 @@ use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
 
 use super::{LinkConfig, LinkCounters, LinkEvent, LinkState, VehicleStatus};
-use crate::tlog::{TlogWriter, unix_time_us};
+use crate::tlog::{unix_time_us, TlogWriter};
 
 /// Options of the link task.
 #[derive(Debug, Clone)]
@@ -92,7 +92,9 @@ pub fn spawn_on(
     cfg: LinkConfig,
     opts: LinkTaskOptions,
 ) -> anyhow::Result<(LinkHandle, mpsc::Receiver<LinkEvent>)> {
-    let local_addr = socket.local_addr().context("MAVLink socket has no local address")?;
+    let local_addr = socket
+        .local_addr()
+        .context("MAVLink socket has no local address")?;
     let recorder = match &opts.tlog {
         Some(p) => Some(TlogWriter::create(p).with_context(|| format!("tlog {}", p.display()))?),
         None => None,
@@ -102,7 +104,15 @@ pub fn spawn_on(
     let snapshot = Arc::new(Mutex::new(LinkSnapshot::default()));
     let state = LinkState::new(cfg);
     tracing::info!(%local_addr, tlog = ?opts.tlog, "MAVLink link listening");
-    let join = tokio::spawn(run(socket, state, recorder, tx, stop_rx, snapshot.clone(), opts.tick));
+    let join = tokio::spawn(run(
+        socket,
+        state,
+        recorder,
+        tx,
+        stop_rx,
+        snapshot.clone(),
+        opts.tick,
+    ));
     Ok((
         LinkHandle {
             local_addr,
@@ -205,6 +215,27 @@ async fn run(
         }
     }
 
+    // Clean stop: what already sits in the socket buffer was received too.
+    // (`try_recv_from` would only see readiness the reactor has observed, so
+    // wait briefly instead: until 20 ms of quiet, at most 1 s.)
+    let drain_until = tokio::time::Instant::now() + Duration::from_secs(1);
+    while tokio::time::Instant::now() < drain_until {
+        let Ok(Ok((n, src))) =
+            tokio::time::timeout(Duration::from_millis(20), socket.recv_from(&mut buf)).await
+        else {
+            break;
+        };
+        let now = t0.elapsed();
+        let wall = unix_time_us();
+        let events = state.on_datagram_record(now, src, &buf[..n], |frame| {
+            if let Some(w) = recorder.as_mut() {
+                if w.write_frame(wall, frame).is_err() {
+                    snap.tlog_errors += 1;
+                }
+            }
+        });
+        forward(events, &mut snap, &mut consumer_gone);
+    }
     if let Some(w) = recorder.take() {
         snap.tlog_frames = w.frames();
         w.finish().context("flushing tlog on shutdown")?;
