@@ -12,7 +12,11 @@ use std::time::Duration;
 use uavbeam::config::{parse_endpoint, parse_site, Config, HostPort};
 
 #[derive(Debug, Parser)]
-#[command(name = "uavbeam-sim", version, about = "uavbeam's simulated world: UAVs and the array front-end emulator")]
+#[command(
+    name = "uavbeam-sim",
+    version,
+    about = "uavbeam's simulated world: UAVs and the array front-end emulator"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -67,7 +71,12 @@ pub struct VehicleArgs {
     #[arg(long = "gps-outage", value_name = "START_S:DURATION_S")]
     pub gps_outage: Vec<String>,
     /// Fraction of telemetry datagrams lost, each direction (seeded).
-    #[arg(long, value_name = "FRACTION", default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_name = "FRACTION",
+        default_value_t = 0.0,
+        allow_hyphen_values = true
+    )]
     pub loss: f64,
     /// Reboot at this time, s (repeatable): time_boot_ms restarts near 0.
     #[arg(long = "reboot-at", value_name = "S", allow_hyphen_values = true)]
@@ -83,32 +92,37 @@ pub struct FrontendArgs {
     /// Request socket (front-end protocol).
     #[arg(long, value_name = "HOST:PORT")]
     pub listen: String,
-    /// Truth channel socket.
+    /// Truth channel socket (default: the config's [frontend] truth).
     #[arg(long, value_name = "udpin:HOST:PORT")]
-    pub truth: String,
+    pub truth: Option<String>,
     /// GS array reference element (overrides the config file's [site]).
     #[arg(long, value_name = "LAT,LON,ALT_M", allow_hyphen_values = true)]
     pub site: Option<String>,
-    /// GS config file: [site], [array] and [uav] are used.
+    /// GS config file: [site], [array], [uav] and [frontend] snr_db/seed/truth are used.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Pilot SNR per element, dB.
-    #[arg(long, value_name = "DB", default_value_t = crate::frontend::DEFAULT_SNR_DB, allow_hyphen_values = true)]
-    pub snr: f64,
-    /// Seed of the pilot noise and block phases.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Pilot SNR per element, dB (default: the config's [frontend] snr_db).
+    #[arg(long, value_name = "DB", allow_hyphen_values = true)]
+    pub snr: Option<f64>,
+    /// Seed of the pilot noise and block phases (default: the config's [frontend] seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Log the counters every this many seconds.
     #[arg(long, value_name = "S")]
     pub stats_every: Option<f64>,
 }
 
 fn seconds(flag: &str, s: f64) -> anyhow::Result<Duration> {
-    Duration::try_from_secs_f64(s).map_err(|_| anyhow::anyhow!("{flag}: expected a non-negative number of seconds, found {s}"))
+    Duration::try_from_secs_f64(s).map_err(|_| {
+        anyhow::anyhow!("{flag}: expected a non-negative number of seconds, found {s}")
+    })
 }
 
 fn sigma(flag: &str, v: f64) -> anyhow::Result<f64> {
-    anyhow::ensure!(v.is_finite() && v >= 0.0, "{flag}: expected a finite value ≥ 0, found {v}");
+    anyhow::ensure!(
+        v.is_finite() && v >= 0.0,
+        "{flag}: expected a finite value ≥ 0, found {v}"
+    );
     Ok(v)
 }
 
@@ -116,7 +130,9 @@ impl VehicleArgs {
     /// Validate the flags (and read the world file).
     pub fn options(&self) -> anyhow::Result<VehicleOptions> {
         let world = match &self.config {
-            Some(p) => WorldFile::from_file(p).with_context(|| format!("--config {}", p.display()))?,
+            Some(p) => {
+                WorldFile::from_file(p).with_context(|| format!("--config {}", p.display()))?
+            }
             None => WorldFile::default(),
         };
         let site = match &self.site {
@@ -134,10 +150,15 @@ impl VehicleArgs {
             params.egi.sigma_att_deg = sigma("--att-sigma-deg", v)?;
         }
         if let Some(t) = &self.mav_type {
-            params.vehicle_type = VehicleType::parse(t).map_err(|e| anyhow::anyhow!("--mav-type: {e}"))?;
+            params.vehicle_type =
+                VehicleType::parse(t).map_err(|e| anyhow::anyhow!("--mav-type: {e}"))?;
         }
         params.validate()?;
-        anyhow::ensure!(self.loss.is_finite() && (0.0..=1.0).contains(&self.loss), "--loss: expected a fraction in [0, 1], found {}", self.loss);
+        anyhow::ensure!(
+            self.loss.is_finite() && (0.0..=1.0).contains(&self.loss),
+            "--loss: expected a fraction in [0, 1], found {}",
+            self.loss
+        );
         let gps_outages = self
             .gps_outage
             .iter()
@@ -147,21 +168,36 @@ impl VehicleArgs {
             seconds("--reboot-at", r)?;
         }
         let mut o = VehicleOptions::new(parse_endpoint("--gcs", "udpout", &self.gcs)?, site);
-        o.truth = self.truth.as_deref().map(|s| parse_endpoint("--truth", "udpout", s)).transpose()?;
+        o.truth = self
+            .truth
+            .as_deref()
+            .map(|s| parse_endpoint("--truth", "udpout", s))
+            .transpose()?;
         o.sysid = self.sysid;
         o.vehicles = self.vehicles;
         o.seed = self.seed;
         o.params = params;
-        o.faults = Faults { gps_outages, loss: self.loss, reboot_at: self.reboot_at.clone() };
-        o.duration = self.duration.map(|d| seconds("--duration", d)).transpose()?;
+        o.faults = Faults {
+            gps_outages,
+            loss: self.loss,
+            reboot_at: self.reboot_at.clone(),
+        };
+        o.duration = self
+            .duration
+            .map(|d| seconds("--duration", d))
+            .transpose()?;
         Ok(o)
     }
 }
 
 /// `HOST:PORT`, optionally written `udp:HOST:PORT` or `udpin:HOST:PORT`.
 fn listen_addr(flag: &str, s: &str) -> anyhow::Result<HostPort> {
-    let rest = s.strip_prefix("udpin:").or_else(|| s.strip_prefix("udp:")).unwrap_or(s);
-    HostPort::parse(rest).map_err(|why| anyhow::anyhow!("{flag}: expected HOST:PORT with {why}, found {s:?}"))
+    let rest = s
+        .strip_prefix("udpin:")
+        .or_else(|| s.strip_prefix("udp:"))
+        .unwrap_or(s);
+    HostPort::parse(rest)
+        .map_err(|why| anyhow::anyhow!("{flag}: expected HOST:PORT with {why}, found {s:?}"))
 }
 
 impl FrontendArgs {
@@ -175,11 +211,26 @@ impl FrontendArgs {
             cfg.site = parse_site("--site", s)?;
         }
         let mut params = FrontendParams::from_config(&cfg);
-        anyhow::ensure!(self.snr.is_finite(), "--snr: expected a finite number of dB, found {}", self.snr);
-        params.snr_db = self.snr;
-        params.seed = self.seed;
-        let mut o = FrontendOptions::new(listen_addr("--listen", &self.listen)?, parse_endpoint("--truth", "udpin", &self.truth)?, params);
-        o.stats_period = self.stats_every.map(|s| seconds("--stats-every", s)).transpose()?.filter(|d| !d.is_zero());
+        if let Some(snr) = self.snr {
+            anyhow::ensure!(
+                snr.is_finite(),
+                "--snr: expected a finite number of dB, found {snr}"
+            );
+            params.snr_db = snr;
+        }
+        if let Some(seed) = self.seed {
+            params.seed = seed;
+        }
+        let truth = match &self.truth {
+            Some(t) => parse_endpoint("--truth", "udpin", t)?,
+            None => cfg.frontend.truth.clone(),
+        };
+        let mut o = FrontendOptions::new(listen_addr("--listen", &self.listen)?, truth, params);
+        o.stats_period = self
+            .stats_every
+            .map(|s| seconds("--stats-every", s))
+            .transpose()?
+            .filter(|d| !d.is_zero());
         Ok(o)
     }
 }
@@ -200,9 +251,34 @@ mod tests {
     #[test]
     fn vehicle_flags() {
         let o = vehicle(&[
-            "--gcs", "udpout:127.0.0.1:14550", "--truth", "udpout:127.0.0.1:14600", "--site", "-35.36,149.16,609", "--sysid", "7",
-            "--vehicles", "3", "--seed", "9", "--gps-sigma", "5", "--egi-sigma", "1", "--att-sigma-deg", "0.05", "--gps-outage", "2:1.5",
-            "--gps-outage", "10:1", "--loss", "0.1", "--reboot-at", "5", "--duration", "12",
+            "--gcs",
+            "udpout:127.0.0.1:14550",
+            "--truth",
+            "udpout:127.0.0.1:14600",
+            "--site",
+            "-35.36,149.16,609",
+            "--sysid",
+            "7",
+            "--vehicles",
+            "3",
+            "--seed",
+            "9",
+            "--gps-sigma",
+            "5",
+            "--egi-sigma",
+            "1",
+            "--att-sigma-deg",
+            "0.05",
+            "--gps-outage",
+            "2:1.5",
+            "--gps-outage",
+            "10:1",
+            "--loss",
+            "0.1",
+            "--reboot-at",
+            "5",
+            "--duration",
+            "12",
         ])
         .expect("valid");
         assert_eq!(o.gcs.port, 14550);
@@ -212,7 +288,19 @@ mod tests {
         assert_eq!(o.params.gps.sigma_h_m, 5.0);
         assert_eq!(o.params.egi.sigma_pos_h_m, 1.0);
         assert_eq!(o.params.egi.sigma_att_deg, 0.05);
-        assert_eq!(o.faults.gps_outages, vec![Outage { start_s: 2.0, duration_s: 1.5 }, Outage { start_s: 10.0, duration_s: 1.0 }]);
+        assert_eq!(
+            o.faults.gps_outages,
+            vec![
+                Outage {
+                    start_s: 2.0,
+                    duration_s: 1.5
+                },
+                Outage {
+                    start_s: 10.0,
+                    duration_s: 1.0
+                }
+            ]
+        );
         assert_eq!(o.faults.loss, 0.1);
         assert_eq!(o.faults.reboot_at, vec![5.0]);
         assert_eq!(o.duration, Some(Duration::from_secs(12)));
@@ -222,12 +310,30 @@ mod tests {
     fn vehicle_flag_errors_name_the_flag() {
         for (args, flag) in [
             (vec!["--gcs", "127.0.0.1:14550"], "--gcs"),
-            (vec!["--gcs", "udpout:127.0.0.1:1", "--loss", "1.5"], "--loss"),
-            (vec!["--gcs", "udpout:127.0.0.1:1", "--gps-sigma", "-1"], "--gps-sigma"),
-            (vec!["--gcs", "udpout:127.0.0.1:1", "--gps-outage", "3"], "--gps-outage"),
-            (vec!["--gcs", "udpout:127.0.0.1:1", "--site", "1,2"], "--site"),
-            (vec!["--gcs", "udpout:127.0.0.1:1", "--truth", "udpin:1.2.3.4:5"], "--truth"),
-            (vec!["--gcs", "udpout:127.0.0.1:1", "--duration", "-3"], "--duration"),
+            (
+                vec!["--gcs", "udpout:127.0.0.1:1", "--loss", "1.5"],
+                "--loss",
+            ),
+            (
+                vec!["--gcs", "udpout:127.0.0.1:1", "--gps-sigma", "-1"],
+                "--gps-sigma",
+            ),
+            (
+                vec!["--gcs", "udpout:127.0.0.1:1", "--gps-outage", "3"],
+                "--gps-outage",
+            ),
+            (
+                vec!["--gcs", "udpout:127.0.0.1:1", "--site", "1,2"],
+                "--site",
+            ),
+            (
+                vec!["--gcs", "udpout:127.0.0.1:1", "--truth", "udpin:1.2.3.4:5"],
+                "--truth",
+            ),
+            (
+                vec!["--gcs", "udpout:127.0.0.1:1", "--duration", "-3"],
+                "--duration",
+            ),
         ] {
             let e = vehicle(&args).expect_err("invalid");
             assert!(format!("{e:#}").contains(flag), "{args:?}: {e:#}");
@@ -237,10 +343,21 @@ mod tests {
     #[test]
     fn frontend_flags() {
         let cli = Cli::try_parse_from([
-            "uavbeam-sim", "frontend", "--listen", "127.0.0.1:15000", "--truth", "udpin:127.0.0.1:14600", "--snr", "-3", "--seed", "4",
+            "uavbeam-sim",
+            "frontend",
+            "--listen",
+            "127.0.0.1:15000",
+            "--truth",
+            "udpin:127.0.0.1:14600",
+            "--snr",
+            "-3",
+            "--seed",
+            "4",
         ])
         .expect("parse");
-        let Command::Frontend(f) = cli.command else { panic!("frontend") };
+        let Command::Frontend(f) = cli.command else {
+            panic!("frontend")
+        };
         let o = f.options().expect("valid");
         assert_eq!(o.listen.port, 15000);
         assert_eq!(o.truth.port, 14600);
@@ -248,5 +365,33 @@ mod tests {
         assert_eq!(o.params.seed, 4);
         assert_eq!(o.params.upa.len(), 64);
         assert_eq!(o.params.site, Config::default().site);
+        // Defaults from the config's [frontend] section.
+        let cli =
+            Cli::try_parse_from(["uavbeam-sim", "frontend", "--listen", "udp:127.0.0.1:15000"])
+                .expect("parse");
+        let Command::Frontend(f) = cli.command else {
+            panic!("frontend")
+        };
+        let o = f.options().expect("valid");
+        let cfg = Config::default();
+        assert_eq!(
+            (o.truth.clone(), o.params.snr_db, o.params.seed),
+            (cfg.frontend.truth, cfg.frontend.snr_db, cfg.frontend.seed)
+        );
+        let e = Cli::try_parse_from([
+            "uavbeam-sim",
+            "frontend",
+            "--listen",
+            "127.0.0.1:1",
+            "--truth",
+            "udpout:1.2.3.4:5",
+        ])
+        .map_err(anyhow::Error::from)
+        .and_then(|c| match c.command {
+            Command::Frontend(f) => f.options(),
+            Command::Vehicle(_) => unreachable!(),
+        })
+        .expect_err("udpout is not a listen address");
+        assert!(format!("{e:#}").contains("--truth"), "{e:#}");
     }
 }

@@ -120,7 +120,9 @@ impl FleetHandle {
     }
 }
 
-async fn join_all(joins: Vec<JoinHandle<anyhow::Result<VehicleReport>>>) -> anyhow::Result<Vec<VehicleReport>> {
+async fn join_all(
+    joins: Vec<JoinHandle<anyhow::Result<VehicleReport>>>,
+) -> anyhow::Result<Vec<VehicleReport>> {
     let mut out = Vec::with_capacity(joins.len());
     for j in joins {
         out.push(j.await.context("vehicle task panicked")??);
@@ -148,8 +150,14 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
     anyhow::ensure!(opts.vehicles >= 1, "--vehicles must be at least 1");
     anyhow::ensure!(opts.sysid >= 1, "--sysid must be 1..=255");
     let last = u16::from(opts.sysid) + u16::from(opts.vehicles) - 1;
-    anyhow::ensure!(last <= 255, "--sysid {} with --vehicles {} needs sysids up to {last} (max 255)", opts.sysid, opts.vehicles);
-    let site = Geodetic::new(opts.site.lat_deg, opts.site.lon_deg, opts.site.alt_m).map_err(|e| anyhow::anyhow!("--site: {e}"))?;
+    anyhow::ensure!(
+        last <= 255,
+        "--sysid {} with --vehicles {} needs sysids up to {last} (max 255)",
+        opts.sysid,
+        opts.vehicles
+    );
+    let site = Geodetic::new(opts.site.lat_deg, opts.site.lon_deg, opts.site.alt_m)
+        .map_err(|e| anyhow::anyhow!("--site: {e}"))?;
     let gcs = resolve(&opts.gcs, "--gcs").await?;
     let truth = match &opts.truth {
         Some(hp) => Some(resolve(hp, "--truth").await?),
@@ -162,14 +170,24 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
     let mut tasks = Vec::new();
     for i in 0..opts.vehicles {
         let sysid = opts.sysid + i;
-        let v = SimVehicle::new(site, sysid, opts.params.clone(), opts.faults.clone(), vehicle_seed(opts.seed, sysid))
-            .map_err(|e| anyhow::anyhow!("vehicle {sysid}: {e}"))?;
+        let v = SimVehicle::new(
+            site,
+            sysid,
+            opts.params.clone(),
+            opts.faults.clone(),
+            vehicle_seed(opts.seed, sysid),
+        )
+        .map_err(|e| anyhow::anyhow!("vehicle {sysid}: {e}"))?;
         let ip = opts.bind_ip.unwrap_or_else(|| unspecified_for(&gcs));
-        let gcs_sock = UdpSocket::bind(SocketAddr::new(ip, 0)).await.with_context(|| format!("vehicle {sysid}: cannot bind a UDP socket on {ip}"))?;
+        let gcs_sock = UdpSocket::bind(SocketAddr::new(ip, 0))
+            .await
+            .with_context(|| format!("vehicle {sysid}: cannot bind a UDP socket on {ip}"))?;
         let truth_sock = match truth {
             Some(addr) => {
                 let ip = opts.bind_ip.unwrap_or_else(|| unspecified_for(&addr));
-                let s = UdpSocket::bind(SocketAddr::new(ip, 0)).await.with_context(|| format!("vehicle {sysid}: cannot bind the truth socket"))?;
+                let s = UdpSocket::bind(SocketAddr::new(ip, 0))
+                    .await
+                    .with_context(|| format!("vehicle {sysid}: cannot bind the truth socket"))?;
                 Some((s, addr))
             }
             None => None,
@@ -177,7 +195,10 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
         let info = VehicleInfo {
             sysid,
             gcs_local: gcs_sock.local_addr()?,
-            truth_local: truth_sock.as_ref().map(|(s, _)| s.local_addr()).transpose()?,
+            truth_local: truth_sock
+                .as_ref()
+                .map(|(s, _)| s.local_addr())
+                .transpose()?,
         };
         tracing::info!(sysid, local = %info.gcs_local, %gcs, truth = ?truth, "vehicle up");
         vehicles.push(info);
@@ -186,22 +207,48 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
     let live = Arc::new(Mutex::new(
         vehicles
             .iter()
-            .map(|&info| VehicleReport { info, stats: VehicleStats::default(), send_errors: 0, recv_errors: 0, elapsed_s: 0.0 })
+            .map(|&info| VehicleReport {
+                info,
+                stats: VehicleStats::default(),
+                send_errors: 0,
+                recv_errors: 0,
+                elapsed_s: 0.0,
+            })
             .collect::<Vec<_>>(),
     ));
     let joins = tasks
         .into_iter()
         .enumerate()
         .map(|(idx, (v, gs, ts, info))| {
-            let task = VehicleTask { v, gcs_sock: gs, gcs, truth: ts, info, start, end, live: live.clone(), idx, send_errors: 0, recv_errors: 0 };
+            let task = VehicleTask {
+                v,
+                gcs_sock: gs,
+                gcs,
+                truth: ts,
+                info,
+                start,
+                end,
+                live: live.clone(),
+                idx,
+                send_errors: 0,
+                recv_errors: 0,
+            };
             tokio::spawn(task.run(stop_rx.clone()))
         })
         .collect();
-    Ok(FleetHandle { vehicles, live, stop, joins })
+    Ok(FleetHandle {
+        vehicles,
+        live,
+        stop,
+        joins,
+    })
 }
 
 /// Run the vehicles until `shutdown` resolves or `opts.duration` has passed.
-pub async fn run_vehicles(opts: VehicleOptions, shutdown: impl Future<Output = ()>) -> anyhow::Result<Vec<VehicleReport>> {
+pub async fn run_vehicles(
+    opts: VehicleOptions,
+    shutdown: impl Future<Output = ()>,
+) -> anyhow::Result<Vec<VehicleReport>> {
     let FleetHandle { stop, joins, .. } = spawn_vehicles(opts).await?;
     let mut all = std::pin::pin!(join_all(joins));
     tokio::select! {
@@ -284,7 +331,10 @@ impl VehicleTask {
             if let Some(e) = self.end {
                 wake = wake.min(e);
             }
-            let wake_at = self.start.checked_add(wake).unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
+            let wake_at = self
+                .start
+                .checked_add(wake)
+                .unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
             tokio::select! {
                 r = stop.changed() => {
                     if r.is_err() || *stop.borrow() {

@@ -27,16 +27,14 @@ use uavbeam::config::{Config, HostPort, Site};
 use uavbeam::frames::ArrayMount;
 use uavbeam::frontend::emulator::Emulator;
 use uavbeam::frontend::protocol::{
-    self, Body, DecodeError, ErrorCode, ErrorReply, MeasureReply, MeasureRequest, Packet, Phase, SteerAck, SteerRequest,
+    self, Body, DecodeError, ErrorCode, ErrorReply, MeasureReply, MeasureRequest, Packet, Phase,
+    SteerAck, SteerRequest,
 };
 use uavbeam::geodesy::Geodetic;
 use uavbeam::link::codec::{self, Scanned};
 use uavbeam::metrics::spectral_efficiency;
 
 use crate::vehicle::UA_HAT_NAME;
-
-/// Default pilot SNR per element [dB] (`--snr`).
-pub const DEFAULT_SNR_DB: f64 = 10.0;
 
 /// What the emulated front end is: the array, where it stands, the UAV array
 /// size and the pilot SNR.
@@ -62,15 +60,20 @@ impl Default for FrontendParams {
 }
 
 impl FrontendParams {
-    /// `[site]`, `[array]` and `[uav]` of a GS config; SNR and seed defaults.
+    /// `[site]`, `[array]`, `[uav]` and the `[frontend]` emulator keys
+    /// (`snr_db`, `seed`) of a GS config: the process emulates exactly the
+    /// front end the GS's in-process simulator would.
     pub fn from_config(cfg: &Config) -> Self {
         Self {
             site: cfg.site,
-            mount: ArrayMount { yaw_deg: cfg.array.yaw_deg, tilt_deg: cfg.array.tilt_deg },
+            mount: ArrayMount {
+                yaw_deg: cfg.array.yaw_deg,
+                tilt_deg: cfg.array.tilt_deg,
+            },
             upa: Upa::new(cfg.array.nx, cfg.array.ny),
             nu: cfg.uav.nu,
-            snr_db: DEFAULT_SNR_DB,
-            seed: 0,
+            snr_db: cfg.frontend.snr_db,
+            seed: cfg.frontend.seed,
             max_extrapolation_s: 0.5,
         }
     }
@@ -106,7 +109,11 @@ pub struct FrontendStats {
 impl FrontendStats {
     /// Every error reply sent.
     pub fn errors(&self) -> u64 {
-        self.err_malformed + self.err_unsupported_version + self.err_unknown_vehicle + self.err_no_truth + self.err_internal
+        self.err_malformed
+            + self.err_unsupported_version
+            + self.err_unknown_vehicle
+            + self.err_no_truth
+            + self.err_internal
     }
 }
 
@@ -121,7 +128,10 @@ pub struct FrontendServer {
 
 impl std::fmt::Debug for FrontendServer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("FrontendServer").field("params", &self.params).field("stats", &self.stats).finish_non_exhaustive()
+        f.debug_struct("FrontendServer")
+            .field("params", &self.params)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
     }
 }
 
@@ -153,13 +163,30 @@ enum Refusal {
 impl FrontendServer {
     pub fn new(params: FrontendParams) -> anyhow::Result<Self> {
         anyhow::ensure!(params.snr_db.is_finite(), "--snr must be finite");
-        anyhow::ensure!(params.nu >= 1 && !params.upa.is_empty(), "array sizes must be ≥ 1");
-        let site = Geodetic::new(params.site.lat_deg, params.site.lon_deg, params.site.alt_m).map_err(|e| anyhow::anyhow!("site: {e}"))?;
-        let mut emu = Emulator::new(site, params.mount, params.upa, params.nu, params.snr_db, params.seed).map_err(|e| anyhow::anyhow!(e))?;
+        anyhow::ensure!(
+            params.nu >= 1 && !params.upa.is_empty(),
+            "array sizes must be ≥ 1"
+        );
+        let site = Geodetic::new(params.site.lat_deg, params.site.lon_deg, params.site.alt_m)
+            .map_err(|e| anyhow::anyhow!("site: {e}"))?;
+        let mut emu = Emulator::new(
+            site,
+            params.mount,
+            params.upa,
+            params.nu,
+            params.snr_db,
+            params.seed,
+        )
+        .map_err(|e| anyhow::anyhow!(e))?;
         emu.max_extrapolation_s = params.max_extrapolation_s;
         let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
         rng.set_stream(1);
-        Ok(Self { emu, params, rng, stats: FrontendStats::default() })
+        Ok(Self {
+            emu,
+            params,
+            rng,
+            stats: FrontendStats::default(),
+        })
     }
 
     pub fn params(&self) -> &FrontendParams {
@@ -223,8 +250,14 @@ impl FrontendServer {
                 Err(Refusal::Code(code, e.to_string()))
             }
             Ok(Packet { request_id, body }) => match body {
-                Body::Measure(m) => self.measure(t, unix_us, m).map(|b| Packet { request_id, body: b }),
-                Body::Steer(s) => self.steer(t, unix_us, s).map(|b| Packet { request_id, body: b }),
+                Body::Measure(m) => self.measure(t, unix_us, m).map(|b| Packet {
+                    request_id,
+                    body: b,
+                }),
+                Body::Steer(s) => self.steer(t, unix_us, s).map(|b| Packet {
+                    request_id,
+                    body: b,
+                }),
                 Body::Error(_) | Body::MeasureReply(_) | Body::SteerAck(_) => {
                     // Not requests; answering them could start a ping-pong.
                     self.stats.not_requests += 1;
@@ -240,7 +273,11 @@ impl FrontendServer {
             Ok(b) => Some(b),
             Err(e) => {
                 tracing::error!(error = %e, "cannot encode reply");
-                let p = self.error(request_id, ErrorCode::Internal, format!("cannot encode reply: {e}"));
+                let p = self.error(
+                    request_id,
+                    ErrorCode::Internal,
+                    format!("cannot encode reply: {e}"),
+                );
                 protocol::encode(&p).ok()
             }
         }
@@ -262,18 +299,27 @@ impl FrontendServer {
             message.truncate(cut);
         }
         tracing::debug!(?code, %message, "request refused");
-        Packet { request_id, body: Body::Error(ErrorReply { code, message }) }
+        Packet {
+            request_id,
+            body: Body::Error(ErrorReply { code, message }),
+        }
     }
 
     /// Is there usable truth for `sysid` at `t`?
     fn check_truth(&self, sysid: u8, t: f64) -> Result<(), Refusal> {
         if !self.emu.vehicles().any(|s| s == sysid) {
-            return Err(Refusal::Code(ErrorCode::UnknownVehicle, format!("no truth received for vehicle {sysid}")));
+            return Err(Refusal::Code(
+                ErrorCode::UnknownVehicle,
+                format!("no truth received for vehicle {sysid}"),
+            ));
         }
         if self.emu.geometry(sysid, t).is_none() {
             return Err(Refusal::Code(
                 ErrorCode::Busy,
-                format!("no current truth for vehicle {sysid} (newest sample older than {} s)", self.params.max_extrapolation_s),
+                format!(
+                    "no current truth for vehicle {sysid} (newest sample older than {} s)",
+                    self.params.max_extrapolation_s
+                ),
             ));
         }
         Ok(())
@@ -284,7 +330,10 @@ impl FrontendServer {
             if usize::from(*n_elements) != self.params.upa.len() {
                 return Err(Refusal::Code(
                     ErrorCode::Malformed,
-                    format!("{n_elements} phase codes per beam; this array has {} elements", self.params.upa.len()),
+                    format!(
+                        "{n_elements} phase codes per beam; this array has {} elements",
+                        self.params.upa.len()
+                    ),
                 ));
             }
         }
@@ -303,22 +352,51 @@ impl FrontendServer {
         self.check_truth(sysid, t)?;
         self.check_codes(&m.phase)?;
         let magnitudes = match &m.phase {
-            Phase::Codes { bits, n_elements, codes } => self.measure_codes(sysid, t, *bits, usize::from(*n_elements), codes)?,
+            Phase::Codes {
+                bits,
+                n_elements,
+                codes,
+            } => self.measure_codes(sysid, t, *bits, usize::from(*n_elements), codes)?,
             phase => {
-                let beams: Vec<ArrayBeam> = m.beams.iter().map(|b| Self::array_beam(phase, b.u, b.v)).collect();
-                self.emu.measure(sysid, t, &beams).map_err(|e| Refusal::Code(ErrorCode::Busy, e.to_string()))?.magnitudes
+                let beams: Vec<ArrayBeam> = m
+                    .beams
+                    .iter()
+                    .map(|b| Self::array_beam(phase, b.u, b.v))
+                    .collect();
+                self.emu
+                    .measure(sysid, t, &beams)
+                    .map_err(|e| Refusal::Code(ErrorCode::Busy, e.to_string()))?
+                    .magnitudes
             }
         };
         self.stats.measures += 1;
         self.stats.pilots += magnitudes.len() as u64;
-        Ok(Body::MeasureReply(MeasureReply { vehicle: m.vehicle, t_meas_us: unix_us, duration_us: 0, magnitudes }))
+        Ok(Body::MeasureReply(MeasureReply {
+            vehicle: m.vehicle,
+            t_meas_us: unix_us,
+            duration_us: 0,
+            magnitudes,
+        }))
     }
 
     /// Pilots for beams given as explicit phase codes (SPEC §2 signal model:
     /// one block phase μ, fresh noise per pilot).
-    fn measure_codes(&mut self, sysid: u8, t: f64, bits: u8, n: usize, codes: &[u8]) -> Result<Vec<f64>, Refusal> {
+    fn measure_codes(
+        &mut self,
+        sysid: u8,
+        t: f64,
+        bits: u8,
+        n: usize,
+        codes: &[u8],
+    ) -> Result<Vec<f64>, Refusal> {
         let (u, v, u_a, ua_hat) = self.geometry(sysid, t)?;
-        let ch = LosChannel { upa: self.params.upa, nu: self.params.nu, u, v, u_a };
+        let ch = LosChannel {
+            upa: self.params.upa,
+            nu: self.params.nu,
+            u,
+            v,
+            u_a,
+        };
         let uav = ch.uav_coupling(ua_hat);
         let mu = Complex64::from_polar(1.0, self.rng.random::<f64>() * 2.0 * std::f64::consts::PI);
         let sigma = (1.0 / db_to_linear(self.params.snr_db) / 2.0).sqrt();
@@ -341,7 +419,12 @@ impl FrontendServer {
     }
 
     fn geometry(&self, sysid: u8, t: f64) -> Result<(f64, f64, f64, f64), Refusal> {
-        self.emu.geometry(sysid, t).ok_or_else(|| Refusal::Code(ErrorCode::Busy, format!("no current truth for vehicle {sysid}")))
+        self.emu.geometry(sysid, t).ok_or_else(|| {
+            Refusal::Code(
+                ErrorCode::Busy,
+                format!("no current truth for vehicle {sysid}"),
+            )
+        })
     }
 
     fn steer(&mut self, t: f64, unix_us: u64, s: SteerRequest) -> Result<Body, Refusal> {
@@ -353,19 +436,40 @@ impl FrontendServer {
                 let (u, v, u_a, ua_hat) = self.geometry(sysid, t)?;
                 let p = &self.params;
                 let g = codes_coupling(&p.upa, *bits, codes, u, v).norm_sqr() / p.upa.len() as f64;
-                let ga = LosChannel { upa: p.upa, nu: p.nu, u, v, u_a }.uav_gain(ua_hat);
-                (g, spectral_efficiency(p.snr_db, p.upa.nx, p.upa.ny, p.nu, g, ga))
+                let ga = LosChannel {
+                    upa: p.upa,
+                    nu: p.nu,
+                    u,
+                    v,
+                    u_a,
+                }
+                .uav_gain(ua_hat);
+                (
+                    g,
+                    spectral_efficiency(p.snr_db, p.upa.nx, p.upa.ny, p.nu, g, ga),
+                )
             }
             phase => {
                 let beam = Self::array_beam(phase, s.beam.u, s.beam.v);
-                let ack = self.emu.steer(sysid, t, &beam).map_err(|e| Refusal::Code(ErrorCode::Busy, e.to_string()))?;
-                (ack.gain_achieved.unwrap_or(0.0), ack.se_achieved.unwrap_or(0.0))
+                let ack = self
+                    .emu
+                    .steer(sysid, t, &beam)
+                    .map_err(|e| Refusal::Code(ErrorCode::Busy, e.to_string()))?;
+                (
+                    ack.gain_achieved.unwrap_or(0.0),
+                    ack.se_achieved.unwrap_or(0.0),
+                )
             }
         };
         self.stats.steers += 1;
         // Clamp round-off (a perfect beam gives 1 + 1e-16) into the protocol's range.
         let finite = |x: f64| if x.is_finite() { x.max(0.0) } else { 0.0 };
-        Ok(Body::SteerAck(SteerAck { vehicle: s.vehicle, t_us: unix_us, gain: Some(finite(gain)), se: Some(finite(se)) }))
+        Ok(Body::SteerAck(SteerAck {
+            vehicle: s.vehicle,
+            t_us: unix_us,
+            gain: Some(finite(gain)),
+            se: Some(finite(se)),
+        }))
     }
 }
 
@@ -385,7 +489,12 @@ pub struct FrontendOptions {
 
 impl FrontendOptions {
     pub fn new(listen: HostPort, truth: HostPort, params: FrontendParams) -> Self {
-        Self { listen, truth, params, stats_period: None }
+        Self {
+            listen,
+            truth,
+            params,
+            stats_period: None,
+        }
     }
 }
 
@@ -423,11 +532,15 @@ async fn bind(hp: &HostPort, what: &str) -> anyhow::Result<UdpSocket> {
         .with_context(|| format!("cannot resolve {what} {hp}"))?
         .next()
         .with_context(|| format!("{what} {hp}: no address"))?;
-    UdpSocket::bind(addr).await.with_context(|| format!("cannot bind {what} {addr}"))
+    UdpSocket::bind(addr)
+        .await
+        .with_context(|| format!("cannot bind {what} {addr}"))
 }
 
 fn unix_us() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| u64::try_from(d.as_micros()).unwrap_or(u64::MAX))
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_micros()).unwrap_or(u64::MAX))
 }
 
 /// Bind both sockets and start serving.
@@ -440,12 +553,28 @@ pub async fn spawn_frontend(opts: FrontendOptions) -> anyhow::Result<FrontendHan
     tracing::info!(%listen_addr, %truth_addr, snr_db = opts.params.snr_db, "front-end emulator serving");
     let live = Arc::new(Mutex::new(FrontendStats::default()));
     let (stop, stop_rx) = watch::channel(false);
-    let join = tokio::spawn(serve(server, req, truth, live.clone(), stop_rx, opts.stats_period));
-    Ok(FrontendHandle { listen_addr, truth_addr, live, stop, join })
+    let join = tokio::spawn(serve(
+        server,
+        req,
+        truth,
+        live.clone(),
+        stop_rx,
+        opts.stats_period,
+    ));
+    Ok(FrontendHandle {
+        listen_addr,
+        truth_addr,
+        live,
+        stop,
+        join,
+    })
 }
 
 /// Serve until `shutdown` resolves; returns the final counters.
-pub async fn run_frontend(opts: FrontendOptions, shutdown: impl Future<Output = ()>) -> anyhow::Result<FrontendStats> {
+pub async fn run_frontend(
+    opts: FrontendOptions,
+    shutdown: impl Future<Output = ()>,
+) -> anyhow::Result<FrontendStats> {
     let h = spawn_frontend(opts).await?;
     shutdown.await;
     h.stop().await

@@ -21,7 +21,12 @@ pub mod frontend;
 pub mod vehicle;
 pub mod world;
 
-pub use fleet::{run_vehicles, spawn_vehicles, FleetHandle, VehicleInfo, VehicleOptions, VehicleReport};
-pub use frontend::{run_frontend, spawn_frontend, FrontendHandle, FrontendOptions, FrontendParams, FrontendServer, FrontendStats};
+pub use fleet::{
+    run_vehicles, spawn_vehicles, FleetHandle, VehicleInfo, VehicleOptions, VehicleReport,
+};
+pub use frontend::{
+    run_frontend, spawn_frontend, FrontendHandle, FrontendOptions, FrontendParams, FrontendServer,
+    FrontendStats,
+};
 pub use vehicle::{Dest, Faults, OutKind, Outage, Outgoing, SimVehicle, VehicleStats};
 pub use world::{VehicleParams, VehicleType, WorldFile};

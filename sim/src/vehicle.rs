@@ -18,8 +18,9 @@
 
 use crate::world::{VehicleParams, WorldError};
 use mavlink::dialects::common::{
-    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, ATTITUDE_DATA, COMMAND_ACK_DATA,
-    COMMAND_LONG_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA, NAMED_VALUE_FLOAT_DATA, SIM_STATE_DATA,
+    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, ATTITUDE_DATA,
+    COMMAND_ACK_DATA, COMMAND_LONG_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA,
+    NAMED_VALUE_FLOAT_DATA, SIM_STATE_DATA,
 };
 use mavlink::MavHeader;
 use nalgebra::Vector3;
@@ -57,10 +58,20 @@ impl Outage {
     /// Parse `START_S:DURATION_S`.
     pub fn parse(s: &str) -> Result<Self, String> {
         let (a, b) = s.split_once(':').ok_or("START_S:DURATION_S")?;
-        let num = |x: &str| x.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0);
+        let num = |x: &str| {
+            x.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+        };
         match (num(a), num(b)) {
-            (Some(start_s), Some(duration_s)) => Ok(Self { start_s, duration_s }),
-            _ => Err(format!("START_S:DURATION_S with two non-negative numbers, found {s:?}")),
+            (Some(start_s), Some(duration_s)) => Ok(Self {
+                start_s,
+                duration_s,
+            }),
+            _ => Err(format!(
+                "START_S:DURATION_S with two non-negative numbers, found {s:?}"
+            )),
         }
     }
 
@@ -169,7 +180,12 @@ struct Stream {
 
 impl Stream {
     fn new(default: Duration, start: Duration) -> Self {
-        Self { default, interval: Some(default), next_due: start, last_sent: None }
+        Self {
+            default,
+            interval: Some(default),
+            next_due: start,
+            last_sent: None,
+        }
     }
 }
 
@@ -308,7 +324,11 @@ pub struct SimVehicle {
 
 impl std::fmt::Debug for SimVehicle {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SimVehicle").field("sysid", &self.sysid).field("now", &self.now).field("stats", &self.stats).finish_non_exhaustive()
+        f.debug_struct("SimVehicle")
+            .field("sysid", &self.sysid)
+            .field("now", &self.now)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
     }
 }
 
@@ -316,19 +336,37 @@ impl SimVehicle {
     /// A vehicle `sysid` flying relative to the array element at `site`, its
     /// trajectory and noise drawn from `seed` (use [`vehicle_seed`] to derive
     /// per-vehicle seeds).
-    pub fn new(site: Geodetic, sysid: u8, params: VehicleParams, faults: Faults, seed: u64) -> Result<Self, WorldError> {
+    pub fn new(
+        site: Geodetic,
+        sysid: u8,
+        params: VehicleParams,
+        faults: Faults,
+        seed: u64,
+    ) -> Result<Self, WorldError> {
         params.validate()?;
         if !(faults.loss.is_finite() && (0.0..=1.0).contains(&faults.loss)) {
-            return Err(WorldError::Invalid(format!("loss: expected a fraction in [0, 1], found {}", faults.loss)));
+            return Err(WorldError::Invalid(format!(
+                "loss: expected a fraction in [0, 1], found {}",
+                faults.loss
+            )));
         }
-        if let Some(r) = faults.reboot_at.iter().find(|r| !(r.is_finite() && **r >= 0.0)) {
-            return Err(WorldError::Invalid(format!("reboot-at: expected a time ≥ 0 s, found {r}")));
+        if let Some(r) = faults
+            .reboot_at
+            .iter()
+            .find(|r| !(r.is_finite() && **r >= 0.0))
+        {
+            return Err(WorldError::Invalid(format!(
+                "reboot-at: expected a time ≥ 0 s, found {r}"
+            )));
         }
         let frame = LocalFrame::new(site).map_err(|e| WorldError::Invalid(format!("site: {e}")))?;
         let mut rng_motion = rng(seed, 0);
-        let motion = TruthMotion::new(params.motion, &mut rng_motion).map_err(|e| WorldError::Invalid(e.to_string()))?;
-        let gps = GpsSensor::new(params.gps).map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
-        let egi = EgiSensor::new(params.egi).map_err(|e| WorldError::Invalid(format!("egi: {e}")))?;
+        let motion = TruthMotion::new(params.motion, &mut rng_motion)
+            .map_err(|e| WorldError::Invalid(e.to_string()))?;
+        let gps =
+            GpsSensor::new(params.gps).map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
+        let egi =
+            EgiSensor::new(params.egi).map_err(|e| WorldError::Invalid(format!("egi: {e}")))?;
         let start = Duration::ZERO;
         let streams = [
             Stream::new(params.heartbeat_period, start),
@@ -473,7 +511,8 @@ impl SimVehicle {
             Event::Egi => {
                 let truth = self.truth_at(t);
                 let e = self.egi.measure(&truth, &mut self.rng_sensor);
-                if let Some(u) = departure_cosine_enu(&Vector3::zeros(), &e.pos_enu, &e.attitude()) {
+                if let Some(u) = departure_cosine_enu(&Vector3::zeros(), &e.pos_enu, &e.attitude())
+                {
                     self.ua_hat = Some(u);
                 }
                 self.last_egi = Some(e);
@@ -484,7 +523,13 @@ impl SimVehicle {
                 self.next_truth = t + self.params.truth_period;
                 if let Some(bytes) = self.truth_datagram(t, &truth) {
                     self.stats.truth += 1;
-                    out.push(Outgoing { dest: Dest::Truth, kind: OutKind::Truth, t, bytes, truth: Some(truth) });
+                    out.push(Outgoing {
+                        dest: Dest::Truth,
+                        kind: OutKind::Truth,
+                        t,
+                        bytes,
+                        truth: Some(truth),
+                    });
                 }
             }
             Event::Stream(i) => {
@@ -509,7 +554,8 @@ impl SimVehicle {
             custom_mode: 0,
             mavtype: self.params.vehicle_type.mav_type(),
             autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
             system_status: MavState::MAV_STATE_ACTIVE,
             mavlink_version: 3,
         })
@@ -525,7 +571,11 @@ impl SimVehicle {
         let fix = self.gps.measure(&truth, &mut self.rng_sensor);
         let g = self.frame.to_geodetic(&fix.pos_enu);
         let v = local_ned(&self.frame, &fix.pos_enu, &fix.vel_enu);
-        let cms = |x: f64| (x * 100.0).round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16;
+        let cms = |x: f64| {
+            (x * 100.0)
+                .round()
+                .clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
+        };
         let yaw = self.last_egi.map_or(truth.yaw, |e| e.yaw);
         let hdg = (wrap_360(yaw.to_degrees()) * 100.0).round() as u32 % 36_000;
         Some(MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
@@ -562,7 +612,11 @@ impl SimVehicle {
     }
 
     fn truth_datagram(&mut self, t: Duration, truth: &TruthState) -> Option<Vec<u8>> {
-        let mut bytes = self.encode_truth(&MavMessage::SIM_STATE(sim_state(&self.frame, truth, self.params.motion.gravity_mps2)))?;
+        let mut bytes = self.encode_truth(&MavMessage::SIM_STATE(sim_state(
+            &self.frame,
+            truth,
+            self.params.motion.gravity_mps2,
+        )))?;
         if let Some(u) = self.ua_hat {
             let nvf = MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
                 time_boot_ms: self.time_boot_ms(t),
@@ -575,7 +629,11 @@ impl SimVehicle {
     }
 
     fn header(&self, seq: u8) -> MavHeader {
-        MavHeader { system_id: u32::from(self.sysid), component_id: self.params.compid, sequence: seq }
+        MavHeader {
+            system_id: u32::from(self.sysid),
+            component_id: self.params.compid,
+            sequence: seq,
+        }
     }
 
     fn encode_truth(&mut self, msg: &MavMessage) -> Option<Vec<u8>> {
@@ -615,7 +673,13 @@ impl SimVehicle {
             OutKind::CommandAck => self.stats.command_acks += 1,
             OutKind::Truth => {}
         }
-        out.push(Outgoing { dest: Dest::Gcs, kind, t, bytes, truth: None });
+        out.push(Outgoing {
+            dest: Dest::Gcs,
+            kind,
+            t,
+            bytes,
+            truth: None,
+        });
     }
 
     /// Handle a datagram from the ground station received at `now` (call
@@ -649,7 +713,13 @@ impl SimVehicle {
         out
     }
 
-    fn on_command(&mut self, now: Duration, src_sys: u8, src_comp: u8, c: &COMMAND_LONG_DATA) -> Option<MavMessage> {
+    fn on_command(
+        &mut self,
+        now: Duration,
+        src_sys: u8,
+        src_comp: u8,
+        c: &COMMAND_LONG_DATA,
+    ) -> Option<MavMessage> {
         self.stats.commands += 1;
         let for_sys = c.target_system == 0 || c.target_system == self.sysid;
         let for_comp = c.target_component == 0 || c.target_component == self.params.compid;
@@ -658,7 +728,9 @@ impl SimVehicle {
             return None;
         }
         let result = match c.command {
-            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => self.set_message_interval(now, c.param1, c.param2),
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                self.set_message_interval(now, c.param1, c.param2)
+            }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         };
         tracing::debug!(sysid = self.sysid, command = ?c.command, ?result, "command");

@@ -26,7 +26,9 @@ use uavbeam::motion::MotionParams;
 use uavbeam::sensors::{EgiParams, GpsParams};
 
 /// Sections of a GS config file that the vehicle ignores.
-const GS_SECTIONS: [&str; 7] = ["array", "uav", "tracker", "gpr", "mavlink", "frontend", "publish"];
+const GS_SECTIONS: [&str; 7] = [
+    "array", "uav", "tracker", "gpr", "mavlink", "frontend", "publish",
+];
 
 /// What the vehicle announces in its HEARTBEAT.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -49,7 +51,9 @@ impl VehicleType {
         match s {
             "fixed-wing" => Ok(Self::FixedWing),
             "quadrotor" => Ok(Self::Quadrotor),
-            other => Err(format!("expected \"fixed-wing\" or \"quadrotor\", found {other:?}")),
+            other => Err(format!(
+                "expected \"fixed-wing\" or \"quadrotor\", found {other:?}"
+            )),
         }
     }
 }
@@ -145,10 +149,15 @@ fn check_keys<T: serde::Serialize + Default>(
     table: &toml::Table,
     optional: &[&str],
 ) -> Result<(), WorldError> {
-    let known = toml::Table::try_from(T::default()).map_err(|e| WorldError::Invalid(e.to_string()))?;
+    let known =
+        toml::Table::try_from(T::default()).map_err(|e| WorldError::Invalid(e.to_string()))?;
     for k in table.keys() {
         if !known.contains_key(k) && !optional.contains(&k.as_str()) {
-            let mut all: Vec<&str> = known.keys().map(String::as_str).chain(optional.iter().copied()).collect();
+            let mut all: Vec<&str> = known
+                .keys()
+                .map(String::as_str)
+                .chain(optional.iter().copied())
+                .collect();
             all.sort_unstable();
             return Err(WorldError::Parse {
                 origin: origin.to_string(),
@@ -159,35 +168,53 @@ fn check_keys<T: serde::Serialize + Default>(
     Ok(())
 }
 
-fn section<T: for<'de> Deserialize<'de>>(origin: &str, name: &str, v: toml::Value) -> Result<T, WorldError> {
-    v.try_into().map_err(|e: toml::de::Error| WorldError::Parse {
-        origin: origin.to_string(),
-        message: format!("[{name}]: {}", e.to_string().trim_end().replace('\n', " ")),
-    })
+fn section<T: for<'de> Deserialize<'de>>(
+    origin: &str,
+    name: &str,
+    v: toml::Value,
+) -> Result<T, WorldError> {
+    v.try_into()
+        .map_err(|e: toml::de::Error| WorldError::Parse {
+            origin: origin.to_string(),
+            message: format!("[{name}]: {}", e.to_string().trim_end().replace('\n', " ")),
+        })
 }
 
 impl WorldFile {
     /// Parse world-file text (`origin` names it in errors).
     pub fn parse(origin: &str, text: &str) -> Result<Self, WorldError> {
-        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| WorldError::Parse {
-            origin: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| WorldError::Parse {
+                origin: origin.to_string(),
+                message: e.to_string().trim_end().to_string(),
+            })?;
         let mut out = WorldFile::default();
         let mut vehicle = RawVehicle::default();
         for (name, value) in table {
             let sub = || match &value {
                 toml::Value::Table(t) => Ok(t.clone()),
-                _ => Err(WorldError::Parse { origin: origin.to_string(), message: format!("{name} must be a table") }),
+                _ => Err(WorldError::Parse {
+                    origin: origin.to_string(),
+                    message: format!("{name} must be a table"),
+                }),
             };
             match name.as_str() {
                 "site" => {
                     let s: RawSite = section(origin, "site", value)?;
                     let text = format!("{},{},{}", s.lat, s.lon, s.alt_m);
-                    out.site = Some(uavbeam::config::parse_site("site", &text).map_err(|e| WorldError::Invalid(e.to_string()))?);
+                    out.site = Some(
+                        uavbeam::config::parse_site("site", &text)
+                            .map_err(|e| WorldError::Invalid(e.to_string()))?,
+                    );
                 }
                 "motion" => {
-                    check_keys::<MotionParams>(origin, "motion", &sub()?, &["initial_heading_deg", "initial_speed_kmh"])?;
+                    check_keys::<MotionParams>(
+                        origin,
+                        "motion",
+                        &sub()?,
+                        &["initial_heading_deg", "initial_speed_kmh"],
+                    )?;
                     out.params.motion = section(origin, "motion", value)?;
                 }
                 "gps" => {
@@ -203,30 +230,40 @@ impl WorldFile {
                 other => {
                     return Err(WorldError::Parse {
                         origin: origin.to_string(),
-                        message: format!("unknown section [{other}] (known: site, motion, gps, egi, vehicle)"),
+                        message: format!(
+                            "unknown section [{other}] (known: site, motion, gps, egi, vehicle)"
+                        ),
                     })
                 }
             }
         }
         let p = &mut out.params;
         if let Some(t) = vehicle.mav_type {
-            p.vehicle_type = VehicleType::parse(&t).map_err(|e| WorldError::Invalid(format!("vehicle.mav_type: {e}")))?;
+            p.vehicle_type = VehicleType::parse(&t)
+                .map_err(|e| WorldError::Invalid(format!("vehicle.mav_type: {e}")))?;
         }
         if let Some(c) = vehicle.compid {
-            p.compid = u8::try_from(c).ok().filter(|&c| c > 0).ok_or_else(|| WorldError::Invalid(format!("vehicle.compid: expected 1..=255, found {c}")))?;
+            p.compid = u8::try_from(c).ok().filter(|&c| c > 0).ok_or_else(|| {
+                WorldError::Invalid(format!("vehicle.compid: expected 1..=255, found {c}"))
+            })?;
         }
         if let Some(ms) = vehicle.heartbeat_period_ms {
             if !(10..=60_000).contains(&ms) {
-                return Err(WorldError::Invalid(format!("vehicle.heartbeat_period_ms: expected 10..=60000, found {ms}")));
+                return Err(WorldError::Invalid(format!(
+                    "vehicle.heartbeat_period_ms: expected 10..=60000, found {ms}"
+                )));
             }
             p.heartbeat_period = Duration::from_millis(ms as u64);
         }
         if let Some(ms) = vehicle.truth_period_ms {
-            p.truth_period = Duration::try_from_secs_f64(ms * 1e-3).map_err(|_| WorldError::Invalid(format!("vehicle.truth_period_ms: {ms}")))?;
+            p.truth_period = Duration::try_from_secs_f64(ms * 1e-3)
+                .map_err(|_| WorldError::Invalid(format!("vehicle.truth_period_ms: {ms}")))?;
         }
         if let Some(ms) = vehicle.reboot_downtime_ms {
             if !(0..=600_000).contains(&ms) {
-                return Err(WorldError::Invalid(format!("vehicle.reboot_downtime_ms: expected 0..=600000, found {ms}")));
+                return Err(WorldError::Invalid(format!(
+                    "vehicle.reboot_downtime_ms: expected 0..=600000, found {ms}"
+                )));
             }
             p.reboot_downtime = Duration::from_millis(ms as u64);
         }
@@ -236,7 +273,10 @@ impl WorldFile {
 
     /// Read and parse a world file.
     pub fn from_file(path: &Path) -> Result<Self, WorldError> {
-        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
         Self::parse(&path.display().to_string(), &text)
     }
 }
@@ -244,14 +284,20 @@ impl WorldFile {
 impl VehicleParams {
     /// Check every parameter (motion, sensors, periods).
     pub fn validate(&self) -> Result<(), WorldError> {
-        self.motion.validate().map_err(|e| WorldError::Invalid(format!("motion: {e}")))?;
-        uavbeam::sensors::GpsSensor::new(self.gps).map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
-        uavbeam::sensors::EgiSensor::new(self.egi).map_err(|e| WorldError::Invalid(format!("egi: {e}")))?;
+        self.motion
+            .validate()
+            .map_err(|e| WorldError::Invalid(format!("motion: {e}")))?;
+        uavbeam::sensors::GpsSensor::new(self.gps)
+            .map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
+        uavbeam::sensors::EgiSensor::new(self.egi)
+            .map_err(|e| WorldError::Invalid(format!("egi: {e}")))?;
         let period = |name: &str, s: f64| {
             if (1e-3..=60.0).contains(&s) {
                 Ok(())
             } else {
-                Err(WorldError::Invalid(format!("{name}: expected a period in [0.001, 60] s, found {s}")))
+                Err(WorldError::Invalid(format!(
+                    "{name}: expected a period in [0.001, 60] s, found {s}"
+                )))
             }
         };
         period("gps.period_s", self.gps.period_s)?;
@@ -263,7 +309,9 @@ impl VehicleParams {
             )));
         }
         if self.heartbeat_period.is_zero() {
-            return Err(WorldError::Invalid("vehicle.heartbeat_period_ms must be > 0".into()));
+            return Err(WorldError::Invalid(
+                "vehicle.heartbeat_period_ms must be > 0".into(),
+            ));
         }
         if self.compid == 0 {
             return Err(WorldError::Invalid("vehicle.compid must be 1..=255".into()));
@@ -310,9 +358,11 @@ mod tests {
         assert!(e.to_string().contains("[wind]"), "{e}");
         let e = WorldFile::parse("t", "[gps]\nsigma_h_m = -1.0\n").expect_err("range");
         assert!(e.to_string().contains("sigma_h_m"), "{e}");
-        let e = WorldFile::parse("t", "[vehicle]\ntruth_period_ms = 20\n").expect_err("truth period");
+        let e =
+            WorldFile::parse("t", "[vehicle]\ntruth_period_ms = 20\n").expect_err("truth period");
         assert!(e.to_string().contains("truth_period_ms"), "{e}");
-        let e = WorldFile::parse("t", "[site]\nlat = 91.0\nlon = 0.0\nalt_m = 0.0\n").expect_err("lat");
+        let e =
+            WorldFile::parse("t", "[site]\nlat = 91.0\nlon = 0.0\nalt_m = 0.0\n").expect_err("lat");
         assert!(e.to_string().contains("lat"), "{e}");
     }
 

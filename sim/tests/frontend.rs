@@ -8,7 +8,10 @@ use proptest::prelude::*;
 use uavbeam::array::Upa;
 use uavbeam::config::Config;
 use uavbeam::frames::departure_cosine_enu;
-use uavbeam::frontend::protocol::{self, Beam, Body, ErrorCode, MeasureReply, MeasureRequest, Packet, Phase, SteerAck, SteerRequest};
+use uavbeam::frontend::protocol::{
+    self, Beam, Body, ErrorCode, MeasureReply, MeasureRequest, Packet, Phase, SteerAck,
+    SteerRequest,
+};
 use uavbeam::geodesy::{Geodetic, LocalFrame};
 use uavbeam::link::codec;
 use uavbeam::link::VehicleKey;
@@ -17,10 +20,17 @@ use uavbeam_sim::frontend::codes_coupling;
 use uavbeam_sim::vehicle::sim_state;
 use uavbeam_sim::{FrontendParams, FrontendServer};
 
-const V: VehicleKey = VehicleKey { sysid: 3, compid: 1 };
+const V: VehicleKey = VehicleKey {
+    sysid: 3,
+    compid: 1,
+};
 
 fn params(snr_db: f64) -> FrontendParams {
-    FrontendParams { snr_db, seed: 5, ..FrontendParams::from_config(&Config::default()) }
+    FrontendParams {
+        snr_db,
+        seed: 5,
+        ..FrontendParams::from_config(&Config::default())
+    }
 }
 
 fn frame() -> LocalFrame {
@@ -34,10 +44,23 @@ fn truth(pos: Vector3<f64>) -> TruthState {
 }
 
 fn truth_datagram(sysid: u8, s: &TruthState, ua_hat: Option<f64>) -> Vec<u8> {
-    let h = MavHeader { system_id: u32::from(sysid), component_id: 1, sequence: 0 };
-    let mut b = codec::encode_v2(h, &MavMessage::SIM_STATE(sim_state(&frame(), s, 9.80665)), None).expect("encode");
+    let h = MavHeader {
+        system_id: u32::from(sysid),
+        component_id: 1,
+        sequence: 0,
+    };
+    let mut b = codec::encode_v2(
+        h,
+        &MavMessage::SIM_STATE(sim_state(&frame(), s, 9.80665)),
+        None,
+    )
+    .expect("encode");
     if let Some(u) = ua_hat {
-        let nv = MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA { time_boot_ms: 0, value: u as f32, name: "UA_HAT".into() });
+        let nv = MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
+            time_boot_ms: 0,
+            value: u as f32,
+            name: "UA_HAT".into(),
+        });
         b.extend(codec::encode_v2(h, &nv, None).expect("encode"));
     }
     b
@@ -49,24 +72,53 @@ fn true_uv(p: &Vector3<f64>) -> (f64, f64) {
 }
 
 fn request(id: u32, body: Body) -> Vec<u8> {
-    protocol::encode(&Packet { request_id: id, body }).expect("encode")
+    protocol::encode(&Packet {
+        request_id: id,
+        body,
+    })
+    .expect("encode")
 }
 
 fn measure_req(id: u32, vehicle: VehicleKey, phase: Phase, beams: Vec<Beam>) -> Vec<u8> {
-    request(id, Body::Measure(MeasureRequest { vehicle, k: 1, phase, beams }))
+    request(
+        id,
+        Body::Measure(MeasureRequest {
+            vehicle,
+            k: 1,
+            phase,
+            beams,
+        }),
+    )
 }
 
 fn steer_req(id: u32, phase: Phase, u: f64, v: f64) -> Vec<u8> {
-    request(id, Body::Steer(SteerRequest { vehicle: V, k: 1, phase, beam: Beam { u, v } }))
+    request(
+        id,
+        Body::Steer(SteerRequest {
+            vehicle: V,
+            k: 1,
+            phase,
+            beam: Beam { u, v },
+        }),
+    )
 }
 
 fn reply(fe: &mut FrontendServer, t: f64, req: &[u8]) -> Packet {
-    protocol::decode(&fe.on_request(t, 1_700_000_000_000_000, req).expect("a reply")).expect("reply decodes")
+    protocol::decode(
+        &fe.on_request(t, 1_700_000_000_000_000, req)
+            .expect("a reply"),
+    )
+    .expect("reply decodes")
 }
 
 fn magnitudes(p: Packet) -> Vec<f64> {
     match p.body {
-        Body::MeasureReply(MeasureReply { magnitudes, vehicle, t_meas_us, .. }) => {
+        Body::MeasureReply(MeasureReply {
+            magnitudes,
+            vehicle,
+            t_meas_us,
+            ..
+        }) => {
             assert_eq!(vehicle, V);
             assert_eq!(t_meas_us, 1_700_000_000_000_000);
             magnitudes
@@ -93,7 +145,10 @@ fn grid(u0: f64, v0: f64, step: f64, half: i32) -> Vec<Beam> {
     let mut b = Vec::new();
     for i in -half..=half {
         for j in -half..=half {
-            b.push(Beam { u: u0 + f64::from(i) * step, v: v0 + f64::from(j) * step });
+            b.push(Beam {
+                u: u0 + f64::from(i) * step,
+                v: v0 + f64::from(j) * step,
+            });
         }
     }
     b
@@ -110,17 +165,33 @@ fn pilots_peak_at_the_true_direction() {
     // The emulator's truth at the request time (1 ms later): 2.5 cm further on.
     let (u, v) = true_uv(&(pos + 0.001 * s.vel_enu));
     let beams = grid(u, v, 0.05, 4);
-    let y = magnitudes(reply(&mut fe, 0.001, &measure_req(1, V, Phase::Ideal, beams.clone())));
+    let y = magnitudes(reply(
+        &mut fe,
+        0.001,
+        &measure_req(1, V, Phase::Ideal, beams.clone()),
+    ));
     assert_eq!(y.len(), 81);
-    let best = (0..y.len()).max_by(|&a, &b| y[a].total_cmp(&y[b])).expect("max");
+    let best = (0..y.len())
+        .max_by(|&a, &b| y[a].total_cmp(&y[b]))
+        .expect("max");
     assert_eq!(best, 40, "max-magnitude beam is the centre one (the truth)");
     // Aligned beam and precoder: |r| ≈ √(Nx·Ny·Nu) = √512 (SPEC §2), noise σ = 10^(−30/20).
-    assert!((y[40] - 512f64.sqrt()).abs() < 0.2, "aligned magnitude {}", y[40]);
+    assert!(
+        (y[40] - 512f64.sqrt()).abs() < 0.2,
+        "aligned magnitude {}",
+        y[40]
+    );
     // Quantised (6-bit) beams on the realisable lattice peak at its nearest point.
     let lat = |x: f64| (x * 32.0).round() / 32.0;
     let qbeams = grid(lat(u), lat(v), 1.0 / 32.0, 3);
-    let yq = magnitudes(reply(&mut fe, 0.002, &measure_req(2, V, Phase::Quantised { bits: 6 }, qbeams.clone())));
-    let bq = (0..yq.len()).max_by(|&a, &b| yq[a].total_cmp(&yq[b])).expect("max");
+    let yq = magnitudes(reply(
+        &mut fe,
+        0.002,
+        &measure_req(2, V, Phase::Quantised { bits: 6 }, qbeams.clone()),
+    ));
+    let bq = (0..yq.len())
+        .max_by(|&a, &b| yq[a].total_cmp(&yq[b]))
+        .expect("max");
     assert_eq!(bq, 24, "centre of the 7×7 lattice grid");
     assert_eq!(fe.stats().pilots, 81 + 49);
     assert_eq!(fe.stats().measures, 2);
@@ -138,9 +209,17 @@ fn steer_ack_reports_gain_and_se_against_the_truth() {
     let g = on.gain.expect("gain");
     assert!(g > 0.999 && g <= 1.0, "gain on the truth {g}");
     let se_max = (1.0 + 100.0 * 512.0f64).log2();
-    assert!((on.se.expect("se") - se_max).abs() < 0.01, "SE {:?} vs {se_max}", on.se);
+    assert!(
+        (on.se.expect("se") - se_max).abs() < 0.01,
+        "SE {:?} vs {se_max}",
+        on.se
+    );
     let off = ack(reply(&mut fe, 0.0, &steer_req(2, Phase::Ideal, u + 0.1, v)));
-    assert!(off.gain.expect("gain") < 0.7, "off-truth gain {:?}", off.gain);
+    assert!(
+        off.gain.expect("gain") < 0.7,
+        "off-truth gain {:?}",
+        off.gain
+    );
     assert!(off.se.expect("se") < on.se.expect("se"));
     // A misaligned UAV precoder costs SE, not GS gain.
     fe.on_truth(0.0, &truth_datagram(V.sysid, &s, Some(u_a + 0.2)));
@@ -158,26 +237,67 @@ fn explicit_phase_codes_match_quantised_beams() {
     let (u, v) = true_uv(&pos);
     let upa = Upa::new(8, 8);
     let (bu, bv) = (u + 0.013, v - 0.021); // off-lattice: quantisation matters
-    let codes: Vec<u8> = upa.phase_codes(bu, bv, 6).into_iter().map(|c| c as u8).collect();
+    let codes: Vec<u8> = upa
+        .phase_codes(bu, bv, 6)
+        .into_iter()
+        .map(|c| c as u8)
+        .collect();
     let q = uavbeam::array::Beam::quantised(bu, bv, 6);
     assert!((codes_coupling(&upa, 6, &codes, u, v) - upa.coupling(&q, u, v)).norm() < 1e-9);
-    let a_codes = ack(reply(&mut fe, 0.0, &request(1, Body::Steer(SteerRequest {
-        vehicle: V,
-        k: 1,
-        phase: Phase::Codes { bits: 6, n_elements: 64, codes: codes.clone() },
-        beam: Beam { u: bu, v: bv },
-    }))));
-    let a_q = ack(reply(&mut fe, 0.0, &steer_req(2, Phase::Quantised { bits: 6 }, bu, bv)));
+    let a_codes = ack(reply(
+        &mut fe,
+        0.0,
+        &request(
+            1,
+            Body::Steer(SteerRequest {
+                vehicle: V,
+                k: 1,
+                phase: Phase::Codes {
+                    bits: 6,
+                    n_elements: 64,
+                    codes: codes.clone(),
+                },
+                beam: Beam { u: bu, v: bv },
+            }),
+        ),
+    ));
+    let a_q = ack(reply(
+        &mut fe,
+        0.0,
+        &steer_req(2, Phase::Quantised { bits: 6 }, bu, bv),
+    ));
     assert!((a_codes.gain.expect("g") - a_q.gain.expect("g")).abs() < 1e-9);
     // Measured: the same magnitude up to noise (σ = 0.01 at 40 dB).
     let mut two = codes.clone();
     two.extend(upa.phase_codes(u + 0.3, v, 6).into_iter().map(|c| c as u8));
-    let y = magnitudes(reply(&mut fe, 0.0, &measure_req(3, V, Phase::Codes { bits: 6, n_elements: 64, codes: two }, vec![Beam { u: bu, v: bv }, Beam { u: u + 0.3, v }])));
+    let y = magnitudes(reply(
+        &mut fe,
+        0.0,
+        &measure_req(
+            3,
+            V,
+            Phase::Codes {
+                bits: 6,
+                n_elements: 64,
+                codes: two,
+            },
+            vec![Beam { u: bu, v: bv }, Beam { u: u + 0.3, v }],
+        ),
+    ));
     let expect = upa.coupling(&q, u, v).norm() * 8f64.sqrt(); // aligned precoder (no UA_HAT sent)
     assert!((y[0] - expect).abs() < 0.06, "{} vs {expect}", y[0]);
     assert!(y[1] < y[0] / 2.0);
     // Codes for a different array size are refused.
-    let bad = measure_req(4, V, Phase::Codes { bits: 6, n_elements: 16, codes: vec![0; 16] }, vec![Beam { u, v }]);
+    let bad = measure_req(
+        4,
+        V,
+        Phase::Codes {
+            bits: 6,
+            n_elements: 16,
+            codes: vec![0; 16],
+        },
+        vec![Beam { u, v }],
+    );
     assert_eq!(error_code(&reply(&mut fe, 0.0, &bad)), ErrorCode::Malformed);
 }
 
@@ -187,17 +307,49 @@ fn errors_are_replies_and_counted() {
     let b = vec![Beam { u: 0.1, v: 0.1 }];
     // No truth at all.
     let r = reply(&mut fe, 0.0, &measure_req(7, V, Phase::Ideal, b.clone()));
-    assert_eq!((r.request_id, error_code(&r)), (7, ErrorCode::UnknownVehicle));
-    fe.on_truth(0.0, &truth_datagram(V.sysid, &truth(Vector3::new(30.0, 30.0, 175.0)), None));
+    assert_eq!(
+        (r.request_id, error_code(&r)),
+        (7, ErrorCode::UnknownVehicle)
+    );
+    fe.on_truth(
+        0.0,
+        &truth_datagram(V.sysid, &truth(Vector3::new(30.0, 30.0, 175.0)), None),
+    );
     // Another vehicle.
-    let other = VehicleKey { sysid: 9, compid: 1 };
-    assert_eq!(error_code(&reply(&mut fe, 0.1, &measure_req(8, other, Phase::Ideal, b.clone()))), ErrorCode::UnknownVehicle);
+    let other = VehicleKey {
+        sysid: 9,
+        compid: 1,
+    };
+    assert_eq!(
+        error_code(&reply(
+            &mut fe,
+            0.1,
+            &measure_req(8, other, Phase::Ideal, b.clone())
+        )),
+        ErrorCode::UnknownVehicle
+    );
     // Truth too old to extrapolate (0.5 s).
-    assert_eq!(error_code(&reply(&mut fe, 2.0, &measure_req(9, V, Phase::Ideal, b.clone()))), ErrorCode::Busy);
-    assert_eq!(error_code(&reply(&mut fe, 2.0, &steer_req(10, Phase::Ideal, 0.1, 0.1))), ErrorCode::Busy);
+    assert_eq!(
+        error_code(&reply(
+            &mut fe,
+            2.0,
+            &measure_req(9, V, Phase::Ideal, b.clone())
+        )),
+        ErrorCode::Busy
+    );
+    assert_eq!(
+        error_code(&reply(&mut fe, 2.0, &steer_req(10, Phase::Ideal, 0.1, 0.1))),
+        ErrorCode::Busy
+    );
     // Fresh truth: answered again.
-    fe.on_truth(2.0, &truth_datagram(V.sysid, &truth(Vector3::new(30.0, 30.0, 175.0)), None));
-    assert!(matches!(reply(&mut fe, 2.01, &measure_req(11, V, Phase::Ideal, b.clone())).body, Body::MeasureReply(_)));
+    fe.on_truth(
+        2.0,
+        &truth_datagram(V.sysid, &truth(Vector3::new(30.0, 30.0, 175.0)), None),
+    );
+    assert!(matches!(
+        reply(&mut fe, 2.01, &measure_req(11, V, Phase::Ideal, b.clone())).body,
+        Body::MeasureReply(_)
+    ));
     // Malformed: garbage, truncated, wrong version (request id kept when readable).
     let r = reply(&mut fe, 2.0, b"hello");
     assert_eq!((r.request_id, error_code(&r)), (0, ErrorCode::Malformed));
@@ -207,23 +359,53 @@ fn errors_are_replies_and_counted() {
     let mut v2 = good.clone();
     v2[4] = 2;
     let r = reply(&mut fe, 2.0, &v2);
-    assert_eq!((r.request_id, error_code(&r)), (12, ErrorCode::UnsupportedVersion));
+    assert_eq!(
+        (r.request_id, error_code(&r)),
+        (12, ErrorCode::UnsupportedVersion)
+    );
     // Replies and errors are not requests: no answer (no ping-pong).
-    let not_req = request(13, Body::SteerAck(SteerAck { vehicle: V, t_us: 1, gain: None, se: None }));
+    let not_req = request(
+        13,
+        Body::SteerAck(SteerAck {
+            vehicle: V,
+            t_us: 1,
+            gain: None,
+            se: None,
+        }),
+    );
     assert!(fe.on_request(2.0, 0, &not_req).is_none());
     let s = *fe.stats();
-    assert_eq!((s.err_unknown_vehicle, s.err_no_truth, s.err_malformed, s.err_unsupported_version), (2, 2, 2, 1));
+    assert_eq!(
+        (
+            s.err_unknown_vehicle,
+            s.err_no_truth,
+            s.err_malformed,
+            s.err_unsupported_version
+        ),
+        (2, 2, 2, 1)
+    );
     assert_eq!((s.not_requests, s.requests, s.measures), (1, 9, 1));
     assert_eq!(s.errors(), 7);
     // Truth-channel junk is counted, never fatal.
     fe.on_truth(2.0, b"\xfd\x09junk");
-    fe.on_truth(2.0, &codec::encode_v2(MavHeader::default(), &MavMessage::HEARTBEAT(Default::default()), None).expect("hb"));
+    fe.on_truth(
+        2.0,
+        &codec::encode_v2(
+            MavHeader::default(),
+            &MavMessage::HEARTBEAT(Default::default()),
+            None,
+        )
+        .expect("hb"),
+    );
     assert_eq!((fe.stats().truth_bad, fe.stats().truth_ignored), (1, 1));
     // SIM_STATE without a position (lat_int = lon_int = 0) is refused.
     let mut ss = sim_state(&frame(), &truth(Vector3::new(30.0, 30.0, 175.0)), 9.8);
     ss.lat_int = 0;
     ss.lon_int = 0;
-    fe.on_truth(2.0, &codec::encode_v2(MavHeader::default(), &MavMessage::SIM_STATE(ss), None).expect("ss"));
+    fe.on_truth(
+        2.0,
+        &codec::encode_v2(MavHeader::default(), &MavMessage::SIM_STATE(ss), None).expect("ss"),
+    );
     assert_eq!(fe.stats().sim_states_rejected, 1);
 }
 
