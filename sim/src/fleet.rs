@@ -81,7 +81,8 @@ pub struct VehicleReport {
     pub elapsed_s: f64,
 }
 
-/// A running fleet.
+/// A running fleet. Dropping the handle stops the vehicles (as does
+/// [`FleetHandle::stop`], which also collects their reports).
 #[derive(Debug)]
 pub struct FleetHandle {
     vehicles: Vec<VehicleInfo>,
