@@ -30,3 +30,4 @@ pub use frontend::{
 };
 pub use vehicle::{Dest, Faults, OutKind, Outage, Outgoing, SimVehicle, VehicleStats};
 pub use world::{VehicleParams, VehicleType, WorldFile};
+pub mod demo;
