@@ -308,7 +308,7 @@ mod tests {
         full.extend_from_slice(args);
         match Cli::try_parse_from(full)?.command {
             Command::Vehicle(v) => v.options(),
-            Command::Frontend(_) => unreachable!(),
+            other => panic!("not vehicle: {other:?}"),
         }
     }
 
@@ -453,7 +453,7 @@ mod tests {
         .map_err(anyhow::Error::from)
         .and_then(|c| match c.command {
             Command::Frontend(f) => f.options(),
-            Command::Vehicle(_) => unreachable!(),
+            other => panic!("not frontend: {other:?}"),
         })
         .expect_err("udpout is not a listen address");
         assert!(format!("{e:#}").contains("--truth"), "{e:#}");
