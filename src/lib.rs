@@ -6,6 +6,7 @@
 //! in tlog replay and in Monte Carlo experiments.
 
 pub mod array;
+pub mod bench;
 pub mod channel;
 pub mod crb;
 pub mod frames;

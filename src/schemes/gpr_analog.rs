@@ -11,7 +11,7 @@ pub struct GprAnalog {
 
 impl GprAnalog {
     pub fn new(p: &SchemeParams) -> Self {
-        GprAnalog { gp: GpState::new(p.gp_init) }
+        GprAnalog { gp: GpState::with_fit(p.gp_init, p.gp_fit) }
     }
 }
 

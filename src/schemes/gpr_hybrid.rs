@@ -11,7 +11,7 @@ pub struct GprHybrid {
 
 impl GprHybrid {
     pub fn new(p: &SchemeParams) -> Self {
-        GprHybrid { gp: GpState::new(p.gp_init) }
+        GprHybrid { gp: GpState::with_fit(p.gp_init, p.gp_fit) }
     }
 
     /// Run Algorithm 1 and also return the grid data (gpr-ml reuses every

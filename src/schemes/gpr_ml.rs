@@ -2,6 +2,7 @@
 //! the known array pattern to every magnitude the block measured (no extra
 //! pilots), aimed at the Cramér–Rao bound. Falls back to the GP estimate if
 //! the fit degenerates or leaves the candidate span.
+use super::gpr_ascent::profile;
 use super::gpr_hybrid::GprHybrid;
 use super::{BlockContext, Scheme, SchemeOutput, SchemeParams};
 use crate::array::Beam;
@@ -61,7 +62,13 @@ impl Scheme for GprMl {
             y.push(*yi);
         }
         let Some(span) = out.span else { return Ok(out) };
-        match fit_pattern(&ctx.upa, &beams, &y, noise_var, out.uv, span, 20) {
+        let t0 = profile::now();
+        let fit = fit_pattern(&ctx.upa, &beams, &y, noise_var, out.uv, span, 20);
+        profile::add(t0, |p, ns| {
+            p.ml_fit_ns += ns;
+            p.ml_fits += 1;
+        });
+        match fit {
             Some(fit) => Ok(SchemeOutput {
                 uv: fit.uv,
                 angle_std: Some([fit.cov_uv[0][0].sqrt(), fit.cov_uv[1][1].sqrt()]),

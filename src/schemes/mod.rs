@@ -19,6 +19,8 @@ pub mod gpr_hybrid;
 pub mod gpr_ml;
 pub mod perturbation;
 
+pub use gpr_ascent::{GpBackend, GpFit};
+
 /// Tunable parameters shared by the schemes (config `[tracker]`/`[gpr]`;
 /// defaults are the paper's settings where it gives them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -46,6 +48,8 @@ pub struct SchemeParams {
     pub gp_init: Hyper,
     /// GP hyperparameter bounds.
     pub gp_bounds: Bounds,
+    /// How the GP schemes fit the GP each block (backend, optimiser stops).
+    pub gp_fit: GpFit,
 }
 
 impl Default for SchemeParams {
@@ -62,6 +66,7 @@ impl Default for SchemeParams {
             tracking_rate_gain: 0.5,
             gp_init: Hyper::beam_default(),
             gp_bounds: Bounds::beam_default(),
+            gp_fit: GpFit::default(),
         }
     }
 }

@@ -1,0 +1,512 @@
+//! `uavbeam bench`: compute-time benchmarks of the tracker.
+//!
+//! `uavbeam bench tracker [--blocks N] [--seed S] [--json]` runs every scheme
+//! (and the dense-GP gpr-hybrid baseline) for N consecutive pilot blocks of
+//! the same seeded moving scenario on this thread and reports the per-block
+//! compute time: median, p99, mean and max, with ratios to the dense baseline.
+//!
+//! *Compute* is the wall time of [`Tracker::run_block`] minus the time spent
+//! inside the front end (the simulator's pilot synthesis stands in for
+//! hardware, whose cost is not the ground station's). The world is
+//! [`BenchWorld`], a step-for-step copy of [`crate::scenario::Scenario`] that
+//! lets the front end be wrapped by a timer (`tests/tracker_bench.rs` checks
+//! that both produce identical reports). The GP schemes' internal timers
+//! ([`profile`]) split the GP time into fit, ascent and appends.
+use crate::frames::{departure_cosine_enu, ArrayFrame};
+use crate::frontend::sim::SimFrontEnd;
+use crate::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
+use crate::motion::{TruthMotion, TruthState};
+use crate::scenario::{BlockRecord, ScenarioError, WorldParams};
+use crate::schemes::gpr_ascent::profile::{self, GpProfile};
+use crate::schemes::GpBackend;
+use crate::sensors::{EgiSample, EgiSensor, GpsSensor};
+use crate::tracker::{Tracker, TrackerParams};
+use crate::array::Beam;
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::io::Write as _;
+use std::time::Instant;
+
+/// `uavbeam bench …`
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    pub what: BenchWhat,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum BenchWhat {
+    /// Per-block compute of every scheme (and the dense-GP baseline).
+    Tracker(TrackerBenchArgs),
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct TrackerBenchArgs {
+    /// Consecutive pilot blocks per scheme (T_p = 10 ms each).
+    #[arg(long, default_value_t = 300)]
+    pub blocks: usize,
+    /// Scenario seed (start position, motion, sensor and pilot noise).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// GPS σ per horizontal axis (m); the EGI position σ is set equal.
+    #[arg(long, default_value_t = 5.0)]
+    pub sigma_g: f64,
+    /// Pilot SNR per element (dB).
+    #[arg(long, default_value_t = 10.0)]
+    pub snr_db: f64,
+    /// Only these schemes (comma-separated; `gpr-hybrid-dense` is the baseline).
+    #[arg(long, value_delimiter = ',')]
+    pub schemes: Option<Vec<String>>,
+    /// Override the GP optimiser's relative lml stop (default: the scheme default, 1e-6).
+    #[arg(long)]
+    pub gp_ftol: Option<f64>,
+    /// Write every block's timings to this CSV file.
+    #[arg(long)]
+    pub dump_blocks: Option<std::path::PathBuf>,
+}
+
+/// Run `uavbeam bench …`.
+pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    match &args.what {
+        BenchWhat::Tracker(a) => {
+            let report = tracker_bench(a)?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", report.table());
+            }
+            Ok(())
+        }
+    }
+}
+
+/// The name of the dense-GP gpr-hybrid baseline in bench output.
+pub const DENSE_BASELINE: &str = "gpr-hybrid-dense";
+
+/// CPU time consumed by the calling thread (ns): unaffected by preemption,
+/// so on a shared machine it isolates the algorithm's own tail from the
+/// scheduler's. Falls back to a monotonic wall clock off Linux.
+pub fn thread_cpu_ns() -> u64 {
+    #[cfg(target_os = "linux")]
+    {
+        let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant.
+        let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        if rc == 0 {
+            return ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64;
+        }
+    }
+    static T0: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    T0.get_or_init(Instant::now).elapsed().as_nanos() as u64
+}
+
+/// A front end wrapper that accumulates the time spent inside the front end.
+pub struct TimedFrontEnd<'a> {
+    pub inner: &'a mut dyn FrontEnd,
+    pub ns: u64,
+}
+
+impl FrontEnd for TimedFrontEnd<'_> {
+    fn measure(&mut self, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
+        let t0 = Instant::now();
+        let r = self.inner.measure(beams);
+        self.ns += t0.elapsed().as_nanos() as u64;
+        r
+    }
+    fn steer(&mut self, beam: &Beam) -> Result<SteerAck, FrontEndError> {
+        let t0 = Instant::now();
+        let r = self.inner.steer(beam);
+        self.ns += t0.elapsed().as_nanos() as u64;
+        r
+    }
+}
+
+/// The simulated world of [`crate::scenario::Scenario`], step for step (same
+/// seed → same truth, sensors, pilots and tracker decisions), with the
+/// tracker's front end wrapped by a [`TimedFrontEnd`].
+pub struct BenchWorld {
+    pub world: WorldParams,
+    motion: TruthMotion,
+    gps: GpsSensor,
+    egi: EgiSensor,
+    pub fe: SimFrontEnd,
+    pub tracker: Tracker,
+    frame: ArrayFrame,
+    rng: ChaCha8Rng,
+    k: u64,
+    last_egi: Option<EgiSample>,
+}
+
+/// One block of a [`BenchWorld`] with its timings.
+pub struct TimedBlock {
+    pub record: BlockRecord,
+    /// Wall time of `Tracker::run_block` (ns).
+    pub total_ns: u64,
+    /// Thread CPU time of `Tracker::run_block` (ns).
+    pub cpu_ns: u64,
+    /// Of which inside the front end (ns).
+    pub frontend_ns: u64,
+}
+
+impl TimedBlock {
+    /// Tracker compute excluding the front end (ns).
+    pub fn compute_ns(&self) -> u64 {
+        self.total_ns.saturating_sub(self.frontend_ns)
+    }
+
+    /// Tracker CPU time excluding the front end (ns).
+    pub fn compute_cpu_ns(&self) -> u64 {
+        self.cpu_ns.saturating_sub(self.frontend_ns)
+    }
+}
+
+impl BenchWorld {
+    /// As [`crate::scenario::Scenario::new`].
+    pub fn new(world: WorldParams, tp: TrackerParams, scheme: &str, seed: u64) -> Result<Self, ScenarioError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let motion = TruthMotion::new(world.motion.clone(), &mut rng).map_err(|e| ScenarioError::Params(e.to_string()))?;
+        let gps = GpsSensor::new(world.gps).map_err(|e| ScenarioError::Params(e.to_string()))?;
+        let egi = EgiSensor::new(world.egi).map_err(|e| ScenarioError::Params(e.to_string()))?;
+        use rand::RngExt;
+        let fe_seed: u64 = rng.random();
+        let fe = SimFrontEnd::new(tp.upa, tp.nu, world.snr_db, fe_seed);
+        let frame = tp.mount.frame();
+        let tracker = Tracker::new(tp, scheme)?;
+        Ok(BenchWorld { world, motion, gps, egi, fe, tracker, frame, rng, k: 0, last_egi: None })
+    }
+
+    pub fn truth(&self) -> &TruthState {
+        self.motion.state()
+    }
+
+    /// As [`crate::scenario::Scenario::step`], timing the tracker.
+    pub fn step(&mut self) -> Result<TimedBlock, ScenarioError> {
+        let tp = self.world.pilot_period_s;
+        if self.k > 0 {
+            self.motion.step(tp, &mut self.rng);
+        }
+        self.k += 1;
+        let truth = *self.motion.state();
+        let t = truth.t;
+        if self.gps.schedule().is_due(t) {
+            let fix = self.gps.measure(&truth, &mut self.rng);
+            self.tracker.on_fix(fix);
+        }
+        if self.egi.schedule().is_due(t) || self.last_egi.is_none() {
+            let e = self.egi.measure(&truth, &mut self.rng);
+            self.last_egi = Some(e);
+            self.tracker.on_attitude(e.t, [e.roll, e.pitch, e.yaw]);
+        }
+        let gs = Vector3::zeros();
+        let (u, v) = self.frame.uv(&truth.pos_enu).ok_or_else(|| ScenarioError::Params("UAV at the array".into()))?;
+        let u_a = departure_cosine_enu(&gs, &truth.pos_enu, &truth.attitude())
+            .ok_or_else(|| ScenarioError::Params("UAV at the array".into()))?;
+        let u_a_hat = match &self.last_egi {
+            Some(e) => departure_cosine_enu(&gs, &e.pos_enu, &e.attitude()).unwrap_or(u_a),
+            None => u_a,
+        };
+        self.fe.begin_block(t, u, v, u_a, u_a_hat);
+        let mut timed = TimedFrontEnd { inner: &mut self.fe, ns: 0 };
+        let (c0, t0) = (thread_cpu_ns(), Instant::now());
+        let report = self.tracker.run_block(t, &mut timed)?;
+        let total_ns = t0.elapsed().as_nanos() as u64;
+        let cpu_ns = thread_cpu_ns().saturating_sub(c0);
+        let frontend_ns = timed.ns;
+        let (gain, se) = self.fe.evaluate(&report.data_beam).unwrap_or((f64::NAN, f64::NAN));
+        let record = BlockRecord { truth, uv_true: [u, v], u_a, u_a_hat, report, gain, se };
+        Ok(TimedBlock { record, total_ns, cpu_ns, frontend_ns })
+    }
+}
+
+/// Order statistics of per-block times (µs).
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Stats {
+    pub median_us: f64,
+    pub p99_us: f64,
+    pub mean_us: f64,
+    pub max_us: f64,
+}
+
+impl Stats {
+    /// Nearest-rank percentiles of `ns`.
+    pub fn of(ns: &[u64]) -> Stats {
+        if ns.is_empty() {
+            return Stats { median_us: f64::NAN, p99_us: f64::NAN, mean_us: f64::NAN, max_us: f64::NAN };
+        }
+        let mut v: Vec<f64> = ns.iter().map(|&x| x as f64 / 1e3).collect();
+        v.sort_by(f64::total_cmp);
+        let rank = |p: f64| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        Stats {
+            median_us: rank(0.5),
+            p99_us: rank(0.99),
+            mean_us: v.iter().sum::<f64>() / v.len() as f64,
+            max_us: v[v.len() - 1],
+        }
+    }
+}
+
+/// Mean GP time per block (µs) by phase, from the schemes' timers.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq, Default)]
+pub struct Breakdown {
+    pub fit_us: f64,
+    pub fit_evals: f64,
+    pub ascent_us: f64,
+    pub append_us: f64,
+    pub ml_fit_us: f64,
+    /// Everything else in the tracker (candidate set, beams, normalisation,
+    /// prediction, position update, phase codes).
+    pub other_us: f64,
+    /// p99 of the per-block fit time (µs).
+    pub fit_p99_us: f64,
+}
+
+/// One scheme's results.
+#[derive(Debug, Clone, Serialize)]
+pub struct SchemeBench {
+    pub scheme: String,
+    pub blocks: usize,
+    /// Tracker compute per block, front end excluded.
+    pub compute: Stats,
+    /// Same, excluding the first (cold-start) block.
+    pub steady: Stats,
+    /// Thread CPU time per block, front end excluded (immune to preemption).
+    pub cpu: Stats,
+    pub first_block_us: f64,
+    /// Front-end (simulator) time per block, for reference (µs).
+    pub frontend_mean_us: f64,
+    /// Ratios of median / p99 / mean to the dense baseline (if measured).
+    pub ratio_median: Option<f64>,
+    pub ratio_p99: Option<f64>,
+    pub ratio_mean: Option<f64>,
+    pub breakdown: Breakdown,
+    pub pilots_mean: f64,
+    pub iterations_mean: f64,
+    /// RMS per-axis angle error and mean achieved gain (sanity: same world).
+    pub rmse: f64,
+    pub gain_mean: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TrackerBenchReport {
+    pub seed: u64,
+    pub blocks: usize,
+    pub sigma_g_m: f64,
+    pub snr_db: f64,
+    pub g_s: usize,
+    pub gp_ftol: f64,
+    pub schemes: Vec<SchemeBench>,
+    pub command: String,
+}
+
+/// The bench world: σ_G = σ_G,ins = `sigma_g`, σ_I = 0.05°, `snr_db`.
+pub fn bench_world(sigma_g: f64, snr_db: f64) -> WorldParams {
+    let mut w = WorldParams::default();
+    w.gps.sigma_h_m = sigma_g;
+    w.egi.sigma_pos_h_m = sigma_g;
+    w.egi.sigma_att_deg = 0.05;
+    w.snr_db = snr_db;
+    w
+}
+
+/// Run one scheme (`gpr-hybrid-dense` = gpr-hybrid on the dense GP) for
+/// `blocks` blocks of the seeded world.
+pub fn bench_scheme(
+    name: &str,
+    world: &WorldParams,
+    base: &TrackerParams,
+    blocks: usize,
+    seed: u64,
+    mut dump: Option<&mut dyn std::io::Write>,
+) -> anyhow::Result<SchemeBench> {
+    let mut tp = base.clone();
+    let scheme = if name == DENSE_BASELINE {
+        tp.scheme.gp_fit.backend = GpBackend::Dense;
+        "gpr-hybrid"
+    } else {
+        name
+    };
+    let mut w = BenchWorld::new(world.clone(), tp, scheme, seed)?;
+    let (mut compute, mut cpu, mut fe, mut fit_block) = (Vec::with_capacity(blocks), Vec::with_capacity(blocks), 0u64, Vec::with_capacity(blocks));
+    let (mut pilots, mut iters, mut e2, mut gain) = (0.0, 0.0, 0.0, 0.0);
+    profile::start();
+    let mut prev = profile::snapshot();
+    for _ in 0..blocks {
+        let b = w.step()?;
+        compute.push(b.compute_ns());
+        cpu.push(b.compute_cpu_ns());
+        fe += b.frontend_ns;
+        let now = profile::snapshot();
+        fit_block.push(now.fit_ns - prev.fit_ns);
+        let r = &b.record;
+        if let Some(d) = dump.as_mut() {
+            writeln!(
+                d,
+                "{name},{},{},{},{},{},{},{},{},{}",
+                r.report.k,
+                b.compute_ns(),
+                b.compute_cpu_ns(),
+                b.frontend_ns,
+                now.fit_ns - prev.fit_ns,
+                now.fit_evals - prev.fit_evals,
+                now.ascent_ns - prev.ascent_ns,
+                now.append_ns - prev.append_ns,
+                now.ml_fit_ns - prev.ml_fit_ns
+            )?;
+        }
+        prev = now;
+        pilots += r.report.pilots as f64;
+        iters += r.report.iterations as f64;
+        let e = r.err();
+        e2 += e[0] * e[0] + e[1] * e[1];
+        gain += r.gain;
+    }
+    let prof: GpProfile = profile::stop();
+    let n = blocks.max(1) as f64;
+    let stats = Stats::of(&compute);
+    let gp_ns = prof.fit_ns + prof.ascent_ns + prof.append_ns + prof.ml_fit_ns;
+    let total_compute: u64 = compute.iter().sum();
+    let breakdown = Breakdown {
+        fit_us: prof.fit_ns as f64 / n / 1e3,
+        fit_evals: prof.fit_evals as f64 / n,
+        ascent_us: prof.ascent_ns as f64 / n / 1e3,
+        append_us: prof.append_ns as f64 / n / 1e3,
+        ml_fit_us: prof.ml_fit_ns as f64 / n / 1e3,
+        other_us: total_compute.saturating_sub(gp_ns) as f64 / n / 1e3,
+        fit_p99_us: Stats::of(&fit_block).p99_us,
+    };
+    Ok(SchemeBench {
+        scheme: name.to_string(),
+        blocks,
+        compute: stats,
+        steady: Stats::of(compute.get(1..).unwrap_or(&[])),
+        cpu: Stats::of(&cpu),
+        first_block_us: compute.first().map_or(f64::NAN, |&x| x as f64 / 1e3),
+        frontend_mean_us: fe as f64 / n / 1e3,
+        ratio_median: None,
+        ratio_p99: None,
+        ratio_mean: None,
+        breakdown,
+        pilots_mean: pilots / n,
+        iterations_mean: iters / n,
+        rmse: (e2 / n / 2.0).sqrt(),
+        gain_mean: gain / n,
+    })
+}
+
+/// The whole tracker benchmark.
+pub fn tracker_bench(a: &TrackerBenchArgs) -> anyhow::Result<TrackerBenchReport> {
+    anyhow::ensure!(a.blocks >= 1, "--blocks must be at least 1");
+    let world = bench_world(a.sigma_g, a.snr_db);
+    let mut tp = TrackerParams::default();
+    if let Some(f) = a.gp_ftol {
+        anyhow::ensure!(f > 0.0 && f.is_finite(), "--gp-ftol must be positive");
+        tp.scheme.gp_fit.ftol = f;
+    }
+    let mut names: Vec<String> = crate::schemes::names().map(String::from).collect();
+    names.push(DENSE_BASELINE.to_string());
+    if let Some(only) = &a.schemes {
+        for s in only {
+            anyhow::ensure!(names.contains(s), "unknown scheme {s:?} (expected one of {})", names.join(", "));
+        }
+        names.retain(|n| only.contains(n));
+    }
+    // Warm-up (caches, frequency): a few blocks of gpr-hybrid, not recorded.
+    bench_scheme("gpr-hybrid", &world, &tp, 20.min(a.blocks), a.seed, None)?;
+    let mut dump = match &a.dump_blocks {
+        Some(p) => {
+            let mut f = std::io::BufWriter::new(std::fs::File::create(p)?);
+            writeln!(f, "scheme,k,compute_ns,cpu_ns,frontend_ns,fit_ns,fit_evals,ascent_ns,append_ns,ml_fit_ns")?;
+            Some(f)
+        }
+        None => None,
+    };
+    let mut out = Vec::new();
+    for name in &names {
+        out.push(bench_scheme(name, &world, &tp, a.blocks, a.seed, dump.as_mut().map(|d| d as &mut dyn std::io::Write))?);
+    }
+    if let Some(base) = out.iter().find(|s| s.scheme == DENSE_BASELINE).map(|s| s.compute) {
+        for s in &mut out {
+            s.ratio_median = Some(s.compute.median_us / base.median_us);
+            s.ratio_p99 = Some(s.compute.p99_us / base.p99_us);
+            s.ratio_mean = Some(s.compute.mean_us / base.mean_us);
+        }
+    }
+    let g_s = crate::schemes::BlockContext { k: 1, t: 0.0, pred: [0.0, 0.0], upa: tp.upa, params: &tp.scheme, widen: 1.0 }
+        .candidate_set()
+        .len();
+    Ok(TrackerBenchReport {
+        seed: a.seed,
+        blocks: a.blocks,
+        sigma_g_m: a.sigma_g,
+        snr_db: a.snr_db,
+        g_s,
+        gp_ftol: tp.scheme.gp_fit.ftol,
+        schemes: out,
+        command: format!(
+            "uavbeam bench tracker --blocks {} --seed {}{}",
+            a.blocks,
+            a.seed,
+            a.gp_ftol.map_or(String::new(), |f| format!(" --gp-ftol {f:e}"))
+        ),
+    })
+}
+
+impl TrackerBenchReport {
+    /// A plain-text table.
+    pub fn table(&self) -> String {
+        use std::fmt::Write;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "tracker compute per block (front end excluded), one thread: {} blocks, seed {}, G_s = {}, σ_G = {} m, {} dB, GP ftol {:e}",
+            self.blocks, self.seed, self.g_s, self.sigma_g_m, self.snr_db, self.gp_ftol
+        );
+        let _ = writeln!(
+            s,
+            "{:<18} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>9} {:>9} {:>7} {:>6} {:>8} {:>7}",
+            "scheme", "median µs", "p99 µs", "mean µs", "max µs", "×med", "×p99", "×mean", "cpu med", "cpu p99", "pilots", "iters", "rmse", "gain"
+        );
+        let r = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.4}"));
+        for b in &self.schemes {
+            let _ = writeln!(
+                s,
+                "{:<18} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8} {:>8} {:>8} {:>9.1} {:>9.1} {:>7.1} {:>6.2} {:>8.5} {:>7.4}",
+                b.scheme,
+                b.compute.median_us,
+                b.compute.p99_us,
+                b.compute.mean_us,
+                b.compute.max_us,
+                r(b.ratio_median),
+                r(b.ratio_p99),
+                r(b.ratio_mean),
+                b.cpu.median_us,
+                b.cpu.p99_us,
+                b.pilots_mean,
+                b.iterations_mean,
+                b.rmse,
+                b.gain_mean
+            );
+        }
+        let _ = writeln!(s, "\nwhere the time goes (mean µs per block; GP schemes' timers):");
+        let _ = writeln!(
+            s,
+            "{:<18} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+            "scheme", "fit", "fit p99", "evals", "ascent", "appends", "ml-fit", "other", "first"
+        );
+        for b in &self.schemes {
+            let d = &b.breakdown;
+            let _ = writeln!(
+                s,
+                "{:<18} {:>9.1} {:>9.1} {:>9.2} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
+                b.scheme, d.fit_us, d.fit_p99_us, d.fit_evals, d.ascent_us, d.append_us, d.ml_fit_us, d.other_us, b.first_block_us
+            );
+        }
+        let _ = writeln!(s, "\nreproduce: {}", self.command);
+        s
+    }
+}
