@@ -169,7 +169,7 @@ impl BenchWorld {
     /// As [`crate::scenario::Scenario::new`].
     pub fn new(world: WorldParams, tp: TrackerParams, scheme: &str, seed: u64) -> Result<Self, ScenarioError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let motion = TruthMotion::new(world.motion.clone(), &mut rng).map_err(|e| ScenarioError::Params(e.to_string()))?;
+        let motion = TruthMotion::new(world.motion, &mut rng).map_err(|e| ScenarioError::Params(e.to_string()))?;
         let gps = GpsSensor::new(world.gps).map_err(|e| ScenarioError::Params(e.to_string()))?;
         let egi = EgiSensor::new(world.egi).map_err(|e| ScenarioError::Params(e.to_string()))?;
         use rand::RngExt;

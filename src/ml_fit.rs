@@ -269,7 +269,7 @@ pub fn fit_pattern(
     span: [[f64; 2]; 2],
     max_iterations: usize,
 ) -> Option<MlFit> {
-    if beams.len() != y.len() || beams.len() < 3 || !(noise_var > 0.0) {
+    if beams.len() != y.len() || beams.len() < 3 || noise_var.is_nan() || noise_var <= 0.0 {
         return None;
     }
     fit_with(&mut AxisCached::new(upa, beams), y, noise_var, start, span, max_iterations)
@@ -286,7 +286,7 @@ pub fn fit_pattern_reference(
     span: [[f64; 2]; 2],
     max_iterations: usize,
 ) -> Option<MlFit> {
-    if beams.len() != y.len() || beams.len() < 3 || !(noise_var > 0.0) {
+    if beams.len() != y.len() || beams.len() < 3 || noise_var.is_nan() || noise_var <= 0.0 {
         return None;
     }
     fit_with(&mut PerBeam { upa, beams }, y, noise_var, start, span, max_iterations)

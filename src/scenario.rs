@@ -88,20 +88,20 @@ impl Scenario {
     /// A world with a random start (SPEC §7) and a tracker running `scheme`.
     pub fn new(world: WorldParams, tracker: TrackerParams, scheme: &str, seed: u64) -> Result<Self, ScenarioError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let motion = TruthMotion::new(world.motion.clone(), &mut rng).map_err(|e| ScenarioError::Params(e.to_string()))?;
+        let motion = TruthMotion::new(world.motion, &mut rng).map_err(|e| ScenarioError::Params(e.to_string()))?;
         Self::with_motion(world, tracker, scheme, motion, rng)
     }
 
     /// A world starting from a given truth state.
     pub fn from_state(world: WorldParams, tracker: TrackerParams, scheme: &str, state: TruthState, seed: u64) -> Result<Self, ScenarioError> {
         let rng = ChaCha8Rng::seed_from_u64(seed);
-        let motion = TruthMotion::from_state(world.motion.clone(), state).map_err(|e| ScenarioError::Params(e.to_string()))?;
+        let motion = TruthMotion::from_state(world.motion, state).map_err(|e| ScenarioError::Params(e.to_string()))?;
         Self::with_motion(world, tracker, scheme, motion, rng)
     }
 
     fn with_motion(world: WorldParams, tp: TrackerParams, scheme: &str, motion: TruthMotion, mut rng: ChaCha8Rng) -> Result<Self, ScenarioError> {
-        let gps = GpsSensor::new(world.gps.clone()).map_err(|e| ScenarioError::Params(e.to_string()))?;
-        let egi = EgiSensor::new(world.egi.clone()).map_err(|e| ScenarioError::Params(e.to_string()))?;
+        let gps = GpsSensor::new(world.gps).map_err(|e| ScenarioError::Params(e.to_string()))?;
+        let egi = EgiSensor::new(world.egi).map_err(|e| ScenarioError::Params(e.to_string()))?;
         use rand::RngExt;
         let fe_seed: u64 = rng.random();
         let fe = SimFrontEnd::new(tp.upa, tp.nu, world.snr_db, fe_seed);

@@ -104,15 +104,15 @@ impl AscentGp for DenseGp {
 }
 
 enum Model {
-    Lattice(LatticeGp),
-    Dense(DenseGp),
+    Lattice(Box<LatticeGp>),
+    Dense(Box<DenseGp>),
 }
 
 impl Model {
     fn as_ascent(&mut self) -> &mut dyn AscentGp {
         match self {
-            Model::Lattice(m) => m,
-            Model::Dense(m) => m,
+            Model::Lattice(m) => m.as_mut(),
+            Model::Dense(m) => m.as_mut(),
         }
     }
 }
@@ -195,7 +195,7 @@ impl GpState {
             GpBackend::Lattice => match self.model.as_mut() {
                 Some(Model::Lattice(m)) => m.reoptimise(&g.cs.us, &g.cs.vs, &g.y, start, &bounds, &opts),
                 _ => LatticeGp::optimise(&g.cs.us, &g.cs.vs, &g.y, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
-                    self.model = Some(Model::Lattice(m));
+                    self.model = Some(Model::Lattice(Box::new(m)));
                     r
                 }),
             },
@@ -203,7 +203,7 @@ impl GpState {
                 self.points.clear();
                 self.points.extend(g.cs.points());
                 DenseGp::optimise(&self.points, &g.y, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
-                    self.model = Some(Model::Dense(m));
+                    self.model = Some(Model::Dense(Box::new(m)));
                     r
                 })
             }
@@ -252,6 +252,10 @@ pub fn ascend(
         iterations += 1;
         let (_, g) = gp.mean_and_grad(x);
         let x_new = cs.clamp(x[0] + eta * g[0], x[1] + eta * g[1]);
+        if !(x_new[0].is_finite() && x_new[1].is_finite()) {
+            // A degenerate posterior: never ask the front end for a NaN beam.
+            break;
+        }
         if let Some(m) = measure.as_mut() {
             let t0 = profile::now();
             let y = m(x_new)?;

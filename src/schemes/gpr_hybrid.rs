@@ -5,6 +5,9 @@ use super::gpr_ascent::{ascend, fallback, measure_exact, output, GpState, GridDa
 use super::{BlockContext, Scheme, SchemeOutput, SchemeParams};
 use crate::frontend::{FrontEnd, FrontEndError};
 
+/// A measured ascent iterate: beam direction and absolute magnitude.
+pub type MeasuredIterate = ([f64; 2], f64);
+
 pub struct GprHybrid {
     gp: GpState,
 }
@@ -16,7 +19,7 @@ impl GprHybrid {
 
     /// Run Algorithm 1 and also return the grid data (gpr-ml reuses every
     /// measurement). The appended iterates stay in the GP model.
-    pub fn run(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<(SchemeOutput, GridData, Vec<([f64; 2], f64)>), FrontEndError> {
+    pub fn run(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<(SchemeOutput, GridData, Vec<MeasuredIterate>), FrontEndError> {
         let g = GpState::measure_grid(ctx, fe)?;
         let p = ctx.params;
         let Some(gp) = self.gp.fit(ctx, &g) else { return Ok((fallback(&g), g, Vec::new())) };

@@ -33,7 +33,9 @@ impl Scheme for Perturbation {
         let y0 = fe.measure(&[Beam::exact(x[0], x[1])])?.magnitudes[0];
         // Normalise by the first magnitude so η is scale-free, as for the GP
         // schemes (the receiver does not know the absolute path gain).
-        let scale = if y0 > 0.0 { 1.0 / y0 } else { 1.0 };
+        // (1/y0 overflows for a subnormal y0: then leave the scale alone
+        // rather than steer the next probes toward NaN.)
+        let scale = if y0 > 0.0 && (1.0 / y0).is_finite() { 1.0 / y0 } else { 1.0 };
         let mut y_prev = y0 * scale;
         let mut iterations = 0;
         while iterations < p.max_iterations {

@@ -35,7 +35,7 @@ impl Rejection {
 /// sees only its front half-space).
 pub fn direction_from_uv(u: f64, v: f64) -> Result<Vector3<f64>, Rejection> {
     let s = u * u + v * v;
-    if !(s < 1.0) {
+    if s.is_nan() || s >= 1.0 {
         return Err(Rejection::NotPhysical);
     }
     Ok(Vector3::new(u, v, (1.0 - s).sqrt()))
