@@ -135,3 +135,36 @@ fn kalman_gates_outlier_beam_positions() {
     assert_eq!(kf.gated, 1);
     assert!((kf.predict(0.02).unwrap().pos - a.pos).norm() > 0.5);
 }
+
+/// Through the tracker: with the Kalman predictor, a scheme's beam positions
+/// must sharpen the next prediction well beyond GPS alone. (Caught the GP
+/// schemes reporting no angular accuracy, which made the filter ignore them.)
+#[test]
+fn kalman_tracker_uses_every_pilot_schemes_positions() {
+    use uavbeam::scenario::{Scenario, WorldParams};
+    use uavbeam::tracker::{PredictorKind, TrackerParams};
+    let mut world = WorldParams::default();
+    world.gps.sigma_h_m = 5.0;
+    let tp = TrackerParams { predictor: PredictorKind::Kalman, ..TrackerParams::default() };
+    let pred_rmse = |scheme: &str| -> f64 {
+        let (mut e2, mut n) = (0.0, 0.0);
+        for seed in 0..4 {
+            let mut sc = Scenario::new(world.clone(), tp.clone(), scheme, seed).unwrap();
+            for k in 0..60 {
+                let r = sc.step().unwrap();
+                if k >= 20 {
+                    let e = [r.report.pred_uv[0] - r.uv_true[0], r.report.pred_uv[1] - r.uv_true[1]];
+                    e2 += e[0] * e[0] + e[1] * e[1];
+                    n += 2.0;
+                }
+            }
+        }
+        (e2 / n).sqrt()
+    };
+    let gps = pred_rmse("gps-only");
+    for scheme in ["codebook", "gpr-analog", "gpr-hybrid", "gpr-ml"] {
+        let r = pred_rmse(scheme);
+        eprintln!("kalman prediction rmse: {scheme} {r:.2e} vs gps-only {gps:.2e}");
+        assert!(r < 0.5 * gps, "{scheme}: prediction rmse {r} vs gps-only {gps}");
+    }
+}

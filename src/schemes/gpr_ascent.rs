@@ -294,13 +294,21 @@ pub fn ascend(
 }
 
 /// Output for a GP scheme's estimate.
+///
+/// Its angular std is reported as the lattice-cell bound step/√12 of the
+/// strongest beam the ascent starts from: conservative (the GP estimate is
+/// typically ~7× better), but without *some* value the Kalman predictor
+/// treats the GP schemes' positions as uninformative (covariance 1e6) and
+/// their predictions degrade to GPS-only, and the predicted gain falls back
+/// to the GPS error.
 pub fn output(g: &GridData, a: &Ascent) -> SchemeOutput {
+    let s = g.cs.lattice.step / 12f64.sqrt();
     SchemeOutput {
         uv: a.x,
         iterations: a.iterations,
         span: SchemeOutput::span_of(&g.cs),
         peak_magnitude: Some(a.f.max(0.0) * g.scale),
-        angle_std: None,
+        angle_std: Some([s, s]),
     }
 }
 
