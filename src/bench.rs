@@ -47,6 +47,10 @@ pub struct TrackerBenchArgs {
     /// Consecutive pilot blocks per scheme (T_p = 10 ms each).
     #[arg(long, default_value_t = 300)]
     pub blocks: usize,
+    /// Blocks for the dense-GP baseline (~0.25 s each; the first blocks of
+    /// the same seeded run).
+    #[arg(long, default_value_t = 40)]
+    pub dense_blocks: usize,
     /// Scenario seed (start position, motion, sensor and pilot noise).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -224,7 +228,7 @@ impl BenchWorld {
 }
 
 /// Order statistics of per-block times (µs).
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Serialize, PartialEq, Default)]
 pub struct Stats {
     pub median_us: f64,
     pub p99_us: f64,
@@ -250,19 +254,24 @@ impl Stats {
     }
 }
 
-/// Mean GP time per block (µs) by phase, from the schemes' timers.
+/// Where a GP scheme's block time goes, from the schemes' timers: per-block
+/// medians (robust to the odd preempted block on a shared machine) and means
+/// (µs; wall time), phase by phase.
 #[derive(Debug, Clone, Copy, Serialize, PartialEq, Default)]
 pub struct Breakdown {
-    pub fit_us: f64,
+    /// Hyperparameter optimisation and final fit.
+    pub fit: Stats,
+    /// Optimiser objective evaluations per block (mean).
     pub fit_evals: f64,
-    pub ascent_us: f64,
-    pub append_us: f64,
-    pub ml_fit_us: f64,
-    /// Everything else in the tracker (candidate set, beams, normalisation,
-    /// prediction, position update, phase codes).
-    pub other_us: f64,
-    /// p99 of the per-block fit time (µs).
-    pub fit_p99_us: f64,
+    /// Ascent: posterior mean/gradient, clamping, bookkeeping.
+    pub ascent: Stats,
+    /// Appending the measured iterates to the GP.
+    pub append: Stats,
+    /// gpr-ml's pattern fit.
+    pub ml_fit: Stats,
+    /// The rest of the tracker's block (candidate set, beams, normalisation,
+    /// prediction, position update, phase codes): per-block compute minus the above.
+    pub other: Stats,
 }
 
 /// One scheme's results.
@@ -270,19 +279,23 @@ pub struct Breakdown {
 pub struct SchemeBench {
     pub scheme: String,
     pub blocks: usize,
-    /// Tracker compute per block, front end excluded.
+    /// Tracker wall time per block, front end excluded.
     pub compute: Stats,
     /// Same, excluding the first (cold-start) block.
     pub steady: Stats,
-    /// Thread CPU time per block, front end excluded (immune to preemption).
+    /// Thread CPU time per block, front end excluded (immune to preemption;
+    /// includes ~0.5 µs of clock reads).
     pub cpu: Stats,
     pub first_block_us: f64,
     /// Front-end (simulator) time per block, for reference (µs).
     pub frontend_mean_us: f64,
-    /// Ratios of median / p99 / mean to the dense baseline (if measured).
+    /// scheme ÷ dense baseline, wall median / p99 / mean (if measured).
     pub ratio_median: Option<f64>,
     pub ratio_p99: Option<f64>,
     pub ratio_mean: Option<f64>,
+    /// scheme ÷ dense baseline, CPU median / p99.
+    pub ratio_cpu_median: Option<f64>,
+    pub ratio_cpu_p99: Option<f64>,
     pub breakdown: Breakdown,
     pub pilots_mean: f64,
     pub iterations_mean: f64,
@@ -331,7 +344,9 @@ pub fn bench_scheme(
         name
     };
     let mut w = BenchWorld::new(world.clone(), tp, scheme, seed)?;
-    let (mut compute, mut cpu, mut fe, mut fit_block) = (Vec::with_capacity(blocks), Vec::with_capacity(blocks), 0u64, Vec::with_capacity(blocks));
+    let (mut compute, mut cpu, mut fe) = (Vec::with_capacity(blocks), Vec::with_capacity(blocks), 0u64);
+    // Per-block phase times: fit, ascent, append, ml-fit, other.
+    let mut phase: [Vec<u64>; 5] = Default::default();
     let (mut pilots, mut iters, mut e2, mut gain) = (0.0, 0.0, 0.0, 0.0);
     profile::start();
     let mut prev = profile::snapshot();
@@ -341,21 +356,30 @@ pub fn bench_scheme(
         cpu.push(b.compute_cpu_ns());
         fe += b.frontend_ns;
         let now = profile::snapshot();
-        fit_block.push(now.fit_ns - prev.fit_ns);
+        let d = [
+            now.fit_ns - prev.fit_ns,
+            now.ascent_ns - prev.ascent_ns,
+            now.append_ns - prev.append_ns,
+            now.ml_fit_ns - prev.ml_fit_ns,
+        ];
+        for (v, x) in phase.iter_mut().zip(d) {
+            v.push(x);
+        }
+        phase[4].push(b.compute_ns().saturating_sub(d.iter().sum()));
         let r = &b.record;
-        if let Some(d) = dump.as_mut() {
+        if let Some(out) = dump.as_mut() {
             writeln!(
-                d,
+                out,
                 "{name},{},{},{},{},{},{},{},{},{}",
                 r.report.k,
                 b.compute_ns(),
                 b.compute_cpu_ns(),
                 b.frontend_ns,
-                now.fit_ns - prev.fit_ns,
+                d[0],
                 now.fit_evals - prev.fit_evals,
-                now.ascent_ns - prev.ascent_ns,
-                now.append_ns - prev.append_ns,
-                now.ml_fit_ns - prev.ml_fit_ns
+                d[1],
+                d[2],
+                d[3]
             )?;
         }
         prev = now;
@@ -367,22 +391,18 @@ pub fn bench_scheme(
     }
     let prof: GpProfile = profile::stop();
     let n = blocks.max(1) as f64;
-    let stats = Stats::of(&compute);
-    let gp_ns = prof.fit_ns + prof.ascent_ns + prof.append_ns + prof.ml_fit_ns;
-    let total_compute: u64 = compute.iter().sum();
     let breakdown = Breakdown {
-        fit_us: prof.fit_ns as f64 / n / 1e3,
+        fit: Stats::of(&phase[0]),
         fit_evals: prof.fit_evals as f64 / n,
-        ascent_us: prof.ascent_ns as f64 / n / 1e3,
-        append_us: prof.append_ns as f64 / n / 1e3,
-        ml_fit_us: prof.ml_fit_ns as f64 / n / 1e3,
-        other_us: total_compute.saturating_sub(gp_ns) as f64 / n / 1e3,
-        fit_p99_us: Stats::of(&fit_block).p99_us,
+        ascent: Stats::of(&phase[1]),
+        append: Stats::of(&phase[2]),
+        ml_fit: Stats::of(&phase[3]),
+        other: Stats::of(&phase[4]),
     };
     Ok(SchemeBench {
         scheme: name.to_string(),
         blocks,
-        compute: stats,
+        compute: Stats::of(&compute),
         steady: Stats::of(compute.get(1..).unwrap_or(&[])),
         cpu: Stats::of(&cpu),
         first_block_us: compute.first().map_or(f64::NAN, |&x| x as f64 / 1e3),
@@ -390,6 +410,8 @@ pub fn bench_scheme(
         ratio_median: None,
         ratio_p99: None,
         ratio_mean: None,
+        ratio_cpu_median: None,
+        ratio_cpu_p99: None,
         breakdown,
         pilots_mean: pilots / n,
         iterations_mean: iters / n,
@@ -427,13 +449,16 @@ pub fn tracker_bench(a: &TrackerBenchArgs) -> anyhow::Result<TrackerBenchReport>
     };
     let mut out = Vec::new();
     for name in &names {
-        out.push(bench_scheme(name, &world, &tp, a.blocks, a.seed, dump.as_mut().map(|d| d as &mut dyn std::io::Write))?);
+        let blocks = if name == DENSE_BASELINE { a.dense_blocks.clamp(1, a.blocks) } else { a.blocks };
+        out.push(bench_scheme(name, &world, &tp, blocks, a.seed, dump.as_mut().map(|d| d as &mut dyn std::io::Write))?);
     }
-    if let Some(base) = out.iter().find(|s| s.scheme == DENSE_BASELINE).map(|s| s.compute) {
+    if let Some((base, base_cpu)) = out.iter().find(|s| s.scheme == DENSE_BASELINE).map(|s| (s.compute, s.cpu)) {
         for s in &mut out {
             s.ratio_median = Some(s.compute.median_us / base.median_us);
             s.ratio_p99 = Some(s.compute.p99_us / base.p99_us);
             s.ratio_mean = Some(s.compute.mean_us / base.mean_us);
+            s.ratio_cpu_median = Some(s.cpu.median_us / base_cpu.median_us);
+            s.ratio_cpu_p99 = Some(s.cpu.p99_us / base_cpu.p99_us);
         }
     }
     let g_s = crate::schemes::BlockContext { k: 1, t: 0.0, pred: [0.0, 0.0], upa: tp.upa, params: &tp.scheme, widen: 1.0 }
@@ -448,8 +473,9 @@ pub fn tracker_bench(a: &TrackerBenchArgs) -> anyhow::Result<TrackerBenchReport>
         gp_ftol: tp.scheme.gp_fit.ftol,
         schemes: out,
         command: format!(
-            "uavbeam bench tracker --blocks {} --seed {}{}",
+            "uavbeam bench tracker --blocks {} --dense-blocks {} --seed {}{}",
             a.blocks,
+            a.dense_blocks,
             a.seed,
             a.gp_ftol.map_or(String::new(), |f| format!(" --gp-ftol {f:e}"))
         ),
@@ -457,26 +483,34 @@ pub fn tracker_bench(a: &TrackerBenchArgs) -> anyhow::Result<TrackerBenchReport>
 }
 
 impl TrackerBenchReport {
-    /// A plain-text table.
+    /// Plain-text tables.
     pub fn table(&self) -> String {
         use std::fmt::Write;
         let mut s = String::new();
+        let r = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2e}"));
         let _ = writeln!(
             s,
-            "tracker compute per block (front end excluded), one thread: {} blocks, seed {}, G_s = {}, σ_G = {} m, {} dB, GP ftol {:e}",
-            self.blocks, self.seed, self.g_s, self.sigma_g_m, self.snr_db, self.gp_ftol
+            "tracker compute per block, front end excluded, one thread — seed {}, G_s = {}, σ_G = {} m, {} dB, GP ftol {:e}",
+            self.seed, self.g_s, self.sigma_g_m, self.snr_db, self.gp_ftol
+        );
+        let _ = writeln!(s, "ratios: scheme ÷ {DENSE_BASELINE} (the same gpr-hybrid on the dense Cholesky GP)\n");
+        let _ = writeln!(
+            s,
+            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>6} {:>5} {:>7} {:>6}",
+            "", "", "wall", "", "", "", "", "", "", "cpu", "", "", "", "", "", "", "", ""
         );
         let _ = writeln!(
             s,
-            "{:<18} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>9} {:>9} {:>7} {:>6} {:>8} {:>7}",
-            "scheme", "median µs", "p99 µs", "mean µs", "max µs", "×med", "×p99", "×mean", "cpu med", "cpu p99", "pilots", "iters", "rmse", "gain"
+            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>6} {:>5} {:>7} {:>6}",
+            "scheme", "blocks", "median µs", "p99 µs", "mean µs", "max µs", "÷ med", "÷ p99", "÷ mean", "median µs", "p99 µs", "mean µs",
+            "÷ med", "÷ p99", "pilots", "iters", "rmse", "gain"
         );
-        let r = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.4}"));
         for b in &self.schemes {
             let _ = writeln!(
                 s,
-                "{:<18} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8} {:>8} {:>8} {:>9.1} {:>9.1} {:>7.1} {:>6.2} {:>8.5} {:>7.4}",
+                "{:<18} {:>6} | {:>9.1} {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} {:>8} | {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} | {:>6.1} {:>5.2} {:>7.5} {:>6.4}",
                 b.scheme,
+                b.blocks,
                 b.compute.median_us,
                 b.compute.p99_us,
                 b.compute.mean_us,
@@ -486,24 +520,35 @@ impl TrackerBenchReport {
                 r(b.ratio_mean),
                 b.cpu.median_us,
                 b.cpu.p99_us,
+                b.cpu.mean_us,
+                r(b.ratio_cpu_median),
+                r(b.ratio_cpu_p99),
                 b.pilots_mean,
                 b.iterations_mean,
                 b.rmse,
                 b.gain_mean
             );
         }
-        let _ = writeln!(s, "\nwhere the time goes (mean µs per block; GP schemes' timers):");
+        let _ = writeln!(s, "\nwhere the time goes (GP schemes' timers, wall µs per block: median / mean):");
         let _ = writeln!(
             s,
-            "{:<18} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
-            "scheme", "fit", "fit p99", "evals", "ascent", "appends", "ml-fit", "other", "first"
+            "{:<18} {:>15} {:>6} {:>15} {:>15} {:>15} {:>15} {:>9}",
+            "scheme", "fit", "evals", "ascent", "appends", "ml-fit", "other", "first blk"
         );
-        for b in &self.schemes {
+        let m = |x: &Stats| format!("{:.1} / {:.1}", x.median_us, x.mean_us);
+        for b in self.schemes.iter().filter(|b| b.breakdown.fit.mean_us > 0.0) {
             let d = &b.breakdown;
             let _ = writeln!(
                 s,
-                "{:<18} {:>9.1} {:>9.1} {:>9.2} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
-                b.scheme, d.fit_us, d.fit_p99_us, d.fit_evals, d.ascent_us, d.append_us, d.ml_fit_us, d.other_us, b.first_block_us
+                "{:<18} {:>15} {:>6.2} {:>15} {:>15} {:>15} {:>15} {:>9.1}",
+                b.scheme,
+                m(&d.fit),
+                d.fit_evals,
+                m(&d.ascent),
+                m(&d.append),
+                m(&d.ml_fit),
+                m(&d.other),
+                b.first_block_us
             );
         }
         let _ = writeln!(s, "\nreproduce: {}", self.command);

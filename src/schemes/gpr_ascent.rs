@@ -246,11 +246,12 @@ pub fn ascend(
     let t_start = profile::now();
     let (mut t_measure, mut t_append, mut appends) = (0u64, 0u64, 0u64);
     let mut x = x0;
-    let mut f_prev = gp.mean(x);
+    // The gradient for the next step is taken where the convergence check
+    // already evaluated the posterior mean (same point, same model).
+    let (mut f_prev, mut g) = gp.mean_and_grad(x);
     let mut iterations = 0;
     while iterations < max_iterations {
         iterations += 1;
-        let (_, g) = gp.mean_and_grad(x);
         let x_new = cs.clamp(x[0] + eta * g[0], x[1] + eta * g[1]);
         if !(x_new[0].is_finite() && x_new[1].is_finite()) {
             // A degenerate posterior: never ask the front end for a NaN beam.
@@ -275,8 +276,9 @@ pub fn ascend(
         // The change is judged on the posterior mean at the iterate (for the
         // hybrid scheme it already includes the new measurement): comparing
         // raw noisy magnitudes would stop at random.
-        let f = gp.mean(x_new);
+        let (f, g_new) = gp.mean_and_grad(x_new);
         x = x_new;
+        g = g_new;
         let change = (f - f_prev).abs();
         f_prev = f;
         if change < epsilon {
