@@ -487,7 +487,9 @@ impl TrackerBenchReport {
     pub fn table(&self) -> String {
         use std::fmt::Write;
         let mut s = String::new();
-        let r = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2e}"));
+        let r = |x: Option<f64>| {
+            x.map_or("-".to_string(), |v| if v >= 0.01 { format!("{v:.3}") } else { format!("{v:.2e}") })
+        };
         let _ = writeln!(
             s,
             "tracker compute per block, front end excluded, one thread — seed {}, G_s = {}, σ_G = {} m, {} dB, GP ftol {:e}",

@@ -164,3 +164,103 @@ fn dense_baseline_computes_what_the_lattice_gp_computes() {
     eprintln!("hybrid (60 dB) lattice vs dense: max |Δ| {:.1e}", d[d.len() - 1]);
     assert!(d[d.len() - 1] < 5e-5, "{d:?}");
 }
+
+/// The study behind `GpFit::default()` (docs/BENCHMARKS.md, "Tracker"):
+/// per block of moving scenarios, the precise ML optimum vs each stopping
+/// rule's warm-started result — objective evaluations, lml shortfall, and
+/// how far the posterior-mean argmax moves. Also "keep last block's
+/// hyperparameters" (no re-optimisation). Run with
+/// `cargo test --release --test tracker_bench -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn gp_fit_stopping_rules_study() {
+    use uavbeam::array::CandidateSet;
+    use uavbeam::gpr::{Bounds, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior};
+    use uavbeam::schemes::gpr_ascent::ascend;
+    let world = bench_world(5.0, 10.0);
+    let tp = TrackerParams::default();
+    let bounds = Bounds::beam_default();
+    let t = OptimOptions::tracking();
+    let variants: Vec<(&str, Option<OptimOptions>)> = vec![
+        ("tracking() (ftol 1e-9)", Some(t)),
+        ("ftol 1e-7", Some(OptimOptions { ftol: 1e-7, ..t })),
+        ("ftol 1e-6 (default)", Some(OptimOptions { ftol: 1e-6, ..t })),
+        ("ftol 1e-5", Some(OptimOptions { ftol: 1e-5, ..t })),
+        ("ftol 1e-6, max_evals 12", Some(OptimOptions { ftol: 1e-6, max_evals: 12, ..t })),
+        ("max_evals 4", Some(OptimOptions { max_evals: 4, ..t })),
+        ("never re-optimise (block 0's)", None),
+        ("skip one block (last block's optimum)", None),
+    ];
+    let nv = variants.len();
+    let (mut ev, mut dl, mut dx) = (vec![Vec::new(); nv], vec![Vec::new(); nv], vec![Vec::new(); nv]);
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    for seed in 0..12 {
+        let mut sc = Scenario::new(world.clone(), tp.clone(), "gpr-hybrid", seed).unwrap();
+        let mut models: Vec<Option<LatticeGp>> = vec![None; nv];
+        let mut hs = vec![Hyper::beam_default(); nv];
+        let mut h_precise = Hyper::beam_default();
+        for k in 0..100 {
+            let r = sc.step().unwrap();
+            let cs = CandidateSet::paper(&tp.upa, r.report.pred_uv[0], r.report.pred_uv[1], 6);
+            let m = sc.fe.block().unwrap().measure(&cs.beams(), &mut rng);
+            let top = m.iter().cloned().fold(0.0, f64::max);
+            let y: Vec<f64> = m.iter().map(|v| v / top).collect();
+            let best = (0..y.len()).max_by(|&a, &b| y[a].total_cmp(&y[b])).unwrap();
+            let (mut gp0, r0) =
+                LatticeGp::optimise(&cs.us, &cs.vs, &y, MeanMode::SampleMean, h_precise, &bounds, &OptimOptions::default()).unwrap();
+            h_precise = r0.hyper;
+            let a0 = ascend(&mut gp0, cs.point(best), &cs, 0.01, 1e-12, 3000, None).unwrap();
+            // What the default chain had before this block.
+            let h_last = hs[2];
+            for v in 0..nv {
+                let (gp, evals) = match (&variants[v].1, k) {
+                    (_, 0) | (Some(_), _) => {
+                        let o = variants[v].1.unwrap_or(t);
+                        let rep = match models[v].as_mut() {
+                            Some(g) => g.reoptimise(&cs.us, &cs.vs, &y, hs[v], &bounds, &o).unwrap(),
+                            None => {
+                                let (g, rep) = LatticeGp::optimise(&cs.us, &cs.vs, &y, MeanMode::SampleMean, hs[v], &bounds, &o).unwrap();
+                                models[v] = Some(g);
+                                rep
+                            }
+                        };
+                        hs[v] = rep.hyper;
+                        (models[v].as_mut().unwrap(), rep.evaluations)
+                    }
+                    (None, _) => {
+                        // Fixed hyperparameters, fitted to this block's data.
+                        let h = if v == nv - 1 { h_last } else { hs[v] };
+                        models[v] = Some(LatticeGp::fit(&cs.us, &cs.vs, &y, h, MeanMode::SampleMean).unwrap());
+                        (models[v].as_mut().unwrap(), 0)
+                    }
+                };
+                if k == 0 {
+                    continue;
+                }
+                let a = ascend(gp, cs.point(best), &cs, 0.01, 1e-12, 3000, None).unwrap();
+                ev[v].push(evals as f64);
+                dl[v].push(r0.lml - gp.lml());
+                dx[v].push(dist(&a.x, &a0.x));
+            }
+        }
+    }
+    let q = |v: &[f64], p: f64| {
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        s[((p * s.len() as f64) as usize).min(s.len() - 1)]
+    };
+    println!("| stopping rule | evals mean | evals p99 | Δlml median | Δlml p99 | |Δx| median | |Δx| p99 |");
+    println!("|---|---|---|---|---|---|---|");
+    for v in 0..nv {
+        println!(
+            "| {} | {:.2} | {:.0} | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
+            variants[v].0,
+            ev[v].iter().sum::<f64>() / ev[v].len() as f64,
+            q(&ev[v], 0.99),
+            q(&dl[v], 0.5),
+            q(&dl[v], 0.99),
+            q(&dx[v], 0.5),
+            q(&dx[v], 0.99)
+        );
+    }
+}
