@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod array;
+pub mod bench;
 pub mod channel;
 pub mod crb;
 pub mod frames;

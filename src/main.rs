@@ -16,6 +16,8 @@ struct Cli {
 enum Command {
     /// Run the ground-station service (MAVLink in, beam commands out).
     Gs(uavbeam::config::GsArgs),
+    /// Compute-time benchmarks (`bench tracker`).
+    Bench(uavbeam::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -26,6 +28,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match cli.command {
         Command::Gs(args) => gs(args),
+        Command::Bench(a) => uavbeam::bench::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
