@@ -19,11 +19,14 @@ pub struct SimFrontEnd {
     t: f64,
     /// Pilots measured since creation.
     pub pilots_total: u64,
+    /// When `Some`, every measured beam is appended in order (experiments
+    /// use it for the CRB of the beams a scheme actually measured).
+    pub beam_log: Option<Vec<Beam>>,
 }
 
 impl SimFrontEnd {
     pub fn new(upa: Upa, nu: usize, snr_db: f64, seed: u64) -> Self {
-        SimFrontEnd { upa, nu, snr_db, rng: ChaCha8Rng::seed_from_u64(seed), block: None, t: 0.0, pilots_total: 0 }
+        SimFrontEnd { upa, nu, snr_db, rng: ChaCha8Rng::seed_from_u64(seed), block: None, t: 0.0, pilots_total: 0, beam_log: None }
     }
 
     /// Set the truth for the next block: GS arrival angles (u, v), UAV
@@ -54,6 +57,9 @@ impl FrontEnd for SimFrontEnd {
         let block = self.block.ok_or_else(|| FrontEndError::Refused("no block begun".into()))?;
         let magnitudes = block.measure(beams, &mut self.rng);
         self.pilots_total += beams.len() as u64;
+        if let Some(log) = &mut self.beam_log {
+            log.extend_from_slice(beams);
+        }
         Ok(Measurement { t: self.t, magnitudes, noise_var: Some(1.0 / db_to_linear(self.snr_db)) })
     }
 
