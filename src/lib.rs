@@ -20,3 +20,4 @@ pub mod ml_fit;
 pub mod schemes;
 pub mod tracker;
 pub mod scenario;
+pub mod experiments;

@@ -13,7 +13,10 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Reproduce the paper's figures (SPEC §7): CSV, SVG, table, optional JSON.
+    Experiment(uavbeam::experiments::ExperimentArgs),
+}
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
@@ -21,7 +24,9 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
-    let result: anyhow::Result<()> = match cli.command {};
+    let result: anyhow::Result<()> = match cli.command {
+        Command::Experiment(args) => uavbeam::experiments::run(args),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

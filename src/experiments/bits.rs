@@ -1,0 +1,90 @@
+//! `experiment bits` (paper Fig. cdb_sz): angle MSE vs phase-shifter
+//! resolution l = 3…8 for gpr-analog and the codebook at a fixed SNR, with
+//! G_s = |D_s| = (2·round(B_s/Δ) + 1)², Δ = 2/2^l, B_s = 2/N, for each l.
+//! Same world and trial definition as `hybrid` (σ_G = 4 m, one block).
+use super::common::{point_rows, run_points, Variant};
+use super::hybrid::sensing;
+use super::output::{ExperimentOutput, Row};
+use super::plot::{self, Legend, Panel, Series};
+use super::Options;
+use std::path::Path;
+
+/// Bits swept.
+pub const BITS: [u8; 6] = [3, 4, 5, 6, 7, 8];
+/// SNR of the sweep (dB per element; the paper does not state it).
+pub const SNR_DB: f64 = 10.0;
+
+fn variants(opts: &Options, bits: u8) -> Vec<Variant> {
+    let v = vec![
+        Variant::with("gpr-analog", "gpr-analog", |p| p.bits = bits),
+        Variant::with("codebook", "codebook", |p| p.bits = bits),
+    ];
+    v.into_iter().filter(|v| opts.wants(v.scheme)).collect()
+}
+
+pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
+    let snr = opts.snrs.as_ref().and_then(|s| s.first().copied()).unwrap_or(SNR_DB);
+    let at = |b: &u8| (sensing(snr), variants(opts, *b));
+    let res = run_points("bits", &BITS, at, opts)?;
+    let rows = point_rows(&BITS, &res, at, |_, _| {});
+    let gs: Vec<String> = rows
+        .iter()
+        .filter(|r| r.scheme == "codebook" || !opts.wants("codebook"))
+        .map(|r| format!("l={}: G_s={}", r.bits.unwrap_or(0), r.g_s.unwrap_or(0)))
+        .collect();
+    let notes = vec![
+        format!("settings: SNR = {snr} dB, sigma_G = 4 m, sigma_G,ins = 0, sigma_I = 0.01 deg; one block per trial"),
+        format!("G_s per l (B_s = 2/N, step 2/2^l): {}", gs.join(", ")),
+        "paper claims (reference text, not our output): MSE improves with l, markedly from l = 4 to 6 and little beyond 6; \
+         the paper quotes G_s = {2, 4, 6, 12, 22} over its l range"
+            .to_string(),
+    ];
+    Ok(ExperimentOutput {
+        experiment: "bits",
+        rows,
+        table_columns: vec!["scheme", "bits", "g_s", "snr_db", "mse_u", "mse_v", "crb_u", "crb_v", "mae", "iterations", "pilots", "gain", "se", "se_predicted"],
+        table_kinds: vec!["point"],
+        notes,
+        extra_csv: Vec::new(),
+    })
+}
+
+fn curves(rows: &[Row], f: impl Fn(&Row) -> Option<f64>) -> Vec<(String, Vec<(f64, f64)>)> {
+    let mut labels: Vec<String> = Vec::new();
+    for r in rows {
+        if !labels.iter().any(|l| l == r.label()) {
+            labels.push(r.label().to_string());
+        }
+    }
+    labels
+        .into_iter()
+        .map(|l| {
+            let pts = rows.iter().filter(|r| r.label() == l).filter_map(|r| Some((r.bits? as f64, f(r)?))).collect();
+            (l, pts)
+        })
+        .collect()
+}
+
+pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
+    let mut mse = Panel::new("MSE of u and v vs phase-shifter bits", "phase-shifter bits l", "MSE").log().legend(Legend::UpperRight);
+    for (l, pts) in curves(&out.rows, |r| r.mse_u) {
+        mse.push(Series::new(format!("{l} (u)"), pts));
+    }
+    for (l, pts) in curves(&out.rows, |r| r.mse_v) {
+        mse.push(Series::new(format!("{l} (v)"), pts).dashed());
+    }
+    if let Some((_, pts)) = curves(&out.rows, |r| r.crb_ds_u).into_iter().next() {
+        mse.push(Series::new("CRB(u) of D_s at truth", pts).color(plotters::style::RGBColor(0, 0, 0)).dashed().no_markers());
+    }
+    let mut gs = Panel::new("Candidate-set size G_s and gain", "phase-shifter bits l", "G_s (log)").log().legend(Legend::UpperLeft);
+    if let Some((_, pts)) = curves(&out.rows, |r| r.g_s.map(|g| g as f64)).into_iter().next() {
+        gs.push(Series::new("G_s = |D_s|", pts).color(plotters::style::RGBColor(0, 0, 0)));
+    }
+    let mut gain = Panel::new("Normalised gain of the data beam", "phase-shifter bits l", "gain").legend(Legend::LowerRight);
+    for (l, pts) in curves(&out.rows, |r| r.gain) {
+        gain.push(Series::new(l, pts));
+    }
+    let trials = out.rows.first().and_then(|r| r.trials).unwrap_or(0);
+    let snr = out.rows.first().and_then(|r| r.snr_db).unwrap_or(SNR_DB);
+    plot::draw(path, &format!("Analog beamformer vs phase-shifter resolution (SNR {snr} dB, σ_G = 4 m, {trials} trials)"), &[mse, gain, gs], 3, (520, 420))
+}

@@ -1,0 +1,241 @@
+//! Experiment rows and their CSV / table / JSON forms.
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One result row. Every row names its scheme; the other fields are set
+/// where they apply (absent from JSON, empty in CSV otherwise).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Row {
+    pub scheme: String,
+    /// Legend label: the scheme plus any parameter that distinguishes it
+    /// (e.g. `gpr-hybrid η=0.005`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
+    /// Accuracy case (tracking/gain).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub case: Option<String>,
+    /// `per_k`, `mean` (over k), `improvement`, `track` (representative
+    /// trajectory), `point` (one SNR / bits point).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kind: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub snr_db: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma_g_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma_g_ins_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma_i_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bits: Option<u8>,
+    /// G_s = |D_s|.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub g_s: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eta: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delta: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trials: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mse_u: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mse_v: Option<f64>,
+    /// Mean over trials of the per-trial CRB from the beams the scheme
+    /// actually measured (SPEC §6).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crb_u: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crb_v: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mse_crb_u: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mse_crb_v: Option<f64>,
+    /// Scheme-independent reference: CRB of D_s centred on the true direction.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crb_ds_u: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crb_ds_v: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mae_u: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mae_v: Option<f64>,
+    /// (mae_u + mae_v)/2.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mae: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub iterations: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pilots: Option<f64>,
+    /// Mean normalised gain G of the data beam.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gain: Option<f64>,
+    /// Mean simulated SE (bps/Hz).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub se: Option<f64>,
+    /// SE predicted from the MAEs (paper (eq:se), `se_from_mae`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub se_predicted: Option<f64>,
+    /// Fraction of blocks whose estimate was rejected (prediction used).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rejected: Option<f64>,
+    /// Horizontal position RMSE of the tracker's estimate (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pos_rmse_m: Option<f64>,
+    /// Representative trajectory: truth and estimate (ENU m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_x: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_y: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub est_x: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub est_y: Option<f64>,
+    /// Improvement rows: the scheme compared against.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gain_improvement_pct: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub se_improvement_pct: Option<f64>,
+}
+
+impl Row {
+    pub fn new(scheme: &str) -> Self {
+        Row { scheme: scheme.to_string(), ..Default::default() }
+    }
+
+    /// The legend label (variant, else scheme).
+    pub fn label(&self) -> &str {
+        self.variant.as_deref().unwrap_or(&self.scheme)
+    }
+
+    pub fn is_kind(&self, kind: &str) -> bool {
+        self.kind.as_deref() == Some(kind)
+    }
+}
+
+/// CSV column order (the struct's field order).
+pub const COLUMNS: &[&str] = &[
+    "scheme", "variant", "case", "kind", "k", "snr_db", "sigma_g_m", "sigma_g_ins_m", "sigma_i_deg", "bits", "g_s", "eta",
+    "epsilon", "delta", "trials", "mse_u", "mse_v", "crb_u", "crb_v", "mse_crb_u", "mse_crb_v", "crb_ds_u", "crb_ds_v",
+    "mae_u", "mae_v", "mae", "iterations", "pilots", "gain", "se", "se_predicted", "rejected", "pos_rmse_m", "true_x",
+    "true_y", "est_x", "est_y", "reference", "gain_improvement_pct", "se_improvement_pct",
+];
+
+/// A finished experiment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExperimentOutput {
+    pub experiment: &'static str,
+    pub rows: Vec<Row>,
+    /// Columns for the stdout table, and which row kinds it shows.
+    pub table_columns: Vec<&'static str>,
+    pub table_kinds: Vec<&'static str>,
+    /// Lines printed under the table (settings, improvement summaries, the
+    /// paper's claims as labelled reference text).
+    pub notes: Vec<String>,
+    /// Additional CSV files (name without extension, rows).
+    pub extra_csv: Vec<(String, Vec<Row>)>,
+}
+
+fn rows_as_maps(rows: &[Row]) -> Vec<serde_json::Map<String, serde_json::Value>> {
+    rows.iter()
+        .map(|r| match serde_json::to_value(r) {
+            Ok(serde_json::Value::Object(m)) => m,
+            _ => serde_json::Map::new(),
+        })
+        .collect()
+}
+
+fn cell(v: Option<&serde_json::Value>) -> String {
+    match v {
+        None | Some(serde_json::Value::Null) => String::new(),
+        Some(serde_json::Value::String(s)) => {
+            if s.contains(',') || s.contains('"') {
+                format!("\"{}\"", s.replace('"', "\"\""))
+            } else {
+                s.clone()
+            }
+        }
+        Some(x) => x.to_string(),
+    }
+}
+
+/// Write rows as CSV with every column any row uses.
+pub fn write_csv(rows: &[Row], path: &Path) -> anyhow::Result<()> {
+    let maps = rows_as_maps(rows);
+    let cols: Vec<&str> = COLUMNS.iter().copied().filter(|c| maps.iter().any(|m| m.contains_key(*c))).collect();
+    let mut s = cols.join(",");
+    s.push('\n');
+    for m in &maps {
+        let line: Vec<String> = cols.iter().map(|c| cell(m.get(*c))).collect();
+        s.push_str(&line.join(","));
+        s.push('\n');
+    }
+    std::fs::write(path, s)?;
+    Ok(())
+}
+
+fn fmt_num(col: &str, x: f64) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    let sci = col.starts_with("mse_u") || col.starts_with("mse_v") || col.starts_with("crb") || col.starts_with("mae");
+    if sci && !col.starts_with("mse_crb") {
+        format!("{x:.3e}")
+    } else if col.ends_with("_pct") || col == "mse_crb_u" || col == "mse_crb_v" {
+        format!("{x:.2}")
+    } else if col == "gain" {
+        format!("{x:.5}")
+    } else if col == "iterations" || col == "pilots" || col == "snr_db" || col.starts_with("sigma") {
+        format!("{x:.1}")
+    } else {
+        format!("{x:.4}")
+    }
+}
+
+/// The stdout table: the experiment's table columns for its table kinds,
+/// then the notes.
+pub fn render_table(out: &ExperimentOutput) -> String {
+    let rows: Vec<&Row> = out
+        .rows
+        .iter()
+        .filter(|r| out.table_kinds.is_empty() || out.table_kinds.iter().any(|k| r.is_kind(k)))
+        .collect();
+    let maps = rows_as_maps(&rows.iter().map(|r| (*r).clone()).collect::<Vec<_>>());
+    let cols: Vec<&str> =
+        out.table_columns.iter().copied().filter(|c| maps.iter().any(|m| m.contains_key(*c)) || *c == "scheme").collect();
+    let cells: Vec<Vec<String>> = maps
+        .iter()
+        .zip(&rows)
+        .map(|(m, r)| {
+            cols.iter()
+                .map(|c| match (*c, m.get(*c)) {
+                    ("scheme", _) => r.label().to_string(),
+                    (_, Some(serde_json::Value::Number(n))) if n.is_u64() || n.is_i64() => n.to_string(),
+                    (_, Some(serde_json::Value::Number(n))) => n.as_f64().map(|x| fmt_num(c, x)).unwrap_or_default(),
+                    (_, v) => cell(v),
+                })
+                .collect()
+        })
+        .collect();
+    let widths: Vec<usize> =
+        cols.iter().enumerate().map(|(i, c)| cells.iter().map(|r| r[i].chars().count()).max().unwrap_or(0).max(c.len())).collect();
+    let mut s = String::new();
+    let _ = writeln!(s, "== experiment {} ==", out.experiment);
+    let header: Vec<String> = cols.iter().zip(&widths).map(|(c, w)| format!("{c:>w$}")).collect();
+    let _ = writeln!(s, "{}", header.join("  "));
+    for r in &cells {
+        let line: Vec<String> = r.iter().zip(&widths).map(|(c, w)| format!("{c:>w$}")).collect();
+        let _ = writeln!(s, "{}", line.join("  "));
+    }
+    for n in &out.notes {
+        let _ = writeln!(s, "{n}");
+    }
+    s
+}

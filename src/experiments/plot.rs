@@ -1,0 +1,224 @@
+//! Multi-panel SVG line plots (plotters, SVG backend, no font dependencies:
+//! the viewer renders the text).
+use plotters::prelude::*;
+use std::path::Path;
+
+/// One curve.
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub label: String,
+    pub color: RGBColor,
+    pub points: Vec<(f64, f64)>,
+    pub dashed: bool,
+    pub markers: bool,
+}
+
+impl Series {
+    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        let label = label.into();
+        Series { color: color_for(&label), label, points, dashed: false, markers: true }
+    }
+    pub fn dashed(mut self) -> Self {
+        self.dashed = true;
+        self
+    }
+    pub fn no_markers(mut self) -> Self {
+        self.markers = false;
+        self
+    }
+    pub fn color(mut self, c: RGBColor) -> Self {
+        self.color = c;
+        self
+    }
+}
+
+/// Where a panel's legend goes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Legend {
+    UpperRight,
+    UpperLeft,
+    LowerRight,
+    LowerLeft,
+    MiddleRight,
+}
+
+/// One chart.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    /// Plot log10(y) with decade labels (non-positive points are dropped).
+    pub log_y: bool,
+    pub series: Vec<Series>,
+    pub legend: Legend,
+    /// Fixed y range (in data units; for log_y, positive).
+    pub y_range: Option<(f64, f64)>,
+}
+
+impl Panel {
+    pub fn new(title: impl Into<String>, x_label: impl Into<String>, y_label: impl Into<String>) -> Self {
+        Panel {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            log_y: false,
+            series: Vec::new(),
+            legend: Legend::UpperRight,
+            y_range: None,
+        }
+    }
+    pub fn log(mut self) -> Self {
+        self.log_y = true;
+        self
+    }
+    pub fn legend(mut self, l: Legend) -> Self {
+        self.legend = l;
+        self
+    }
+    pub fn y_range(mut self, lo: f64, hi: f64) -> Self {
+        self.y_range = Some((lo, hi));
+        self
+    }
+    pub fn push(&mut self, s: Series) {
+        self.series.push(s);
+    }
+}
+
+/// A fixed colour per scheme, so every figure uses the same legend colours;
+/// other labels get a colour from their hash.
+pub fn color_for(label: &str) -> RGBColor {
+    const OTHER: [RGBColor; 6] = [
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+        RGBColor(127, 127, 127),
+        RGBColor(255, 187, 120),
+    ];
+    let base = label.split(" (").next().unwrap_or(label);
+    // A second parameter variant of a scheme (smaller step): a darker shade.
+    if label.contains("η=0.005") {
+        let RGBColor(r, g, b) = color_for(base);
+        return RGBColor(r / 2, g / 2, b / 2 + 60);
+    }
+    match base {
+        "truth" => RGBColor(0, 0, 0),
+        "gps-only" => RGBColor(100, 100, 100),
+        "codebook" => RGBColor(31, 119, 180),
+        "codebook-tracking" => RGBColor(23, 190, 207),
+        "perturbation" => RGBColor(255, 127, 14),
+        "gpr-analog" => RGBColor(44, 160, 44),
+        "gpr-hybrid" => RGBColor(214, 39, 40),
+        "gpr-ml" => RGBColor(148, 103, 189),
+        _ => {
+            let h = label.bytes().fold(7usize, |h, b| h.wrapping_mul(31).wrapping_add(b as usize));
+            OTHER[h % OTHER.len()]
+        }
+    }
+}
+
+fn bounds(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = vals.filter(|x| x.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    (lo <= hi).then_some((lo, hi))
+}
+
+fn padded((lo, hi): (f64, f64), frac: f64) -> (f64, f64) {
+    let span = hi - lo;
+    let pad = if span > 0.0 { span * frac } else { lo.abs().max(1.0) * 0.05 };
+    (lo - pad, hi + pad)
+}
+
+fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow::anyhow!("plot: {e}")
+}
+
+/// Draw panels on a `cols`-wide grid, each `size` pixels, under a title.
+pub fn draw(path: &Path, title: &str, panels: &[Panel], cols: usize, size: (u32, u32)) -> anyhow::Result<()> {
+    let cols = cols.max(1);
+    let rows = panels.len().div_ceil(cols).max(1);
+    let (w, h) = (size.0 * cols as u32, size.1 * rows as u32 + 40);
+    let root = SVGBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(40);
+    top.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (10, 10)).map_err(err)?;
+    let areas = body.split_evenly((rows, cols));
+    for (area, panel) in areas.iter().zip(panels) {
+        draw_panel(area, panel)?;
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, panel: &Panel) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let ty = |y: f64| if panel.log_y { if y > 0.0 { y.log10() } else { f64::NAN } } else { y };
+    let series: Vec<(Series, Vec<(f64, f64)>)> = panel
+        .series
+        .iter()
+        .map(|s| (s.clone(), s.points.iter().map(|&(x, y)| (x, ty(y))).filter(|p| p.0.is_finite() && p.1.is_finite()).collect()))
+        .collect();
+    let xb = bounds(series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0))).unwrap_or((0.0, 1.0));
+    let yb = match panel.y_range {
+        Some((lo, hi)) => (ty(lo), ty(hi)),
+        None => padded(bounds(series.iter().flat_map(|(_, p)| p.iter().map(|q| q.1))).unwrap_or((0.0, 1.0)), 0.08),
+    };
+    let xb = padded(xb, 0.03);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 15))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(72)
+        .build_cartesian_2d(xb.0..xb.1, yb.0..yb.1)
+        .map_err(err)?;
+    let log = panel.log_y;
+    let yfmt = move |y: &f64| if log { format!("{:.0e}", 10f64.powf(*y)) } else { format!("{y:.4}").trim_end_matches('0').trim_end_matches('.').to_string() };
+    let xfmt = |x: &f64| format!("{x:.2}").trim_end_matches('0').trim_end_matches('.').to_string();
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(&panel.y_label)
+        .x_label_formatter(&xfmt)
+        .y_label_formatter(&yfmt)
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err)?;
+    for (s, pts) in &series {
+        let style = ShapeStyle { color: s.color.to_rgba(), filled: true, stroke_width: 2 };
+        let legend_style = style;
+        let dashed = s.dashed;
+        let anno = if s.dashed {
+            chart.draw_series(DashedLineSeries::new(pts.clone(), 7, 4, style)).map_err(err)?
+        } else {
+            chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(err)?
+        };
+        anno.label(s.label.clone()).legend(move |(x, y)| {
+            if dashed {
+                PathElement::new(vec![(x, y), (x + 8, y)], legend_style)
+            } else {
+                PathElement::new(vec![(x, y), (x + 20, y)], legend_style)
+            }
+        });
+        if s.markers {
+            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, style.filled()))).map_err(err)?;
+        }
+    }
+    let pos = match panel.legend {
+        Legend::UpperRight => SeriesLabelPosition::UpperRight,
+        Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+        Legend::LowerRight => SeriesLabelPosition::LowerRight,
+        Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+        Legend::MiddleRight => SeriesLabelPosition::MiddleRight,
+    };
+    chart
+        .configure_series_labels()
+        .position(pos)
+        .label_font(("sans-serif", 12))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
