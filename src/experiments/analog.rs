@@ -60,5 +60,5 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
 pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
     let panels = sweep_panels(&out.rows, "codebook", &[]);
     let trials = out.rows.first().and_then(|r| r.trials).unwrap_or(0);
-    plot::draw(path, &format!("Analog beamformer (l = 6): angle estimation vs SNR (σ_G = 4 m, {trials} trials)"), &panels, 2, (620, 430))
+    plot::draw(path, &format!("Analog beamformer (l = 6): angle estimation vs SNR (σ_G = 4 m, {trials} trials)"), &panels, 3, (600, 440))
 }

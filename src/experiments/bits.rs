@@ -66,7 +66,7 @@ fn curves(rows: &[Row], f: impl Fn(&Row) -> Option<f64>) -> Vec<(String, Vec<(f6
 }
 
 pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
-    let mut mse = Panel::new("MSE of u and v vs phase-shifter bits", "phase-shifter bits l", "MSE").log().legend(Legend::UpperRight);
+    let mut mse = Panel::new("MSE of u and v vs phase-shifter bits", "phase-shifter bits l", "MSE").log().legend(Legend::UpperRight).x_ticks(6);
     for (l, pts) in curves(&out.rows, |r| r.mse_u) {
         mse.push(Series::new(format!("{l} (u)"), pts));
     }
@@ -76,11 +76,11 @@ pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
     if let Some((_, pts)) = curves(&out.rows, |r| r.crb_ds_u).into_iter().next() {
         mse.push(Series::new("CRB(u) of D_s at truth", pts).color(plotters::style::RGBColor(0, 0, 0)).dashed().no_markers());
     }
-    let mut gs = Panel::new("Candidate-set size G_s and gain", "phase-shifter bits l", "G_s (log)").log().legend(Legend::UpperLeft);
+    let mut gs = Panel::new("Candidate-set size G_s = |D_s|", "phase-shifter bits l", "G_s (log)").log().legend(Legend::UpperLeft).x_ticks(6);
     if let Some((_, pts)) = curves(&out.rows, |r| r.g_s.map(|g| g as f64)).into_iter().next() {
         gs.push(Series::new("G_s = |D_s|", pts).color(plotters::style::RGBColor(0, 0, 0)));
     }
-    let mut gain = Panel::new("Normalised gain of the data beam", "phase-shifter bits l", "gain").legend(Legend::LowerRight);
+    let mut gain = Panel::new("Normalised gain of the data beam", "phase-shifter bits l", "gain").legend(Legend::LowerRight).x_ticks(6);
     for (l, pts) in curves(&out.rows, |r| r.gain) {
         gain.push(Series::new(l, pts));
     }

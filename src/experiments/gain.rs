@@ -112,8 +112,8 @@ pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
                 labels.push(r.label().to_string());
             }
         }
-        let mut g = Panel::new(format!("Normalised gain, {title}"), "block k", "normalised gain G").legend(Legend::LowerRight);
-        let mut s = Panel::new(format!("Spectral efficiency, {title}"), "block k", "SE [bps/Hz]").legend(Legend::LowerRight);
+        let mut g = Panel::new(format!("Normalised gain, {title}"), "block k", "normalised gain G").legend(Legend::LowerLeft).pad(0.9, 0.05);
+        let mut s = Panel::new(format!("Spectral efficiency, {title}"), "block k", "SE [bps/Hz]").legend(Legend::LowerLeft).pad(0.9, 0.05);
         for l in &labels {
             let sel = |f: fn(&Row) -> Option<f64>| -> Vec<(f64, f64)> {
                 per_k.iter().filter(|r| r.case.as_deref() == Some(case) && r.label() == l).filter_map(|r| Some((r.k? as f64, f(r)?))).collect()

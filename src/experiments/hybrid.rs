@@ -196,49 +196,77 @@ pub fn curves(rows: &[Row], f: impl Fn(&Row) -> Option<f64>) -> Vec<(String, Vec
         .collect()
 }
 
-/// The four panels of an SNR sweep: MSE(u), MSE(v) with CRBs, iterations,
-/// SE simulated (solid) and MAE-predicted (dashed).
-pub fn sweep_panels(rows: &[Row], crb_label: &str, skip_iter: &[&str]) -> Vec<Panel> {
+/// SE with perfect alignment on both sides, log2(1 + SNR·NxNy·Nu).
+fn se_ideal(snr_db: f64) -> f64 {
+    (1.0 + crate::channel::db_to_linear(snr_db) * 512.0).log2()
+}
+
+/// The six panels of an SNR sweep: MSE(u), MSE(v) with CRBs, iterations,
+/// SE simulated (solid) and MAE-predicted (dashed), the SE shortfall from
+/// perfect alignment (the same, on a log scale, where the curves separate),
+/// and pilots per block. `skip` labels are left out of the iteration and
+/// prediction curves (gps-only spends none).
+pub fn sweep_panels(rows: &[Row], crb_label: &str, skip: &[&str]) -> Vec<Panel> {
     let mut panels = Vec::new();
-    for (axis, mse, crb, crb_ds) in [
-        ("u", (|r: &Row| r.mse_u) as fn(&Row) -> Option<f64>, (|r: &Row| r.crb_u) as fn(&Row) -> Option<f64>, (|r: &Row| r.crb_ds_u) as fn(&Row) -> Option<f64>),
-        ("v", |r: &Row| r.mse_v, |r: &Row| r.crb_v, |r: &Row| r.crb_ds_v),
-    ] {
-        let mut p = Panel::new(format!("MSE of {axis} (CRB dashed)"), "SNR per element [dB]", format!("MSE({axis}), CRB")).log().legend(Legend::LowerLeft);
+    type Get = fn(&Row) -> Option<f64>;
+    let axes: [(&str, Get, Get, Get); 2] = [
+        ("u", |r| r.mse_u, |r| r.crb_u, |r| r.crb_ds_u),
+        ("v", |r| r.mse_v, |r| r.crb_v, |r| r.crb_ds_v),
+    ];
+    let black = plotters::style::RGBColor(0, 0, 0);
+    for (axis, mse, crb, crb_ds) in axes {
+        let mut p = Panel::new(format!("(a) MSE of {axis}; CRB dashed"), "SNR per element [dB]", format!("MSE({axis}), CRB"))
+            .log()
+            .legend(Legend::LowerLeft)
+            .pad(0.45, 0.05);
         for (l, pts) in curves(rows, mse) {
             p.push(Series::new(l, pts));
         }
-        let by_label = curves(rows, crb);
-        if let Some((_, pts)) = by_label.iter().find(|(l, _)| l == crb_label) {
-            p.push(Series::new(format!("CRB ({crb_label} beams)"), pts.clone()).color(plot::color_for(crb_label)).dashed().no_markers());
+        if let Some((_, pts)) = curves(rows, crb).into_iter().find(|(l, _)| l == crb_label) {
+            p.push(Series::new(format!("CRB ({crb_label} beams)"), pts).color(plot::color_for(crb_label)).dashed().no_markers());
         }
         if let Some((_, pts)) = curves(rows, crb_ds).into_iter().next() {
-            p.push(Series::new("CRB (D_s at truth)", pts).color(plotters::style::RGBColor(0, 0, 0)).dashed().no_markers());
+            p.push(Series::new("CRB (D_s at truth)", pts).color(black).dashed().no_markers());
         }
         panels.push(p);
     }
-    let mut it = Panel::new("Iterations to convergence", "SNR per element [dB]", "iterations").legend(Legend::MiddleRight);
+    let mut it = Panel::new("(b) Iterations to convergence", "SNR per element [dB]", "iterations").legend(Legend::UpperRight).pad(0.08, 0.9);
     for (l, pts) in curves(rows, |r| r.iterations) {
-        if !skip_iter.iter().any(|s| *s == l) {
+        if !skip.contains(&l.as_str()) {
             it.push(Series::new(l, pts));
         }
     }
     panels.push(it);
-    let mut se = Panel::new("SE: simulated (solid), from MAE (dashed)", "SNR per element [dB]", "SE [bps/Hz]").legend(Legend::LowerRight);
+    let mut se = Panel::new("(c) SE: simulated (solid), from MAE (dashed)", "SNR per element [dB]", "SE [bps/Hz]").legend(Legend::UpperLeft).pad(0.05, 0.6);
+    let mut loss = Panel::new("(c') SE shortfall from perfect alignment: sim. (solid), from MAE (dashed)", "SNR per element [dB]", "log2(1+512·SNR) − SE")
+        .log()
+        .legend(Legend::LowerLeft)
+        .pad(1.2, 0.05);
     for (l, pts) in curves(rows, |r| r.se) {
-        se.push(Series::new(l, pts));
+        se.push(Series::new(l.clone(), pts.clone()));
+        loss.push(Series::new(l, pts.iter().map(|&(x, y)| (x, se_ideal(x) - y)).collect()));
     }
     for (l, pts) in curves(rows, |r| r.se_predicted) {
-        if !skip_iter.iter().any(|s| *s == l) {
-            se.push(Series::new(format!("{l} (from MAE)"), pts).color(plot::color_for(&l)).dashed().no_markers());
+        if !skip.contains(&l.as_str()) {
+            let c = plot::color_for(&l);
+            se.push(Series::new(format!("{l} (from MAE)"), pts.clone()).color(c).dashed().no_markers());
+            loss.push(Series::new(format!("{l} (from MAE)"), pts.iter().map(|&(x, y)| (x, se_ideal(x) - y)).collect()).color(c).dashed().no_markers());
         }
     }
     panels.push(se);
+    panels.push(loss);
+    let mut pil = Panel::new("Pilots per block", "SNR per element [dB]", "pilots").legend(Legend::MiddleRight).pad(0.08, 0.1);
+    for (l, pts) in curves(rows, |r| r.pilots) {
+        if !skip.contains(&l.as_str()) {
+            pil.push(Series::new(l, pts));
+        }
+    }
+    panels.push(pil);
     panels
 }
 
 pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
     let panels = sweep_panels(&out.rows, "gpr-ml", &["gps-only"]);
     let trials = out.rows.first().and_then(|r| r.trials).unwrap_or(0);
-    plot::draw(path, &format!("Hybrid beamformer: angle estimation vs SNR (σ_G = 4 m, {trials} trials)"), &panels, 2, (620, 430))
+    plot::draw(path, &format!("Hybrid beamformer: angle estimation vs SNR (σ_G = 4 m, {trials} trials)"), &panels, 3, (600, 440))
 }

@@ -11,12 +11,13 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     pub dashed: bool,
     pub markers: bool,
+    pub width: u32,
 }
 
 impl Series {
     pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
         let label = label.into();
-        Series { color: color_for(&label), label, points, dashed: false, markers: true }
+        Series { color: color_for(&label), label, points, dashed: false, markers: true, width: 2 }
     }
     pub fn dashed(mut self) -> Self {
         self.dashed = true;
@@ -28,6 +29,10 @@ impl Series {
     }
     pub fn color(mut self, c: RGBColor) -> Self {
         self.color = c;
+        self
+    }
+    pub fn width(mut self, w: u32) -> Self {
+        self.width = w;
         self
     }
 }
@@ -54,6 +59,11 @@ pub struct Panel {
     pub legend: Legend,
     /// Fixed y range (in data units; for log_y, positive).
     pub y_range: Option<(f64, f64)>,
+    /// Extra room below / above the data, as fractions of its span (axis
+    /// units: decades for log_y), e.g. to keep the legend off the curves.
+    pub pad: (f64, f64),
+    /// Number of x tick labels (None: plotters' choice).
+    pub x_ticks: Option<usize>,
 }
 
 impl Panel {
@@ -66,7 +76,17 @@ impl Panel {
             series: Vec::new(),
             legend: Legend::UpperRight,
             y_range: None,
+            pad: (0.08, 0.08),
+            x_ticks: None,
         }
+    }
+    pub fn pad(mut self, low: f64, high: f64) -> Self {
+        self.pad = (low, high);
+        self
+    }
+    pub fn x_ticks(mut self, n: usize) -> Self {
+        self.x_ticks = Some(n);
+        self
     }
     pub fn log(mut self) -> Self {
         self.log_y = true;
@@ -97,7 +117,16 @@ pub fn color_for(label: &str) -> RGBColor {
         RGBColor(255, 187, 120),
     ];
     let base = label.split(" (").next().unwrap_or(label);
-    // A second parameter variant of a scheme (smaller step): a darker shade.
+    // Parameter variants of a scheme: distinct colours.
+    if label.contains("ε=1e-6") {
+        return RGBColor(227, 119, 194);
+    }
+    if label.contains("δ=0.02") {
+        return RGBColor(140, 86, 75);
+    }
+    if label.contains("ε=1e-5") {
+        return RGBColor(188, 189, 34);
+    }
     if label.contains("η=0.005") {
         let RGBColor(r, g, b) = color_for(base);
         return RGBColor(r / 2, g / 2, b / 2 + 60);
@@ -123,10 +152,9 @@ fn bounds(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     (lo <= hi).then_some((lo, hi))
 }
 
-fn padded((lo, hi): (f64, f64), frac: f64) -> (f64, f64) {
-    let span = hi - lo;
-    let pad = if span > 0.0 { span * frac } else { lo.abs().max(1.0) * 0.05 };
-    (lo - pad, hi + pad)
+fn padded((lo, hi): (f64, f64), (low, high): (f64, f64)) -> (f64, f64) {
+    let span = if hi > lo { hi - lo } else { lo.abs().max(1.0) * 0.5 };
+    (lo - span * low, hi + span * high)
 }
 
 fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
@@ -163,9 +191,9 @@ where
     let xb = bounds(series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0))).unwrap_or((0.0, 1.0));
     let yb = match panel.y_range {
         Some((lo, hi)) => (ty(lo), ty(hi)),
-        None => padded(bounds(series.iter().flat_map(|(_, p)| p.iter().map(|q| q.1))).unwrap_or((0.0, 1.0)), 0.08),
+        None => padded(bounds(series.iter().flat_map(|(_, p)| p.iter().map(|q| q.1))).unwrap_or((0.0, 1.0)), panel.pad),
     };
-    let xb = padded(xb, 0.03);
+    let xb = padded(xb, (0.03, 0.03));
     let mut chart = ChartBuilder::on(area)
         .caption(&panel.title, ("sans-serif", 15))
         .margin(12)
@@ -176,9 +204,11 @@ where
     let log = panel.log_y;
     let yfmt = move |y: &f64| if log { format!("{:.0e}", 10f64.powf(*y)) } else { format!("{y:.4}").trim_end_matches('0').trim_end_matches('.').to_string() };
     let xfmt = |x: &f64| format!("{x:.2}").trim_end_matches('0').trim_end_matches('.').to_string();
-    chart
-        .configure_mesh()
-        .x_desc(&panel.x_label)
+    let mut mesh = chart.configure_mesh();
+    if let Some(n) = panel.x_ticks {
+        mesh.x_labels(n);
+    }
+    mesh.x_desc(&panel.x_label)
         .y_desc(&panel.y_label)
         .x_label_formatter(&xfmt)
         .y_label_formatter(&yfmt)
@@ -186,7 +216,7 @@ where
         .draw()
         .map_err(err)?;
     for (s, pts) in &series {
-        let style = ShapeStyle { color: s.color.to_rgba(), filled: true, stroke_width: 2 };
+        let style = ShapeStyle { color: s.color.to_rgba(), filled: true, stroke_width: s.width };
         let legend_style = style;
         let dashed = s.dashed;
         let anno = if s.dashed {

@@ -114,20 +114,21 @@ pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
                 .filter(|r| r.case.as_deref() == Some(id) && r.label() == first)
                 .filter_map(|r| Some((r.true_x?, r.true_y?)))
                 .collect();
-            p.push(Series::new("truth", truth));
-        }
-        for l in &ls {
-            let pts = per_k
-                .iter()
-                .filter(|r| r.case.as_deref() == Some(id) && r.label() == l)
-                .filter_map(|r| Some((r.est_x?, r.est_y?)))
-                .collect();
-            p.push(Series::new(l.clone(), pts));
+            for l in &ls {
+                let pts = per_k
+                    .iter()
+                    .filter(|r| r.case.as_deref() == Some(id) && r.label() == l)
+                    .filter_map(|r| Some((r.est_x?, r.est_y?)))
+                    .collect();
+                p.push(Series::new(l.clone(), pts).width(1));
+            }
+            // the truth last, on top
+            p.push(Series::new("truth", truth).width(3));
         }
         panels.push(p);
     }
     for id in &case_ids {
-        let mut p = Panel::new(format!("Horizontal position RMSE, {}", title(id)), "block k", "RMSE [m]").log().legend(Legend::LowerRight);
+        let mut p = Panel::new(format!("Horizontal position RMSE, {}", title(id)), "block k", "RMSE [m]").log().legend(Legend::LowerRight).pad(0.05, 0.05);
         for l in labels(id) {
             let pts = per_k
                 .iter()

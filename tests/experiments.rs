@@ -1,0 +1,156 @@
+//! Experiments through the library API: structure, determinism (same seed →
+//! identical rows for any thread count), files, and behaviour checked against
+//! independently computed expectations.
+use uavbeam::experiments::{run_experiment, trial_seed, write_outputs, ExperimentOutput, Options, Row, Which};
+
+fn small() -> Options {
+    Options {
+        trials: 4,
+        seed: 7,
+        trajectories: Some(2),
+        blocks: 4,
+        snrs: Some(vec![0.0, 20.0]),
+        ..Options::default()
+    }
+}
+
+fn json(out: &ExperimentOutput) -> String {
+    serde_json::to_string(&out.rows).unwrap()
+}
+
+fn has(row: &Row, key: &str) -> bool {
+    serde_json::to_value(row).unwrap().get(key).is_some_and(|v| !v.is_null())
+}
+
+#[test]
+fn every_experiment_is_deterministic_across_threads_and_well_formed() {
+    for which in Which::EACH {
+        let one = run_experiment(which, &Options { threads: Some(1), ..small() }).unwrap();
+        let three = run_experiment(which, &Options { threads: Some(3), ..small() }).unwrap();
+        assert_eq!(one.experiment, which.name());
+        assert!(!one.rows.is_empty(), "{}: no rows", one.experiment);
+        assert_eq!(json(&one), json(&three), "{}: rows differ between 1 and 3 threads", one.experiment);
+        let other_seed = run_experiment(which, &Options { seed: 8, threads: Some(2), ..small() }).unwrap();
+        assert_ne!(json(&one), json(&other_seed), "{}: the seed has no effect", one.experiment);
+        assert!(one.rows.iter().all(|r| !r.scheme.is_empty()));
+
+        let keys: &[&str] = match which {
+            Which::Tracking => &["case", "k", "pos_rmse_m", "gain", "se", "true_x", "est_x"],
+            Which::Gain => &["case", "k", "gain", "se", "mae", "pilots", "iterations"],
+            Which::Hybrid | Which::Analog => {
+                &["snr_db", "mse_u", "mse_v", "crb_u", "crb_v", "mae", "iterations", "pilots", "gain", "se", "se_predicted", "g_s"]
+            }
+            Which::Bits => &["bits", "g_s", "mse_u", "mse_v", "crb_u", "mae", "gain", "se"],
+            Which::All => unreachable!(),
+        };
+        let sample = one
+            .rows
+            .iter()
+            .find(|r| r.kind.as_deref() != Some("mean") && r.kind.as_deref() != Some("improvement") && r.pilots.unwrap_or(0.0) > 0.0)
+            .unwrap();
+        for k in keys {
+            assert!(has(sample, k), "{}: row lacks {k}: {sample:?}", one.experiment);
+        }
+
+        let dir = std::env::temp_dir().join(format!("uavbeam-exp-test-{}-{}", std::process::id(), one.experiment));
+        write_outputs(&one, &dir).unwrap();
+        let csv = std::fs::read_to_string(dir.join(format!("{}.csv", one.experiment))).unwrap();
+        assert!(csv.starts_with("scheme,"));
+        assert_eq!(csv.lines().count(), one.rows.len() + 1);
+        let svg = std::fs::read_to_string(dir.join(format!("{}.svg", one.experiment))).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("</svg>"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[test]
+fn tracking_rows_cover_every_scheme_case_and_block() {
+    let out = run_experiment(Which::Tracking, &small()).unwrap();
+    let n_schemes = uavbeam::schemes::names().count();
+    let per_k = out.rows.iter().filter(|r| r.is_kind("per_k")).count();
+    assert_eq!(per_k, 2 * n_schemes * 4);
+    assert!(out.rows.iter().filter(|r| r.is_kind("per_k")).all(|r| r.trials == Some(2)));
+    // Common random numbers: every scheme sees the same truth.
+    let truth: Vec<_> = out.rows.iter().filter(|r| r.is_kind("per_k") && r.k == Some(3) && r.case.as_deref() == Some("sigmaG5-snr10")).map(|r| (r.true_x, r.true_y)).collect();
+    assert!(truth.windows(2).all(|w| w[0] == w[1]));
+}
+
+#[test]
+fn trial_seeds_are_distinct_and_stable() {
+    let a = trial_seed(1, "hybrid", 0, 0);
+    assert_eq!(a, trial_seed(1, "hybrid", 0, 0));
+    let others = [trial_seed(2, "hybrid", 0, 0), trial_seed(1, "analog", 0, 0), trial_seed(1, "hybrid", 1, 0), trial_seed(1, "hybrid", 0, 1)];
+    assert!(others.iter().all(|&s| s != a));
+}
+
+/// gps-only steers at the first GPS fix, so its angle error is the GPS error
+/// projected: u = x/r ⇒ δu ≈ ((1 − u²) δx − u v δy)/r, i.e.
+/// E[δu²] = σ² E[((1 − u²)² + u²v²)/r²] over x, y ~ U[10, 100] m, z = 175 m.
+/// The expectation is computed here by quadrature, independently of the library.
+#[test]
+fn gps_only_error_matches_the_injected_gps_geometry() {
+    let sigma = 4.0;
+    let z = 200.0 - 25.0;
+    let n = 400;
+    let (mut eu, mut ev) = (0.0, 0.0);
+    for i in 0..n {
+        for j in 0..n {
+            let x = 10.0 + 90.0 * (i as f64 + 0.5) / n as f64;
+            let y = 10.0 + 90.0 * (j as f64 + 0.5) / n as f64;
+            let r2 = x * x + y * y + z * z;
+            let (u, v) = (x / r2.sqrt(), y / r2.sqrt());
+            eu += ((1.0 - u * u).powi(2) + u * u * v * v) / r2;
+            ev += ((1.0 - v * v).powi(2) + u * u * v * v) / r2;
+        }
+    }
+    let m = (n * n) as f64;
+    let (exp_u, exp_v) = (sigma * sigma * eu / m, sigma * sigma * ev / m);
+    let opts = Options { trials: 4000, seed: 3, schemes: Some(vec!["gps-only".into()]), snrs: Some(vec![10.0]), ..Options::default() };
+    let out = run_experiment(Which::Hybrid, &opts).unwrap();
+    let r = out.rows.iter().find(|r| r.scheme == "gps-only").unwrap();
+    let (mu, mv) = (r.mse_u.unwrap(), r.mse_v.unwrap());
+    assert!((mu / exp_u - 1.0).abs() < 0.08, "MSE(u) {mu:.4e} vs expected {exp_u:.4e}");
+    assert!((mv / exp_v - 1.0).abs() < 0.08, "MSE(v) {mv:.4e} vs expected {exp_v:.4e}");
+    assert_eq!(r.pilots, Some(0.0));
+    assert!(r.crb_u.is_none(), "no pilots, no CRB");
+}
+
+#[test]
+fn gpr_hybrid_mse_falls_with_snr_and_gpr_ml_is_near_the_crb() {
+    let opts = Options {
+        trials: 40,
+        seed: 11,
+        schemes: Some(vec!["gpr-hybrid".into(), "gpr-ml".into()]),
+        snrs: Some(vec![0.0, 15.0, 30.0]),
+        ..Options::default()
+    };
+    let out = run_experiment(Which::Hybrid, &opts).unwrap();
+    let mse = |label: &str| -> Vec<f64> {
+        out.rows.iter().filter(|r| r.label() == label).map(|r| r.mse_u.unwrap() + r.mse_v.unwrap()).collect()
+    };
+    let h = mse("gpr-hybrid (η=0.01)");
+    assert_eq!(h.len(), 3);
+    assert!(h[0] > h[1] && h[1] > h[2], "gpr-hybrid MSE not decreasing with SNR: {h:?}");
+    for r in out.rows.iter().filter(|r| r.scheme == "gpr-ml") {
+        let ratio = r.mse_crb_u.unwrap().max(r.mse_crb_v.unwrap());
+        assert!(ratio < 2.0, "gpr-ml MSE/CRB {ratio} at {:?} dB", r.snr_db);
+        assert!(r.crb_u.unwrap() > 0.0);
+    }
+    // The CRB of a fixed beam set scales exactly as σ² = 1/SNR (same
+    // geometries at every SNR point).
+    let crb: Vec<f64> = out.rows.iter().filter(|r| r.scheme == "gpr-ml").map(|r| r.crb_ds_u.unwrap()).collect();
+    assert!((crb[0] / crb[1] / 10f64.powf(1.5) - 1.0).abs() < 1e-9, "{crb:?}");
+}
+
+#[test]
+fn proposed_scheme_beats_gps_only_in_the_poor_accuracy_case() {
+    let opts = Options { trials: 10, trajectories: Some(6), blocks: 10, schemes: Some(vec!["gps-only".into(), "gpr-hybrid".into()]), ..Options::default() };
+    let out = run_experiment(Which::Gain, &opts).unwrap();
+    let imp = out
+        .rows
+        .iter()
+        .find(|r| r.is_kind("improvement") && r.case.as_deref() == Some("poor") && r.scheme == "gpr-hybrid" && r.reference.as_deref() == Some("gps-only"))
+        .unwrap();
+    assert!(imp.gain_improvement_pct.unwrap() > 1.0, "{imp:?}");
+    assert!(imp.se_improvement_pct.unwrap() > 0.0);
+}
