@@ -1,5 +1,5 @@
 //! `experiment bits` (paper Fig. cdb_sz): angle MSE vs phase-shifter
-//! resolution l = 3…8 for gpr-analog and the codebook at a fixed SNR, with
+//! resolution l = 3…7 (default; any list with `--bits`) for gpr-analog and the codebook at a fixed SNR, with
 //! G_s = |D_s| = (2·round(B_s/Δ) + 1)², Δ = 2/2^l, B_s = 2/N, for each l.
 //! Same world and trial definition as `hybrid` (σ_G = 4 m, one block).
 use super::common::{point_rows, run_points, Variant};
@@ -9,8 +9,9 @@ use super::plot::{self, Legend, Panel, Series};
 use super::Options;
 use std::path::Path;
 
-/// Bits swept.
-pub const BITS: [u8; 6] = [3, 4, 5, 6, 7, 8];
+/// Bits swept by default (five points, as the paper's five G_s values;
+/// `--bits 3,4,5,6,7,8` adds l = 8, G_s = 4225).
+pub const BITS: [u8; 5] = [3, 4, 5, 6, 7];
 /// SNR of the sweep (dB per element; the paper does not state it).
 pub const SNR_DB: f64 = 10.0;
 
@@ -24,9 +25,10 @@ fn variants(opts: &Options, bits: u8) -> Vec<Variant> {
 
 pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
     let snr = opts.snrs.as_ref().and_then(|s| s.first().copied()).unwrap_or(SNR_DB);
+    let bits = opts.bits.clone().unwrap_or_else(|| BITS.to_vec());
     let at = |b: &u8| (sensing(snr), variants(opts, *b));
-    let res = run_points("bits", &BITS, at, opts)?;
-    let rows = point_rows(&BITS, &res, at, |_, _| {});
+    let res = run_points("bits", &bits, at, opts)?;
+    let rows = point_rows(&bits, &res, at, |_, _| {});
     let gs: Vec<String> = rows
         .iter()
         .filter(|r| r.scheme == "codebook" || !opts.wants("codebook"))
@@ -66,7 +68,11 @@ fn curves(rows: &[Row], f: impl Fn(&Row) -> Option<f64>) -> Vec<(String, Vec<(f6
 }
 
 pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
-    let mut mse = Panel::new("MSE of u and v vs phase-shifter bits", "phase-shifter bits l", "MSE").log().legend(Legend::UpperRight).x_ticks(6);
+    let mut ls: Vec<u8> = out.rows.iter().filter_map(|r| r.bits).collect();
+    ls.sort_unstable();
+    ls.dedup();
+    let nt = ls.len().max(2);
+    let mut mse = Panel::new("MSE of u and v vs phase-shifter bits", "phase-shifter bits l", "MSE").log().legend(Legend::UpperRight).x_ticks(nt);
     for (l, pts) in curves(&out.rows, |r| r.mse_u) {
         mse.push(Series::new(format!("{l} (u)"), pts));
     }
@@ -76,11 +82,11 @@ pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
     if let Some((_, pts)) = curves(&out.rows, |r| r.crb_ds_u).into_iter().next() {
         mse.push(Series::new("CRB(u) of D_s at truth", pts).color(plotters::style::RGBColor(0, 0, 0)).dashed().no_markers());
     }
-    let mut gs = Panel::new("Candidate-set size G_s = |D_s|", "phase-shifter bits l", "G_s (log)").log().legend(Legend::UpperLeft).x_ticks(6);
+    let mut gs = Panel::new("Candidate-set size G_s = |D_s|", "phase-shifter bits l", "G_s (log)").log().legend(Legend::UpperLeft).x_ticks(nt);
     if let Some((_, pts)) = curves(&out.rows, |r| r.g_s.map(|g| g as f64)).into_iter().next() {
         gs.push(Series::new("G_s = |D_s|", pts).color(plotters::style::RGBColor(0, 0, 0)));
     }
-    let mut gain = Panel::new("Normalised gain of the data beam", "phase-shifter bits l", "gain").legend(Legend::LowerRight).x_ticks(6);
+    let mut gain = Panel::new("Normalised gain of the data beam", "phase-shifter bits l", "gain").legend(Legend::LowerRight).x_ticks(nt);
     for (l, pts) in curves(&out.rows, |r| r.gain) {
         gain.push(Series::new(l, pts));
     }

@@ -93,6 +93,10 @@ pub struct ExperimentArgs {
     /// SNR points in dB for hybrid/analog (comma-separated; default 0,5,…,30).
     #[arg(long, value_delimiter = ',')]
     pub snr: Option<Vec<f64>>,
+    /// Phase-shifter bits for `bits` (comma-separated; default 3,4,5,6,7 —
+    /// l = 8 has G_s = 4225 and alone costs more than the rest of the sweep).
+    #[arg(long, value_delimiter = ',')]
+    pub bits: Option<Vec<u8>>,
     /// Trajectories (of 20 blocks each) for the tracking and gain Monte Carlo
     /// (default: trials/5, i.e. 4×trials blocks per scheme and case, at least
     /// min(20, trials)): a trajectory runs every scheme for 20 blocks, the
@@ -123,6 +127,8 @@ pub struct Options {
     pub schemes: Option<Vec<String>>,
     /// SNR points (dB) for the SNR sweeps.
     pub snrs: Option<Vec<f64>>,
+    /// Bits swept by `bits` (`None`: [`bits::BITS`]).
+    pub bits: Option<Vec<u8>>,
     /// Trajectories of the tracking/gain Monte Carlo (`None`: see [`Options::trajectories`]).
     pub trajectories: Option<usize>,
     /// Blocks per trajectory (tracking/gain).
@@ -140,6 +146,7 @@ impl Default for Options {
             predictor: PredictorKind::Paper,
             schemes: None,
             snrs: None,
+            bits: None,
             trajectories: None,
             blocks: 20,
             sweep_perturbation: false,
@@ -157,6 +164,7 @@ impl Options {
             predictor: a.predictor,
             schemes: a.schemes.clone(),
             snrs: a.snr.clone(),
+            bits: a.bits.clone(),
             trajectories: a.trajectories,
             blocks: a.blocks,
             sweep_perturbation: a.sweep_perturbation,
@@ -259,12 +267,14 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         let wall = t0.elapsed().as_secs_f64();
         write_outputs(&out, &args.out)?;
         let table = output::render_table(&out);
-        let trials = if matches!(which, Which::Tracking | Which::Gain) { opts.trajectories() } else { opts.trials };
+        let size = if matches!(which, Which::Tracking | Which::Gain) {
+            format!("{} trajectories of {} blocks", opts.trajectories(), opts.blocks)
+        } else {
+            format!("{} trials", opts.trials)
+        };
         let footer = format!(
-            "{}: {} trials (tracking/gain: trajectories of {} blocks), seed {}, {:.1} s wall; wrote {}/{}.csv and .svg\n",
+            "{}: {size}, seed {}, {:.1} s wall; wrote {}/{}.csv and .svg\n",
             out.experiment,
-            trials,
-            opts.blocks,
             opts.seed,
             wall,
             args.out.display(),
