@@ -29,3 +29,4 @@ pub mod service;
 pub mod schemes;
 pub mod tlog;
 pub mod tracker;
+pub mod experiments;

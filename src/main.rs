@@ -18,6 +18,8 @@ enum Command {
     Gs(uavbeam::config::GsArgs),
     /// Compute-time benchmarks (`bench tracker`).
     Bench(uavbeam::bench::BenchArgs),
+    /// Reproduce the paper's figures (SPEC §7): CSV, SVG, table, optional JSON.
+    Experiment(uavbeam::experiments::ExperimentArgs),
 }
 
 fn main() -> ExitCode {
@@ -29,6 +31,7 @@ fn main() -> ExitCode {
     let result: anyhow::Result<()> = match cli.command {
         Command::Gs(args) => gs(args),
         Command::Bench(a) => uavbeam::bench::run(&a),
+        Command::Experiment(args) => uavbeam::experiments::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
