@@ -2,7 +2,8 @@
 """A small simulated vehicle written with pymavlink: the pattern for pairing
 your own vehicle or simulator with the uavbeam ground station.
 
-It flies a circle at constant altitude above the ground station and sends
+It flies a circle (or, with --pattern eight, a figure-eight) at constant
+altitude above the ground station and sends
   * to the GS (--gcs):   HEARTBEAT 1 Hz, GLOBAL_POSITION_INT (noisy GPS, 20 Hz),
                          ATTITUDE (50 Hz); it honours MAV_CMD_SET_MESSAGE_INTERVAL
                          with a COMMAND_ACK and changes its rates;
@@ -59,6 +60,27 @@ def enu_to_geodetic(site, e, n, u):
     return ecef_to_geodetic(x0 + dx, y0 + dy, z0 + dz)
 
 
+def flight(t, pattern, radius, speed, centre=(50.0, 50.0)):
+    """The true horizontal state at t: ENU position (m), NED velocity (m/s),
+    NED yaw (rad, from north, clockwise), coordinated-turn roll and yaw rate."""
+    if pattern == "eight":  # lemniscate of Gerono, 2R wide, R tall; `speed` at the crossing
+        w = speed / (radius * math.sqrt(2))
+        p = w * t
+        e, n = centre[0] + radius * math.sin(p), centre[1] + radius / 2 * math.sin(2 * p)
+        ve, vn = radius * w * math.cos(p), radius * w * math.cos(2 * p)
+        ae, an = -radius * w * w * math.sin(p), -2 * radius * w * w * math.sin(2 * p)
+    else:  # counter-clockwise circle
+        w = speed / radius
+        p = w * t
+        e, n = centre[0] + radius * math.cos(p), centre[1] + radius * math.sin(p)
+        ve, vn = -radius * w * math.sin(p), radius * w * math.cos(p)
+        ae, an = -radius * w * w * math.cos(p), -radius * w * w * math.sin(p)
+    v2 = ve * ve + vn * vn
+    yaw_rate = (vn * ae - ve * an) / v2
+    roll = math.atan(math.sqrt(v2) * yaw_rate / 9.80665)  # left turn: left wing down (< 0)
+    return e, n, vn, ve, math.atan2(ve, vn), roll, yaw_rate
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--gcs", default="127.0.0.1:14550")
@@ -70,6 +92,7 @@ def main():
     ap.add_argument("--height", type=float, default=175.0, help="above the array (m)")
     ap.add_argument("--radius", type=float, default=60.0)
     ap.add_argument("--speed", type=float, default=25.0, help="m/s")
+    ap.add_argument("--pattern", choices=["circle", "eight"], default="circle")
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args()
 
@@ -91,21 +114,13 @@ def main():
     mav_truth = mavlink2.MAVLink(Out(truth), srcSystem=a.sysid, srcComponent=1)
     intervals = {33: 0.05, 30: 0.02}  # GLOBAL_POSITION_INT, ATTITUDE
     due = {33: 0.0, 30: 0.0, "hb": 0.0, "truth": 0.0}
-    centre = (50.0, 50.0)
-    omega = a.speed / a.radius
     t0 = time.monotonic()
     acks = 0
     while True:
         t = time.monotonic() - t0
         if t > a.duration:
             break
-        ang = omega * t
-        e = centre[0] + a.radius * math.cos(ang)
-        n = centre[1] + a.radius * math.sin(ang)
-        ve, vn = -a.speed * math.sin(ang), a.speed * math.cos(ang)
-        yaw = math.atan2(ve, vn)  # NED yaw from north, clockwise
-        roll = math.atan(a.speed * omega / 9.80665)  # coordinated left turn: left wing down
-        roll = -roll
+        e, n, vn, ve, yaw, roll, omega = flight(t, a.pattern, a.radius, a.speed)
         boot_ms = int(t * 1000)
         if t >= due["hb"]:
             mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_GENERIC, 0, 0, mavlink2.MAV_STATE_ACTIVE)
