@@ -84,16 +84,24 @@ impl MessageClock {
     ) -> TimeVerdict {
         let back_ms = rules.reboot_backstep.as_secs_f64() * 1e3;
         let mut verdict = TimeVerdict::Accept;
-        if let Some(max) = self.max_ms {
-            if f64::from(t_ms) + back_ms < f64::from(max) {
-                *self = MessageClock::default();
-                verdict = TimeVerdict::Rebooted;
-            }
-        }
-        let last = match stream {
+        let mut last = match stream {
             Stream::Position => self.last_position_ms,
             Stream::Attitude => self.last_attitude_ms,
         };
+        // A reboot is a stream's own clock jumping back (the newest of any
+        // stream only for a stream not seen since boot). Comparing with the
+        // newest of any stream always made a vehicle whose ATTITUDE clock is
+        // stuck (MAVSDK's TelemetryServer sends time_boot_ms 0 unless the
+        // caller stamps EulerAngle.timestamp_us) "reboot" on every attitude
+        // once its positions were 2 s ahead: clock resets and stream
+        // re-requests at the attitude rate. Now those are duplicates.
+        if let Some(prev) = last.or(self.max_ms) {
+            if f64::from(t_ms) + back_ms < f64::from(prev) {
+                *self = MessageClock::default();
+                verdict = TimeVerdict::Rebooted;
+                last = None;
+            }
+        }
         if let Some(last) = last {
             if t_ms == last {
                 return TimeVerdict::Reject(RejectReason::Duplicate);
@@ -297,6 +305,29 @@ mod tests {
             c.check(Stream::Position, 3_000, ms(20_020), &r),
             TimeVerdict::Accept
         );
+    }
+
+    #[test]
+    fn stuck_attitude_clock_is_duplicates_not_reboots() {
+        let r = ClockRules::default();
+        let mut c = MessageClock::default();
+        let (mut reboots, mut duplicates, mut positions) = (0, 0, 0);
+        for i in 0..500u64 {
+            // Positions advance (20 ms apart), attitudes always say 0.
+            let rx = ms(1000 + i * 20);
+            if c.check(Stream::Position, (i * 20) as u32, rx, &r) == TimeVerdict::Accept {
+                positions += 1;
+            }
+            match c.check(Stream::Attitude, 0, rx, &r) {
+                TimeVerdict::Rebooted => reboots += 1,
+                TimeVerdict::Reject(RejectReason::Duplicate) => duplicates += 1,
+                _ => {}
+            }
+        }
+        assert_eq!((reboots, duplicates, positions), (0, 499, 500));
+        // A real reboot (the position clock itself goes back) is still one.
+        assert_eq!(c.check(Stream::Position, 500, ms(20_000), &r), TimeVerdict::Rebooted);
+        assert_eq!(c.check(Stream::Attitude, 510, ms(20_010), &r), TimeVerdict::Accept);
     }
 
     #[test]
