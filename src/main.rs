@@ -16,6 +16,10 @@ struct Cli {
 enum Command {
     /// Run the ground-station service (MAVLink in, beam commands out).
     Gs(uavbeam::config::GsArgs),
+    /// Live view of a ground station's published beam commands and status.
+    Monitor(uavbeam::monitor::MonitorArgs),
+    /// Run the tracker offline over a recorded flight (.tlog).
+    Replay(uavbeam::replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
@@ -26,6 +30,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match cli.command {
         Command::Gs(args) => gs(args),
+        Command::Monitor(args) => uavbeam::monitor::run(args),
+        Command::Replay(args) => uavbeam::replay::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

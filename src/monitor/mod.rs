@@ -1,0 +1,156 @@
+//! `uavbeam monitor --listen udp:HOST:PORT`: subscribe to a ground
+//! station's published lines (`uavbeam gs --publish udp:HOST:PORT`) and show
+//! them live — a terminal view (ratatui), or with `--plain` one block of
+//! `key=value` lines per second for logs and scripts.
+//!
+//! Structure: [`state::MonitorState`] is pure (lines in with their receive
+//! time, a [`state::MonitorView`] out); [`tui`] and [`plain`] render views.
+//! The socket is just bound and read, so the monitor outlives GS restarts
+//! (a restart shows as uptime going backwards and is counted); a vehicle
+//! without a beam line for `--stale-after` seconds shows "no data" instead
+//! of its last numbers, and so does the GS header without a status line.
+pub mod plain;
+pub mod state;
+pub mod tui;
+
+use anyhow::Context;
+use state::{MonitorConfig, MonitorState};
+use std::io::{self, Write};
+use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// `uavbeam monitor` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MonitorArgs {
+    /// Where to receive the GS's lines: udp:HOST:PORT (the GS's --publish target).
+    #[arg(long, value_parser = parse_listen, default_value = "udp:127.0.0.1:9000")]
+    pub listen: SocketAddr,
+    /// One block of key=value lines per interval instead of the terminal view.
+    #[arg(long)]
+    pub plain: bool,
+    /// Plain output period (s).
+    #[arg(long, default_value_t = 1.0)]
+    pub interval: f64,
+    /// A vehicle with no beam line for this long shows "no data" (s).
+    #[arg(long = "stale-after", default_value_t = 2.0)]
+    pub stale_after: f64,
+    /// Seconds of gain history in the plot.
+    #[arg(long, default_value_t = 10.0)]
+    pub window: f64,
+    /// Stop after this many seconds (default: until interrupted / q).
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+/// `udp:HOST:PORT` (or `HOST:PORT`) → a socket address.
+pub fn parse_listen(s: &str) -> Result<SocketAddr, String> {
+    let hp = s.strip_prefix("udp:").or_else(|| s.strip_prefix("udpin:")).unwrap_or(s);
+    hp.to_socket_addrs().map_err(|e| format!("{s:?}: {e} (expected udp:HOST:PORT)"))?.next().ok_or_else(|| format!("{s:?}: no address"))
+}
+
+impl MonitorArgs {
+    pub fn config(&self) -> MonitorConfig {
+        MonitorConfig { stale_after: self.stale_after, status_stale_after: self.stale_after + 1.0, window: self.window, ..MonitorConfig::default() }
+    }
+}
+
+/// Read every datagram waiting (or until `deadline`), feeding the state.
+fn pump(sock: &UdpSocket, state: &mut MonitorState, epoch: Instant, deadline: Instant, buf: &mut [u8]) -> io::Result<()> {
+    loop {
+        let now = Instant::now();
+        if now >= deadline {
+            return Ok(());
+        }
+        sock.set_read_timeout(Some((deadline - now).max(Duration::from_millis(1))))?;
+        match sock.recv_from(buf) {
+            Ok((n, _)) => {
+                let t = epoch.elapsed().as_secs_f64();
+                state.ingest_text(t, &String::from_utf8_lossy(&buf[..n]));
+            }
+            Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted) => return Ok(()),
+            // ICMP port-unreachable echoes etc.: not fatal for a listener.
+            Err(e) if e.kind() == io::ErrorKind::ConnectionRefused || e.kind() == io::ErrorKind::ConnectionReset => {}
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Plain mode on a bound socket: a block of lines every `interval` to `out`
+/// until `stop` is set or `duration` has passed.
+pub fn run_plain(sock: &UdpSocket, out: &mut dyn Write, cfg: MonitorConfig, interval: Duration, duration: Option<Duration>, stop: &AtomicBool) -> io::Result<()> {
+    let epoch = Instant::now();
+    let mut state = MonitorState::new(cfg);
+    let mut buf = vec![0u8; 65_536];
+    let mut next = epoch + interval;
+    let end = duration.map(|d| epoch + d);
+    while !stop.load(Ordering::Relaxed) {
+        let deadline = match end {
+            Some(e) => next.min(e),
+            None => next,
+        };
+        // Wake at least every 200 ms to look at `stop`.
+        pump(sock, &mut state, epoch, deadline.min(Instant::now() + Duration::from_millis(200)), &mut buf)?;
+        let now = Instant::now();
+        if now >= next {
+            let view = state.view(epoch.elapsed().as_secs_f64());
+            out.write_all(plain::render(&view).as_bytes())?;
+            out.flush()?;
+            while next <= now {
+                next += interval;
+            }
+        }
+        if end.is_some_and(|e| now >= e) {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// The terminal view on a bound socket, until q/Esc/Ctrl-C or `duration`.
+pub fn run_tui(sock: &UdpSocket, listen: &str, cfg: MonitorConfig, duration: Option<Duration>) -> anyhow::Result<()> {
+    use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
+    let mut terminal = ratatui::try_init().context("cannot start the terminal view (try --plain)")?;
+    let epoch = Instant::now();
+    let mut state = MonitorState::new(cfg);
+    let mut buf = vec![0u8; 65_536];
+    let result = (|| -> anyhow::Result<()> {
+        loop {
+            pump(sock, &mut state, epoch, Instant::now() + Duration::from_millis(100), &mut buf)?;
+            let view = state.view(epoch.elapsed().as_secs_f64());
+            terminal.draw(|f| tui::draw(f, &view, listen))?;
+            while event::poll(Duration::ZERO)? {
+                if let Event::Key(k) = event::read()? {
+                    let ctrl_c = k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
+                    if k.kind == KeyEventKind::Press && (matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) || ctrl_c) {
+                        return Ok(());
+                    }
+                }
+            }
+            if duration.is_some_and(|d| epoch.elapsed() >= d) {
+                return Ok(());
+            }
+        }
+    })();
+    ratatui::restore();
+    result
+}
+
+/// The `uavbeam monitor` command.
+pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
+    if !(args.interval > 0.0 && args.stale_after > 0.0 && args.window > 0.0) {
+        anyhow::bail!("--interval, --stale-after and --window must be positive");
+    }
+    let sock = UdpSocket::bind(args.listen).with_context(|| format!("cannot listen on udp:{}", args.listen))?;
+    let duration = args.duration.map(Duration::from_secs_f64);
+    let listen = format!("udp:{}", sock.local_addr().unwrap_or(args.listen));
+    if args.plain {
+        eprintln!("monitor: listening on {listen}");
+        let stop = AtomicBool::new(false);
+        let mut out = io::stdout().lock();
+        run_plain(&sock, &mut out, args.config(), Duration::from_secs_f64(args.interval), duration, &stop)?;
+        Ok(())
+    } else {
+        run_tui(&sock, &listen, args.config(), duration)
+    }
+}

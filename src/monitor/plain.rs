@@ -1,0 +1,77 @@
+//! `--plain`: one block of `key=value` lines per interval, for logs and
+//! scripts. The first line of a block starts with `t=` (seconds since the
+//! monitor started) and describes the GS; one `vehicle=` line per vehicle
+//! follows. Missing numbers print as `-`; a stale GS or vehicle prints
+//! `no-data` instead of numbers.
+use super::state::MonitorView;
+use std::fmt::Write as _;
+
+fn opt(x: Option<f64>, prec: usize) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("{v:.prec$}"),
+        _ => "-".into(),
+    }
+}
+
+/// Render a view as text lines (each ends with a newline).
+pub fn render(view: &MonitorView) -> String {
+    let mut o = String::new();
+    let g = &view.gs;
+    let _ = write!(o, "t={:.1}", view.now);
+    match &g.status {
+        Some(s) => {
+            let r = &s.rates;
+            let rej = if s.rejections.is_empty() { "none".to_string() } else { s.rejections.iter().map(|(k, n)| format!("{k}:{n}")).collect::<Vec<_>>().join(",") };
+            let _ = write!(
+                o,
+                " gs=up status_age_s={} uptime_s={:.1} datagrams_per_s={:.1} frames_per_s={:.1} position_per_s={:.1} attitude_per_s={:.1} rejected_per_s={:.1} blocks_per_s={:.1} deadline_misses={} publish_errors={} rejected={}",
+                opt(g.status_age_s, 1),
+                s.uptime_s,
+                r.datagrams_per_s, r.frames_per_s, r.position_per_s, r.attitude_per_s, r.rejected_per_s, r.blocks_per_s, s.deadline_misses, s.publish_errors, rej
+            );
+        }
+        None => {
+            let _ = write!(o, " gs=no-data status_age_s={}", opt(g.status_age_s, 1));
+        }
+    }
+    let _ = writeln!(o, " restarts={} vehicles={} live={} lines={} bad_lines={}", g.restarts, view.vehicles.len(), view.vehicles.iter().filter(|v| v.data.is_some()).count(), g.lines, g.bad_lines);
+    for v in &view.vehicles {
+        let _ = write!(o, "vehicle={}/{} link={} silent_ms={}", v.sysid, v.compid, v.link.as_deref().unwrap_or("-"), v.silent_ms.map_or("-".into(), |s| s.to_string()));
+        match &v.data {
+            Some(b) => {
+                let _ = writeln!(
+                    o,
+                    " scheme={} k={} beam_age_s={} beams_per_s={:.1} gps_age_ms={} u={:.4} v={:.4} az_deg={:.2} el_deg={:.2} gain_pred={} gain={} gain_1s={} se_pred={} se={} pilots={} iterations={} compute_us={}",
+                    b.scheme,
+                    b.k,
+                    opt(v.beam_age_s, 2),
+                    b.beams_per_s,
+                    opt(b.gps_age_ms, 0),
+                    b.u,
+                    b.v,
+                    b.az_deg,
+                    b.el_deg,
+                    opt(b.gain_pred, 4),
+                    opt(b.gain_achieved, 4),
+                    opt(b.gain_mean_1s, 4),
+                    opt(b.se_pred, 2),
+                    opt(b.se_achieved, 2),
+                    b.pilots,
+                    b.iterations,
+                    opt(b.compute_us, 0),
+                );
+            }
+            None => {
+                let _ = writeln!(o, " no-data beam_age_s={}", opt(v.beam_age_s, 1));
+            }
+        }
+    }
+    o
+}
+
+/// Parse a `key=value` line back into pairs (for scripts and tests).
+pub fn fields(line: &str) -> std::collections::BTreeMap<String, String> {
+    line.split_whitespace()
+        .filter_map(|kv| kv.split_once('=').map(|(k, v)| (k.to_string(), v.to_string())).or_else(|| Some((kv.to_string(), String::new()))))
+        .collect()
+}

@@ -1,0 +1,254 @@
+//! `uavbeam monitor`: the pure state, the TUI rendered into a test buffer,
+//! and `--plain` following a live in-process ground station (through a GS
+//! restart).
+mod common;
+
+use common::{collect_lines, gs_options, Circle, Gs, Vehicle};
+use ratatui::backend::TestBackend;
+use ratatui::Terminal;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::net::UdpSocket;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use uavbeam::monitor::plain::{self, fields};
+use uavbeam::monitor::state::{MonitorConfig, MonitorState};
+use uavbeam::monitor::{run_plain, tui};
+use uavbeam::publish::{BeamCommand, Line, Rates, StatusLine, VehicleLine, SCHEMA_VERSION};
+
+fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
+    BeamCommand {
+        schema: SCHEMA_VERSION,
+        t_us: 1_700_000_000_000_000 + k * 10_000,
+        sysid,
+        compid: 1,
+        k,
+        scheme: "gpr-hybrid".into(),
+        u: 0.1504,
+        v: -0.0868,
+        az_deg: 30.0,
+        el_deg: 80.0,
+        phase_codes: vec![0; 64],
+        pilots: 292,
+        iterations: 3,
+        gain_pred: Some(0.97),
+        se_pred: Some(11.2),
+        gps_age_ms: Some(20.0),
+        enu_m: [10.0, 20.0, 175.0],
+        lat_deg: -35.36,
+        lon_deg: 149.16,
+        alt_m: 784.0,
+        gain_achieved: Some(gain),
+        se_achieved: Some(11.0),
+    }
+}
+
+fn status(uptime: f64, vehicles: &[(u8, &str)]) -> StatusLine {
+    let mut rejections: BTreeMap<String, u64> = uavbeam::link::RejectReason::ALL.iter().map(|r| (r.as_str().to_string(), 0)).collect();
+    rejections.insert("bad_crc".into(), 2);
+    StatusLine {
+        schema: SCHEMA_VERSION,
+        t_us: 1,
+        uptime_s: uptime,
+        rates: Rates { datagrams_per_s: 70.0, frames_per_s: 71.0, position_per_s: 20.0, attitude_per_s: 50.0, rejected_per_s: 0.0, blocks_per_s: 100.0, beams_per_s: 100.0 },
+        rejections,
+        deadline_misses: 3,
+        vehicles: vehicles
+            .iter()
+            .map(|(s, l)| VehicleLine { sysid: *s, compid: 1, addr: "127.0.0.1:1".into(), link: l.to_string(), silent_ms: 12, streams_confirmed: 2 })
+            .collect(),
+        publish_errors: 0,
+    }
+}
+
+/// Two vehicles fed for 3 s at 100 Hz, then vehicle 2 goes quiet.
+fn two_vehicle_state() -> MonitorState {
+    let mut st = MonitorState::new(MonitorConfig::default());
+    for i in 0..300u64 {
+        let t = i as f64 * 0.01;
+        st.ingest(t, Line::Beam(beam(1, i + 1, 0.95)));
+        if t < 1.0 {
+            st.ingest(t, Line::Beam(beam(2, i + 1, 0.5)));
+        }
+        if i % 100 == 0 {
+            st.ingest(t, Line::Status(status(60.0 + t, &[(1, "up"), (2, "lost")])));
+        }
+    }
+    st
+}
+
+#[test]
+fn state_rates_staleness_and_restarts() {
+    let mut st = two_vehicle_state();
+    let v = st.view(3.0);
+    assert_eq!(v.vehicles.len(), 2);
+    let a = v.vehicles[0].data.as_ref().expect("vehicle 1 live");
+    assert_eq!((a.k, a.scheme.as_str(), a.gain_achieved), (300, "gpr-hybrid", Some(0.95)));
+    assert!((a.beams_per_s - 100.0).abs() <= 1.0, "{}", a.beams_per_s);
+    assert!((a.gain_mean_1s.unwrap() - 0.95).abs() < 1e-12);
+    // Vehicle 2's last line was 2.01 s ago: no data, not its old numbers.
+    assert!(v.vehicles[1].data.is_none());
+    assert_eq!(v.vehicles[1].link.as_deref(), Some("lost"));
+    let gs = v.gs.status.as_ref().expect("status live");
+    assert_eq!(gs.rejections, vec![("bad_crc".to_string(), 2)]);
+    // The gain history covers the plot window only.
+    assert!(v.vehicles[0].gain_history.iter().all(|(dt, _)| *dt <= 0.0 && *dt >= -10.0));
+    // No status for > 3 s: the GS header says no data, links unknown.
+    let v = st.view(6.5);
+    assert!(v.gs.status.is_none() && v.vehicles.iter().all(|x| x.data.is_none() && x.link.is_none()));
+    // A GS restart: uptime goes back, block index restarts.
+    st.ingest(7.0, Line::Status(status(0.9, &[(1, "up")])));
+    st.ingest(7.0, Line::Beam(beam(1, 1, 0.9)));
+    let v = st.view(7.0);
+    assert_eq!(v.gs.restarts, 1);
+    assert_eq!(v.vehicles[0].track_restarts, 1);
+    assert_eq!(v.vehicles[0].gain_history, vec![(0.0, 0.9)]);
+    // Garbage is counted, not fatal; optional newer fields are shown.
+    st.ingest_text(7.1, "not json\n");
+    let mut with_compute = serde_json::to_value(Line::Beam(beam(1, 2, 0.9))).unwrap();
+    with_compute["compute_us"] = serde_json::json!(1234.0);
+    st.ingest_text(7.1, &with_compute.to_string());
+    let v = st.view(7.1);
+    assert_eq!(v.gs.bad_lines, 1);
+    assert_eq!(v.vehicles[0].data.as_ref().unwrap().compute_us, Some(1234.0));
+    let text = plain::render(&v);
+    assert!(text.contains("compute_us=1234") && text.contains("restarts=1"), "{text}");
+}
+
+#[test]
+fn tui_screenshot_has_the_rows() {
+    let mut st = two_vehicle_state();
+    let view = st.view(3.0);
+    let mut term = Terminal::new(TestBackend::new(160, 30)).unwrap();
+    term.draw(|f| tui::draw(f, &view, "udp:127.0.0.1:9000")).unwrap();
+    let buf = term.backend().buffer();
+    let rows: Vec<String> = (0..buf.area.height).map(|y| (0..buf.area.width).map(|x| buf[(x, y)].symbol().to_string()).collect::<String>()).collect();
+    let screen = rows.join("\n");
+    eprintln!("{screen}");
+    let find = |needle: &str| rows.iter().position(|r| r.contains(needle)).unwrap_or_else(|| panic!("{needle:?} not on screen:\n{screen}"));
+    assert!(rows[0].contains("uavbeam monitor") && rows[0].contains("udp:127.0.0.1:9000"));
+    find("GS up");
+    find("position 20.0/s");
+    let header = find("G ach");
+    let r1 = find("│1/1 ");
+    let r2 = find("│2/1 ");
+    assert!(header < r1 && r1 < r2);
+    for cell in ["up", "100", "20", "gpr-hybrid", "+0.1504", "-0.0868", "30.0", "80.0", "0.9700", "0.9500", "11.20", "11.00", "292", "3"] {
+        assert!(rows[r1].contains(cell), "row 1 lacks {cell:?}: {}", rows[r1]);
+    }
+    assert!(rows[r2].contains("lost") && rows[r2].contains("no data") && !rows[r2].contains("0.5000"), "{}", rows[r2]);
+    find("bad_crc");
+    find("gain, last 10 s");
+    // Nothing received yet: the header says so.
+    let mut empty = MonitorState::new(MonitorConfig::default());
+    let view = empty.view(0.0);
+    term.draw(|f| tui::draw(f, &view, "udp:x")).unwrap();
+    let buf = term.backend().buffer();
+    let text: String = (0..buf.area.height).flat_map(|y| (0..buf.area.width).map(move |x| (x, y))).map(|p| buf[p].symbol().to_string()).collect();
+    assert!(text.contains("GS: no data") && text.contains("vehicles (0)"));
+}
+
+/// A `Write` into shared memory.
+#[derive(Clone, Default)]
+struct Shared(Arc<Mutex<Vec<u8>>>);
+impl Write for Shared {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().extend_from_slice(b);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn plain_monitor_follows_a_live_gs_through_a_restart() {
+    let mon = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mon_addr = mon.local_addr().unwrap();
+    let sub = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let sub_addr = sub.local_addr().unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let collected = collect_lines(sub, stop.clone());
+    let out = Shared::default();
+    let monitor = {
+        let (stop, mut out) = (stop.clone(), out.clone());
+        std::thread::spawn(move || run_plain(&mon, &mut out, MonitorConfig::default(), Duration::from_millis(500), None, &stop))
+    };
+
+    let flight = |seed: u64, secs: u64| {
+        let gs = Gs::start(gs_options(vec![mon_addr, sub_addr], None, seed));
+        let v = Vehicle::fly(42, gs.site, gs.mavlink, gs.truth, Circle::default());
+        std::thread::sleep(Duration::from_secs(secs));
+        v.land();
+        gs.stop()
+    };
+    let s1 = flight(7, 5);
+    std::thread::sleep(Duration::from_millis(3500));
+    let s2 = flight(8, 4);
+    std::thread::sleep(Duration::from_millis(700));
+    stop.store(true, Ordering::Relaxed);
+    monitor.join().unwrap().expect("monitor ran");
+    let published = collected.join().unwrap();
+    eprintln!("GS runs: {} and {} blocks", s1.vehicles.iter().map(|v| v.blocks).sum::<u64>(), s2.vehicles.iter().map(|v| v.blocks).sum::<u64>());
+
+    // What the GS published: gain_achieved per block index.
+    let mut gains: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    for (_, l) in &published {
+        if let Ok(Line::Beam(b)) = Line::parse(l) {
+            gains.entry(b.k).or_default().extend(b.gain_achieved);
+        }
+    }
+    assert!(gains.len() > 200, "only {} beam lines published", gains.len());
+
+    let text = String::from_utf8(out.0.lock().unwrap().clone()).unwrap();
+    eprintln!("{text}");
+    let lines: Vec<&str> = text.lines().collect();
+    let (mut live_blocks, mut matched, mut no_data_seen, mut restarts) = (0, 0, false, 0u64);
+    let mut after_gap_live = false;
+    for (i, l) in lines.iter().enumerate() {
+        let f = fields(l);
+        if l.starts_with("t=") {
+            restarts = restarts.max(f["restarts"].parse().unwrap());
+            if f.get("gs").map(String::as_str) == Some("no-data") && f["vehicles"] == "1" && f["live"] == "0" {
+                // The vehicle row says no data, not stale numbers.
+                assert!(lines[i + 1].contains("vehicle=42/1") && lines[i + 1].contains("no-data") && !lines[i + 1].contains("gain="), "{}", lines[i + 1]);
+                no_data_seen = true;
+            }
+            if f.get("gs").map(String::as_str) == Some("up") && f["live"] == "1" {
+                let v = fields(lines[i + 1]);
+                assert_eq!(f["vehicles"], "1", "{l}");
+                assert_eq!(v["vehicle"], "42/1");
+                assert_eq!(v["scheme"], "gpr-hybrid");
+                // Rates: blocks per second (monitor-side) and MAVLink from status.
+                let num = |m: &BTreeMap<String, String>, k: &str| m[k].parse::<f64>().unwrap_or_else(|_| panic!("{k} in {m:?}"));
+                let first_second = num(&f, "uptime_s") < 2.5;
+                if !first_second {
+                    assert_eq!(v["link"], "up", "{}", lines[i + 1]);
+                    let (pos, att) = (num(&f, "position_per_s"), num(&f, "attitude_per_s"));
+                    assert!((12.0..=28.0).contains(&pos), "position rate {pos}: {l}");
+                    assert!((30.0..=65.0).contains(&att), "attitude rate {att}: {l}");
+                    let bps = num(&v, "beams_per_s");
+                    // (Only while lines are arriving: after a GS stops, the
+                    // last numbers stay up to --stale-after as the rate decays.)
+                    if num(&v, "beam_age_s") < 0.2 {
+                        assert!((50.0..=130.0).contains(&bps), "blocks per second {bps}: {}", lines[i + 1]);
+                    }
+                }
+                // The gain shown is the published gain of that block.
+                let k: u64 = v["k"].parse().unwrap();
+                let shown = num(&v, "gain");
+                if gains.get(&k).is_some_and(|g| g.iter().any(|x| (x - shown).abs() <= 5.1e-5)) {
+                    matched += 1;
+                }
+                live_blocks += 1;
+                after_gap_live |= no_data_seen;
+            }
+        }
+    }
+    assert!(live_blocks >= 8, "{live_blocks} live blocks in the monitor output");
+    assert_eq!(matched, live_blocks, "every gain shown matches a published line");
+    assert!(no_data_seen, "while the GS was down the monitor showed no data");
+    assert!(after_gap_live, "the monitor showed the restarted GS");
+    assert!(restarts >= 1, "the restart was counted");
+}
