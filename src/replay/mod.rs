@@ -62,9 +62,14 @@ pub struct ReplayArgs {
     /// Seed of the pilot, GPS-noise and EGI noise streams.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Predictor between fixes.
-    #[arg(long, default_value = "paper")]
-    pub predictor: PredictorKind,
+    /// Predictor between fixes (default: the GS configuration's).
+    #[arg(long)]
+    pub predictor: Option<PredictorKind>,
+    /// A ground-station config file (as for `uavbeam gs --config`): its
+    /// array, UAV, tracker and GPR settings are used, so the replay runs the
+    /// tracker exactly as that GS would. Default: the built-in defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Replay this vehicle (MAVLink sysid). Default: the one with most fixes.
     #[arg(long)]
     pub sysid: Option<u8>,
@@ -133,9 +138,20 @@ pub struct SettingsEcho {
 }
 
 impl ReplayArgs {
-    pub fn settings(&self) -> RunSettings {
-        let tracker = TrackerParams { predictor: self.predictor, nominal_snr_db: self.snr, ..TrackerParams::default() };
-        RunSettings {
+    /// The run settings: the GS configuration's tracker, overridden by the flags.
+    pub fn settings(&self) -> anyhow::Result<RunSettings> {
+        let cfg = match &self.config {
+            Some(p) => crate::config::Config::from_file(p)?,
+            None => crate::config::Config::from_sources(None)?,
+        };
+        let mut tracker = crate::service::ServiceOptions::from_config(&cfg)?.tracker;
+        if let Some(p) = self.predictor {
+            tracker.predictor = p;
+        }
+        tracker.nominal_snr_db = self.snr;
+        let pilot_period_s = cfg.tracker.pilot_period.as_secs_f64();
+        Ok(RunSettings {
+            pilot_period_s,
             tracker,
             snr_db: self.snr,
             gps_noise_m: self.gps_noise,
@@ -144,7 +160,7 @@ impl ReplayArgs {
             fov_deg: self.fov,
             max_gap_s: self.max_gap,
             ..RunSettings::default()
-        }
+        })
     }
 
     /// The schemes `--scheme` names.
@@ -179,7 +195,7 @@ pub fn load(args: &ReplayArgs) -> anyhow::Result<Loaded> {
         anyhow::bail!("--gps-noise must be a non-negative distance");
     }
     let flight = log::FlightLog::read(&args.file, args.sysid).with_context(|| format!("replay {}", args.file.display()))?;
-    let settings = args.settings();
+    let settings = args.settings()?;
     let installation = geometry::choose(&run::valid_positions(&flight), args.site, args.boresight, args.standoff)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.file.display()))?;
     let prepared = run::prepare(&flight, installation, &settings).map_err(|e| anyhow::anyhow!("{}: {e}", args.file.display()))?;

@@ -108,6 +108,10 @@ pub fn table_text(r: &ReplayResult) -> String {
             row.scheme, row.blocks, row.gain_mean, row.gain_p5, row.se_mean, row.err_deg_mean, row.pilots_mean, row.iterations_mean, row.fallbacks, row.compute_us_median
         );
     }
+    for row in r.rows.iter().filter(|r| r.fallbacks > 0) {
+        let why: Vec<String> = row.fallback_reasons.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        let _ = writeln!(o, "  {} fallbacks: {}", row.scheme, why.join(", "));
+    }
     let k = &r.skipped;
     let _ = writeln!(
         o,
@@ -323,7 +327,8 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
         .build_cartesian_2d(ts.0..ts.1, (gmin - 0.02).max(0.0)..1.005)
         .map_err(err)?;
     chart.configure_mesh().x_desc("log time (s)").y_desc("gain").light_line_style(RGBColor(235, 235, 235)).draw().map_err(err)?;
-    for (name, pts) in series {
+    // Baselines last, so they stay visible on top of the near-1 curves.
+    for (name, pts) in series.iter().rev() {
         let c = color_for(name);
         chart
             .draw_series(pts.iter().map(|&(t, g)| Circle::new((t, g), 2, c.filled())))

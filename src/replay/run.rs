@@ -118,6 +118,8 @@ pub struct SchemeRow {
     pub blocks: u64,
     /// Blocks whose estimate was rejected (beam toward the prediction).
     pub fallbacks: u64,
+    /// The same, by the tracker's rejection reason.
+    pub fallback_reasons: std::collections::BTreeMap<String, u64>,
     pub compute_us_median: f64,
 }
 
@@ -336,6 +338,7 @@ pub fn run_scheme_with(
     let (mut gain, mut se, mut err, mut pilots, mut iters, mut compute) =
         (ErrorStats::with_samples(p.blocks as usize), ErrorStats::new(), ErrorStats::new(), ErrorStats::new(), ErrorStats::new(), ErrorStats::with_samples(p.blocks as usize));
     let mut fallbacks = 0u64;
+    let mut reasons: std::collections::BTreeMap<String, u64> = Default::default();
     let mut blocks = Vec::new();
     let mut ev = 0usize;
     let mut reported = 0u64;
@@ -419,6 +422,9 @@ pub fn run_scheme_with(
         iters.push(report.iterations as f64);
         compute.push(us);
         let fallback = report.rejection.is_some();
+        if let Some(r) = report.rejection {
+            *reasons.entry(r.as_str().to_string()).or_default() += 1;
+        }
         fallbacks += u64::from(fallback);
         if keep_blocks {
             blocks.push(BlockOut {
@@ -450,6 +456,7 @@ pub fn run_scheme_with(
             iterations_mean: iters.mean(),
             blocks: gain.count() + gain.nonfinite(),
             fallbacks,
+            fallback_reasons: reasons,
             compute_us_median: compute.percentile(50.0).unwrap_or(f64::NAN),
         },
         skips,

@@ -85,9 +85,11 @@ impl Trajectory {
             (Some(a), Some(b)) => (a, b),
             _ => return Err(NoTruth::OutsideLog),
         };
-        if !(t >= first.t && t <= last.t) {
+        // (A nanosecond of slack for block times computed as t0 + k·T_p.)
+        if !(t >= first.t - 1e-9 && t <= last.t + 1e-9) {
             return Err(NoTruth::OutsideLog);
         }
+        let t = t.clamp(first.t, last.t);
         // Index of the first knot after t (≥ 1 since t ≥ first.t).
         let i = self.knots.partition_point(|k| k.t <= t);
         if i >= self.knots.len() {
