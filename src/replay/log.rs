@@ -132,7 +132,7 @@ impl FlightLog {
             let now = Duration::from_micros(last_us.saturating_sub(t0));
             let rx = now.as_secs_f64();
             last_rx = rx;
-            let key = VehicleKey { sysid: rec.header.system_id as u8, compid: rec.header.component_id as u8 };
+            let key = VehicleKey { sysid: rec.header.system_id as u8, compid: rec.header.component_id };
             match rec.msg {
                 mavlink::dialects::common::MavMessage::GLOBAL_POSITION_INT(_) => per.entry(key).or_default().position_msgs += 1,
                 mavlink::dialects::common::MavMessage::ATTITUDE(_) => per.entry(key).or_default().attitude_msgs += 1,

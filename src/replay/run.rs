@@ -184,7 +184,7 @@ pub fn prepare(log: &FlightLog, installation: Installation, s: &RunSettings) -> 
     let frame = LocalFrame::new(installation.site()).map_err(|e| format!("site: {e}"))?;
     let (fixes, dropped) = fixes_with_altitude(log);
     let mut knots = Vec::with_capacity(fixes.len());
-    let mut noise_rng = ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x6770_73));
+    let mut noise_rng = ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x0067_7073));
     let noise = Normal::new(0.0, s.gps_noise_m.max(0.0)).map_err(|e| e.to_string())?;
     let mut events: Vec<(f64, GsEvent)> = Vec::with_capacity(log.events.len());
     let mut fi = fixes.iter().peekable();
@@ -330,7 +330,7 @@ pub fn run_scheme_with(
     let boresight = p.installation.boresight_enu();
     let cos_fov = s.fov_deg.to_radians().cos();
     let sin_min_el = params.min_elevation_deg.to_radians().sin();
-    let mut egi_rng = ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x6567_69));
+    let mut egi_rng = ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x0065_6769));
     let egi_noise = Normal::new(0.0, s.egi_sigma_deg.max(0.0).to_radians()).map_err(|e| e.to_string())?;
     let mut egi: Option<(f64, Attitude)> = None;
 
@@ -371,7 +371,7 @@ pub fn run_scheme_with(
         };
         let d = truth.pos;
         let range = d.norm();
-        if !(range >= s.min_range_m) {
+        if range.is_nan() || range < s.min_range_m {
             skips.too_close += 1;
             continue;
         }

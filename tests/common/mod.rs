@@ -146,7 +146,7 @@ impl Vehicle {
                     ..Default::default()
                 };
                 send(truth, MavMessage::SIM_STATE(sim));
-                if tick % 100 == 0 {
+                if tick.is_multiple_of(100) {
                     send(
                         gcs,
                         MavMessage::HEARTBEAT(HEARTBEAT_DATA {
@@ -159,7 +159,7 @@ impl Vehicle {
                         }),
                     );
                 }
-                if tick % 5 == 0 {
+                if tick.is_multiple_of(5) {
                     send(
                         gcs,
                         MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
@@ -175,7 +175,7 @@ impl Vehicle {
                         }),
                     );
                 }
-                if tick % 2 == 0 {
+                if tick.is_multiple_of(2) {
                     send(gcs, MavMessage::ATTITUDE(ATTITUDE_DATA { time_boot_ms: ms, roll: roll as f32, pitch: pitch as f32, yaw: yaw as f32, ..Default::default() }));
                 }
                 tick += 1;
