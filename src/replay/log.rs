@@ -77,12 +77,20 @@ pub struct FlightLog {
 /// Why a log could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
-    #[error(transparent)]
-    Tlog(#[from] TlogError),
+    /// (Displayed whole, without a source chain: the tlog error already
+    /// says what went wrong, including any I/O error.)
+    #[error("{0}")]
+    Tlog(TlogError),
     #[error("{path}: no valid GLOBAL_POSITION_INT in the log (no vehicle with a GPS fix)")]
     NoFix { path: String },
     #[error("{path}: vehicle {want} sent no valid position (vehicles with fixes: {have})")]
     NoSuchVehicle { path: String, want: String, have: String },
+}
+
+impl From<TlogError> for LogError {
+    fn from(e: TlogError) -> Self {
+        LogError::Tlog(e)
+    }
 }
 
 impl FlightLog {
