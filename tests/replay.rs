@@ -297,3 +297,22 @@ fn live_run_recorded_and_replayed() {
     assert_eq!(decisions(&first), decisions(&second));
     assert_eq!(decisions(&first), decisions(&runs[0]));
 }
+
+/// Records are ordered by their tlog timestamps, not file order (two
+/// recordings appended the wrong way round read like the ordered log).
+#[test]
+fn out_of_order_recordings_are_sorted_by_timestamp() {
+    let (bytes, _) = synthetic_tlog();
+    // Split at a record boundary: the first record stamped after 7 s.
+    let stamp = (T0_US + 7_000_000).to_be_bytes();
+    let cut = (0..bytes.len() - 8).find(|&i| bytes[i..i + 8] >= stamp[..] && bytes[i..i + 3] == stamp[..3] && TlogReader::new(Cursor::new(&bytes[i..])).is_ok()).expect("a record after 7 s");
+    let mut swapped = bytes[cut..].to_vec();
+    swapped.extend_from_slice(&bytes[..cut]);
+    let read = |b: &[u8]| FlightLog::from_reader(TlogReader::new(Cursor::new(b)).unwrap(), None, "x").unwrap();
+    let (a, b) = (read(&bytes), read(&swapped));
+    assert_eq!(a.backwards_records, 0);
+    assert!(b.backwards_records >= 1);
+    let times = |l: &FlightLog| l.fixes().map(|f| (f.t, f.pos.lat_deg)).collect::<Vec<_>>();
+    assert_eq!(times(&a), times(&b));
+    assert_eq!(a.reboots, b.reboots);
+}

@@ -63,7 +63,7 @@ pub struct FlightLog {
     pub link_losses: Vec<(f64, Option<f64>)>,
     /// Tlog reader counters (corrupt frames, resyncs, truncated tail…).
     pub tlog: TlogStats,
-    /// Records whose timestamp went backwards (kept in file order).
+    /// Records stamped earlier than their predecessor in the file (re-ordered).
     pub backwards_records: u64,
     /// GLOBAL_POSITION_INT / ATTITUDE messages of this vehicle in the log.
     pub position_msgs: u64,
@@ -127,17 +127,22 @@ impl FlightLog {
         let mut backwards = 0u64;
         let mut per: BTreeMap<VehicleKey, PerVehicle> = BTreeMap::new();
         let mut last_rx = 0.0;
+        // Order by the tlog timestamps (a stable sort: file order among
+        // equal stamps), not by the vehicles' own clocks, which restart at
+        // a reboot. Appended recordings can leave a file out of order.
+        let mut records = Vec::new();
         for rec in reader.by_ref() {
             let rec = rec?;
-            let t0 = *t0.get_or_insert(rec.t_us);
             if rec.t_us < last_us {
                 backwards += 1;
             }
-            // Records are processed in file order (the order the GS received
-            // them in); a record stamped earlier than its predecessor keeps
-            // the later clock (the link clock must not run backwards).
             last_us = last_us.max(rec.t_us);
-            let now = Duration::from_micros(last_us.saturating_sub(t0));
+            records.push(rec);
+        }
+        records.sort_by_key(|r| r.t_us);
+        for rec in records {
+            let t0 = *t0.get_or_insert(rec.t_us);
+            let now = Duration::from_micros(rec.t_us.saturating_sub(t0));
             let rx = now.as_secs_f64();
             last_rx = rx;
             let key = VehicleKey { sysid: rec.header.system_id as u8, compid: rec.header.component_id };

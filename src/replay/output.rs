@@ -42,7 +42,7 @@ pub fn setup_text(args: &ReplayArgs, l: &Loaded) -> String {
     );
     let _ = writeln!(
         o,
-        "  tlog: {} corrupt frames skipped, {} resyncs ({} bytes), {} frames of non-common messages, {} parse errors, truncated tail {} bytes, {} records stamped backwards",
+        "  tlog: {} corrupt frames skipped, {} resyncs ({} bytes), {} frames of non-common messages, {} parse errors, truncated tail {} bytes, {} records re-ordered by timestamp",
         s.corrupt_frames, s.resyncs, s.skipped_bytes, s.unknown_frames, s.parse_errors, s.truncated_tail_bytes, s.backwards_records
     );
     for r in &s.reboots_at_s {

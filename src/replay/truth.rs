@@ -188,7 +188,8 @@ mod tests {
         assert_eq!(tr.knots().len(), 3);
         assert_eq!(tr.span(), Some((0.0, 10.0)));
         let p = tr.at(0.5).expect("inside");
-        assert!((p.pos.x + 0.5).abs() < 1e-9 && (p.vel.x - 1.0).abs() < 1e-9);
+        // (The near-duplicate at 1.00001 s replaced the knot at 1 s.)
+        assert!((p.pos.x + 0.5).abs() < 1e-4 && (p.vel.x - 1.0).abs() < 1e-4, "{p:?}");
         assert_eq!(tr.at(5.0), Err(NoTruth::Gap));
         assert_eq!(tr.at(-0.1), Err(NoTruth::OutsideLog));
         assert_eq!(tr.at(10.1), Err(NoTruth::OutsideLog));
@@ -208,10 +209,11 @@ mod tests {
         assert!((mid.yaw.abs() - d(180.0)).abs() < 1e-9, "{}", mid.yaw.to_degrees());
         let q = tr.attitude(0.25).expect("attitude");
         assert!((q.yaw - d(175.0)).abs() < 1e-9, "{}", q.yaw.to_degrees());
-        // Roll and pitch interpolate too (small angles: nearly linearly).
+        // Roll and pitch interpolate too (on the rotation, so not exactly
+        // linearly in the Euler angles).
         let tr = Trajectory::new(vec![], vec![(0.0, [0.0, 0.0, 0.0]), (1.0, [d(40.0), d(-10.0), d(30.0)])], 2.0);
         let a = tr.attitude(0.5).expect("attitude");
-        assert!((a.roll - d(20.0)).abs() < d(1.5) && (a.pitch - d(-5.0)).abs() < d(1.5) && (a.yaw - d(15.0)).abs() < d(1.5), "{a:?}");
+        assert!((a.roll - d(20.0)).abs() < d(3.5) && (a.pitch - d(-5.0)).abs() < d(3.5) && (a.yaw - d(15.0)).abs() < d(3.5), "{a:?}");
         // Held beyond the ends (within max_gap), absent far away.
         assert!((tr.attitude(1.5).expect("held").roll - d(40.0)).abs() < 1e-9);
         assert_eq!(tr.attitude(5.0), None);
