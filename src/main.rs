@@ -20,6 +20,10 @@ enum Command {
     Bench(uavbeam::bench::BenchArgs),
     /// Reproduce the paper's figures (SPEC §7): CSV, SVG, table, optional JSON.
     Experiment(uavbeam::experiments::ExperimentArgs),
+    /// Live view of a ground station's published beam commands and status.
+    Monitor(uavbeam::monitor::MonitorArgs),
+    /// Run the tracker offline over a recorded flight (.tlog).
+    Replay(uavbeam::replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
@@ -32,6 +36,8 @@ fn main() -> ExitCode {
         Command::Gs(args) => gs(args),
         Command::Bench(a) => uavbeam::bench::run(&a),
         Command::Experiment(args) => uavbeam::experiments::run(args),
+        Command::Monitor(args) => uavbeam::monitor::run(args),
+        Command::Replay(args) => uavbeam::replay::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
