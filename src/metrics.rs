@@ -132,6 +132,10 @@ pub struct ErrorStats {
     min: f64,
     max: f64,
     samples: Option<Vec<f64>>,
+    /// With [`ErrorStats::bounded`]: the most samples kept (reservoir
+    /// sampling beyond that) and the reservoir's deterministic RNG state.
+    cap: Option<usize>,
+    rng: u64,
 }
 
 impl ErrorStats {
@@ -146,12 +150,31 @@ impl ErrorStats {
             min: f64::INFINITY,
             max: f64::NEG_INFINITY,
             samples: None,
+            cap: None,
+            rng: 0,
         }
     }
 
     /// Moments plus the samples (for percentiles); `capacity` preallocates.
     pub fn with_samples(capacity: usize) -> Self {
         ErrorStats { samples: Some(Vec::with_capacity(capacity)), ..Self::new() }
+    }
+
+    /// Keeps at most `cap` samples for percentiles — a uniform reservoir
+    /// sample of all pushed values once more arrive (Vitter's algorithm R,
+    /// deterministic) — so a long-running service's memory stays bounded.
+    /// Moments stay exact; percentiles become estimates past `cap` samples.
+    pub fn bounded(cap: usize) -> Self {
+        ErrorStats { samples: Some(Vec::with_capacity(cap.min(4096))), cap: Some(cap.max(1)), rng: 0x9E37_79B9_7F4A_7C15, ..Self::new() }
+    }
+
+    fn next_rand(&mut self) -> u64 {
+        // splitmix64: a tiny, well-mixed deterministic generator.
+        self.rng = self.rng.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.rng;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
     }
 
     pub fn push(&mut self, x: f64) {
@@ -165,8 +188,20 @@ impl ErrorStats {
         self.sum_sq += x * x;
         self.min = self.min.min(x);
         self.max = self.max.max(x);
-        if let Some(s) = &mut self.samples {
-            s.push(x);
+        match self.cap {
+            Some(cap) if self.samples.as_ref().is_some_and(|s| s.len() >= cap) => {
+                let j = (self.next_rand() % self.count) as usize;
+                if let Some(s) = &mut self.samples {
+                    if j < cap {
+                        s[j] = x;
+                    }
+                }
+            }
+            _ => {
+                if let Some(s) = &mut self.samples {
+                    s.push(x);
+                }
+            }
         }
     }
 

@@ -210,3 +210,25 @@ fn angle_errors_sign_and_axes() {
     e.merge(&f);
     assert_eq!(e.u.count(), 3);
 }
+
+/// `bounded` keeps memory fixed and its reservoir stays a fair sample:
+/// exact moments, percentiles close to the exact ones of all samples.
+#[test]
+fn bounded_stats_keep_a_fair_reservoir() {
+    let mut b = ErrorStats::bounded(1000);
+    let mut exact = ErrorStats::with_samples(100_000);
+    for i in 0..100_000u64 {
+        // A deterministic, non-monotone sequence in [0, 1).
+        let x = ((i.wrapping_mul(2654435761) % 100_003) as f64) / 100_003.0;
+        b.push(x);
+        exact.push(x);
+    }
+    assert_eq!(b.samples().unwrap().len(), 1000);
+    assert_eq!(b.count(), exact.count());
+    assert!((b.mean() - exact.mean()).abs() < 1e-12);
+    for p in [5.0, 50.0, 95.0] {
+        let (e, a) = (exact.percentile(p).unwrap(), b.percentile(p).unwrap());
+        // Binomial sampling error of a 1000-sample quantile: ~0.016 (3σ ≈ 0.05).
+        assert!((e - a).abs() < 0.05, "p{p}: exact {e} vs reservoir {a}");
+    }
+}

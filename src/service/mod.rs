@@ -119,16 +119,20 @@ struct VehicleStats {
     rejected: u64,
 }
 
+/// Samples kept per vehicle for the summary's percentiles: a reservoir, so a
+/// vehicle tracked for days costs the same memory as one tracked for a minute.
+const SUMMARY_SAMPLES: usize = 8192;
+
 impl Default for VehicleStats {
     /// Gains and compute times keep samples (for percentiles), capped.
     fn default() -> Self {
         VehicleStats {
             scheme: String::new(),
-            gain: ErrorStats::with_samples(4096),
+            gain: ErrorStats::bounded(SUMMARY_SAMPLES),
             se: ErrorStats::new(),
             pilots: ErrorStats::new(),
             iterations: ErrorStats::new(),
-            compute_us: ErrorStats::with_samples(4096),
+            compute_us: ErrorStats::bounded(SUMMARY_SAMPLES),
             blocks: 0,
             misses: 0,
             skipped: 0,
