@@ -63,6 +63,9 @@ pub struct BeamCommand {
     pub gain_achieved: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub se_achieved: Option<f64>,
+    /// The ground station's compute time for this block (µs), front end included.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compute_us: Option<f64>,
 }
 
 /// Per-second rates over the last status period.
@@ -402,6 +405,7 @@ mod tests {
             alt_m: 784.0,
             gain_achieved: None,
             se_achieved: None,
+            compute_us: None,
         }
     }
 

@@ -42,6 +42,7 @@ fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
         alt_m: 784.0,
         gain_achieved: Some(gain),
         se_achieved: Some(11.0),
+        compute_us: None,
     }
 }
 

@@ -287,7 +287,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                             if let Some(g) = ack.gain_achieved { s.gain.push(g); }
                             if let Some(se) = ack.se_achieved { s.se.push(se); }
                         }
-                        let cmd = beam_command(&site, key, &report, epoch_unix_us);
+                        let cmd = beam_command(&site, key, &report, epoch_unix_us, Some(compute));
                         publisher.beam(cmd);
                     }
                     WorkerReport::Missed { key, slots } => {
@@ -320,8 +320,8 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         let _ = join.join();
     }
     while let Ok(rep) = reports.try_recv() {
-        if let WorkerReport::Block { key, report, .. } = rep {
-            publisher.beam(beam_command(&site, key, &report, epoch_unix_us));
+        if let WorkerReport::Block { key, report, compute, .. } = rep {
+            publisher.beam(beam_command(&site, key, &report, epoch_unix_us, Some(compute)));
         }
     }
     if let Some(t) = truth_task {
@@ -370,7 +370,7 @@ pub fn position_fix(site: &LocalFrame, p: &crate::link::Position, t: f64) -> Opt
 }
 
 /// A block report as the published beam command.
-pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &crate::tracker::BlockReport, epoch_unix_us: u64) -> BeamCommand {
+pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &crate::tracker::BlockReport, epoch_unix_us: u64, compute: Option<Duration>) -> BeamCommand {
     let pos = Vector3::new(r.pos_enu[0], r.pos_enu[1], r.pos_enu[2]);
     let geo = site.to_geodetic(&pos);
     let (az_deg, el_deg) = az_el_deg(&pos).unwrap_or((f64::NAN, f64::NAN));
@@ -397,6 +397,7 @@ pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &crate::tracker::Bloc
         alt_m: geo.alt_m,
         gain_achieved: r.ack.and_then(|a| a.gain_achieved),
         se_achieved: r.ack.and_then(|a| a.se_achieved),
+        compute_us: compute.map(|c| c.as_secs_f64() * 1e6),
     }
 }
 
