@@ -56,6 +56,7 @@ struct Slot {
 
 /// The worker loop; returns when the sender side is dropped.
 pub fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: tokio::sync::mpsc::UnboundedSender<WorkerReport>) {
+    raise_priority();
     let mut slots: BTreeMap<VehicleKey, Slot> = BTreeMap::new();
     let tp = cfg.pilot_period;
     let secs = |i: Instant| i.saturating_duration_since(cfg.epoch).as_secs_f64();
@@ -157,5 +158,24 @@ fn handle(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, msg: Worke
         WorkerMsg::LinkLost(_) => slot.tracker.set_link_lost(true),
         WorkerMsg::LinkRestored(_) => slot.tracker.set_link_lost(false),
         WorkerMsg::Evicted(_) => {}
+    }
+}
+
+/// Blocks have a 10 ms deadline; telemetry, publishing and logging do not.
+/// Ask the OS to prefer this thread (nice −10) so a burst elsewhere in the
+/// process or on the machine does not preempt a block; without the
+/// privilege the thread runs at normal priority (logged, not an error).
+fn raise_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: gettid/setpriority have no memory-safety preconditions;
+        // on Linux PRIO_PROCESS with a thread id changes only that thread.
+        let rc = unsafe {
+            let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+            libc::setpriority(libc::PRIO_PROCESS, tid, -10)
+        };
+        if rc != 0 {
+            tracing::info!(error = %std::io::Error::last_os_error(), "tracker worker keeps normal priority");
+        }
     }
 }
