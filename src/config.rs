@@ -426,6 +426,7 @@ impl MavlinkConfig {
                 stale_after: self.stale_after,
                 ..ClockRules::default()
             },
+            gate: crate::link::JumpGate::default(),
             max_vehicles: self.max_vehicles,
             evict_after: self.evict_after,
             signing_key,

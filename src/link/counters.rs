@@ -30,6 +30,10 @@ pub struct LinkCounters {
     pub links_lost: u64,
     pub links_restored: u64,
     pub address_changes: u64,
+    /// Times a second live source for a known vehicle was detected (and blocked).
+    pub address_conflicts: u64,
+    /// Position jumps accepted as a new anchor after persisting (see `JumpGate`).
+    pub gate_reanchors: u64,
     pub heartbeats_sent: u64,
     pub commands_sent: u64,
     pub command_retries: u64,

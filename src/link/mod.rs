@@ -29,7 +29,10 @@ pub use codec::{FrameError, RawFrame, Scanned};
 pub use counters::LinkCounters;
 pub use signing::SigningKey;
 pub use validate::{Attitude, Position, RejectReason};
-pub use vehicles::{ClockRules, Stream, TimeVerdict, Vehicle, VehicleKey, VehicleStatus};
+pub use vehicles::{
+    ClockRules, GatePoint, GateVerdict, JumpGate, Stream, TimeVerdict, Vehicle, VehicleKey,
+    VehicleStatus,
+};
 
 use vehicles::{StreamRequest, VehicleTable};
 
@@ -75,6 +78,8 @@ pub struct LinkConfig {
     /// Retransmission period of an unacknowledged stream request.
     pub command_retry: Duration,
     pub clock: ClockRules,
+    /// Outlier gate on positions.
+    pub gate: JumpGate,
     /// Vehicle table capacity.
     pub max_vehicles: usize,
     /// Forget a vehicle silent for this long.
@@ -100,6 +105,7 @@ impl Default for LinkConfig {
             link_loss_heartbeats: 5,
             command_retry: Duration::from_secs(1),
             clock: ClockRules::default(),
+            gate: JumpGate::default(),
             max_vehicles: 64,
             evict_after: Duration::from_secs(600),
             signing_key: None,
@@ -404,9 +410,37 @@ impl LinkState {
         }
 
         let requests = self.stream_requests();
+        let hold = self.cfg.heartbeat_period;
         let Some(v) = self.vehicles.get_mut(&key) else {
             return;
         };
+        if v.addr != src {
+            // One vehicle, two live sources: a spoofer (or a redundant link).
+            // The established address keeps the vehicle; the other is blocked
+            // while the established one is heard within a heartbeat period.
+            let current_live = !v.lost && now.saturating_sub(v.last_rx) < hold;
+            let flipped_back = v
+                .prev_addr
+                .is_some_and(|(prev, at)| prev == src && now.saturating_sub(at) < hold);
+            if flipped_back && current_live {
+                tracing::warn!(vehicle = %key, established = %src, other = %v.addr,
+                    "two sources for one vehicle: keeping the established address, blocking the other");
+                v.blocked_addr = Some(v.addr);
+                v.addr = src;
+                v.prev_addr = None;
+                self.counters.address_conflicts += 1;
+            } else if v.blocked_addr == Some(src) && current_live {
+                return self.reject(events, Some(key), RejectReason::AddressConflict, None);
+            } else {
+                tracing::info!(vehicle = %key, old = %v.addr, new = %src, "vehicle address changed");
+                v.prev_addr = Some((v.addr, now));
+                if v.blocked_addr == Some(src) {
+                    v.blocked_addr = None;
+                }
+                v.addr = src;
+                self.counters.address_changes += 1;
+            }
+        }
         if v.lost {
             let silent_for = now.saturating_sub(v.last_rx);
             v.lost = false;
@@ -421,11 +455,6 @@ impl LinkState {
             });
         }
         v.last_rx = v.last_rx.max(now);
-        if v.addr != src {
-            tracing::info!(vehicle = %key, old = %v.addr, new = %src, "vehicle address changed");
-            v.addr = src;
-            self.counters.address_changes += 1;
-        }
 
         match msg {
             MavMessage::HEARTBEAT(h) => v.mav_type = Some(h.mavtype as u32),
@@ -466,10 +495,39 @@ impl LinkState {
         requests: Vec<StreamRequest>,
     ) {
         let rules = self.cfg.clock;
+        let gate = self.cfg.gate;
         let Some(v) = self.vehicles.get_mut(&key) else {
             return;
         };
-        match v.clock.check(stream, data.time_boot_ms(), now, &rules) {
+        // Outlier gate before the clock: a gated fix teaches the clock nothing.
+        let point = match data {
+            TelemetryData::Position(p) => Some(GatePoint {
+                lat_deg: p.lat_deg,
+                lon_deg: p.lon_deg,
+                alt_m: p.alt_msl_m,
+                rx: now,
+            }),
+            TelemetryData::Attitude(_) => None,
+        };
+        let mut reanchor = false;
+        if let Some(p) = point {
+            match v.gate.check(p, &gate, rules.stale_after) {
+                GateVerdict::Accept => {}
+                GateVerdict::Reanchor => reanchor = true,
+                GateVerdict::Reject => {
+                    return self.reject(events, Some(key), RejectReason::PositionJump, Some("lat/lon/alt"))
+                }
+            }
+        }
+        let verdict = v.clock.check(stream, data.time_boot_ms(), now, &rules);
+        if let (Some(p), false) = (point, matches!(verdict, TimeVerdict::Reject(_))) {
+            v.gate.accepted(p);
+            if reanchor {
+                self.counters.gate_reanchors += 1;
+                tracing::warn!(vehicle = %key, "position jump persisted: accepted as the new track anchor");
+            }
+        }
+        match verdict {
             TimeVerdict::Reject(reason) => {
                 return self.reject(events, Some(key), reason, Some("time_boot_ms"))
             }

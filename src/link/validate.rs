@@ -48,11 +48,18 @@ pub enum RejectReason {
     // Bookkeeping.
     /// A new vehicle while the vehicle table is full of live vehicles.
     TableFull,
+    // Plausibility (need per-vehicle history, see `vehicles.rs`).
+    /// GLOBAL_POSITION_INT farther from the last accepted fix than any
+    /// vehicle passing the speed range check could have moved (outlier gate).
+    PositionJump,
+    /// A known vehicle heard from a second source address while its
+    /// established address is live (spoofing, or a redundant link).
+    AddressConflict,
 }
 
 impl RejectReason {
     /// All reasons, in declaration order.
-    pub const ALL: [RejectReason; 15] = [
+    pub const ALL: [RejectReason; 17] = [
         Self::Noise,
         Self::Truncated,
         Self::BadCrc,
@@ -68,6 +75,8 @@ impl RejectReason {
         Self::OutOfOrder,
         Self::Stale,
         Self::TableFull,
+        Self::PositionJump,
+        Self::AddressConflict,
     ];
 
     /// Stable snake_case name (used in the status line and logs).
@@ -88,6 +97,8 @@ impl RejectReason {
             Self::OutOfOrder => "out_of_order",
             Self::Stale => "stale",
             Self::TableFull => "table_full",
+            Self::PositionJump => "position_jump",
+            Self::AddressConflict => "address_conflict",
         }
     }
 

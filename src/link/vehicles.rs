@@ -126,6 +126,113 @@ impl MessageClock {
     }
 }
 
+/// Outlier gate on GLOBAL_POSITION_INT: a fix is implausible when, on any
+/// axis (north, east, up), it lies farther from the last accepted fix than
+/// `slack_m + max_speed_mps × (Δt_rx + stale_after)`, where Δt_rx is the time
+/// between their *receptions* (our clock: a forged `time_boot_ms` cannot open
+/// the gate) and `stale_after` the transit-delay spread the clock rules admit.
+/// `max_speed_mps` matches the per-axis velocity range check, so no vehicle
+/// whose reported velocity is accepted can legitimately fail the gate.
+/// A real discontinuity (EKF reset, GPS re-initialisation, or a bad *first*
+/// fix) is accepted after `reanchor_after` consecutive gated fixes that are
+/// mutually consistent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JumpGate {
+    pub max_speed_mps: f64,
+    pub slack_m: f64,
+    pub reanchor_after: u32,
+}
+
+impl Default for JumpGate {
+    fn default() -> Self {
+        Self {
+            max_speed_mps: super::validate::MAX_SPEED_MPS,
+            slack_m: 50.0,
+            reanchor_after: 5,
+        }
+    }
+}
+
+/// A position as the gate remembers it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GatePoint {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+    pub rx: Duration,
+}
+
+impl GatePoint {
+    /// Largest per-axis (N, E, U) separation in metres (local flat-earth
+    /// approximation: plenty for a gate of hundreds of metres).
+    fn max_axis_m(&self, other: &GatePoint) -> f64 {
+        const R: f64 = 6_371_000.0;
+        let dn = (other.lat_deg - self.lat_deg).to_radians() * R;
+        let mut dlon = other.lon_deg - self.lon_deg;
+        if dlon > 180.0 {
+            dlon -= 360.0;
+        } else if dlon < -180.0 {
+            dlon += 360.0;
+        }
+        let de = dlon.to_radians() * R * self.lat_deg.to_radians().cos().abs();
+        let du = other.alt_m - self.alt_m;
+        dn.abs().max(de.abs()).max(du.abs())
+    }
+
+    /// Could a vehicle have gone from `self` to `next`?
+    pub fn reaches(&self, next: &GatePoint, gate: &JumpGate, stale_after: Duration) -> bool {
+        let dt = next.rx.saturating_sub(self.rx) + stale_after;
+        let allowed = gate.slack_m + gate.max_speed_mps * dt.as_secs_f64();
+        self.max_axis_m(next) <= allowed
+    }
+}
+
+/// Per-vehicle state of the outlier gate.
+#[derive(Debug, Clone, Default)]
+pub struct GateState {
+    /// Last accepted fix.
+    pub last: Option<GatePoint>,
+    /// The latest gated fix and how many consecutive, mutually consistent
+    /// fixes were gated.
+    pub candidate: Option<(GatePoint, u32)>,
+}
+
+/// Verdict of the outlier gate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GateVerdict {
+    Accept,
+    /// Accepted as a new anchor after consistent gated fixes.
+    Reanchor,
+    Reject,
+}
+
+impl GateState {
+    /// Judge `p` (does not record it: call [`Self::accepted`] when the fix is
+    /// finally used).
+    pub fn check(&mut self, p: GatePoint, gate: &JumpGate, stale_after: Duration) -> GateVerdict {
+        let Some(last) = self.last else {
+            return GateVerdict::Accept;
+        };
+        if last.reaches(&p, gate, stale_after) {
+            return GateVerdict::Accept;
+        }
+        let n = match self.candidate {
+            Some((c, n)) if c.reaches(&p, gate, stale_after) => n + 1,
+            _ => 1,
+        };
+        if n >= gate.reanchor_after.max(1) {
+            return GateVerdict::Reanchor;
+        }
+        self.candidate = Some((p, n));
+        GateVerdict::Reject
+    }
+
+    pub fn accepted(&mut self, p: GatePoint) {
+        self.last = Some(p);
+        self.candidate = None;
+    }
+}
+
 /// One SET_MESSAGE_INTERVAL request waiting for its COMMAND_ACK.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StreamRequest {
@@ -154,6 +261,13 @@ pub struct Vehicle {
     pub requests: Vec<StreamRequest>,
     /// Stream requests acknowledged with MAV_RESULT_ACCEPTED since the last (re)boot.
     pub streams_confirmed: u32,
+    /// Outlier gate on its positions.
+    pub gate: GateState,
+    /// The address it moved away from, and when (to detect two live sources).
+    pub prev_addr: Option<(SocketAddr, Duration)>,
+    /// A second source found competing with `addr`: its frames are rejected
+    /// (`AddressConflict`) while `addr` stays live.
+    pub blocked_addr: Option<SocketAddr>,
 }
 
 impl Vehicle {
@@ -168,6 +282,9 @@ impl Vehicle {
             clock: MessageClock::default(),
             requests: Vec::new(),
             streams_confirmed: 0,
+            gate: GateState::default(),
+            prev_addr: None,
+            blocked_addr: None,
         }
     }
 }
