@@ -14,6 +14,9 @@ use tokio::task::JoinHandle;
 use super::{LinkConfig, LinkCounters, LinkEvent, LinkState, VehicleStatus};
 use crate::tlog::{unix_time_us, TlogWriter};
 
+/// Receive buffer requested for the MAVLink socket.
+pub const RECV_BUFFER_BYTES: usize = 4 << 20;
+
 /// Options of the link task.
 #[derive(Debug, Clone)]
 pub struct LinkTaskOptions {
@@ -95,6 +98,15 @@ pub fn spawn_on(
     let local_addr = socket
         .local_addr()
         .context("MAVLink socket has no local address")?;
+    // The default receive buffer (~208 KiB on Linux) holds three maximal
+    // datagrams or a few hundred small ones: a burst of junk, or a short
+    // stall of this task, would make the kernel drop honest telemetry.
+    // Ask for more (the kernel caps it at net.core.rmem_max).
+    let sock = socket2::SockRef::from(&socket);
+    if let Err(e) = sock.set_recv_buffer_size(RECV_BUFFER_BYTES) {
+        tracing::warn!(error = %e, "cannot enlarge the MAVLink receive buffer");
+    }
+    tracing::debug!(bytes = ?sock.recv_buffer_size().ok(), "MAVLink receive buffer");
     let recorder = match &opts.tlog {
         Some(p) => Some(TlogWriter::create(p).with_context(|| format!("tlog {}", p.display()))?),
         None => None,
