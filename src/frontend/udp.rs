@@ -95,6 +95,19 @@ impl UdpFrontEnd {
     }
 }
 
+/// The protocol carries spatial frequencies in [−1, 1], but a scheme's search
+/// region around a direction near the edge of the visible region can reach
+/// past it (e.g. v = 1.03). With half-wavelength spacing the element phases
+/// −π·n·v repeat with period 2 in v, so v and v − 2 are the same beam: send
+/// the alias in [−1, 1] (non-finite values stay invalid and are refused).
+pub fn principal_alias(x: f64) -> f64 {
+    if x.abs() <= 1.0 {
+        x
+    } else {
+        (x - 2.0 * (x / 2.0).round()).clamp(-1.0, 1.0)
+    }
+}
+
 impl FrontEnd for UdpFrontEnd {
     fn measure(&mut self, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
         let mut magnitudes = Vec::with_capacity(beams.len());
@@ -108,7 +121,7 @@ impl FrontEnd for UdpFrontEnd {
                 vehicle: self.vehicle,
                 k: self.k,
                 phase: Self::phase_of(&beams[start]),
-                beams: beams[start..end].iter().map(|b| protocol::Beam { u: b.u, v: b.v }).collect(),
+                beams: beams[start..end].iter().map(|b| protocol::Beam { u: principal_alias(b.u), v: principal_alias(b.v) }).collect(),
             };
             match self.transact(Body::Measure(req))? {
                 Body::MeasureReply(r) => {
@@ -127,7 +140,7 @@ impl FrontEnd for UdpFrontEnd {
     }
 
     fn steer(&mut self, beam: &Beam) -> Result<SteerAck, FrontEndError> {
-        let req = SteerRequest { vehicle: self.vehicle, k: self.k, phase: Self::phase_of(beam), beam: protocol::Beam { u: beam.u, v: beam.v } };
+        let req = SteerRequest { vehicle: self.vehicle, k: self.k, phase: Self::phase_of(beam), beam: protocol::Beam { u: principal_alias(beam.u), v: principal_alias(beam.v) } };
         match self.transact(Body::Steer(req))? {
             Body::SteerAck(a) => Ok(SteerAck { t: self.to_tracker_time(a.t_us), gain_achieved: a.gain, se_achieved: a.se }),
             other => Err(FrontEndError::Malformed(format!("unexpected reply {other:?}"))),
