@@ -81,8 +81,18 @@ impl<W: Write> TlogWriter<W> {
 
     /// Append one record.
     pub fn write_frame(&mut self, t_unix_us: u64, frame: &[u8]) -> io::Result<()> {
-        self.w.write_all(&t_unix_us.to_be_bytes())?;
-        self.w.write_all(frame)?;
+        // One write per record: when the device is full, a buffered writer
+        // either takes the whole record or none of it, so a failed write
+        // never leaves a timestamp without its frame in the file.
+        let mut rec = [0u8; 8 + 280];
+        let n = 8 + frame.len();
+        if n <= rec.len() {
+            rec[..8].copy_from_slice(&t_unix_us.to_be_bytes());
+            rec[8..n].copy_from_slice(frame);
+            self.w.write_all(&rec[..n])?;
+        } else {
+            self.w.write_all(&[&t_unix_us.to_be_bytes()[..], frame].concat())?;
+        }
         self.frames += 1;
         self.bytes += 8 + frame.len() as u64;
         self.dirty = true;

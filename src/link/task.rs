@@ -136,6 +136,15 @@ pub fn spawn_on(
     ))
 }
 
+/// Log a tlog failure: the first at once, then at most one line per 10 s
+/// (a full disk fails every write; the count is in the snapshot).
+fn tlog_error(last: &mut Option<Instant>, count: u64, e: &std::io::Error, what: &str) {
+    if last.is_none_or(|t| t.elapsed() >= Duration::from_secs(10)) {
+        *last = Some(Instant::now());
+        tracing::error!(error = %e, tlog_errors = count, "{what}");
+    }
+}
+
 async fn run(
     socket: UdpSocket,
     mut state: LinkState,
@@ -151,6 +160,7 @@ async fn run(
     let mut timer = tokio::time::interval(tick);
     timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut consumer_gone = false;
+    let mut last_tlog_log: Option<Instant> = None;
 
     let forward = |events: Vec<LinkEvent>, snap: &mut LinkSnapshot, gone: &mut bool| {
         for ev in events {
@@ -187,7 +197,7 @@ async fn run(
                     });
                     if let Some(e) = rec_err {
                         snap.tlog_errors += 1;
-                        tracing::error!(error = %e, "tlog write failed");
+                        tlog_error(&mut last_tlog_log, snap.tlog_errors, &e, "tlog write failed");
                     }
                     forward(events, &mut snap, &mut consumer_gone);
                 }
@@ -210,7 +220,7 @@ async fn run(
                 if let Some(w) = recorder.as_mut() {
                     if let Err(e) = w.flush_if_due(now) {
                         snap.tlog_errors += 1;
-                        tracing::error!(error = %e, "tlog flush failed");
+                        tlog_error(&mut last_tlog_log, snap.tlog_errors, &e, "tlog flush failed");
                     }
                 }
                 snap.counters = state.counters().clone();
@@ -250,7 +260,11 @@ async fn run(
     }
     if let Some(w) = recorder.take() {
         snap.tlog_frames = w.frames();
-        w.finish().context("flushing tlog on shutdown")?;
+        // Reported, not fatal: the caller still gets its final snapshot.
+        if let Err(e) = w.finish() {
+            snap.tlog_errors += 1;
+            tracing::error!(error = %e, tlog_errors = snap.tlog_errors, "flushing the tlog on shutdown failed: frames lost");
+        }
     }
     snap.counters = state.counters().clone();
     snap.vehicles = state.vehicle_status(t0.elapsed());

@@ -102,6 +102,8 @@ pub struct Summary {
     pub frames_in: u64,
     pub frames_rejected: u64,
     pub tlog_frames: u64,
+    /// Failed tlog writes/flushes (e.g. disk full): frames may be missing.
+    pub tlog_errors: u64,
     pub lines_published: u64,
 }
 
@@ -351,6 +353,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         frames_in: snap.counters.frames,
         frames_rejected: snap.counters.rejected_total(),
         tlog_frames: snap.tlog_frames,
+        tlog_errors: snap.tlog_errors,
         lines_published: publisher.lines(),
     })
 }
