@@ -29,6 +29,8 @@ pub enum Mode {
     Blackout,
     /// Re-encode every frame with this sysid (a vehicle changing its id).
     RewriteSysid(u8),
+    /// Forward requests, drop this fraction of the replies (seeded).
+    DropReplies(f64),
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -47,6 +49,8 @@ struct Shared {
     stats: ProxyStats,
     vehicle: Option<SocketAddr>,
     held: Option<Vec<u8>>,
+    target: SocketAddr,
+    rng: rand_chacha::ChaCha8Rng,
     /// The latest GLOBAL_POSITION_INT forwarded, per sysid (to forge plausible frames).
     last_gpi: BTreeMap<u8, (u8, GLOBAL_POSITION_INT_DATA)>,
     seq: u8,
@@ -93,6 +97,8 @@ impl Proxy {
             stats: ProxyStats::default(),
             vehicle: None,
             held: None,
+            target: gs,
+            rng: <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(99),
             last_gpi: BTreeMap::new(),
             seq: 0,
         }));
@@ -120,7 +126,7 @@ impl Proxy {
                         }
                     }
                     match s.mode {
-                        Mode::Pass => vec![data],
+                        Mode::Pass | Mode::DropReplies(_) => vec![data],
                         Mode::Blackout => {
                             s.stats.dropped += 1;
                             vec![]
@@ -142,8 +148,9 @@ impl Proxy {
                         Mode::RewriteSysid(id) => vec![rewrite(&data, id)],
                     }
                 };
+                let target = s2.lock().unwrap().target;
                 for d in sends {
-                    if g2.send_to(&d, gs).await.is_ok() {
+                    if g2.send_to(&d, target).await.is_ok() {
                         s2.lock().unwrap().stats.to_gs += 1;
                     }
                 }
@@ -154,11 +161,19 @@ impl Proxy {
         tokio::spawn(async move {
             let mut buf = vec![0u8; 65536];
             while let Ok((n, _)) = g3.recv_from(&mut buf).await {
-                let (to, mode) = {
-                    let s = s3.lock().unwrap();
-                    (s.vehicle, s.mode)
+                let (to, pass) = {
+                    let mut s = s3.lock().unwrap();
+                    let pass = match s.mode {
+                        Mode::Blackout => false,
+                        Mode::DropReplies(f) => !rand::RngExt::random_bool(&mut s.rng, f),
+                        _ => true,
+                    };
+                    if !pass {
+                        s.stats.dropped += 1;
+                    }
+                    (s.vehicle, pass)
                 };
-                if let (Some(to), false) = (to, mode == Mode::Blackout) {
+                if let (Some(to), true) = (to, pass) {
                     if v3.send_to(&buf[..n], to).await.is_ok() {
                         s3.lock().unwrap().stats.to_vehicle += 1;
                     }
@@ -181,6 +196,11 @@ impl Proxy {
         s.mode = m;
     }
 
+    /// Forward to another peer from now on (a restarted GS).
+    pub fn set_target(&self, to: SocketAddr) {
+        self.shared.lock().unwrap().target = to;
+    }
+
     pub fn stats(&self) -> ProxyStats {
         self.shared.lock().unwrap().stats
     }
@@ -192,7 +212,8 @@ impl Proxy {
 
     /// Send raw bytes to the GS from the vehicle's address.
     pub async fn inject(&self, bytes: &[u8]) {
-        let _ = self.gs_sock.send_to(bytes, self.gs).await;
+        let to = self.shared.lock().unwrap().target;
+        let _ = self.gs_sock.send_to(bytes, to).await;
     }
 
     /// Encode `msg` as MAVLink 2 from `sysid`/`compid` and inject it.
