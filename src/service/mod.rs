@@ -97,7 +97,11 @@ pub struct VehicleSummary {
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub uptime_s: f64,
+    /// Vehicles forgotten during the run (the latest `MAX_FINISHED_SUMMARIES`),
+    /// then the vehicles still known at the end.
     pub vehicles: Vec<VehicleSummary>,
+    /// Forgotten vehicles whose summary was dropped to bound memory.
+    pub vehicles_summary_dropped: u64,
     pub deadline_misses: u64,
     pub frames_in: u64,
     pub frames_rejected: u64,
@@ -119,6 +123,35 @@ struct VehicleStats {
     skipped: u64,
     msgs_in: u64,
     rejected: u64,
+    /// Last telemetry or rejection for this vehicle (for reconciliation).
+    touched: Instant,
+}
+
+/// Summaries of forgotten (evicted) vehicles kept for the final summary; older
+/// ones are dropped (and counted) so memory stays bounded however many
+/// vehicles come and go.
+pub const MAX_FINISHED_SUMMARIES: usize = 256;
+
+impl VehicleStats {
+    fn summary(self, key: VehicleKey, default_scheme: &str) -> VehicleSummary {
+        VehicleSummary {
+            sysid: key.sysid,
+            compid: key.compid,
+            scheme: if self.scheme.is_empty() { default_scheme.to_string() } else { self.scheme },
+            blocks: self.blocks,
+            gain_mean: self.gain.mean(),
+            gain_p5: self.gain.percentile(5.0).unwrap_or(f64::NAN),
+            se_mean: self.se.mean(),
+            pilots_mean: self.pilots.mean(),
+            iterations_mean: self.iterations.mean(),
+            compute_us_median: self.compute_us.percentile(50.0).unwrap_or(f64::NAN),
+            compute_us_p99: self.compute_us.percentile(99.0).unwrap_or(f64::NAN),
+            deadline_misses: self.misses,
+            blocks_skipped: self.skipped,
+            msgs_in: self.msgs_in,
+            msgs_rejected: self.rejected,
+        }
+    }
 }
 
 impl Default for VehicleStats {
@@ -136,6 +169,7 @@ impl Default for VehicleStats {
             skipped: 0,
             msgs_in: 0,
             rejected: 0,
+            touched: Instant::now(),
         }
     }
 }
@@ -199,6 +233,8 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
     }
 
     let mut clocks: HashMap<VehicleKey, VehicleClock> = HashMap::new();
+    let mut finished: std::collections::VecDeque<VehicleSummary> = std::collections::VecDeque::new();
+    let mut summaries_dropped = 0u64;
     let mut stats: BTreeMap<VehicleKey, VehicleStats> = BTreeMap::new();
     let mut status = StatusBuilder::default();
     let mut status_timer = tokio::time::interval(opts.status_period);
@@ -215,7 +251,9 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                 let rx = epoch.elapsed().as_secs_f64();
                 let msg = match ev {
                     LinkEvent::Telemetry { vehicle, data, .. } => {
-                        stats.entry(vehicle).or_default().msgs_in += 1;
+                        let st = stats.entry(vehicle).or_default();
+                        st.msgs_in += 1;
+                        st.touched = Instant::now();
                         let t = clocks.entry(vehicle).or_default().map(data.time_boot_ms(), rx);
                         match data {
                             TelemetryData::Position(p) => match position_fix(&site, &p, t) {
@@ -247,10 +285,15 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                     }
                     LinkEvent::VehicleEvicted { vehicle } => {
                         clocks.remove(&vehicle);
+                        if let Some(st) = stats.remove(&vehicle) {
+                            finish(&mut finished, &mut summaries_dropped, st.summary(vehicle, &opts.scheme));
+                        }
                         Some(WorkerMsg::Evicted(vehicle))
                     }
                     LinkEvent::Rejected { vehicle: Some(v), .. } => {
-                        stats.entry(v).or_default().rejected += 1;
+                        let st = stats.entry(v).or_default();
+                        st.rejected += 1;
+                        st.touched = Instant::now();
                         None
                     }
                     _ => None,
@@ -303,6 +346,21 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
             }
             _ = status_timer.tick() => {
                 let snap = link.snapshot();
+                // Vehicles the link forgot whose eviction event never arrived
+                // (dropped from a full event channel): free their state too.
+                let known: std::collections::HashSet<(u8, u8)> = snap.vehicles.iter().map(|v| (v.sysid, v.compid)).collect();
+                let gone: Vec<VehicleKey> = stats
+                    .iter()
+                    .filter(|(k, st)| !known.contains(&(k.sysid, k.compid)) && st.touched.elapsed() > RECONCILE_AFTER)
+                    .map(|(k, _)| *k)
+                    .collect();
+                for key in gone {
+                    clocks.remove(&key);
+                    if let Some(st) = stats.remove(&key) {
+                        finish(&mut finished, &mut summaries_dropped, st.summary(key, &opts.scheme));
+                    }
+                    let _ = workers[route(&key)].0.send(WorkerMsg::Evicted(key));
+                }
                 let now = epoch.elapsed();
                 let totals = Totals::from_link(&snap.counters, blocks_total, beams_total);
                 let errors = publisher.errors();
@@ -326,29 +384,12 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         t.abort();
     }
     let snap = link.stop().await?;
-    let vehicles = stats
-        .into_iter()
-        .map(|(k, s)| VehicleSummary {
-            sysid: k.sysid,
-            compid: k.compid,
-            scheme: if s.scheme.is_empty() { opts.scheme.clone() } else { s.scheme },
-            blocks: s.blocks,
-            gain_mean: s.gain.mean(),
-            gain_p5: s.gain.percentile(5.0).unwrap_or(f64::NAN),
-            se_mean: s.se.mean(),
-            pilots_mean: s.pilots.mean(),
-            iterations_mean: s.iterations.mean(),
-            compute_us_median: s.compute_us.percentile(50.0).unwrap_or(f64::NAN),
-            compute_us_p99: s.compute_us.percentile(99.0).unwrap_or(f64::NAN),
-            deadline_misses: s.misses,
-            blocks_skipped: s.skipped,
-            msgs_in: s.msgs_in,
-            msgs_rejected: s.rejected,
-        })
-        .collect();
+    let mut vehicles: Vec<VehicleSummary> = finished.into_iter().collect();
+    vehicles.extend(stats.into_iter().map(|(k, st)| st.summary(k, &opts.scheme)));
     Ok(Summary {
         uptime_s: epoch.elapsed().as_secs_f64(),
         vehicles,
+        vehicles_summary_dropped: summaries_dropped,
         deadline_misses: misses_total,
         frames_in: snap.counters.frames,
         frames_rejected: snap.counters.rejected_total(),
@@ -356,6 +397,18 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         tlog_errors: snap.tlog_errors,
         lines_published: publisher.lines(),
     })
+}
+
+/// A vehicle missing from the link's table and silent for this long is
+/// treated as evicted even if its eviction event was lost.
+const RECONCILE_AFTER: Duration = Duration::from_secs(2);
+
+fn finish(finished: &mut std::collections::VecDeque<VehicleSummary>, dropped: &mut u64, s: VehicleSummary) {
+    if finished.len() >= MAX_FINISHED_SUMMARIES {
+        finished.pop_front();
+        *dropped += 1;
+    }
+    finished.push_back(s);
 }
 
 /// GLOBAL_POSITION_INT (validated, SI) → a fix in the site's ENU frame.
