@@ -116,7 +116,7 @@ async fn telemetry_loss_and_a_10_s_blackout() {
     eprintln!("clean {sc:?}\nattacked {sa:?}");
 
     // The link state of vehicle 1 over time.
-    let link_at = |t: u64| status.iter().filter(|s| s.t_us <= t).last().and_then(|s| s.vehicles.iter().find(|v| v.sysid == 1)).map(|v| v.link.clone());
+    let link_at = |t: u64| status.iter().rfind(|s| s.t_us <= t).and_then(|s| s.vehicles.iter().find(|v| v.sysid == 1)).map(|v| v.link.clone());
     let lost_at = status.iter().find(|s| s.t_us > b0 && s.vehicles.iter().any(|v| v.sysid == 1 && v.link == "lost")).map(|s| (s.t_us - b0) as f64 * 1e-6);
     let up_again = status.iter().find(|s| s.t_us > b1 && s.vehicles.iter().any(|v| v.sysid == 1 && v.link == "up")).map(|s| (s.t_us - b1) as f64 * 1e-6);
     let (g_bo, n_bo) = window_gain(&ba, 1, b0, b1);
