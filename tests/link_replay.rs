@@ -100,8 +100,13 @@ fn real_log_through_the_link() {
         c.rejected_for(RejectReason::Duplicate) + c.rejected_for(RejectReason::OutOfOrder),
         0
     );
-    assert_eq!(pos + att + nofix + stale, 2833 + 2829);
+    // Twice (at first fix and after the reboot) the autopilot switches `alt`
+    // from ~1 m to MSL (+588 m) between two fixes: the outlier gate holds
+    // 4 fixes each time, then re-anchors on the 5th (`position_jump`).
+    let jumps = c.rejected_for(RejectReason::PositionJump);
+    assert_eq!((jumps, c.gate_reanchors), (8, 2));
+    assert_eq!(pos + att + nofix + stale + jumps, 2833 + 2829);
     assert!(stale > 0 && stale < (2833 + 2829) / 30, "stale {stale}");
-    assert_eq!(c.rejected_total(), nofix + stale);
+    assert_eq!(c.rejected_total(), nofix + stale + jumps);
     assert_eq!((c.position_accepted, c.attitude_accepted), (pos, att));
 }
