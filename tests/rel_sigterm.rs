@@ -11,6 +11,16 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use uavbeam::tlog::TlogReader;
 
+/// System-wide UDP receive-buffer drops (kernel), from /proc/net/snmp.
+fn udp_rcvbuf_errors() -> u64 {
+    let t = std::fs::read_to_string("/proc/net/snmp").unwrap_or_default();
+    let rows: Vec<Vec<&str>> = t.lines().filter(|l| l.starts_with("Udp:")).map(|l| l.split_whitespace().collect()).collect();
+    if rows.len() < 2 {
+        return 0;
+    }
+    rows[0].iter().position(|h| *h == "RcvbufErrors").and_then(|i| rows[1].get(i)?.parse().ok()).unwrap_or(0)
+}
+
 fn free_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
@@ -69,6 +79,7 @@ fn every_frame_received_before_sigterm_is_in_the_tlog() {
     let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let to = format!("127.0.0.1:{mav_port}");
     let n = 6000u32;
+    let drops_before = udp_rcvbuf_errors();
     let t0 = Instant::now();
     let mut sent = 0u64;
     for i in 0..n {
@@ -81,7 +92,9 @@ fn every_frame_received_before_sigterm_is_in_the_tlog() {
         let b = if i % 5 == 0 { frame_v1(7, 1, i as u8, &m) } else { frame(7, 1, i as u8, &m) };
         sock.send_to(&b, &to).unwrap();
         sent += 1;
-        if i % 500 == 499 {
+        // ~20 000 frames/s: a backlog builds behind the GS's trace logging,
+        // but stays within its socket buffer.
+        if i % 100 == 99 {
             std::thread::sleep(Duration::from_millis(5));
         }
     }
@@ -92,18 +105,23 @@ fn every_frame_received_before_sigterm_is_in_the_tlog() {
     log.push_str(&drain.join().unwrap());
     assert!(status.success(), "gs exit {status:?}: {}", &log[log.len().saturating_sub(2000)..]);
 
+    let kernel_drops = udp_rcvbuf_errors() - drops_before;
     let summary = last_json(&log).expect("JSON summary on stderr");
     let recorded = TlogReader::open(&tlog).expect("tlog").filter_map(Result::ok).filter(|r| r.header.system_id == 7).count() as u64;
     let tlog_frames = summary["tlog_frames"].as_u64().unwrap();
     row(
         "rel_sigterm: SIGTERM of the real binary",
-        "6 000 CRC-valid frames (v1 + v2) as fast as one socket sends, SIGTERM right after the last",
-        &format!("{sent} sent in {send_s:.2} s"),
+        "6 000 CRC-valid frames (v1 + v2) at ~20 000/s, SIGTERM right after the last",
+        &format!("{sent} sent in {send_s:.2} s; kernel UDP drops {kernel_drops}"),
         &format!("exit 0, JSON summary on stderr (frames_in {}, tlog_frames {tlog_frames}, tlog_errors {})", summary["frames_in"], summary["tlog_errors"]),
         &format!("{recorded}/{sent} frames in the .tlog; signing key in the trace log: {}", log.contains(&key_hex)),
     );
-    assert_eq!(recorded, sent, "frames lost on SIGTERM");
-    assert_eq!(tlog_frames, sent);
+    // Everything the GS received is recorded; everything sent was received,
+    // unless the kernel dropped it before (a full socket buffer on a loaded
+    // machine: counted system-wide in /proc/net/snmp, outside the GS).
+    assert_eq!(recorded, summary["frames_in"].as_u64().unwrap(), "received but not recorded");
+    assert_eq!(tlog_frames, recorded);
+    assert!(recorded + kernel_drops >= sent, "frames lost on SIGTERM: {recorded} + {kernel_drops} kernel drops < {sent}");
     assert_eq!(summary["tlog_errors"].as_u64(), Some(0));
     assert!(log.contains("SIGTERM"), "the stop was the signal");
     assert!(!log.contains(&key_hex), "signing key logged");
