@@ -388,8 +388,16 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         t.abort();
     }
     let snap = link.stop().await?;
+    // Vehicles the link has already forgotten (their eviction events may
+    // still have been in flight) are finished ones: they go through the same
+    // bounded list, so the summary stays ≤ max_vehicles + MAX_FINISHED_SUMMARIES.
+    let live: std::collections::HashSet<(u8, u8)> = snap.vehicles.iter().map(|v| (v.sysid, v.compid)).collect();
+    let (current, gone): (Vec<_>, Vec<_>) = stats.into_iter().partition(|(k, _)| live.contains(&(k.sysid, k.compid)));
+    for (k, st) in gone {
+        finish(&mut finished, &mut summaries_dropped, st.summary(k, &opts.scheme));
+    }
     let mut vehicles: Vec<VehicleSummary> = finished.into_iter().collect();
-    vehicles.extend(stats.into_iter().map(|(k, st)| st.summary(k, &opts.scheme)));
+    vehicles.extend(current.into_iter().map(|(k, st)| st.summary(k, &opts.scheme)));
     Ok(Summary {
         uptime_s: epoch.elapsed().as_secs_f64(),
         vehicles,
