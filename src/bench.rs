@@ -8,23 +8,17 @@
 //! *Compute* is the wall time of [`Tracker::run_block`] minus the time spent
 //! inside the front end (the simulator's pilot synthesis stands in for
 //! hardware, whose cost is not the ground station's). The world is
-//! [`BenchWorld`], a step-for-step copy of [`crate::scenario::Scenario`] that
-//! lets the front end be wrapped by a timer (`tests/tracker_bench.rs` checks
-//! that both produce identical reports). The GP schemes' internal timers
+//! [`BenchWorld`], a [`crate::scenario::Scenario`] whose block runs with its
+//! front end wrapped by a timer (`tests/tracker_bench.rs` checks that both
+//! produce identical reports). The GP schemes' internal timers
 //! ([`profile`]) split the GP time into fit, ascent and appends.
-use crate::frames::{departure_cosine_enu, ArrayFrame};
-use crate::frontend::sim::SimFrontEnd;
 use crate::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
-use crate::motion::{TruthMotion, TruthState};
+use crate::motion::TruthState;
 use crate::scenario::{BlockRecord, ScenarioError, WorldParams};
 use crate::schemes::gpr_ascent::profile::{self, GpProfile};
 use crate::schemes::GpBackend;
-use crate::sensors::{EgiSample, EgiSensor, GpsSensor};
-use crate::tracker::{Tracker, TrackerParams};
+use crate::tracker::TrackerParams;
 use crate::array::Beam;
-use nalgebra::Vector3;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::io::Write as _;
 use std::time::Instant;
@@ -172,16 +166,7 @@ impl FrontEnd for TimedFrontEnd<'_> {
 /// seed → same truth, sensors, pilots and tracker decisions), with the
 /// tracker's front end wrapped by a [`TimedFrontEnd`].
 pub struct BenchWorld {
-    pub world: WorldParams,
-    motion: TruthMotion,
-    gps: GpsSensor,
-    egi: EgiSensor,
-    pub fe: SimFrontEnd,
-    pub tracker: Tracker,
-    frame: ArrayFrame,
-    rng: ChaCha8Rng,
-    k: u64,
-    last_egi: Option<EgiSample>,
+    pub scenario: crate::scenario::Scenario,
 }
 
 /// One block of a [`BenchWorld`] with its timings.
@@ -210,57 +195,26 @@ impl TimedBlock {
 impl BenchWorld {
     /// As [`crate::scenario::Scenario::new`].
     pub fn new(world: WorldParams, tp: TrackerParams, scheme: &str, seed: u64) -> Result<Self, ScenarioError> {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let motion = TruthMotion::new(world.motion, &mut rng).map_err(|e| ScenarioError::Params(e.to_string()))?;
-        let gps = GpsSensor::new(world.gps).map_err(|e| ScenarioError::Params(e.to_string()))?;
-        let egi = EgiSensor::new(world.egi).map_err(|e| ScenarioError::Params(e.to_string()))?;
-        use rand::RngExt;
-        let fe_seed: u64 = rng.random();
-        let fe = SimFrontEnd::new(tp.upa, tp.nu, world.snr_db, fe_seed);
-        let frame = tp.mount.frame();
-        let tracker = Tracker::new(tp, scheme)?;
-        Ok(BenchWorld { world, motion, gps, egi, fe, tracker, frame, rng, k: 0, last_egi: None })
+        Ok(BenchWorld { scenario: crate::scenario::Scenario::new(world, tp, scheme, seed)? })
     }
 
     pub fn truth(&self) -> &TruthState {
-        self.motion.state()
+        self.scenario.truth()
     }
 
-    /// As [`crate::scenario::Scenario::step`], timing the tracker.
+    /// [`crate::scenario::Scenario::step`], timing the tracker's block and
+    /// the time it spends inside the front end.
     pub fn step(&mut self) -> Result<TimedBlock, ScenarioError> {
-        let tp = self.world.pilot_period_s;
-        if self.k > 0 {
-            self.motion.step(tp, &mut self.rng);
-        }
-        self.k += 1;
-        let truth = *self.motion.state();
-        let t = truth.t;
-        if self.gps.schedule().is_due(t) {
-            let fix = self.gps.measure(&truth, &mut self.rng);
-            self.tracker.on_fix(fix);
-        }
-        if self.egi.schedule().is_due(t) || self.last_egi.is_none() {
-            let e = self.egi.measure(&truth, &mut self.rng);
-            self.last_egi = Some(e);
-            self.tracker.on_attitude(e.t, [e.roll, e.pitch, e.yaw]);
-        }
-        let gs = Vector3::zeros();
-        let (u, v) = self.frame.uv(&truth.pos_enu).ok_or_else(|| ScenarioError::Params("UAV at the array".into()))?;
-        let u_a = departure_cosine_enu(&gs, &truth.pos_enu, &truth.attitude())
-            .ok_or_else(|| ScenarioError::Params("UAV at the array".into()))?;
-        let u_a_hat = match &self.last_egi {
-            Some(e) => departure_cosine_enu(&gs, &e.pos_enu, &e.attitude()).unwrap_or(u_a),
-            None => u_a,
-        };
-        self.fe.begin_block(t, u, v, u_a, u_a_hat);
-        let mut timed = TimedFrontEnd { inner: &mut self.fe, ns: 0 };
-        let (c0, t0) = (thread_cpu_ns(), Instant::now());
-        let report = self.tracker.run_block(t, &mut timed)?;
-        let total_ns = t0.elapsed().as_nanos() as u64;
-        let cpu_ns = thread_cpu_ns().saturating_sub(c0);
-        let frontend_ns = timed.ns;
-        let (gain, se) = self.fe.evaluate(&report.data_beam).unwrap_or((f64::NAN, f64::NAN));
-        let record = BlockRecord { truth, uv_true: [u, v], u_a, u_a_hat, report, gain, se };
+        let (mut total_ns, mut cpu_ns, mut frontend_ns) = (0, 0, 0);
+        let record = self.scenario.step_with(|tracker, t, fe| {
+            let mut timed = TimedFrontEnd { inner: fe, ns: 0 };
+            let (c0, t0) = (thread_cpu_ns(), Instant::now());
+            let report = tracker.run_block(t, &mut timed);
+            total_ns = t0.elapsed().as_nanos() as u64;
+            cpu_ns = thread_cpu_ns().saturating_sub(c0);
+            frontend_ns = timed.ns;
+            report
+        })?;
         Ok(TimedBlock { record, total_ns, cpu_ns, frontend_ns })
     }
 }

@@ -119,6 +119,15 @@ impl Scenario {
     /// t = 0), deliver the sensor samples that fell due, set the front end's
     /// truth and run the tracker.
     pub fn step(&mut self) -> Result<BlockRecord, ScenarioError> {
+        self.step_with(|tracker, t, fe| tracker.run_block(t, fe))
+    }
+
+    /// As [`Scenario::step`], with the caller running the block (the bench
+    /// wraps the front end in a timer); the world logic exists once, here.
+    pub fn step_with(
+        &mut self,
+        run: impl FnOnce(&mut Tracker, f64, &mut SimFrontEnd) -> Result<BlockReport, TrackerError>,
+    ) -> Result<BlockRecord, ScenarioError> {
         let tp = self.world.pilot_period_s;
         if self.k > 0 {
             self.motion.step(tp, &mut self.rng);
@@ -147,7 +156,7 @@ impl Scenario {
             None => u_a,
         };
         self.fe.begin_block(t, u, v, u_a, u_a_hat);
-        let report = self.tracker.run_block(t, &mut self.fe)?;
+        let report = run(&mut self.tracker, t, &mut self.fe)?;
         let beam: Beam = report.data_beam;
         let (gain, se) = self.fe.evaluate(&beam).unwrap_or((f64::NAN, f64::NAN));
         Ok(BlockRecord { truth, uv_true: [u, v], u_a, u_a_hat, report, gain, se })
