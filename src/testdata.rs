@@ -31,3 +31,13 @@ pub fn venv_python() -> Option<PathBuf> {
     let py = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
     py.is_file().then_some(py)
 }
+
+/// [`venv_python`], printing the skip note (and how to create the venv)
+/// when it is missing — for tests that skip without it.
+pub fn venv_python_or_skip() -> Option<PathBuf> {
+    let py = venv_python();
+    if py.is_none() {
+        eprintln!("SKIP: no .venv/bin/python; create it with `python3 -m venv .venv && .venv/bin/pip install -r tests/python-requirements.txt` (.ci/run does)");
+    }
+    py
+}

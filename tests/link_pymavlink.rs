@@ -16,17 +16,7 @@ use uavbeam::link::{LinkConfig, LinkEvent, LinkState, OutgoingKind, SigningKey, 
 use uavbeam::tlog::TlogWriter;
 
 fn python() -> Option<PathBuf> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let py = root.join(".venv/bin/python");
-    if py.is_file() {
-        Some(py)
-    } else {
-        eprintln!(
-            "SKIP: {} not found; create it with `python3 -m venv .venv && .venv/bin/pip install -r tests/python-requirements.txt`",
-            py.display()
-        );
-        None
-    }
+    uavbeam::testdata::venv_python_or_skip()
 }
 
 fn run(py: &PathBuf, args: &[&str]) -> Value {

@@ -17,16 +17,7 @@ use uavbeam::link::codec::{self, Scanned};
 use uavbeam_sim::{Faults, OutKind, Outgoing, SimVehicle, VehicleParams};
 
 fn python() -> Option<PathBuf> {
-    let py = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
-    if py.is_file() {
-        Some(py)
-    } else {
-        eprintln!(
-            "SKIP: {} not found; create it with `python3 -m venv .venv && .venv/bin/pip install -r tests/python-requirements.txt`",
-            py.display()
-        );
-        None
-    }
+    uavbeam::testdata::venv_python_or_skip()
 }
 
 fn hex(b: &[u8]) -> String {
