@@ -150,6 +150,7 @@ struct RawGpr {
     length_u: [f64; 2],
     length_v: [f64; 2],
     sigma_n: [f64; 2],
+    target: String,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -379,6 +380,8 @@ pub struct GprConfig {
     pub length_u: Bounds,
     pub length_v: Bounds,
     pub sigma_n: Bounds,
+    /// What the GP is fitted to (pilot magnitudes or powers).
+    pub target: crate::schemes::GpTarget,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -731,6 +734,11 @@ impl Config {
             length_u: bounds("gpr.length_u", r.gpr.length_u)?,
             length_v: bounds("gpr.length_v", r.gpr.length_v)?,
             sigma_n: bounds("gpr.sigma_n", r.gpr.sigma_n)?,
+            target: r
+                .gpr
+                .target
+                .parse()
+                .map_err(|_| ConfigError::invalid("gpr.target", "\"power\" or \"magnitude\"", format!("{:?}", r.gpr.target)))?,
         };
         let m = &r.mavlink;
         let heartbeat_period = millis(

@@ -15,7 +15,7 @@ use rayon::prelude::*;
 /// The perturbation baseline's step size δ and gain η used in every
 /// experiment, chosen by the sweep `experiment hybrid --sweep-perturbation`
 /// (docs/RESULTS.md): the best MSE over the grid at every SNR, with the same
-/// ε and t_max as the GP schemes. The library default is δ = 0.02, η = 0.01.
+/// ε and t_max as the GP schemes; also the library default ([`SchemeParams::default`]).
 pub const PERTURBATION_DELTA: f64 = 0.125;
 pub const PERTURBATION_ETA: f64 = 0.02;
 

@@ -24,18 +24,27 @@ pub fn sensing(snr_db: f64) -> Sensing {
 
 /// The compared variants.
 pub fn variants(opts: &Options) -> Vec<Variant> {
+    use crate::schemes::GpTarget;
     let v = vec![
         Variant::plain("gps-only"),
+        // Default GP target: the pilot powers |y|² (GpTarget::Power).
         Variant::with("gpr-hybrid", "gpr-hybrid (η=0.01)", |p| p.eta = 0.01),
         Variant::with("gpr-hybrid", "gpr-hybrid (η=0.005)", |p| p.eta = 0.005),
-        // The ascent floor is not the stopping rule: a much smaller ε.
-        Variant::with("gpr-hybrid", "gpr-hybrid (η=0.01, ε=1e-6)", |p| {
+        // The paper's literal target, the magnitudes |y|, and (diagnostic:
+        // is its accuracy floor the stopping rule?) the same with a tiny ε.
+        Variant::with("gpr-hybrid", "gpr-hybrid (η=0.01, |y| target)", |p| {
+            p.eta = 0.01;
+            p.gp_target = GpTarget::Magnitude;
+        }),
+        Variant::with("gpr-hybrid", "gpr-hybrid (η=0.01, |y| target, ε=1e-6)", |p| {
             p.eta = 0.01;
             p.epsilon = 1e-6;
+            p.gp_target = GpTarget::Magnitude;
         }),
-        // The tuned baseline (see PERTURBATION_DELTA) and the library default.
+        // The tuned baseline (the library default, see PERTURBATION_DELTA)
+        // and an untuned small-δ one.
         Variant::plain("perturbation"),
-        Variant::with("perturbation", "perturbation (δ=0.02, η=0.01)", |p| {
+        Variant::with("perturbation", UNTUNED, |p| {
             p.perturbation_delta = 0.02;
             p.perturbation_eta = 0.01;
         }),
@@ -43,6 +52,9 @@ pub fn variants(opts: &Options) -> Vec<Variant> {
     ];
     v.into_iter().filter(|v| opts.wants(v.scheme)).collect()
 }
+
+/// Label of the untuned perturbation variant.
+const UNTUNED: &str = "perturbation (δ=0.02, η=0.01)";
 
 pub const TABLE: &[&str] = &[
     "scheme", "snr_db", "mse_u", "mse_v", "crb_u", "crb_v", "mse_crb_u", "mse_crb_v", "mae", "iterations", "pilots", "gain", "se",
@@ -65,9 +77,18 @@ fn rows_of<'a>(rows: &'a [Row], label: &str) -> Vec<&'a Row> {
 fn checks(rows: &[Row]) -> Vec<String> {
     let mut notes = Vec::new();
     let mse = |r: &Row| r.mse_u.unwrap_or(f64::NAN) + r.mse_v.unwrap_or(f64::NAN);
-    for base in ["perturbation", "perturbation (δ=0.02, η=0.01)"] {
+    let gp_labels: Vec<String> = {
+        let mut l: Vec<String> = Vec::new();
+        for r in rows.iter().filter(|r| r.scheme == "gpr-hybrid" && r.is_kind("point")) {
+            if !l.iter().any(|x| x == r.label()) {
+                l.push(r.label().to_string());
+            }
+        }
+        l
+    };
+    for base in ["perturbation", UNTUNED] {
         let pert = rows_of(rows, base);
-        for label in ["gpr-hybrid (η=0.01)", "gpr-hybrid (η=0.005)", "gpr-hybrid (η=0.01, ε=1e-6)"] {
+        for label in &gp_labels {
             let gp = rows_of(rows, label);
             if gp.is_empty() || pert.len() != gp.len() {
                 continue;

@@ -55,6 +55,66 @@ impl std::str::FromStr for GpBackend {
     }
 }
 
+/// What the GP is fitted to (config `gp_target = "magnitude" | "power"`).
+///
+/// The paper fits the pilot magnitudes |y|. Near the first null (where D_s
+/// ends, B_s = 2/N) |y| ≈ |Dirichlet| has a cusp that no smooth stationary
+/// kernel represents, and the fitted posterior mean's maximiser is biased
+/// by it (docs/RESULTS.md §3). The power |y|² is analytic everywhere (a
+/// trigonometric polynomial of the steering direction), peaks at the same
+/// direction, and the SE kernel interpolates it without that bias.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GpTarget {
+    /// Normalised magnitudes |y|/max|y| (the paper's literal choice).
+    Magnitude,
+    /// Normalised powers (|y|/max|y|)² (default).
+    #[default]
+    Power,
+}
+
+impl GpTarget {
+    /// The fit target of a normalised magnitude.
+    #[inline]
+    pub fn of(self, magnitude: f64) -> f64 {
+        match self {
+            GpTarget::Magnitude => magnitude,
+            GpTarget::Power => magnitude * magnitude,
+        }
+    }
+    /// The normalised magnitude of a fit-target value (the posterior mean
+    /// can dip below 0 off the data: clamp).
+    #[inline]
+    pub fn magnitude(self, target: f64) -> f64 {
+        match self {
+            GpTarget::Magnitude => target,
+            GpTarget::Power => target.max(0.0).sqrt(),
+        }
+    }
+}
+
+impl GpTarget {
+    /// The normalised-magnitude noise variance implied by the GP's fitted
+    /// noise variance, at the normalised peak (|y| ≈ 1): Var|y|² ≈ 4 Var|y|.
+    pub fn magnitude_noise_var(self, target_noise_var: f64) -> f64 {
+        match self {
+            GpTarget::Magnitude => target_noise_var,
+            GpTarget::Power => target_noise_var / 4.0,
+        }
+    }
+}
+
+impl std::str::FromStr for GpTarget {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "magnitude" => Ok(GpTarget::Magnitude),
+            "power" => Ok(GpTarget::Power),
+            other => Err(format!("unknown GP target {other:?} (expected magnitude or power)")),
+        }
+    }
+}
+
 /// How the GP schemes fit their GP each block (config `[…scheme.gp_fit]`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -136,6 +196,9 @@ pub struct GridData {
     pub cs: CandidateSet,
     /// Normalised magnitudes (max = 1), u-major like the candidate set.
     pub y: Vec<f64>,
+    /// What the GP is fitted to: `target.of(y)`.
+    pub target: GpTarget,
+    pub t: Vec<f64>,
     /// Normalisation: absolute = normalised × scale.
     pub scale: f64,
     /// Index of the strongest beam.
@@ -180,8 +243,10 @@ impl GpState {
         profile::add(t0, |p, ns| p.measure_ns += ns);
         let (best, ymax) = argmax(&m.magnitudes);
         let scale = if ymax > 0.0 { ymax } else { 1.0 };
-        let y = m.magnitudes.iter().map(|v| v / scale).collect();
-        Ok(GridData { cs, y, scale, best })
+        let y: Vec<f64> = m.magnitudes.iter().map(|v| v / scale).collect();
+        let target = ctx.params.gp_target;
+        let t = y.iter().map(|&v| target.of(v)).collect();
+        Ok(GridData { cs, y, target, t, scale, best })
     }
 
     /// Fit the GP to the grid with ML hyperparameters, warm-started.
@@ -193,8 +258,8 @@ impl GpState {
         let start = bounds.clamp(&self.hyper);
         let result: Result<FitReport, GprError> = match self.fit.backend {
             GpBackend::Lattice => match self.model.as_mut() {
-                Some(Model::Lattice(m)) => m.reoptimise(&g.cs.us, &g.cs.vs, &g.y, start, &bounds, &opts),
-                _ => LatticeGp::optimise(&g.cs.us, &g.cs.vs, &g.y, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
+                Some(Model::Lattice(m)) => m.reoptimise(&g.cs.us, &g.cs.vs, &g.t, start, &bounds, &opts),
+                _ => LatticeGp::optimise(&g.cs.us, &g.cs.vs, &g.t, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
                     self.model = Some(Model::Lattice(Box::new(m)));
                     r
                 }),
@@ -202,7 +267,7 @@ impl GpState {
             GpBackend::Dense => {
                 self.points.clear();
                 self.points.extend(g.cs.points());
-                DenseGp::optimise(&self.points, &g.y, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
+                DenseGp::optimise(&self.points, &g.t, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
                     self.model = Some(Model::Dense(Box::new(m)));
                     r
                 })
@@ -309,7 +374,7 @@ pub fn output(g: &GridData, a: &Ascent) -> SchemeOutput {
         uv: a.x,
         iterations: a.iterations,
         span: SchemeOutput::span_of(&g.cs),
-        peak_magnitude: Some(a.f.max(0.0) * g.scale),
+        peak_magnitude: Some(g.target.magnitude(a.f) * g.scale),
         angle_std: Some([s, s]),
     }
 }
@@ -327,6 +392,7 @@ pub fn fallback(g: &GridData) -> SchemeOutput {
 }
 
 /// An exact (hybrid) beam measurement as a closure for [`ascend`].
+/// Returns the normalised magnitude; the caller converts it to the fit target.
 pub fn measure_exact<'a>(fe: &'a mut dyn FrontEnd, scale: f64) -> impl FnMut([f64; 2]) -> Result<f64, FrontEndError> + 'a {
     move |x: [f64; 2]| Ok(fe.measure(&[Beam::exact(x[0], x[1])])?.magnitudes[0] / scale)
 }

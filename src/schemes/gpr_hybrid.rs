@@ -24,12 +24,12 @@ impl GprHybrid {
         let p = ctx.params;
         let Some(gp) = self.gp.fit(ctx, &g) else { return Ok((fallback(&g), g, Vec::new())) };
         let mut extra = Vec::new();
-        let scale = g.scale;
+        let (scale, target) = (g.scale, g.target);
         let mut meas = measure_exact(fe, scale);
         let mut recording = |x: [f64; 2]| {
             let y = meas(x)?;
             extra.push((x, y * scale));
-            Ok(y)
+            Ok(target.of(y))
         };
         let a = ascend(gp, g.cs.point(g.best), &g.cs, p.eta, p.epsilon, p.max_iterations, Some(&mut recording))?;
         Ok((output(&g, &a), g, extra))

@@ -54,7 +54,7 @@ impl Scheme for GprMl {
         // variance (magnitude noise ≈ σ²/2 per quadrature, in normalised units).
         let noise_var = tap
             .noise_var
-            .unwrap_or_else(|| 2.0 * self.hybrid_noise_var() * grid.scale * grid.scale);
+            .unwrap_or_else(|| 2.0 * grid.target.magnitude_noise_var(self.hybrid_noise_var()) * grid.scale * grid.scale);
         let mut beams = grid.cs.beams();
         let mut y: Vec<f64> = grid.y.iter().map(|v| v * grid.scale).collect();
         for (x, yi) in &extra {

@@ -19,7 +19,7 @@ pub mod gpr_hybrid;
 pub mod gpr_ml;
 pub mod perturbation;
 
-pub use gpr_ascent::{GpBackend, GpFit};
+pub use gpr_ascent::{GpBackend, GpFit, GpTarget};
 
 /// Tunable parameters shared by the schemes (config `[tracker]`/`[gpr]`;
 /// defaults are the paper's settings where it gives them).
@@ -50,6 +50,8 @@ pub struct SchemeParams {
     pub gp_bounds: Bounds,
     /// How the GP schemes fit the GP each block (backend, optimiser stops).
     pub gp_fit: GpFit,
+    /// What the GP schemes fit: the pilot magnitudes (paper) or powers.
+    pub gp_target: GpTarget,
 }
 
 impl Default for SchemeParams {
@@ -60,13 +62,16 @@ impl Default for SchemeParams {
             eta: 0.01,
             epsilon: 1e-4,
             max_iterations: 30,
-            perturbation_delta: 0.02,
-            perturbation_eta: 0.01,
+            // Tuned on a δ × η sweep over 0–30 dB (`experiment hybrid
+            // --sweep-perturbation`, docs/RESULTS.md §3.1); the paper gives none.
+            perturbation_delta: 0.125,
+            perturbation_eta: 0.02,
             tracking_window: 2,
             tracking_rate_gain: 0.5,
             gp_init: Hyper::beam_default(),
             gp_bounds: Bounds::beam_default(),
             gp_fit: GpFit::default(),
+            gp_target: GpTarget::default(),
         }
     }
 }

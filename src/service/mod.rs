@@ -488,6 +488,7 @@ impl ServiceOptions {
                 length: [(g.length_u.lo, g.length_u.hi), (g.length_v.lo, g.length_v.hi)],
                 noise_var: sq(g.sigma_n),
             },
+            gp_target: g.target,
             ..SchemeParams::default()
         };
         let tracker = TrackerParams {
