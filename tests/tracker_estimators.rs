@@ -226,3 +226,40 @@ fn perturbation_gradient_matches_analytic_pattern_gradient() {
         assert!((fd[k] - g[k]).abs() < 0.02 * (g[0].abs() + g[1].abs()), "{fd:?} vs {g:?}");
     }
 }
+
+/// Why the GP schemes fit powers by default (`gpr.target = "power"`): on
+/// *noiseless* pilots the posterior-mean argmax should be the truth. With
+/// |y|² (smooth everywhere) it is, to a small fraction of a lattice step;
+/// with the paper's |y| — which has a cusp at the first null, where D_s
+/// ends — the stationary SE kernel's peak is biased by ~1e-4 (a few hundred times more).
+#[test]
+fn power_target_puts_the_noiseless_posterior_peak_on_the_truth() {
+    let bounds = Bounds::beam_default();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (mut worst_pow, mut worst_mag, mut sum_pow, mut sum_mag) = (0.0f64, 0.0f64, 0.0, 0.0);
+    let cases = 12;
+    for case in 0..cases {
+        let centre = [rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)];
+        // A GPS-sized prediction error (≈ 0.02), anywhere within a lattice cell.
+        let truth = [centre[0] + rng.random_range(-0.03..0.03), centre[1] + rng.random_range(-0.03..0.03)];
+        let (cs, y) = grid_data(centre, truth, 300.0, 500 + case);
+        let err = |t: &[f64]| {
+            let (mut gp, _) =
+                LatticeGp::optimise(&cs.us, &cs.vs, t, MeanMode::SampleMean, Hyper::beam_default(), &bounds, &OptimOptions::default()).unwrap();
+            let best = (0..t.len()).max_by(|&a, &b| t[a].total_cmp(&t[b])).unwrap();
+            let a = ascend(&mut gp, cs.point(best), &cs, 0.01, 1e-14, 5000, None).unwrap();
+            ((a.x[0] - truth[0]).powi(2) + (a.x[1] - truth[1]).powi(2)).sqrt()
+        };
+        let power: Vec<f64> = y.iter().map(|v| v * v).collect();
+        let (ep, em) = (err(&power), err(&y));
+        worst_pow = worst_pow.max(ep);
+        worst_mag = worst_mag.max(em);
+        sum_pow += ep;
+        sum_mag += em;
+    }
+    eprintln!("peak error: power worst {worst_pow:e} mean {:e}; magnitude worst {worst_mag:e} mean {:e}", sum_pow / cases as f64, sum_mag / cases as f64);
+    // Measured: power ≤ 2e-7, magnitude ≈ 7e-5 mean. 1e-5 is 1/3000 of a
+    // lattice step, below the 30 dB CRB (≈ 2e-5 per axis).
+    assert!(worst_pow < 1e-5, "power target: worst peak error {worst_pow:e}");
+    assert!(sum_mag > 30.0 * sum_pow, "magnitude target should be clearly biased: mean {:e} vs power {:e}", sum_mag / cases as f64, sum_pow / cases as f64);
+}
