@@ -40,6 +40,7 @@ fn default_toml_has_the_documented_values() {
     );
     assert_eq!((c.gpr.length_u.lo, c.gpr.length_u.hi), (0.015, 2.0));
     assert_eq!((c.gpr.sigma_n.lo, c.gpr.sigma_n.hi), (1e-4, 1.0));
+    assert_eq!(c.gpr.target, uavbeam::schemes::GpTarget::Power);
     let m = &c.mavlink;
     assert_eq!(
         m.listen,
@@ -151,6 +152,10 @@ fn bad_keys_and_values_name_the_key() {
             &["gpr.sigma_n", "lower < upper"],
         ),
         ("[gpr]\nlength_u = [0.1]\n", &["length_u"]),
+        (
+            "[gpr]\ntarget = \"log\"\n",
+            &["gpr.target", "magnitude", "\"log\""],
+        ),
         (
             "[mavlink]\nlisten = \"udp:0.0.0.0:14550\"\n",
             &["mavlink.listen", "udpin:HOST:PORT"],
