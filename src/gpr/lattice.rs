@@ -408,12 +408,7 @@ fn matmul_nt(m: usize, k: usize, n: usize, a: &[f64], b: &[f64], c: &mut [f64]) 
     for i in 0..m {
         let ai = &a[i * k..(i + 1) * k];
         for j in 0..n {
-            let bj = &b[j * k..(j + 1) * k];
-            let mut s = 0.0;
-            for p in 0..k {
-                s += ai[p] * bj[p];
-            }
-            c[i * n + j] = s;
+            c[i * n + j] = dotv(ai, &b[j * k..(j + 1) * k]);
         }
     }
 }
@@ -502,6 +497,10 @@ struct Extras {
     c: Vec<f64>,
     /// Scratch r = y_E − offset − B̃ᵀ α̃0.
     r: Vec<f64>,
+    /// B̃_kᵀ (Ỹ/S) and B̃_kᵀ (1̃/S) per extra, so r needs no N-long dot
+    /// products when the offset moves (r_k = y_k − m − (p_k − m q_k)).
+    p: Vec<f64>,
+    q: Vec<f64>,
 }
 
 impl Extras {
@@ -513,10 +512,24 @@ impl Extras {
         self.lc.clear();
         self.c.clear();
         self.r.clear();
+        self.p.clear();
+        self.q.clear();
     }
     fn m(&self) -> usize {
         self.x.len()
     }
+}
+
+/// Offset-independent lattice terms: α̃0 = ay − m·ao, α̃0ᵀ(Ỹ − m1̃) = qyy − 2m·qyo + m²·qoo.
+#[derive(Debug, Clone, Default)]
+struct LatticeTerms {
+    /// Ỹ / S and 1̃ / S.
+    ay: Vec<f64>,
+    ao: Vec<f64>,
+    qyy: f64,
+    qyo: f64,
+    qoo: f64,
+    logdet: f64,
 }
 
 /// A GP whose training inputs are the full grid `us × vs` (see module docs), plus
@@ -547,6 +560,9 @@ pub struct LatticeGp {
     /// Qu α̃ Qvᵀ: lattice weights in natural coordinates (for prediction).
     a_nat: Vec<f64>,
     tmp: Vec<f64>,
+    /// Lattice terms that do not change when points are appended, cached by
+    /// [`LatticeGp::finish`] for [`LatticeGp::finish_extras`].
+    lat: LatticeTerms,
     ex: Extras,
     lml: f64,
     /// L-BFGS curvature pairs of the last optimisation (warm starts of [`LatticeGp::reoptimise`]).
@@ -574,6 +590,7 @@ impl LatticeGp {
             at: Vec::new(),
             a_nat: Vec::new(),
             tmp: Vec::new(),
+            lat: LatticeTerms::default(),
             ex: Extras::default(),
             lml: f64::NAN,
             curvature: LbfgsMemory::default(),
@@ -861,7 +878,44 @@ impl LatticeGp {
     }
 
     /// Recompute offset, α̃0, extras weights, α̃, natural-coordinate weights and the lml.
+    /// Refresh everything derived from S, Ỹ and the extras (after a (re)fit).
     fn finish(&mut self) {
+        let (nu, nv) = (self.au.n(), self.av.n());
+        let n = nu * nv;
+        let (ou, ov) = (&self.au.ones_t, &self.av.ones_t);
+        let t = &mut self.lat;
+        t.ay.resize(n, 0.0);
+        t.ao.resize(n, 0.0);
+        let (mut qyy, mut qyo, mut qoo, mut logdet) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..nu {
+            for j in 0..nv {
+                let k = i * nv + j;
+                let inv = 1.0 / self.s[k];
+                let (y, o) = (self.yt[k], ou[i] * ov[j]);
+                t.ay[k] = y * inv;
+                t.ao[k] = o * inv;
+                qyy += y * y * inv;
+                qyo += y * o * inv;
+                qoo += o * o * inv;
+                logdet += self.s[k].ln();
+            }
+        }
+        (t.qyy, t.qyo, t.qoo, t.logdet) = (qyy, qyo, qoo, logdet);
+        let ex = &mut self.ex;
+        ex.p.clear();
+        ex.q.clear();
+        for k in 0..ex.m() {
+            let b = &ex.bt[k * n..(k + 1) * n];
+            ex.p.push(dotv(b, &t.ay));
+            ex.q.push(dotv(b, &t.ao));
+        }
+        self.finish_extras();
+    }
+
+    /// Refresh what depends on the offset and the extras, from the cached
+    /// lattice terms: after an append this is O(N + m·N + m²) with no
+    /// logarithms or divisions over the lattice.
+    fn finish_extras(&mut self) {
         let (nu, nv) = (self.au.n(), self.av.n());
         let n = nu * nv;
         let me = self.ex.m();
@@ -872,27 +926,18 @@ impl LatticeGp {
             }
         };
         let m = self.offset;
-        let (ou, ov) = (&self.au.ones_t, &self.av.ones_t);
-        let mut quad = 0.0;
-        let mut logdet = 0.0;
-        for i in 0..nu {
-            for j in 0..nv {
-                let k = i * nv + j;
-                let yc = self.yt[k] - m * ou[i] * ov[j];
-                let a = yc / self.s[k];
-                self.at0[k] = a;
-                quad += yc * a;
-                logdet += self.s[k].ln();
-            }
+        let t = &self.lat;
+        for ((a, ay), ao) in self.at0.iter_mut().zip(&t.ay).zip(&t.ao) {
+            *a = ay - m * ao;
         }
+        let mut quad = t.qyy - 2.0 * m * t.qyo + m * m * t.qoo;
+        let mut logdet = t.logdet;
         self.at.copy_from_slice(&self.at0);
         if me > 0 {
             let ex = &mut self.ex;
             ex.r.clear();
             for k in 0..me {
-                let b = &ex.bt[k * n..(k + 1) * n];
-                let d: f64 = b.iter().zip(&self.at0).map(|(x, y)| x * y).sum();
-                ex.r.push(ex.y[k] - m - d);
+                ex.r.push(ex.y[k] - m - (ex.p[k] - m * ex.q[k]));
             }
             // c = Sc⁻¹ r; quad += rᵀ c.
             ex.c.clear();
@@ -929,7 +974,7 @@ impl LatticeGp {
             return Err(GprError::NotPsd("model not fitted (a previous fit failed)"));
         }
         self.append_inner(x, y)?;
-        self.finish();
+        self.finish_extras();
         Ok(())
     }
 
@@ -963,8 +1008,7 @@ impl LatticeGp {
         let l_start = ex.lc.len();
         let bnew = &ex.bt[b_start..b_start + n];
         for k in 0..me {
-            let wk = &ex.wt[k * n..(k + 1) * n];
-            let d: f64 = wk.iter().zip(bnew).map(|(a, b)| a * b).sum();
+            let d = dotv(&ex.wt[k * n..(k + 1) * n], bnew);
             ex.lc.push(kernel(&h, ex.x[k], x) - d);
         }
         for j in 0..me {
@@ -986,6 +1030,9 @@ impl LatticeGp {
         ex.lc.push(l22sq.sqrt());
         ex.x.push(x);
         ex.y.push(y);
+        let bnew = &ex.bt[b_start..b_start + n];
+        ex.p.push(dotv(bnew, &self.lat.ay));
+        ex.q.push(dotv(bnew, &self.lat.ao));
         Ok(())
     }
 
@@ -1371,6 +1418,24 @@ impl LatticeGp {
     }
 }
 
+/// Dot product with eight independent accumulators: a single running sum is
+/// bound by the add latency (and cannot be vectorised, FP addition not being
+/// associative); the appends spend most of their time in these.
+#[inline]
 fn dotv(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    let mut acc = [0.0f64; 8];
+    for (x, y) in ca.zip(cb) {
+        for i in 0..8 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
 }
