@@ -192,17 +192,23 @@ impl Upa {
     /// the l-bit lattice (quantisation is then lossless), factorises into
     /// two 1-D Dirichlet sums. Otherwise the element sum is used.
     pub fn coupling(&self, beam: &Beam, u: f64, v: f64) -> Complex64 {
-        let separable = match beam.bits {
+        if Self::separable(beam) {
+            ula_coupling(self.nx, beam.u, u) * ula_coupling(self.ny, beam.v, v)
+        } else {
+            self.coupling_reference(beam, u, v)
+        }
+    }
+
+    /// Whether the beam's weights are a product of two ULA weight vectors
+    /// (exact beams, and quantised beams on the lattice, whose rounded phases
+    /// are exact), so [`Upa::coupling`] is the product of two closed forms.
+    pub fn separable(beam: &Beam) -> bool {
+        match beam.bits {
             None => true,
             Some(bits) => {
                 let l = Lattice::new(bits);
                 l.is_on_lattice(beam.u) && l.is_on_lattice(beam.v)
             }
-        };
-        if separable {
-            ula_coupling(self.nx, beam.u, u) * ula_coupling(self.ny, beam.v, v)
-        } else {
-            self.coupling_reference(beam, u, v)
         }
     }
 

@@ -4,7 +4,7 @@
 //! block. A pilot measured with the unit-norm beam w gives
 //! r = wᴴ H̄ f + wᴴ n, n ~ CN(0, σ² I), and the GS sees |r| only. SNR is
 //! E_s/σ² per element before array gain, so σ² = 1/SNR with s = 1.
-use crate::array::{dirichlet_sum, Beam, Upa};
+use crate::array::{dirichlet_sum, ula_coupling, Beam, Upa};
 use num_complex::Complex64;
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
@@ -46,6 +46,31 @@ impl LosChannel {
     }
 }
 
+/// Per-axis coupling values by steering cosine (exact bit match), for a
+/// batch: a linear scan over a few dozen entries beats recomputing the
+/// closed form's trigonometry.
+#[derive(Default)]
+struct AxisMemo {
+    keys: Vec<u64>,
+    vals: Vec<Complex64>,
+}
+
+impl AxisMemo {
+    const CAP: usize = 64;
+    fn get(&mut self, x: f64, f: impl Fn(f64) -> Complex64) -> Complex64 {
+        let k = x.to_bits();
+        if let Some(i) = self.keys.iter().position(|&q| q == k) {
+            return self.vals[i];
+        }
+        let v = f(x);
+        if self.keys.len() < Self::CAP {
+            self.keys.push(k);
+            self.vals.push(v);
+        }
+        v
+    }
+}
+
 /// One pilot block: the channel geometry, the UAV's precoder direction, the
 /// block's random phase μ and the noise level. Each call to
 /// [`PilotBlock::measure`] draws fresh noise per pilot.
@@ -79,9 +104,32 @@ impl PilotBlock {
         self.clean(beam) + Complex64::new(s * re, s * im)
     }
 
-    /// The magnitudes |r| of a batch of beams, one fresh noise draw each.
+    /// The magnitudes |r| of a batch of beams, one fresh noise draw each
+    /// (the same draws, in the same order, as [`PilotBlock::measure_complex`]
+    /// beam by beam).
+    ///
+    /// A grid sweep has only 17 + 17 distinct steering cosines for 289
+    /// beams, so the per-axis ULA couplings are computed once per distinct
+    /// value and the UAV-side coupling once per batch.
     pub fn measure<R: Rng + ?Sized>(&self, beams: &[Beam], rng: &mut R) -> Vec<f64> {
-        beams.iter().map(|b| self.measure_complex(b, rng).norm()).collect()
+        let ch = &self.channel;
+        let g = self.mu * ch.uav_coupling(self.u_a_hat);
+        let s = (self.noise_var / 2.0).sqrt();
+        let mut cu = AxisMemo::default();
+        let mut cv = AxisMemo::default();
+        beams
+            .iter()
+            .map(|b| {
+                let a = if Upa::separable(b) {
+                    cu.get(b.u, |x| ula_coupling(ch.upa.nx, x, ch.u)) * cv.get(b.v, |x| ula_coupling(ch.upa.ny, x, ch.v))
+                } else {
+                    ch.upa.coupling_reference(b, ch.u, ch.v)
+                };
+                let re: f64 = StandardNormal.sample(rng);
+                let im: f64 = StandardNormal.sample(rng);
+                (a * g + Complex64::new(s * re, s * im)).norm()
+            })
+            .collect()
     }
 
     /// Reference path: build the full received vector over the elements,

@@ -327,8 +327,18 @@ fn measure_returns_magnitudes_of_fresh_draws() {
     let mut r2 = rng(8);
     let y = blk.measure(&beams, &mut r1);
     assert_eq!(y.len(), 289);
+    // The batch path memoises per-axis couplings: the same noise draws, and
+    // the same values up to the rounding of a reordered product.
     for (b, yi) in beams.iter().zip(&y) {
-        assert_eq!(*yi, blk.measure_complex(b, &mut r2).norm());
+        let want = blk.measure_complex(b, &mut r2).norm();
+        assert!((*yi - want).abs() <= 1e-12 * want.max(1e-3), "{b:?}: {yi} vs {want}");
+    }
+    // Off-lattice quantised beams take the element-sum path, also matched.
+    let odd: Vec<Beam> = (0..20).map(|k| Beam::quantised(0.1 + 0.0037 * k as f64, 0.09 - 0.0021 * k as f64, 6)).collect();
+    let y = blk.measure(&odd, &mut r1);
+    for (b, yi) in odd.iter().zip(&y) {
+        let want = blk.measure_complex(b, &mut r2).norm();
+        assert!((*yi - want).abs() <= 1e-12 * want.max(1e-3), "{b:?}: {yi} vs {want}");
     }
     // two measurements of the same beam draw different noise
     let again = blk.measure(&beams[..2], &mut r1);

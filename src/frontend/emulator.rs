@@ -174,23 +174,36 @@ impl Emulator {
         Some((u, v, u_a, ua_hat))
     }
 
-    fn block(&mut self, sysid: u8, t: f64) -> Result<PilotBlock, FrontEndError> {
+    /// The pilot block of vehicle `sysid` at `t` (truth geometry, a fresh
+    /// phase from `rng`). Read-only on the emulator, so a caller holding a
+    /// shared lock can take it and draw the pilots after releasing the lock.
+    pub fn pilot_block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<PilotBlock, FrontEndError> {
         let (u, v, u_a, ua_hat) = self
             .geometry(sysid, t)
             .ok_or_else(|| FrontEndError::Refused(format!("no current truth for vehicle {sysid}")))?;
         let channel = LosChannel { upa: self.upa, nu: self.nu, u, v, u_a };
-        Ok(PilotBlock::new(channel, ua_hat, self.snr_db, &mut self.rng))
+        Ok(PilotBlock::new(channel, ua_hat, self.snr_db, rng))
     }
 
-    /// Measure beams for vehicle `sysid` at time `t`.
+    /// The measurement of `beams` in `block` (noise from `rng`).
+    pub fn measurement<R: rand::Rng + ?Sized>(&self, block: &PilotBlock, t: f64, beams: &[Beam], rng: &mut R) -> Measurement {
+        Measurement { t, magnitudes: block.measure(beams, rng), noise_var: Some(1.0 / db_to_linear(self.snr_db)) }
+    }
+
+    /// Measure beams for vehicle `sysid` at time `t` (the emulator's own noise stream).
     pub fn measure(&mut self, sysid: u8, t: f64, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
-        let block = self.block(sysid, t)?;
-        let magnitudes = block.measure(beams, &mut self.rng);
-        Ok(Measurement { t, magnitudes, noise_var: Some(1.0 / db_to_linear(self.snr_db)) })
+        let mut rng = std::mem::replace(&mut self.rng, ChaCha8Rng::seed_from_u64(0));
+        let r = self.pilot_block(sysid, t, &mut rng).map(|b| Measurement {
+            t,
+            magnitudes: b.measure(beams, &mut rng),
+            noise_var: Some(1.0 / db_to_linear(self.snr_db)),
+        });
+        self.rng = rng;
+        r
     }
 
     /// Steer the data beam; acknowledged with the achieved gain and SE.
-    pub fn steer(&mut self, sysid: u8, t: f64, beam: &Beam) -> Result<SteerAck, FrontEndError> {
+    pub fn steer(&self, sysid: u8, t: f64, beam: &Beam) -> Result<SteerAck, FrontEndError> {
         let (u, v, u_a, ua_hat) = self
             .geometry(sysid, t)
             .ok_or_else(|| FrontEndError::Refused(format!("no current truth for vehicle {sysid}")))?;

@@ -27,7 +27,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::future::Future;
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 
@@ -178,6 +178,45 @@ impl Default for VehicleStats {
     }
 }
 
+/// Which tracker worker owns each vehicle: a new vehicle goes to the worker
+/// with the fewest, and stays there until it is evicted (its tracker state
+/// lives on that worker).
+#[derive(Debug)]
+pub struct Router {
+    owner: std::collections::HashMap<VehicleKey, usize>,
+    load: Vec<usize>,
+}
+
+impl Router {
+    pub fn new(workers: usize) -> Self {
+        Router { owner: std::collections::HashMap::new(), load: vec![0; workers.max(1)] }
+    }
+
+    /// The worker of `key`, assigning the least-loaded one (lowest index on
+    /// a tie) on first sight.
+    pub fn route(&mut self, key: VehicleKey) -> usize {
+        if let Some(&w) = self.owner.get(&key) {
+            return w;
+        }
+        let w = (0..self.load.len()).min_by_key(|&i| (self.load[i], i)).unwrap_or(0);
+        self.load[w] += 1;
+        self.owner.insert(key, w);
+        w
+    }
+
+    /// Forget `key`; returns the worker that owned it.
+    pub fn release(&mut self, key: VehicleKey) -> Option<usize> {
+        let w = self.owner.remove(&key)?;
+        self.load[w] = self.load[w].saturating_sub(1);
+        Some(w)
+    }
+
+    /// Vehicles per worker.
+    pub fn load(&self) -> &[usize] {
+        &self.load
+    }
+}
+
 /// Run the ground station until `shutdown` completes.
 pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<Output = ()>) -> anyhow::Result<Summary> {
     let epoch = Instant::now();
@@ -190,12 +229,12 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         FrontEndSpec::Sim { snr_db, seed } => {
             let p = &opts.tracker;
             let emu = Emulator::new(opts.site, p.mount, p.upa, p.nu, snr_db, seed).map_err(|e| anyhow::anyhow!(e))?;
-            let emu = Arc::new(Mutex::new(emu));
+            let emu = Arc::new(std::sync::RwLock::new(emu));
             let truth = sockets.truth.context("the sim front end needs a truth socket")?;
             tracing::info!(addr = ?truth.local_addr().ok(), "in-process front-end emulator: truth channel listening");
             truth_task = Some(tokio::spawn(sim_frontend::truth_listener(truth, emu.clone(), epoch)));
             Arc::new(move |key: VehicleKey| {
-                Ok(Box::new(sim_frontend::EmulatorFrontEnd { emu: emu.clone(), sysid: key.sysid, epoch }) as Box<dyn FrontEnd + Send>)
+                Ok(Box::new(sim_frontend::EmulatorFrontEnd::new(emu.clone(), key.sysid, epoch, seed)) as Box<dyn FrontEnd + Send>)
             })
         }
         FrontEndSpec::Udp { addr, timeout } => Arc::new(move |key: VehicleKey| {
@@ -244,7 +283,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
     let mut status_timer = tokio::time::interval(opts.status_period);
     status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let (mut blocks_total, mut beams_total, mut misses_total) = (0u64, 0u64, 0u64);
-    let route = |key: &VehicleKey| (key.sysid as usize * 256 + key.compid as usize) % n_workers;
+    let mut router = Router::new(n_workers);
 
     tokio::pin!(shutdown);
     loop {
@@ -307,8 +346,13 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                         WorkerMsg::Fix(k, _) | WorkerMsg::Attitude(k, _, _) | WorkerMsg::Rebooted(k)
                         | WorkerMsg::LinkLost(k) | WorkerMsg::LinkRestored(k) | WorkerMsg::Evicted(k) => *k,
                     };
-                    if workers[route(&key)].0.send(msg).is_err() {
-                        anyhow::bail!("tracker worker {} stopped", route(&key));
+                    let evicted = matches!(msg, WorkerMsg::Evicted(_));
+                    let w = router.route(key);
+                    if evicted {
+                        router.release(key);
+                    }
+                    if workers[w].0.send(msg).is_err() {
+                        anyhow::bail!("tracker worker {w} stopped");
                     }
                 }
             }
@@ -363,7 +407,9 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                     if let Some(st) = stats.remove(&key) {
                         finish(&mut finished, &mut summaries_dropped, st.summary(key, &opts.scheme));
                     }
-                    let _ = workers[route(&key)].0.send(WorkerMsg::Evicted(key));
+                    if let Some(w) = router.release(key) {
+                        let _ = workers[w].0.send(WorkerMsg::Evicted(key));
+                    }
                 }
                 let now = epoch.elapsed();
                 let totals = Totals::from_link(&snap.counters, blocks_total, beams_total);
@@ -565,5 +611,34 @@ pub async fn shutdown_signal() {
     tokio::select! {
         _ = ctrl_c => tracing::info!("SIGINT: shutting down"),
         _ = term => tracing::info!("SIGTERM: shutting down"),
+    }
+}
+
+#[cfg(test)]
+mod router_tests {
+    use super::Router;
+    use crate::link::VehicleKey;
+
+    fn key(sysid: u8) -> VehicleKey {
+        VehicleKey { sysid, compid: 1 }
+    }
+
+    #[test]
+    fn vehicles_with_the_same_compid_spread_over_the_workers_and_stay_put() {
+        // (An earlier hash, (256·sysid + compid) mod 2, put every compid-1
+        // vehicle on worker 1.)
+        let mut r = Router::new(2);
+        let first: Vec<usize> = (1..=8).map(|s| r.route(key(s))).collect();
+        assert_eq!(r.load(), &[4, 4]);
+        let again: Vec<usize> = (1..=8).map(|s| r.route(key(s))).collect();
+        assert_eq!(first, again, "a vehicle's worker never changes while it is tracked");
+        // Two vehicles of worker 0 leave: the next two newcomers go there.
+        let on0: Vec<u8> = (1..=8).filter(|&s| first[s as usize - 1] == 0).take(2).collect();
+        for s in &on0 {
+            assert_eq!(r.release(key(*s)), Some(0));
+        }
+        assert_eq!(r.release(key(200)), None);
+        assert_eq!((r.route(key(9)), r.route(key(10))), (0, 0));
+        assert_eq!(r.load(), &[4, 4]);
     }
 }

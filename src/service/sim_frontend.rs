@@ -7,39 +7,60 @@ use crate::frontend::emulator::Emulator;
 use crate::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
 use crate::link::codec::{scan, Scanned};
 use mavlink::dialects::common::MavMessage;
-use std::sync::{Arc, Mutex};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::sync::{Arc, RwLock};
 use std::time::Instant;
 use tokio::net::UdpSocket;
 
 /// One vehicle's view of the shared emulator.
+///
+/// The emulator is shared by every worker and the truth listener behind a
+/// read–write lock: a block takes the read lock only to look up the truth
+/// geometry, then draws its pilots (the costly part) from this vehicle's own
+/// noise stream outside the lock — so vehicles on different workers never
+/// wait for each other, and a vehicle's noise does not depend on how the
+/// others' blocks interleave.
 pub struct EmulatorFrontEnd {
-    pub emu: Arc<Mutex<Emulator>>,
-    pub sysid: u8,
-    pub epoch: Instant,
+    emu: Arc<RwLock<Emulator>>,
+    sysid: u8,
+    epoch: Instant,
+    rng: ChaCha8Rng,
 }
 
 impl EmulatorFrontEnd {
-    fn with<T>(&self, f: impl FnOnce(&mut Emulator, f64) -> Result<T, FrontEndError>) -> Result<T, FrontEndError> {
-        let t = self.epoch.elapsed().as_secs_f64();
-        let mut emu = self.emu.lock().map_err(|_| FrontEndError::Io("emulator lock poisoned".into()))?;
-        f(&mut emu, t)
+    /// The front end of vehicle `sysid`; its noise stream is seeded by
+    /// (`seed`, `sysid`).
+    pub fn new(emu: Arc<RwLock<Emulator>>, sysid: u8, epoch: Instant, seed: u64) -> Self {
+        let rng = ChaCha8Rng::seed_from_u64(seed ^ (u64::from(sysid) << 56) ^ 0x5eed_f00d);
+        EmulatorFrontEnd { emu, sysid, epoch, rng }
+    }
+
+    fn read(&self) -> Result<std::sync::RwLockReadGuard<'_, Emulator>, FrontEndError> {
+        self.emu.read().map_err(|_| FrontEndError::Io("emulator lock poisoned".into()))
     }
 }
 
 impl FrontEnd for EmulatorFrontEnd {
     fn measure(&mut self, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
-        let sysid = self.sysid;
-        self.with(|e, t| e.measure(sysid, t, beams))
+        let t = self.epoch.elapsed().as_secs_f64();
+        let (block, snr_db) = {
+            let emu = self.emu.read().map_err(|_| FrontEndError::Io("emulator lock poisoned".into()))?;
+            (emu.pilot_block(self.sysid, t, &mut self.rng)?, emu.snr_db)
+        };
+        let magnitudes = block.measure(beams, &mut self.rng);
+        Ok(Measurement { t, magnitudes, noise_var: Some(1.0 / crate::channel::db_to_linear(snr_db)) })
     }
     fn steer(&mut self, beam: &Beam) -> Result<SteerAck, FrontEndError> {
-        let sysid = self.sysid;
-        self.with(|e, t| e.steer(sysid, t, beam))
+        let t = self.epoch.elapsed().as_secs_f64();
+        self.read()?.steer(self.sysid, t, beam)
     }
 }
 
 /// Feed the emulator from the truth socket until the socket errors fatally.
-pub async fn truth_listener(socket: UdpSocket, emu: Arc<Mutex<Emulator>>, epoch: Instant) {
+pub async fn truth_listener(socket: UdpSocket, emu: Arc<RwLock<Emulator>>, epoch: Instant) {
     let mut buf = vec![0u8; 65_536];
+    let mut parsed = Vec::new();
     loop {
         let n = match socket.recv_from(&mut buf).await {
             Ok((n, _)) => n,
@@ -49,21 +70,38 @@ pub async fn truth_listener(socket: UdpSocket, emu: Arc<Mutex<Emulator>>, epoch:
             }
         };
         let t = epoch.elapsed().as_secs_f64();
-        let Ok(mut emu) = emu.lock() else { return };
+        // Decode before taking the (write) lock: the workers' reads wait
+        // only for the few stores below.
+        parsed.clear();
         for item in scan(&buf[..n]) {
             let Scanned::Frame(frame) = item else { continue };
             let sysid = frame.sysid;
             match frame.parse() {
-                Ok(MavMessage::SIM_STATE(s)) => {
-                    if let Err(e) = emu.on_sim_state(sysid, t, &s) {
-                        tracing::debug!(sysid, error = %e, "truth rejected");
-                    }
-                }
+                Ok(MavMessage::SIM_STATE(s)) => parsed.push((sysid, Truth::State(Box::new(s)))),
                 Ok(MavMessage::NAMED_VALUE_FLOAT(nv)) if nv.name.to_str().map(|s| s.trim_end_matches('\0')) == Ok("UA_HAT") => {
-                    emu.on_precoder(sysid, nv.value as f64);
+                    parsed.push((sysid, Truth::Precoder(nv.value as f64)))
                 }
                 _ => {}
             }
         }
+        if parsed.is_empty() {
+            continue;
+        }
+        let Ok(mut emu) = emu.write() else { return };
+        for (sysid, item) in parsed.drain(..) {
+            match item {
+                Truth::State(s) => {
+                    if let Err(e) = emu.on_sim_state(sysid, t, &s) {
+                        tracing::debug!(sysid, error = %e, "truth rejected");
+                    }
+                }
+                Truth::Precoder(ua_hat) => emu.on_precoder(sysid, ua_hat),
+            }
+        }
     }
+}
+
+enum Truth {
+    State(Box<mavlink::dialects::common::SIM_STATE_DATA>),
+    Precoder(f64),
 }

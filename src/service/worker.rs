@@ -58,6 +58,8 @@ struct Slot {
 pub fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: tokio::sync::mpsc::UnboundedSender<WorkerReport>) {
     raise_priority();
     let mut slots: BTreeMap<VehicleKey, Slot> = BTreeMap::new();
+    // Earliest first block of the next newly tracked vehicle (see first_slot).
+    let mut admit_after = cfg.epoch;
     let tp = cfg.pilot_period;
     let secs = |i: Instant| i.saturating_duration_since(cfg.epoch).as_secs_f64();
     loop {
@@ -67,10 +69,10 @@ pub fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: tokio::sync::mpsc::U
         if !wait.is_zero() {
             match rx.recv_timeout(wait) {
                 Ok(msg) => {
-                    handle(&cfg, &mut slots, msg, &out);
+                    handle(&cfg, &mut slots, &mut admit_after, msg, &out);
                     // Drain whatever else is queued before looking at deadlines.
                     while let Ok(msg) = rx.try_recv() {
-                        handle(&cfg, &mut slots, msg, &out);
+                        handle(&cfg, &mut slots, &mut admit_after, msg, &out);
                     }
                     continue;
                 }
@@ -96,6 +98,15 @@ pub fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: tokio::sync::mpsc::U
             let t0 = Instant::now();
             let result = slot.tracker.run_block(secs(t0), slot.fe.as_mut());
             let finish = Instant::now();
+            if finish > start + tp || lost > 0 {
+                tracing::debug!(
+                    vehicle = %key,
+                    lost,
+                    start_delay_us = (t0 - start).as_micros() as u64,
+                    compute_us = (finish - t0).as_micros() as u64,
+                    "deadline miss"
+                );
+            }
             slot.next = Some(start + tp);
             let report = match result {
                 Ok(r) => WorkerReport::Block {
@@ -114,7 +125,18 @@ pub fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: tokio::sync::mpsc::U
     }
 }
 
-fn handle(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, msg: WorkerMsg, out: &tokio::sync::mpsc::UnboundedSender<WorkerReport>) {
+/// Spacing of first blocks of vehicles that appear together: a first block
+/// fits its GP from cold (measured 0.4–1 ms, against ~0.15 ms warm), so a
+/// dozen of them at once would overrun T_p for everyone on the worker.
+const ADMISSION_SPACING: Duration = Duration::from_millis(1);
+
+fn handle(
+    cfg: &WorkerConfig,
+    slots: &mut BTreeMap<VehicleKey, Slot>,
+    admit_after: &mut Instant,
+    msg: WorkerMsg,
+    out: &tokio::sync::mpsc::UnboundedSender<WorkerReport>,
+) {
     let key = match &msg {
         WorkerMsg::Fix(k, _) | WorkerMsg::Attitude(k, _, _) | WorkerMsg::Rebooted(k) | WorkerMsg::LinkLost(k) | WorkerMsg::LinkRestored(k) | WorkerMsg::Evicted(k) => *k,
     };
@@ -146,11 +168,12 @@ fn handle(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, msg: Worke
             e.insert(Slot { tracker, fe, next: None })
         }
     };
+    let mut unscheduled = false;
     match msg {
         WorkerMsg::Fix(_, fix) => {
             slot.tracker.on_fix(fix);
-            // The first fix starts the block schedule.
-            slot.next.get_or_insert_with(Instant::now);
+            // The first fix starts the block schedule (below).
+            unscheduled = slot.next.is_none();
         }
         WorkerMsg::Attitude(_, t, rpy) => slot.tracker.on_attitude(t, rpy),
         // A reboot restarts the vehicle's clock (handled by the router), not the track.
@@ -159,6 +182,41 @@ fn handle(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, msg: Worke
         WorkerMsg::LinkRestored(_) => slot.tracker.set_link_lost(false),
         WorkerMsg::Evicted(_) => {}
     }
+    if unscheduled {
+        let from = Instant::now().max(*admit_after);
+        let start = first_slot(slots.values().filter_map(|s| s.next), from, cfg.epoch, cfg.pilot_period);
+        *admit_after = start + ADMISSION_SPACING;
+        if let Some(slot) = slots.get_mut(&key) {
+            slot.next = Some(start);
+        }
+    }
+}
+
+/// When a newly tracked vehicle's first block runs: at the middle of the
+/// widest gap between this worker's existing block phases (mod T_p), so the
+/// blocks spread over the period instead of queueing behind each other —
+/// vehicles that appear together (a fleet powering up) would otherwise all
+/// be due at once, and their first blocks (cold GP fits) would overrun T_p.
+/// Within one period of `now`; `now` itself if there are no other vehicles.
+/// (The caller also spaces first blocks by `ADMISSION_SPACING`.)
+pub fn first_slot(existing: impl Iterator<Item = Instant>, now: Instant, epoch: Instant, tp: Duration) -> Instant {
+    let period = tp.as_nanos().max(1);
+    let phase = |t: Instant| t.saturating_duration_since(epoch).as_nanos() % period;
+    let mut phases: Vec<u128> = existing.map(phase).collect();
+    if phases.is_empty() {
+        return now;
+    }
+    phases.sort_unstable();
+    let mut best = (0u128, 0u128); // (gap, its middle)
+    for (i, &p) in phases.iter().enumerate() {
+        let next = if i + 1 < phases.len() { phases[i + 1] } else { phases[0] + period };
+        let gap = next - p;
+        if gap > best.0 {
+            best = (gap, (p + gap / 2) % period);
+        }
+    }
+    let wait = (best.1 + period - phase(now)) % period;
+    now + Duration::from_nanos(wait as u64)
 }
 
 /// Blocks have a 10 ms deadline; telemetry, publishing and logging do not.
@@ -177,5 +235,53 @@ fn raise_priority() {
         if rc != 0 {
             tracing::info!(error = %std::io::Error::last_os_error(), "tracker worker keeps normal priority");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_slot;
+    use std::time::{Duration, Instant};
+
+    const TP: Duration = Duration::from_millis(10);
+
+    fn phase(t: Instant, epoch: Instant) -> u128 {
+        (t - epoch).as_nanos() % TP.as_nanos()
+    }
+
+    #[test]
+    fn the_first_vehicle_starts_now() {
+        let epoch = Instant::now();
+        let now = epoch + Duration::from_micros(12_345);
+        assert_eq!(first_slot(std::iter::empty(), now, epoch, TP), now);
+    }
+
+    #[test]
+    fn a_new_vehicle_takes_the_middle_of_the_widest_gap_within_a_period() {
+        let epoch = Instant::now();
+        // Phases 0 and 4 ms: gaps 4 ms and 6 ms; the middle of the 6 ms gap is 7 ms.
+        let existing = [epoch + Duration::from_millis(20), epoch + Duration::from_millis(34)];
+        let now = epoch + Duration::from_micros(41_500); // phase 1.5 ms
+        let s = first_slot(existing.into_iter(), now, epoch, TP);
+        assert!(s >= now && s < now + TP);
+        assert_eq!(phase(s, epoch), Duration::from_millis(7).as_nanos());
+    }
+
+    #[test]
+    fn vehicles_appearing_together_spread_over_the_period() {
+        let epoch = Instant::now();
+        let now = epoch + Duration::from_millis(100);
+        let mut slots: Vec<Instant> = Vec::new();
+        for _ in 0..16 {
+            let s = first_slot(slots.iter().copied(), now, epoch, TP);
+            assert!(s >= now && s < now + TP);
+            slots.push(s);
+        }
+        let mut ph: Vec<u128> = slots.iter().map(|&s| phase(s, epoch)).collect();
+        ph.sort_unstable();
+        let p = TP.as_nanos();
+        let min_gap = (0..ph.len()).map(|i| if i + 1 < ph.len() { ph[i + 1] - ph[i] } else { ph[0] + p - ph[i] }).min().unwrap();
+        // Bisection of the widest gap: 16 = 2⁴ vehicles end exactly T_p/16 apart.
+        assert!(min_gap + 1 >= p / 16, "min gap {min_gap} ns");
     }
 }
