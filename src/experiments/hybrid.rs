@@ -32,11 +32,11 @@ pub fn variants(opts: &Options) -> Vec<Variant> {
         Variant::with("gpr-hybrid", "gpr-hybrid (η=0.005)", |p| p.eta = 0.005),
         // The paper's literal target, the magnitudes |y|, and (diagnostic:
         // is its accuracy floor the stopping rule?) the same with a tiny ε.
-        Variant::with("gpr-hybrid", "gpr-hybrid (η=0.01, |y| target)", |p| {
+        Variant::with("gpr-hybrid", "gpr-hybrid (η=0.01, magnitude target)", |p| {
             p.eta = 0.01;
             p.gp_target = GpTarget::Magnitude;
         }),
-        Variant::with("gpr-hybrid", "gpr-hybrid (η=0.01, |y| target, ε=1e-6)", |p| {
+        Variant::with("gpr-hybrid", "gpr-hybrid (η=0.01, magnitude target, ε=1e-6)", |p| {
             p.eta = 0.01;
             p.epsilon = 1e-6;
             p.gp_target = GpTarget::Magnitude;
