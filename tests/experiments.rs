@@ -154,3 +154,33 @@ fn proposed_scheme_beats_gps_only_in_the_poor_accuracy_case() {
     assert!(imp.gain_improvement_pct.unwrap() > 1.0, "{imp:?}");
     assert!(imp.se_improvement_pct.unwrap() > 0.0);
 }
+
+/// The hybrid experiment's acceptance claim at test scale (seeded): with the
+/// GP fitted to pilot powers (the default), gpr-hybrid has lower MSE than the
+/// tuned perturbation baseline at low, middle and high SNR, with fewer
+/// iterations; the paper's magnitude target has an SNR-independent floor
+/// (MSE/CRB in the hundreds at 30 dB) and loses there.
+#[test]
+fn gpr_hybrid_beats_tuned_perturbation_with_the_power_target() {
+    let opts = Options {
+        trials: 150,
+        seed: 5,
+        schemes: Some(vec!["gpr-hybrid".into(), "perturbation".into()]),
+        snrs: Some(vec![0.0, 15.0, 30.0]),
+        ..Options::default()
+    };
+    let out = run_experiment(Which::Hybrid, &opts).unwrap();
+    let rows = |label: &str| -> Vec<&Row> { out.rows.iter().filter(|r| r.is_kind("point") && r.label() == label).collect() };
+    let mse = |r: &Row| r.mse_u.unwrap() + r.mse_v.unwrap();
+    let (gp, pert, mag) = (rows("gpr-hybrid (η=0.01)"), rows("perturbation"), rows("gpr-hybrid (η=0.01, magnitude target)"));
+    assert_eq!((gp.len(), pert.len(), mag.len()), (3, 3, 3));
+    for (g, p) in gp.iter().zip(&pert) {
+        assert!(mse(g) < mse(p), "{:?} dB: gpr-hybrid {:.3e} vs perturbation {:.3e}", g.snr_db, mse(g), mse(p));
+        assert!(g.iterations.unwrap() < p.iterations.unwrap(), "{:?} dB: iterations", g.snr_db);
+    }
+    let floor = mag[2].mse_crb_u.unwrap().max(mag[2].mse_crb_v.unwrap());
+    assert!(floor > 200.0, "magnitude target at 30 dB: MSE/CRB {floor}");
+    assert!(mse(mag[2]) > mse(pert[2]), "the magnitude target should lose at 30 dB");
+    let power = gp[2].mse_crb_u.unwrap().max(gp[2].mse_crb_v.unwrap());
+    assert!(power < 100.0, "power target at 30 dB: MSE/CRB {power}");
+}
