@@ -196,76 +196,37 @@ struct RawPublish {
 
 // ------------------------------------------------------- validated types --
 
-/// Tracking schemes (CLI/config names as in SPEC §5).
+/// A tracking scheme's name (CLI/config names as in SPEC §5), validated
+/// against the scheme registry ([`crate::schemes::REGISTRY`]) — the one list
+/// of schemes, so adding a scheme does not touch the config.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Scheme {
-    GpsOnly,
-    Codebook,
-    CodebookTracking,
-    Perturbation,
-    GprAnalog,
-    GprHybrid,
-    GprMl,
-}
+#[serde(transparent)]
+pub struct Scheme(&'static str);
 
 impl Scheme {
-    pub const ALL: [Scheme; 7] = [
-        Self::GpsOnly,
-        Self::Codebook,
-        Self::CodebookTracking,
-        Self::Perturbation,
-        Self::GprAnalog,
-        Self::GprHybrid,
-        Self::GprMl,
-    ];
-
     pub fn as_str(self) -> &'static str {
-        match self {
-            Self::GpsOnly => "gps-only",
-            Self::Codebook => "codebook",
-            Self::CodebookTracking => "codebook-tracking",
-            Self::Perturbation => "perturbation",
-            Self::GprAnalog => "gpr-analog",
-            Self::GprHybrid => "gpr-hybrid",
-            Self::GprMl => "gpr-ml",
-        }
+        self.0
     }
 }
 
 impl fmt::Display for Scheme {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
+        f.write_str(self.0)
     }
 }
 
 impl FromStr for Scheme {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|x| x.as_str() == s)
-            .ok_or_else(|| format!("one of {}", Self::ALL.map(|x| x.as_str()).join(", ")))
+        crate::schemes::names()
+            .find(|n| *n == s)
+            .map(Scheme)
+            .ok_or_else(|| format!("one of {}", crate::schemes::names().collect::<Vec<_>>().join(", ")))
     }
 }
 
-/// Position predictor between GPS fixes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Predictor {
-    /// The paper's constant-velocity extrapolation (SPEC §4).
-    Paper,
-    Kalman,
-}
-
-impl Predictor {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Paper => "paper",
-            Self::Kalman => "kalman",
-        }
-    }
-}
+/// Position predictor between GPS fixes: the tracker's own type.
+pub use crate::tracker::PredictorKind as Predictor;
 
 /// `host:port` as written (resolved when used). IPv6 literals in brackets.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]

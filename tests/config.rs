@@ -2,7 +2,7 @@
 
 use clap::Parser;
 use std::time::Duration;
-use uavbeam::config::{Config, ConfigError, FrontendKind, GsArgs, HostPort, Predictor, Scheme};
+use uavbeam::config::{Config, ConfigError, FrontendKind, GsArgs, HostPort, Predictor};
 use uavbeam::link::GsType;
 
 #[derive(Parser, Debug)]
@@ -31,7 +31,7 @@ fn default_toml_has_the_documented_values() {
     assert_eq!((c.array.nx, c.array.ny, c.array.phase_bits), (8, 8, 6));
     assert_eq!((c.array.yaw_deg, c.array.tilt_deg), (0.0, 0.0));
     assert_eq!(c.uav.nu, 8);
-    assert_eq!(c.tracker.scheme, Scheme::GprHybrid);
+    assert_eq!(c.tracker.scheme.as_str(), "gpr-hybrid");
     assert_eq!(c.tracker.predictor, Predictor::Paper);
     assert_eq!(c.tracker.pilot_period, Duration::from_millis(10));
     assert_eq!(
@@ -82,7 +82,7 @@ fn user_file_overrides_only_what_it_sets() {
     let c = user("[array]\nphase_bits = 4\n[tracker]\nscheme = \"codebook\"\n[publish]\ntargets = [\"udp:127.0.0.1:9000\", \"udp:[::1]:9001\"]\n")
         .expect("valid");
     assert_eq!((c.array.phase_bits, c.array.nx), (4, 8));
-    assert_eq!(c.tracker.scheme, Scheme::Codebook);
+    assert_eq!(c.tracker.scheme.as_str(), "codebook");
     assert_eq!(
         c.publish.targets[1],
         HostPort {
@@ -247,7 +247,7 @@ fn cli_flags_override_the_file() {
         c.mavlink.tlog.as_deref(),
         Some(std::path::Path::new("/tmp/x.tlog"))
     );
-    assert_eq!(c.tracker.scheme, Scheme::Perturbation);
+    assert_eq!(c.tracker.scheme.as_str(), "perturbation");
     assert!(c.publish.stdout);
     // No flags: the defaults.
     assert_eq!(

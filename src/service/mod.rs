@@ -520,7 +520,6 @@ impl ServiceOptions {
         use crate::frames::ArrayMount;
         use crate::gpr::Bounds;
         use crate::schemes::SchemeParams;
-        use crate::tracker::PredictorKind;
         let site = Geodetic::new(cfg.site.lat_deg, cfg.site.lon_deg, cfg.site.alt_m).map_err(|e| anyhow::anyhow!("site: {e}"))?;
         let g = &cfg.gpr;
         let sq = |b: crate::config::Bounds| (b.lo * b.lo, b.hi * b.hi);
@@ -542,10 +541,7 @@ impl ServiceOptions {
             nu: cfg.uav.nu,
             mount: ArrayMount { yaw_deg: cfg.array.yaw_deg, tilt_deg: cfg.array.tilt_deg },
             scheme,
-            predictor: match cfg.tracker.predictor {
-                crate::config::Predictor::Paper => PredictorKind::Paper,
-                crate::config::Predictor::Kalman => PredictorKind::Kalman,
-            },
+            predictor: cfg.tracker.predictor,
             nominal_snr_db: cfg.frontend.snr_db,
             ..TrackerParams::default()
         };

@@ -30,6 +30,15 @@ pub enum PredictorKind {
     Kalman,
 }
 
+impl PredictorKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PredictorKind::Paper => "paper",
+            PredictorKind::Kalman => "kalman",
+        }
+    }
+}
+
 impl std::str::FromStr for PredictorKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
