@@ -207,8 +207,10 @@ impl Tracker {
         self.link_lost = lost;
     }
 
-    /// The vehicle rebooted: its time base restarts but the track is kept
-    /// (SPEC §4); nothing to do here beyond what the shell re-times.
+    /// Forget the track: predictor state, the scheme's warm start (GP
+    /// hyperparameters) and the last fix — a fresh start, as for a new
+    /// vehicle. A vehicle *reboot* does not call this: SPEC §4 keeps the
+    /// track across it, and the shell only re-times the telemetry.
     pub fn reset(&mut self) {
         self.predictor.reset();
         self.scheme.reset();
