@@ -127,6 +127,9 @@ pub fn color_for(label: &str) -> RGBColor {
     if label.contains("ε=1e-5") {
         return RGBColor(188, 189, 34);
     }
+    if label.contains("magnitude target") {
+        return RGBColor(0, 150, 136);
+    }
     if label.contains("η=0.005") {
         let RGBColor(r, g, b) = color_for(base);
         return RGBColor(r / 2, g / 2, b / 2 + 60);
