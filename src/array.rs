@@ -85,6 +85,21 @@ pub fn ula_coupling(n: usize, psi: f64, u: f64) -> Complex64 {
     dirichlet_sum(n, u - psi) / (n as f64).sqrt()
 }
 
+/// Index of `x` (bitwise) in a list of distinct steering values, appending it
+/// if new — how the per-axis fast paths (pilot synthesis, the ML pattern fit)
+/// share one 1-D factor among the beams of a grid. A linear scan from the most
+/// recent value: D_s has only 17 distinct values per axis, repeated in runs (u)
+/// or cycles (v).
+pub(crate) fn distinct_index(list: &mut Vec<f64>, x: f64) -> u32 {
+    match list.iter().rposition(|p| p.to_bits() == x.to_bits()) {
+        Some(i) => i as u32,
+        None => {
+            list.push(x);
+            (list.len() - 1) as u32
+        }
+    }
+}
+
 /// Uniform planar array of Nx × Ny elements at λ/2 in its own xy-plane.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Upa {
@@ -109,6 +124,20 @@ pub struct Beam {
 }
 
 impl Beam {
+    /// Whether the beam's weights are a product of two ULA weight vectors
+    /// (exact beams, and quantised beams on the lattice, whose rounded phases
+    /// are exact), so its coupling is the product of two 1-D Dirichlet sums
+    /// ([`Upa::coupling`] and the per-axis fast paths rely on this).
+    pub fn separable(&self) -> bool {
+        match self.bits {
+            None => true,
+            Some(bits) => {
+                let l = Lattice::new(bits);
+                l.is_on_lattice(self.u) && l.is_on_lattice(self.v)
+            }
+        }
+    }
+
     pub fn exact(u: f64, v: f64) -> Self {
         Beam { u, v, bits: None }
     }
@@ -192,23 +221,10 @@ impl Upa {
     /// the l-bit lattice (quantisation is then lossless), factorises into
     /// two 1-D Dirichlet sums. Otherwise the element sum is used.
     pub fn coupling(&self, beam: &Beam, u: f64, v: f64) -> Complex64 {
-        if Self::separable(beam) {
+        if beam.separable() {
             ula_coupling(self.nx, beam.u, u) * ula_coupling(self.ny, beam.v, v)
         } else {
             self.coupling_reference(beam, u, v)
-        }
-    }
-
-    /// Whether the beam's weights are a product of two ULA weight vectors
-    /// (exact beams, and quantised beams on the lattice, whose rounded phases
-    /// are exact), so [`Upa::coupling`] is the product of two closed forms.
-    pub fn separable(beam: &Beam) -> bool {
-        match beam.bits {
-            None => true,
-            Some(bits) => {
-                let l = Lattice::new(bits);
-                l.is_on_lattice(beam.u) && l.is_on_lattice(beam.v)
-            }
         }
     }
 

@@ -4,7 +4,7 @@
 //! block. A pilot measured with the unit-norm beam w gives
 //! r = wᴴ H̄ f + wᴴ n, n ~ CN(0, σ² I), and the GS sees |r| only. SNR is
 //! E_s/σ² per element before array gain, so σ² = 1/SNR with s = 1.
-use crate::array::{dirichlet_sum, ula_coupling, Beam, Upa};
+use crate::array::{dirichlet_sum, distinct_index, ula_coupling, Beam, Upa};
 use num_complex::Complex64;
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
@@ -46,28 +46,20 @@ impl LosChannel {
     }
 }
 
-/// Per-axis coupling values by steering cosine (exact bit match), for a
-/// batch: a linear scan over a few dozen entries beats recomputing the
-/// closed form's trigonometry.
+/// Per-axis coupling values of a batch, one per distinct steering cosine.
 #[derive(Default)]
 struct AxisMemo {
-    keys: Vec<u64>,
+    psi: Vec<f64>,
     vals: Vec<Complex64>,
 }
 
 impl AxisMemo {
-    const CAP: usize = 64;
     fn get(&mut self, x: f64, f: impl Fn(f64) -> Complex64) -> Complex64 {
-        let k = x.to_bits();
-        if let Some(i) = self.keys.iter().position(|&q| q == k) {
-            return self.vals[i];
+        let i = distinct_index(&mut self.psi, x) as usize;
+        if i == self.vals.len() {
+            self.vals.push(f(x));
         }
-        let v = f(x);
-        if self.keys.len() < Self::CAP {
-            self.keys.push(k);
-            self.vals.push(v);
-        }
-        v
+        self.vals[i]
     }
 }
 
@@ -120,7 +112,7 @@ impl PilotBlock {
         beams
             .iter()
             .map(|b| {
-                let a = if Upa::separable(b) {
+                let a = if b.separable() {
                     cu.get(b.u, |x| ula_coupling(ch.upa.nx, x, ch.u)) * cv.get(b.v, |x| ula_coupling(ch.upa.ny, x, ch.v))
                 } else {
                     ch.upa.coupling_reference(b, ch.u, ch.v)

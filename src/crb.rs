@@ -37,7 +37,7 @@
 //! is absorbed by the unknown common phase). A unitary (full DFT) beam set
 //! therefore attains the digital bound exactly, and in general
 //! J_mag ≼ λ_max(Σ w_i w_iᴴ) · J_digital. `tests/crb.rs` checks both.
-use crate::array::{dirichlet_real, Beam, Lattice, Upa};
+use crate::array::{dirichlet_real, Beam, Upa};
 use crate::channel::LosChannel;
 use nalgebra::Matrix2;
 use std::f64::consts::PI;
@@ -114,19 +114,6 @@ pub fn crb_from_fisher(fisher: Matrix2<f64>) -> Result<Crb, CrbError> {
     Ok(Crb { fisher, matrix })
 }
 
-/// Whether the beam factorises into two 1-D Dirichlet sums (exact, or
-/// quantised losslessly because its direction is on the l-bit lattice).
-/// Same rule as [`Upa::coupling`].
-fn separable(beam: &Beam) -> bool {
-    match beam.bits {
-        None => true,
-        Some(bits) => {
-            let l = Lattice::new(bits);
-            l.is_on_lattice(beam.u) && l.is_on_lattice(beam.v)
-        }
-    }
-}
-
 impl MagnitudeModel {
     /// Perfectly aligned UAV precoder: |c| = √N_u.
     pub fn aligned(upa: Upa, nu: usize) -> Self {
@@ -150,7 +137,7 @@ impl MagnitudeModel {
 
     /// μ and ∇μ for one beam (fast separable path where possible).
     pub fn mu_grad(&self, beam: &Beam, u: f64, v: f64) -> MuGrad {
-        if separable(beam) {
+        if beam.separable() {
             let (dx, dx1) = dirichlet_real(self.upa.nx, u - beam.u);
             let (dy, dy1) = dirichlet_real(self.upa.ny, v - beam.v);
             let k = self.uav_amp / (self.upa.len() as f64).sqrt();

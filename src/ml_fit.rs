@@ -9,7 +9,7 @@
 //! maximised by Fisher scoring with step halving from the GP estimate. The
 //! exact Rician form (not a Gaussian one) keeps low-SNR sidelobe beams from
 //! biasing the fit.
-use crate::array::{Beam, Lattice, Upa};
+use crate::array::{distinct_index, Beam, Upa};
 #[cfg(doc)]
 use crate::array::{dirichlet_sum, dirichlet_sum_deriv};
 use std::f64::consts::PI;
@@ -56,18 +56,6 @@ pub fn bessel_ratio_i1_i0(x: f64) -> f64 {
                     + t * (0.00163801
                         + t * (-0.01031555 + t * (0.02282967 + t * (-0.02895312 + t * (0.01787654 - t * 0.00420059)))))));
         p1 / p0
-    }
-}
-
-/// Whether a beam's coupling factorises into two 1-D Dirichlet sums: an exact
-/// beam, or a quantised one on the lattice (lossless quantisation).
-fn separable(b: &Beam) -> bool {
-    match b.bits {
-        None => true,
-        Some(bits) => {
-            let l = Lattice::new(bits);
-            l.is_on_lattice(b.u) && l.is_on_lattice(b.v)
-        }
     }
 }
 
@@ -124,7 +112,7 @@ fn axis_value(n: usize, psi: f64, u: f64) -> Complex64 {
 /// slow reference path: two 1-D factors per axis per beam, or the element
 /// sums for a quantised off-lattice beam, which does not factorise).
 pub fn coupling_mag_grad(upa: &Upa, b: &Beam, u: f64, v: f64) -> (f64, [f64; 2]) {
-    if separable(b) {
+    if b.separable() {
         let (cx, dx) = axis_factor(upa.nx, b.u, u);
         let (cy, dy) = axis_factor(upa.ny, b.v, v);
         combine(cx, dx, cy, dy)
@@ -184,7 +172,7 @@ impl<'a> AxisCached<'a> {
         let mut psi: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
         let mut idx: [Vec<u32>; 2] = [Vec::with_capacity(beams.len()), Vec::with_capacity(beams.len())];
         for b in beams {
-            let sep = separable(b);
+            let sep = b.separable();
             for (axis, x) in [b.u, b.v].into_iter().enumerate() {
                 let i = if sep { distinct_index(&mut psi[axis], x) } else { NOT_SEPARABLE };
                 idx[axis].push(i);
@@ -192,19 +180,6 @@ impl<'a> AxisCached<'a> {
         }
         let fac = [Vec::with_capacity(psi[0].len()), Vec::with_capacity(psi[1].len())];
         AxisCached { upa, beams, psi, idx, fac }
-    }
-}
-
-/// Index of `x` (bitwise) in the list of distinct values, appending it if new.
-/// A linear scan from the most recent value: D_s has only 17 distinct values
-/// per axis, repeated in runs (u) or cycles (v).
-fn distinct_index(list: &mut Vec<f64>, x: f64) -> u32 {
-    match list.iter().rposition(|p| p.to_bits() == x.to_bits()) {
-        Some(i) => i as u32,
-        None => {
-            list.push(x);
-            (list.len() - 1) as u32
-        }
     }
 }
 

@@ -12,12 +12,9 @@ use crate::schemes::SchemeParams;
 use crate::tracker::TrackerParams;
 use rayon::prelude::*;
 
-/// The perturbation baseline's step size δ and gain η used in every
-/// experiment, chosen by the sweep `experiment hybrid --sweep-perturbation`
-/// (docs/RESULTS.md): the best MSE over the grid at every SNR, with the same
-/// ε and t_max as the GP schemes; also the library default ([`SchemeParams::default`]).
-pub const PERTURBATION_DELTA: f64 = 0.125;
-pub const PERTURBATION_ETA: f64 = 0.02;
+/// The perturbation baseline's δ and η in every experiment: the library
+/// defaults, tuned by the sweep `experiment hybrid --sweep-perturbation`.
+pub use crate::schemes::perturbation::{TUNED_DELTA as PERTURBATION_DELTA, TUNED_ETA as PERTURBATION_ETA};
 
 /// Sensor accuracy and pilot SNR of one experiment case (SPEC §7).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,15 +71,15 @@ pub struct Variant {
 }
 
 impl Variant {
-    /// The scheme with the experiments' parameters (defaults, plus the tuned
+    /// The scheme with the default parameters (the paper's, and the tuned
     /// perturbation δ/η).
     pub fn plain(scheme: &'static str) -> Self {
-        Variant { label: scheme.to_string(), scheme, params: scheme_params(scheme) }
+        Variant { label: scheme.to_string(), scheme, params: SchemeParams::default() }
     }
 
     /// A labelled variant with modified parameters.
     pub fn with(scheme: &'static str, label: &str, f: impl FnOnce(&mut SchemeParams)) -> Self {
-        let mut params = scheme_params(scheme);
+        let mut params = SchemeParams::default();
         f(&mut params);
         Variant { label: label.to_string(), scheme, params }
     }
@@ -95,16 +92,6 @@ impl Variant {
         }
         r
     }
-}
-
-/// Scheme parameters the experiments use for `scheme`.
-pub fn scheme_params(scheme: &str) -> SchemeParams {
-    let mut p = SchemeParams::default();
-    if scheme == "perturbation" {
-        p.perturbation_delta = PERTURBATION_DELTA;
-        p.perturbation_eta = PERTURBATION_ETA;
-    }
-    p
 }
 
 /// Every registered scheme as a plain variant, filtered by the options.

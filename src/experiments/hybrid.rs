@@ -77,15 +77,7 @@ fn rows_of<'a>(rows: &'a [Row], label: &str) -> Vec<&'a Row> {
 fn checks(rows: &[Row]) -> Vec<String> {
     let mut notes = Vec::new();
     let mse = |r: &Row| r.mse_u.unwrap_or(f64::NAN) + r.mse_v.unwrap_or(f64::NAN);
-    let gp_labels: Vec<String> = {
-        let mut l: Vec<String> = Vec::new();
-        for r in rows.iter().filter(|r| r.scheme == "gpr-hybrid" && r.is_kind("point")) {
-            if !l.iter().any(|x| x == r.label()) {
-                l.push(r.label().to_string());
-            }
-        }
-        l
-    };
+    let gp_labels = point_labels(rows, |r| r.scheme == "gpr-hybrid");
     for base in ["perturbation", UNTUNED] {
         let pert = rows_of(rows, base);
         for label in &gp_labels {
@@ -196,15 +188,20 @@ pub fn perturbation_sweep(opts: &Options) -> anyhow::Result<(Vec<Row>, Vec<Strin
     Ok((rows, notes))
 }
 
-/// Curves of one column over SNR per variant label (first-seen order).
-pub fn curves(rows: &[Row], f: impl Fn(&Row) -> Option<f64>) -> Vec<(String, Vec<(f64, f64)>)> {
+/// The variant labels of the `point` rows that pass `keep`, in first-seen order.
+fn point_labels(rows: &[Row], keep: impl Fn(&Row) -> bool) -> Vec<String> {
     let mut labels: Vec<String> = Vec::new();
-    for r in rows.iter().filter(|r| r.is_kind("point")) {
+    for r in rows.iter().filter(|r| r.is_kind("point") && keep(r)) {
         if !labels.iter().any(|l| l == r.label()) {
             labels.push(r.label().to_string());
         }
     }
     labels
+}
+
+/// Curves of one column over SNR per variant label (first-seen order).
+pub fn curves(rows: &[Row], f: impl Fn(&Row) -> Option<f64>) -> Vec<(String, Vec<(f64, f64)>)> {
+    point_labels(rows, |_| true)
         .into_iter()
         .map(|l| {
             let pts = rows

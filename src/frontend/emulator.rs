@@ -14,7 +14,7 @@
 //! The ground station never uses this module's truth: only the pilots.
 use super::{FrontEndError, Measurement, SteerAck};
 use crate::array::{Beam, Upa};
-use crate::channel::{db_to_linear, LosChannel, PilotBlock};
+use crate::channel::{LosChannel, PilotBlock};
 use crate::frames::{departure_cosine_enu, ArrayFrame, ArrayMount, Attitude};
 use crate::geodesy::{Geodetic, LocalFrame};
 use crate::metrics::spectral_efficiency;
@@ -174,41 +174,35 @@ impl Emulator {
         Some((u, v, u_a, ua_hat))
     }
 
-    /// The pilot block of vehicle `sysid` at `t` (truth geometry, a fresh
-    /// phase from `rng`). Read-only on the emulator, so a caller holding a
-    /// shared lock can take it and draw the pilots after releasing the lock.
-    pub fn pilot_block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<PilotBlock, FrontEndError> {
+    /// The true channel of vehicle `sysid` at `t` and its precoder direction û_a.
+    fn channel(&self, sysid: u8, t: f64) -> Result<(LosChannel, f64), FrontEndError> {
         let (u, v, u_a, ua_hat) = self
             .geometry(sysid, t)
             .ok_or_else(|| FrontEndError::Refused(format!("no current truth for vehicle {sysid}")))?;
-        let channel = LosChannel { upa: self.upa, nu: self.nu, u, v, u_a };
-        Ok(PilotBlock::new(channel, ua_hat, self.snr_db, rng))
+        Ok((LosChannel { upa: self.upa, nu: self.nu, u, v, u_a }, ua_hat))
     }
 
-    /// The measurement of `beams` in `block` (noise from `rng`).
-    pub fn measurement<R: rand::Rng + ?Sized>(&self, block: &PilotBlock, t: f64, beams: &[Beam], rng: &mut R) -> Measurement {
-        Measurement { t, magnitudes: block.measure(beams, rng), noise_var: Some(1.0 / db_to_linear(self.snr_db)) }
+    /// The pilot block of vehicle `sysid` at `t` (truth geometry, a fresh
+    /// phase from `rng`). Read-only on the emulator, so a caller holding a
+    /// shared lock can take it and draw the pilots after releasing the lock
+    /// ([`measurement`]).
+    pub fn pilot_block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<PilotBlock, FrontEndError> {
+        let (channel, ua_hat) = self.channel(sysid, t)?;
+        Ok(PilotBlock::new(channel, ua_hat, self.snr_db, rng))
     }
 
     /// Measure beams for vehicle `sysid` at time `t` (the emulator's own noise stream).
     pub fn measure(&mut self, sysid: u8, t: f64, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
-        let mut rng = std::mem::replace(&mut self.rng, ChaCha8Rng::seed_from_u64(0));
-        let r = self.pilot_block(sysid, t, &mut rng).map(|b| Measurement {
-            t,
-            magnitudes: b.measure(beams, &mut rng),
-            noise_var: Some(1.0 / db_to_linear(self.snr_db)),
-        });
-        self.rng = rng;
-        r
+        let (channel, ua_hat) = self.channel(sysid, t)?;
+        let block = PilotBlock::new(channel, ua_hat, self.snr_db, &mut self.rng);
+        Ok(measurement(&block, t, beams, &mut self.rng))
     }
 
     /// Steer the data beam; acknowledged with the achieved gain and SE.
     pub fn steer(&self, sysid: u8, t: f64, beam: &Beam) -> Result<SteerAck, FrontEndError> {
-        let (u, v, u_a, ua_hat) = self
-            .geometry(sysid, t)
-            .ok_or_else(|| FrontEndError::Refused(format!("no current truth for vehicle {sysid}")))?;
+        let (channel, ua_hat) = self.channel(sysid, t)?;
+        let (u, v) = (channel.u, channel.v);
         let g = self.upa.normalised_gain(beam, u, v);
-        let channel = LosChannel { upa: self.upa, nu: self.nu, u, v, u_a };
         let ga = channel.uav_gain(ua_hat);
         let se = spectral_efficiency(self.snr_db, self.upa.nx, self.upa.ny, self.nu, g, ga);
         Ok(SteerAck { t, gain_achieved: Some(g), se_achieved: Some(se) })
@@ -218,4 +212,9 @@ impl Emulator {
     pub fn vehicles(&self) -> impl Iterator<Item = u8> + '_ {
         self.vehicles.keys().copied()
     }
+}
+
+/// The measurement of `beams` in `block`, noise from `rng`.
+pub fn measurement<R: rand::Rng + ?Sized>(block: &PilotBlock, t: f64, beams: &[Beam], rng: &mut R) -> Measurement {
+    Measurement { t, magnitudes: block.measure(beams, rng), noise_var: Some(block.noise_var) }
 }

@@ -4,6 +4,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::optim::{minimise_box, OptimOptions};
+use super::packed::{back_solve, forward_solve, row_start};
 use super::{
     check_point, kernel, mean_of, Bounds, FitReport, GprError, Hyper, MeanMode, Posterior, LN_2PI,
 };
@@ -31,11 +32,6 @@ pub struct DenseGp {
     half_logdet: f64,
     /// False after a failed factorisation: the posterior then falls back to the prior.
     fitted: bool,
-}
-
-#[inline]
-fn row_start(i: usize) -> usize {
-    i * (i + 1) / 2
 }
 
 impl DenseGp {
@@ -327,30 +323,6 @@ impl DenseGp {
             *gi *= 0.5;
         }
         g
-    }
-}
-
-/// Solve L z = b in place (L packed lower).
-fn forward_solve(l: &[f64], b: &mut [f64]) {
-    for i in 0..b.len() {
-        let ri = row_start(i);
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[ri + k] * b[k];
-        }
-        b[i] = s / l[ri + i];
-    }
-}
-
-/// Solve Lᵀ x = b in place (L packed lower).
-fn back_solve(l: &[f64], b: &mut [f64]) {
-    for k in (0..b.len()).rev() {
-        let rk = row_start(k);
-        b[k] /= l[rk + k];
-        let bk = b[k];
-        for i in 0..k {
-            b[i] -= l[rk + i] * bk;
-        }
     }
 }
 

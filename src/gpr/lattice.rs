@@ -24,6 +24,7 @@
 
 use super::eigen::sym_eigen;
 use super::optim::{minimise_box_warm, LbfgsMemory, OptimOptions};
+use super::packed::{back_solve, forward_solve, row_start};
 use super::{
     check_point, kernel, mean_of, Bounds, FitReport, GprError, Hyper, MeanMode, Posterior, LN_2PI,
 };
@@ -477,11 +478,6 @@ fn bd_rmul(x: &[f64], nr: usize, blocks: &[(usize, usize)], b: &[f64], n: usize,
     }
 }
 
-#[inline]
-fn row_start(i: usize) -> usize {
-    i * (i + 1) / 2
-}
-
 /// Off-lattice training points bordering the lattice system.
 #[derive(Debug, Clone, Default)]
 struct Extras {
@@ -854,19 +850,23 @@ impl LatticeGp {
         }
         self.hyper = hyper;
         let mut result = Ok(());
-        if self.ex.m() > 0 {
+        let extras = (self.ex.m() > 0).then(|| {
             let xs = std::mem::take(&mut self.ex.x);
             let ys = std::mem::take(&mut self.ex.y);
             self.ex.clear();
-            self.finish();
+            (xs, ys)
+        });
+        // The lattice terms for the new S and Ỹ, then the extras re-bordered on them.
+        self.finish();
+        if let Some((xs, ys)) = extras {
             for (x, y) in xs.iter().zip(&ys) {
                 if let Err(e) = self.append_inner(*x, *y) {
                     result = Err(e);
                     break;
                 }
             }
+            self.finish_extras();
         }
-        self.finish();
         result
     }
 
@@ -877,8 +877,8 @@ impl LatticeGp {
         self.fitted
     }
 
-    /// Recompute offset, α̃0, extras weights, α̃, natural-coordinate weights and the lml.
-    /// Refresh everything derived from S, Ỹ and the extras (after a (re)fit).
+    /// Refresh everything derived from S, Ỹ and the extras (after a (re)fit):
+    /// the cached lattice terms, then [`LatticeGp::finish_extras`].
     fn finish(&mut self) {
         let (nu, nv) = (self.au.n(), self.av.n());
         let n = nu * nv;
@@ -912,9 +912,9 @@ impl LatticeGp {
         self.finish_extras();
     }
 
-    /// Refresh what depends on the offset and the extras, from the cached
-    /// lattice terms: after an append this is O(N + m·N + m²) with no
-    /// logarithms or divisions over the lattice.
+    /// Recompute offset, α̃0, extras weights, α̃, natural-coordinate weights and
+    /// the lml from the cached lattice terms: after an append this is
+    /// O(N + m·N + m²) with no logarithms or divisions over the lattice.
     fn finish_extras(&mut self) {
         let (nu, nv) = (self.au.n(), self.av.n());
         let n = nu * nv;
@@ -1119,30 +1119,6 @@ impl Drop for LatticeObjective<'_> {
         let h = self.gp.hyper;
         // The model was valid at `h` before, so this cannot fail; keep the state if it did.
         let _ = self.gp.set_hyper(h);
-    }
-}
-
-/// Solve L z = b in place (L packed lower).
-fn forward_solve(l: &[f64], b: &mut [f64]) {
-    for i in 0..b.len() {
-        let ri = row_start(i);
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[ri + k] * b[k];
-        }
-        b[i] = s / l[ri + i];
-    }
-}
-
-/// Solve Lᵀ x = b in place (L packed lower).
-fn back_solve(l: &[f64], b: &mut [f64]) {
-    for k in (0..b.len()).rev() {
-        let rk = row_start(k);
-        b[k] /= l[rk + k];
-        let bk = b[k];
-        for i in 0..k {
-            b[i] -= l[rk + i] * bk;
-        }
     }
 }
 

@@ -81,6 +81,7 @@ pub mod argmin_backend;
 mod dense;
 pub mod eigen;
 mod lattice;
+mod packed;
 pub mod optim;
 pub mod synth;
 

@@ -55,7 +55,7 @@ impl std::str::FromStr for GpBackend {
     }
 }
 
-/// What the GP is fitted to (config `gp_target = "magnitude" | "power"`).
+/// What the GP is fitted to (config `gpr.target = "power" | "magnitude"`).
 ///
 /// The paper fits the pilot magnitudes |y|. Near the first null (where D_s
 /// ends, B_s = 2/N) |y| ≈ |Dirichlet| has a cusp that no smooth stationary
@@ -91,9 +91,6 @@ impl GpTarget {
             GpTarget::Power => target.max(0.0).sqrt(),
         }
     }
-}
-
-impl GpTarget {
     /// The normalised-magnitude noise variance implied by the GP's fitted
     /// noise variance, at the normalised peak (|y| ≈ 1): Var|y|² ≈ 4 Var|y|.
     pub fn magnitude_noise_var(self, target_noise_var: f64) -> f64 {
@@ -196,9 +193,9 @@ pub struct GridData {
     pub cs: CandidateSet,
     /// Normalised magnitudes (max = 1), u-major like the candidate set.
     pub y: Vec<f64>,
-    /// What the GP is fitted to: `target.of(y)`.
+    /// What the GP is fitted to, and the fitted values `target.of(y)`.
     pub target: GpTarget,
-    pub t: Vec<f64>,
+    pub targets: Vec<f64>,
     /// Normalisation: absolute = normalised × scale.
     pub scale: f64,
     /// Index of the strongest beam.
@@ -245,8 +242,8 @@ impl GpState {
         let scale = if ymax > 0.0 { ymax } else { 1.0 };
         let y: Vec<f64> = m.magnitudes.iter().map(|v| v / scale).collect();
         let target = ctx.params.gp_target;
-        let t = y.iter().map(|&v| target.of(v)).collect();
-        Ok(GridData { cs, y, target, t, scale, best })
+        let targets = y.iter().map(|&v| target.of(v)).collect();
+        Ok(GridData { cs, y, target, targets, scale, best })
     }
 
     /// Fit the GP to the grid with ML hyperparameters, warm-started.
@@ -258,8 +255,8 @@ impl GpState {
         let start = bounds.clamp(&self.hyper);
         let result: Result<FitReport, GprError> = match self.fit.backend {
             GpBackend::Lattice => match self.model.as_mut() {
-                Some(Model::Lattice(m)) => m.reoptimise(&g.cs.us, &g.cs.vs, &g.t, start, &bounds, &opts),
-                _ => LatticeGp::optimise(&g.cs.us, &g.cs.vs, &g.t, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
+                Some(Model::Lattice(m)) => m.reoptimise(&g.cs.us, &g.cs.vs, &g.targets, start, &bounds, &opts),
+                _ => LatticeGp::optimise(&g.cs.us, &g.cs.vs, &g.targets, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
                     self.model = Some(Model::Lattice(Box::new(m)));
                     r
                 }),
@@ -267,7 +264,7 @@ impl GpState {
             GpBackend::Dense => {
                 self.points.clear();
                 self.points.extend(g.cs.points());
-                DenseGp::optimise(&self.points, &g.t, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
+                DenseGp::optimise(&self.points, &g.targets, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
                     self.model = Some(Model::Dense(Box::new(m)));
                     r
                 })

@@ -62,10 +62,8 @@ impl Default for SchemeParams {
             eta: 0.01,
             epsilon: 1e-4,
             max_iterations: 30,
-            // Tuned on a δ × η sweep over 0–30 dB (`experiment hybrid
-            // --sweep-perturbation`, docs/RESULTS.md §3.1); the paper gives none.
-            perturbation_delta: 0.125,
-            perturbation_eta: 0.02,
+            perturbation_delta: perturbation::TUNED_DELTA,
+            perturbation_eta: perturbation::TUNED_ETA,
             tracking_window: 2,
             tracking_rate_gain: 0.5,
             gp_init: Hyper::beam_default(),

@@ -10,6 +10,12 @@ use crate::frontend::{FrontEnd, FrontEndError};
 
 pub struct Perturbation;
 
+/// The default perturbation size δ and gradient step η (`SchemeParams`),
+/// tuned by `experiment hybrid --sweep-perturbation` over 0–30 dB with the
+/// GP schemes' ε and t_max (docs/RESULTS.md §3.1); the paper gives none.
+pub const TUNED_DELTA: f64 = 0.125;
+pub const TUNED_ETA: f64 = 0.02;
+
 /// The finite-difference gradient from the four perturbed magnitudes
 /// (u+δ, u−δ, v+δ, v−δ).
 pub fn fd_gradient(y: &[f64; 4], delta: f64) -> [f64; 2] {

@@ -33,8 +33,11 @@ use tokio::net::UdpSocket;
 
 pub mod clock;
 pub mod ingest_bench;
+pub mod router;
 pub mod sim_frontend;
 pub mod worker;
+
+pub use router::Router;
 
 use clock::VehicleClock;
 use worker::{FrontEndFactory, WorkerConfig, WorkerMsg, WorkerReport};
@@ -178,45 +181,6 @@ impl Default for VehicleStats {
     }
 }
 
-/// Which tracker worker owns each vehicle: a new vehicle goes to the worker
-/// with the fewest, and stays there until it is evicted (its tracker state
-/// lives on that worker).
-#[derive(Debug)]
-pub struct Router {
-    owner: std::collections::HashMap<VehicleKey, usize>,
-    load: Vec<usize>,
-}
-
-impl Router {
-    pub fn new(workers: usize) -> Self {
-        Router { owner: std::collections::HashMap::new(), load: vec![0; workers.max(1)] }
-    }
-
-    /// The worker of `key`, assigning the least-loaded one (lowest index on
-    /// a tie) on first sight.
-    pub fn route(&mut self, key: VehicleKey) -> usize {
-        if let Some(&w) = self.owner.get(&key) {
-            return w;
-        }
-        let w = (0..self.load.len()).min_by_key(|&i| (self.load[i], i)).unwrap_or(0);
-        self.load[w] += 1;
-        self.owner.insert(key, w);
-        w
-    }
-
-    /// Forget `key`; returns the worker that owned it.
-    pub fn release(&mut self, key: VehicleKey) -> Option<usize> {
-        let w = self.owner.remove(&key)?;
-        self.load[w] = self.load[w].saturating_sub(1);
-        Some(w)
-    }
-
-    /// Vehicles per worker.
-    pub fn load(&self) -> &[usize] {
-        &self.load
-    }
-}
-
 /// Run the ground station until `shutdown` completes.
 pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<Output = ()>) -> anyhow::Result<Summary> {
     let epoch = Instant::now();
@@ -346,13 +310,15 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
                         WorkerMsg::Fix(k, _) | WorkerMsg::Attitude(k, _, _) | WorkerMsg::Rebooted(k)
                         | WorkerMsg::LinkLost(k) | WorkerMsg::LinkRestored(k) | WorkerMsg::Evicted(k) => *k,
                     };
-                    let evicted = matches!(msg, WorkerMsg::Evicted(_));
-                    let w = router.route(key);
-                    if evicted {
-                        router.release(key);
-                    }
-                    if workers[w].0.send(msg).is_err() {
-                        anyhow::bail!("tracker worker {w} stopped");
+                    // An eviction goes to the vehicle's worker, if it has one.
+                    let w = match msg {
+                        WorkerMsg::Evicted(_) => router.release(key),
+                        _ => Some(router.route(key)),
+                    };
+                    if let Some(w) = w {
+                        if workers[w].0.send(msg).is_err() {
+                            anyhow::bail!("tracker worker {w} stopped");
+                        }
                     }
                 }
             }
@@ -607,34 +573,5 @@ pub async fn shutdown_signal() {
     tokio::select! {
         _ = ctrl_c => tracing::info!("SIGINT: shutting down"),
         _ = term => tracing::info!("SIGTERM: shutting down"),
-    }
-}
-
-#[cfg(test)]
-mod router_tests {
-    use super::Router;
-    use crate::link::VehicleKey;
-
-    fn key(sysid: u8) -> VehicleKey {
-        VehicleKey { sysid, compid: 1 }
-    }
-
-    #[test]
-    fn vehicles_with_the_same_compid_spread_over_the_workers_and_stay_put() {
-        // (An earlier hash, (256·sysid + compid) mod 2, put every compid-1
-        // vehicle on worker 1.)
-        let mut r = Router::new(2);
-        let first: Vec<usize> = (1..=8).map(|s| r.route(key(s))).collect();
-        assert_eq!(r.load(), &[4, 4]);
-        let again: Vec<usize> = (1..=8).map(|s| r.route(key(s))).collect();
-        assert_eq!(first, again, "a vehicle's worker never changes while it is tracked");
-        // Two vehicles of worker 0 leave: the next two newcomers go there.
-        let on0: Vec<u8> = (1..=8).filter(|&s| first[s as usize - 1] == 0).take(2).collect();
-        for s in &on0 {
-            assert_eq!(r.release(key(*s)), Some(0));
-        }
-        assert_eq!(r.release(key(200)), None);
-        assert_eq!((r.route(key(9)), r.route(key(10))), (0, 0));
-        assert_eq!(r.load(), &[4, 4]);
     }
 }

@@ -3,7 +3,7 @@
 //! the same truth channel the `uavbeam-sim frontend` process reads — so the
 //! ground station itself never sees the truth, only pilots.
 use crate::array::Beam;
-use crate::frontend::emulator::Emulator;
+use crate::frontend::emulator::{self, Emulator};
 use crate::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
 use crate::link::codec::{scan, Scanned};
 use mavlink::dialects::common::MavMessage;
@@ -35,25 +35,22 @@ impl EmulatorFrontEnd {
         let rng = ChaCha8Rng::seed_from_u64(seed ^ (u64::from(sysid) << 56) ^ 0x5eed_f00d);
         EmulatorFrontEnd { emu, sysid, epoch, rng }
     }
+}
 
-    fn read(&self) -> Result<std::sync::RwLockReadGuard<'_, Emulator>, FrontEndError> {
-        self.emu.read().map_err(|_| FrontEndError::Io("emulator lock poisoned".into()))
-    }
+/// The read lock (the guard is dropped at the end of the caller's statement).
+fn read(emu: &RwLock<Emulator>) -> Result<std::sync::RwLockReadGuard<'_, Emulator>, FrontEndError> {
+    emu.read().map_err(|_| FrontEndError::Io("emulator lock poisoned".into()))
 }
 
 impl FrontEnd for EmulatorFrontEnd {
     fn measure(&mut self, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
         let t = self.epoch.elapsed().as_secs_f64();
-        let (block, snr_db) = {
-            let emu = self.emu.read().map_err(|_| FrontEndError::Io("emulator lock poisoned".into()))?;
-            (emu.pilot_block(self.sysid, t, &mut self.rng)?, emu.snr_db)
-        };
-        let magnitudes = block.measure(beams, &mut self.rng);
-        Ok(Measurement { t, magnitudes, noise_var: Some(1.0 / crate::channel::db_to_linear(snr_db)) })
+        let block = read(&self.emu)?.pilot_block(self.sysid, t, &mut self.rng)?;
+        Ok(emulator::measurement(&block, t, beams, &mut self.rng))
     }
     fn steer(&mut self, beam: &Beam) -> Result<SteerAck, FrontEndError> {
         let t = self.epoch.elapsed().as_secs_f64();
-        self.read()?.steer(self.sysid, t, beam)
+        read(&self.emu)?.steer(self.sysid, t, beam)
     }
 }
 
