@@ -16,9 +16,11 @@ use std::time::{Duration, Instant};
 use criterion::Criterion;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uavbeam::gpr::argmin_backend::minimise_unbounded_argmin;
-use uavbeam::gpr::synth::{beam_lattice, lattice};
-use uavbeam::gpr::{
+#[path = "../tests/support/argmin_reference.rs"]
+mod argmin_reference;
+use argmin_reference::minimise_unbounded_argmin;
+use uavbeam_core::gpr::synth::{beam_lattice, lattice};
+use uavbeam_core::gpr::{
     Bounds, DenseGp, FitReport, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior,
 };
 

@@ -9,8 +9,8 @@ use criterion::Criterion;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
-use uavbeam::array::{CandidateSet, Upa};
-use uavbeam::channel::{LosChannel, PilotBlock};
+use uavbeam_core::array::{CandidateSet, Upa};
+use uavbeam_core::channel::{LosChannel, PilotBlock};
 
 fn main() {
     let upa = Upa::default();

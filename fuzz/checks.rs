@@ -3,9 +3,9 @@
 //! regression inputs on the stable toolchain in every `cargo test`).
 #![allow(dead_code)]
 use std::time::Duration;
-use uavbeam::frontend::protocol;
-use uavbeam::link::{LinkConfig, LinkEvent, LinkState, SigningKey, TelemetryData};
-use uavbeam::tlog::TlogReader;
+use uavbeam_station::frontend::protocol;
+use uavbeam_station::link::{LinkConfig, LinkEvent, LinkState, SigningKey, TelemetryData};
+use uavbeam_station::link::tlog::TlogReader;
 
 /// Datagram → validated event (`LinkState::on_datagram`): never panics, and
 /// whatever is accepted as telemetry is finite and in range. The input is
@@ -60,11 +60,11 @@ pub fn frontend_protocol(data: &[u8]) {
 /// service options or an error.
 pub fn config_toml(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
-    if let Ok(cfg) = uavbeam::config::Config::from_sources(Some(("fuzz.toml", text))) {
+    if let Ok(cfg) = uavbeam_station::config::Config::from_sources(Some(("fuzz.toml", text))) {
         // Key files and host names need the file system / DNS: left to tests.
         let plain = cfg.mavlink.signing_key_file.is_none() && !text.contains("localhost") && !text.contains("udp:");
         if plain {
-            let _ = uavbeam::service::ServiceOptions::from_config(&cfg);
+            let _ = uavbeam_station::service::ServiceOptions::from_config(&cfg);
         }
     }
 }

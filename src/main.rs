@@ -15,15 +15,15 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run the ground-station service (MAVLink in, beam commands out).
-    Gs(uavbeam::config::GsArgs),
+    Gs(uavbeam_station::config::GsArgs),
     /// Compute-time benchmarks (`bench tracker`).
-    Bench(uavbeam::bench::BenchArgs),
+    Bench(uavbeam_tools::bench::BenchArgs),
     /// Reproduce the paper's figures (SPEC §7): CSV, SVG, table, optional JSON.
-    Experiment(uavbeam::experiments::ExperimentArgs),
+    Experiment(uavbeam_tools::experiments::ExperimentArgs),
     /// Live view of a ground station's published beam commands and status.
-    Monitor(uavbeam::monitor::MonitorArgs),
+    Monitor(uavbeam_station::monitor::MonitorArgs),
     /// Run the tracker offline over a recorded flight (.tlog).
-    Replay(uavbeam::replay::ReplayArgs),
+    Replay(uavbeam_tools::replay::ReplayArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,10 +34,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match cli.command {
         Command::Gs(args) => gs(args),
-        Command::Bench(a) => uavbeam::bench::run(&a),
-        Command::Experiment(args) => uavbeam::experiments::run(args),
-        Command::Monitor(args) => uavbeam::monitor::run(args),
-        Command::Replay(args) => uavbeam::replay::run(args),
+        Command::Bench(a) => uavbeam_tools::bench::run(&a),
+        Command::Experiment(args) => uavbeam_tools::experiments::run(args),
+        Command::Monitor(args) => uavbeam_station::monitor::run(args),
+        Command::Replay(args) => uavbeam_tools::replay::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -48,9 +48,9 @@ fn main() -> ExitCode {
     }
 }
 
-fn gs(args: uavbeam::config::GsArgs) -> anyhow::Result<()> {
-    use uavbeam::service;
-    let cfg = uavbeam::config::Config::build(&args)?;
+fn gs(args: uavbeam_station::config::GsArgs) -> anyhow::Result<()> {
+    use uavbeam_station::service;
+    let cfg = uavbeam_station::config::Config::build(&args)?;
     let opts = service::ServiceOptions::from_config(&cfg)?;
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let summary = rt.block_on(async {

@@ -6,8 +6,8 @@ use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use uavbeam::array::{ula_coupling, Beam, CandidateSet, Lattice, Upa};
-use uavbeam::channel::{db_to_linear, LosChannel, PilotBlock};
+use uavbeam_core::array::{ula_coupling, Beam, CandidateSet, Lattice, Upa};
+use uavbeam_core::channel::{db_to_linear, LosChannel, PilotBlock};
 
 // ---------- references ----------
 

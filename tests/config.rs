@@ -2,8 +2,8 @@
 
 use clap::Parser;
 use std::time::Duration;
-use uavbeam::config::{Config, ConfigError, FrontendKind, GsArgs, HostPort, Predictor};
-use uavbeam::link::GsType;
+use uavbeam_station::config::{Config, ConfigError, FrontendKind, GsArgs, HostPort, Predictor};
+use uavbeam_station::link::GsType;
 
 #[derive(Parser, Debug)]
 struct Cli {
@@ -40,7 +40,7 @@ fn default_toml_has_the_documented_values() {
     );
     assert_eq!((c.gpr.length_u.lo, c.gpr.length_u.hi), (0.015, 2.0));
     assert_eq!((c.gpr.sigma_n.lo, c.gpr.sigma_n.hi), (1e-4, 1.0));
-    assert_eq!(c.gpr.target, uavbeam::schemes::GpTarget::Power);
+    assert_eq!(c.gpr.target, uavbeam_core::schemes::GpTarget::Power);
     let m = &c.mavlink;
     assert_eq!(
         m.listen,
@@ -50,17 +50,17 @@ fn default_toml_has_the_documented_values() {
         }
     );
     assert_eq!(
-        (m.gs_sysid, m.gs_compid, m.gs_type),
+        (m.link.gs_sysid, m.link.gs_compid, m.link.gs_type),
         (250, 190, GsType::AntennaTracker)
     );
-    assert_eq!(m.position_interval, Duration::from_millis(50));
-    assert_eq!(m.attitude_interval, Duration::from_millis(20));
-    assert_eq!(m.heartbeat_period, Duration::from_millis(1000));
-    assert_eq!(m.link_loss_heartbeats, 5);
+    assert_eq!(m.link.position_interval, Duration::from_millis(50));
+    assert_eq!(m.link.attitude_interval, Duration::from_millis(20));
+    assert_eq!(m.link.heartbeat_period, Duration::from_millis(1000));
+    assert_eq!(m.link.link_loss_heartbeats, 5);
     assert_eq!(
         (
             m.signing_key_file.as_ref(),
-            m.require_signed,
+            m.link.require_signed,
             m.tlog.as_ref()
         ),
         (None, false, None)

@@ -19,8 +19,8 @@ use num_complex::Complex64;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use uavbeam::array::{Beam, CandidateSet, Upa};
-use uavbeam::crb::{crb_from_fisher, digital_crb_axis, CrbError, MagnitudeModel};
+use uavbeam_core::array::{Beam, CandidateSet, Upa};
+use uavbeam_core::crb::{crb_from_fisher, digital_crb_axis, CrbError, MagnitudeModel};
 
 // ---------- independent references (SPEC §1 formulas, written from scratch) ----------
 
@@ -265,7 +265,7 @@ fn fisher_matches_numerical_jacobian() {
 
 #[test]
 fn from_channel_uses_uav_coupling_magnitude() {
-    use uavbeam::channel::LosChannel;
+    use uavbeam_core::channel::LosChannel;
     let ch = LosChannel { upa: Upa::default(), nu: 8, u: 0.1, v: 0.2, u_a: -0.3 };
     assert!((MagnitudeModel::from_channel(&ch, -0.3).uav_amp - 8f64.sqrt()).abs() < 1e-12);
     let m = MagnitudeModel::from_channel(&ch, -0.25);

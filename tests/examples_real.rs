@@ -11,6 +11,7 @@
 //! Skips (saying so) without `.venv`; the MAVSDK vehicle alone is skipped when
 //! the `mavsdk` package is missing. `.ci/run` installs both
 //! (`tests/python-requirements.txt`).
+mod support;
 use std::collections::BTreeMap;
 use std::io::Read;
 use std::net::UdpSocket;
@@ -18,7 +19,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use uavbeam::publish::Line;
+use uavbeam_station::publish::Line;
 
 const FLIGHT_S: &str = "6";
 const PYMAVLINK_SYSID: u8 = 42;
@@ -157,7 +158,7 @@ struct Seen {
 
 #[test]
 fn example_vehicles_are_tracked_by_the_real_binary() {
-    let Some(py) = uavbeam::testdata::venv_python() else {
+    let Some(py) = support::prerequisites::venv_python() else {
         eprintln!("SKIP: no .venv (run .ci/run or: python3 -m venv .venv && .venv/bin/pip install -r tests/python-requirements.txt)");
         return;
     };

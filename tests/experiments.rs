@@ -1,7 +1,7 @@
 //! Experiments through the library API: structure, determinism (same seed →
 //! identical rows for any thread count), files, and behaviour checked against
 //! independently computed expectations.
-use uavbeam::experiments::{run_experiment, trial_seed, write_outputs, ExperimentOutput, Options, Row, Which};
+use uavbeam_tools::experiments::{run_experiment, trial_seed, write_outputs, ExperimentOutput, Options, Row, Which};
 
 fn small() -> Options {
     Options {
@@ -66,7 +66,7 @@ fn every_experiment_is_deterministic_across_threads_and_well_formed() {
 #[test]
 fn tracking_rows_cover_every_scheme_case_and_block() {
     let out = run_experiment(Which::Tracking, &small()).unwrap();
-    let n_schemes = uavbeam::schemes::names().count();
+    let n_schemes = uavbeam_core::schemes::names().count();
     let per_k = out.rows.iter().filter(|r| r.is_kind("per_k")).count();
     assert_eq!(per_k, 2 * n_schemes * 4);
     assert!(out.rows.iter().filter(|r| r.is_kind("per_k")).all(|r| r.trials == Some(2)));

@@ -3,12 +3,12 @@ use approx::assert_abs_diff_eq;
 use nalgebra::{Matrix3, Vector3};
 use proptest::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI};
-use uavbeam::frames::{
+use uavbeam_core::frames::{
     array_dir_from_uv, az_el_deg, dcm_nav_to_body, departure_cosine_enu, departure_cosine_geo,
     enu_dir_from_az_el_deg, enu_heading_from_yaw, spatial_angles, yaw_from_enu_heading, ArrayFrame,
     ArrayMount, Attitude,
 };
-use uavbeam::geodesy::{Geodetic, LocalFrame};
+use uavbeam_core::geodesy::{Geodetic, LocalFrame};
 
 const EPS: f64 = 1e-12;
 
@@ -79,7 +79,7 @@ fn dcm_order_is_yaw_then_pitch_then_roll() {
     let (s, co) = 30f64.to_radians().sin_cos();
     assert_abs_diff_eq!(nose, v3(0.0, co, -s), epsilon = EPS);
     // pitch-then-yaw in the other order would give a different matrix
-    let other = uavbeam::frames::t1(FRAC_PI_2) * uavbeam::frames::t2(30f64.to_radians());
+    let other = uavbeam_core::frames::t1(FRAC_PI_2) * uavbeam_core::frames::t2(30f64.to_radians());
     assert!((other - c).norm() > 0.1);
 }
 

@@ -1,7 +1,7 @@
 //! WGS84 geodesy: published reference conversions, round trips, ENU/NED conventions.
 use nalgebra::Vector3;
 use proptest::prelude::*;
-use uavbeam::geodesy::{
+use uavbeam_core::geodesy::{
     ecef_to_geodetic, enu_to_ned, geodetic_to_ecef, mavlink_vel_ned_cms_to_enu, ned_to_enu,
     GeodesyError, Geodetic, LocalFrame, WGS84_A,
 };

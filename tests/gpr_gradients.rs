@@ -2,8 +2,8 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uavbeam::gpr::synth::{beam_magnitude, beam_problem};
-use uavbeam::gpr::{DenseGp, Hyper, LatticeGp, MeanMode, Posterior};
+use uavbeam_core::gpr::synth::{beam_magnitude, beam_problem};
+use uavbeam_core::gpr::{DenseGp, Hyper, LatticeGp, MeanMode, Posterior};
 
 fn grid_points(us: &[f64], vs: &[f64]) -> Vec<[f64; 2]> {
     us.iter()

@@ -1,11 +1,12 @@
-//! The projected L-BFGS of `uavbeam::gpr::optim`: test functions, active bounds, failed
+//! The projected L-BFGS of `uavbeam_core::gpr::optim`: test functions, active bounds, failed
 //! evaluations, and agreement with argmin's L-BFGS on unbounded problems.
+mod support;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uavbeam::gpr::argmin_backend::minimise_unbounded_argmin;
-use uavbeam::gpr::optim::{minimise_box, minimise_box_warm, LbfgsMemory, OptimOptions, StopReason};
-use uavbeam::gpr::GprError;
+use support::argmin_reference::minimise_unbounded_argmin;
+use uavbeam_core::gpr::optim::{minimise_box, minimise_box_warm, LbfgsMemory, OptimOptions, StopReason};
+use uavbeam_core::gpr::GprError;
 
 /// Extended Rosenbrock in N dimensions (minimum 0 at (1, …, 1)).
 fn rosenbrock<const N: usize>(x: &[f64; N], g: &mut [f64; N]) -> Option<f64> {

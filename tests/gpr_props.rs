@@ -1,7 +1,7 @@
 //! Property tests (proptest with a fixed ChaCha seed: every run draws the same cases).
 
 use proptest::prelude::*;
-use uavbeam::gpr::{kernel, DenseGp, Hyper, LatticeGp, MeanMode, Posterior};
+use uavbeam_core::gpr::{kernel, DenseGp, Hyper, LatticeGp, MeanMode, Posterior};
 
 fn hyper_strategy() -> impl Strategy<Value = Hyper> {
     (

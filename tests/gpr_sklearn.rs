@@ -1,11 +1,12 @@
 //! The scikit-learn oracle (`shared/fixtures/gpr_sklearn.json`) reproduced by the dense GP.
 //! Skips (with a note) when the shared folder is not present.
+mod support;
 
 use serde_json::Value;
-use uavbeam::gpr::{Bounds, DenseGp, Hyper, MeanMode, OptimOptions, Posterior};
+use uavbeam_core::gpr::{Bounds, DenseGp, Hyper, MeanMode, OptimOptions, Posterior};
 
 fn fixture() -> Option<Value> {
-    let Some(p) = uavbeam::testdata::shared_file("fixtures/gpr_sklearn.json") else {
+    let Some(p) = support::prerequisites::shared_file("fixtures/gpr_sklearn.json") else {
         eprintln!(
             "note: shared/fixtures/gpr_sklearn.json not found; skipping sklearn fixture test"
         );

@@ -4,14 +4,15 @@
 //! to the in-process front-end emulator. We check that the GS requested the
 //! streams (the vehicle ACKed), published beam commands that keep the beam on
 //! the vehicle, and wrote a .tlog that pymavlink reads back frame for frame.
+mod support;
 use std::process::Command;
 use std::time::Duration;
 use tokio::net::UdpSocket;
-use uavbeam::publish::Line;
-use uavbeam::service::{self, FrontEndSpec, ServiceOptions, Sockets};
+use uavbeam_station::publish::Line;
+use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets};
 
 fn options(publish: std::net::SocketAddr, tlog: std::path::PathBuf) -> ServiceOptions {
-    let cfg = uavbeam::config::Config::from_sources(None).expect("default config");
+    let cfg = uavbeam_station::config::Config::from_sources(None).expect("default config");
     let mut o = ServiceOptions::from_config(&cfg).expect("options");
     o.frontend = FrontEndSpec::Sim { snr_db: 10.0, seed: 7 };
     o.publish_targets = vec![publish];
@@ -21,7 +22,7 @@ fn options(publish: std::net::SocketAddr, tlog: std::path::PathBuf) -> ServiceOp
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pymavlink_vehicle_is_tracked_and_tlog_reads_back() {
-    let Some(py) = uavbeam::testdata::venv_python() else {
+    let Some(py) = support::prerequisites::venv_python() else {
         eprintln!("SKIP: no .venv (run .ci/run or create it: python3 -m venv .venv && .venv/bin/pip install -r tests/python-requirements.txt)");
         return;
     };
@@ -84,7 +85,7 @@ async fn pymavlink_vehicle_is_tracked_and_tlog_reads_back() {
     assert!(summary.deadline_misses * 100 <= blocks, "{} misses in {blocks} blocks", summary.deadline_misses);
 
     // pymavlink reads our tlog back: as many frames as we recorded.
-    let py = uavbeam::testdata::venv_python().unwrap();
+    let py = support::prerequisites::venv_python().unwrap();
     let count = Command::new(py)
         .args(["-c", "import sys; from pymavlink import mavutil\nm = mavutil.mavlink_connection(sys.argv[1], dialect='common')\nn = 0\nwhile m.recv_match(blocking=False) is not None: n += 1\nprint(n)"])
         .arg(&tlog)

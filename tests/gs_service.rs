@@ -1,14 +1,14 @@
 //! The ground-station service over loopback UDP with ephemeral ports,
 //! driven by simulated vehicles (`uavbeam-sim`): tracking accuracy against
 //! the truth, several vehicles, reboots, link loss and recovery, bad input.
-mod common;
+mod support;
 
-use common::*;
+use support::station::*;
 use mavlink::dialects::common::{ATTITUDE_DATA, GLOBAL_POSITION_INT_DATA, MavMessage};
 use mavlink::MavHeader;
 use std::time::Duration;
-use uavbeam::link::codec::encode_v2;
-use uavbeam::tlog::unix_time_us;
+use uavbeam_station::link::codec::encode_v2;
+use uavbeam_station::link::tlog::unix_time_us;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn one_vehicle_tracked_within_0_01_of_truth_for_5_s() {

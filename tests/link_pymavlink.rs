@@ -3,6 +3,7 @@
 //! repository's `.venv/bin/python`; skipped, with a note, when there is no
 //! venv (create one: `python3 -m venv .venv && .venv/bin/pip install -r
 //! tests/python-requirements.txt`; CI's `.ci/run` does).
+mod support;
 
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkVersion, SigningConfig, SigningData};
@@ -11,12 +12,12 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Duration;
-use uavbeam::link::codec::{self, Scanned};
-use uavbeam::link::{LinkConfig, LinkEvent, LinkState, OutgoingKind, SigningKey, TelemetryData};
-use uavbeam::tlog::TlogWriter;
+use uavbeam_station::link::codec::{self, Scanned};
+use uavbeam_station::link::{LinkConfig, LinkEvent, LinkState, OutgoingKind, SigningKey, TelemetryData};
+use uavbeam_station::link::tlog::TlogWriter;
 
 fn python() -> Option<PathBuf> {
-    uavbeam::testdata::venv_python_or_skip()
+    support::prerequisites::venv_python()
 }
 
 fn run(py: &PathBuf, args: &[&str]) -> Value {

@@ -1,14 +1,15 @@
 //! Replay the real ArduCopter tlog through the link state machine, one frame
 //! per datagram, with the tlog timestamps as receive time.
+mod support;
 
 use std::collections::BTreeMap;
 use std::time::Duration;
-use uavbeam::link::{LinkConfig, LinkEvent, LinkState, RejectReason, TelemetryData, VehicleKey};
-use uavbeam::tlog::TlogReader;
+use uavbeam_station::link::{LinkConfig, LinkEvent, LinkState, RejectReason, TelemetryData, VehicleKey};
+use uavbeam_station::link::tlog::TlogReader;
 
 #[test]
 fn real_log_through_the_link() {
-    let Some(path) = uavbeam::testdata::shared_file(
+    let Some(path) = support::prerequisites::shared_file(
         "data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog",
     ) else {
         eprintln!("SKIP: shared flight log not found");

@@ -7,7 +7,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::net::SocketAddr;
 use std::time::Duration;
-use uavbeam::link::{
+use uavbeam_station::link::{
     LinkConfig, LinkEvent, LinkState, OutgoingKind, RejectReason, SigningKey, TelemetryData,
     VehicleKey,
 };
@@ -477,7 +477,7 @@ fn each_rejection_reason_is_triggered_and_counted() {
             }
         })
         .collect();
-    assert!(!uavbeam::link::codec::is_known_message(
+    assert!(!uavbeam_station::link::codec::is_known_message(
         0x00AB_CDEF & 0xFF_FFFF
     ));
     let cases: Vec<(&str, Vec<u8>, RejectReason, Option<&str>)> = vec![

@@ -6,9 +6,9 @@ use mavlink::{MavHeader, MavlinkReader, MavlinkVersion};
 use std::time::Duration;
 use tokio::net::UdpSocket;
 use tokio::time::timeout;
-use uavbeam::link::task::{self, LinkTaskOptions};
-use uavbeam::link::{LinkConfig, LinkEvent, TelemetryData, VehicleKey};
-use uavbeam::tlog::TlogReader;
+use uavbeam_station::link::task::{self, LinkTaskOptions};
+use uavbeam_station::link::{LinkConfig, LinkEvent, TelemetryData, VehicleKey};
+use uavbeam_station::link::tlog::TlogReader;
 
 fn frame(msg: &MavMessage, seq: u8) -> Vec<u8> {
     let h = MavHeader {
@@ -177,7 +177,7 @@ async fn loopback_vehicle_and_ground_station() {
     assert_eq!(recs.len(), 54);
     assert_eq!(recs[0].raw, dgram[..recs[0].raw.len()]);
     assert!(matches!(recs[3].msg, MavMessage::COMMAND_ACK(_)));
-    let now_us = uavbeam::tlog::unix_time_us();
+    let now_us = uavbeam_station::link::tlog::unix_time_us();
     assert!(recs
         .iter()
         .all(|r| r.t_us <= now_us && now_us - r.t_us < 60_000_000));

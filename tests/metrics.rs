@@ -1,8 +1,8 @@
 //! Metrics (SPEC §6): gains, SE, the paper's p̂(δ) and SE-from-MAE, ErrorStats.
 use std::f64::consts::PI;
-use uavbeam::array::{Beam, Upa};
-use uavbeam::channel::LosChannel;
-use uavbeam::metrics::*;
+use uavbeam_core::array::{Beam, Upa};
+use uavbeam_core::channel::LosChannel;
+use uavbeam_core::metrics::*;
 
 /// The paper's formula, written literally (valid for 0 < |δ| ≤ 2/N).
 fn paper_p_hat(delta: f64, nx: usize, ny: usize, nu: usize) -> f64 {

@@ -1,10 +1,9 @@
 //! `uavbeam monitor`: the pure state, the TUI rendered into a test buffer,
 //! and `--plain` following a live in-process ground station (through a GS
 //! restart).
-#[path = "opsutil/mod.rs"]
-mod common;
+mod support;
 
-use common::{collect_lines, gs_options, Circle, Gs, Vehicle};
+use support::operator::{collect_lines, gs_options, Circle, Gs, Vehicle};
 use ratatui::backend::TestBackend;
 use ratatui::Terminal;
 use std::collections::BTreeMap;
@@ -13,10 +12,10 @@ use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use uavbeam::monitor::plain::{self, fields};
-use uavbeam::monitor::state::{MonitorConfig, MonitorState};
-use uavbeam::monitor::{run_plain, tui};
-use uavbeam::publish::{BeamCommand, Line, Rates, StatusLine, VehicleLine, SCHEMA_VERSION};
+use uavbeam_station::monitor::plain::{self, fields};
+use uavbeam_station::monitor::state::{MonitorConfig, MonitorState};
+use uavbeam_station::monitor::{run_plain, tui};
+use uavbeam_station::publish::{BeamCommand, Line, Rates, StatusLine, VehicleLine, SCHEMA_VERSION};
 
 fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
     BeamCommand {
@@ -47,7 +46,7 @@ fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
 }
 
 fn status(uptime: f64, vehicles: &[(u8, &str)]) -> StatusLine {
-    let mut rejections: BTreeMap<String, u64> = uavbeam::link::RejectReason::ALL.iter().map(|r| (r.as_str().to_string(), 0)).collect();
+    let mut rejections: BTreeMap<String, u64> = uavbeam_station::link::RejectReason::ALL.iter().map(|r| (r.as_str().to_string(), 0)).collect();
     rejections.insert("bad_crc".into(), 2);
     StatusLine {
         schema: SCHEMA_VERSION,

@@ -7,9 +7,9 @@ use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use uavbeam::frames::wrap_pi;
-use uavbeam::motion::{interpolate, MotionParams, TruthMotion, TruthState, KMH};
-use uavbeam::sensors::{EgiParams, EgiSensor, GpsParams, GpsSensor, Schedule};
+use uavbeam_core::frames::wrap_pi;
+use uavbeam_core::motion::{interpolate, MotionParams, TruthMotion, TruthState, KMH};
+use uavbeam_core::sensors::{EgiParams, EgiSensor, GpsParams, GpsSensor, Schedule};
 
 fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)

@@ -7,17 +7,16 @@
 //!
 //! Run: `cargo test --release --test rel_bad_input -- --nocapture`
 //! (prints one `ROW |` line per phase for docs/RELIABILITY.md).
-mod common;
-mod rel_support;
+mod support;
 
-use common::*;
+use support::station::*;
 use mavlink::dialects::common::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rel_support::*;
+use support::faults::*;
 use std::collections::BTreeMap;
 use std::time::Duration;
-use uavbeam::tlog::unix_time_us;
+use uavbeam_station::link::tlog::unix_time_us;
 
 const HONEST: u8 = 1;
 

@@ -4,15 +4,14 @@
 //!
 //! Run: `cargo test --release --test rel_faults -- --nocapture --test-threads 1`
 //! (prints `ROW |` lines for docs/RELIABILITY.md).
-mod common;
-mod rel_support;
+mod support;
 
-use common::*;
-use rel_support::*;
+use support::station::*;
+use support::faults::*;
 use std::time::Duration;
-use uavbeam::config::{Config, HostPort};
-use uavbeam::service::FrontEndSpec;
-use uavbeam::tlog::unix_time_us;
+use uavbeam_station::config::{Config, HostPort};
+use uavbeam_station::service::FrontEndSpec;
+use uavbeam_station::link::tlog::unix_time_us;
 use uavbeam_sim::{FrontendOptions, FrontendParams};
 
 fn hp0() -> HostPort {
@@ -241,7 +240,7 @@ impl std::io::Write for FillingDisk {
 #[test]
 fn a_filling_disk_leaves_only_whole_records_then_a_counted_failure() {
     use mavlink::dialects::common::*;
-    use uavbeam::tlog::{TlogReader, TlogWriter};
+    use uavbeam_station::link::tlog::{TlogReader, TlogWriter};
     let data = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
     // Room for a few thousand records, buffered as in the service (64 KiB).
     let disk = FillingDisk { data: data.clone(), room: 100_000 };

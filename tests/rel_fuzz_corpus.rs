@@ -2,16 +2,16 @@
 //! corpora and regression inputs, on the stable toolchain, in every
 //! `cargo test`. `write_seed_corpora` (ignored) regenerates the seeds:
 //! `cargo test --release --test rel_fuzz_corpus -- --ignored`.
+mod support;
 #[path = "../fuzz/checks.rs"]
 mod checks;
-mod rel_support;
 
 use mavlink::dialects::common::*;
-use rel_support::{frame, frame_v1};
+use support::faults::{frame, frame_v1};
 use std::path::{Path, PathBuf};
-use uavbeam::frontend::protocol::{self, Beam, Body, ErrorCode, ErrorReply, MeasureReply, MeasureRequest, Packet, Phase, SteerAck, SteerRequest};
-use uavbeam::link::VehicleKey;
-use uavbeam::tlog::TlogWriter;
+use uavbeam_station::frontend::protocol::{self, Beam, Body, ErrorCode, ErrorReply, MeasureReply, MeasureRequest, Packet, Phase, SteerAck, SteerRequest};
+use uavbeam_core::vehicle::VehicleKey;
+use uavbeam_station::link::tlog::TlogWriter;
 
 type Check = (&'static str, fn(&[u8]));
 const TARGETS: [Check; 4] = [

@@ -4,8 +4,8 @@ use mavlink::dialects::common::*;
 use mavlink::MavHeader;
 use std::net::SocketAddr;
 use std::time::Duration;
-use uavbeam::link::codec::encode_v2;
-use uavbeam::link::{LinkConfig, LinkEvent, LinkState, RejectReason};
+use uavbeam_station::link::codec::encode_v2;
+use uavbeam_station::link::{LinkConfig, LinkEvent, LinkState, RejectReason};
 
 fn ms(v: u64) -> Duration {
     Duration::from_millis(v)

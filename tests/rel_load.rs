@@ -2,17 +2,16 @@
 //! (bounded memory under sysid churn is in tests/rel_memory.rs).
 //!
 //! Run: `cargo test --release --test rel_load -- --nocapture`
-mod common;
-mod rel_support;
+mod support;
 
-use common::*;
+use support::station::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rel_support::*;
+use support::faults::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use uavbeam::tlog::unix_time_us;
+use uavbeam_station::link::tlog::unix_time_us;
 
 /// Send junk to `to` at `rate` datagrams/s from another local port until `stop`.
 fn flood(to: std::net::SocketAddr, rate: u64, stop: Arc<AtomicBool>, sent: Arc<AtomicU64>) -> std::thread::JoinHandle<()> {

@@ -2,12 +2,11 @@
 //! (its own test binary, so the RSS it reads is the GS's and nothing else's).
 //!
 //! Run: `cargo test --release --test rel_memory -- --nocapture`
-mod common;
-mod rel_support;
+mod support;
 
-use common::*;
+use support::station::*;
 use mavlink::dialects::common::*;
-use rel_support::*;
+use support::faults::*;
 use std::time::Duration;
 
 fn rss_kib() -> u64 {
@@ -60,6 +59,6 @@ async fn memory_stays_bounded_for_any_number_of_sysids() {
         &format!("RSS {rss_a} KiB after 1 000 keys → {rss_b} KiB after 10 000 ({:+.1} KiB per 1 000 keys)", grown / 9.0),
     );
     assert!(max_live <= 64);
-    assert!(s.vehicles.len() <= 64 + uavbeam::service::MAX_FINISHED_SUMMARIES, "summary bounded: {}", s.vehicles.len());
+    assert!(s.vehicles.len() <= 64 + uavbeam_station::service::MAX_FINISHED_SUMMARIES, "summary bounded: {}", s.vehicles.len());
     assert!(grown < 8_000.0, "RSS grew by {grown} KiB over 9 000 new keys");
 }

@@ -7,16 +7,15 @@
 //! never sends anything to that second socket (the reply address is never
 //! learned from a rejected frame); the key is in no status line or summary.
 //! Skipped, with a note, without `.venv/bin/python`.
-mod common;
-mod rel_support;
+mod support;
 
-use common::*;
-use rel_support::*;
+use support::station::*;
+use support::faults::*;
 use serde_json::Value;
 use std::path::PathBuf;
 use std::time::Duration;
-use uavbeam::config::Config;
-use uavbeam::service::ServiceOptions;
+use uavbeam_station::config::Config;
+use uavbeam_station::service::ServiceOptions;
 
 fn python() -> Option<PathBuf> {
     let py = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");

@@ -2,14 +2,14 @@
 //! before SIGTERM to its .tlog (count sent vs recorded), prints its JSON
 //! summary on stderr, and never logs its signing key (run at RUST_LOG=trace
 //! with a key configured).
-mod rel_support;
+mod support;
 
 use mavlink::dialects::common::*;
-use rel_support::*;
+use support::faults::*;
 use std::io::{BufRead, BufReader, Read};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use uavbeam::tlog::TlogReader;
+use uavbeam_station::link::tlog::TlogReader;
 
 /// System-wide UDP receive-buffer drops (kernel), from /proc/net/snmp.
 fn udp_rcvbuf_errors() -> u64 {

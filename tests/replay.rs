@@ -3,8 +3,7 @@
 //! real ArduCopter log (skipped when shared/ is absent), errors and
 //! truncation at every byte, determinism, and a live GS run recorded to a
 //! tlog and replayed.
-#[path = "opsutil/mod.rs"]
-mod common;
+mod support;
 
 use clap::Parser;
 use mavlink::dialects::common::*;
@@ -15,11 +14,13 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Duration;
-use uavbeam::geodesy::{Geodetic, LocalFrame};
-use uavbeam::replay::log::FlightLog;
-use uavbeam::replay::run::{self, Playback, Recording};
-use uavbeam::replay::{self as rp, ReplayArgs};
-use uavbeam::tlog::TlogReader;
+use uavbeam_core::geodesy::{Geodetic, LocalFrame};
+use uavbeam_tools::replay::log::FlightLog;
+use uavbeam_tools::replay::run::{self, ReplayFrontEnd};
+use uavbeam_core::array::Beam;
+use uavbeam_core::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
+use uavbeam_tools::replay::{self as rp, ReplayArgs};
+use uavbeam_station::link::tlog::TlogReader;
 
 #[derive(Parser)]
 struct Cli {
@@ -125,7 +126,7 @@ fn synthetic_log_with_real_log_features() {
     let site_arg = format!("--site={},{},{}", site.lat_deg, site.lon_deg, site.alt_m);
     let a = args(&path, &[&site_arg, "--scheme", "gps-only,gpr-hybrid"]);
     let (r, _, runs) = rp::replay(&a, true).expect("replay");
-    eprintln!("{}", uavbeam::replay::output::table_text(&r));
+    eprintln!("{}", uavbeam_tools::replay::output::table_text(&r));
     // The gap is skipped, not interpolated; the rest runs.
     assert!(r.skipped.truth_gap >= 250, "{:?}", r.skipped);
     let rows: Vec<_> = r.rows.iter().map(|x| (x.scheme.as_str(), x.blocks)).collect();
@@ -138,7 +139,7 @@ fn synthetic_log_with_real_log_features() {
     assert!(knots.windows(2).all(|w| w[1] > w[0]), "fix times monotonic");
     // Outputs.
     let out = tmp("out");
-    let files = uavbeam::replay::output::write_all(&out, &r, &rp::load(&a).unwrap().prepared, &runs).unwrap();
+    let files = uavbeam_tools::replay::output::write_all(&out, &r, &rp::load(&a).unwrap().prepared, &runs).unwrap();
     assert_eq!(files.len(), 4);
     let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     assert!(csv.starts_with("scheme,blocks,gain_mean,gain_p5,se_mean,err_deg_mean,pilots_mean") && csv.contains("\ngpr-hybrid,"));
@@ -206,7 +207,7 @@ fn truncated_at_every_byte_never_panics() {
     for n in 0..=cut {
         let r = TlogReader::new(Cursor::new(&bytes[..n])).map_err(|e| e.to_string()).and_then(|rd| FlightLog::from_reader(rd, None, "cut").map_err(|e| e.to_string()));
         let Ok(log) = r else { continue };
-        let Ok(inst) = uavbeam::replay::geometry::choose(&run::valid_positions(&log), Some(site), None, 10.0) else { continue };
+        let Ok(inst) = uavbeam_tools::replay::geometry::choose(&run::valid_positions(&log), Some(site), None, 10.0) else { continue };
         let Ok(p) = run::prepare(&log, inst, &settings) else { continue };
         run::run_scheme(&p, "gps-only", &settings, false, &|_| {}).expect("gps-only runs");
         ok += 1;
@@ -216,13 +217,13 @@ fn truncated_at_every_byte_never_panics() {
 
 #[test]
 fn real_arducopter_log() {
-    let Some(path) = uavbeam::testdata::shared_file("data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog") else {
+    let Some(path) = support::prerequisites::shared_file("data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog") else {
         eprintln!("SKIP: shared flight log not found");
         return;
     };
     let a = args(&path, &["--scheme", "gps-only,gpr-hybrid"]);
     let (r, l, _) = rp::replay(&a, false).expect("replay");
-    eprint!("{}{}", uavbeam::replay::output::setup_text(&a, &l), uavbeam::replay::output::table_text(&r));
+    eprint!("{}{}", uavbeam_tools::replay::output::setup_text(&a, &l), uavbeam_tools::replay::output::table_text(&r));
     let s = &r.log;
     assert_eq!((s.position_msgs, s.attitude_msgs), (2833, 2829));
     assert_eq!(s.corrupt_frames, 1314);
@@ -249,10 +250,10 @@ fn live_run_recorded_and_replayed() {
     let sub = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let sub_addr = sub.local_addr().unwrap();
     let stop = Arc::new(AtomicBool::new(false));
-    let collected = common::collect_lines(sub, stop.clone());
-    let gs = common::Gs::start(common::gs_options(vec![sub_addr], Some(tlog.clone()), 11));
+    let collected = support::operator::collect_lines(sub, stop.clone());
+    let gs = support::operator::Gs::start(support::operator::gs_options(vec![sub_addr], Some(tlog.clone()), 11));
     let site = gs.site;
-    let v = common::Vehicle::fly(7, site, gs.mavlink, gs.truth, common::Circle::default());
+    let v = support::operator::Vehicle::fly(7, site, gs.mavlink, gs.truth, support::operator::Circle::default());
     std::thread::sleep(Duration::from_secs(6));
     v.land();
     let summary = gs.stop();
@@ -261,8 +262,8 @@ fn live_run_recorded_and_replayed() {
         .join()
         .unwrap()
         .iter()
-        .filter_map(|(_, l)| match uavbeam::publish::Line::parse(l) {
-            Ok(uavbeam::publish::Line::Beam(b)) => b.gain_achieved,
+        .filter_map(|(_, l)| match uavbeam_station::publish::Line::parse(l) {
+            Ok(uavbeam_station::publish::Line::Beam(b)) => b.gain_achieved,
             _ => None,
         })
         .collect();
@@ -273,7 +274,7 @@ fn live_run_recorded_and_replayed() {
     let site_arg = format!("--site={},{},{}", site.lat_deg, site.lon_deg, site.alt_m);
     let a = args(&tlog, &[&site_arg, "--boresight", "0,90", "--scheme", "gpr-hybrid", "--snr", "10"]);
     let (r, l, runs) = rp::replay(&a, true).expect("replay the recording");
-    eprint!("{}{}", uavbeam::replay::output::setup_text(&a, &l), uavbeam::replay::output::table_text(&r));
+    eprint!("{}{}", uavbeam_tools::replay::output::setup_text(&a, &l), uavbeam_tools::replay::output::table_text(&r));
     let row = &r.rows[0];
     eprintln!("live: {} blocks, mean gain {live_mean:.5}; replay: {} blocks, mean gain {:.5}; GS tlog frames {}", live.len(), row.blocks, row.gain_mean, summary.tlog_frames);
     assert_eq!(r.log.corrupt_frames, 0);
@@ -317,3 +318,59 @@ fn out_of_order_recordings_are_sorted_by_timestamp() {
     assert_eq!(times(&a), times(&b));
     assert_eq!(a.reboots, b.reboots);
 }
+
+/// Records every measurement of the wrapped front end.
+pub struct Recording<F> {
+    pub inner: F,
+    pub log: Vec<Measurement>,
+}
+
+impl<F: ReplayFrontEnd> FrontEnd for Recording<F> {
+    fn measure(&mut self, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
+        let m = self.inner.measure(beams)?;
+        self.log.push(m.clone());
+        Ok(m)
+    }
+    fn steer(&mut self, beam: &Beam) -> Result<SteerAck, FrontEndError> {
+        self.inner.steer(beam)
+    }
+}
+
+impl<F: ReplayFrontEnd> ReplayFrontEnd for Recording<F> {
+    fn begin_block(&mut self, t: f64, u: f64, v: f64, u_a: f64, u_a_hat: f64) {
+        self.inner.begin_block(t, u, v, u_a, u_a_hat)
+    }
+    fn evaluate(&self, beam: &Beam) -> Option<(f64, f64)> {
+        self.inner.evaluate(beam)
+    }
+}
+
+/// Plays recorded measurements back (in order) instead of measuring; the
+/// wrapped front end still sets the truth for evaluation.
+pub struct Playback<F> {
+    pub inner: F,
+    pub tape: std::collections::VecDeque<Measurement>,
+}
+
+impl<F: ReplayFrontEnd> FrontEnd for Playback<F> {
+    fn measure(&mut self, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
+        let m = self.tape.pop_front().ok_or_else(|| FrontEndError::Refused("playback tape ended".into()))?;
+        if m.magnitudes.len() != beams.len() {
+            return Err(FrontEndError::Malformed(format!("tape has {} magnitudes, {} beams asked", m.magnitudes.len(), beams.len())));
+        }
+        Ok(m)
+    }
+    fn steer(&mut self, beam: &Beam) -> Result<SteerAck, FrontEndError> {
+        self.inner.steer(beam)
+    }
+}
+
+impl<F: ReplayFrontEnd> ReplayFrontEnd for Playback<F> {
+    fn begin_block(&mut self, t: f64, u: f64, v: f64, u_a: f64, u_a_hat: f64) {
+        self.inner.begin_block(t, u, v, u_a, u_a_hat)
+    }
+    fn evaluate(&self, beam: &Beam) -> Option<(f64, f64)> {
+        self.inner.evaluate(beam)
+    }
+}
+

@@ -4,11 +4,11 @@
 //! poisoned tracker.
 use nalgebra::Vector3;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use uavbeam::array::{Beam, Upa};
-use uavbeam::frontend::sim::SimFrontEnd;
-use uavbeam::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
-use uavbeam::schemes;
-use uavbeam::tracker::{BlockReport, PositionFix, Tracker, TrackerError, TrackerParams};
+use uavbeam_core::array::{Beam, Upa};
+use uavbeam_core::frontend::sim::SimFrontEnd;
+use uavbeam_core::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
+use uavbeam_core::schemes;
+use uavbeam_core::tracker::{BlockReport, PositionFix, Tracker, TrackerError, TrackerParams};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Fault {

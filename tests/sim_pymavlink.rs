@@ -5,6 +5,7 @@
 //! `.venv/bin/python`; skipped, with a note, when there is no venv (create
 //! one: `python3 -m venv .venv && .venv/bin/pip install -r
 //! tests/python-requirements.txt`; CI's `.ci/run` does).
+mod support;
 
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
@@ -12,12 +13,12 @@ use serde_json::Value;
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Duration;
-use uavbeam::geodesy::Geodetic;
-use uavbeam::link::codec::{self, Scanned};
+use uavbeam_core::geodesy::Geodetic;
+use uavbeam_station::link::codec::{self, Scanned};
 use uavbeam_sim::{Faults, OutKind, Outgoing, SimVehicle, VehicleParams};
 
 fn python() -> Option<PathBuf> {
-    uavbeam::testdata::venv_python_or_skip()
+    support::prerequisites::venv_python()
 }
 
 fn hex(b: &[u8]) -> String {
@@ -193,10 +194,10 @@ fn pymavlink_parses_the_simulated_vehicle() {
 
 #[test]
 fn a_pymavlink_truth_script_drives_the_frontend_emulator() {
-    use uavbeam::config::Config;
-    use uavbeam::frontend::protocol::{self, Beam, Body, Packet, Phase, SteerRequest};
-    use uavbeam::geodesy::LocalFrame;
-    use uavbeam::link::VehicleKey;
+    use uavbeam_station::config::Config;
+    use uavbeam_station::frontend::protocol::{self, Beam, Body, Packet, Phase, SteerRequest};
+    use uavbeam_core::geodesy::LocalFrame;
+    use uavbeam_core::vehicle::VehicleKey;
     use uavbeam_sim::{FrontendParams, FrontendServer};
 
     let Some(py) = python() else { return };

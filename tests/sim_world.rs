@@ -4,12 +4,12 @@
 //! and the GS. Three vehicles at once with a fault each — a 2 s GPS outage
 //! (the beam must hold without flight data, as the paper claims), a reboot,
 //! and 20 % telemetry loss — all tracked.
-mod common;
+mod support;
 
-use common::*;
+use support::station::*;
 use std::time::Duration;
-use uavbeam::service::FrontEndSpec;
-use uavbeam::tlog::unix_time_us;
+use uavbeam_station::service::FrontEndSpec;
+use uavbeam_station::link::tlog::unix_time_us;
 use uavbeam_sim::{spawn_frontend, FrontendOptions, FrontendParams, Outage};
 
 fn mean(v: &[f64]) -> f64 {
@@ -18,7 +18,7 @@ fn mean(v: &[f64]) -> f64 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn three_vehicles_with_outage_reboot_and_loss_are_tracked() {
-    let cfg = uavbeam::config::Config::from_sources(None).unwrap();
+    let cfg = uavbeam_station::config::Config::from_sources(None).unwrap();
     let mut params = FrontendParams::from_config(&cfg);
     params.snr_db = 10.0;
     let fe = spawn_frontend(FrontendOptions::new(hp("127.0.0.1:0".parse().unwrap()), hp("127.0.0.1:0".parse().unwrap()), params))

@@ -1,5 +1,6 @@
 //! tlog recorder/reader: round trip, corruption, truncation, non-tlog input,
 //! and the counts of a real ArduCopter log.
+mod support;
 
 use mavlink::dialects::common::{
     MavMessage, ATTITUDE_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA,
@@ -8,8 +9,8 @@ use mavlink::{MavHeader, MavlinkVersion};
 use proptest::prelude::*;
 use std::io::Cursor;
 use std::time::Duration;
-use uavbeam::link::codec;
-use uavbeam::tlog::{TlogError, TlogReader, TlogStats, TlogWriter};
+use uavbeam_station::link::codec;
+use uavbeam_station::link::tlog::{TlogError, TlogReader, TlogStats, TlogWriter};
 
 const T0: u64 = 1_700_000_000_000_000;
 
@@ -256,7 +257,7 @@ proptest! {
 /// ardupilotmega CRC_EXTRA table); the final record is cut 6 bytes short.
 #[test]
 fn real_arducopter_log_counts() {
-    let Some(path) = uavbeam::testdata::shared_file(
+    let Some(path) = support::prerequisites::shared_file(
         "data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog",
     ) else {
         eprintln!("SKIP: shared flight log not found");

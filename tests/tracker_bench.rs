@@ -4,13 +4,13 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use uavbeam::array::{Beam, Upa};
-use uavbeam::bench::{bench_world, BenchWorld, Stats};
-use uavbeam::channel::db_to_linear;
-use uavbeam::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
-use uavbeam::scenario::Scenario;
-use uavbeam::schemes::{BlockContext, GpBackend, Scheme, SchemeParams};
-use uavbeam::tracker::TrackerParams;
+use uavbeam_core::array::{Beam, Upa};
+use uavbeam_tools::bench::tracker::{bench_world, BenchWorld, Stats};
+use uavbeam_core::channel::db_to_linear;
+use uavbeam_core::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
+use uavbeam_core::scenario::Scenario;
+use uavbeam_core::schemes::{BlockContext, GpBackend, Scheme, SchemeParams};
+use uavbeam_core::tracker::TrackerParams;
 
 #[test]
 fn bench_world_is_the_scenario() {
@@ -81,7 +81,7 @@ fn paired_errors(scheme: &str, configs: &[SchemeParams], tracks: u64, blocks: u6
         let mut rng = ChaCha8Rng::seed_from_u64(1000 + track);
         let mut truth = [rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4)];
         let rate = [rng.random_range(-0.5..0.5), rng.random_range(-0.5..0.5)];
-        let mut schemes: Vec<Box<dyn Scheme>> = configs.iter().map(|p| uavbeam::schemes::build(scheme, p).unwrap()).collect();
+        let mut schemes: Vec<Box<dyn Scheme>> = configs.iter().map(|p| uavbeam_core::schemes::build(scheme, p).unwrap()).collect();
         for k in 0..blocks {
             for d in 0..2 {
                 truth[d] += rate[d] * 0.01;
@@ -116,7 +116,7 @@ fn deltas(a: &[[f64; 2]], b: &[[f64; 2]]) -> Vec<f64> {
 
 #[test]
 fn gp_optimiser_stop_costs_no_accuracy() {
-    let precise = SchemeParams { gp_fit: uavbeam::schemes::GpFit { ftol: 1e-9, ..Default::default() }, ..Default::default() };
+    let precise = SchemeParams { gp_fit: uavbeam_core::schemes::GpFit { ftol: 1e-9, ..Default::default() }, ..Default::default() };
     let default = SchemeParams::default();
     assert_eq!(default.gp_fit.ftol, 1e-6);
     let configs = [precise, default];
@@ -174,9 +174,9 @@ fn dense_baseline_computes_what_the_lattice_gp_computes() {
 #[test]
 #[ignore]
 fn gp_fit_stopping_rules_study() {
-    use uavbeam::array::CandidateSet;
-    use uavbeam::gpr::{Bounds, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior};
-    use uavbeam::schemes::gpr_ascent::ascend;
+    use uavbeam_core::array::CandidateSet;
+    use uavbeam_core::gpr::{Bounds, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior};
+    use uavbeam_core::schemes::gp::ascend;
     let world = bench_world(5.0, 10.0);
     let tp = TrackerParams::default();
     let bounds = Bounds::beam_default();

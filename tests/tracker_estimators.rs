@@ -7,13 +7,13 @@ use num_complex::Complex64;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use uavbeam::array::{Beam, CandidateSet, Upa};
-use uavbeam::channel::{LosChannel, PilotBlock};
-use uavbeam::frontend::sim::SimFrontEnd;
-use uavbeam::gpr::{Bounds, DenseGp, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior};
-use uavbeam::schemes::gpr_ascent::{ascend, AscentGp};
-use uavbeam::schemes::perturbation::fd_gradient;
-use uavbeam::tracker::{PositionFix, Tracker, TrackerParams};
+use uavbeam_core::array::{Beam, CandidateSet, Upa};
+use uavbeam_core::channel::{LosChannel, PilotBlock};
+use uavbeam_core::frontend::sim::SimFrontEnd;
+use uavbeam_core::gpr::{Bounds, DenseGp, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior};
+use uavbeam_core::schemes::gp::{ascend, AscentGp};
+use uavbeam_core::schemes::perturbation::fd_gradient;
+use uavbeam_core::tracker::{PositionFix, Tracker, TrackerParams};
 
 const STEP: f64 = 1.0 / 32.0;
 
@@ -213,7 +213,7 @@ fn perturbation_gradient_matches_analytic_pattern_gradient() {
     let mut fe = SimFrontEnd::new(upa, 8, 300.0, 1);
     let t = [0.21, -0.13];
     fe.begin_block(0.0, t[0], t[1], 0.0, 0.0);
-    use uavbeam::frontend::FrontEnd;
+    use uavbeam_core::frontend::FrontEnd;
     let x = [0.25, -0.1];
     let d = 0.02;
     let probe = [Beam::exact(x[0] + d, x[1]), Beam::exact(x[0] - d, x[1]), Beam::exact(x[0], x[1] + d), Beam::exact(x[0], x[1] - d)];

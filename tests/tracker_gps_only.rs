@@ -5,12 +5,12 @@
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use uavbeam::array::Beam;
-use uavbeam::frames::ArrayMount;
-use uavbeam::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
-use uavbeam::motion::TruthState;
-use uavbeam::sensors::{GpsParams, GpsSensor};
-use uavbeam::tracker::{PositionFix, Tracker, TrackerParams};
+use uavbeam_core::array::Beam;
+use uavbeam_core::frames::ArrayMount;
+use uavbeam_core::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
+use uavbeam_core::motion::TruthState;
+use uavbeam_core::sensors::{GpsParams, GpsSensor};
+use uavbeam_core::tracker::{PositionFix, Tracker, TrackerParams};
 
 /// A front end that refuses pilots (gps-only must not ask) and acks steers.
 struct NoPilots {

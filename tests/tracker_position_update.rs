@@ -3,11 +3,11 @@
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uavbeam::array::Beam;
-use uavbeam::frames::{ArrayFrame, ArrayMount};
-use uavbeam::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
-use uavbeam::tracker::position_update::{position_from_uv, update_position};
-use uavbeam::tracker::{PositionFix, Rejection, Tracker, TrackerParams};
+use uavbeam_core::array::Beam;
+use uavbeam_core::frames::{ArrayFrame, ArrayMount};
+use uavbeam_core::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
+use uavbeam_core::tracker::position_update::{position_from_uv, update_position};
+use uavbeam_core::tracker::{PositionFix, Rejection, Tracker, TrackerParams};
 
 fn mounts() -> Vec<ArrayMount> {
     vec![

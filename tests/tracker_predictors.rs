@@ -4,7 +4,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use uavbeam::tracker::{BeamPosition, KalmanParams, KalmanPredictor, PaperPredictor, PositionFix, Predictor};
+use uavbeam_core::tracker::{BeamPosition, KalmanParams, KalmanPredictor, PaperPredictor, PositionFix, Predictor};
 
 fn fix(t: f64, p: Vector3<f64>, v: Vector3<f64>) -> PositionFix {
     PositionFix { t, pos_enu: p, vel_enu: v }
@@ -141,8 +141,8 @@ fn kalman_gates_outlier_beam_positions() {
 /// schemes reporting no angular accuracy, which made the filter ignore them.)
 #[test]
 fn kalman_tracker_uses_every_pilot_schemes_positions() {
-    use uavbeam::scenario::{Scenario, WorldParams};
-    use uavbeam::tracker::{PredictorKind, TrackerParams};
+    use uavbeam_core::scenario::{Scenario, WorldParams};
+    use uavbeam_core::tracker::{PredictorKind, TrackerParams};
     let mut world = WorldParams::default();
     world.gps.sigma_h_m = 5.0;
     let tp = TrackerParams { predictor: PredictorKind::Kalman, ..TrackerParams::default() };

@@ -12,8 +12,8 @@ use crate::fleet::{spawn_vehicles, VehicleOptions};
 use serde::Serialize;
 use std::time::Duration;
 use tokio::net::UdpSocket;
-use uavbeam::config::{Config, HostPort, Site};
-use uavbeam::service::{self, FrontEndSpec, ServiceOptions, Sockets};
+use uavbeam_station::config::{Config, HostPort, Site};
+use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct CapacityRow {

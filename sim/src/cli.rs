@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::time::Duration;
-use uavbeam::config::{parse_endpoint, parse_site, Config, HostPort};
+use uavbeam_station::config::{parse_endpoint, parse_site, Config, HostPort};
 
 #[derive(Debug, Parser)]
 #[command(

@@ -12,9 +12,9 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
-use uavbeam::config::{Config, HostPort, Site};
-use uavbeam::publish::Line;
-use uavbeam::service::{self, FrontEndSpec, ServiceOptions, Sockets};
+use uavbeam_station::config::{Config, HostPort, Site};
+use uavbeam_station::publish::Line;
+use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets};
 
 /// Options of the demo (the paper's poor-accuracy case by default).
 #[derive(Debug, Clone)]
@@ -82,8 +82,8 @@ pub struct DemoSummary {
 pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
     let cfg = Config::from_sources(None)?;
     let mut opts = ServiceOptions::from_config(&cfg)?;
-    if uavbeam::schemes::build(&o.scheme, &opts.tracker.scheme).is_err() {
-        anyhow::bail!("unknown scheme {:?} (expected one of: {})", o.scheme, uavbeam::schemes::names().collect::<Vec<_>>().join(", "));
+    if uavbeam_core::schemes::build(&o.scheme, &opts.tracker.scheme).is_err() {
+        anyhow::bail!("unknown scheme {:?} (expected one of: {})", o.scheme, uavbeam_core::schemes::names().collect::<Vec<_>>().join(", "));
     }
     opts.scheme = o.scheme.clone();
     opts.frontend = FrontEndSpec::Sim { snr_db: o.snr_db, seed: o.seed };

@@ -14,8 +14,8 @@ use tokio::net::UdpSocket;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
-use uavbeam::config::{HostPort, Site};
-use uavbeam::geodesy::Geodetic;
+use uavbeam_station::config::{HostPort, Site};
+use uavbeam_core::geodesy::Geodetic;
 
 /// Options of [`run_vehicles`] / [`spawn_vehicles`] (the `vehicle` subcommand).
 #[derive(Debug, Clone)]

@@ -1,5 +1,5 @@
 //! The front-end emulator process: serves the front-end datagram protocol
-//! (`uavbeam::frontend::protocol`) and computes every pilot with the library
+//! (`uavbeam_station::frontend::protocol`) and computes every pilot with the library
 //! [`Emulator`] from the truth channel (`docs/truth-channel.md`).
 //!
 //! [`FrontendServer`] is sans-I/O: truth datagrams and requests go in with the
@@ -8,7 +8,6 @@
 //! for requests (each reply goes to the request's source) and one for truth.
 
 use anyhow::Context;
-use mavlink::dialects::common::MavMessage;
 use num_complex::Complex64;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -21,20 +20,18 @@ use tokio::net::UdpSocket;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 use tokio::time::Instant;
-use uavbeam::array::{Beam as ArrayBeam, Upa};
-use uavbeam::channel::{db_to_linear, LosChannel};
-use uavbeam::config::{Config, HostPort, Site};
-use uavbeam::frames::ArrayMount;
-use uavbeam::frontend::emulator::Emulator;
-use uavbeam::frontend::protocol::{
+use uavbeam_core::array::{Beam as ArrayBeam, Upa};
+use uavbeam_core::channel::{db_to_linear, LosChannel};
+use uavbeam_station::config::{Config, HostPort, Site};
+use uavbeam_core::frames::ArrayMount;
+use uavbeam_core::frontend::emulator::Emulator;
+use uavbeam_station::frontend::protocol::{
     self, Body, DecodeError, ErrorCode, ErrorReply, MeasureReply, MeasureRequest, Packet, Phase,
     SteerAck, SteerRequest,
 };
-use uavbeam::geodesy::Geodetic;
-use uavbeam::link::codec::{self, Scanned};
-use uavbeam::metrics::spectral_efficiency;
-
-use crate::vehicle::UA_HAT_NAME;
+use uavbeam_core::geodesy::Geodetic;
+use uavbeam_station::frontend::truth_channel::{self, TruthItem};
+use uavbeam_core::metrics::spectral_efficiency;
 
 /// What the emulated front end is: the array, where it stands, the UAV array
 /// size and the pilot SNR.
@@ -205,32 +202,29 @@ impl FrontendServer {
     /// A truth-channel datagram received at `t` (emulator clock, s).
     pub fn on_truth(&mut self, t: f64, data: &[u8]) {
         self.stats.truth_datagrams += 1;
-        for item in codec::scan(data) {
-            let f = match item {
-                Scanned::Frame(f) => f,
-                Scanned::Unknown(_) => {
+        let mut items = Vec::new();
+        let site = *self.emu.site();
+        truth_channel::decode_datagram(&site, t, data, &mut items);
+        for (sysid, item) in items {
+            let kind = match &item {
+                TruthItem::State(_) => 0,
+                TruthItem::Precoder(_) => 1,
+                TruthItem::Ignored => {
                     self.stats.truth_ignored += 1;
                     continue;
                 }
-                Scanned::Bad { .. } => {
+                TruthItem::Bad => {
                     self.stats.truth_bad += 1;
                     continue;
                 }
             };
-            match f.parse() {
-                Ok(MavMessage::SIM_STATE(s)) => match self.emu.on_sim_state(f.sysid, t, &s) {
-                    Ok(()) => self.stats.sim_states += 1,
-                    Err(e) => {
-                        self.stats.sim_states_rejected += 1;
-                        tracing::debug!(sysid = f.sysid, error = %e, "SIM_STATE refused");
-                    }
-                },
-                Ok(MavMessage::NAMED_VALUE_FLOAT(n)) if n.name.to_str() == Ok(UA_HAT_NAME) => {
-                    self.emu.on_precoder(f.sysid, f64::from(n.value));
-                    self.stats.ua_hats += 1;
+            match (kind, truth_channel::apply(&mut self.emu, sysid, item)) {
+                (0, Ok(_)) => self.stats.sim_states += 1,
+                (0, Err(e)) => {
+                    self.stats.sim_states_rejected += 1;
+                    tracing::debug!(sysid, error = %e, "SIM_STATE refused");
                 }
-                Ok(_) => self.stats.truth_ignored += 1,
-                Err(_) => self.stats.truth_bad += 1,
+                _ => self.stats.ua_hats += 1,
             }
         }
     }
@@ -419,7 +413,7 @@ impl FrontendServer {
     }
 
     fn geometry(&self, sysid: u8, t: f64) -> Result<(f64, f64, f64, f64), Refusal> {
-        self.emu.geometry(sysid, t).ok_or_else(|| {
+        self.emu.geometry(sysid, t).map(|g| (g.u, g.v, g.u_a, g.u_a_hat)).ok_or_else(|| {
             Refusal::Code(
                 ErrorCode::Busy,
                 format!("no current truth for vehicle {sysid}"),

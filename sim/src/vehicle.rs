@@ -28,11 +28,11 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::time::Duration;
-use uavbeam::frames::{departure_cosine_enu, wrap_360, Attitude};
-use uavbeam::geodesy::{Geodetic, LocalFrame};
-use uavbeam::link::codec::{self, Scanned};
-use uavbeam::motion::{TruthMotion, TruthState};
-use uavbeam::sensors::{EgiSample, EgiSensor, GpsSensor};
+use uavbeam_core::frames::{departure_cosine_enu, wrap_360, Attitude};
+use uavbeam_core::geodesy::{Geodetic, LocalFrame};
+use uavbeam_station::link::codec::{self, Scanned};
+use uavbeam_core::motion::{TruthMotion, TruthState};
+use uavbeam_core::sensors::{EgiSample, EgiSensor, GpsSensor};
 
 /// HEARTBEAT message id.
 pub const MSG_HEARTBEAT: u32 = 0;
@@ -45,7 +45,7 @@ pub const MSG_SIM_STATE: u32 = 108;
 /// NAMED_VALUE_FLOAT message id.
 pub const MSG_NAMED_VALUE_FLOAT: u32 = 251;
 /// Name of the precoder-direction NAMED_VALUE_FLOAT on the truth channel.
-pub const UA_HAT_NAME: &str = "UA_HAT";
+pub use uavbeam_station::frontend::truth_channel::UA_HAT_NAME;
 
 /// A GPS outage: no GLOBAL_POSITION_INT in `[start_s, start_s + duration_s)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -236,7 +236,7 @@ pub fn quaternion(att: &Attitude) -> [f64; 4] {
 
 /// Body angular rates (p, q, r) [rad/s] of a truth state. The motion model
 /// turns at its heading rate; its coordinated-turn roll is white from step to
-/// step (see `uavbeam::motion`), which is not a rotation a body performs, so
+/// step (see `uavbeam_core::motion`), which is not a rotation a body performs, so
 /// the Euler rates used are ψ̇ = −φ̇_v and φ̇ = θ̇ = 0.
 pub fn body_rates(s: &TruthState) -> [f64; 3] {
     let psi_dot = -s.heading_rate;

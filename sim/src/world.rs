@@ -5,9 +5,9 @@
 //!
 //! ```toml
 //! [site]      # lat, lon, alt_m — the GS array reference element (as in the GS file)
-//! [motion]    # uavbeam::motion::MotionParams fields (uav_height_m, rho, mean_speed_kmh, …)
-//! [gps]       # uavbeam::sensors::GpsParams fields (sigma_h_m, period_s, …)
-//! [egi]       # uavbeam::sensors::EgiParams fields (sigma_pos_h_m, sigma_att_deg, period_s, …)
+//! [motion]    # uavbeam_core::motion::MotionParams fields (uav_height_m, rho, mean_speed_kmh, …)
+//! [gps]       # uavbeam_core::sensors::GpsParams fields (sigma_h_m, period_s, …)
+//! [egi]       # uavbeam_core::sensors::EgiParams fields (sigma_pos_h_m, sigma_att_deg, period_s, …)
 //! [vehicle]   # mav_type = "fixed-wing" | "quadrotor", compid, heartbeat_period_ms,
 //!             # truth_period_ms, reboot_downtime_ms
 //! ```
@@ -21,9 +21,9 @@ use mavlink::dialects::common::MavType;
 use serde::Deserialize;
 use std::path::Path;
 use std::time::Duration;
-use uavbeam::config::Site;
-use uavbeam::motion::MotionParams;
-use uavbeam::sensors::{EgiParams, GpsParams};
+use uavbeam_station::config::Site;
+use uavbeam_core::motion::MotionParams;
+use uavbeam_core::sensors::{EgiParams, GpsParams};
 
 /// Sections of a GS config file that the vehicle ignores.
 const GS_SECTIONS: [&str; 7] = [
@@ -204,7 +204,7 @@ impl WorldFile {
                     let s: RawSite = section(origin, "site", value)?;
                     let text = format!("{},{},{}", s.lat, s.lon, s.alt_m);
                     out.site = Some(
-                        uavbeam::config::parse_site("site", &text)
+                        uavbeam_station::config::parse_site("site", &text)
                             .map_err(|e| WorldError::Invalid(e.to_string()))?,
                     );
                 }
@@ -287,9 +287,9 @@ impl VehicleParams {
         self.motion
             .validate()
             .map_err(|e| WorldError::Invalid(format!("motion: {e}")))?;
-        uavbeam::sensors::GpsSensor::new(self.gps)
+        uavbeam_core::sensors::GpsSensor::new(self.gps)
             .map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
-        uavbeam::sensors::EgiSensor::new(self.egi)
+        uavbeam_core::sensors::EgiSensor::new(self.egi)
             .map_err(|e| WorldError::Invalid(format!("egi: {e}")))?;
         let period = |name: &str, s: f64| {
             if (1e-3..=60.0).contains(&s) {
@@ -368,7 +368,7 @@ mod tests {
 
     #[test]
     fn gs_config_file_is_accepted_for_its_site() {
-        let w = WorldFile::parse("default.toml", uavbeam::config::DEFAULT_TOML).expect("GS file");
+        let w = WorldFile::parse("default.toml", uavbeam_station::config::DEFAULT_TOML).expect("GS file");
         assert_eq!(w.site.map(|s| s.alt_m), Some(609.0));
     }
 }

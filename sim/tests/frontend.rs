@@ -5,17 +5,17 @@ use mavlink::dialects::common::{MavMessage, NAMED_VALUE_FLOAT_DATA};
 use mavlink::MavHeader;
 use nalgebra::Vector3;
 use proptest::prelude::*;
-use uavbeam::array::Upa;
-use uavbeam::config::Config;
-use uavbeam::frames::departure_cosine_enu;
-use uavbeam::frontend::protocol::{
+use uavbeam_core::array::Upa;
+use uavbeam_station::config::Config;
+use uavbeam_core::frames::departure_cosine_enu;
+use uavbeam_station::frontend::protocol::{
     self, Beam, Body, ErrorCode, MeasureReply, MeasureRequest, Packet, Phase, SteerAck,
     SteerRequest,
 };
-use uavbeam::geodesy::{Geodetic, LocalFrame};
-use uavbeam::link::codec;
-use uavbeam::link::VehicleKey;
-use uavbeam::motion::TruthState;
+use uavbeam_core::geodesy::{Geodetic, LocalFrame};
+use uavbeam_station::link::codec;
+use uavbeam_core::vehicle::VehicleKey;
+use uavbeam_core::motion::TruthState;
 use uavbeam_sim::frontend::codes_coupling;
 use uavbeam_sim::vehicle::sim_state;
 use uavbeam_sim::{FrontendParams, FrontendServer};
@@ -242,7 +242,7 @@ fn explicit_phase_codes_match_quantised_beams() {
         .into_iter()
         .map(|c| c as u8)
         .collect();
-    let q = uavbeam::array::Beam::quantised(bu, bv, 6);
+    let q = uavbeam_core::array::Beam::quantised(bu, bv, 6);
     assert!((codes_coupling(&upa, 6, &codes, u, v) - upa.coupling(&q, u, v)).norm() < 1e-9);
     let a_codes = ack(reply(
         &mut fe,

@@ -10,13 +10,13 @@ use std::net::SocketAddr;
 use std::time::Duration;
 use tokio::net::UdpSocket;
 use tokio::time::{timeout, Instant};
-use uavbeam::config::{Config, HostPort};
-use uavbeam::frontend::protocol::{
+use uavbeam_station::config::{Config, HostPort};
+use uavbeam_station::frontend::protocol::{
     self, Beam, Body, ErrorCode, MeasureRequest, Packet, Phase, SteerRequest,
 };
-use uavbeam::geodesy::{Geodetic, LocalFrame};
-use uavbeam::link::codec::{self, Scanned};
-use uavbeam::link::VehicleKey;
+use uavbeam_core::geodesy::{Geodetic, LocalFrame};
+use uavbeam_station::link::codec::{self, Scanned};
+use uavbeam_core::vehicle::VehicleKey;
 use uavbeam_sim::{
     run_vehicles, spawn_frontend, spawn_vehicles, FrontendOptions, FrontendParams, VehicleOptions,
 };

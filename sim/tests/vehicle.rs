@@ -8,10 +8,10 @@ use mavlink::MavHeader;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::net::SocketAddr;
 use std::time::Duration;
-use uavbeam::frames::departure_cosine_enu;
-use uavbeam::geodesy::{Geodetic, LocalFrame};
-use uavbeam::link::codec::{self, Scanned};
-use uavbeam::link::{LinkConfig, LinkEvent, LinkState};
+use uavbeam_core::frames::departure_cosine_enu;
+use uavbeam_core::geodesy::{Geodetic, LocalFrame};
+use uavbeam_station::link::codec::{self, Scanned};
+use uavbeam_station::link::{LinkConfig, LinkEvent, LinkState};
 use uavbeam_sim::vehicle::{
     quaternion, vehicle_seed, MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT, MSG_HEARTBEAT,
 };

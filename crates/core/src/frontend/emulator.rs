@@ -1,0 +1,215 @@
+//! The front-end emulator: pilot magnitudes of any number of vehicles computed from their TRUE state.
+//!
+//! The truth arrives on the truth channel (SPEC §8: MAVLink SIM_STATE, which
+//! the station's `frontend::truth_channel` decodes into [`TruthSample`]s), so
+//! any simulator — ours, a pymavlink script, an autopilot SITL — can drive it.
+//!
+//! Pure and synchronous: the caller passes truth samples with their receive
+//! time, and measure/steer requests with the measurement time, all on the
+//! emulator's own clock (SIM_STATE carries no timestamp). Truth is
+//! interpolated between samples and extrapolated with its velocity for up to
+//! [`Emulator::max_extrapolation_s`]. The UAV precoder direction û_a comes
+//! from a NAMED_VALUE_FLOAT named `UA_HAT` on the truth channel when the
+//! simulator sends one (its EGI-based precoder); otherwise the precoder is
+//! taken as perfectly aligned.
+//!
+//! The ground station never uses this module's truth: only the pilots.
+use super::{FrontEndError, Measurement, SteerAck};
+use crate::array::{Beam, Upa};
+use crate::channel::{LosChannel, PilotBlock};
+use super::geometry::{LinkGeometry, Precoder};
+use crate::frames::{ArrayFrame, ArrayMount, Attitude};
+use crate::geodesy::{Geodetic, LocalFrame};
+use crate::metrics::spectral_efficiency;
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::collections::{HashMap, VecDeque};
+
+/// One truth sample on the emulator clock.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthSample {
+    pub t: f64,
+    pub pos_enu: Vector3<f64>,
+    pub vel_enu: Vector3<f64>,
+    pub attitude: Attitude,
+}
+
+/// Why a truth message was not used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TruthError {
+    #[error("SIM_STATE field {0} is not finite or out of range")]
+    BadField(&'static str),
+    #[error("SIM_STATE position lat/lon 0/0 (no fix)")]
+    NoPosition,
+    #[error("too many vehicles on the truth channel (cap {0})")]
+    TooManyVehicles(usize),
+}
+
+#[derive(Debug, Default)]
+struct VehicleTruth {
+    samples: VecDeque<TruthSample>,
+    ua_hat: Option<f64>,
+}
+
+/// The emulated front end for any number of vehicles (keyed by sysid).
+pub struct Emulator {
+    site: LocalFrame,
+    frame: ArrayFrame,
+    pub upa: Upa,
+    pub nu: usize,
+    pub snr_db: f64,
+    /// Truth older than this past the newest sample is not extrapolated.
+    pub max_extrapolation_s: f64,
+    rng: ChaCha8Rng,
+    vehicles: HashMap<u8, VehicleTruth>,
+    max_vehicles: usize,
+    /// Truth messages rejected, by reason.
+    pub rejected: u64,
+}
+
+const HISTORY: usize = 64;
+
+impl Emulator {
+    pub fn new(site: Geodetic, mount: ArrayMount, upa: Upa, nu: usize, snr_db: f64, seed: u64) -> Result<Self, String> {
+        let site = LocalFrame::new(site).map_err(|e| format!("site: {e}"))?;
+        Ok(Emulator {
+            site,
+            frame: mount.frame(),
+            upa,
+            nu,
+            snr_db,
+            max_extrapolation_s: 0.5,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            vehicles: HashMap::new(),
+            max_vehicles: 256,
+            rejected: 0,
+        })
+    }
+
+    /// The site the truth is expressed relative to (truth decoders need it).
+    pub fn site(&self) -> &LocalFrame {
+        &self.site
+    }
+
+    /// A truth sample of vehicle `sysid` (see `TruthSample::t` for its clock).
+    pub fn on_truth(&mut self, sysid: u8, sample: TruthSample) -> Result<(), TruthError> {
+        let n = self.vehicles.len();
+        let cap = self.max_vehicles;
+        let v = match self.vehicles.get_mut(&sysid) {
+            Some(v) => v,
+            None if n >= cap => {
+                self.rejected += 1;
+                return Err(TruthError::TooManyVehicles(cap));
+            }
+            None => self.vehicles.entry(sysid).or_default(),
+        };
+        // Keep samples time-ordered; a late one replaces nothing.
+        if v.samples.back().is_some_and(|b| b.t > sample.t) {
+            return Ok(());
+        }
+        if v.samples.len() == HISTORY {
+            v.samples.pop_front();
+        }
+        v.samples.push_back(sample);
+        Ok(())
+    }
+
+    /// A truth message that could not be decoded (counted with the rejections).
+    pub fn on_bad_truth(&mut self) {
+        self.rejected += 1;
+    }
+
+    /// The UAV's precoder direction (û_a) for vehicle `sysid`.
+    pub fn on_precoder(&mut self, sysid: u8, ua_hat: f64) {
+        if ua_hat.is_finite() && ua_hat.abs() <= 1.0 {
+            if let Some(v) = self.vehicles.get_mut(&sysid) {
+                v.ua_hat = Some(ua_hat);
+            }
+        } else {
+            self.rejected += 1;
+        }
+    }
+
+    /// The truth of vehicle `sysid` at time `t`.
+    pub fn truth_at(&self, sysid: u8, t: f64) -> Option<TruthSample> {
+        let s = &self.vehicles.get(&sysid)?.samples;
+        let last = s.back()?;
+        if t >= last.t {
+            if t - last.t > self.max_extrapolation_s {
+                return None;
+            }
+            return Some(TruthSample { t, pos_enu: last.pos_enu + last.vel_enu * (t - last.t), ..*last });
+        }
+        // Interpolate between the bracketing samples (or hold the oldest).
+        let i = s.iter().position(|x| x.t > t)?;
+        if i == 0 {
+            return Some(s[0]);
+        }
+        let (a, b) = (&s[i - 1], &s[i]);
+        let w = if b.t > a.t { (t - a.t) / (b.t - a.t) } else { 1.0 };
+        let lerp = |x: f64, y: f64| x + (y - x) * w;
+        let ang = |x: f64, y: f64| x + crate::frames::wrap_pi(y - x) * w;
+        Some(TruthSample {
+            t,
+            pos_enu: a.pos_enu.lerp(&b.pos_enu, w),
+            vel_enu: a.vel_enu.lerp(&b.vel_enu, w),
+            attitude: Attitude::new(lerp(a.attitude.roll, b.attitude.roll), lerp(a.attitude.pitch, b.attitude.pitch), ang(a.attitude.yaw, b.attitude.yaw)),
+        })
+    }
+
+    /// The true link geometry of vehicle `sysid` at `t`: û_a as the UAV
+    /// reported it, else aligned.
+    pub fn geometry(&self, sysid: u8, t: f64) -> Option<LinkGeometry> {
+        let truth = self.truth_at(sysid, t)?;
+        let precoder = match self.vehicles.get(&sysid).and_then(|v| v.ua_hat) {
+            Some(x) => Precoder::Reported(x),
+            None => Precoder::Aligned,
+        };
+        LinkGeometry::from_truth(&self.frame, &truth.pos_enu, &truth.attitude, precoder)
+    }
+
+    /// The true channel of vehicle `sysid` at `t` and its precoder direction û_a.
+    fn channel(&self, sysid: u8, t: f64) -> Result<(LosChannel, f64), FrontEndError> {
+        let g = self
+            .geometry(sysid, t)
+            .ok_or_else(|| FrontEndError::Refused(format!("no current truth for vehicle {sysid}")))?;
+        Ok((LosChannel { upa: self.upa, nu: self.nu, u: g.u, v: g.v, u_a: g.u_a }, g.u_a_hat))
+    }
+
+    /// The pilot block of vehicle `sysid` at `t` (truth geometry, a fresh
+    /// phase from `rng`). Read-only on the emulator, so a caller holding a
+    /// shared lock can take it and draw the pilots after releasing the lock
+    /// ([`measurement`]).
+    pub fn pilot_block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<PilotBlock, FrontEndError> {
+        let (channel, ua_hat) = self.channel(sysid, t)?;
+        Ok(PilotBlock::new(channel, ua_hat, self.snr_db, rng))
+    }
+
+    /// Measure beams for vehicle `sysid` at time `t` (the emulator's own noise stream).
+    pub fn measure(&mut self, sysid: u8, t: f64, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
+        let (channel, ua_hat) = self.channel(sysid, t)?;
+        let block = PilotBlock::new(channel, ua_hat, self.snr_db, &mut self.rng);
+        Ok(measurement(&block, t, beams, &mut self.rng))
+    }
+
+    /// Steer the data beam; acknowledged with the achieved gain and SE.
+    pub fn steer(&self, sysid: u8, t: f64, beam: &Beam) -> Result<SteerAck, FrontEndError> {
+        let (channel, ua_hat) = self.channel(sysid, t)?;
+        let (u, v) = (channel.u, channel.v);
+        let g = self.upa.normalised_gain(beam, u, v);
+        let ga = channel.uav_gain(ua_hat);
+        let se = spectral_efficiency(self.snr_db, self.upa.nx, self.upa.ny, self.nu, g, ga);
+        Ok(SteerAck { t, gain_achieved: Some(g), se_achieved: Some(se) })
+    }
+
+    /// Vehicles with truth.
+    pub fn vehicles(&self) -> impl Iterator<Item = u8> + '_ {
+        self.vehicles.keys().copied()
+    }
+}
+
+/// The measurement of `beams` in `block`, noise from `rng`.
+pub fn measurement<R: rand::Rng + ?Sized>(block: &PilotBlock, t: f64, beams: &[Beam], rng: &mut R) -> Measurement {
+    Measurement { t, magnitudes: block.measure(beams, rng), noise_var: Some(block.noise_var) }
+}

@@ -1,0 +1,151 @@
+//! The GP schemes' cross-block state: the fitted model (buffers reused), warm-start hyperparameters, and the per-block fit on the measured grid.
+use super::profile;
+use super::settings::{GpBackend, GpFit, GpTarget};
+use crate::schemes::{argmax, BlockContext};
+use crate::array::CandidateSet;
+use crate::frontend::{FrontEnd, FrontEndError};
+use crate::gpr::{DenseGp, FitReport, GprError, Hyper, LatticeGp, MeanMode, Posterior};
+
+/// A fitted GP the ascent can climb and extend with measured iterates.
+pub trait AscentGp: Posterior {
+    /// Add one training point with the current hyperparameters.
+    fn add_point(&mut self, x: [f64; 2], y: f64) -> Result<(), GprError>;
+}
+
+impl AscentGp for LatticeGp {
+    fn add_point(&mut self, x: [f64; 2], y: f64) -> Result<(), GprError> {
+        self.append(x, y)
+    }
+}
+
+impl AscentGp for DenseGp {
+    fn add_point(&mut self, x: [f64; 2], y: f64) -> Result<(), GprError> {
+        self.append(x, y)
+    }
+}
+
+enum Model {
+    Lattice(Box<LatticeGp>),
+    Dense(Box<DenseGp>),
+}
+
+impl Model {
+    fn as_ascent(&mut self) -> &mut dyn AscentGp {
+        match self {
+            Model::Lattice(m) => m.as_mut(),
+            Model::Dense(m) => m.as_mut(),
+        }
+    }
+}
+
+/// Cross-block GP state: the fitted model (its buffers are reused) and the
+/// hyperparameters to warm-start from.
+pub struct GpState {
+    fit: GpFit,
+    model: Option<Model>,
+    hyper: Hyper,
+    init: Hyper,
+    /// Grid points of the dense backend (reused buffer).
+    points: Vec<[f64; 2]>,
+    /// Blocks where the GP fit failed and the scheme fell back to the
+    /// strongest measured beam.
+    pub fit_failures: u64,
+}
+
+/// The lattice measurements of one block.
+pub struct GridData {
+    pub cs: CandidateSet,
+    /// Normalised magnitudes (max = 1), u-major like the candidate set.
+    pub y: Vec<f64>,
+    /// What the GP is fitted to, and the fitted values `target.of(y)`.
+    pub target: GpTarget,
+    pub targets: Vec<f64>,
+    /// Normalisation: absolute = normalised × scale.
+    pub scale: f64,
+    /// Index of the strongest beam.
+    pub best: usize,
+}
+
+impl GpState {
+    /// Default fitting ([`GpFit::default`]: lattice backend).
+    pub fn new(init: Hyper) -> Self {
+        Self::with_fit(init, GpFit::default())
+    }
+
+    pub fn with_fit(init: Hyper, fit: GpFit) -> Self {
+        GpState { fit, model: None, hyper: init, init, points: Vec::new(), fit_failures: 0 }
+    }
+
+    pub fn fit_params(&self) -> GpFit {
+        self.fit
+    }
+
+    pub fn reset(&mut self) {
+        self.hyper = self.init;
+        self.model = None;
+    }
+
+    pub fn hyper(&self) -> Hyper {
+        self.hyper
+    }
+
+    /// Measure D_s and normalise.
+    pub fn measure_grid(ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<GridData, FrontEndError> {
+        let cs = ctx.candidate_set();
+        let t0 = profile::now();
+        let m = fe.measure(&cs.beams())?;
+        profile::add(t0, |p, ns| p.measure_ns += ns);
+        let (best, ymax) = argmax(&m.magnitudes);
+        let scale = if ymax > 0.0 { ymax } else { 1.0 };
+        let y: Vec<f64> = m.magnitudes.iter().map(|v| v / scale).collect();
+        let target = ctx.params.gp_target;
+        let targets = y.iter().map(|&v| target.of(v)).collect();
+        Ok(GridData { cs, y, target, targets, scale, best })
+    }
+
+    /// Fit the GP to the grid with ML hyperparameters, warm-started.
+    /// `None` if the fit failed (counted; the caller falls back).
+    pub fn fit(&mut self, ctx: &BlockContext, g: &GridData) -> Option<&mut dyn AscentGp> {
+        let t0 = profile::now();
+        let bounds = ctx.params.gp_bounds;
+        let opts = self.fit.optim_options();
+        let start = bounds.clamp(&self.hyper);
+        let result: Result<FitReport, GprError> = match self.fit.backend {
+            GpBackend::Lattice => match self.model.as_mut() {
+                Some(Model::Lattice(m)) => m.reoptimise(&g.cs.us, &g.cs.vs, &g.targets, start, &bounds, &opts),
+                _ => LatticeGp::optimise(&g.cs.us, &g.cs.vs, &g.targets, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
+                    self.model = Some(Model::Lattice(Box::new(m)));
+                    r
+                }),
+            },
+            GpBackend::Dense => {
+                self.points.clear();
+                self.points.extend(g.cs.points());
+                DenseGp::optimise(&self.points, &g.targets, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
+                    self.model = Some(Model::Dense(Box::new(m)));
+                    r
+                })
+            }
+        };
+        profile::add(t0, |p, ns| {
+            p.fit_ns += ns;
+            p.fits += 1;
+            if let Ok(r) = &result {
+                p.fit_evals += r.evaluations as u64;
+            }
+        });
+        match result {
+            Ok(r) => {
+                self.hyper = r.hyper;
+                self.model.as_mut().map(Model::as_ascent)
+            }
+            Err(_) => {
+                // Counted here; the caller falls back to the strongest beam.
+                self.fit_failures += 1;
+                self.model = None;
+                self.hyper = self.init;
+                None
+            }
+        }
+    }
+}

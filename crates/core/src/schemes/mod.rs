@@ -1,0 +1,189 @@
+//! Beam-estimation schemes (SPEC §5 table), one type per file behind the
+//! [`Scheme`] trait. A scheme takes the predicted direction and a front end,
+//! spends pilots, and returns its estimate of the true direction (û, v̂).
+//! Pilots are counted by the tracker's [`CountingFrontEnd`](crate::frontend::CountingFrontEnd),
+//! not by the scheme.
+//!
+//! Adding a scheme: write its file, then add one line to [`REGISTRY`].
+use crate::array::{CandidateSet, Lattice, Upa};
+use crate::frontend::{FrontEnd, FrontEndError};
+use crate::gpr::{Bounds, Hyper};
+use serde::{Deserialize, Serialize};
+
+pub mod codebook;
+pub mod codebook_tracking;
+pub mod gps_only;
+pub mod gpr_analog;
+pub mod gp;
+pub mod gpr_hybrid;
+pub mod gpr_ml;
+pub mod perturbation;
+
+pub use gp::{GpBackend, GpFit, GpTarget};
+
+/// Tunable parameters shared by the schemes (config `[tracker]`/`[gpr]`;
+/// defaults are the paper's settings where it gives them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SchemeParams {
+    /// Phase-shifter bits l (lattice step 2/2^l).
+    pub bits: u8,
+    /// Half-width B_s of D_s as a multiple of the paper's 2/N.
+    pub half_width_factor: f64,
+    /// Ascent step η on the normalised posterior mean (paper: 0.01, 0.005).
+    pub eta: f64,
+    /// Convergence threshold ε on the normalised magnitude.
+    pub epsilon: f64,
+    /// Iteration cap t_max for ascents.
+    pub max_iterations: usize,
+    /// Perturbation baseline: perturbation size δ (spatial units).
+    pub perturbation_delta: f64,
+    /// Perturbation baseline: gradient step.
+    pub perturbation_eta: f64,
+    /// Codebook tracking: half-width of the local search in lattice steps.
+    pub tracking_window: usize,
+    /// Codebook tracking: smoothing of the angular-rate estimate (0…1).
+    pub tracking_rate_gain: f64,
+    /// GP hyperparameter start (also the first block's warm start).
+    pub gp_init: Hyper,
+    /// GP hyperparameter bounds.
+    pub gp_bounds: Bounds,
+    /// How the GP schemes fit the GP each block (backend, optimiser stops).
+    pub gp_fit: GpFit,
+    /// What the GP schemes fit: the pilot magnitudes (paper) or powers.
+    pub gp_target: GpTarget,
+}
+
+impl Default for SchemeParams {
+    fn default() -> Self {
+        SchemeParams {
+            bits: 6,
+            half_width_factor: 1.0,
+            eta: 0.01,
+            epsilon: 1e-4,
+            max_iterations: 30,
+            perturbation_delta: perturbation::TUNED_DELTA,
+            perturbation_eta: perturbation::TUNED_ETA,
+            tracking_window: 2,
+            tracking_rate_gain: 0.5,
+            gp_init: Hyper::beam_default(),
+            gp_bounds: Bounds::beam_default(),
+            gp_fit: GpFit::default(),
+            gp_target: GpTarget::default(),
+        }
+    }
+}
+
+/// What a scheme knows when a block starts.
+#[derive(Debug, Clone, Copy)]
+pub struct BlockContext<'a> {
+    pub k: u64,
+    /// Block time (s).
+    pub t: f64,
+    /// Predicted direction (ũ, ṽ) in the array frame.
+    pub pred: [f64; 2],
+    pub upa: Upa,
+    pub params: &'a SchemeParams,
+    /// Search widening (≥ 1): the tracker raises it while the prediction is
+    /// uncertain (telemetry lost, coasting), so D_s grows to keep the UAV in.
+    pub widen: f64,
+}
+
+impl BlockContext<'_> {
+    pub fn lattice(&self) -> Lattice {
+        Lattice::new(self.params.bits)
+    }
+
+    /// D_s around a centre, with the configured and widened half-width.
+    pub fn candidate_set_at(&self, centre: [f64; 2]) -> CandidateSet {
+        let f = self.params.half_width_factor * self.widen;
+        CandidateSet::around(
+            centre[0],
+            centre[1],
+            f * 2.0 / self.upa.nx as f64,
+            f * 2.0 / self.upa.ny as f64,
+            self.lattice(),
+        )
+    }
+
+    /// D_s around the prediction (SPEC §5).
+    pub fn candidate_set(&self) -> CandidateSet {
+        self.candidate_set_at(self.pred)
+    }
+}
+
+/// A scheme's estimate for one block.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SchemeOutput {
+    /// Estimated direction (û, v̂).
+    pub uv: [f64; 2],
+    /// Ascent / search iterations spent.
+    pub iterations: usize,
+    /// The span the estimate must lie in (the candidate set's bounding box),
+    /// for the position update's rejection check; `None` = no constraint.
+    pub span: Option<[[f64; 2]; 2]>,
+    /// Estimated received magnitude at the estimate (absolute units), if the
+    /// scheme measured pilots: used for predicted SE.
+    pub peak_magnitude: Option<f64>,
+    /// Per-axis error standard deviation the scheme expects (spatial units),
+    /// if it can say: feeds the Kalman predictor and the predicted gain.
+    pub angle_std: Option<[f64; 2]>,
+}
+
+impl SchemeOutput {
+    pub fn span_of(cs: &CandidateSet) -> Option<[[f64; 2]; 2]> {
+        Some([[cs.us[0], cs.vs[0]], [cs.us[cs.us.len() - 1], cs.vs[cs.vs.len() - 1]]])
+    }
+}
+
+/// A beam-estimation scheme. Implementations keep their own state across
+/// blocks (warm starts, rate estimates) and must not assume anything about
+/// the front end beyond the trait.
+pub trait Scheme: Send {
+    /// The CLI/config name.
+    fn name(&self) -> &'static str;
+    /// Whether the data beam is formed by l-bit analog phase shifters
+    /// (quantised) rather than exactly (hybrid/digital baseband).
+    fn analog(&self) -> bool;
+    /// Estimate the direction for this block.
+    fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError>;
+    /// Forget cross-block state (e.g. after a long telemetry loss).
+    fn reset(&mut self) {}
+}
+
+type Ctor = fn(&SchemeParams) -> Box<dyn Scheme>;
+
+/// Every scheme by name, in the order experiments list them.
+pub const REGISTRY: &[(&str, Ctor)] = &[
+    ("gps-only", |_| Box::new(gps_only::GpsOnly)),
+    ("codebook", |_| Box::new(codebook::Codebook)),
+    ("codebook-tracking", |_| Box::new(codebook_tracking::CodebookTracking::default())),
+    ("perturbation", |_| Box::new(perturbation::Perturbation)),
+    ("gpr-analog", |p| Box::new(gpr_analog::GprAnalog::new(p))),
+    ("gpr-hybrid", |p| Box::new(gpr_hybrid::GprHybrid::new(p))),
+    ("gpr-ml", |p| Box::new(gpr_ml::GprMl::new(p))),
+];
+
+/// All scheme names.
+pub fn names() -> impl Iterator<Item = &'static str> {
+    REGISTRY.iter().map(|(n, _)| *n)
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("unknown scheme {0:?} (expected one of: {list})", list = names().collect::<Vec<_>>().join(", "))]
+pub struct UnknownScheme(pub String);
+
+/// Build a scheme by its name.
+pub fn build(name: &str, params: &SchemeParams) -> Result<Box<dyn Scheme>, UnknownScheme> {
+    REGISTRY
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, ctor)| ctor(params))
+        .ok_or_else(|| UnknownScheme(name.to_string()))
+}
+
+/// Index and value of the largest element (first on ties; NaN-safe since
+/// the front end guarantees finite magnitudes).
+pub(crate) fn argmax(y: &[f64]) -> (usize, f64) {
+    y.iter().copied().enumerate().fold((0, f64::NEG_INFINITY), |best, (i, v)| if v > best.1 { (i, v) } else { best })
+}

@@ -1,0 +1,340 @@
+//! The tracker: one synchronous, I/O-free implementation that the live
+//! service, tlog replay and the experiments all call.
+//!
+//! Events in — position fixes, attitude, and a pilot block against a
+//! [`FrontEnd`] at a given time — and out comes a [`BlockReport`]: the beam
+//! decision, its phase codes, pilots and iterations spent, and the updated
+//! position estimate. Time is always passed in (seconds on the caller's
+//! monotonic clock); nothing here reads a clock or touches a socket.
+use crate::array::{Beam, Upa};
+use crate::frames::{ArrayFrame, ArrayMount};
+use crate::frontend::{CountingFrontEnd, FrontEnd, FrontEndError, SteerAck};
+use crate::schemes::{self, BlockContext, Scheme, SchemeParams, UnknownScheme};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+pub mod event;
+pub mod kalman;
+pub mod position_update;
+pub mod predictor;
+
+pub use event::TrackerEvent;
+pub use kalman::{KalmanParams, KalmanPredictor};
+pub use position_update::Rejection;
+pub use predictor::{BeamPosition, PaperPredictor, PositionFix, Prediction, Predictor};
+
+/// Which predictor the tracker runs (`predictor = "paper" | "kalman"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PredictorKind {
+    #[default]
+    Paper,
+    Kalman,
+}
+
+impl PredictorKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PredictorKind::Paper => "paper",
+            PredictorKind::Kalman => "kalman",
+        }
+    }
+}
+
+impl std::str::FromStr for PredictorKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "paper" => Ok(PredictorKind::Paper),
+            "kalman" => Ok(PredictorKind::Kalman),
+            other => Err(format!("unknown predictor {other:?} (expected paper or kalman)")),
+        }
+    }
+}
+
+/// Everything the tracker needs to know about the installation and the
+/// algorithm. Defaults are the paper's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackerParams {
+    pub upa: Upa,
+    /// UAV ULA size N_u.
+    pub nu: usize,
+    pub mount: ArrayMount,
+    pub scheme: SchemeParams,
+    pub predictor: PredictorKind,
+    pub kalman: KalmanParams,
+    /// Estimates below this elevation are rejected (deg).
+    pub min_elevation_deg: f64,
+    /// SNR assumed for the predicted SE when no pilot tells better (dB).
+    pub nominal_snr_db: f64,
+    /// GPS σ per horizontal axis assumed for predicted gain without pilots (m).
+    pub gps_sigma_h: f64,
+    /// Search widening per consecutive rejected estimate, and its cap.
+    pub widen_per_rejection: f64,
+    pub widen_max: f64,
+    /// Widening applied while the telemetry link is lost.
+    pub widen_link_lost: f64,
+}
+
+impl Default for TrackerParams {
+    fn default() -> Self {
+        TrackerParams {
+            upa: Upa::default(),
+            nu: 8,
+            mount: ArrayMount::default(),
+            scheme: SchemeParams::default(),
+            predictor: PredictorKind::Paper,
+            kalman: KalmanParams::default(),
+            min_elevation_deg: 5.0,
+            nominal_snr_db: 10.0,
+            gps_sigma_h: 5.0,
+            widen_per_rejection: 0.25,
+            widen_max: 2.0,
+            widen_link_lost: 1.5,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrackerError {
+    #[error("no position fix yet: nothing to predict from")]
+    NoFix,
+    #[error(transparent)]
+    FrontEnd(#[from] FrontEndError),
+}
+
+/// The outcome of one pilot block.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BlockReport {
+    /// Block index (1-based, per tracker).
+    pub k: u64,
+    pub t: f64,
+    pub scheme: &'static str,
+    /// Predicted direction (ũ, ṽ).
+    pub pred_uv: [f64; 2],
+    /// Estimated direction (û, v̂): the data beam's direction.
+    pub uv: [f64; 2],
+    pub data_beam: Beam,
+    /// The l-bit phase code of every element for the data beam.
+    pub phase_codes: Vec<u32>,
+    pub pilots: usize,
+    pub iterations: usize,
+    /// Position estimate after the update (ENU, m).
+    pub pos_enu: [f64; 3],
+    /// The prediction (ENU, m).
+    pub pred_enu: [f64; 3],
+    /// Why the beam estimate did not update the position, if it did not.
+    pub rejection: Option<Rejection>,
+    /// Expected normalised gain of the data beam and the SE it implies.
+    pub gain_pred: f64,
+    pub se_pred: f64,
+    /// Age of the newest fix at block time (s).
+    pub gps_age: Option<f64>,
+    /// Search widening used (1 = nominal D_s).
+    pub widen: f64,
+    /// What the front end reported for the steer (achieved gain/SE in simulation).
+    pub ack: Option<SteerAck>,
+}
+
+/// Per-vehicle tracker state.
+pub struct Tracker {
+    pub params: TrackerParams,
+    frame: ArrayFrame,
+    scheme: Box<dyn Scheme>,
+    predictor: Box<dyn Predictor>,
+    k: u64,
+    last_fix: Option<PositionFix>,
+    /// Latest attitude (roll, pitch, yaw rad, NED) with its time; the GS does
+    /// not need it for its own beam, but publishes and records it.
+    pub attitude: Option<(f64, [f64; 3])>,
+    consecutive_rejections: u32,
+    link_lost: bool,
+    /// Rejections by reason since creation.
+    pub rejections: std::collections::BTreeMap<&'static str, u64>,
+}
+
+impl Tracker {
+    pub fn new(params: TrackerParams, scheme: &str) -> Result<Self, UnknownScheme> {
+        let scheme = schemes::build(scheme, &params.scheme)?;
+        let predictor: Box<dyn Predictor> = match params.predictor {
+            PredictorKind::Paper => Box::new(PaperPredictor::default()),
+            PredictorKind::Kalman => Box::new(KalmanPredictor::new(params.kalman.clone())),
+        };
+        Ok(Tracker {
+            frame: params.mount.frame(),
+            params,
+            scheme,
+            predictor,
+            k: 0,
+            last_fix: None,
+            attitude: None,
+            consecutive_rejections: 0,
+            link_lost: false,
+            rejections: Default::default(),
+        })
+    }
+
+    pub fn scheme_name(&self) -> &'static str {
+        self.scheme.name()
+    }
+
+    pub fn predictor_name(&self) -> &'static str {
+        self.predictor.name()
+    }
+
+    /// Blocks run so far.
+    pub fn blocks(&self) -> u64 {
+        self.k
+    }
+
+    pub fn last_fix(&self) -> Option<&PositionFix> {
+        self.last_fix.as_ref()
+    }
+
+    /// A validated position fix.
+    pub fn on_fix(&mut self, fix: PositionFix) {
+        self.predictor.on_fix(&fix);
+        self.last_fix = Some(fix);
+    }
+
+    /// A validated attitude sample (roll, pitch, yaw in rad, NED).
+    pub fn on_attitude(&mut self, t: f64, rpy: [f64; 3]) {
+        self.attitude = Some((t, rpy));
+    }
+
+    /// Telemetry link state from the shell: while lost the track coasts and
+    /// the search widens.
+    pub fn set_link_lost(&mut self, lost: bool) {
+        self.link_lost = lost;
+    }
+
+    /// Forget the track: predictor state, the scheme's warm start (GP
+    /// hyperparameters) and the last fix — a fresh start, as for a new
+    /// vehicle. A vehicle *reboot* does not call this: SPEC §4 keeps the
+    /// track across it, and the shell only re-times the telemetry.
+    pub fn reset(&mut self) {
+        self.predictor.reset();
+        self.scheme.reset();
+        self.last_fix = None;
+        self.consecutive_rejections = 0;
+    }
+
+    fn widen(&self) -> f64 {
+        let p = &self.params;
+        let w = 1.0 + p.widen_per_rejection * self.consecutive_rejections as f64;
+        let w = if self.link_lost { w.max(p.widen_link_lost) } else { w };
+        w.min(p.widen_max).max(1.0)
+    }
+
+    /// Run pilot block k at time `t` against a front end.
+    pub fn run_block(&mut self, t: f64, fe: &mut dyn FrontEnd) -> Result<BlockReport, TrackerError> {
+        let prediction = self.predictor.predict(t).ok_or(TrackerError::NoFix)?;
+        let fix = self.last_fix.ok_or(TrackerError::NoFix)?;
+        let p = &self.params;
+        let d_arr = self.frame.enu_to_array(&prediction.pos);
+        let range = d_arr.norm();
+        let pred_uv = if range > 0.0 { [d_arr.x / range, d_arr.y / range] } else { [0.0, 0.0] };
+        self.k += 1;
+        let widen = self.widen();
+        let ctx = BlockContext { k: self.k, t, pred: pred_uv, upa: p.upa, params: &p.scheme, widen };
+
+        let mut counting = CountingFrontEnd::new(fe);
+        let out = self.scheme.estimate(&ctx, &mut counting)?;
+        let (pilots, noise_var) = (counting.pilots, counting.noise_var);
+
+        // Position update (SPEC §5), falling back to the prediction.
+        let dh = fix.pos_enu.z;
+        let min_el = p.min_elevation_deg.to_radians();
+        let updated = position_update::update_position(out.uv, out.span, &self.frame, dh, min_el);
+        let (pos, rejection) = match updated {
+            Ok(pos) => (pos, None),
+            Err(r) => (prediction.pos, Some(r)),
+        };
+        let measured = if rejection.is_none() && pilots > 0 {
+            Some(BeamPosition { t, pos, cov: out.angle_std.map(|s| angle_to_position_cov(&self.frame, &pos, s)) })
+        } else {
+            None
+        };
+        self.predictor.update(t, measured.as_ref());
+        match rejection {
+            Some(r) => {
+                self.consecutive_rejections += 1;
+                *self.rejections.entry(r.as_str()).or_default() += 1;
+            }
+            None => self.consecutive_rejections = 0,
+        }
+
+        // The data beam: toward the estimate, or the prediction if rejected.
+        let uv = if rejection.is_some() { pred_uv } else { out.uv };
+        let bits = p.scheme.bits;
+        let data_beam = if self.scheme.analog() { Beam::quantised(uv[0], uv[1], bits) } else { Beam::exact(uv[0], uv[1]) };
+        let phase_codes = p.upa.phase_codes(uv[0], uv[1], bits);
+
+        // Expected gain from the expected angular error.
+        let angle_std = match out.angle_std {
+            Some(s) if rejection.is_none() => s,
+            _ => {
+                let s = p.gps_sigma_h / range.max(1.0);
+                [s, s]
+            }
+        };
+        let gain_pred = p.upa.normalised_gain(&Beam::exact(angle_std[0], angle_std[1]), 0.0, 0.0);
+        let se_pred = match (out.peak_magnitude, noise_var) {
+            (Some(peak), Some(nv)) if nv > 0.0 => {
+                // Peak magnitude² ≈ aligned received power + noise.
+                let snr_rx = ((peak * peak - nv) / nv).max(0.0);
+                (1.0 + snr_rx * gain_pred).log2()
+            }
+            _ => {
+                let snr = 10f64.powf(p.nominal_snr_db / 10.0);
+                (1.0 + snr * (p.upa.len() * p.nu) as f64 * gain_pred).log2()
+            }
+        };
+        let ack = fe.steer(&data_beam).ok();
+        Ok(BlockReport {
+            k: self.k,
+            t,
+            scheme: self.scheme.name(),
+            pred_uv,
+            uv,
+            data_beam,
+            phase_codes,
+            pilots,
+            iterations: out.iterations,
+            pos_enu: [pos.x, pos.y, pos.z],
+            pred_enu: [prediction.pos.x, prediction.pos.y, prediction.pos.z],
+            rejection,
+            gain_pred,
+            se_pred,
+            gps_age: Some(t - fix.t),
+            widen,
+            ack,
+        })
+    }
+}
+
+/// Covariance of the position implied by per-axis angular std (û, v̂) at
+/// fixed height: the Jacobian of p = Δh·r̂/r̂_z, evaluated numerically (the
+/// map is smooth and this is off the hot path).
+fn angle_to_position_cov(frame: &ArrayFrame, pos: &Vector3<f64>, std: [f64; 2]) -> Matrix3<f64> {
+    let d = frame.enu_to_array(pos);
+    let r = d.norm();
+    let uv = [d.x / r, d.y / r];
+    let dh = pos.z;
+    let f = |u: f64, v: f64| position_update::position_from_uv([u, v], frame, dh, 0.0).ok();
+    let h = 1e-6;
+    let mut cov = Matrix3::zeros();
+    for (axis, s) in std.iter().enumerate() {
+        let (mut a, mut b) = (uv, uv);
+        a[axis] += h;
+        b[axis] -= h;
+        if let (Some(pa), Some(pb)) = (f(a[0], a[1]), f(b[0], b[1])) {
+            let j = (pa - pb) / (2.0 * h);
+            cov += j * j.transpose() * (s * s);
+        } else {
+            return Matrix3::identity() * 1e6;
+        }
+    }
+    cov
+}

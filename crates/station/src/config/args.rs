@@ -1,0 +1,38 @@
+//! The raw `uavbeam gs` command-line flags, as typed (validated by `Config::build`).
+use std::path::PathBuf;
+
+/// `uavbeam gs` flags (raw, unvalidated; see [`Config::build`]).
+#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
+pub struct GsArgs {
+    /// Configuration file merged over the built-in defaults.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Array reference-element position: latitude, longitude (degrees), altitude (m MSL).
+    #[arg(long, value_name = "LAT,LON,ALT_M", allow_hyphen_values = true)]
+    pub site: Option<String>,
+    /// MAVLink listen address.
+    #[arg(long, value_name = "udpin:HOST:PORT")]
+    pub mavlink: Option<String>,
+    /// Array front end: the in-process simulator or a front-end process.
+    #[arg(long, value_name = "sim|udp:HOST:PORT")]
+    pub frontend: Option<String>,
+    /// Beam-command subscriber (repeatable; replaces the file's list).
+    #[arg(long = "publish", value_name = "udp:HOST:PORT")]
+    pub publish: Vec<String>,
+    /// Record every received MAVLink frame to this tlog (appended).
+    #[arg(long, value_name = "FILE")]
+    pub tlog: Option<PathBuf>,
+    /// Tracking scheme (gps-only, codebook, codebook-tracking, perturbation,
+    /// gpr-analog, gpr-hybrid, gpr-ml).
+    #[arg(long, value_name = "NAME")]
+    pub scheme: Option<String>,
+    /// Also print beam commands and status lines on stdout.
+    #[arg(long)]
+    pub stdout: bool,
+    /// `--frontend sim`: where the simulator's SIM_STATE truth arrives.
+    #[arg(long, value_name = "udpin:HOST:PORT")]
+    pub truth: Option<String>,
+    /// `--frontend sim`: per-element pilot SNR in dB.
+    #[arg(long, value_name = "DB", allow_hyphen_values = true)]
+    pub snr: Option<f64>,
+}

@@ -1,0 +1,36 @@
+//! A configuration problem, naming the key or flag and what it expected.
+use std::fmt;
+
+/// A configuration problem.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}: {source}")]
+    Read {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// TOML syntax, unknown key, missing key or wrong type (the message names
+    /// the key and, for syntax errors, the line).
+    #[error("{origin}: {message}")]
+    Parse { origin: String, message: String },
+    /// A value outside what the key accepts.
+    #[error("{key}: expected {expected}, found {found}")]
+    Invalid {
+        key: String,
+        expected: String,
+        found: String,
+    },
+}
+
+impl ConfigError {
+    pub(crate) fn invalid(key: &str, expected: impl Into<String>, found: impl fmt::Display) -> Self {
+        Self::Invalid {
+            key: key.to_string(),
+            expected: expected.into(),
+            found: found.to_string(),
+        }
+    }
+}
+
+pub(crate) type Result<T> = std::result::Result<T, ConfigError>;

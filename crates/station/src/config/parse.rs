@@ -1,0 +1,116 @@
+//! Value parsers and range checks shared by the file and the flags; every error names its key.
+use super::error::{ConfigError, Result};
+use super::values::{Bounds, FrontendKind, HostPort, Scheme, Site};
+use std::time::Duration;
+
+/// Parse `udp:HOST:PORT`-style endpoints.
+pub fn parse_endpoint(key: &str, scheme: &str, s: &str) -> Result<HostPort> {
+    let expected = format!("\"{scheme}:HOST:PORT\"");
+    let rest = s
+        .strip_prefix(scheme)
+        .and_then(|r| r.strip_prefix(':'))
+        .ok_or_else(|| ConfigError::invalid(key, expected.clone(), format!("{s:?}")))?;
+    HostPort::parse(rest).map_err(|why| {
+        ConfigError::invalid(key, format!("{expected} with {why}"), format!("{s:?}"))
+    })
+}
+
+/// Parse `LAT,LON,ALT_M`.
+pub fn parse_site(key: &str, s: &str) -> Result<Site> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let bad = || {
+        ConfigError::invalid(
+            key,
+            "LAT,LON,ALT_M (three numbers: degrees, degrees, metres MSL)",
+            format!("{s:?}"),
+        )
+    };
+    let [lat, lon, alt] = parts.as_slice() else {
+        return Err(bad());
+    };
+    let num = |v: &str| v.parse::<f64>().map_err(|_| bad());
+    validate_site(key, num(lat)?, num(lon)?, num(alt)?)
+}
+
+pub(super) fn validate_site(prefix: &str, lat: f64, lon: f64, alt: f64) -> Result<Site> {
+    let k = |f: &str| {
+        if prefix.starts_with("--") {
+            prefix.to_string()
+        } else {
+            format!("{prefix}.{f}")
+        }
+    };
+    Ok(Site {
+        lat_deg: float_in(&k("lat"), lat, -90.0, 90.0)?,
+        lon_deg: float_in(&k("lon"), lon, -180.0, 180.0)?,
+        alt_m: float_in(&k("alt_m"), alt, -1_000.0, 30_000.0)?,
+    })
+}
+
+pub(super) fn float_in(key: &str, v: f64, lo: f64, hi: f64) -> Result<f64> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        Err(ConfigError::invalid(
+            key,
+            format!("a number in [{lo}, {hi}]"),
+            v,
+        ))
+    }
+}
+
+pub(super) fn positive(key: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(ConfigError::invalid(key, "a finite number > 0", v))
+    }
+}
+
+pub(super) fn int_in(key: &str, v: i64, lo: i64, hi: i64) -> Result<i64> {
+    if (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        Err(ConfigError::invalid(
+            key,
+            format!("an integer in {lo}..={hi}"),
+            v,
+        ))
+    }
+}
+
+pub(super) fn millis(key: &str, v: i64, lo: i64, hi: i64) -> Result<Duration> {
+    int_in(key, v, lo, hi).map(|v| Duration::from_millis(v as u64))
+}
+
+pub(super) fn bounds(key: &str, b: [f64; 2]) -> Result<Bounds> {
+    let [lo, hi] = b;
+    if lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi {
+        Ok(Bounds { lo, hi })
+    } else {
+        Err(ConfigError::invalid(
+            key,
+            "[lower, upper] with 0 < lower < upper",
+            format!("[{lo}, {hi}]"),
+        ))
+    }
+}
+
+pub(super) fn parse_scheme(key: &str, s: &str) -> Result<Scheme> {
+    s.parse()
+        .map_err(|expected| ConfigError::invalid(key, expected, format!("{s:?}")))
+}
+
+pub(super) fn parse_frontend(key: &str, s: &str) -> Result<FrontendKind> {
+    if s == "sim" {
+        return Ok(FrontendKind::Sim);
+    }
+    if s.starts_with("udp:") {
+        return parse_endpoint(key, "udp", s).map(FrontendKind::Udp);
+    }
+    Err(ConfigError::invalid(
+        key,
+        "\"sim\" or \"udp:HOST:PORT\"",
+        format!("{s:?}"),
+    ))
+}

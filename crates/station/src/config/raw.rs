@@ -1,0 +1,122 @@
+//! The TOML layers as written: strict mirrors of the file (`deny_unknown_fields`), the merge of a user file over the defaults.
+use super::error::ConfigError;
+use serde::Deserialize;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawConfig {
+    pub(super) site: RawSite,
+    pub(super) array: RawArray,
+    pub(super) uav: RawUav,
+    pub(super) tracker: RawTracker,
+    pub(super) gpr: RawGpr,
+    pub(super) mavlink: RawMavlink,
+    pub(super) frontend: RawFrontend,
+    pub(super) publish: RawPublish,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawSite {
+    pub(super) lat: f64,
+    pub(super) lon: f64,
+    pub(super) alt_m: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawArray {
+    pub(super) nx: i64,
+    pub(super) ny: i64,
+    pub(super) phase_bits: i64,
+    pub(super) yaw_deg: f64,
+    pub(super) tilt_deg: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawUav {
+    pub(super) nu: i64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawTracker {
+    pub(super) scheme: String,
+    pub(super) predictor: String,
+    pub(super) pilot_period_ms: i64,
+    pub(super) eta: f64,
+    pub(super) epsilon: f64,
+    pub(super) max_iterations: i64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawGpr {
+    pub(super) sigma_s: [f64; 2],
+    pub(super) length_u: [f64; 2],
+    pub(super) length_v: [f64; 2],
+    pub(super) sigma_n: [f64; 2],
+    pub(super) target: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawMavlink {
+    pub(super) listen: String,
+    pub(super) gs_sysid: i64,
+    pub(super) gs_compid: i64,
+    pub(super) gs_type: String,
+    pub(super) position_interval_ms: i64,
+    pub(super) attitude_interval_ms: i64,
+    pub(super) heartbeat_period_ms: i64,
+    pub(super) link_loss_heartbeats: i64,
+    pub(super) command_retry_ms: i64,
+    pub(super) stale_after_ms: i64,
+    pub(super) reboot_backstep_ms: i64,
+    pub(super) max_vehicles: i64,
+    pub(super) evict_after_s: i64,
+    #[serde(default)]
+    pub(super) signing_key_file: Option<PathBuf>,
+    pub(super) require_signed: bool,
+    #[serde(default)]
+    pub(super) tlog: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawFrontend {
+    pub(super) kind: String,
+    pub(super) timeout_ms: i64,
+    pub(super) truth: String,
+    pub(super) snr_db: f64,
+    pub(super) seed: i64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawPublish {
+    pub(super) targets: Vec<String>,
+    pub(super) stdout: bool,
+    pub(super) status_period_ms: i64,
+}
+
+/// Merge `over` into `base`, table by table; other values are replaced.
+pub(super) fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+pub(super) fn parse_table(origin: &str, text: &str) -> Result<toml::Table, ConfigError> {
+    text.parse::<toml::Table>().map_err(|e| ConfigError::Parse {
+        origin: origin.to_string(),
+        message: e.to_string().trim_end().to_string(),
+    })
+}

@@ -1,0 +1,42 @@
+//! The one mapping from a validated [`Config`] to the core's tracker parameters (service, replay and experiments all use it).
+use super::values::{Bounds, Config};
+use uavbeam_core::array::Upa;
+use uavbeam_core::frames::ArrayMount;
+use uavbeam_core::gpr::Bounds as HyperBounds;
+use uavbeam_core::schemes::SchemeParams;
+use uavbeam_core::tracker::TrackerParams;
+
+impl Config {
+    /// The tracker parameters this configuration asks for: the array, the
+    /// UAV array, the mount, the scheme settings (phase bits, ascent step and
+    /// stop, GP hyperparameter bounds and target), the predictor and the
+    /// nominal pilot SNR (`frontend.snr_db`). Everything else is the core's
+    /// default.
+    pub fn tracker_params(&self) -> TrackerParams {
+        let g = &self.gpr;
+        // The config writes σ bounds; the GP takes variances.
+        let sq = |b: Bounds| (b.lo * b.lo, b.hi * b.hi);
+        let scheme = SchemeParams {
+            bits: self.array.phase_bits,
+            eta: self.tracker.eta,
+            epsilon: self.tracker.epsilon,
+            max_iterations: self.tracker.max_iterations as usize,
+            gp_bounds: HyperBounds {
+                signal_var: sq(g.sigma_s),
+                length: [(g.length_u.lo, g.length_u.hi), (g.length_v.lo, g.length_v.hi)],
+                noise_var: sq(g.sigma_n),
+            },
+            gp_target: g.target,
+            ..SchemeParams::default()
+        };
+        TrackerParams {
+            upa: Upa::new(self.array.nx, self.array.ny),
+            nu: self.uav.nu,
+            mount: ArrayMount { yaw_deg: self.array.yaw_deg, tilt_deg: self.array.tilt_deg },
+            scheme,
+            predictor: self.tracker.predictor,
+            nominal_snr_db: self.frontend.snr_db,
+            ..TrackerParams::default()
+        }
+    }
+}

@@ -1,0 +1,128 @@
+//! Raw TOML → the validated [`Config`], one function per section; every error names the key and what it expected.
+use super::error::{ConfigError, Result};
+use super::parse::{bounds, float_in, int_in, millis, parse_endpoint, parse_frontend, parse_scheme, positive, validate_site};
+use super::raw::{RawArray, RawConfig, RawFrontend, RawGpr, RawMavlink, RawPublish, RawTracker};
+use super::values::*;
+use crate::link::{ClockRules, GsType, LinkConfig};
+use std::time::Duration;
+
+/// Validate every section.
+pub(super) fn config(r: RawConfig) -> Result<Config> {
+    Ok(Config {
+        site: validate_site("site", r.site.lat, r.site.lon, r.site.alt_m)?,
+        array: array(&r.array)?,
+        uav: UavConfig { nu: int_in("uav.nu", r.uav.nu, 1, 64)? as usize },
+        tracker: tracker(&r.tracker)?,
+        gpr: gpr(&r.gpr)?,
+        mavlink: mavlink(&r.mavlink)?,
+        frontend: frontend(&r.frontend)?,
+        publish: publish(&r.publish)?,
+    })
+}
+
+fn array(a: &RawArray) -> Result<ArrayConfig> {
+    Ok(ArrayConfig {
+        nx: int_in("array.nx", a.nx, 1, 64)? as usize,
+        ny: int_in("array.ny", a.ny, 1, 64)? as usize,
+        phase_bits: int_in("array.phase_bits", a.phase_bits, 1, 8)? as u8,
+        yaw_deg: float_in("array.yaw_deg", a.yaw_deg, -360.0, 360.0)?,
+        tilt_deg: float_in("array.tilt_deg", a.tilt_deg, 0.0, 90.0)?,
+    })
+}
+
+fn tracker(t: &RawTracker) -> Result<TrackerConfig> {
+    Ok(TrackerConfig {
+        scheme: parse_scheme("tracker.scheme", &t.scheme)?,
+        predictor: match t.predictor.as_str() {
+            "paper" => Predictor::Paper,
+            "kalman" => Predictor::Kalman,
+            other => return Err(ConfigError::invalid("tracker.predictor", "\"paper\" or \"kalman\"", format!("{other:?}"))),
+        },
+        pilot_period: millis("tracker.pilot_period_ms", t.pilot_period_ms, 1, 1000)?,
+        eta: positive("tracker.eta", t.eta)?,
+        epsilon: positive("tracker.epsilon", t.epsilon)?,
+        max_iterations: int_in("tracker.max_iterations", t.max_iterations, 1, 10_000)? as u32,
+    })
+}
+
+fn gpr(g: &RawGpr) -> Result<GprConfig> {
+    Ok(GprConfig {
+        sigma_s: bounds("gpr.sigma_s", g.sigma_s)?,
+        length_u: bounds("gpr.length_u", g.length_u)?,
+        length_v: bounds("gpr.length_v", g.length_v)?,
+        sigma_n: bounds("gpr.sigma_n", g.sigma_n)?,
+        target: g.target.parse().map_err(|_| ConfigError::invalid("gpr.target", "\"power\" or \"magnitude\"", format!("{:?}", g.target)))?,
+    })
+}
+
+fn mavlink(m: &RawMavlink) -> Result<MavlinkConfig> {
+    let heartbeat_period = millis("mavlink.heartbeat_period_ms", m.heartbeat_period_ms, 100, 60_000)?;
+    let link = LinkConfig {
+        gs_sysid: int_in("mavlink.gs_sysid", m.gs_sysid, 1, 255)? as u8,
+        gs_compid: int_in("mavlink.gs_compid", m.gs_compid, 1, 255)? as u8,
+        gs_type: match m.gs_type.as_str() {
+            "antenna-tracker" => GsType::AntennaTracker,
+            "gcs" => GsType::Gcs,
+            other => return Err(ConfigError::invalid("mavlink.gs_type", "\"antenna-tracker\" or \"gcs\"", format!("{other:?}"))),
+        },
+        position_interval: millis("mavlink.position_interval_ms", m.position_interval_ms, 1, 60_000)?,
+        attitude_interval: millis("mavlink.attitude_interval_ms", m.attitude_interval_ms, 1, 60_000)?,
+        heartbeat_period,
+        link_loss_heartbeats: int_in("mavlink.link_loss_heartbeats", m.link_loss_heartbeats, 1, 1000)? as u32,
+        command_retry: millis("mavlink.command_retry_ms", m.command_retry_ms, 10, 60_000)?,
+        clock: ClockRules {
+            reboot_backstep: millis("mavlink.reboot_backstep_ms", m.reboot_backstep_ms, 1, 3_600_000)?,
+            stale_after: millis("mavlink.stale_after_ms", m.stale_after_ms, 1, 3_600_000)?,
+            ..ClockRules::default()
+        },
+        max_vehicles: int_in("mavlink.max_vehicles", m.max_vehicles, 1, 65_536)? as usize,
+        evict_after: Duration::from_secs(int_in("mavlink.evict_after_s", m.evict_after_s, 1, 7 * 86_400)? as u64),
+        require_signed: m.require_signed,
+        // Read from `signing_key_file` when the service starts.
+        signing_key: None,
+        ..LinkConfig::default()
+    };
+    if link.require_signed && m.signing_key_file.is_none() {
+        return Err(ConfigError::invalid(
+            "mavlink.require_signed",
+            "mavlink.signing_key_file to be set when signing is required",
+            "require_signed = true without a key file",
+        ));
+    }
+    if link.evict_after < heartbeat_period * link.link_loss_heartbeats {
+        return Err(ConfigError::invalid(
+            "mavlink.evict_after_s",
+            "at least heartbeat_period_ms × link_loss_heartbeats",
+            format!("{} s", link.evict_after.as_secs()),
+        ));
+    }
+    Ok(MavlinkConfig {
+        listen: parse_endpoint("mavlink.listen", "udpin", &m.listen)?,
+        link,
+        signing_key_file: m.signing_key_file.clone(),
+        tlog: m.tlog.clone(),
+    })
+}
+
+fn frontend(f: &RawFrontend) -> Result<FrontendConfig> {
+    Ok(FrontendConfig {
+        kind: parse_frontend("frontend.kind", &f.kind)?,
+        timeout: millis("frontend.timeout_ms", f.timeout_ms, 1, 10_000)?,
+        truth: parse_endpoint("frontend.truth", "udpin", &f.truth)?,
+        snr_db: float_in("frontend.snr_db", f.snr_db, -50.0, 100.0)?,
+        seed: int_in("frontend.seed", f.seed, 0, i64::MAX)? as u64,
+    })
+}
+
+fn publish(p: &RawPublish) -> Result<PublishConfig> {
+    Ok(PublishConfig {
+        targets: p
+            .targets
+            .iter()
+            .enumerate()
+            .map(|(i, s)| parse_endpoint(&format!("publish.targets[{i}]"), "udp", s))
+            .collect::<Result<_>>()?,
+        stdout: p.stdout,
+        status_period: millis("publish.status_period_ms", p.status_period_ms, 100, 3_600_000)?,
+    })
+}

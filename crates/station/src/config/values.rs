@@ -1,0 +1,218 @@
+//! The validated configuration's types: what the rest of the program reads.
+use crate::link::{LinkConfig, SigningKey};
+use std::fmt;
+use std::net::{IpAddr, SocketAddr, ToSocketAddrs};
+use std::path::PathBuf;
+use std::str::FromStr;
+use std::time::Duration;
+
+/// A tracking scheme's name (CLI/config names as in SPEC §5), validated
+/// against the scheme registry ([`uavbeam_core::schemes::REGISTRY`]) — the one list
+/// of schemes, so adding a scheme does not touch the config.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(transparent)]
+pub struct Scheme(&'static str);
+
+impl Scheme {
+    pub fn as_str(self) -> &'static str {
+        self.0
+    }
+}
+
+impl fmt::Display for Scheme {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.0)
+    }
+}
+
+impl FromStr for Scheme {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        uavbeam_core::schemes::names()
+            .find(|n| *n == s)
+            .map(Scheme)
+            .ok_or_else(|| format!("one of {}", uavbeam_core::schemes::names().collect::<Vec<_>>().join(", ")))
+    }
+}
+
+/// Position predictor between GPS fixes: the tracker's own type.
+pub use uavbeam_core::tracker::PredictorKind as Predictor;
+
+/// `host:port` as written (resolved when used). IPv6 literals in brackets.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct HostPort {
+    pub host: String,
+    pub port: u16,
+}
+
+impl fmt::Display for HostPort {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.host.contains(':') {
+            write!(f, "[{}]:{}", self.host, self.port)
+        } else {
+            write!(f, "{}:{}", self.host, self.port)
+        }
+    }
+}
+
+impl HostPort {
+    /// Parse `HOST:PORT` (`[V6]:PORT` for IPv6).
+    pub fn parse(s: &str) -> std::result::Result<Self, String> {
+        let (host, port) = if let Some(rest) = s.strip_prefix('[') {
+            let (h, p) = rest.split_once("]:").ok_or("[IPV6]:PORT")?;
+            h.parse::<std::net::Ipv6Addr>()
+                .map_err(|_| "a valid IPv6 address in brackets")?;
+            (h, p)
+        } else {
+            let (h, p) = s.rsplit_once(':').ok_or("HOST:PORT")?;
+            if h.contains(':') {
+                return Err("IPv6 addresses in brackets, [V6]:PORT".into());
+            }
+            (h, p)
+        };
+        let valid_host = !host.is_empty()
+            && host
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '_' | ':'));
+        if !valid_host {
+            return Err("a host name or IP address before the port".into());
+        }
+        let port: u16 = port
+            .parse()
+            .map_err(|_| "a port number 0..=65535 after the host")?;
+        Ok(Self {
+            host: host.to_string(),
+            port,
+        })
+    }
+
+    /// The IP address, if the host is a literal.
+    pub fn ip(&self) -> Option<IpAddr> {
+        self.host.parse().ok()
+    }
+
+    /// Resolve to the first socket address.
+    pub fn resolve(&self) -> std::io::Result<SocketAddr> {
+        if let Some(ip) = self.ip() {
+            return Ok(SocketAddr::new(ip, self.port));
+        }
+        (self.host.as_str(), self.port)
+            .to_socket_addrs()?
+            .next()
+            .ok_or_else(|| {
+                std::io::Error::new(std::io::ErrorKind::NotFound, format!("{self}: no address"))
+            })
+    }
+}
+
+/// Geodetic position of the array's reference element.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Site {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    /// m above mean sea level.
+    pub alt_m: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArrayConfig {
+    pub nx: usize,
+    pub ny: usize,
+    pub phase_bits: u8,
+    pub yaw_deg: f64,
+    pub tilt_deg: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UavConfig {
+    pub nu: usize,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerConfig {
+    pub scheme: Scheme,
+    pub predictor: Predictor,
+    pub pilot_period: Duration,
+    pub eta: f64,
+    pub epsilon: f64,
+    pub max_iterations: u32,
+}
+
+/// Closed interval `[lo, hi]`, 0 < lo < hi.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GprConfig {
+    pub sigma_s: Bounds,
+    pub length_u: Bounds,
+    pub length_v: Bounds,
+    pub sigma_n: Bounds,
+    /// What the GP is fitted to (pilot magnitudes or powers).
+    pub target: uavbeam_core::schemes::GpTarget,
+}
+
+/// The `[mavlink]` section: where to listen, the link settings, the signing
+/// key file (read when the service starts, not when the config is
+/// validated) and the tlog.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MavlinkConfig {
+    /// UDP address to bind (`udpin:` stripped).
+    pub listen: HostPort,
+    /// The link settings; `signing_key` stays `None` here (see [`MavlinkConfig::link_config`]).
+    pub link: LinkConfig,
+    pub signing_key_file: Option<PathBuf>,
+    pub tlog: Option<PathBuf>,
+}
+
+impl MavlinkConfig {
+    /// The link settings with the signing key read from its file, if configured.
+    pub fn link_config(&self) -> std::result::Result<LinkConfig, crate::link::signing::SigningKeyError> {
+        let signing_key = self.signing_key_file.as_deref().map(SigningKey::from_file).transpose()?;
+        Ok(LinkConfig { signing_key, ..self.link.clone() })
+    }
+}
+
+/// Which front end drives the array.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum FrontendKind {
+    /// The in-process simulator.
+    Sim,
+    /// A front-end process speaking `docs/frontend-protocol.md`.
+    Udp(HostPort),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrontendConfig {
+    pub kind: FrontendKind,
+    pub timeout: Duration,
+    /// `sim` only: where SIM_STATE truth arrives (`udpin:` stripped).
+    pub truth: HostPort,
+    /// `sim` only: per-element pilot SNR (dB).
+    pub snr_db: f64,
+    /// `sim` only: seed of the pilot noise.
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PublishConfig {
+    pub targets: Vec<HostPort>,
+    pub stdout: bool,
+    pub status_period: Duration,
+}
+
+/// The validated configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    pub site: Site,
+    pub array: ArrayConfig,
+    pub uav: UavConfig,
+    pub tracker: TrackerConfig,
+    pub gpr: GprConfig,
+    pub mavlink: MavlinkConfig,
+    pub frontend: FrontendConfig,
+    pub publish: PublishConfig,
+}

@@ -1,0 +1,5 @@
+//! Front-end adapters of the core's `FrontEnd` port: the UDP client of a front-end process, its datagram protocol, and the emulated front end fed by the SIM_STATE truth channel.
+pub mod emulated;
+pub mod truth_channel;
+pub mod protocol;
+pub mod udp;

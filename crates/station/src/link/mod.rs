@@ -1,0 +1,38 @@
+//! The MAVLink link layer of the ground station: frame codec, validation, vehicle table, the sans-I/O state machine, its tokio task and the tlog recorder.
+//!
+//! [`LinkState`] is a sans-I/O state machine: feed it datagrams with
+//! [`LinkState::on_datagram`], call [`LinkState::tick`] for time-driven events
+//! (link loss, eviction) and [`LinkState::poll`] for what to send
+//! (heartbeats, stream requests and their retries). Time is passed in as a
+//! monotonic [`Duration`] since an arbitrary origin, so the same code runs
+//! live ([`task`]), in tlog replay and in unit tests without sockets.
+//!
+//! See `docs/mavlink.md` for the behaviour in protocol terms.
+
+pub mod codec;
+pub mod config;
+pub mod counters;
+pub mod events;
+pub mod signing;
+pub mod state;
+pub mod task;
+pub mod tlog;
+pub mod validate;
+pub mod vehicles;
+
+pub use codec::{FrameError, RawFrame, Scanned};
+pub use config::{GsType, LinkConfig};
+pub use counters::LinkCounters;
+pub use events::{LinkEvent, Outgoing, OutgoingKind, TelemetryData};
+pub use signing::SigningKey;
+pub use state::LinkState;
+pub use validate::{Attitude, Position, RejectReason};
+pub use vehicles::{ClockRules, GatePoint, GateVerdict, JumpGate, Stream, TimeVerdict, Vehicle, VehicleKey, VehicleStatus};
+
+/// GLOBAL_POSITION_INT message id.
+pub const MSG_GLOBAL_POSITION_INT: u32 = 33;
+/// ATTITUDE message id.
+pub const MSG_ATTITUDE: u32 = 30;
+/// MAV_CMD_SET_MESSAGE_INTERVAL.
+pub const CMD_SET_MESSAGE_INTERVAL: u32 = 511;
+

@@ -1,0 +1,580 @@
+//! The link state machine: datagrams and time in, link events and datagrams to send out (sans-I/O).
+use super::codec::{self, RawFrame, Scanned};
+use super::config::LinkConfig;
+use super::counters::LinkCounters;
+use super::events::{LinkEvent, Outgoing, OutgoingKind, TelemetryData};
+use super::validate::{self, RejectReason};
+use super::vehicles::{GateVerdict, GatePoint, Stream, StreamRequest, TimeVerdict, Vehicle, VehicleStatus, VehicleTable};
+use super::{MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT};
+use mavlink::dialects::common::{
+    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA,
+};
+use mavlink::{MavHeader, MavlinkVersion, SigningConfig, SigningData};
+use std::net::SocketAddr;
+use std::time::Duration;
+use uavbeam_core::vehicle::VehicleKey;
+
+/// The link state machine (see the module docs).
+pub struct LinkState {
+    cfg: LinkConfig,
+    vehicles: VehicleTable,
+    counters: LinkCounters,
+    seq: u8,
+    next_heartbeat: Duration,
+    signing: Option<SigningData>,
+}
+
+impl std::fmt::Debug for LinkState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LinkState")
+            .field("cfg", &self.cfg)
+            .field("vehicles", &self.vehicles.len())
+            .field("counters", &self.counters)
+            .finish_non_exhaustive()
+    }
+}
+
+impl LinkState {
+    pub fn new(cfg: LinkConfig) -> Self {
+        let signing = cfg.signing_key.as_ref().map(|k| {
+            SigningData::from_config(SigningConfig::new(
+                *k.bytes(),
+                cfg.signing_link_id,
+                true,
+                !cfg.require_signed,
+            ))
+        });
+        Self {
+            cfg,
+            vehicles: VehicleTable::default(),
+            counters: LinkCounters::new(),
+            seq: 0,
+            next_heartbeat: Duration::ZERO,
+            signing,
+        }
+    }
+
+    pub fn config(&self) -> &LinkConfig {
+        &self.cfg
+    }
+
+    pub fn counters(&self) -> &LinkCounters {
+        &self.counters
+    }
+
+    pub fn vehicle(&self, key: &VehicleKey) -> Option<&Vehicle> {
+        self.vehicles.get(key)
+    }
+
+    pub fn vehicle_count(&self) -> usize {
+        self.vehicles.len()
+    }
+
+    /// Status snapshot of every vehicle, sorted by key.
+    pub fn vehicle_status(&self, now: Duration) -> Vec<VehicleStatus> {
+        self.vehicles
+            .keys_sorted()
+            .iter()
+            .filter_map(|k| self.vehicles.get(k))
+            .map(|v| VehicleStatus {
+                sysid: v.key.sysid,
+                compid: v.key.compid,
+                addr: v.addr.to_string(),
+                link: if v.lost { "lost" } else { "up" },
+                silent_ms: now.saturating_sub(v.last_rx).as_millis() as u64,
+                streams_confirmed: v.streams_confirmed,
+                requests_pending: v.requests.len(),
+            })
+            .collect()
+    }
+
+    /// Process one received datagram.
+    pub fn on_datagram(&mut self, now: Duration, src: SocketAddr, data: &[u8]) -> Vec<LinkEvent> {
+        self.on_datagram_record(now, src, data, |_| {})
+    }
+
+    /// Like [`Self::on_datagram`], handing every complete frame (CRC-valid or of
+    /// an unknown message id, before signing and content checks) to `record`,
+    /// e.g. a tlog writer.
+    pub fn on_datagram_record(
+        &mut self,
+        now: Duration,
+        src: SocketAddr,
+        data: &[u8],
+        mut record: impl FnMut(&[u8]),
+    ) -> Vec<LinkEvent> {
+        let mut events = Vec::new();
+        self.counters.datagrams += 1;
+        self.counters.bytes += data.len() as u64;
+        for item in codec::scan(data) {
+            match item {
+                Scanned::Bad { error, .. } => self.reject(&mut events, None, error.into(), None),
+                Scanned::Unknown(f) => {
+                    record(f.bytes);
+                    let key = VehicleKey {
+                        sysid: f.sysid,
+                        compid: f.compid,
+                    };
+                    let known = self.vehicles.get(&key).map(|_| key);
+                    self.reject(&mut events, known, RejectReason::UnknownMessage, None);
+                }
+                Scanned::Frame(f) => {
+                    record(f.bytes);
+                    self.on_frame(now, src, &f, &mut events);
+                }
+            }
+        }
+        events
+    }
+
+    fn reject(
+        &mut self,
+        events: &mut Vec<LinkEvent>,
+        vehicle: Option<VehicleKey>,
+        reason: RejectReason,
+        field: Option<&'static str>,
+    ) {
+        self.counters.reject(reason);
+        events.push(LinkEvent::Rejected {
+            vehicle,
+            reason,
+            field,
+        });
+    }
+
+    /// One complete, CRC-valid frame: count it, apply the signing policy,
+    /// decode it, admit or follow its vehicle, then act on the message.
+    fn on_frame(&mut self, now: Duration, src: SocketAddr, f: &RawFrame<'_>, events: &mut Vec<LinkEvent>) {
+        self.count_frame(f);
+        let key = VehicleKey { sysid: f.sysid, compid: f.compid };
+        let known = self.vehicles.get(&key).map(|_| key);
+        // Signing policy: nothing below (not even the reply address) is
+        // learned from a frame that fails it.
+        if let Err(reason) = self.signing_verdict(f) {
+            return self.reject(events, known, reason, None);
+        }
+        let msg = match f.parse() {
+            Ok(m) => m,
+            Err(e) => {
+                tracing::debug!(msg_id = f.msg_id, error = %e, "undecodable MAVLink payload");
+                return self.reject(events, known, RejectReason::ParseError, None);
+            }
+        };
+        if key.sysid == self.cfg.gs_sysid && key.compid == self.cfg.gs_compid {
+            self.counters.ignored += 1;
+            return;
+        }
+        if known.is_none() && !self.admit(now, src, key, &msg, events) {
+            return;
+        }
+        if !self.follow_source(now, src, key, events) {
+            return;
+        }
+        let requests = self.stream_requests();
+        self.restore_if_lost(now, key, &requests, events);
+        self.on_message(now, key, msg, requests, events);
+    }
+
+    fn count_frame(&mut self, f: &RawFrame<'_>) {
+        let c = &mut self.counters;
+        c.frames += 1;
+        match f.version {
+            MavlinkVersion::V1 => c.frames_v1 += 1,
+            MavlinkVersion::V2 => c.frames_v2 += 1,
+        }
+        if f.signed {
+            c.frames_signed += 1;
+        }
+        c.msg(f.msg_id);
+    }
+
+    /// Whether the frame passes the signing policy.
+    fn signing_verdict(&self, f: &RawFrame<'_>) -> Result<(), RejectReason> {
+        match &self.signing {
+            Some(sd) if f.signed && !f.signature_valid(sd) => Err(RejectReason::BadSignature),
+            Some(_) if !f.signed && self.cfg.require_signed => Err(RejectReason::Unsigned),
+            Some(_) => Ok(()),
+            // No key to verify with: nothing can pass when signing is required.
+            None if self.cfg.require_signed => Err(RejectReason::Unsigned),
+            None => Ok(()),
+        }
+    }
+
+    /// First frame of an unknown vehicle: admit it if the message makes a
+    /// vehicle (an autopilot heartbeat or telemetry), making room in a full
+    /// table by evicting the longest-lost one. Whether it is now known.
+    fn admit(&mut self, now: Duration, src: SocketAddr, key: VehicleKey, msg: &MavMessage, events: &mut Vec<LinkEvent>) -> bool {
+        let makes_vehicle = match msg {
+            MavMessage::HEARTBEAT(h) => h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID,
+            MavMessage::GLOBAL_POSITION_INT(_) | MavMessage::ATTITUDE(_) => true,
+            _ => false,
+        };
+        if !makes_vehicle {
+            self.counters.ignored += 1;
+            return false;
+        }
+        if self.vehicles.len() >= self.cfg.max_vehicles {
+            match self.vehicles.longest_lost() {
+                Some(old) => {
+                    self.vehicles.remove(&old);
+                    self.counters.vehicles_evicted += 1;
+                    events.push(LinkEvent::VehicleEvicted { vehicle: old });
+                }
+                None => {
+                    self.reject(events, None, RejectReason::TableFull, None);
+                    return false;
+                }
+            }
+        }
+        let mut v = Vehicle::new(key, src, now);
+        v.requests = self.stream_requests();
+        self.vehicles.insert(v);
+        self.counters.vehicles_new += 1;
+        tracing::info!(vehicle = %key, %src, "new vehicle");
+        events.push(LinkEvent::VehicleNew { vehicle: key, addr: src });
+        true
+    }
+
+    /// A known vehicle's frame from `src`: follow an address change, or
+    /// block a second live source. Whether the frame may be used.
+    fn follow_source(&mut self, now: Duration, src: SocketAddr, key: VehicleKey, events: &mut Vec<LinkEvent>) -> bool {
+        let hold = self.cfg.heartbeat_period;
+        let Some(v) = self.vehicles.get_mut(&key) else {
+            return false;
+        };
+        if v.addr == src {
+            return true;
+        }
+        // One vehicle, two live sources: a spoofer (or a redundant link).
+        // The established address keeps the vehicle; the other is blocked
+        // while the established one is heard within a heartbeat period.
+        let current_live = !v.lost && now.saturating_sub(v.last_rx) < hold;
+        let flipped_back = v.prev_addr.is_some_and(|(prev, at)| prev == src && now.saturating_sub(at) < hold);
+        if flipped_back && current_live {
+            tracing::warn!(vehicle = %key, established = %src, other = %v.addr,
+                "two sources for one vehicle: keeping the established address, blocking the other");
+            v.blocked_addr = Some(v.addr);
+            v.addr = src;
+            v.prev_addr = None;
+            self.counters.address_conflicts += 1;
+        } else if v.blocked_addr == Some(src) && current_live {
+            self.reject(events, Some(key), RejectReason::AddressConflict, None);
+            return false;
+        } else {
+            tracing::info!(vehicle = %key, old = %v.addr, new = %src, "vehicle address changed");
+            v.prev_addr = Some((v.addr, now));
+            if v.blocked_addr == Some(src) {
+                v.blocked_addr = None;
+            }
+            v.addr = src;
+            self.counters.address_changes += 1;
+        }
+        true
+    }
+
+    /// A frame from a lost vehicle restores its link; a frame of any known
+    /// vehicle refreshes its last-heard time.
+    fn restore_if_lost(&mut self, now: Duration, key: VehicleKey, requests: &[StreamRequest], events: &mut Vec<LinkEvent>) {
+        let Some(v) = self.vehicles.get_mut(&key) else {
+            return;
+        };
+        if v.lost {
+            let silent_for = now.saturating_sub(v.last_rx);
+            v.lost = false;
+            // The vehicle may have rebooted unseen while we were cut off:
+            // asking again is cheap and idempotent.
+            v.requests = requests.to_vec();
+            self.counters.links_restored += 1;
+            tracing::info!(vehicle = %key, ?silent_for, "link restored");
+            events.push(LinkEvent::LinkRestored { vehicle: key, silent_for });
+        }
+        v.last_rx = v.last_rx.max(now);
+    }
+
+    /// Act on a decoded message of a known vehicle.
+    fn on_message(&mut self, now: Duration, key: VehicleKey, msg: MavMessage, requests: Vec<StreamRequest>, events: &mut Vec<LinkEvent>) {
+        match msg {
+            MavMessage::HEARTBEAT(h) => {
+                if let Some(v) = self.vehicles.get_mut(&key) {
+                    v.mav_type = Some(h.mavtype as u32);
+                }
+            }
+            MavMessage::GLOBAL_POSITION_INT(m) => match validate::position(&m) {
+                Ok(p) => self.telemetry(events, key, now, Stream::Position, TelemetryData::Position(p), requests),
+                Err(bad) => self.reject(events, Some(key), bad.reason, Some(bad.field)),
+            },
+            MavMessage::ATTITUDE(m) => match validate::attitude(&m) {
+                Ok(a) => self.telemetry(events, key, now, Stream::Attitude, TelemetryData::Attitude(a), requests),
+                Err(bad) => self.reject(events, Some(key), bad.reason, Some(bad.field)),
+            },
+            MavMessage::COMMAND_ACK(ack) => self.on_command_ack(events, key, now, &ack),
+            _ => {}
+        }
+    }
+
+    fn telemetry(
+        &mut self,
+        events: &mut Vec<LinkEvent>,
+        key: VehicleKey,
+        now: Duration,
+        stream: Stream,
+        data: TelemetryData,
+        requests: Vec<StreamRequest>,
+    ) {
+        let rules = self.cfg.clock;
+        let gate = self.cfg.gate;
+        let Some(v) = self.vehicles.get_mut(&key) else {
+            return;
+        };
+        // Outlier gate before the clock: a gated fix teaches the clock nothing.
+        let point = match data {
+            TelemetryData::Position(p) => Some(GatePoint {
+                lat_deg: p.lat_deg,
+                lon_deg: p.lon_deg,
+                alt_m: p.alt_msl_m,
+                rx: now,
+            }),
+            TelemetryData::Attitude(_) => None,
+        };
+        let mut reanchor = false;
+        if let Some(p) = point {
+            match v.gate.check(p, &gate, rules.stale_after) {
+                GateVerdict::Accept => {}
+                GateVerdict::Reanchor => reanchor = true,
+                GateVerdict::Reject => {
+                    return self.reject(events, Some(key), RejectReason::PositionJump, Some("lat/lon/alt"))
+                }
+            }
+        }
+        let verdict = v.clock.check(stream, data.time_boot_ms(), now, &rules);
+        if let (Some(p), false) = (point, matches!(verdict, TimeVerdict::Reject(_))) {
+            v.gate.accepted(p);
+            if reanchor {
+                self.counters.gate_reanchors += 1;
+                tracing::warn!(vehicle = %key, "position jump persisted: accepted as the new track anchor");
+            }
+        }
+        match verdict {
+            TimeVerdict::Reject(reason) => {
+                return self.reject(events, Some(key), reason, Some("time_boot_ms"))
+            }
+            TimeVerdict::Rebooted => {
+                v.requests = requests;
+                v.streams_confirmed = 0;
+                self.counters.reboots += 1;
+                tracing::warn!(vehicle = %key, "vehicle rebooted (time_boot_ms went backwards)");
+                events.push(LinkEvent::VehicleRebooted { vehicle: key });
+            }
+            TimeVerdict::Accept => {}
+        }
+        match stream {
+            Stream::Position => self.counters.position_accepted += 1,
+            Stream::Attitude => self.counters.attitude_accepted += 1,
+        }
+        events.push(LinkEvent::Telemetry {
+            vehicle: key,
+            rx: now,
+            data,
+        });
+    }
+
+    fn on_command_ack(
+        &mut self,
+        events: &mut Vec<LinkEvent>,
+        key: VehicleKey,
+        now: Duration,
+        ack: &COMMAND_ACK_DATA,
+    ) {
+        if ack.command != MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL {
+            return;
+        }
+        // MAVLink 1 acks carry no target (parsed as 0).
+        if ack.target_system != 0 && ack.target_system != self.cfg.gs_sysid {
+            return;
+        }
+        self.counters.command_acks += 1;
+        let retry = self.cfg.command_retry;
+        let Some(v) = self.vehicles.get_mut(&key) else {
+            return;
+        };
+        let Some(head) = v.requests.first_mut() else {
+            return; // a late duplicate
+        };
+        if head.attempts == 0 {
+            return; // not sent yet: this ack is not for it
+        }
+        let msg_id = head.msg_id;
+        match ack.result {
+            MavResult::MAV_RESULT_IN_PROGRESS | MavResult::MAV_RESULT_TEMPORARILY_REJECTED => {
+                head.next_send = Some(now + retry);
+                return;
+            }
+            MavResult::MAV_RESULT_ACCEPTED => v.streams_confirmed += 1,
+            other => {
+                self.counters.command_failures += 1;
+                tracing::warn!(vehicle = %key, msg_id, result = ?other, "stream request refused");
+            }
+        }
+        v.requests.remove(0);
+        events.push(LinkEvent::StreamRequestAcked {
+            vehicle: key,
+            msg_id,
+            result: ack.result,
+            accepted: ack.result == MavResult::MAV_RESULT_ACCEPTED,
+        });
+    }
+
+    fn stream_requests(&self) -> Vec<StreamRequest> {
+        let us = |d: Duration| u32::try_from(d.as_micros()).unwrap_or(u32::MAX);
+        vec![
+            StreamRequest {
+                msg_id: MSG_GLOBAL_POSITION_INT,
+                interval_us: us(self.cfg.position_interval),
+                attempts: 0,
+                next_send: None,
+            },
+            StreamRequest {
+                msg_id: MSG_ATTITUDE,
+                interval_us: us(self.cfg.attitude_interval),
+                attempts: 0,
+                next_send: None,
+            },
+        ]
+    }
+
+    /// Time-driven events: link loss and eviction.
+    pub fn tick(&mut self, now: Duration) -> Vec<LinkEvent> {
+        let mut events = Vec::new();
+        let loss_after = self.cfg.link_loss_after();
+        for key in self.vehicles.keys_sorted() {
+            let Some(v) = self.vehicles.get_mut(&key) else {
+                continue;
+            };
+            let silent_for = now.saturating_sub(v.last_rx);
+            if silent_for >= self.cfg.evict_after {
+                self.vehicles.remove(&key);
+                self.counters.vehicles_evicted += 1;
+                tracing::info!(vehicle = %key, ?silent_for, "vehicle forgotten");
+                events.push(LinkEvent::VehicleEvicted { vehicle: key });
+            } else if !v.lost && silent_for >= loss_after {
+                v.lost = true;
+                self.counters.links_lost += 1;
+                tracing::warn!(vehicle = %key, ?silent_for, "link lost");
+                events.push(LinkEvent::LinkLost {
+                    vehicle: key,
+                    silent_for,
+                });
+            }
+        }
+        events
+    }
+
+    /// Datagrams due at `now`: a HEARTBEAT to every distinct vehicle address
+    /// once per heartbeat period, and the head stream request of each live
+    /// vehicle (first transmission or retry).
+    pub fn poll(&mut self, now: Duration) -> Vec<Outgoing> {
+        let mut out = Vec::new();
+        if !self.vehicles.is_empty() && now >= self.next_heartbeat {
+            let mut addrs: Vec<SocketAddr> = self.vehicles.iter().map(|v| v.addr).collect();
+            addrs.sort();
+            addrs.dedup();
+            let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: 0,
+                mavtype: self.cfg.gs_type.mav_type(),
+                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                base_mode: MavModeFlag::empty(),
+                system_status: MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            });
+            for addr in addrs {
+                if let Some(bytes) = self.encode(&hb) {
+                    self.counters.heartbeats_sent += 1;
+                    out.push(Outgoing {
+                        addr,
+                        bytes,
+                        kind: OutgoingKind::Heartbeat,
+                    });
+                }
+            }
+            // Stay on the grid unless we fell behind by more than a period.
+            let next = self.next_heartbeat + self.cfg.heartbeat_period;
+            self.next_heartbeat = if next > now {
+                next
+            } else {
+                now + self.cfg.heartbeat_period
+            };
+        }
+        let retry = self.cfg.command_retry;
+        for key in self.vehicles.keys_sorted() {
+            let Some(v) = self.vehicles.get(&key) else {
+                continue;
+            };
+            if v.lost {
+                continue;
+            }
+            let Some(r) = v.requests.first().copied() else {
+                continue;
+            };
+            if r.next_send.is_some_and(|t| now < t) {
+                continue;
+            }
+            let addr = v.addr;
+            let cmd = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                param1: r.msg_id as f32,
+                param2: r.interval_us as f32,
+                param3: 0.0,
+                param4: 0.0,
+                param5: 0.0,
+                param6: 0.0,
+                param7: 0.0, // 0 = stream to the flight stack's default address
+                command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                target_system: key.sysid,
+                target_component: key.compid,
+                confirmation: u8::try_from(r.attempts).unwrap_or(u8::MAX),
+            });
+            let Some(bytes) = self.encode(&cmd) else {
+                continue;
+            };
+            self.counters.commands_sent += 1;
+            if r.attempts > 0 {
+                self.counters.command_retries += 1;
+            }
+            if let Some(head) = self
+                .vehicles
+                .get_mut(&key)
+                .and_then(|v| v.requests.first_mut())
+            {
+                head.attempts += 1;
+                head.next_send = Some(now + retry);
+            }
+            out.push(Outgoing {
+                addr,
+                bytes,
+                kind: OutgoingKind::StreamRequest {
+                    msg_id: r.msg_id,
+                    attempt: r.attempts + 1,
+                },
+            });
+        }
+        out
+    }
+
+    fn encode(&mut self, msg: &MavMessage) -> Option<Vec<u8>> {
+        let header = MavHeader {
+            system_id: u32::from(self.cfg.gs_sysid),
+            component_id: self.cfg.gs_compid,
+            sequence: self.seq,
+        };
+        match codec::encode_v2(header, msg, self.signing.as_ref()) {
+            Ok(b) => {
+                self.seq = self.seq.wrapping_add(1);
+                Some(b)
+            }
+            Err(e) => {
+                self.counters.encode_errors += 1;
+                tracing::error!(error = %e, "cannot encode MAVLink message");
+                None
+            }
+        }
+    }
+}

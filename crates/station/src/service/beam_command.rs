@@ -1,0 +1,41 @@
+//! A tracker block report as the published beam command (site geodesy, az/el, phase codes, predictions and what the front end achieved).
+use crate::publish::{BeamCommand, SCHEMA_VERSION};
+use nalgebra::Vector3;
+use std::time::Duration;
+use uavbeam_core::frames::az_el_deg;
+use uavbeam_core::geodesy::LocalFrame;
+use uavbeam_core::tracker::BlockReport;
+use uavbeam_core::vehicle::VehicleKey;
+
+/// A block report as the published beam command.
+pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &BlockReport, epoch_unix_us: u64, compute: Option<Duration>) -> BeamCommand {
+    let pos = Vector3::new(r.pos_enu[0], r.pos_enu[1], r.pos_enu[2]);
+    let geo = site.to_geodetic(&pos);
+    let (az_deg, el_deg) = az_el_deg(&pos).unwrap_or((f64::NAN, f64::NAN));
+    BeamCommand {
+        schema: SCHEMA_VERSION,
+        t_us: epoch_unix_us + (r.t * 1e6).max(0.0) as u64,
+        sysid: key.sysid,
+        compid: key.compid,
+        k: r.k,
+        scheme: r.scheme.to_string(),
+        u: r.uv[0],
+        v: r.uv[1],
+        az_deg,
+        el_deg,
+        phase_codes: r.phase_codes.iter().map(|&c| c as u16).collect(),
+        pilots: r.pilots as u32,
+        iterations: r.iterations as u32,
+        gain_pred: Some(r.gain_pred),
+        se_pred: Some(r.se_pred),
+        gps_age_ms: r.gps_age.map(|a| a * 1e3),
+        enu_m: r.pos_enu,
+        lat_deg: geo.lat_deg,
+        lon_deg: geo.lon_deg,
+        alt_m: geo.alt_m,
+        gain_achieved: r.ack.and_then(|a| a.gain_achieved),
+        se_achieved: r.ack.and_then(|a| a.se_achieved),
+        compute_us: compute.map(|c| c.as_secs_f64() * 1e6),
+    }
+}
+

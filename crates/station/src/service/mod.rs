@@ -1,0 +1,151 @@
+//! `uavbeam gs`: the ground-station service — MAVLink in, beam steering commands out, every pilot period, for any number of vehicles.
+//!
+//! [`run`] takes its sockets and a shutdown future (the mini-redis shape), so
+//! tests drive it on ephemeral loopback ports and the binary on SIGINT/SIGTERM.
+//! Inside: the link task (owns the MAVLink socket, records the tlog) emits
+//! typed events; the [`station`] maps vehicle clocks to the service clock,
+//! converts telemetry to the site's ENU frame and hands each vehicle's
+//! events to the worker the [`Router`] assigned it; [`worker`]s run the
+//! tracker every T_p against the vehicle's front end; their reports become
+//! beam commands and, once per status period, a status line. Every queue is
+//! bounded with counted drops, and every task stops on the shutdown signal.
+//!
+//! Files: [`options`] (what it runs with), [`station`] (the event handlers),
+//! [`stats`] (statistics and summaries), [`beam_command`], [`router`],
+//! [`worker`], [`shutdown`].
+pub mod beam_command;
+pub mod options;
+pub mod router;
+mod station;
+pub mod stats;
+pub mod shutdown;
+pub mod worker;
+
+pub use beam_command::beam_command;
+pub use options::{bind_sockets, FrontEndSpec, ServiceOptions, Sockets};
+pub use router::Router;
+pub use shutdown::shutdown_signal;
+pub use stats::{Summary, VehicleSummary, MAX_FINISHED_SUMMARIES};
+
+use crate::frontend::emulated::{truth_listener, EmulatorFrontEnd};
+use crate::frontend::udp::UdpFrontEnd;
+use crate::link::task::{self as link_task, LinkTaskOptions};
+use crate::publish::Publisher;
+use crate::link::tlog::unix_time_us;
+use anyhow::Context;
+use station::Station;
+use std::future::Future;
+use std::sync::{Arc, RwLock};
+use std::time::Instant;
+use tokio::net::UdpSocket;
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+use uavbeam_core::frontend::emulator::Emulator;
+use uavbeam_core::frontend::FrontEnd;
+use uavbeam_core::geodesy::LocalFrame;
+use uavbeam_core::vehicle::VehicleKey;
+use worker::{FrontEndFactory, ReportSink, WorkerPool, REPORT_QUEUE};
+
+/// Run the ground station until `shutdown` completes.
+pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<Output = ()>) -> anyhow::Result<Summary> {
+    let epoch = Instant::now();
+    let epoch_unix_us = unix_time_us();
+    let site = LocalFrame::new(opts.site).map_err(|e| anyhow::anyhow!("site: {e}"))?;
+    // Tasks of our own (the truth listener) stop when this flips.
+    let (stop_tx, stop_rx) = watch::channel(false);
+
+    let (factory, truth_task) = front_ends(&opts, sockets.truth, epoch, epoch_unix_us, stop_rx)?;
+    let link_opts = LinkTaskOptions { tlog: opts.tlog.clone(), ..LinkTaskOptions::default() };
+    let (link, mut events) = link_task::spawn_on(sockets.mavlink, opts.link.clone(), link_opts)?;
+    let (report_tx, mut reports) = tokio::sync::mpsc::channel(REPORT_QUEUE);
+    let workers = WorkerPool::start(&opts, epoch, factory, ReportSink::new(report_tx))?;
+    let mut station = Station::new(&opts, site, epoch, epoch_unix_us, workers, publisher(&opts)?);
+
+    let mut status_timer = tokio::time::interval(opts.status_period);
+    status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    tokio::pin!(shutdown);
+    let result = loop {
+        tokio::select! {
+            _ = &mut shutdown => break Ok(()),
+            ev = events.recv() => match ev {
+                Some(ev) => {
+                    if let Err(e) = station.on_link_event(ev) {
+                        break Err(anyhow::Error::new(e));
+                    }
+                }
+                None => {
+                    tracing::error!("link task ended");
+                    break Ok(());
+                }
+            },
+            rep = reports.recv() => match rep {
+                Some(rep) => station.on_report(rep),
+                None => break Ok(()),
+            },
+            _ = status_timer.tick() => station.on_status_tick(&link.snapshot()),
+        }
+    };
+
+    // Orderly stop: our tasks and the workers first (no more reports; the
+    // queued ones are still published), then the link (flushes the tlog).
+    let _ = stop_tx.send(true);
+    let dropped = station.stop_workers();
+    while let Ok(rep) = reports.try_recv() {
+        station.on_report(rep);
+    }
+    if let Some(t) = truth_task {
+        if let Err(e) = t.await {
+            tracing::error!(error = %e, "truth listener task failed");
+        }
+    }
+    let snap = link.stop().await?;
+    result?;
+    Ok(station.summary(&snap, dropped))
+}
+
+/// The publisher of the configured targets (and stdout).
+fn publisher(opts: &ServiceOptions) -> anyhow::Result<Publisher> {
+    let mut publisher = Publisher::new();
+    for t in &opts.publish_targets {
+        publisher.add(Box::new(crate::publish::UdpSink::new(*t).with_context(|| format!("publish target {t}"))?));
+    }
+    if opts.stdout {
+        publisher.add(Box::new(crate::publish::StdoutSink));
+    }
+    Ok(publisher)
+}
+
+/// The front-end factory (one front end per vehicle, made on first contact)
+/// and, for the in-process emulator, its truth listener task.
+fn front_ends(
+    opts: &ServiceOptions,
+    truth: Option<UdpSocket>,
+    epoch: Instant,
+    epoch_unix_us: u64,
+    mut stop: watch::Receiver<bool>,
+) -> anyhow::Result<(FrontEndFactory, Option<JoinHandle<()>>)> {
+    Ok(match opts.frontend.clone() {
+        FrontEndSpec::Sim { snr_db, seed } => {
+            let p = &opts.tracker;
+            let emu = Emulator::new(opts.site, p.mount, p.upa, p.nu, snr_db, seed).map_err(|e| anyhow::anyhow!(e))?;
+            let emu = Arc::new(RwLock::new(emu));
+            let truth = truth.context("the sim front end needs a truth socket")?;
+            tracing::info!(addr = ?truth.local_addr().ok(), "in-process front-end emulator: truth channel listening");
+            let stopped = async move {
+                let _ = stop.wait_for(|s| *s).await;
+            };
+            let task = tokio::spawn(truth_listener(truth, emu.clone(), epoch, stopped));
+            let factory: FrontEndFactory = Arc::new(move |key: VehicleKey| {
+                Ok(Box::new(EmulatorFrontEnd::new(emu.clone(), key.sysid, epoch, seed)) as Box<dyn FrontEnd + Send>)
+            });
+            (factory, Some(task))
+        }
+        FrontEndSpec::Udp { addr, timeout } => {
+            let factory: FrontEndFactory = Arc::new(move |key: VehicleKey| {
+                let fe = UdpFrontEnd::connect(addr, key, timeout, epoch, epoch_unix_us).with_context(|| format!("front end {addr}"))?;
+                Ok(Box::new(fe) as Box<dyn FrontEnd + Send>)
+            });
+            (factory, None)
+        }
+    })
+}

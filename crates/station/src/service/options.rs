@@ -1,0 +1,94 @@
+//! What the service runs with: its validated options (from the config), the front-end choice, and the sockets the caller binds.
+use crate::config::{Config, FrontendKind};
+use crate::link::LinkConfig;
+use anyhow::Context;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+use tokio::net::UdpSocket;
+use uavbeam_core::geodesy::Geodetic;
+use uavbeam_core::tracker::TrackerParams;
+
+/// Which front end drives the array.
+#[derive(Debug, Clone)]
+pub enum FrontEndSpec {
+    /// The emulator in process, fed by SIM_STATE on the `truth` socket.
+    Sim { snr_db: f64, seed: u64 },
+    /// A front-end process at `addr`.
+    Udp { addr: SocketAddr, timeout: Duration },
+}
+
+/// Everything the service needs, validated (built from `config::Config`).
+#[derive(Debug, Clone)]
+pub struct ServiceOptions {
+    pub site: Geodetic,
+    pub tracker: TrackerParams,
+    pub scheme: String,
+    pub pilot_period: Duration,
+    pub link: LinkConfig,
+    pub tlog: Option<PathBuf>,
+    pub frontend: FrontEndSpec,
+    pub publish_targets: Vec<SocketAddr>,
+    pub stdout: bool,
+    pub status_period: Duration,
+    /// Tracker worker threads (default: the machine's cores).
+    pub workers: usize,
+}
+
+/// The sockets the service runs on (bound by the caller, so tests can use
+/// port 0 and read the ports back).
+pub struct Sockets {
+    pub mavlink: UdpSocket,
+    /// Truth channel for `FrontEndSpec::Sim`.
+    pub truth: Option<UdpSocket>,
+}
+
+impl ServiceOptions {
+    /// Build the service's options from the validated configuration
+    /// (resolving addresses and reading the signing key, if any).
+    pub fn from_config(cfg: &Config) -> anyhow::Result<Self> {
+        let site = Geodetic::new(cfg.site.lat_deg, cfg.site.lon_deg, cfg.site.alt_m).map_err(|e| anyhow::anyhow!("site: {e}"))?;
+        let tracker = cfg.tracker_params();
+        let frontend = match &cfg.frontend.kind {
+            FrontendKind::Sim => FrontEndSpec::Sim { snr_db: cfg.frontend.snr_db, seed: cfg.frontend.seed },
+            FrontendKind::Udp(hp) => FrontEndSpec::Udp {
+                addr: hp.resolve().with_context(|| format!("frontend address {hp:?}"))?,
+                timeout: cfg.frontend.timeout,
+            },
+        };
+        let publish_targets = cfg
+            .publish
+            .targets
+            .iter()
+            .map(|hp| hp.resolve().with_context(|| format!("publish target {hp:?}")))
+            .collect::<anyhow::Result<_>>()?;
+        Ok(ServiceOptions {
+            site,
+            tracker,
+            scheme: cfg.tracker.scheme.as_str().to_string(),
+            pilot_period: cfg.tracker.pilot_period,
+            link: cfg.mavlink.link_config().context("mavlink signing key")?,
+            tlog: cfg.mavlink.tlog.clone(),
+            frontend,
+            publish_targets,
+            stdout: cfg.publish.stdout,
+            status_period: cfg.publish.status_period,
+            workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
+        })
+    }
+}
+
+/// Bind the sockets the configuration names.
+pub async fn bind_sockets(cfg: &Config) -> anyhow::Result<Sockets> {
+    let listen = cfg.mavlink.listen.resolve().context("mavlink.listen")?;
+    let mavlink = UdpSocket::bind(listen).await.with_context(|| format!("cannot bind MAVLink socket {listen}"))?;
+    let truth = match cfg.frontend.kind {
+        FrontendKind::Sim => {
+            let a = cfg.frontend.truth.resolve().context("frontend.truth")?;
+            Some(UdpSocket::bind(a).await.with_context(|| format!("cannot bind truth socket {a}"))?)
+        }
+        _ => None,
+    };
+    Ok(Sockets { mavlink, truth })
+}
+

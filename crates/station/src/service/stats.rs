@@ -1,0 +1,134 @@
+//! The service's statistics: per-vehicle accumulators, their summaries, the bounded list of finished vehicles and the run's summary.
+use serde::Serialize;
+use std::collections::VecDeque;
+use std::time::Instant;
+use uavbeam_core::metrics::ErrorStats;
+use uavbeam_core::vehicle::VehicleKey;
+
+/// Per-vehicle results, for the operator summary at the end.
+#[derive(Debug, Clone, Serialize)]
+pub struct VehicleSummary {
+    pub sysid: u8,
+    pub compid: u8,
+    pub scheme: String,
+    pub blocks: u64,
+    pub gain_mean: f64,
+    pub gain_p5: f64,
+    pub se_mean: f64,
+    pub pilots_mean: f64,
+    pub iterations_mean: f64,
+    pub compute_us_median: f64,
+    pub compute_us_p99: f64,
+    pub deadline_misses: u64,
+    pub blocks_skipped: u64,
+    pub msgs_in: u64,
+    pub msgs_rejected: u64,
+}
+
+/// What a run ends with.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub uptime_s: f64,
+    /// Vehicles forgotten during the run (the latest `MAX_FINISHED_SUMMARIES`),
+    /// then the vehicles still known at the end.
+    pub vehicles: Vec<VehicleSummary>,
+    /// Forgotten vehicles whose summary was dropped to bound memory.
+    pub vehicles_summary_dropped: u64,
+    pub deadline_misses: u64,
+    pub frames_in: u64,
+    pub frames_rejected: u64,
+    pub tlog_frames: u64,
+    /// Failed tlog writes/flushes (e.g. disk full): frames may be missing.
+    pub tlog_errors: u64,
+    pub lines_published: u64,
+    /// Tracker events dropped because a worker's queue was full (counted, logged).
+    pub worker_events_dropped: u64,
+    /// Worker reports (beam commands) dropped because the station's queue was full.
+    pub worker_reports_dropped: u64,
+}
+
+pub(crate) struct VehicleStats {
+    pub(crate) scheme: String,
+    pub(crate) gain: ErrorStats,
+    pub(crate) se: ErrorStats,
+    pub(crate) pilots: ErrorStats,
+    pub(crate) iterations: ErrorStats,
+    pub(crate) compute_us: ErrorStats,
+    pub(crate) blocks: u64,
+    pub(crate) misses: u64,
+    pub(crate) skipped: u64,
+    pub(crate) msgs_in: u64,
+    pub(crate) rejected: u64,
+    /// Last telemetry or rejection for this vehicle (for reconciliation).
+    pub(crate) touched: Instant,
+}
+
+/// Summaries of forgotten (evicted) vehicles kept for the final summary; older
+/// ones are dropped (and counted) so memory stays bounded however many
+/// vehicles come and go.
+pub const MAX_FINISHED_SUMMARIES: usize = 256;
+
+impl VehicleStats {
+    pub(crate) fn summary(self, key: VehicleKey, default_scheme: &str) -> VehicleSummary {
+        VehicleSummary {
+            sysid: key.sysid,
+            compid: key.compid,
+            scheme: if self.scheme.is_empty() { default_scheme.to_string() } else { self.scheme },
+            blocks: self.blocks,
+            gain_mean: self.gain.mean(),
+            gain_p5: self.gain.percentile(5.0).unwrap_or(f64::NAN),
+            se_mean: self.se.mean(),
+            pilots_mean: self.pilots.mean(),
+            iterations_mean: self.iterations.mean(),
+            compute_us_median: self.compute_us.percentile(50.0).unwrap_or(f64::NAN),
+            compute_us_p99: self.compute_us.percentile(99.0).unwrap_or(f64::NAN),
+            deadline_misses: self.misses,
+            blocks_skipped: self.skipped,
+            msgs_in: self.msgs_in,
+            msgs_rejected: self.rejected,
+        }
+    }
+}
+
+/// Samples kept per vehicle for the summary's percentiles: a reservoir, so a
+/// vehicle tracked for days costs the same memory as one tracked for a minute.
+const SUMMARY_SAMPLES: usize = 8192;
+
+impl Default for VehicleStats {
+    /// Gains and compute times keep samples (for percentiles), capped.
+    fn default() -> Self {
+        VehicleStats {
+            scheme: String::new(),
+            gain: ErrorStats::bounded(SUMMARY_SAMPLES),
+            se: ErrorStats::new(),
+            pilots: ErrorStats::new(),
+            iterations: ErrorStats::new(),
+            compute_us: ErrorStats::bounded(SUMMARY_SAMPLES),
+            blocks: 0,
+            misses: 0,
+            skipped: 0,
+            msgs_in: 0,
+            rejected: 0,
+            touched: Instant::now(),
+        }
+    }
+}
+
+
+/// Summaries of forgotten vehicles, bounded to [`MAX_FINISHED_SUMMARIES`]
+/// (the oldest dropped, and counted).
+#[derive(Debug, Default)]
+pub(crate) struct Finished {
+    pub(crate) list: VecDeque<VehicleSummary>,
+    pub(crate) dropped: u64,
+}
+
+impl Finished {
+    pub(crate) fn push(&mut self, s: VehicleSummary) {
+        if self.list.len() >= MAX_FINISHED_SUMMARIES {
+            self.list.pop_front();
+            self.dropped += 1;
+        }
+        self.list.push_back(s);
+    }
+}

@@ -1,0 +1,403 @@
+//! Tracker workers: OS threads that own a share of the vehicles and run a pilot block for each every T_p on a monotonic clock.
+//!
+//! Threads, not tasks: a block is CPU-bound (the GP fit) and its front-end
+//! calls block on a short timeout, so it must not stall the tokio runtime.
+//! Each vehicle lives on one worker (chosen by its key), so its tracker needs
+//! no locking; workers receive the core's typed [`TrackerEvent`]s and send
+//! reports back. Both queues are bounded: a full one drops (and counts)
+//! rather than grow without limit or stall a block; a worker stops when its
+//! queue's sender — the shutdown path of [`WorkerPool::stop`] — is dropped.
+use super::options::ServiceOptions;
+use anyhow::Context;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::Arc;
+use tokio::sync::mpsc::error::TrySendError as ReportSendError;
+use uavbeam_core::frontend::FrontEnd;
+use uavbeam_core::tracker::{BlockReport, Tracker, TrackerError, TrackerEvent, TrackerParams};
+use uavbeam_core::vehicle::VehicleKey;
+use std::time::{Duration, Instant};
+
+/// Builds a vehicle's front end when the vehicle first appears.
+pub type FrontEndFactory = Arc<dyn Fn(VehicleKey) -> anyhow::Result<Box<dyn FrontEnd + Send>> + Send + Sync>;
+
+/// Events for a worker.
+#[derive(Debug, Clone, Copy)]
+pub enum WorkerMsg {
+    /// An event for the vehicle's tracker.
+    Event(VehicleKey, TrackerEvent),
+    /// The link forgot the vehicle: drop its tracker.
+    Evicted(VehicleKey),
+}
+
+impl WorkerMsg {
+    pub fn key(&self) -> VehicleKey {
+        match self {
+            WorkerMsg::Event(k, _) | WorkerMsg::Evicted(k) => *k,
+        }
+    }
+}
+
+/// Events a worker's queue holds before further ones are dropped (counted):
+/// ~2 s of one vehicle's telemetry at 70 msgs/s for each of 8 vehicles.
+pub const WORKER_QUEUE: usize = 1024;
+/// Reports the station's queue holds before workers drop (and count) them.
+pub const REPORT_QUEUE: usize = 4096;
+
+/// Where workers send their reports: the bounded queue to the station and
+/// the count of reports dropped because it was full.
+#[derive(Clone)]
+pub struct ReportSink {
+    tx: tokio::sync::mpsc::Sender<WorkerReport>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl ReportSink {
+    pub fn new(tx: tokio::sync::mpsc::Sender<WorkerReport>) -> Self {
+        ReportSink { tx, dropped: Arc::new(AtomicU64::new(0)) }
+    }
+
+    /// Queue a report; `false` when the station is gone (the worker stops).
+    fn send(&self, r: WorkerReport) -> bool {
+        match self.tx.try_send(r) {
+            Ok(()) => true,
+            Err(ReportSendError::Full(_)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                true
+            }
+            Err(ReportSendError::Closed(_)) => false,
+        }
+    }
+
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+/// The tracker worker threads and their queues.
+pub struct WorkerPool {
+    workers: Vec<(SyncSender<WorkerMsg>, std::thread::JoinHandle<()>)>,
+    reports: ReportSink,
+    events_dropped: u64,
+}
+
+/// A worker thread has ended (it panicked, or its front-end factory failed fatally).
+#[derive(Debug, thiserror::Error)]
+#[error("tracker worker {0} stopped")]
+pub struct WorkerStopped(pub usize);
+
+impl WorkerPool {
+    /// Start `opts.workers` threads, each reporting to `reports`.
+    pub fn start(opts: &ServiceOptions, epoch: Instant, factory: FrontEndFactory, reports: ReportSink) -> anyhow::Result<Self> {
+        let n = opts.workers.max(1);
+        let mut workers = Vec::with_capacity(n);
+        for i in 0..n {
+            let (tx, rx) = std::sync::mpsc::sync_channel(WORKER_QUEUE);
+            let cfg = WorkerConfig {
+                tracker: opts.tracker.clone(),
+                scheme: opts.scheme.clone(),
+                pilot_period: opts.pilot_period,
+                epoch,
+                factory: factory.clone(),
+            };
+            let out = reports.clone();
+            let join = std::thread::Builder::new()
+                .name(format!("tracker-{i}"))
+                .spawn(move || run(cfg, rx, out))
+                .context("cannot start a tracker worker thread")?;
+            workers.push((tx, join));
+        }
+        Ok(WorkerPool { workers, reports, events_dropped: 0 })
+    }
+
+    pub fn len(&self) -> usize {
+        self.workers.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.workers.is_empty()
+    }
+
+    /// Queue `msg` for worker `w`; a full queue drops it (counted).
+    pub fn send(&mut self, w: usize, msg: WorkerMsg) -> Result<(), WorkerStopped> {
+        match self.workers[w].0.try_send(msg) {
+            Ok(()) => Ok(()),
+            Err(TrySendError::Full(m)) => {
+                self.events_dropped += 1;
+                tracing::warn!(vehicle = %m.key(), worker = w, dropped = self.events_dropped, "tracker worker queue full: event dropped");
+                Ok(())
+            }
+            Err(TrySendError::Disconnected(_)) => Err(WorkerStopped(w)),
+        }
+    }
+
+    /// Events dropped at full worker queues so far.
+    pub fn events_dropped(&self) -> u64 {
+        self.events_dropped
+    }
+
+    /// Reports dropped at the full station queue so far.
+    pub fn reports_dropped(&self) -> u64 {
+        self.reports.dropped()
+    }
+
+    /// Stop every worker (their queues close; each finishes its current
+    /// block and returns) and wait for them.
+    pub fn stop(&mut self) {
+        for (tx, join) in self.workers.drain(..) {
+            drop(tx);
+            let _ = join.join();
+        }
+    }
+}
+
+/// What a worker reports.
+#[derive(Debug)]
+pub enum WorkerReport {
+    Block { key: VehicleKey, report: Box<BlockReport>, compute: Duration, missed: bool },
+    /// Slots that passed without a block (the worker was behind).
+    Missed { key: VehicleKey, slots: u64 },
+    /// The block could not run (front end failed): skipped and counted.
+    Skipped { key: VehicleKey, reason: String },
+    /// The vehicle's front end could not be created.
+    FrontEndUnavailable { key: VehicleKey, reason: String },
+}
+
+pub struct WorkerConfig {
+    pub tracker: TrackerParams,
+    pub scheme: String,
+    pub pilot_period: Duration,
+    pub epoch: Instant,
+    pub factory: FrontEndFactory,
+}
+
+struct Slot {
+    tracker: Tracker,
+    fe: Box<dyn FrontEnd + Send>,
+    /// Start of the next block's slot; `None` until the first fix.
+    next: Option<Instant>,
+}
+
+/// The worker loop; returns when the sender side is dropped.
+fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: ReportSink) {
+    raise_priority();
+    let mut slots: BTreeMap<VehicleKey, Slot> = BTreeMap::new();
+    // Earliest first block of the next newly tracked vehicle (see first_slot).
+    let mut admit_after = cfg.epoch;
+    let tp = cfg.pilot_period;
+    let secs = |i: Instant| i.saturating_duration_since(cfg.epoch).as_secs_f64();
+    loop {
+        let now = Instant::now();
+        let next_due = slots.values().filter_map(|s| s.next).min();
+        let wait = next_due.map_or(Duration::from_millis(50), |d| d.saturating_duration_since(now));
+        if !wait.is_zero() {
+            match rx.recv_timeout(wait) {
+                Ok(msg) => {
+                    handle(&cfg, &mut slots, &mut admit_after, msg, &out);
+                    // Drain whatever else is queued before looking at deadlines.
+                    while let Ok(msg) = rx.try_recv() {
+                        handle(&cfg, &mut slots, &mut admit_after, msg, &out);
+                    }
+                    continue;
+                }
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return,
+            }
+        }
+        let now = Instant::now();
+        for (key, slot) in slots.iter_mut() {
+            let Some(start) = slot.next else { continue };
+            if start > now {
+                continue;
+            }
+            // Fell a whole period (or more) behind: those slots are lost.
+            let behind = now.duration_since(start);
+            let lost = (behind.as_nanos() / tp.as_nanos().max(1)) as u64;
+            let start = if lost > 0 {
+                if !out.send(WorkerReport::Missed { key: *key, slots: lost }) {
+                    return;
+                }
+                start + tp * lost as u32
+            } else {
+                start
+            };
+            let t0 = Instant::now();
+            let result = slot.tracker.run_block(secs(t0), slot.fe.as_mut());
+            let finish = Instant::now();
+            if finish > start + tp || lost > 0 {
+                tracing::debug!(
+                    vehicle = %key,
+                    lost,
+                    start_delay_us = (t0 - start).as_micros() as u64,
+                    compute_us = (finish - t0).as_micros() as u64,
+                    "deadline miss"
+                );
+            }
+            slot.next = Some(start + tp);
+            let report = match result {
+                Ok(r) => WorkerReport::Block {
+                    key: *key,
+                    report: Box::new(r),
+                    compute: finish - t0,
+                    missed: finish > start + tp,
+                },
+                Err(TrackerError::NoFix) => continue,
+                Err(e) => WorkerReport::Skipped { key: *key, reason: e.to_string() },
+            };
+            if !out.send(report) {
+                return;
+            }
+        }
+    }
+}
+
+/// Spacing of first blocks of vehicles that appear together: a first block
+/// fits its GP from cold (measured 0.4–1 ms, against ~0.15 ms warm), so a
+/// dozen of them at once would overrun T_p for everyone on the worker.
+const ADMISSION_SPACING: Duration = Duration::from_millis(1);
+
+fn handle(
+    cfg: &WorkerConfig,
+    slots: &mut BTreeMap<VehicleKey, Slot>,
+    admit_after: &mut Instant,
+    msg: WorkerMsg,
+    out: &ReportSink,
+) {
+    let (key, event) = match msg {
+        WorkerMsg::Evicted(key) => {
+            slots.remove(&key);
+            return;
+        }
+        WorkerMsg::Event(key, event) => (key, event),
+    };
+    let slot = match slots.entry(key) {
+        std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+        std::collections::btree_map::Entry::Vacant(e) => {
+            // Only telemetry creates a slot; a stray state change does not.
+            if !event.is_telemetry() {
+                return;
+            }
+            let fe = match (cfg.factory)(key) {
+                Ok(fe) => fe,
+                Err(err) => {
+                    out.send(WorkerReport::FrontEndUnavailable { key, reason: format!("{err:#}") });
+                    return;
+                }
+            };
+            let tracker = match Tracker::new(cfg.tracker.clone(), &cfg.scheme) {
+                Ok(t) => t,
+                Err(err) => {
+                    out.send(WorkerReport::FrontEndUnavailable { key, reason: err.to_string() });
+                    return;
+                }
+            };
+            e.insert(Slot { tracker, fe, next: None })
+        }
+    };
+    // The first fix starts the block schedule (below).
+    let unscheduled = matches!(event, TrackerEvent::Fix(_)) && slot.next.is_none();
+    slot.tracker.apply(event);
+    if unscheduled {
+        let from = Instant::now().max(*admit_after);
+        let start = first_slot(slots.values().filter_map(|s| s.next), from, cfg.epoch, cfg.pilot_period);
+        *admit_after = start + ADMISSION_SPACING;
+        if let Some(slot) = slots.get_mut(&key) {
+            slot.next = Some(start);
+        }
+    }
+}
+
+/// When a newly tracked vehicle's first block runs: at the middle of the
+/// widest gap between this worker's existing block phases (mod T_p), so the
+/// blocks spread over the period instead of queueing behind each other —
+/// vehicles that appear together (a fleet powering up) would otherwise all
+/// be due at once, and their first blocks (cold GP fits) would overrun T_p.
+/// Within one period of `now`; `now` itself if there are no other vehicles.
+/// (The caller also spaces first blocks by `ADMISSION_SPACING`.)
+pub fn first_slot(existing: impl Iterator<Item = Instant>, now: Instant, epoch: Instant, tp: Duration) -> Instant {
+    let period = tp.as_nanos().max(1);
+    let phase = |t: Instant| t.saturating_duration_since(epoch).as_nanos() % period;
+    let mut phases: Vec<u128> = existing.map(phase).collect();
+    if phases.is_empty() {
+        return now;
+    }
+    phases.sort_unstable();
+    let mut best = (0u128, 0u128); // (gap, its middle)
+    for (i, &p) in phases.iter().enumerate() {
+        let next = if i + 1 < phases.len() { phases[i + 1] } else { phases[0] + period };
+        let gap = next - p;
+        if gap > best.0 {
+            best = (gap, (p + gap / 2) % period);
+        }
+    }
+    let wait = (best.1 + period - phase(now)) % period;
+    now + Duration::from_nanos(wait as u64)
+}
+
+/// Blocks have a 10 ms deadline; telemetry, publishing and logging do not.
+/// Ask the OS to prefer this thread (nice −10) so a burst elsewhere in the
+/// process or on the machine does not preempt a block; without the
+/// privilege the thread runs at normal priority (logged, not an error).
+fn raise_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: gettid/setpriority have no memory-safety preconditions;
+        // on Linux PRIO_PROCESS with a thread id changes only that thread.
+        let rc = unsafe {
+            let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+            libc::setpriority(libc::PRIO_PROCESS, tid, -10)
+        };
+        if rc != 0 {
+            tracing::info!(error = %std::io::Error::last_os_error(), "tracker worker keeps normal priority");
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_slot;
+    use std::time::{Duration, Instant};
+
+    const TP: Duration = Duration::from_millis(10);
+
+    fn phase(t: Instant, epoch: Instant) -> u128 {
+        (t - epoch).as_nanos() % TP.as_nanos()
+    }
+
+    #[test]
+    fn the_first_vehicle_starts_now() {
+        let epoch = Instant::now();
+        let now = epoch + Duration::from_micros(12_345);
+        assert_eq!(first_slot(std::iter::empty(), now, epoch, TP), now);
+    }
+
+    #[test]
+    fn a_new_vehicle_takes_the_middle_of_the_widest_gap_within_a_period() {
+        let epoch = Instant::now();
+        // Phases 0 and 4 ms: gaps 4 ms and 6 ms; the middle of the 6 ms gap is 7 ms.
+        let existing = [epoch + Duration::from_millis(20), epoch + Duration::from_millis(34)];
+        let now = epoch + Duration::from_micros(41_500); // phase 1.5 ms
+        let s = first_slot(existing.into_iter(), now, epoch, TP);
+        assert!(s >= now && s < now + TP);
+        assert_eq!(phase(s, epoch), Duration::from_millis(7).as_nanos());
+    }
+
+    #[test]
+    fn vehicles_appearing_together_spread_over_the_period() {
+        let epoch = Instant::now();
+        let now = epoch + Duration::from_millis(100);
+        let mut slots: Vec<Instant> = Vec::new();
+        for _ in 0..16 {
+            let s = first_slot(slots.iter().copied(), now, epoch, TP);
+            assert!(s >= now && s < now + TP);
+            slots.push(s);
+        }
+        let mut ph: Vec<u128> = slots.iter().map(|&s| phase(s, epoch)).collect();
+        ph.sort_unstable();
+        let p = TP.as_nanos();
+        let min_gap = (0..ph.len()).map(|i| if i + 1 < ph.len() { ph[i + 1] - ph[i] } else { ph[0] + p - ph[i] }).min().unwrap();
+        // Bisection of the widest gap: 16 = 2⁴ vehicles end exactly T_p/16 apart.
+        assert!(min_gap + 1 >= p / 16, "min gap {min_gap} ns");
+    }
+}

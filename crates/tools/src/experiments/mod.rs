@@ -1,0 +1,297 @@
+//! `uavbeam experiment …`: the Monte Carlo experiments that reproduce the
+//! paper's figures (SPEC §7), through the same [`Scenario`](uavbeam_core::scenario::Scenario)
+//! / tracker code the service runs.
+//!
+//! | name | paper figure | what |
+//! |---|---|---|
+//! | `tracking` | Fig. pos_tracking | true vs estimated track (one seeded trajectory) and position RMSE per block k = 1…20 |
+//! | `gain` | Fig. performance_tracking | normalised gain and SE per k, high and poor sensing accuracy; improvement of the proposed schemes in % |
+//! | `hybrid` | Fig. hybridbf_mse | MSE(u), MSE(v) with CRB, iterations, pilots, simulated and MAE-predicted SE vs SNR |
+//! | `analog` | Fig. analobf_mse | the same for the analog beamformer (gpr-analog vs codebook) |
+//! | `bits` | Fig. cdb_sz | MSE vs phase-shifter bits l, with G_s |
+//!
+//! # Determinism
+//! Trial `i` of case `c` of experiment `e` runs with the seed
+//! [`trial_seed`]`(seed, e, c, i)`, a fixed hash. Every scheme of a trial
+//! uses that same seed, so all schemes see the same trajectory, GPS and EGI
+//! errors (common random numbers; the pilot noise stream starts from the same
+//! state too). Trials run in parallel (rayon) but results are collected and
+//! reduced in trial order, so the numbers are bit-identical for any thread
+//! count.
+use uavbeam_core::tracker::PredictorKind;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub mod analog;
+pub mod bits;
+pub mod common;
+pub mod gain;
+pub mod hybrid;
+pub mod output;
+pub mod plot;
+pub mod tracking;
+
+pub use output::{ExperimentOutput, Row};
+
+/// Which experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Which {
+    Tracking,
+    Gain,
+    Hybrid,
+    Analog,
+    Bits,
+    All,
+}
+
+impl Which {
+    /// The single experiments, in the order `all` runs them.
+    pub const EACH: [Which; 5] = [Which::Tracking, Which::Gain, Which::Hybrid, Which::Analog, Which::Bits];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Which::Tracking => "tracking",
+            Which::Gain => "gain",
+            Which::Hybrid => "hybrid",
+            Which::Analog => "analog",
+            Which::Bits => "bits",
+            Which::All => "all",
+        }
+    }
+}
+
+/// `uavbeam experiment <tracking|gain|hybrid|analog|bits|all>`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ExperimentArgs {
+    /// The experiment to run.
+    #[arg(value_enum)]
+    pub which: Which,
+    /// Monte Carlo trials per point of hybrid/analog/bits (a trial is one
+    /// block from a fresh start); tracking/gain run trials/5 trajectories of
+    /// 20 blocks unless --trajectories is given.
+    #[arg(long, default_value_t = 200)]
+    pub trials: usize,
+    /// Base seed; the same seed gives the same numbers for any thread count.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory for <name>.csv and <name>.svg.
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+    /// Print one JSON object per experiment on stdout (tables go to stderr).
+    #[arg(long)]
+    pub json: bool,
+    /// Worker threads (default: rayon's, one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Position predictor of the tracker.
+    #[arg(long, default_value = "paper")]
+    pub predictor: PredictorKind,
+    /// Only these schemes (comma-separated names; default: every scheme).
+    #[arg(long, value_delimiter = ',')]
+    pub schemes: Option<Vec<String>>,
+    /// SNR points in dB for hybrid/analog (comma-separated; default 0,5,…,30).
+    #[arg(long, value_delimiter = ',')]
+    pub snr: Option<Vec<f64>>,
+    /// Phase-shifter bits for `bits` (comma-separated; default 3,4,5,6,7 —
+    /// l = 8 has G_s = 4225 and alone costs more than the rest of the sweep).
+    #[arg(long, value_delimiter = ',')]
+    pub bits: Option<Vec<u8>>,
+    /// Trajectories (of 20 blocks each) for the tracking and gain Monte Carlo
+    /// (default: trials/5, i.e. 4×trials blocks per scheme and case, at least
+    /// min(20, trials)): a trajectory runs every scheme for 20 blocks, the
+    /// most expensive unit of all.
+    #[arg(long)]
+    pub trajectories: Option<usize>,
+    /// Blocks per trajectory for tracking/gain (default 20).
+    #[arg(long, default_value_t = 20)]
+    pub blocks: usize,
+    /// hybrid only: also sweep the perturbation baseline's δ and η and
+    /// write perturbation_sweep.csv (the tuning behind its defaults here).
+    #[arg(long)]
+    pub sweep_perturbation: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+}
+
+/// What an experiment needs besides its own fixed settings.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub trials: usize,
+    pub seed: u64,
+    /// `None`: the global rayon pool.
+    pub threads: Option<usize>,
+    pub predictor: PredictorKind,
+    /// Restrict to these scheme names (variants keep their labels).
+    pub schemes: Option<Vec<String>>,
+    /// SNR points (dB) for the SNR sweeps.
+    pub snrs: Option<Vec<f64>>,
+    /// Bits swept by `bits` (`None`: [`bits::BITS`]).
+    pub bits: Option<Vec<u8>>,
+    /// Trajectories of the tracking/gain Monte Carlo (`None`: see [`Options::trajectories`]).
+    pub trajectories: Option<usize>,
+    /// Blocks per trajectory (tracking/gain).
+    pub blocks: usize,
+    pub sweep_perturbation: bool,
+    pub progress: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            trials: 200,
+            seed: 1,
+            threads: None,
+            predictor: PredictorKind::Paper,
+            schemes: None,
+            snrs: None,
+            bits: None,
+            trajectories: None,
+            blocks: 20,
+            sweep_perturbation: false,
+            progress: false,
+        }
+    }
+}
+
+impl Options {
+    fn from_args(a: &ExperimentArgs) -> Self {
+        Options {
+            trials: a.trials,
+            seed: a.seed,
+            threads: a.threads,
+            predictor: a.predictor,
+            schemes: a.schemes.clone(),
+            snrs: a.snr.clone(),
+            bits: a.bits.clone(),
+            trajectories: a.trajectories,
+            blocks: a.blocks,
+            sweep_perturbation: a.sweep_perturbation,
+            progress: !a.no_progress,
+        }
+    }
+
+    /// Whether scheme `name` is selected.
+    pub fn wants(&self, name: &str) -> bool {
+        self.schemes.as_ref().is_none_or(|s| s.iter().any(|x| x == name))
+    }
+
+    /// Trajectories of the tracking/gain Monte Carlo: as given, else
+    /// trials/5 clamped to [min(20, trials), trials].
+    pub fn trajectories(&self) -> usize {
+        self.trajectories.unwrap_or_else(|| (self.trials / 5).clamp(self.trials.min(20), self.trials))
+    }
+
+    /// The SNR points of the sweeps.
+    pub fn snr_points(&self) -> Vec<f64> {
+        self.snrs.clone().unwrap_or_else(|| (0..=6).map(|i| 5.0 * i as f64).collect())
+    }
+
+    /// A progress bar on stderr (hidden when disabled or not a terminal).
+    pub(crate) fn progress_bar(&self, name: &str, len: u64) -> ProgressBar {
+        if !self.progress {
+            return ProgressBar::hidden();
+        }
+        let pb = ProgressBar::new(len);
+        if let Ok(style) = ProgressStyle::with_template("{prefix:>9} [{elapsed_precise}] {wide_bar} {pos}/{len} (eta {eta})") {
+            pb.set_style(style);
+        }
+        pb.set_prefix(name.to_string());
+        pb
+    }
+
+    /// Run `f` on this run's thread pool.
+    pub(crate) fn install<T: Send>(&self, f: impl FnOnce() -> T + Send) -> anyhow::Result<T> {
+        match self.threads {
+            None => Ok(f()),
+            Some(n) => {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build()?;
+                Ok(pool.install(f))
+            }
+        }
+    }
+}
+
+/// Deterministic per-trial seed from (seed, experiment, case, trial):
+/// SplitMix64 finalisers chained over an FNV-1a hash of the name.
+pub fn trial_seed(seed: u64, experiment: &str, case: u64, trial: u64) -> u64 {
+    fn mix(mut z: u64) -> u64 {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    let name = experiment.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
+    mix(mix(mix(mix(seed) ^ name) ^ case) ^ trial)
+}
+
+/// Run one experiment through the library (no files, no printing).
+pub fn run_experiment(which: Which, opts: &Options) -> anyhow::Result<ExperimentOutput> {
+    opts.install(|| match which {
+        Which::Tracking => tracking::run(opts),
+        Which::Gain => gain::run(opts),
+        Which::Hybrid => hybrid::run(opts),
+        Which::Analog => analog::run(opts),
+        Which::Bits => bits::run(opts),
+        Which::All => anyhow::bail!("`all` is not a single experiment"),
+    })?
+}
+
+/// Write `<dir>/<name>.csv` and `<dir>/<name>.svg` (plus any extra CSVs).
+pub fn write_outputs(out: &ExperimentOutput, dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    output::write_csv(&out.rows, &dir.join(format!("{}.csv", out.experiment)))?;
+    for (name, rows) in &out.extra_csv {
+        output::write_csv(rows, &dir.join(format!("{name}.csv")))?;
+    }
+    let svg = dir.join(format!("{}.svg", out.experiment));
+    match out.experiment {
+        "tracking" => tracking::plot(out, &svg),
+        "gain" => gain::plot(out, &svg),
+        "hybrid" => hybrid::plot(out, &svg),
+        "analog" => analog::plot(out, &svg),
+        "bits" => bits::plot(out, &svg),
+        other => anyhow::bail!("no plot for {other}"),
+    }
+}
+
+/// The CLI entry point.
+pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
+    let opts = Options::from_args(&args);
+    let list: Vec<Which> = if args.which == Which::All { Which::EACH.to_vec() } else { vec![args.which] };
+    let t_all = std::time::Instant::now();
+    for which in list {
+        let t0 = std::time::Instant::now();
+        let out = run_experiment(which, &opts)?;
+        let wall = t0.elapsed().as_secs_f64();
+        write_outputs(&out, &args.out)?;
+        let table = output::render_table(&out);
+        let size = if matches!(which, Which::Tracking | Which::Gain) {
+            format!("{} trajectories of {} blocks", opts.trajectories(), opts.blocks)
+        } else {
+            format!("{} trials", opts.trials)
+        };
+        let footer = format!(
+            "{}: {size}, seed {}, {:.1} s wall; wrote {}/{}.csv and .svg\n",
+            out.experiment,
+            opts.seed,
+            wall,
+            args.out.display(),
+            out.experiment
+        );
+        if args.json {
+            eprint!("{table}{footer}");
+            let obj = serde_json::json!({ "experiment": out.experiment, "rows": out.rows });
+            let mut stdout = std::io::stdout().lock();
+            writeln!(stdout, "{}", serde_json::to_string(&obj)?)?;
+            stdout.flush()?;
+        } else {
+            print!("{table}{footer}");
+        }
+    }
+    if args.which == Which::All {
+        eprintln!("all experiments: {:.1} s wall", t_all.elapsed().as_secs_f64());
+    }
+    Ok(())
+}

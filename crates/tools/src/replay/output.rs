@@ -1,0 +1,389 @@
+//! Replay output: what was chosen, the per-scheme table, CSV and SVG plots.
+use super::run::{BlockOut, Prepared, SchemeRun};
+use super::{Loaded, ReplayArgs, ReplayResult};
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// `YYYY-MM-DD HH:MM:SS UTC` of a Unix time in µs.
+pub fn utc(unix_us: u64) -> String {
+    let secs = (unix_us / 1_000_000) as i64;
+    let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil from days (H. Hinnant).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC", sod / 3600, sod % 3600 / 60, sod % 60)
+}
+
+/// What the replay read and chose (printed before running).
+pub fn setup_text(args: &ReplayArgs, l: &Loaded) -> String {
+    let s = l.flight.summary();
+    let p = &l.prepared;
+    let i = &p.installation;
+    let mut o = String::new();
+    let _ = writeln!(o, "replay {}", args.file.display());
+    let _ = writeln!(o, "  log: {:.1} s from {}; vehicle {}", s.duration_s, utc(s.start_unix_us), s.vehicle);
+    let rej = |m: &std::collections::BTreeMap<String, u64>| m.iter().map(|(k, v)| format!("{k} {v}")).collect::<Vec<_>>().join(", ");
+    let _ = writeln!(
+        o,
+        "  telemetry: {} GLOBAL_POSITION_INT ({} accepted; rejected: {}), {} ATTITUDE ({} accepted)",
+        s.position_msgs,
+        s.fixes,
+        if s.rejected.is_empty() { "none".into() } else { rej(&s.rejected) },
+        s.attitude_msgs,
+        s.attitudes
+    );
+    let _ = writeln!(
+        o,
+        "  tlog: {} corrupt frames skipped, {} resyncs ({} bytes), {} frames of non-common messages, {} parse errors, truncated tail {} bytes, {} records re-ordered by timestamp",
+        s.corrupt_frames, s.resyncs, s.skipped_bytes, s.unknown_frames, s.parse_errors, s.truncated_tail_bytes, s.backwards_records
+    );
+    for r in &s.reboots_at_s {
+        let _ = writeln!(o, "  reboot at {r:.1} s: time_boot_ms restarted (new time base, track kept)");
+    }
+    for (lost, back) in &s.link_lost {
+        match back {
+            Some(b) => {
+                let _ = writeln!(o, "  telemetry lost at {lost:.1} s, restored at {b:.1} s");
+            }
+            None => {
+                let _ = writeln!(o, "  telemetry lost at {lost:.1} s, not restored");
+            }
+        }
+    }
+    if p.fixes_without_altitude > 0 {
+        let _ = writeln!(
+            o,
+            "  {} fixes without an altitude datum (alt MSL = relative alt before the GPS altitude is set) dropped",
+            p.fixes_without_altitude
+        );
+    }
+    for (v, n) in &s.other_vehicles {
+        let _ = writeln!(o, "  (another vehicle {v} has {n} fixes: not replayed; --sysid picks)");
+    }
+    let _ = writeln!(o, "  site: {:.7}, {:.7}, {:.2} m: {}", i.site_lat_deg, i.site_lon_deg, i.site_alt_m, i.site_source);
+    let _ = writeln!(o, "  boresight: azimuth {:.1}°, elevation {:.1}°: {}", i.boresight_az_deg, i.boresight_el_deg, i.boresight_source);
+    let _ = writeln!(
+        o,
+        "  blocks: every {:.0} ms from {:.2} s (first fix received) to {:.2} s (last fix): {} per scheme; schemes: {}",
+        l.settings.pilot_period_s * 1e3,
+        p.t_start,
+        p.t_end,
+        p.blocks,
+        l.schemes.join(", ")
+    );
+    let _ = writeln!(
+        o,
+        "  SNR {} dB, GPS noise {} m, seed {}, predictor {:?}, FoV ±{}°, min range {} m, min elevation {}°",
+        l.settings.snr_db,
+        l.settings.gps_noise_m,
+        l.settings.seed,
+        l.settings.tracker.predictor,
+        l.settings.fov_deg,
+        l.settings.min_range_m,
+        l.settings.tracker.min_elevation_deg
+    );
+    o
+}
+
+/// The per-scheme table and the skip counts.
+pub fn table_text(r: &ReplayResult) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "{:<18} {:>7} {:>9} {:>8} {:>8} {:>8} {:>7} {:>6} {:>8} {:>10}",
+        "scheme", "blocks", "gain", "gain_p5", "SE", "err_deg", "pilots", "iters", "fallback", "compute_us"
+    );
+    for row in &r.rows {
+        let _ = writeln!(
+            o,
+            "{:<18} {:>7} {:>9.5} {:>8.4} {:>8.3} {:>8.3} {:>7.1} {:>6.2} {:>8} {:>10.0}",
+            row.scheme, row.blocks, row.gain_mean, row.gain_p5, row.se_mean, row.err_deg_mean, row.pilots_mean, row.iterations_mean, row.fallbacks, row.compute_us_median
+        );
+    }
+    for row in r.rows.iter().filter(|r| r.fallbacks > 0) {
+        let why: Vec<String> = row.fallback_reasons.iter().map(|(k, n)| format!("{k} {n}")).collect();
+        let _ = writeln!(o, "  {} fallbacks: {}", row.scheme, why.join(", "));
+    }
+    let k = &r.skipped;
+    let _ = writeln!(
+        o,
+        "blocks: {} per scheme; skipped {}: below min elevation {}, outside FoV {}, too close {}, dropout (no truth) {}, no fix yet {}, front end {}",
+        r.blocks_total,
+        k.total(),
+        k.below_min_elevation,
+        k.outside_fov,
+        k.too_close,
+        k.truth_gap,
+        k.no_fix,
+        k.front_end
+    );
+    let _ = writeln!(o, "(gain: mean normalised beamforming gain, gain_p5: 5th percentile; SE bit/s/Hz; err_deg: angle between beam and truth; fallback: estimates rejected, beam on the prediction)");
+    let _ = writeln!(o, "wall time {:.1} s", r.wall_s);
+    o
+}
+
+fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
+    anyhow::anyhow!("plot: {e}")
+}
+
+/// A fixed colour per scheme.
+pub fn color_for(scheme: &str) -> RGBColor {
+    match scheme {
+        "gps-only" => RGBColor(100, 100, 100),
+        "codebook" => RGBColor(31, 119, 180),
+        "codebook-tracking" => RGBColor(23, 190, 207),
+        "perturbation" => RGBColor(255, 127, 14),
+        "gpr-analog" => RGBColor(44, 160, 44),
+        "gpr-hybrid" => RGBColor(214, 39, 40),
+        "gpr-ml" => RGBColor(148, 103, 189),
+        _ => RGBColor(140, 86, 75),
+    }
+}
+
+/// Mean gain per 1-s bin of run blocks: (bin start, mean).
+pub fn per_second(blocks: &[BlockOut], t0: f64) -> Vec<(f64, f64)> {
+    let mut bins: std::collections::BTreeMap<i64, (f64, u32)> = Default::default();
+    for b in blocks.iter().filter(|b| b.gain.is_finite()) {
+        let e = bins.entry(((b.t - t0).floor()) as i64).or_default();
+        e.0 += b.gain;
+        e.1 += 1;
+    }
+    bins.into_iter().map(|(s, (sum, n))| (t0 + s as f64, sum / n as f64)).collect()
+}
+
+/// Write summary.csv, gain_per_second.csv, track.svg and gain.svg.
+pub fn write_all(dir: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun]) -> anyhow::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+    let mut files = Vec::new();
+    let summary = dir.join("summary.csv");
+    let mut s = String::from("scheme,blocks,gain_mean,gain_p5,se_mean,err_deg_mean,pilots_mean,iterations_mean,fallbacks,compute_us_median\n");
+    for row in &r.rows {
+        let _ = writeln!(
+            s,
+            "{},{},{:.6},{:.6},{:.5},{:.5},{:.3},{:.4},{},{:.1}",
+            row.scheme, row.blocks, row.gain_mean, row.gain_p5, row.se_mean, row.err_deg_mean, row.pilots_mean, row.iterations_mean, row.fallbacks, row.compute_us_median
+        );
+    }
+    std::fs::write(&summary, s)?;
+    files.push(summary);
+
+    let series: Vec<(String, Vec<(f64, f64)>)> = runs.iter().map(|run| (run.row.scheme.clone(), per_second(&run.blocks, p.t_start))).collect();
+    let per = dir.join("gain_per_second.csv");
+    let mut keys: Vec<i64> = series.iter().flat_map(|(_, v)| v.iter().map(|(t, _)| (t - p.t_start).round() as i64)).collect();
+    keys.sort_unstable();
+    keys.dedup();
+    let mut s = String::from("t_s");
+    for (name, _) in &series {
+        let _ = write!(s, ",{name}");
+    }
+    s.push('\n');
+    let maps: Vec<std::collections::HashMap<i64, f64>> = series.iter().map(|(_, v)| v.iter().map(|(t, g)| ((t - p.t_start).round() as i64, *g)).collect()).collect();
+    for k in &keys {
+        let _ = write!(s, "{:.0}", p.t_start + *k as f64);
+        for m in &maps {
+            match m.get(k) {
+                Some(g) => {
+                    let _ = write!(s, ",{g:.6}");
+                }
+                None => s.push(','),
+            }
+        }
+        s.push('\n');
+    }
+    std::fs::write(&per, s)?;
+    files.push(per);
+
+    let track = dir.join("track.svg");
+    plot_track(&track, r, p).map_err(|e| anyhow::anyhow!("{}: {e}", track.display()))?;
+    files.push(track);
+    let gain = dir.join("gain.svg");
+    plot_gain(&gain, r, p, runs, &series).map_err(|e| anyhow::anyhow!("{}: {e}", gain.display()))?;
+    files.push(gain);
+    Ok(files)
+}
+
+fn span(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = v.filter(|x| x.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    if lo <= hi {
+        let pad = ((hi - lo) * 0.05).max(0.5);
+        (lo - pad, hi + pad)
+    } else {
+        (0.0, 1.0)
+    }
+}
+
+/// Plan view of the track (site at the origin, boresight drawn) and height
+/// above the site over time; the blocks that ran are highlighted.
+fn plot_track(path: &Path, r: &ReplayResult, p: &Prepared) -> anyhow::Result<()> {
+    let knots = p.truth.knots();
+    let ran: Vec<f64> = Vec::new();
+    let _ = ran;
+    let root = SVGBackend::new(path, (1200, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(36);
+    top.draw_text(&format!("Replayed track: {}", short(&r.replay)), &("sans-serif", 18).into_font().color(&BLACK), (10, 8)).map_err(err)?;
+    let (left, right) = body.split_horizontally(560);
+
+    // Plan view, equal scales.
+    let (xs, ys) = (span(knots.iter().map(|k| k.pos.x).chain([0.0])), span(knots.iter().map(|k| k.pos.y).chain([0.0])));
+    let half = ((xs.1 - xs.0).max(ys.1 - ys.0)) / 2.0;
+    let (cx, cy) = ((xs.0 + xs.1) / 2.0, (ys.0 + ys.1) / 2.0);
+    let mut chart = ChartBuilder::on(&left)
+        .caption("plan view (m from the GS array)", ("sans-serif", 14))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc("east (m)").y_desc("north (m)").light_line_style(RGBColor(235, 235, 235)).draw().map_err(err)?;
+    let min_el = r.settings.min_elevation_deg.to_radians().sin();
+    let visible = |k: &super::truth::Knot| k.pos.norm() > 0.0 && k.pos.z / k.pos.norm() > min_el;
+    chart
+        .draw_series(knots.iter().filter(|k| !visible(k)).map(|k| Circle::new((k.pos.x, k.pos.y), 2, RGBColor(190, 190, 190).filled())))
+        .map_err(err)?
+        .label("below min elevation (on the ground)")
+        .legend(|(x, y)| Circle::new((x + 8, y), 3, RGBColor(190, 190, 190).filled()));
+    chart
+        .draw_series(knots.iter().filter(|k| visible(k)).map(|k| Circle::new((k.pos.x, k.pos.y), 2, RGBColor(31, 119, 180).filled())))
+        .map_err(err)?
+        .label("fixes in view")
+        .legend(|(x, y)| Circle::new((x + 8, y), 3, RGBColor(31, 119, 180).filled()));
+    chart
+        .draw_series(std::iter::once(TriangleMarker::new((0.0, 0.0), 8, RGBColor(214, 39, 40).filled())))
+        .map_err(err)?
+        .label("GS array")
+        .legend(|(x, y)| TriangleMarker::new((x + 8, y), 5, RGBColor(214, 39, 40).filled()));
+    let b = p.installation.boresight_enu();
+    let bh = b.xy();
+    if bh.norm() > 1e-6 {
+        let l = half * 0.6;
+        let d = bh / bh.norm() * l;
+        chart
+            .draw_series(std::iter::once(PathElement::new(vec![(0.0, 0.0), (d.x, d.y)], ShapeStyle { color: RGBColor(214, 39, 40).to_rgba(), filled: false, stroke_width: 2 })))
+            .map_err(err)?
+            .label(format!("boresight az {:.0}° el {:.0}°", p.installation.boresight_az_deg, p.installation.boresight_el_deg))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RGBColor(214, 39, 40)));
+    }
+    chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).label_font(("sans-serif", 11)).background_style(WHITE.mix(0.85)).border_style(RGBColor(180, 180, 180)).draw().map_err(err)?;
+
+    // Height above the array and range over time.
+    let ts = span(knots.iter().map(|k| k.t));
+    let hs = span(knots.iter().flat_map(|k| [k.pos.z, k.pos.norm()]));
+    let mut chart = ChartBuilder::on(&right)
+        .caption("height above the array and range", ("sans-serif", 14))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(ts.0..ts.1, hs.0.min(0.0)..hs.1)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc("log time (s)").y_desc("m").light_line_style(RGBColor(235, 235, 235)).draw().map_err(err)?;
+    chart
+        .draw_series(LineSeries::new(knots.iter().map(|k| (k.t, k.pos.z)), RGBColor(31, 119, 180)))
+        .map_err(err)?
+        .label("height")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RGBColor(31, 119, 180)));
+    chart
+        .draw_series(LineSeries::new(knots.iter().map(|k| (k.t, k.pos.norm())), RGBColor(255, 127, 14)))
+        .map_err(err)?
+        .label("range")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RGBColor(255, 127, 14)));
+    chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).label_font(("sans-serif", 11)).background_style(WHITE.mix(0.85)).border_style(RGBColor(180, 180, 180)).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+fn short(path: &str) -> &str {
+    path.rsplit('/').next().unwrap_or(path)
+}
+
+/// Gain per second for every scheme, and a block-level zoom on the 20 s
+/// where gps-only is worst (showing the prediction between ~2.7 Hz fixes).
+fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], series: &[(String, Vec<(f64, f64)>)]) -> anyhow::Result<()> {
+    let root = SVGBackend::new(path, (1200, 760)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let (top, body) = root.split_vertically(36);
+    top.draw_text(
+        &format!("Achieved gain over the replayed flight ({}; SNR {} dB, GPS noise {} m, seed {})", short(&r.replay), r.settings.snr_db, r.settings.gps_noise_m, r.settings.seed),
+        &("sans-serif", 16).into_font().color(&BLACK),
+        (10, 8),
+    )
+    .map_err(err)?;
+    let (upper, lower) = body.split_vertically(380);
+    let ts = span(series.iter().flat_map(|(_, v)| v.iter().map(|x| x.0)));
+    let gmin = series.iter().flat_map(|(_, v)| v.iter().map(|x| x.1)).fold(1.0f64, f64::min).max(0.0);
+    let mut chart = ChartBuilder::on(&upper)
+        .caption("mean gain per second (blocks that ran)", ("sans-serif", 14))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .build_cartesian_2d(ts.0..ts.1, (gmin - 0.02).max(0.0)..1.005)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc("log time (s)").y_desc("gain").light_line_style(RGBColor(235, 235, 235)).draw().map_err(err)?;
+    // Baselines last, so they stay visible on top of the near-1 curves.
+    for (name, pts) in series.iter().rev() {
+        let c = color_for(name);
+        chart
+            .draw_series(pts.iter().map(|&(t, g)| Circle::new((t, g), 2, c.filled())))
+            .map_err(err)?
+            .label(name.as_str())
+            .legend(move |(x, y)| Circle::new((x + 8, y), 3, c.filled()));
+    }
+    chart.configure_series_labels().position(SeriesLabelPosition::LowerLeft).label_font(("sans-serif", 11)).background_style(WHITE.mix(0.85)).border_style(RGBColor(180, 180, 180)).draw().map_err(err)?;
+
+    // Zoom: the 20 s window with gps-only's lowest mean.
+    let gps = series.iter().find(|(n, _)| n == "gps-only").map(|(_, v)| v.clone()).unwrap_or_default();
+    let start = (0..gps.len())
+        .filter_map(|i| {
+            let w: Vec<f64> = gps.iter().filter(|(t, _)| *t >= gps[i].0 && *t < gps[i].0 + 20.0).map(|x| x.1).collect();
+            (w.len() >= 15).then(|| (gps[i].0, w.iter().sum::<f64>() / w.len() as f64))
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|x| x.0)
+        .unwrap_or(p.t_start);
+    let window = start..start + 20.0;
+    let shown: Vec<&SchemeRun> = runs.iter().filter(|r| r.row.scheme == "gps-only" || r.row.scheme == "gpr-hybrid").collect();
+    let pts: Vec<(String, Vec<(f64, f64)>)> = shown.iter().map(|r| (r.row.scheme.clone(), r.blocks.iter().filter(|b| window.contains(&b.t) && b.gain.is_finite()).map(|b| (b.t, b.gain)).collect())).collect();
+    let zmin = pts.iter().flat_map(|(_, v)| v.iter().map(|x| x.1)).fold(1.0f64, f64::min).max(0.0);
+    let fixes: Vec<f64> = p.events.iter().filter_map(|(rx, e)| matches!(e, uavbeam_core::tracker::TrackerEvent::Fix(_)).then_some(*rx)).filter(|t| window.contains(t)).collect();
+    let mut chart = ChartBuilder::on(&lower)
+        .caption(format!("every block, {:.0}–{:.0} s (ticks: fixes received)", window.start, window.end), ("sans-serif", 14))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .build_cartesian_2d(window.start..window.end, (zmin - 0.02).max(0.0)..1.005)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc("log time (s)").y_desc("gain").light_line_style(RGBColor(235, 235, 235)).draw().map_err(err)?;
+    let base = (zmin - 0.02).max(0.0);
+    chart
+        .draw_series(fixes.iter().map(|&t| PathElement::new(vec![(t, base), (t, base + (1.005 - base) * 0.04)], RGBColor(0, 0, 0))))
+        .map_err(err)?;
+    for (name, v) in &pts {
+        let c = color_for(name);
+        chart
+            .draw_series(LineSeries::new(v.iter().copied(), ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: 1 }))
+            .map_err(err)?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c));
+    }
+    chart.configure_series_labels().position(SeriesLabelPosition::LowerLeft).label_font(("sans-serif", 11)).background_style(WHITE.mix(0.85)).border_style(RGBColor(180, 180, 180)).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn utc_formatting() {
+        assert_eq!(super::utc(0), "1970-01-01 00:00:00 UTC");
+        assert_eq!(super::utc(1_436_056_003_484_195), "2015-07-05 00:26:43 UTC");
+        assert_eq!(super::utc(951_782_400_000_000), "2000-02-29 00:00:00 UTC");
+    }
+}

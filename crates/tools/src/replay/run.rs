@@ -1,0 +1,402 @@
+//! The replay proper: one tracker per scheme over the recorded flight.
+//!
+//! For block k at t_k = t_start + k·T_p (log receive clock), everything the
+//! GS had received by t_k (fixes with their own timestamps, attitude,
+//! reboots, link loss) is delivered first — as the live service's router
+//! does — then the simulated front end is given the truth at t_k (the
+//! interpolated trajectory) and the tracker runs the block.
+use super::geometry::Installation;
+use super::log::{FlightLog, LogEvent};
+use super::truth::{Knot, NoTruth, Trajectory};
+use uavbeam_core::array::Beam;
+use uavbeam_core::frames::{array_dir_from_uv, Attitude};
+use uavbeam_core::frontend::geometry::{LinkGeometry, Precoder};
+use uavbeam_core::frontend::sim::SimFrontEnd;
+use uavbeam_core::frontend::FrontEnd;
+use uavbeam_core::geodesy::LocalFrame;
+use uavbeam_core::telemetry::Position;
+use uavbeam_core::metrics::ErrorStats;
+use uavbeam_core::telemetry::position_fix;
+use uavbeam_core::tracker::{Tracker, TrackerError, TrackerEvent, TrackerParams};
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::Serialize;
+use std::time::Instant;
+
+/// Settings of a replay run (the CLI fills these).
+#[derive(Debug, Clone)]
+pub struct RunSettings {
+    pub tracker: TrackerParams,
+    pub snr_db: f64,
+    pub gps_noise_m: f64,
+    pub seed: u64,
+    pub pilot_period_s: f64,
+    /// Blocks with the vehicle closer than this are skipped (m).
+    pub min_range_m: f64,
+    /// Half-angle of the array's field of view around its boresight (deg).
+    pub fov_deg: f64,
+    /// Longest fix interval the truth interpolates across (s).
+    pub max_gap_s: f64,
+    /// The UAV precoder's attitude noise σ_I (deg; SPEC default 0.01).
+    pub egi_sigma_deg: f64,
+    /// EGI period T_INS (s).
+    pub egi_period_s: f64,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            tracker: TrackerParams::default(),
+            snr_db: 10.0,
+            gps_noise_m: 0.0,
+            seed: 1,
+            pilot_period_s: 0.01,
+            min_range_m: 3.0,
+            fov_deg: 60.0,
+            max_gap_s: 2.0,
+            egi_sigma_deg: 0.01,
+            egi_period_s: 0.02,
+        }
+    }
+}
+
+/// Blocks not run, by reason (identical for every scheme).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Skips {
+    /// Between two fixes further apart than `max_gap_s` (radio dropout).
+    pub truth_gap: u64,
+    /// The vehicle was closer than `min_range_m`.
+    pub too_close: u64,
+    /// Below the tracker's minimum elevation (e.g. standing on the ground).
+    pub below_min_elevation: u64,
+    /// More than `fov_deg` off the boresight.
+    pub outside_fov: u64,
+    /// The tracker had no fix yet.
+    pub no_fix: u64,
+    /// The front end refused the block (should not happen in simulation).
+    pub front_end: u64,
+}
+
+impl Skips {
+    pub fn total(&self) -> u64 {
+        self.truth_gap + self.too_close + self.below_min_elevation + self.outside_fov + self.no_fix + self.front_end
+    }
+}
+
+/// What one block did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BlockOut {
+    pub k: u64,
+    pub t: f64,
+    /// True position (ENU from the site, m) and direction.
+    pub pos: [f64; 3],
+    pub uv_true: [f64; 2],
+    /// The predicted and the steered direction.
+    pub uv_pred: [f64; 2],
+    pub uv: [f64; 2],
+    pub gain: f64,
+    pub se: f64,
+    pub err_deg: f64,
+    pub pilots: usize,
+    pub iterations: usize,
+    /// The estimate was rejected and the beam fell back to the prediction.
+    pub fallback: bool,
+    pub compute_us: f64,
+}
+
+/// One scheme's results.
+#[derive(Debug, Clone, Serialize)]
+pub struct SchemeRow {
+    pub scheme: String,
+    pub gain_mean: f64,
+    pub gain_p5: f64,
+    pub se_mean: f64,
+    pub err_deg_mean: f64,
+    pub pilots_mean: f64,
+    pub iterations_mean: f64,
+    pub blocks: u64,
+    /// Blocks whose estimate was rejected (beam toward the prediction).
+    pub fallbacks: u64,
+    /// The same, by the tracker's rejection reason.
+    pub fallback_reasons: std::collections::BTreeMap<String, u64>,
+    pub compute_us_median: f64,
+}
+
+/// A scheme's run: summary, skips, and (optionally) every block.
+#[derive(Debug, Clone)]
+pub struct SchemeRun {
+    pub row: SchemeRow,
+    pub skips: Skips,
+    pub blocks: Vec<BlockOut>,
+}
+
+/// Everything every scheme shares: truth, the GS's event stream, the clock.
+pub struct Prepared {
+    pub installation: Installation,
+    pub frame: LocalFrame,
+    pub truth: Trajectory,
+    /// The GS's events in receive order, fixes already in site ENU (and
+    /// with the injected GPS noise).
+    pub events: Vec<(f64, TrackerEvent)>,
+    pub t_start: f64,
+    pub t_end: f64,
+    pub blocks: u64,
+    /// Fixes dropped because their altitude datum was not established.
+    pub fixes_without_altitude: u64,
+}
+
+/// A fix whose MSL altitude is off the log's home altitude (alt − relative
+/// alt) by more than this has no altitude datum yet (real autopilots report
+/// alt = relative_alt until the GPS altitude is established, and again
+/// just after a reboot).
+pub const ALT_DATUM_TOLERANCE_M: f64 = 50.0;
+
+/// Fixes with an established altitude datum, and how many were dropped.
+pub fn fixes_with_altitude(log: &FlightLog) -> (Vec<super::log::LoggedFix>, u64) {
+    let mut homes: Vec<f64> = log.fixes().map(|f| f.pos.alt_msl_m - f.pos.rel_alt_m).collect();
+    if homes.is_empty() {
+        return (Vec::new(), 0);
+    }
+    homes.sort_by(f64::total_cmp);
+    let median = homes[homes.len() / 2];
+    let (keep, drop): (Vec<_>, Vec<_>) = log.fixes().partition(|f| (f.pos.alt_msl_m - f.pos.rel_alt_m - median).abs() <= ALT_DATUM_TOLERANCE_M);
+    (keep.into_iter().copied().collect(), drop.len() as u64)
+}
+
+/// Positions of the valid fixes, for choosing the installation.
+pub fn valid_positions(log: &FlightLog) -> Vec<Position> {
+    fixes_with_altitude(log).0.iter().map(|f| f.pos).collect()
+}
+
+/// Build the truth and the GS's event stream for an installation.
+pub fn prepare(log: &FlightLog, installation: Installation, s: &RunSettings) -> Result<Prepared, String> {
+    let frame = LocalFrame::new(installation.site()).map_err(|e| format!("site: {e}"))?;
+    let (fixes, dropped) = fixes_with_altitude(log);
+    let mut knots = Vec::with_capacity(fixes.len());
+    let mut noise_rng = ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x0067_7073));
+    let noise = Normal::new(0.0, s.gps_noise_m.max(0.0)).map_err(|e| e.to_string())?;
+    let mut events: Vec<(f64, TrackerEvent)> = Vec::with_capacity(log.events.len());
+    let mut fi = fixes.iter().peekable();
+    for (rx, ev) in &log.events {
+        let gs = match ev {
+            LogEvent::Fix(f) => {
+                // Only the fixes with an altitude datum (same order as the log).
+                if fi.peek().is_some_and(|k| *k == f) {
+                    fi.next();
+                } else {
+                    continue;
+                }
+                let Some(fix) = position_fix(&frame, &f.pos, f.t) else { continue };
+                knots.push(Knot { t: fix.t, pos: fix.pos_enu, vel: fix.vel_enu });
+                let mut seen = fix;
+                if s.gps_noise_m > 0.0 {
+                    seen.pos_enu += Vector3::new(noise.sample(&mut noise_rng), noise.sample(&mut noise_rng), 0.0);
+                }
+                TrackerEvent::Fix(seen)
+            }
+            LogEvent::Attitude(a) => TrackerEvent::Attitude { t: a.t, rpy: a.rpy },
+            LogEvent::LinkLost => TrackerEvent::LinkLost,
+            LogEvent::LinkRestored => TrackerEvent::LinkRestored,
+            LogEvent::Rebooted => TrackerEvent::Rebooted,
+        };
+        events.push((*rx, gs));
+    }
+    let attitudes = log.attitudes().map(|a| (a.t, a.rpy)).collect();
+    let truth = Trajectory::new(knots, attitudes, s.max_gap_s);
+    let first_rx = events.iter().find(|(_, e)| matches!(e, TrackerEvent::Fix(_))).map(|(rx, _)| *rx).ok_or("no valid fix in the log")?;
+    let (_, t_last) = truth.span().ok_or("no valid fix in the log")?;
+    let t_start = first_rx;
+    let t_end = t_last;
+    let blocks = if t_end >= t_start { ((t_end - t_start) / s.pilot_period_s).floor() as u64 + 1 } else { 0 };
+    Ok(Prepared { installation, frame, truth, events, t_start, t_end, blocks, fixes_without_altitude: dropped })
+}
+
+/// Derive an independent stream seed.
+pub fn sub_seed(seed: u64, stream: u64) -> u64 {
+    // splitmix64 of (seed, stream).
+    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A front end for the replay: the simulated one, or one wrapping it (the
+/// tests record and play back measurements through this).
+pub trait ReplayFrontEnd: FrontEnd {
+    fn begin_block(&mut self, t: f64, u: f64, v: f64, u_a: f64, u_a_hat: f64);
+    fn evaluate(&self, beam: &Beam) -> Option<(f64, f64)>;
+}
+
+impl ReplayFrontEnd for SimFrontEnd {
+    fn begin_block(&mut self, t: f64, u: f64, v: f64, u_a: f64, u_a_hat: f64) {
+        SimFrontEnd::begin_block(self, t, u, v, u_a, u_a_hat)
+    }
+    fn evaluate(&self, beam: &Beam) -> Option<(f64, f64)> {
+        SimFrontEnd::evaluate(self, beam)
+    }
+}
+
+/// The simulated front end a scheme's replay uses.
+pub fn sim_front_end(s: &RunSettings) -> SimFrontEnd {
+    SimFrontEnd::new(s.tracker.upa, s.tracker.nu, s.snr_db, sub_seed(s.seed, 0x6665))
+}
+
+/// Run one scheme over the prepared flight with the default front end.
+pub fn run_scheme(p: &Prepared, scheme: &str, s: &RunSettings, keep_blocks: bool, progress: &(dyn Fn(u64) + Sync)) -> Result<SchemeRun, String> {
+    let mut fe = sim_front_end(s);
+    run_scheme_with(p, scheme, s, keep_blocks, &mut fe, progress)
+}
+
+/// Run one scheme against a given front end. `progress` is told how many
+/// blocks (run or skipped) passed, now and then.
+pub fn run_scheme_with(
+    p: &Prepared,
+    scheme: &str,
+    s: &RunSettings,
+    keep_blocks: bool,
+    fe: &mut dyn ReplayFrontEnd,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<SchemeRun, String> {
+    let mut params = s.tracker.clone();
+    params.mount = p.installation.mount();
+    let mut tracker = Tracker::new(params.clone(), scheme).map_err(|e| e.to_string())?;
+    let array = params.mount.frame();
+    let boresight = p.installation.boresight_enu();
+    let cos_fov = s.fov_deg.to_radians().cos();
+    let sin_min_el = params.min_elevation_deg.to_radians().sin();
+    let mut egi_rng = ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x0065_6769));
+    let egi_noise = Normal::new(0.0, s.egi_sigma_deg.max(0.0).to_radians()).map_err(|e| e.to_string())?;
+    let mut egi: Option<(f64, Attitude)> = None;
+
+    let mut skips = Skips::default();
+    let (mut gain, mut se, mut err, mut pilots, mut iters, mut compute) =
+        (ErrorStats::with_samples(p.blocks as usize), ErrorStats::new(), ErrorStats::new(), ErrorStats::new(), ErrorStats::new(), ErrorStats::with_samples(p.blocks as usize));
+    let mut fallbacks = 0u64;
+    let mut reasons: std::collections::BTreeMap<String, u64> = Default::default();
+    let mut blocks = Vec::new();
+    let mut ev = 0usize;
+    let mut reported = 0u64;
+    for k in 0..p.blocks {
+        if k - reported >= 2048 {
+            progress(k - reported);
+            reported = k;
+        }
+        let t = p.t_start + k as f64 * s.pilot_period_s;
+        while let Some((rx, e)) = p.events.get(ev) {
+            if *rx > t {
+                break;
+            }
+            tracker.apply(*e);
+            ev += 1;
+        }
+        let truth = match p.truth.at(t) {
+            Ok(x) => x,
+            Err(NoTruth::Gap) | Err(NoTruth::OutsideLog) => {
+                skips.truth_gap += 1;
+                continue;
+            }
+        };
+        let d = truth.pos;
+        let range = d.norm();
+        if range.is_nan() || range < s.min_range_m {
+            skips.too_close += 1;
+            continue;
+        }
+        if d.z / range <= sin_min_el {
+            skips.below_min_elevation += 1;
+            continue;
+        }
+        if d.dot(&boresight) / range < cos_fov {
+            skips.outside_fov += 1;
+            continue;
+        }
+        let att = p.truth.attitude(t).unwrap_or_else(|| level_attitude(&truth.vel));
+        // The UAV's own EGI (T_INS, σ_I) feeds its precoder.
+        if egi.is_none_or(|(te, _)| t - te >= s.egi_period_s - 1e-9) {
+            let mut n = || egi_noise.sample(&mut egi_rng);
+            egi = Some((t, Attitude::new(att.roll + n(), att.pitch + n(), att.yaw + n())));
+        }
+        // The replay's EGI errs in attitude only (the position is the truth's).
+        let precoder = match egi {
+            Some((_, attitude)) => Precoder::Egi { pos_enu: d, attitude },
+            None => Precoder::Aligned,
+        };
+        let Some(LinkGeometry { u, v, u_a, u_a_hat }) = LinkGeometry::from_truth(&array, &d, &att, precoder) else {
+            skips.too_close += 1;
+            continue;
+        };
+        fe.begin_block(t, u, v, u_a, u_a_hat);
+        let t0 = Instant::now();
+        let report = match tracker.run_block(t, fe) {
+            Ok(r) => r,
+            Err(TrackerError::NoFix) => {
+                skips.no_fix += 1;
+                continue;
+            }
+            Err(TrackerError::FrontEnd(_)) => {
+                skips.front_end += 1;
+                continue;
+            }
+        };
+        let us = t0.elapsed().as_secs_f64() * 1e6;
+        let (g, e_se) = fe.evaluate(&report.data_beam).unwrap_or((f64::NAN, f64::NAN));
+        let err_deg = match (array_dir_from_uv(report.uv[0], report.uv[1]), array_dir_from_uv(u, v)) {
+            (Some(a), Some(b)) => a.dot(&b).clamp(-1.0, 1.0).acos().to_degrees(),
+            _ => f64::NAN,
+        };
+        gain.push(g);
+        se.push(e_se);
+        err.push(err_deg);
+        pilots.push(report.pilots as f64);
+        iters.push(report.iterations as f64);
+        compute.push(us);
+        let fallback = report.rejection.is_some();
+        if let Some(r) = report.rejection {
+            *reasons.entry(r.as_str().to_string()).or_default() += 1;
+        }
+        fallbacks += u64::from(fallback);
+        if keep_blocks {
+            blocks.push(BlockOut {
+                k,
+                t,
+                pos: [d.x, d.y, d.z],
+                uv_true: [u, v],
+                uv_pred: report.pred_uv,
+                uv: report.uv,
+                gain: g,
+                se: e_se,
+                err_deg,
+                pilots: report.pilots,
+                iterations: report.iterations,
+                fallback,
+                compute_us: us,
+            });
+        }
+    }
+    progress(p.blocks - reported);
+    Ok(SchemeRun {
+        row: SchemeRow {
+            scheme: scheme.to_string(),
+            gain_mean: gain.mean(),
+            gain_p5: gain.percentile(5.0).unwrap_or(f64::NAN),
+            se_mean: se.mean(),
+            err_deg_mean: err.mean(),
+            pilots_mean: pilots.mean(),
+            iterations_mean: iters.mean(),
+            blocks: gain.count() + gain.nonfinite(),
+            fallbacks,
+            fallback_reasons: reasons,
+            compute_us_median: compute.percentile(50.0).unwrap_or(f64::NAN),
+        },
+        skips,
+        blocks,
+    })
+}
+
+/// Attitude when the log has none near: level, nose along the velocity.
+fn level_attitude(vel_enu: &Vector3<f64>) -> Attitude {
+    let yaw = if vel_enu.xy().norm() > 0.1 { vel_enu.x.atan2(vel_enu.y) } else { 0.0 };
+    Attitude::new(0.0, 0.0, yaw)
+}

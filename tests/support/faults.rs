@@ -1,0 +1,303 @@
+//! Reliability-test support (tests/rel_*.rs): a fault-injecting UDP proxy
+//! between a simulated vehicle and the GS, frame builders for bad input, and
+//! helpers over the published status lines and beams.
+//!
+//! The proxy sits where a radio modem would: the GS sees the proxy's GS-side
+//! socket as the vehicle's address, so frames injected through it come from
+//! the vehicle's own address (the worst case: nothing distinguishes them by
+//! source), while the attacker socket models a second host.
+#![allow(dead_code)]
+
+use mavlink::dialects::common::{MavMessage, GLOBAL_POSITION_INT_DATA};
+use mavlink::MavHeader;
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex};
+use tokio::net::UdpSocket;
+use uavbeam_station::link::codec::{encode_v2, scan, Scanned};
+use uavbeam_station::publish::{BeamCommand, StatusLine};
+
+/// What the proxy does to vehicle → GS traffic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mode {
+    Pass,
+    /// Every datagram sent twice.
+    Duplicate,
+    /// Datagrams swapped in pairs (the second of a pair goes first).
+    Reorder,
+    /// Nothing forwarded, either direction.
+    Blackout,
+    /// Re-encode every frame with this sysid (a vehicle changing its id).
+    RewriteSysid(u8),
+    /// Forward requests, drop this fraction of the replies (seeded).
+    DropReplies(f64),
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+pub struct ProxyStats {
+    pub to_gs: u64,
+    pub to_vehicle: u64,
+    /// GLOBAL_POSITION_INT / ATTITUDE frames sent a second time (Duplicate).
+    pub data_frames_duplicated: u64,
+    /// Datagram pairs swapped (Reorder).
+    pub swapped: u64,
+    pub dropped: u64,
+}
+
+struct Shared {
+    mode: Mode,
+    stats: ProxyStats,
+    vehicle: Option<SocketAddr>,
+    held: Option<Vec<u8>>,
+    target: SocketAddr,
+    rng: rand_chacha::ChaCha8Rng,
+    /// The latest GLOBAL_POSITION_INT forwarded, per sysid (to forge plausible frames).
+    last_gpi: BTreeMap<u8, (u8, GLOBAL_POSITION_INT_DATA)>,
+    seq: u8,
+}
+
+pub struct Proxy {
+    /// Give this to the vehicle as its GCS address.
+    pub vehicle_side: SocketAddr,
+    /// The vehicle's address as the GS sees it.
+    pub gs_side: SocketAddr,
+    gs_sock: Arc<UdpSocket>,
+    gs: SocketAddr,
+    shared: Arc<Mutex<Shared>>,
+}
+
+fn is_data(bytes: &[u8]) -> u64 {
+    scan(bytes)
+        .filter(|i| matches!(i, Scanned::Frame(f) if f.msg_id == 33 || f.msg_id == 30))
+        .count() as u64
+}
+
+fn rewrite(bytes: &[u8], sysid: u8) -> Vec<u8> {
+    let mut out = Vec::new();
+    for item in scan(bytes) {
+        if let Scanned::Frame(f) = item {
+            if let Ok(m) = f.parse() {
+                let h = MavHeader { system_id: u32::from(sysid), component_id: f.compid, sequence: f.seq };
+                if let Ok(b) = encode_v2(h, &m, None) {
+                    out.extend(b);
+                }
+            }
+        }
+    }
+    out
+}
+
+impl Proxy {
+    /// A proxy forwarding to `gs` (the GS MAVLink address) — or any UDP peer.
+    pub async fn start(gs: SocketAddr) -> Proxy {
+        let vsock = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
+        let gsock = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
+        let shared = Arc::new(Mutex::new(Shared {
+            mode: Mode::Pass,
+            stats: ProxyStats::default(),
+            vehicle: None,
+            held: None,
+            target: gs,
+            rng: <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(99),
+            last_gpi: BTreeMap::new(),
+            seq: 0,
+        }));
+        let p = Proxy {
+            vehicle_side: vsock.local_addr().unwrap(),
+            gs_side: gsock.local_addr().unwrap(),
+            gs_sock: gsock.clone(),
+            gs,
+            shared: shared.clone(),
+        };
+        // vehicle → GS
+        let (v2, g2, s2) = (vsock.clone(), gsock.clone(), shared.clone());
+        tokio::spawn(async move {
+            let mut buf = vec![0u8; 65536];
+            while let Ok((n, from)) = v2.recv_from(&mut buf).await {
+                let data = buf[..n].to_vec();
+                let sends: Vec<Vec<u8>> = {
+                    let mut s = s2.lock().unwrap();
+                    s.vehicle = Some(from);
+                    for item in scan(&data) {
+                        if let Scanned::Frame(f) = item {
+                            if let Ok(MavMessage::GLOBAL_POSITION_INT(m)) = f.parse() {
+                                s.last_gpi.insert(f.sysid, (f.compid, m));
+                            }
+                        }
+                    }
+                    match s.mode {
+                        Mode::Pass | Mode::DropReplies(_) => vec![data],
+                        Mode::Blackout => {
+                            s.stats.dropped += 1;
+                            vec![]
+                        }
+                        Mode::Duplicate => {
+                            s.stats.data_frames_duplicated += is_data(&data);
+                            vec![data.clone(), data]
+                        }
+                        Mode::Reorder => match s.held.take() {
+                            None => {
+                                s.held = Some(data);
+                                vec![]
+                            }
+                            Some(first) => {
+                                s.stats.swapped += 1;
+                                vec![data, first]
+                            }
+                        },
+                        Mode::RewriteSysid(id) => vec![rewrite(&data, id)],
+                    }
+                };
+                let target = s2.lock().unwrap().target;
+                for d in sends {
+                    if g2.send_to(&d, target).await.is_ok() {
+                        s2.lock().unwrap().stats.to_gs += 1;
+                    }
+                }
+            }
+        });
+        // GS → vehicle
+        let (v3, g3, s3) = (vsock, gsock, shared);
+        tokio::spawn(async move {
+            let mut buf = vec![0u8; 65536];
+            while let Ok((n, _)) = g3.recv_from(&mut buf).await {
+                let (to, pass) = {
+                    let mut s = s3.lock().unwrap();
+                    let pass = match s.mode {
+                        Mode::Blackout => false,
+                        Mode::DropReplies(f) => !rand::RngExt::random_bool(&mut s.rng, f),
+                        _ => true,
+                    };
+                    if !pass {
+                        s.stats.dropped += 1;
+                    }
+                    (s.vehicle, pass)
+                };
+                if let (Some(to), true) = (to, pass) {
+                    if v3.send_to(&buf[..n], to).await.is_ok() {
+                        s3.lock().unwrap().stats.to_vehicle += 1;
+                    }
+                }
+            }
+        });
+        p
+    }
+
+    pub fn set_mode(&self, m: Mode) {
+        let mut s = self.shared.lock().unwrap();
+        if let Some(held) = s.held.take() {
+            // Release a datagram held for reordering (late: counts as reordered).
+            let sock = self.gs_sock.clone();
+            let gs = self.gs;
+            tokio::spawn(async move {
+                let _ = sock.send_to(&held, gs).await;
+            });
+        }
+        s.mode = m;
+    }
+
+    /// Forward to another peer from now on (a restarted GS).
+    pub fn set_target(&self, to: SocketAddr) {
+        self.shared.lock().unwrap().target = to;
+    }
+
+    pub fn stats(&self) -> ProxyStats {
+        self.shared.lock().unwrap().stats
+    }
+
+    /// The latest real GLOBAL_POSITION_INT of `sysid` (compid, message).
+    pub fn last_gpi(&self, sysid: u8) -> Option<(u8, GLOBAL_POSITION_INT_DATA)> {
+        self.shared.lock().unwrap().last_gpi.get(&sysid).cloned()
+    }
+
+    /// Send raw bytes to the GS from the vehicle's address.
+    pub async fn inject(&self, bytes: &[u8]) {
+        let to = self.shared.lock().unwrap().target;
+        let _ = self.gs_sock.send_to(bytes, to).await;
+    }
+
+    /// Encode `msg` as MAVLink 2 from `sysid`/`compid` and inject it.
+    pub async fn inject_msg(&self, sysid: u8, compid: u8, msg: &MavMessage) {
+        let b = frame(sysid, compid, self.next_seq(), msg);
+        self.inject(&b).await;
+    }
+
+    fn next_seq(&self) -> u8 {
+        let mut s = self.shared.lock().unwrap();
+        s.seq = s.seq.wrapping_add(1);
+        s.seq
+    }
+}
+
+/// A MAVLink 2 frame.
+pub fn frame(sysid: u8, compid: u8, seq: u8, msg: &MavMessage) -> Vec<u8> {
+    encode_v2(MavHeader { system_id: u32::from(sysid), component_id: compid, sequence: seq }, msg, None).unwrap()
+}
+
+/// A MAVLink 1 frame.
+pub fn frame_v1(sysid: u8, compid: u8, seq: u8, msg: &MavMessage) -> Vec<u8> {
+    let mut out = Vec::new();
+    mavlink::write_versioned_msg(
+        &mut out,
+        mavlink::MavlinkVersion::V1,
+        MavHeader { system_id: u32::from(sysid), component_id: compid, sequence: seq },
+        msg,
+    )
+    .unwrap();
+    out
+}
+
+/// A MAVLink 2 frame with an arbitrary message id and a correct-looking layout
+/// (its CRC cannot be checked without the id's CRC_EXTRA).
+pub fn raw_v2(sysid: u8, msg_id: u32, payload: &[u8]) -> Vec<u8> {
+    let mut f = vec![0xFD, payload.len() as u8, 0, 0, 0, sysid, 1];
+    f.extend_from_slice(&msg_id.to_le_bytes()[..3]);
+    f.extend_from_slice(payload);
+    f.extend_from_slice(&[0x12, 0x34]);
+    f
+}
+
+/// Cumulative rejections per reason in the newest status line.
+pub fn rejections(status: &Arc<Mutex<Vec<StatusLine>>>) -> BTreeMap<String, u64> {
+    status.lock().unwrap().last().map(|s| s.rejections.clone()).unwrap_or_default()
+}
+
+/// `after − before`, per reason, non-zero entries only.
+pub fn delta(before: &BTreeMap<String, u64>, after: &BTreeMap<String, u64>) -> BTreeMap<String, u64> {
+    after
+        .iter()
+        .filter_map(|(k, v)| {
+            let d = v - before.get(k).copied().unwrap_or(0);
+            (d > 0).then(|| (k.clone(), d))
+        })
+        .collect()
+}
+
+/// Mean achieved gain and count of `sysid`'s beams in [from, to] µs.
+pub fn window_gain(beams: &[BeamCommand], sysid: u8, from_us: u64, to_us: u64) -> (f64, usize) {
+    let g: Vec<f64> = beams
+        .iter()
+        .filter(|b| b.sysid == sysid && b.t_us >= from_us && b.t_us <= to_us)
+        .filter_map(|b| b.gain_achieved)
+        .collect();
+    if g.is_empty() {
+        (f64::NAN, 0)
+    } else {
+        (g.iter().sum::<f64>() / g.len() as f64, g.len())
+    }
+}
+
+/// Min achieved gain of `sysid`'s beams in [from, to] µs.
+pub fn window_min_gain(beams: &[BeamCommand], sysid: u8, from_us: u64, to_us: u64) -> f64 {
+    beams
+        .iter()
+        .filter(|b| b.sysid == sysid && b.t_us >= from_us && b.t_us <= to_us)
+        .filter_map(|b| b.gain_achieved)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// One measured row for docs/RELIABILITY.md (printed by the tests as
+/// `ROW | ...` so a run's output can be pasted into the table).
+pub fn row(test: &str, injected: &str, amount: &str, did: &str, figure: &str) {
+    eprintln!("ROW | {test} | {injected} | {amount} | {did} | {figure} |");
+}

@@ -1,0 +1,16 @@
+//! Shared support of the integration tests, one module per concern; each test binary declares `mod support;` and uses what it needs.
+//!
+//! - [`prerequisites`]: `shared/` and the Python venv, skipped or (with
+//!   `UAVBEAM_REQUIRE_ALL=1`) failed when missing;
+//! - [`station`]: the ground station in process on loopback with simulated
+//!   vehicles from `uavbeam-sim`, a truth relay and a published-line collector;
+//! - [`operator`]: a ground station and `uavbeam-sim` vehicle for the operator-tool tests;
+//! - [`faults`]: a fault-injecting UDP proxy and bad-frame builders (tests/rel_*);
+//! - [`argmin_reference`]: argmin's L-BFGS as the independent reference optimiser.
+#![allow(dead_code)]
+
+pub mod argmin_reference;
+pub mod faults;
+pub mod operator;
+pub mod prerequisites;
+pub mod station;
