@@ -126,14 +126,6 @@ fn start_gs(publish: u16) -> Gs {
     panic!("could not start the GS on free ports in 3 attempts");
 }
 
-fn python_has(py: &Path, module: &str) -> bool {
-    Command::new(py)
-        .args(["-c", &format!("import {module}")])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
 
 fn spawn_vehicle(py: &Path, script: &str, gs: &Gs, sysid: u8, pattern: &str, seed: &str) -> Child {
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples").join(script);
@@ -158,18 +150,10 @@ struct Seen {
 
 #[test]
 fn example_vehicles_are_tracked_by_the_real_binary() {
-    let Some(py) = support::prerequisites::venv_python() else {
-        eprintln!("SKIP: no .venv (run .ci/run or: python3 -m venv .venv && .venv/bin/pip install -r tests/python-requirements.txt)");
-        return;
-    };
-    if !python_has(&py, "pymavlink") {
-        eprintln!("SKIP: pymavlink missing in .venv (pip install -r tests/python-requirements.txt)");
-        return;
-    }
-    let with_mavsdk = python_has(&py, "mavsdk");
-    if !with_mavsdk {
-        eprintln!("SKIP (MAVSDK vehicle only): the mavsdk package is missing in .venv (pip install -r tests/python-requirements.txt)");
-    }
+    let Some(py) = support::prerequisites::venv_python() else { return };
+    let Some(()) = support::prerequisites::python_module(&py, "pymavlink") else { return };
+    // Without MAVSDK only its vehicle is skipped (and under UAVBEAM_REQUIRE_ALL=1 the test fails).
+    let with_mavsdk = support::prerequisites::python_module(&py, "mavsdk").is_some();
     let started = Instant::now();
 
     // Subscriber for the beam/status lines: we keep this socket bound.

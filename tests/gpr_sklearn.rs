@@ -6,12 +6,7 @@ use serde_json::Value;
 use uavbeam_core::gpr::{Bounds, DenseGp, Hyper, MeanMode, OptimOptions, Posterior};
 
 fn fixture() -> Option<Value> {
-    let Some(p) = support::prerequisites::shared_file("fixtures/gpr_sklearn.json") else {
-        eprintln!(
-            "note: shared/fixtures/gpr_sklearn.json not found; skipping sklearn fixture test"
-        );
-        return None;
-    };
+    let p = support::prerequisites::shared_file("fixtures/gpr_sklearn.json")?;
     let text = std::fs::read_to_string(p).expect("read fixture");
     Some(serde_json::from_str(&text).expect("parse fixture"))
 }

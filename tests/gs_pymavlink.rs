@@ -22,10 +22,7 @@ fn options(publish: std::net::SocketAddr, tlog: std::path::PathBuf) -> ServiceOp
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pymavlink_vehicle_is_tracked_and_tlog_reads_back() {
-    let Some(py) = support::prerequisites::venv_python() else {
-        eprintln!("SKIP: no .venv (run .ci/run or create it: python3 -m venv .venv && .venv/bin/pip install -r tests/python-requirements.txt)");
-        return;
-    };
+    let Some(py) = support::prerequisites::venv_python() else { return };
     let dir = std::env::temp_dir().join(format!("uavbeam-gs-py-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let tlog = dir.join("gs.tlog");

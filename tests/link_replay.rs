@@ -12,7 +12,6 @@ fn real_log_through_the_link() {
     let Some(path) = support::prerequisites::shared_file(
         "data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog",
     ) else {
-        eprintln!("SKIP: shared flight log not found");
         return;
     };
     let reader = TlogReader::open(&path).expect("open");

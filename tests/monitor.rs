@@ -3,7 +3,7 @@
 //! restart).
 mod support;
 
-use support::operator::{collect_lines, gs_options, Circle, Gs, Vehicle};
+use support::operator::{collect_lines, gs_options, Gs, Vehicle};
 use ratatui::backend::TestBackend;
 use ratatui::Terminal;
 use std::collections::BTreeMap;
@@ -179,7 +179,7 @@ fn plain_monitor_follows_a_live_gs_through_a_restart() {
 
     let flight = |seed: u64, secs: u64| {
         let gs = Gs::start(gs_options(vec![mon_addr, sub_addr], None, seed));
-        let v = Vehicle::fly(42, gs.site, gs.mavlink, gs.truth, Circle::default());
+        let v = Vehicle::fly(42, gs.site, gs.mavlink, gs.truth, seed);
         std::thread::sleep(Duration::from_secs(secs));
         v.land();
         gs.stop()

@@ -17,19 +17,9 @@ use std::time::Duration;
 use uavbeam_station::config::Config;
 use uavbeam_station::service::ServiceOptions;
 
-fn python() -> Option<PathBuf> {
-    let py = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
-    if py.is_file() {
-        Some(py)
-    } else {
-        eprintln!("SKIP: {} not found (python3 -m venv .venv && .venv/bin/pip install -r tests/python-requirements.txt)", py.display());
-        None
-    }
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pymavlink_signed_peer_and_rejected_forgeries() {
-    let Some(py) = python() else { return };
+    let Some(py) = support::prerequisites::venv_python() else { return };
     let dir = std::env::temp_dir().join(format!("uavbeam-rel-signing-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let key: [u8; 32] = std::array::from_fn(|i| (i as u8).wrapping_mul(37).wrapping_add(11));

@@ -218,7 +218,6 @@ fn truncated_at_every_byte_never_panics() {
 #[test]
 fn real_arducopter_log() {
     let Some(path) = support::prerequisites::shared_file("data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog") else {
-        eprintln!("SKIP: shared flight log not found");
         return;
     };
     let a = args(&path, &["--scheme", "gps-only,gpr-hybrid"]);
@@ -253,7 +252,7 @@ fn live_run_recorded_and_replayed() {
     let collected = support::operator::collect_lines(sub, stop.clone());
     let gs = support::operator::Gs::start(support::operator::gs_options(vec![sub_addr], Some(tlog.clone()), 11));
     let site = gs.site;
-    let v = support::operator::Vehicle::fly(7, site, gs.mavlink, gs.truth, support::operator::Circle::default());
+    let v = support::operator::Vehicle::fly(7, site, gs.mavlink, gs.truth, 11);
     std::thread::sleep(Duration::from_secs(6));
     v.land();
     let summary = gs.stop();

@@ -260,7 +260,6 @@ fn real_arducopter_log_counts() {
     let Some(path) = support::prerequisites::shared_file(
         "data/flightlogs/dronekit-python_ArduCopter_2015-07-05_real.tlog",
     ) else {
-        eprintln!("SKIP: shared flight log not found");
         return;
     };
     let mut r = TlogReader::open(&path).expect("open real log");

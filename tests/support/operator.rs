@@ -1,18 +1,16 @@
-//! A small in-test vehicle and ground station for the operator-tool tests:
-//! the GS runs in process (`service::run`, sim front end) on ephemeral
-//! loopback ports; the vehicle flies a circle, sending GLOBAL_POSITION_INT
-//! (20 Hz) + ATTITUDE (50 Hz) + HEARTBEAT to the GS and SIM_STATE (100 Hz,
-//! degE7 lat_int/lon_int) to the front end's truth port.
-#![allow(dead_code)]
-use mavlink::dialects::common::*;
-use mavlink::{MavHeader, MavlinkVersion};
-use nalgebra::Vector3;
+//! A ground station on its own thread and a `uavbeam-sim` vehicle for the operator-tool tests (monitor, live-run replay), on ephemeral loopback ports.
+//!
+//! The GS runs in process (`service::run`, sim front end); the vehicle is
+//! the simulator's own (telemetry to the GS, SIM_STATE to the front end's
+//! truth port), driven from blocking test code.
+use uavbeam_sim::VehicleOptions;
+use uavbeam_station::config::{HostPort, Site};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use uavbeam_core::geodesy::{Geodetic, LocalFrame};
+use uavbeam_core::geodesy::Geodetic;
 use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets, Summary};
 
 /// Service options for tests: default config, sim front end, given publish targets.
@@ -64,136 +62,51 @@ impl Gs {
     }
 }
 
-/// The vehicle's flight: a circle around (cx, cy) at `height` above the site.
-#[derive(Debug, Clone, Copy)]
-pub struct Circle {
-    pub centre: [f64; 2],
-    pub radius: f64,
-    pub height: f64,
-    pub speed: f64,
-}
-
-impl Default for Circle {
-    fn default() -> Self {
-        Circle { centre: [30.0, 40.0], radius: 25.0, height: 60.0, speed: 10.0 }
-    }
-}
-
-impl Circle {
-    /// Position, velocity (ENU) and attitude (roll, pitch, yaw) at t.
-    pub fn state(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, [f64; 3]) {
-        let w = self.speed / self.radius;
-        let a = w * t;
-        let pos = Vector3::new(self.centre[0] + self.radius * a.cos(), self.centre[1] + self.radius * a.sin(), self.height);
-        let vel = Vector3::new(-self.speed * a.sin(), self.speed * a.cos(), 0.0);
-        let yaw = vel.x.atan2(vel.y);
-        // Left (CCW) turn: left wing down = negative roll.
-        let roll = -(self.speed * w / 9.81).atan();
-        (pos, vel, [roll, 0.0, yaw])
-    }
-}
-
-fn frame(sysid: u8, seq: u8, msg: &MavMessage) -> Vec<u8> {
-    let h = MavHeader { system_id: u32::from(sysid), component_id: 1, sequence: seq };
-    let mut out = Vec::new();
-    mavlink::write_versioned_msg(&mut out, MavlinkVersion::V2, h, msg).expect("encode");
-    out
-}
-
-/// Fly until stopped, in a thread.
+/// A `uavbeam-sim` vehicle flying (SPEC §3 motion) on its own runtime
+/// thread until landed. Its GPS and velocity are exact (σ = 0), so a
+/// recording of its telemetry is also a faithful record of its truth.
 pub struct Vehicle {
-    stop: Arc<AtomicBool>,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
     join: Option<std::thread::JoinHandle<u64>>,
 }
 
 impl Vehicle {
-    pub fn fly(sysid: u8, site: Geodetic, gcs: SocketAddr, truth: SocketAddr, path: Circle) -> Vehicle {
-        let stop = Arc::new(AtomicBool::new(false));
-        let s = stop.clone();
+    pub fn fly(sysid: u8, site: Geodetic, gcs: SocketAddr, truth: SocketAddr, seed: u64) -> Vehicle {
+        let hp = |a: SocketAddr| HostPort { host: a.ip().to_string(), port: a.port() };
+        let mut o = VehicleOptions::new(hp(gcs), Site { lat_deg: site.lat_deg, lon_deg: site.lon_deg, alt_m: site.alt_m });
+        o.truth = Some(hp(truth));
+        o.sysid = sysid;
+        o.seed = seed;
+        o.bind_ip = Some("127.0.0.1".parse().expect("ip"));
+        o.params.gps.sigma_h_m = 0.0;
+        o.params.gps.vel_sigma_h_mps = 0.0;
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
         let join = std::thread::spawn(move || {
-            let sock = UdpSocket::bind("127.0.0.1:0").expect("vehicle socket");
-            let lf = LocalFrame::new(site).expect("site");
-            let start = Instant::now();
-            let mut seq = 0u8;
-            let mut sent = 0u64;
-            let mut tick = 0u64;
-            while !s.load(Ordering::Relaxed) {
-                let t = tick as f64 * 0.01;
-                let due = start + Duration::from_secs_f64(t);
-                if let Some(d) = due.checked_duration_since(Instant::now()) {
-                    std::thread::sleep(d);
-                }
-                let (pos, vel, [roll, pitch, yaw]) = path.state(t);
-                let g = lf.to_geodetic(&pos);
-                let ms = (t * 1000.0).round() as u32 + 1000;
-                let mut send = |to: SocketAddr, msg: MavMessage| {
-                    seq = seq.wrapping_add(1);
-                    let _ = sock.send_to(&frame(sysid, seq, &msg), to);
-                    sent += 1;
-                };
-                let sim = SIM_STATE_DATA {
-                    roll: roll as f32,
-                    pitch: pitch as f32,
-                    yaw: yaw as f32,
-                    lat: g.lat_deg as f32,
-                    lon: g.lon_deg as f32,
-                    alt: g.alt_m as f32,
-                    vn: vel.y as f32,
-                    ve: vel.x as f32,
-                    vd: -vel.z as f32,
-                    lat_int: (g.lat_deg * 1e7).round() as i32,
-                    lon_int: (g.lon_deg * 1e7).round() as i32,
-                    ..Default::default()
-                };
-                send(truth, MavMessage::SIM_STATE(sim));
-                if tick.is_multiple_of(100) {
-                    send(
-                        gcs,
-                        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                            custom_mode: 0,
-                            mavtype: MavType::MAV_TYPE_QUADROTOR,
-                            autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
-                            base_mode: MavModeFlag::empty(),
-                            system_status: MavState::MAV_STATE_ACTIVE,
-                            mavlink_version: 3,
-                        }),
-                    );
-                }
-                if tick.is_multiple_of(5) {
-                    send(
-                        gcs,
-                        MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
-                            time_boot_ms: ms,
-                            lat: (g.lat_deg * 1e7).round() as i32,
-                            lon: (g.lon_deg * 1e7).round() as i32,
-                            alt: (g.alt_m * 1e3).round() as i32,
-                            relative_alt: (pos.z * 1e3).round() as i32,
-                            vx: (vel.y * 100.0).round() as i16,
-                            vy: (vel.x * 100.0).round() as i16,
-                            vz: (-vel.z * 100.0).round() as i16,
-                            hdg: ((yaw.to_degrees().rem_euclid(360.0)) * 100.0).round() as u16 % 36_000,
-                        }),
-                    );
-                }
-                if tick.is_multiple_of(2) {
-                    send(gcs, MavMessage::ATTITUDE(ATTITUDE_DATA { time_boot_ms: ms, roll: roll as f32, pitch: pitch as f32, yaw: yaw as f32, ..Default::default() }));
-                }
-                tick += 1;
-            }
-            sent
+            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("vehicle runtime");
+            rt.block_on(async move {
+                let fleet = uavbeam_sim::spawn_vehicles(o).await.expect("vehicle");
+                let _ = stopped.await;
+                let reports = fleet.stop().await.expect("vehicle reports");
+                reports.iter().map(|r| r.stats.positions + r.stats.attitudes + r.stats.heartbeats + r.stats.truth).sum()
+            })
         });
-        Vehicle { stop, join: Some(join) }
+        Vehicle { stop: Some(stop), join: Some(join) }
     }
 
+    /// Stop flying; the number of messages the vehicle sent.
     pub fn land(mut self) -> u64 {
-        self.stop.store(true, Ordering::Relaxed);
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
         self.join.take().map(|j| j.join().expect("vehicle thread")).unwrap_or(0)
     }
 }
 
 impl Drop for Vehicle {
     fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
     }
 }
 
