@@ -321,3 +321,18 @@ fn config_file_on_disk_and_signing_key() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The built-in configuration is the paper's setting: mapped to tracker
+/// parameters it gives the core's defaults (so the service, the replay and
+/// the experiments start from one set of parameters).
+#[test]
+fn built_in_config_maps_to_the_core_default_tracker() {
+    let mut p = Config::default().tracker_params();
+    let core = uavbeam_core::tracker::TrackerParams::default();
+    // The file writes σ bounds, the core variances: √10² is 10 to the last bit.
+    let (lo, hi) = p.scheme.gp_bounds.signal_var;
+    let (clo, chi) = core.scheme.gp_bounds.signal_var;
+    assert!((lo - clo).abs() <= 1e-15 * clo && (hi - chi).abs() <= 1e-15 * chi, "{lo} {hi}");
+    p.scheme.gp_bounds.signal_var = core.scheme.gp_bounds.signal_var;
+    assert_eq!(p, core);
+}

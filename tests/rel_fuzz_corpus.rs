@@ -9,7 +9,7 @@ mod checks;
 use mavlink::dialects::common::*;
 use support::faults::{frame, frame_v1};
 use std::path::{Path, PathBuf};
-use uavbeam_station::frontend::protocol::{self, Beam, Body, ErrorCode, ErrorReply, MeasureReply, MeasureRequest, Packet, Phase, SteerAck, SteerRequest};
+use uavbeam_station::frontend::protocol::{self, Direction, Body, ErrorCode, ErrorReply, MeasureReply, MeasureRequest, Packet, Phase, SteerAck, SteerRequest};
 use uavbeam_core::vehicle::VehicleKey;
 use uavbeam_station::link::tlog::TlogWriter;
 
@@ -97,13 +97,13 @@ fn write_seed_corpora() {
 
     // frontend_protocol: one packet of each body.
     let v = VehicleKey { sysid: 1, compid: 1 };
-    let beams = vec![Beam { u: 0.1, v: -0.2 }, Beam { u: 0.3, v: 0.25 }];
+    let beams = vec![Direction { u: 0.1, v: -0.2 }, Direction { u: 0.3, v: 0.25 }];
     let packets = [
         ("measure_ideal", Body::Measure(MeasureRequest { vehicle: v, k: 7, phase: Phase::Ideal, beams: beams.clone() })),
         ("measure_quantised", Body::Measure(MeasureRequest { vehicle: v, k: 8, phase: Phase::Quantised { bits: 6 }, beams: beams.clone() })),
         ("measure_codes", Body::Measure(MeasureRequest { vehicle: v, k: 9, phase: Phase::Codes { bits: 2, n_elements: 4, codes: vec![0, 1, 2, 3, 3, 2, 1, 0] }, beams })),
         ("measure_reply", Body::MeasureReply(MeasureReply { vehicle: v, t_meas_us: 1_700_000_000_000_000, duration_us: 120, magnitudes: vec![0.5, 0.25] })),
-        ("steer", Body::Steer(SteerRequest { vehicle: v, k: 10, phase: Phase::Quantised { bits: 6 }, beam: Beam { u: 0.0, v: 0.5 } })),
+        ("steer", Body::Steer(SteerRequest { vehicle: v, k: 10, phase: Phase::Quantised { bits: 6 }, beam: Direction { u: 0.0, v: 0.5 } })),
         ("steer_ack", Body::SteerAck(SteerAck { vehicle: v, t_us: 1_700_000_000_000_001, gain: Some(0.99), se: Some(12.3) })),
         ("error", Body::Error(ErrorReply { code: ErrorCode::UnknownVehicle, message: "no such vehicle".into() })),
     ];

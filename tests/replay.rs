@@ -126,7 +126,7 @@ fn synthetic_log_with_real_log_features() {
     let site_arg = format!("--site={},{},{}", site.lat_deg, site.lon_deg, site.alt_m);
     let a = args(&path, &[&site_arg, "--scheme", "gps-only,gpr-hybrid"]);
     let (r, _, runs) = rp::replay(&a, true).expect("replay");
-    eprintln!("{}", uavbeam_tools::replay::output::table_text(&r));
+    eprintln!("{}", uavbeam_tools::replay::report::table_text(&r));
     // The gap is skipped, not interpolated; the rest runs.
     assert!(r.skipped.truth_gap >= 250, "{:?}", r.skipped);
     let rows: Vec<_> = r.rows.iter().map(|x| (x.scheme.as_str(), x.blocks)).collect();
@@ -139,7 +139,7 @@ fn synthetic_log_with_real_log_features() {
     assert!(knots.windows(2).all(|w| w[1] > w[0]), "fix times monotonic");
     // Outputs.
     let out = tmp("out");
-    let files = uavbeam_tools::replay::output::write_all(&out, &r, &rp::load(&a).unwrap().prepared, &runs).unwrap();
+    let files = uavbeam_tools::replay::report::write_all(&out, &r, &rp::load(&a).unwrap().prepared, &runs).unwrap();
     assert_eq!(files.len(), 4);
     let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     assert!(csv.starts_with("scheme,blocks,gain_mean,gain_p5,se_mean,err_deg_mean,pilots_mean") && csv.contains("\ngpr-hybrid,"));
@@ -222,7 +222,7 @@ fn real_arducopter_log() {
     };
     let a = args(&path, &["--scheme", "gps-only,gpr-hybrid"]);
     let (r, l, _) = rp::replay(&a, false).expect("replay");
-    eprint!("{}{}", uavbeam_tools::replay::output::setup_text(&a, &l), uavbeam_tools::replay::output::table_text(&r));
+    eprint!("{}{}", uavbeam_tools::replay::report::setup_text(&a, &l), uavbeam_tools::replay::report::table_text(&r));
     let s = &r.log;
     assert_eq!((s.position_msgs, s.attitude_msgs), (2833, 2829));
     assert_eq!(s.corrupt_frames, 1314);
@@ -273,7 +273,7 @@ fn live_run_recorded_and_replayed() {
     let site_arg = format!("--site={},{},{}", site.lat_deg, site.lon_deg, site.alt_m);
     let a = args(&tlog, &[&site_arg, "--boresight", "0,90", "--scheme", "gpr-hybrid", "--snr", "10"]);
     let (r, l, runs) = rp::replay(&a, true).expect("replay the recording");
-    eprint!("{}{}", uavbeam_tools::replay::output::setup_text(&a, &l), uavbeam_tools::replay::output::table_text(&r));
+    eprint!("{}{}", uavbeam_tools::replay::report::setup_text(&a, &l), uavbeam_tools::replay::report::table_text(&r));
     let row = &r.rows[0];
     eprintln!("live: {} blocks, mean gain {live_mean:.5}; replay: {} blocks, mean gain {:.5}; GS tlog frames {}", live.len(), row.blocks, row.gain_mean, summary.tlog_frames);
     assert_eq!(r.log.corrupt_frames, 0);

@@ -195,7 +195,7 @@ fn pymavlink_parses_the_simulated_vehicle() {
 #[test]
 fn a_pymavlink_truth_script_drives_the_frontend_emulator() {
     use uavbeam_station::config::Config;
-    use uavbeam_station::frontend::protocol::{self, Beam, Body, Packet, Phase, SteerRequest};
+    use uavbeam_station::frontend::protocol::{self, Direction, Body, Packet, Phase, SteerRequest};
     use uavbeam_core::geodesy::LocalFrame;
     use uavbeam_core::vehicle::VehicleKey;
     use uavbeam_sim::{FrontendParams, FrontendServer};
@@ -263,7 +263,7 @@ print((msg.pack(mav) + ua.pack(mav)).hex())
                 },
                 k: 0,
                 phase: Phase::Ideal,
-                beam: Beam { u, v },
+                beam: Direction { u, v },
             }),
         };
         let r = fe_reply(&mut fe, &protocol::encode(&req).expect("encode"));

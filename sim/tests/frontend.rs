@@ -9,7 +9,7 @@ use uavbeam_core::array::Upa;
 use uavbeam_station::config::Config;
 use uavbeam_core::frames::departure_cosine_enu;
 use uavbeam_station::frontend::protocol::{
-    self, Beam, Body, ErrorCode, MeasureReply, MeasureRequest, Packet, Phase, SteerAck,
+    self, Direction, Body, ErrorCode, MeasureReply, MeasureRequest, Packet, Phase, SteerAck,
     SteerRequest,
 };
 use uavbeam_core::geodesy::{Geodetic, LocalFrame};
@@ -79,7 +79,7 @@ fn request(id: u32, body: Body) -> Vec<u8> {
     .expect("encode")
 }
 
-fn measure_req(id: u32, vehicle: VehicleKey, phase: Phase, beams: Vec<Beam>) -> Vec<u8> {
+fn measure_req(id: u32, vehicle: VehicleKey, phase: Phase, beams: Vec<Direction>) -> Vec<u8> {
     request(
         id,
         Body::Measure(MeasureRequest {
@@ -98,7 +98,7 @@ fn steer_req(id: u32, phase: Phase, u: f64, v: f64) -> Vec<u8> {
             vehicle: V,
             k: 1,
             phase,
-            beam: Beam { u, v },
+            beam: Direction { u, v },
         }),
     )
 }
@@ -141,11 +141,11 @@ fn error_code(p: &Packet) -> ErrorCode {
     }
 }
 
-fn grid(u0: f64, v0: f64, step: f64, half: i32) -> Vec<Beam> {
+fn grid(u0: f64, v0: f64, step: f64, half: i32) -> Vec<Direction> {
     let mut b = Vec::new();
     for i in -half..=half {
         for j in -half..=half {
-            b.push(Beam {
+            b.push(Direction {
                 u: u0 + f64::from(i) * step,
                 v: v0 + f64::from(j) * step,
             });
@@ -257,7 +257,7 @@ fn explicit_phase_codes_match_quantised_beams() {
                     n_elements: 64,
                     codes: codes.clone(),
                 },
-                beam: Beam { u: bu, v: bv },
+                beam: Direction { u: bu, v: bv },
             }),
         ),
     ));
@@ -281,7 +281,7 @@ fn explicit_phase_codes_match_quantised_beams() {
                 n_elements: 64,
                 codes: two,
             },
-            vec![Beam { u: bu, v: bv }, Beam { u: u + 0.3, v }],
+            vec![Direction { u: bu, v: bv }, Direction { u: u + 0.3, v }],
         ),
     ));
     let expect = upa.coupling(&q, u, v).norm() * 8f64.sqrt(); // aligned precoder (no UA_HAT sent)
@@ -296,7 +296,7 @@ fn explicit_phase_codes_match_quantised_beams() {
             n_elements: 16,
             codes: vec![0; 16],
         },
-        vec![Beam { u, v }],
+        vec![Direction { u, v }],
     );
     assert_eq!(error_code(&reply(&mut fe, 0.0, &bad)), ErrorCode::Malformed);
 }
@@ -304,7 +304,7 @@ fn explicit_phase_codes_match_quantised_beams() {
 #[test]
 fn errors_are_replies_and_counted() {
     let mut fe = FrontendServer::new(params(10.0)).expect("server");
-    let b = vec![Beam { u: 0.1, v: 0.1 }];
+    let b = vec![Direction { u: 0.1, v: 0.1 }];
     // No truth at all.
     let r = reply(&mut fe, 0.0, &measure_req(7, V, Phase::Ideal, b.clone()));
     assert_eq!(

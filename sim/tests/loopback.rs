@@ -12,7 +12,7 @@ use tokio::net::UdpSocket;
 use tokio::time::{timeout, Instant};
 use uavbeam_station::config::{Config, HostPort};
 use uavbeam_station::frontend::protocol::{
-    self, Beam, Body, ErrorCode, MeasureRequest, Packet, Phase, SteerRequest,
+    self, Direction, Body, ErrorCode, MeasureRequest, Packet, Phase, SteerRequest,
 };
 use uavbeam_core::geodesy::{Geodetic, LocalFrame};
 use uavbeam_station::link::codec::{self, Scanned};
@@ -141,9 +141,9 @@ async fn vehicle_truth_drives_the_frontend_emulator() {
         let p = pos + vel * t_rx.elapsed().as_secs_f64();
         let (u, v) = (p.x / p.norm(), p.y / p.norm());
         let step = 0.04;
-        let beams: Vec<Beam> = (-3..=3)
+        let beams: Vec<Direction> = (-3..=3)
             .flat_map(|i| {
-                (-3..=3).map(move |j| Beam {
+                (-3..=3).map(move |j| Direction {
                     u: u + f64::from(i) * step,
                     v: v + f64::from(j) * step,
                 })
@@ -190,7 +190,7 @@ async fn vehicle_truth_drives_the_frontend_emulator() {
                     vehicle: key,
                     k: 0,
                     phase: Phase::Ideal,
-                    beam: Beam { u, v },
+                    beam: Direction { u, v },
                 }),
             },
         )
@@ -212,7 +212,7 @@ async fn vehicle_truth_drives_the_frontend_emulator() {
                     vehicle: key,
                     k: 0,
                     phase: Phase::Ideal,
-                    beam: Beam {
+                    beam: Direction {
                         u: u + 0.08,
                         v: v - 0.08,
                     },
@@ -243,7 +243,7 @@ async fn vehicle_truth_drives_the_frontend_emulator() {
                 },
                 k: 0,
                 phase: Phase::Ideal,
-                beams: vec![Beam { u: 0.0, v: 0.0 }],
+                beams: vec![Direction { u: 0.0, v: 0.0 }],
             }),
         },
     )

@@ -8,4 +8,5 @@
 
 pub mod bench;
 pub mod experiments;
+pub mod palette;
 pub mod replay;

@@ -1,6 +1,6 @@
 //! Value parsers and range checks shared by the file and the flags; every error names its key.
 use super::error::{ConfigError, Result};
-use super::values::{Bounds, FrontendKind, HostPort, Scheme, Site};
+use super::values::{Interval, FrontendKind, HostPort, Scheme, Site};
 use std::time::Duration;
 
 /// Parse `udp:HOST:PORT`-style endpoints.
@@ -83,10 +83,10 @@ pub(super) fn millis(key: &str, v: i64, lo: i64, hi: i64) -> Result<Duration> {
     int_in(key, v, lo, hi).map(|v| Duration::from_millis(v as u64))
 }
 
-pub(super) fn bounds(key: &str, b: [f64; 2]) -> Result<Bounds> {
+pub(super) fn bounds(key: &str, b: [f64; 2]) -> Result<Interval> {
     let [lo, hi] = b;
     if lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi {
-        Ok(Bounds { lo, hi })
+        Ok(Interval { lo, hi })
     } else {
         Err(ConfigError::invalid(
             key,

@@ -1,5 +1,5 @@
 //! The one mapping from a validated [`Config`] to the core's tracker parameters (service, replay and experiments all use it).
-use super::values::{Bounds, Config};
+use super::values::{Config, Interval};
 use uavbeam_core::array::Upa;
 use uavbeam_core::frames::ArrayMount;
 use uavbeam_core::gpr::Bounds as HyperBounds;
@@ -15,7 +15,7 @@ impl Config {
     pub fn tracker_params(&self) -> TrackerParams {
         let g = &self.gpr;
         // The config writes σ bounds; the GP takes variances.
-        let sq = |b: Bounds| (b.lo * b.lo, b.hi * b.hi);
+        let sq = |b: Interval| (b.lo * b.lo, b.hi * b.hi);
         let scheme = SchemeParams {
             bits: self.array.phase_bits,
             eta: self.tracker.eta,

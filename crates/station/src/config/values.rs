@@ -140,17 +140,17 @@ pub struct TrackerConfig {
 
 /// Closed interval `[lo, hi]`, 0 < lo < hi.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Bounds {
+pub struct Interval {
     pub lo: f64,
     pub hi: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GprConfig {
-    pub sigma_s: Bounds,
-    pub length_u: Bounds,
-    pub length_v: Bounds,
-    pub sigma_n: Bounds,
+    pub sigma_s: Interval,
+    pub length_u: Interval,
+    pub length_v: Interval,
+    pub sigma_n: Interval,
     /// What the GP is fitted to (pilot magnitudes or powers).
     pub target: uavbeam_core::schemes::GpTarget,
 }

@@ -54,9 +54,9 @@ pub enum Phase {
     },
 }
 
-/// A beam direction in the array frame.
+/// A beam direction (u, v) in the array frame, as the wire carries it.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Beam {
+pub struct Direction {
     pub u: f64,
     pub v: f64,
 }
@@ -68,7 +68,7 @@ pub struct MeasureRequest {
     /// Pilot-block index.
     pub k: u64,
     pub phase: Phase,
-    pub beams: Vec<Beam>,
+    pub beams: Vec<Direction>,
 }
 
 /// Magnitudes |r| of a measured batch, in request order.
@@ -88,7 +88,7 @@ pub struct SteerRequest {
     pub vehicle: VehicleKey,
     pub k: u64,
     pub phase: Phase,
-    pub beam: Beam,
+    pub beam: Direction,
 }
 
 /// The data beam is set; a simulator also reports what it achieved.
@@ -217,7 +217,7 @@ impl From<DecodeError> for EncodeError {
 
 // ---------------------------------------------------------- validation --
 
-fn check_uv(field: &'static str, b: &Beam) -> Result<(), DecodeError> {
+fn check_uv(field: &'static str, b: &Direction) -> Result<(), DecodeError> {
     for (x, name) in [(b.u, "u"), (b.v, "v")] {
         if !x.is_finite() || x.abs() > 1.0 {
             return Err(invalid(
@@ -554,7 +554,7 @@ pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
             }
             let mut beams = Vec::with_capacity(n_beams);
             for _ in 0..n_beams {
-                beams.push(Beam {
+                beams.push(Direction {
                     u: r.f64("beam")?,
                     v: r.f64("beam")?,
                 });
@@ -592,7 +592,7 @@ pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
             let n_el = r.u16("n_elements")?;
             r.zero::<2>("reserved")?;
             let k = r.u64("k")?;
-            let beam = Beam {
+            let beam = Direction {
                 u: r.f64("beam")?,
                 v: r.f64("beam")?,
             };
@@ -656,8 +656,8 @@ mod tests {
     };
 
     fn samples() -> Vec<Packet> {
-        let beams: Vec<Beam> = (0..289)
-            .map(|i| Beam {
+        let beams: Vec<Direction> = (0..289)
+            .map(|i| Direction {
                 u: -0.25 + (i % 17) as f64 / 32.0,
                 v: 0.1 + (i / 17) as f64 / 64.0,
             })
@@ -678,7 +678,7 @@ mod tests {
                     vehicle: V,
                     k: 8,
                     phase: Phase::Ideal,
-                    beams: vec![Beam { u: 0.15, v: 0.0868 }],
+                    beams: vec![Direction { u: 0.15, v: 0.0868 }],
                 }),
             },
             Packet {
@@ -709,7 +709,7 @@ mod tests {
                     vehicle: V,
                     k: 9,
                     phase: Phase::Ideal,
-                    beam: Beam {
+                    beam: Direction {
                         u: 0.1504,
                         v: -0.0868,
                     },
@@ -816,7 +816,7 @@ mod tests {
                     n_elements: 2,
                     codes: vec![0, 4],
                 },
-                beam: Beam { u: 0.0, v: 0.0 },
+                beam: Direction { u: 0.0, v: 0.0 },
             }),
         };
         assert!(matches!(
@@ -836,7 +836,7 @@ mod tests {
                     n_elements: 64,
                     codes: vec![0; 2000 * 64],
                 },
-                beams: vec![Beam { u: 0.0, v: 0.0 }; 2000],
+                beams: vec![Direction { u: 0.0, v: 0.0 }; 2000],
             }),
         };
         assert!(matches!(encode(&huge), Err(EncodeError::TooLarge(_))));

@@ -121,7 +121,7 @@ impl FrontEnd for UdpFrontEnd {
                 vehicle: self.vehicle,
                 k: self.k,
                 phase: Self::phase_of(&beams[start]),
-                beams: beams[start..end].iter().map(|b| protocol::Beam { u: principal_alias(b.u), v: principal_alias(b.v) }).collect(),
+                beams: beams[start..end].iter().map(|b| protocol::Direction { u: principal_alias(b.u), v: principal_alias(b.v) }).collect(),
             };
             match self.transact(Body::Measure(req))? {
                 Body::MeasureReply(r) => {
@@ -140,7 +140,7 @@ impl FrontEnd for UdpFrontEnd {
     }
 
     fn steer(&mut self, beam: &Beam) -> Result<SteerAck, FrontEndError> {
-        let req = SteerRequest { vehicle: self.vehicle, k: self.k, phase: Self::phase_of(beam), beam: protocol::Beam { u: principal_alias(beam.u), v: principal_alias(beam.v) } };
+        let req = SteerRequest { vehicle: self.vehicle, k: self.k, phase: Self::phase_of(beam), beam: protocol::Direction { u: principal_alias(beam.u), v: principal_alias(beam.v) } };
         match self.transact(Body::Steer(req))? {
             Body::SteerAck(a) => Ok(SteerAck { t: self.to_tracker_time(a.t_us), gain_achieved: a.gain, se_achieved: a.se }),
             other => Err(FrontEndError::Malformed(format!("unexpected reply {other:?}"))),

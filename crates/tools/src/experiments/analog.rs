@@ -6,9 +6,9 @@
 //! block per trial). Every beam of these schemes is an on-lattice l-bit beam
 //! of D_s, so the CRB of the measured beams is the CRB of D_s around the
 //! prediction.
-use super::common::Variant;
+use super::setup::Variant;
 use super::hybrid::{self, sweep, sweep_panels};
-use super::output::ExperimentOutput;
+use super::rows::ExperimentOutput;
 use super::plot;
 use super::Options;
 use std::path::Path;

@@ -2,9 +2,11 @@
 //! resolution l = 3…7 (default; any list with `--bits`) for gpr-analog and the codebook at a fixed SNR, with
 //! G_s = |D_s| = (2·round(B_s/Δ) + 1)², Δ = 2/2^l, B_s = 2/N, for each l.
 //! Same world and trial definition as `hybrid` (σ_G = 4 m, one block).
-use super::common::{point_rows, run_points, Variant};
+use super::accumulators::point_rows;
+use super::runners::run_points;
+use super::setup::Variant;
 use super::hybrid::sensing;
-use super::output::{ExperimentOutput, Row};
+use super::rows::{ExperimentOutput, Row};
 use super::plot::{self, Legend, Panel, Series};
 use super::Options;
 use std::path::Path;

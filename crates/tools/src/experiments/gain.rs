@@ -7,8 +7,9 @@
 //!
 //! `improvement` rows: the mean (over trials and k) gain and SE of each
 //! proposed scheme relative to each baseline, 100·(x_p/x_ref − 1) %.
-use super::common::{all_schemes, run_time_series, Sensing};
-use super::output::{ExperimentOutput, Row};
+use super::runners::run_time_series;
+use super::setup::{all_schemes, Sensing};
+use super::rows::{ExperimentOutput, Row};
 use super::plot::{Legend, Panel, Series};
 use super::tracking::series_rows;
 use super::{plot, Options};

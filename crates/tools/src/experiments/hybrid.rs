@@ -11,8 +11,10 @@
 //! simulated front end, repeats included), at σ² = 1/SNR and the block's real
 //! UAV-side coupling; rows report the mean over trials (`crb_u`, `crb_v`) and
 //! MSE/CRB, plus the CRB of D_s centred on the truth (`crb_ds_*`).
-use super::common::{point_rows, run_points, Sensing, Variant, PERTURBATION_DELTA, PERTURBATION_ETA};
-use super::output::{ExperimentOutput, Row};
+use super::accumulators::point_rows;
+use super::runners::run_points;
+use super::setup::{Sensing, Variant, PERTURBATION_DELTA, PERTURBATION_ETA};
+use super::rows::{ExperimentOutput, Row};
 use super::plot::{self, Legend, Panel, Series};
 use super::Options;
 use std::path::Path;

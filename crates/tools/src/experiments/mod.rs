@@ -25,14 +25,16 @@ use std::path::{Path, PathBuf};
 
 pub mod analog;
 pub mod bits;
-pub mod common;
+pub mod accumulators;
+pub mod runners;
+pub mod setup;
 pub mod gain;
 pub mod hybrid;
-pub mod output;
+pub mod rows;
 pub mod plot;
 pub mod tracking;
 
-pub use output::{ExperimentOutput, Row};
+pub use rows::{ExperimentOutput, Row};
 
 /// Which experiment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -241,9 +243,9 @@ pub fn run_experiment(which: Which, opts: &Options) -> anyhow::Result<Experiment
 /// Write `<dir>/<name>.csv` and `<dir>/<name>.svg` (plus any extra CSVs).
 pub fn write_outputs(out: &ExperimentOutput, dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
-    output::write_csv(&out.rows, &dir.join(format!("{}.csv", out.experiment)))?;
+    rows::write_csv(&out.rows, &dir.join(format!("{}.csv", out.experiment)))?;
     for (name, rows) in &out.extra_csv {
-        output::write_csv(rows, &dir.join(format!("{name}.csv")))?;
+        rows::write_csv(rows, &dir.join(format!("{name}.csv")))?;
     }
     let svg = dir.join(format!("{}.svg", out.experiment));
     match out.experiment {
@@ -266,7 +268,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         let out = run_experiment(which, &opts)?;
         let wall = t0.elapsed().as_secs_f64();
         write_outputs(&out, &args.out)?;
-        let table = output::render_table(&out);
+        let table = rows::render_table(&out);
         let size = if matches!(which, Which::Tracking | Which::Gain) {
             format!("{} trajectories of {} blocks", opts.trajectories(), opts.blocks)
         } else {

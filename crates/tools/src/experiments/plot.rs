@@ -105,19 +105,10 @@ impl Panel {
     }
 }
 
-/// A fixed colour per scheme, so every figure uses the same legend colours;
-/// other labels get a colour from their hash.
+/// A legend colour: the scheme's (`crate::palette`), with distinct colours
+/// for the parameter variants the experiments plot beside it.
 pub fn color_for(label: &str) -> RGBColor {
-    const OTHER: [RGBColor; 6] = [
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(188, 189, 34),
-        RGBColor(23, 190, 207),
-        RGBColor(127, 127, 127),
-        RGBColor(255, 187, 120),
-    ];
     let base = label.split(" (").next().unwrap_or(label);
-    // Parameter variants of a scheme: distinct colours.
     if label.contains("ε=1e-6") {
         return RGBColor(227, 119, 194);
     }
@@ -134,19 +125,9 @@ pub fn color_for(label: &str) -> RGBColor {
         let RGBColor(r, g, b) = color_for(base);
         return RGBColor(r / 2, g / 2, b / 2 + 60);
     }
-    match base {
-        "truth" => RGBColor(0, 0, 0),
-        "gps-only" => RGBColor(100, 100, 100),
-        "codebook" => RGBColor(31, 119, 180),
-        "codebook-tracking" => RGBColor(23, 190, 207),
-        "perturbation" => RGBColor(255, 127, 14),
-        "gpr-analog" => RGBColor(44, 160, 44),
-        "gpr-hybrid" => RGBColor(214, 39, 40),
-        "gpr-ml" => RGBColor(148, 103, 189),
-        _ => {
-            let h = label.bytes().fold(7usize, |h, b| h.wrapping_mul(31).wrapping_add(b as usize));
-            OTHER[h % OTHER.len()]
-        }
+    match crate::palette::scheme(base) {
+        Some(c) => c,
+        None => crate::palette::label(label),
     }
 }
 

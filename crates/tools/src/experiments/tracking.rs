@@ -5,8 +5,10 @@
 //! estimated track, east/north) and the Monte Carlo horizontal position RMSE
 //! per k; the CSV has both (`per_k` rows: RMSE over trials plus the
 //! representative trial's true/estimated position; `mean` rows: over k).
-use super::common::{all_schemes, run_time_series, BlockSample, SeriesAcc, Sensing, Variant};
-use super::output::{ExperimentOutput, Row};
+use super::accumulators::SeriesAcc;
+use super::runners::{run_time_series, BlockSample};
+use super::setup::{all_schemes, Sensing, Variant};
+use super::rows::{ExperimentOutput, Row};
 use super::plot::{self, Legend, Panel, Series};
 use super::Options;
 use std::path::Path;

@@ -20,7 +20,7 @@
 //! (rayon); the result depends only on the log, the options and the seed.
 pub mod geometry;
 pub mod log;
-pub mod output;
+pub mod report;
 pub mod run;
 pub mod truth;
 
@@ -257,7 +257,7 @@ fn candidate_set_size(p: &TrackerParams) -> usize {
 pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     let l = load(&args)?;
-    eprint!("{}", output::setup_text(&args, &l));
+    eprint!("{}", report::setup_text(&args, &l));
     let bar = indicatif::ProgressBar::new(l.prepared.blocks * l.schemes.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% of blocks x schemes, eta {eta}")
@@ -267,7 +267,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let runs = runs?;
     let result = result(&args, &l, &runs, started);
-    let table = output::table_text(&result);
+    let table = report::table_text(&result);
     if args.json {
         eprint!("{table}");
         println!("{}", serde_json::to_string_pretty(&result)?);
@@ -275,7 +275,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
         print!("{table}");
     }
     if let Some(dir) = &args.out {
-        for f in output::write_all(dir, &result, &l.prepared, &runs)? {
+        for f in report::write_all(dir, &result, &l.prepared, &runs)? {
             eprintln!("wrote {}", f.display());
         }
     }

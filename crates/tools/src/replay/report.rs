@@ -1,4 +1,4 @@
-//! Replay output: what was chosen, the per-scheme table, CSV and SVG plots.
+//! The replay's report: what was read and chosen, the per-scheme table, CSV files and SVG plots.
 use super::run::{BlockOut, Prepared, SchemeRun};
 use super::{Loaded, ReplayArgs, ReplayResult};
 use plotters::prelude::*;
@@ -7,19 +7,10 @@ use std::path::{Path, PathBuf};
 
 /// `YYYY-MM-DD HH:MM:SS UTC` of a Unix time in µs.
 pub fn utc(unix_us: u64) -> String {
-    let secs = (unix_us / 1_000_000) as i64;
-    let (days, sod) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil from days (H. Hinnant).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC", sod / 3600, sod % 3600 / 60, sod % 60)
+    let t = std::time::UNIX_EPOCH + std::time::Duration::from_secs(unix_us / 1_000_000);
+    // RFC 3339 `YYYY-MM-DDTHH:MM:SSZ`, written the way the replay's text reads.
+    let s = humantime::format_rfc3339_seconds(t).to_string();
+    format!("{} UTC", s.trim_end_matches('Z').replacen('T', " ", 1))
 }
 
 /// What the replay read and chose (printed before running).
@@ -132,20 +123,6 @@ pub fn table_text(r: &ReplayResult) -> String {
 
 fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow::anyhow!("plot: {e}")
-}
-
-/// A fixed colour per scheme.
-pub fn color_for(scheme: &str) -> RGBColor {
-    match scheme {
-        "gps-only" => RGBColor(100, 100, 100),
-        "codebook" => RGBColor(31, 119, 180),
-        "codebook-tracking" => RGBColor(23, 190, 207),
-        "perturbation" => RGBColor(255, 127, 14),
-        "gpr-analog" => RGBColor(44, 160, 44),
-        "gpr-hybrid" => RGBColor(214, 39, 40),
-        "gpr-ml" => RGBColor(148, 103, 189),
-        _ => RGBColor(140, 86, 75),
-    }
 }
 
 /// Mean gain per 1-s bin of run blocks: (bin start, mean).
@@ -329,7 +306,7 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
     chart.configure_mesh().x_desc("log time (s)").y_desc("gain").light_line_style(RGBColor(235, 235, 235)).draw().map_err(err)?;
     // Baselines last, so they stay visible on top of the near-1 curves.
     for (name, pts) in series.iter().rev() {
-        let c = color_for(name);
+        let c = crate::palette::scheme(name).unwrap_or_else(|| crate::palette::label(name));
         chart
             .draw_series(pts.iter().map(|&(t, g)| Circle::new((t, g), 2, c.filled())))
             .map_err(err)?
@@ -366,7 +343,7 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
         .draw_series(fixes.iter().map(|&t| PathElement::new(vec![(t, base), (t, base + (1.005 - base) * 0.04)], RGBColor(0, 0, 0))))
         .map_err(err)?;
     for (name, v) in &pts {
-        let c = color_for(name);
+        let c = crate::palette::scheme(name).unwrap_or_else(|| crate::palette::label(name));
         chart
             .draw_series(LineSeries::new(v.iter().copied(), ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: 1 }))
             .map_err(err)?

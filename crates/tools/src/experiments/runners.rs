@@ -1,0 +1,155 @@
+//! The experiments' runners: seeded trajectories and single blocks of the in-process scenario, over trials in parallel (results in trial order).
+use super::setup::{Sensing, Variant};
+use super::Options;
+use uavbeam_core::array::{Beam, CandidateSet, Lattice};
+use uavbeam_core::channel::{db_to_linear, LosChannel};
+use uavbeam_core::crb::MagnitudeModel;
+use uavbeam_core::scenario::Scenario;
+use rayon::prelude::*;
+
+/// One block of a trajectory, reduced to what the experiments use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlockSample {
+    pub err: [f64; 2],
+    /// Squared horizontal position error of the tracker's estimate (m²).
+    pub pos_err2: f64,
+    pub true_xy: [f64; 2],
+    pub est_xy: [f64; 2],
+    pub gain: f64,
+    pub se: f64,
+    pub pilots: usize,
+    pub iterations: usize,
+    pub rejected: bool,
+}
+
+/// Run one seeded trajectory of `blocks` blocks.
+pub fn run_trajectory(sensing: &Sensing, opts: &Options, v: &Variant, seed: u64, blocks: usize) -> anyhow::Result<Vec<BlockSample>> {
+    let mut sc = Scenario::new(sensing.world(), sensing.tracker(opts, &v.params), v.scheme, seed)?;
+    (0..blocks)
+        .map(|_| {
+            let r = sc.step()?;
+            let (p, t) = (r.report.pos_enu, r.truth.pos_enu);
+            let (dx, dy) = (p[0] - t.x, p[1] - t.y);
+            Ok(BlockSample {
+                err: r.err(),
+                pos_err2: dx * dx + dy * dy,
+                true_xy: [t.x, t.y],
+                est_xy: [p[0], p[1]],
+                gain: r.gain,
+                se: r.se,
+                pilots: r.report.pilots,
+                iterations: r.report.iterations,
+                rejected: r.report.rejection.is_some(),
+            })
+        })
+        .collect()
+}
+
+/// All trajectories of a time-series experiment: `[case][trial][variant][k]`.
+/// Trial seeds depend on (seed, experiment, case, trial), not on the scheme.
+pub fn run_time_series(
+    experiment: &str,
+    cases: &[Sensing],
+    variants: &[Variant],
+    opts: &Options,
+) -> anyhow::Result<Vec<Vec<Vec<Vec<BlockSample>>>>> {
+    let n = opts.trials;
+    let pb = opts.progress_bar(experiment, (cases.len() * n) as u64);
+    let flat: Vec<Vec<Vec<BlockSample>>> = (0..cases.len() * n)
+        .into_par_iter()
+        .map(|idx| {
+            let (c, i) = (idx / n.max(1), idx % n.max(1));
+            let seed = super::trial_seed(opts.seed, experiment, c as u64, i as u64);
+            let r = variants.iter().map(|v| run_trajectory(&cases[c], opts, v, seed, opts.blocks)).collect();
+            pb.inc(1);
+            r
+        })
+        .collect::<anyhow::Result<_>>()?;
+    pb.finish_and_clear();
+    let mut out: Vec<Vec<Vec<Vec<BlockSample>>>> = Vec::with_capacity(cases.len());
+    let mut it = flat.into_iter();
+    for _ in cases {
+        out.push(it.by_ref().take(n).collect());
+    }
+    Ok(out)
+}
+
+/// The outcome of one block run from a fresh start (one noisy GPS fix).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OneBlock {
+    pub err: [f64; 2],
+    pub iterations: usize,
+    pub pilots: usize,
+    pub gain: f64,
+    pub se: f64,
+    pub rejected: bool,
+    /// CRB [u, v] of the beams this scheme measured (None without pilots;
+    /// +∞ if singular).
+    pub crb: Option<[f64; 2]>,
+    /// CRB [u, v] of D_s centred on the true direction.
+    pub crb_ds: [f64; 2],
+    /// G_s of the candidate set.
+    pub g_s: usize,
+}
+
+/// Run the first block of a seeded world (its prediction is the first GPS
+/// fix) and compute the CRBs at the block's true direction, noise σ² = 1/SNR
+/// and actual UAV-side coupling |a_uᴴ f|.
+pub fn run_one_block(sensing: &Sensing, opts: &Options, v: &Variant, seed: u64) -> anyhow::Result<OneBlock> {
+    let tp = sensing.tracker(opts, &v.params);
+    let upa = tp.upa;
+    let mut sc = Scenario::new(sensing.world(), tp, v.scheme, seed)?;
+    sc.fe.beam_log = Some(Vec::new());
+    let r = sc.step()?;
+    let beams: Vec<Beam> = sc.fe.beam_log.take().unwrap_or_default();
+    let [u, v_true] = r.uv_true;
+    let channel = LosChannel { upa, nu: sc.fe.nu, u, v: v_true, u_a: r.u_a };
+    let model = MagnitudeModel::with_uav_amplitude(upa, channel.uav_coupling(r.u_a_hat).norm());
+    let noise_var = 1.0 / db_to_linear(sensing.snr_db);
+    let crb = (!beams.is_empty()).then(|| model.crb_per_axis(&beams, u, v_true, noise_var));
+    let hw = v.params.half_width_factor;
+    let ds = CandidateSet::around(u, v_true, hw * 2.0 / upa.nx as f64, hw * 2.0 / upa.ny as f64, Lattice::new(v.params.bits));
+    let crb_ds = model.crb_per_axis(&ds.beams(), u, v_true, noise_var);
+    Ok(OneBlock {
+        err: r.err(),
+        iterations: r.report.iterations,
+        pilots: r.report.pilots,
+        gain: r.gain,
+        se: r.se,
+        rejected: r.report.rejection.is_some(),
+        crb,
+        crb_ds,
+        g_s: ds.len(),
+    })
+}
+
+/// Single-block trials for a list of points (SNR values or bit counts):
+/// `[point][trial][variant]`. Every point uses the same trial seeds (the
+/// same geometries and GPS errors at every SNR / bits: common random numbers).
+pub fn run_points<P: Sync>(
+    experiment: &str,
+    points: &[P],
+    variants_at: impl Fn(&P) -> (Sensing, Vec<Variant>) + Sync,
+    opts: &Options,
+) -> anyhow::Result<Vec<Vec<Vec<OneBlock>>>> {
+    let n = opts.trials.max(1);
+    let pb = opts.progress_bar(experiment, (points.len() * opts.trials) as u64);
+    let flat: Vec<Vec<OneBlock>> = (0..points.len() * opts.trials)
+        .into_par_iter()
+        .map(|idx| {
+            let (p, i) = (idx / n, idx % n);
+            let seed = super::trial_seed(opts.seed, experiment, 0, i as u64);
+            let (sensing, variants) = variants_at(&points[p]);
+            let r = variants.iter().map(|v| run_one_block(&sensing, opts, v, seed)).collect();
+            pb.inc(1);
+            r
+        })
+        .collect::<anyhow::Result<_>>()?;
+    pb.finish_and_clear();
+    let mut out = Vec::with_capacity(points.len());
+    let mut it = flat.into_iter();
+    for _ in points {
+        out.push(it.by_ref().take(opts.trials).collect());
+    }
+    Ok(out)
+}
