@@ -19,7 +19,10 @@ use rand_chacha::ChaCha8Rng;
 #[path = "../tests/support/argmin_reference.rs"]
 mod argmin_reference;
 use argmin_reference::minimise_unbounded_argmin;
-use uavbeam_core::gpr::synth::{beam_lattice, lattice};
+#[path = "../tests/support/synth.rs"]
+#[allow(dead_code)]
+mod synth;
+use synth::{beam_lattice, lattice};
 use uavbeam_core::gpr::{
     Bounds, DenseGp, FitReport, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior,
 };

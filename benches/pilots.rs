@@ -1,8 +1,4 @@
-//! Pilot synthesis of the simulated front end (the in-process emulator's
-//! cost per block): a 289-beam D_s sweep through the batch path
-//! (`PilotBlock::measure`, per-axis couplings shared among the grid's beams)
-//! against the beam-by-beam path (`PilotBlock::measure_complex`), the
-//! baseline, measured in the same run.
+//! Pilot synthesis of the simulated front end (the in-process emulator's cost per block): a 289-beam D_s sweep through the batch path (`PilotBlock::measure`, per-axis couplings shared among the grid's beams) against the beam-by-beam path (`PilotBlock::measure_complex`), the baseline, measured in the same run.
 //!
 //! `cargo bench --bench pilots`
 use criterion::Criterion;

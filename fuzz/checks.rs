@@ -1,6 +1,4 @@
-//! The properties the fuzz targets check, shared with
-//! `tests/rel_fuzz_corpus.rs` (which replays the committed corpora and
-//! regression inputs on the stable toolchain in every `cargo test`).
+//! The properties the fuzz targets check, shared with `tests/rel_fuzz_corpus.rs` (which replays the committed corpora and regression inputs on the stable toolchain in every `cargo test`).
 #![allow(dead_code)]
 use std::time::Duration;
 use uavbeam_station::frontend::protocol;

@@ -1,6 +1,4 @@
-//! Independent review tests of `array` and `channel` (SPEC §1, §2, §5):
-//! references are written from the SPEC formulas here, not taken from the
-//! library.
+//! Independent review tests of `array` and `channel` (SPEC §1, §2, §5): references are written from the SPEC formulas here, not taken from the library.
 use num_complex::Complex64;
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};

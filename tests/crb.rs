@@ -1,6 +1,4 @@
-//! Cramér–Rao bound: ∇μ and J against finite differences, the fully digital
-//! closed form against an independent complex-data Fisher information, and
-//! the relation between the magnitude-only bound and the digital one.
+//! Cramér–Rao bound: ∇μ and J against finite differences, the fully digital closed form against an independent complex-data Fisher information, and the relation between the magnitude-only bound and the digital one.
 //!
 //! Derivation checked here (see `src/crb.rs`): the closed form
 //! 6/(π² SNR_tot (N²−1)) is the CRB of a complex snapshot y = c e^{jφ} a(θ) + n

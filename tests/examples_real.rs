@@ -1,12 +1,5 @@
-//! The third-party-vehicle examples against the REAL `uavbeam` binary, as an
-//! operator pairs them (README, "Your own vehicle or simulator"): the GS runs
-//! as its own process (`uavbeam gs --frontend sim`, loopback ports), both
-//! example vehicles fly at once for ~6 s — `examples/pymavlink_vehicle.py`
-//! (sysid 42, figure-eight) and `examples/mavsdk_vehicle.py` (sysid 43, MAVSDK
-//! 4 native binding: HEARTBEAT with MAV_AUTOPILOT_GENERIC and base_mode 0,
-//! SET_MESSAGE_INTERVAL acknowledged but rates unchanged) — and we read the
-//! published beam lines. Then SIGTERM: the GS must exit 0 and print its JSON
-//! summary on stderr.
+//! The third-party-vehicle examples against the REAL `uavbeam` binary, as an operator pairs them (README, "Your own vehicle or simulator"): the GS runs as its own process (`uavbeam gs --frontend sim`, loopback ports), both example vehicles fly at once for ~6 s — `examples/pymavlink_vehicle.py` (sysid 42, figure-eight) and `examples/mavsdk_vehicle.py` (sysid 43, MAVSDK 4 native binding: HEARTBEAT with MAV_AUTOPILOT_GENERIC and base_mode 0, SET_MESSAGE_INTERVAL acknowledged but rates unchanged) — and we read the published beam lines.
+//! Then SIGTERM: the GS must exit 0 and print its JSON summary on stderr.
 //!
 //! Skips (saying so) without `.venv`; the MAVSDK vehicle alone is skipped when
 //! the `mavsdk` package is missing. `.ci/run` installs both

@@ -1,6 +1,4 @@
-//! Experiments through the library API: structure, determinism (same seed →
-//! identical rows for any thread count), files, and behaviour checked against
-//! independently computed expectations.
+//! Experiments through the library API: structure, determinism (same seed → identical rows for any thread count), files, and behaviour checked against independently computed expectations.
 use uavbeam_tools::experiments::{run_experiment, trial_seed, write_outputs, ExperimentOutput, Options, Row, Which};
 
 fn small() -> Options {

@@ -1,8 +1,9 @@
 //! Every analytic gradient against central finite differences.
 
+mod support;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uavbeam_core::gpr::synth::{beam_magnitude, beam_problem};
+use support::synth::{beam_magnitude, beam_problem};
 use uavbeam_core::gpr::{DenseGp, Hyper, LatticeGp, MeanMode, Posterior};
 
 fn grid_points(us: &[f64], vs: &[f64]) -> Vec<[f64; 2]> {

@@ -1,8 +1,9 @@
 //! Structured (Kronecker) GP against the dense GP on the same points.
 
+mod support;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uavbeam_core::gpr::synth::{beam_lattice, beam_problem};
+use support::synth::{beam_lattice, beam_problem};
 use uavbeam_core::gpr::{
     Bounds, DenseGp, GprError, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior,
 };
@@ -152,7 +153,7 @@ fn appended_off_lattice_points_match_dense_union() {
             // iterate is a lattice point itself (Algorithm 1 starts from the best beam).
             let mut x = [us[2], vs[n - 3]];
             for _ in 0..6 {
-                let yx = uavbeam_core::gpr::synth::beam_magnitude(x, peak)
+                let yx = support::synth::beam_magnitude(x, peak)
                     + 0.02 * (rng.random::<f64>() - 0.5);
                 lat.append(x, yx).unwrap();
                 den_inc.append(x, yx).unwrap();
@@ -467,7 +468,7 @@ fn failed_refits_fall_back_to_the_prior() {
 fn degenerate_data_optimises_without_error() {
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let bounds = Bounds::beam_default();
-    let (us, vs) = uavbeam_core::gpr::synth::lattice([0.0, 0.0], 17, 2.0 / 64.0);
+    let (us, vs) = support::synth::lattice([0.0, 0.0], 17, 2.0 / 64.0);
     let noise: Vec<f64> = (0..289)
         .map(|_| 0.05 * (rng.random::<f64>() - 0.5))
         .collect();
@@ -501,4 +502,13 @@ fn degenerate_data_optimises_without_error() {
             assert!(m.is_finite() && g[0].is_finite() && g[1].is_finite());
         }
     }
+}
+
+/// The synthetic data's main lobe (tests/support/synth.rs) has the shape the GP tests assume.
+#[test]
+fn synthetic_main_lobe_shape() {
+    assert!((support::synth::dirichlet(8, 0.0) - 1.0).abs() < 1e-15);
+    assert!(support::synth::dirichlet(8, 0.25).abs() < 1e-12);
+    assert!(support::synth::dirichlet(8, 0.1) > 0.5 && support::synth::dirichlet(8, 0.1) < 1.0);
+    assert!((support::synth::dirichlet(8, 1e-7) - 1.0).abs() < 1e-9);
 }

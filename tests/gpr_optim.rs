@@ -1,5 +1,4 @@
-//! The projected L-BFGS of `uavbeam_core::gpr::optim`: test functions, active bounds, failed
-//! evaluations, and agreement with argmin's L-BFGS on unbounded problems.
+//! The projected L-BFGS of `uavbeam_core::gpr::optim`: test functions, active bounds, failed evaluations, and agreement with argmin's L-BFGS on unbounded problems.
 mod support;
 
 use rand::{RngExt, SeedableRng};

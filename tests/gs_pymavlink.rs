@@ -1,9 +1,7 @@
-//! End-to-end wire compatibility with pymavlink: the ground station runs in
-//! process on ephemeral loopback ports; `examples/pymavlink_vehicle.py` (a
-//! vehicle written with pymavlink) streams telemetry to it and its true state
-//! to the in-process front-end emulator. We check that the GS requested the
-//! streams (the vehicle ACKed), published beam commands that keep the beam on
-//! the vehicle, and wrote a .tlog that pymavlink reads back frame for frame.
+//! End-to-end wire compatibility with pymavlink: the ground station runs in process on ephemeral loopback ports; `examples/pymavlink_vehicle.py` (a vehicle written with pymavlink) streams telemetry to it and its true state to the in-process front-end emulator.
+//! We check that the GS requested the streams (the vehicle ACKed), published beam
+//! commands that keep the beam on the vehicle, and wrote a .tlog that pymavlink reads
+//! back frame for frame.
 mod support;
 use std::process::Command;
 use std::time::Duration;

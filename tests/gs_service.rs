@@ -1,6 +1,4 @@
-//! The ground-station service over loopback UDP with ephemeral ports,
-//! driven by simulated vehicles (`uavbeam-sim`): tracking accuracy against
-//! the truth, several vehicles, reboots, link loss and recovery, bad input.
+//! The ground-station service over loopback UDP with ephemeral ports, driven by simulated vehicles (`uavbeam-sim`): tracking accuracy against the truth, several vehicles, reboots, link loss and recovery, bad input.
 mod support;
 
 use support::station::*;

@@ -1,8 +1,7 @@
-//! Wire compatibility with pymavlink (the reference implementation most
-//! ground-station tooling uses). Runs `tests/python/mavcompat.py` with the
-//! repository's `.venv/bin/python`; skipped, with a note, when there is no
-//! venv (create one: `python3 -m venv .venv && .venv/bin/pip install -r
-//! tests/python-requirements.txt`; CI's `.ci/run` does).
+//! Wire compatibility with pymavlink (the reference implementation most ground-station tooling uses).
+//! Runs `tests/python/mavcompat.py` with the repository's `.venv/bin/python`; skipped,
+//! with a note, when there is no venv (create one: `python3 -m venv .venv &&
+//! .venv/bin/pip install -r tests/python-requirements.txt`; CI's `.ci/run` does).
 mod support;
 
 use mavlink::dialects::common::*;

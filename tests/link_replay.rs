@@ -1,5 +1,4 @@
-//! Replay the real ArduCopter tlog through the link state machine, one frame
-//! per datagram, with the tlog timestamps as receive time.
+//! Replay the real ArduCopter tlog through the link state machine, one frame per datagram, with the tlog timestamps as receive time.
 mod support;
 
 use std::collections::BTreeMap;

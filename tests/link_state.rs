@@ -1,5 +1,4 @@
-//! The sans-I/O link state machine, driven with synthetic datagrams built by
-//! the mavlink crate (MAVLink 1 and 2) and explicit time.
+//! The sans-I/O link state machine, driven with synthetic datagrams built by the mavlink crate (MAVLink 1 and 2) and explicit time.
 
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkReader, MavlinkVersion, SigningConfig, SigningData};

@@ -1,5 +1,4 @@
-//! Loopback UDP: the tokio link task on an ephemeral port talking to a fake
-//! vehicle on another ephemeral port; frames recorded to a tlog.
+//! Loopback UDP: the tokio link task on an ephemeral port talking to a fake vehicle on another ephemeral port; frames recorded to a tlog.
 
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MavlinkReader, MavlinkVersion};

@@ -1,6 +1,4 @@
-//! `uavbeam monitor`: the pure state, the TUI rendered into a test buffer,
-//! and `--plain` following a live in-process ground station (through a GS
-//! restart).
+//! `uavbeam monitor`: the pure state, the TUI rendered into a test buffer, and `--plain` following a live in-process ground station (through a GS restart).
 mod support;
 
 use support::operator::{collect_lines, gs_options, Gs, Vehicle};

@@ -1,9 +1,8 @@
-//! Bad-input matrix against the running service: two ground stations run side
-//! by side with the same simulated vehicle (same seed, same front-end seed):
-//! a clean one and an attacked one. Each phase injects one kind of bad input
-//! into the attacked GS; the test checks that it was counted under its reason,
-//! that nothing panicked, and that the honest vehicle's achieved gain over the
-//! phase stays within 1 % of the clean GS's over the same wall-clock window.
+//! Bad-input matrix against the running service: two ground stations run side by side with the same simulated vehicle (same seed, same front-end seed): a clean one and an attacked one.
+//! Each phase injects one kind of bad input into the attacked GS; the test checks that
+//! it was counted under its reason, that nothing panicked, and that the honest
+//! vehicle's achieved gain over the phase stays within 1 % of the clean GS's over the
+//! same wall-clock window.
 //!
 //! Run: `cargo test --release --test rel_bad_input -- --nocapture`
 //! (prints one `ROW |` line per phase for docs/RELIABILITY.md).

@@ -1,6 +1,4 @@
-//! Faults against the running service: lost front-end replies (UDP front
-//! end), 50 % telemetry loss, a 10 s telemetry blackout, a GS restart
-//! mid-flight and a full disk under the tlog.
+//! Faults against the running service: lost front-end replies (UDP front end), 50 % telemetry loss, a 10 s telemetry blackout, a GS restart mid-flight and a full disk under the tlog.
 //!
 //! Run: `cargo test --release --test rel_faults -- --nocapture --test-threads 1`
 //! (prints `ROW |` lines for docs/RELIABILITY.md).

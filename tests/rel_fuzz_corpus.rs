@@ -1,7 +1,6 @@
-//! The fuzz targets' properties (fuzz/checks.rs) over the committed seed
-//! corpora and regression inputs, on the stable toolchain, in every
-//! `cargo test`. `write_seed_corpora` (ignored) regenerates the seeds:
-//! `cargo test --release --test rel_fuzz_corpus -- --ignored`.
+//! The fuzz targets' properties (fuzz/checks.rs) over the committed seed corpora and regression inputs, on the stable toolchain, in every `cargo test`.
+//! `write_seed_corpora` (ignored) regenerates the seeds: `cargo test --release --test
+//! rel_fuzz_corpus -- --ignored`.
 mod support;
 #[path = "../fuzz/checks.rs"]
 mod checks;

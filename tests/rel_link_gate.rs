@@ -1,5 +1,4 @@
-//! Sans-I/O checks of the link's outlier gate (`position_jump`) and of the
-//! second-source rule (`address_conflict`).
+//! Sans-I/O checks of the link's outlier gate (`position_jump`) and of the second-source rule (`address_conflict`).
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;
 use std::net::SocketAddr;

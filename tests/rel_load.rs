@@ -1,5 +1,4 @@
-//! Load: a flood of junk datagrams while tracking, against a clean twin GS
-//! (bounded memory under sysid churn is in tests/rel_memory.rs).
+//! Load: a flood of junk datagrams while tracking, against a clean twin GS (bounded memory under sysid churn is in tests/rel_memory.rs).
 //!
 //! Run: `cargo test --release --test rel_load -- --nocapture`
 mod support;

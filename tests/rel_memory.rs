@@ -1,5 +1,4 @@
-//! Bounded memory while an unbounded stream of new sysids comes and goes
-//! (its own test binary, so the RSS it reads is the GS's and nothing else's).
+//! Bounded memory while an unbounded stream of new sysids comes and goes (its own test binary, so the RSS it reads is the GS's and nothing else's).
 //!
 //! Run: `cargo test --release --test rel_memory -- --nocapture`
 mod support;

@@ -1,12 +1,9 @@
-//! MAVLink 2 signing end to end, with pymavlink as the signed vehicle
-//! (`tests/python/rel_signed_peer.py`): the GS is configured through the
-//! config file path (`[mavlink] signing_key_file`, `require_signed = true`).
-//! Checks: the peer's signed telemetry is used; every frame the GS sends
-//! verifies in pymavlink with the key; unsigned, wrongly signed, replayed and
-//! MAVLink 1 frames from a second socket are rejected and counted; the GS
-//! never sends anything to that second socket (the reply address is never
-//! learned from a rejected frame); the key is in no status line or summary.
-//! Skipped, with a note, without `.venv/bin/python`.
+//! MAVLink 2 signing end to end, with pymavlink as the signed vehicle (`tests/python/rel_signed_peer.py`): the GS is configured through the config file path (`[mavlink] signing_key_file`, `require_signed = true`).
+//! Checks: the peer's signed telemetry is used; every frame the GS sends verifies in
+//! pymavlink with the key; unsigned, wrongly signed, replayed and MAVLink 1 frames from
+//! a second socket are rejected and counted; the GS never sends anything to that second
+//! socket (the reply address is never learned from a rejected frame); the key is in no
+//! status line or summary. Skipped, with a note, without `.venv/bin/python`.
 mod support;
 
 use support::station::*;

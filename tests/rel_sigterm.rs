@@ -1,7 +1,4 @@
-//! No data lost: the real `uavbeam gs` binary records every frame it received
-//! before SIGTERM to its .tlog (count sent vs recorded), prints its JSON
-//! summary on stderr, and never logs its signing key (run at RUST_LOG=trace
-//! with a key configured).
+//! No data lost: the real `uavbeam gs` binary records every frame it received before SIGTERM to its .tlog (count sent vs recorded), prints its JSON summary on stderr, and never logs its signing key (run at RUST_LOG=trace with a key configured).
 mod support;
 
 use mavlink::dialects::common::*;

@@ -1,8 +1,4 @@
-//! `uavbeam replay`: a synthetic log with what real logs contain (MAVLink 1
-//! and 2, corrupt frames, noise, no-fix positions, a reboot, a gap), the
-//! real ArduCopter log (skipped when shared/ is absent), errors and
-//! truncation at every byte, determinism, and a live GS run recorded to a
-//! tlog and replayed.
+//! `uavbeam replay`: a synthetic log with what real logs contain (MAVLink 1 and 2, corrupt frames, noise, no-fix positions, a reboot, a gap), the real ArduCopter log (skipped when shared/ is absent), errors and truncation at every byte, determinism, and a live GS run recorded to a tlog and replayed.
 mod support;
 
 use clap::Parser;

@@ -1,7 +1,4 @@
-//! Every scheme through the tracker against a fake front end: pilots are
-//! counted right (what the front end saw, and the SPEC §5 formula), and a
-//! failing or lying front end gives an error, never a panic, and never a
-//! poisoned tracker.
+//! Every scheme through the tracker against a fake front end: pilots are counted right (what the front end saw, and the SPEC §5 formula), and a failing or lying front end gives an error, never a panic, and never a poisoned tracker.
 use nalgebra::Vector3;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use uavbeam_core::array::{Beam, Upa};

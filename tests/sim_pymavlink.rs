@@ -1,10 +1,7 @@
-//! The simulated vehicle's bytes parse in pymavlink (the reference
-//! implementation): SIM_STATE with its degE7 extension fields, the UA_HAT
-//! NAMED_VALUE_FLOAT, GLOBAL_POSITION_INT, ATTITUDE, HEARTBEAT, COMMAND_ACK.
-//! Runs `tests/python/mavcompat.py parse` with the repository's
-//! `.venv/bin/python`; skipped, with a note, when there is no venv (create
-//! one: `python3 -m venv .venv && .venv/bin/pip install -r
-//! tests/python-requirements.txt`; CI's `.ci/run` does).
+//! The simulated vehicle's bytes parse in pymavlink (the reference implementation): SIM_STATE with its degE7 extension fields, the UA_HAT NAMED_VALUE_FLOAT, GLOBAL_POSITION_INT, ATTITUDE, HEARTBEAT, COMMAND_ACK.
+//! Runs `tests/python/mavcompat.py parse` with the repository's `.venv/bin/python`;
+//! skipped, with a note, when there is no venv (create one: `python3 -m venv .venv &&
+//! .venv/bin/pip install -r tests/python-requirements.txt`; CI's `.ci/run` does).
 mod support;
 
 use mavlink::dialects::common::*;

@@ -1,9 +1,7 @@
-//! The simulated world against the ground station, every part on its own
-//! loopback sockets: simulated vehicles (`uavbeam-sim`), the front-end
-//! emulator server (reached by the GS through the UDP front-end protocol),
-//! and the GS. Three vehicles at once with a fault each — a 2 s GPS outage
-//! (the beam must hold without flight data, as the paper claims), a reboot,
-//! and 20 % telemetry loss — all tracked.
+//! The simulated world against the ground station, every part on its own loopback sockets: simulated vehicles (`uavbeam-sim`), the front-end emulator server (reached by the GS through the UDP front-end protocol), and the GS.
+//! Three vehicles at once with a fault each — a 2 s GPS outage (the beam must hold
+//! without flight data, as the paper claims), a reboot, and 20 % telemetry loss — all
+//! tracked.
 mod support;
 
 use support::station::*;

@@ -1,5 +1,4 @@
-//! tlog recorder/reader: round trip, corruption, truncation, non-tlog input,
-//! and the counts of a real ArduCopter log.
+//! tlog recorder/reader: round trip, corruption, truncation, non-tlog input, and the counts of a real ArduCopter log.
 mod support;
 
 use mavlink::dialects::common::{

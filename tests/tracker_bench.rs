@@ -1,6 +1,4 @@
-//! The benchmark's premises: its world is the Scenario, the dense baseline
-//! computes the same thing as the lattice GP, and the GP optimiser's
-//! stopping rule (`GpFit::ftol`) costs no accuracy.
+//! The benchmark's premises: its world is the Scenario, the dense baseline computes the same thing as the lattice GP, and the GP optimiser's stopping rule (`GpFit::ftol`) costs no accuracy.
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};

@@ -1,7 +1,4 @@
-//! The estimators behind the schemes, each against an independent reference:
-//! codebook vs the nearest lattice point, the GP ascent vs a brute-force
-//! search of the posterior mean, and the perturbation gradient vs the
-//! analytic gradient of the noiseless magnitude pattern.
+//! The estimators behind the schemes, each against an independent reference: codebook vs the nearest lattice point, the GP ascent vs a brute-force search of the posterior mean, and the perturbation gradient vs the analytic gradient of the noiseless magnitude pattern.
 use nalgebra::Vector3;
 use num_complex::Complex64;
 use rand::{RngExt, SeedableRng};

@@ -1,7 +1,6 @@
-//! gps-only: the beam goes exactly where the GPS fix says, so its angle error
-//! is the GPS error seen through the SPEC §1 angle map. Expectations are
-//! computed here from the SPEC formulas (own rotation, own Jacobian), not
-//! with the crate's frame code.
+//! gps-only: the beam goes exactly where the GPS fix says, so its angle error is the GPS error seen through the SPEC §1 angle map.
+//! Expectations are computed here from the SPEC formulas (own rotation, own Jacobian),
+//! not with the crate's frame code.
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -1,5 +1,4 @@
-//! Position update (SPEC §5, paper (pos_est) corrected): it must invert the
-//! angle map for any mount, and every rejection reason must fire.
+//! Position update (SPEC §5, paper (pos_est) corrected): it must invert the angle map for any mount, and every rejection reason must fire.
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;

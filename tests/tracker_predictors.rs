@@ -1,5 +1,4 @@
-//! Predictors: the paper's formula exactly, and the Kalman predictor's
-//! fusion, coasting and gating.
+//! Predictors: the paper's formula exactly, and the Kalman predictor's fusion, coasting and gating.
 use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -1,5 +1,4 @@
-//! `uavbeam-sim capacity`: how many vehicles one ground station keeps at
-//! T_p = 10 ms with zero deadline misses.
+//! `uavbeam-sim capacity`: how many vehicles one ground station keeps at T_p = 10 ms with zero deadline misses.
 //!
 //! For each fleet size N: the GS (default config, gpr-hybrid, in-process
 //! front-end emulator) and N simulated vehicles run for `seconds` on this

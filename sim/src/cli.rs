@@ -1,5 +1,5 @@
-//! The `uavbeam-sim` command line: flags → [`VehicleOptions`] /
-//! [`FrontendOptions`]. Errors name the flag.
+//! The `uavbeam-sim` command line: flags → [`VehicleOptions`] / [`FrontendOptions`].
+//! Errors name the flag.
 
 use crate::fleet::VehicleOptions;
 use crate::frontend::{FrontendOptions, FrontendParams};

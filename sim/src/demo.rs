@@ -1,6 +1,4 @@
-//! `uavbeam-sim demo`: simulated vehicle(s), the front-end emulator and the
-//! `uavbeam gs` service in one process over loopback, a live view, and a
-//! summary per vehicle at the end — the first thing a new user runs.
+//! `uavbeam-sim demo`: simulated vehicle(s), the front-end emulator and the `uavbeam gs` service in one process over loopback, a live view, and a summary per vehicle at the end — the first thing a new user runs.
 //!
 //! Everything talks over real UDP sockets exactly as separate processes
 //! would: vehicles → GS (MAVLink telemetry), vehicles → emulator (SIM_STATE

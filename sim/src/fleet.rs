@@ -1,6 +1,4 @@
-//! The thin tokio runner around [`SimVehicle`]: one task per vehicle, each
-//! with its own telemetry socket (so its own source port, as separate
-//! airframes would have) and its own truth-channel socket.
+//! The thin tokio runner around [`SimVehicle`]: one task per vehicle, each with its own telemetry socket (so its own source port, as separate airframes would have) and its own truth-channel socket.
 
 use crate::vehicle::{vehicle_seed, Dest, Faults, Outgoing, SimVehicle, VehicleStats};
 use crate::world::VehicleParams;

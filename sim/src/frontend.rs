@@ -1,6 +1,4 @@
-//! The front-end emulator process: serves the front-end datagram protocol
-//! (`uavbeam_station::frontend::protocol`) and computes every pilot with the library
-//! [`Emulator`] from the truth channel (`docs/truth-channel.md`).
+//! The front-end emulator process: serves the front-end datagram protocol (`uavbeam_station::frontend::protocol`) and computes every pilot with the library [`Emulator`] from the truth channel (`docs/truth-channel.md`).
 //!
 //! [`FrontendServer`] is sans-I/O: truth datagrams and requests go in with the
 //! emulator-clock time they arrived (the measurement time), replies come out.

@@ -1,5 +1,6 @@
-//! `uavbeam-sim` — the simulated world's processes: `vehicle` (one or more
-//! simulated UAVs) and `frontend` (the array front-end emulator).
+//! `uavbeam-sim` — the simulated world's processes:
+//! `vehicle` (one or more simulated UAVs) and `frontend` (the array front-end
+//! emulator).
 use clap::Parser;
 use std::process::ExitCode;
 use uavbeam_sim::cli::{Cli, Command};

@@ -1,5 +1,4 @@
-//! FrontendServer without sockets: pilots from the truth channel, steer
-//! acknowledgements, explicit phase codes, every error reply, and garbage.
+//! FrontendServer without sockets: pilots from the truth channel, steer acknowledgements, explicit phase codes, every error reply, and garbage.
 
 use mavlink::dialects::common::{MavMessage, NAMED_VALUE_FLOAT_DATA};
 use mavlink::MavHeader;

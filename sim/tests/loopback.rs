@@ -1,6 +1,4 @@
-//! Over real UDP sockets: vehicle → truth socket → front-end emulator, driven
-//! by a protocol client; and a fleet of vehicles with their own sysids and
-//! source ports answering SET_MESSAGE_INTERVAL.
+//! Over real UDP sockets: vehicle → truth socket → front-end emulator, driven by a protocol client; and a fleet of vehicles with their own sysids and source ports answering SET_MESSAGE_INTERVAL.
 
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;

@@ -1,7 +1,4 @@
-//! SimVehicle without sockets: stream rates, SET_MESSAGE_INTERVAL and its
-//! COMMAND_ACK, reboot, GPS outage, loss statistics, the truth channel's
-//! SIM_STATE precision, and the ground station's own link layer accepting
-//! everything the vehicle sends.
+//! SimVehicle without sockets: stream rates, SET_MESSAGE_INTERVAL and its COMMAND_ACK, reboot, GPS outage, loss statistics, the truth channel's SIM_STATE precision, and the ground station's own link layer accepting everything the vehicle sends.
 
 use mavlink::dialects::common::*;
 use mavlink::MavHeader;

@@ -1,6 +1,4 @@
-//! Reliability-test support (tests/rel_*.rs): a fault-injecting UDP proxy
-//! between a simulated vehicle and the GS, frame builders for bad input, and
-//! helpers over the published status lines and beams.
+//! Reliability-test support (tests/rel_*.rs): a fault-injecting UDP proxy between a simulated vehicle and the GS, frame builders for bad input, and helpers over the published status lines and beams.
 //!
 //! The proxy sits where a radio modem would: the GS sees the proxy's GS-side
 //! socket as the vehicle's address, so frames injected through it come from

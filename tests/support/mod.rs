@@ -6,6 +6,7 @@
 //!   vehicles from `uavbeam-sim`, a truth relay and a published-line collector;
 //! - [`operator`]: a ground station and `uavbeam-sim` vehicle for the operator-tool tests;
 //! - [`faults`]: a fault-injecting UDP proxy and bad-frame builders (tests/rel_*);
+//! - [`synth`]: synthetic beam-space GP data (a Dirichlet main lobe plus noise);
 //! - [`argmin_reference`]: argmin's L-BFGS as the independent reference optimiser.
 #![allow(dead_code)]
 
@@ -14,3 +15,4 @@ pub mod faults;
 pub mod operator;
 pub mod prerequisites;
 pub mod station;
+pub mod synth;

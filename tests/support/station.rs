@@ -1,8 +1,4 @@
-//! Test harness: the ground station in process on ephemeral loopback ports,
-//! simulated vehicles from `uavbeam-sim`, a truth relay that records every
-//! SIM_STATE before forwarding it to the GS's front-end emulator (so tests
-//! can compare published beams with the truth), and a collector of the
-//! published JSON lines.
+//! Test harness: the ground station in process on ephemeral loopback ports, simulated vehicles from `uavbeam-sim`, a truth relay that records every SIM_STATE before forwarding it to the GS's front-end emulator (so tests can compare published beams with the truth), and a collector of the published JSON lines.
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;

@@ -1,5 +1,4 @@
-//! Antenna arrays: ULA/UPA responses, unit-norm beams, phase quantisation,
-//! the realisable beam lattice and the candidate set D_s (SPEC §1, §5).
+//! Antenna arrays: ULA/UPA responses, unit-norm beams, phase quantisation, the realisable beam lattice and the candidate set D_s (SPEC §1, §5).
 //!
 //! Conventions (SPEC §1): a_x(u)[n] = exp(−jπ n u), n = 0…N−1;
 //! a_g(u, v) = a_x(u) ⊗ a_y(v), so element (ix, iy) has flat index ix·Ny + iy.

@@ -1,6 +1,4 @@
-//! Cramér–Rao bound for the GS arrival direction (u, v) from pilot
-//! MAGNITUDES (SPEC §6), and the magnitude model μ(θ) with its gradient that
-//! the tracker's maximum-likelihood refinement reuses.
+//! Cramér–Rao bound for the GS arrival direction (u, v) from pilot MAGNITUDES (SPEC §6), and the magnitude model μ(θ) with its gradient that the tracker's maximum-likelihood refinement reuses.
 //!
 //! # Model
 //! A pilot with the unit-norm beam w_i gives y_i = |c · g_i(θ) + n_i|,

@@ -1,5 +1,4 @@
-//! Frames and angles: the GS array frame, spatial angles (u, v), azimuth/elevation,
-//! the UAV attitude DCM and the UAV departure cosine u_a.
+//! Frames and angles: the GS array frame, spatial angles (u, v), azimuth/elevation, the UAV attitude DCM and the UAV departure cosine u_a.
 //!
 //! # Conventions
 //! - Site frame *n*: ENU (x east, y north, z up), origin at the array reference

@@ -1,5 +1,4 @@
-//! Performance metrics (SPEC §6, paper §"Effect of Angular Estimation Errors
-//! on Beamforming performance").
+//! Performance metrics (SPEC §6, paper §"Effect of Angular Estimation Errors on Beamforming performance").
 //!
 //! * G = |wᴴ a_g(u, v)|²/(NxNy) ∈ [0, 1]: normalised gain of the data beam
 //!   against the truth; G_a = |a_uᴴ f|²/N_u on the UAV side.

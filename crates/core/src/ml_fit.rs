@@ -1,5 +1,4 @@
-//! Maximum-likelihood fit of the known array pattern to pilot magnitudes
-//! (beyond the paper; used by the `gpr-ml` scheme).
+//! Maximum-likelihood fit of the known array pattern to pilot magnitudes (beyond the paper; used by the `gpr-ml` scheme).
 //!
 //! Each magnitude is Rician: y_i ~ Rice(ν_i, σ'²) with ν_i = A·|c_i(u, v)|,
 //! c_i = w_iᴴ a_g(u, v) the beam coupling, A ≥ 0 the unknown amplitude (path

@@ -1,5 +1,4 @@
-//! Truth motion of the simulated UAV (SPEC §3): constant altitude, first-order
-//! Gauss–Markov speed, random-walk heading, coordinated-turn roll.
+//! Truth motion of the simulated UAV (SPEC §3): constant altitude, first-order Gauss–Markov speed, random-walk heading, coordinated-turn roll.
 //!
 //! # Model (one step of length dt; at dt = `ref_step_s` = T_p this is exactly SPEC §3)
 //! With ρ_dt = ρ^(dt/T_ref) and ε ~ N(0, 1) independent:

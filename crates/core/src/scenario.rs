@@ -1,7 +1,6 @@
-//! The simulated world of one vehicle, in process: truth motion, GPS and EGI
-//! (SPEC §3), the LoS front end and a [`Tracker`], stepped one pilot block at
-//! a time. Experiments, tests and benchmarks drive the tracker through this,
-//! so they all run the same code as the live service.
+//! The simulated world of one vehicle, in process: truth motion, GPS and EGI (SPEC §3), the LoS front end and a [`Tracker`], stepped one pilot block at a time.
+//! Experiments, tests and benchmarks drive the tracker through this, so they all run
+//! the same code as the live service.
 use crate::array::Beam;
 use crate::frames::ArrayFrame;
 use crate::frontend::geometry::{LinkGeometry, Precoder};

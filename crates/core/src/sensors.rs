@@ -1,5 +1,4 @@
-//! Sensor models (SPEC §3): the GPS fix the GS receives (GLOBAL_POSITION_INT) and the
-//! UAV's on-board EGI (position + attitude, also the source of ATTITUDE).
+//! Sensor models (SPEC §3): the GPS fix the GS receives (GLOBAL_POSITION_INT) and the UAV's on-board EGI (position + attitude, also the source of ATTITUDE).
 //!
 //! Sensors are pure: a [`Schedule`] decides deterministically from its period and
 //! phase when samples are due (no wall clock), and `measure` adds seeded noise to a

@@ -1,6 +1,5 @@
-//! Beam-steering command publisher: one JSON line per vehicle per pilot
-//! block, plus a status line per second, to UDP subscribers and optionally
-//! stdout. The schema is documented in `docs/beam-command.md`.
+//! Beam-steering command publisher: one JSON line per vehicle per pilot block, plus a status line per second, to UDP subscribers and optionally stdout.
+//! The schema is documented in `docs/beam-command.md`.
 //!
 //! Every line is a JSON object with a `"type"` (`"beam"` | `"status"`) and a
 //! `"schema"` version. Over UDP, one line per datagram (newline-terminated).

@@ -1,5 +1,4 @@
-//! In-process simulated front end: pilots from the LoS channel model at a
-//! configured SNR (SPEC §2), steers acknowledged with the achieved gain/SE.
+//! In-process simulated front end: pilots from the LoS channel model at a configured SNR (SPEC §2), steers acknowledged with the achieved gain/SE.
 //!
 //! The driver (an experiment, a test, the front-end emulator) sets the true
 //! geometry for each block with [`SimFrontEnd::begin_block`]; the channel is

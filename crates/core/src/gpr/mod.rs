@@ -48,12 +48,24 @@
 //!
 //! # Tracker usage
 //! ```
-//! use uavbeam_core::gpr::{synth, Bounds, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior};
+//! use uavbeam_core::gpr::{Bounds, Hyper, LatticeGp, MeanMode, OptimOptions, Posterior};
 //! # use rand::SeedableRng;
+//! # use rand_distr::Distribution;
 //! # let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+//! # // |D8(u − u0) D8(v − v0)|: the main lobe of an 8×8 array, 1 at the peak.
+//! # fn d8(d: f64) -> f64 { let h = std::f64::consts::FRAC_PI_2 * d; if h.sin().abs() < 1e-12 { 1.0 } else { (8.0 * h).sin() / (8.0 * h.sin()) } }
+//! # fn beam_magnitude(x: [f64; 2], peak: [f64; 2]) -> f64 { (d8(x[0] - peak[0]) * d8(x[1] - peak[1])).abs() }
+//! # fn beam_problem(c: [f64; 2], peak: [f64; 2], n: usize, sd: f64, rng: &mut impl rand::Rng) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+//! #     let (step, h) = (2.0 / 64.0, (n as f64 - 1.0) / 2.0);
+//! #     let us: Vec<f64> = (0..n).map(|i| c[0] + (i as f64 - h) * step).collect();
+//! #     let vs: Vec<f64> = (0..n).map(|j| c[1] + (j as f64 - h) * step).collect();
+//! #     let noise = rand_distr::Normal::new(0.0, sd).unwrap();
+//! #     let y = us.iter().flat_map(|&u| vs.iter().map(move |&v| (u, v))).map(|(u, v)| beam_magnitude([u, v], peak) + noise.sample(rng)).collect();
+//! #     (us, vs, y)
+//! # }
 //! let (bounds, opts) = (Bounds::beam_default(), OptimOptions::tracking());
 //! // Block 0: lattice us × vs around the prediction, y[i*nv + j] measured at (us[i], vs[j]).
-//! let (us, vs, y) = synth::beam_problem([0.1, 0.2], [0.11, 0.19], 9, 0.03, &mut rng);
+//! let (us, vs, y) = beam_problem([0.1, 0.2], [0.11, 0.19], 9, 0.03, &mut rng);
 //! let (mut gp, rep) = LatticeGp::optimise(
 //!     &us, &vs, &y, MeanMode::SampleMean, Hyper::beam_default(), &bounds, &opts)?;
 //! assert!(rep.converged);
@@ -62,12 +74,12 @@
 //! for _ in 0..5 {
 //!     let (m, g) = gp.mean_and_grad(x);
 //!     x = [x[0] + 0.005 * g[0], x[1] + 0.005 * g[1]];
-//!     let measured = synth::beam_magnitude(x, [0.11, 0.19]);
+//!     let measured = beam_magnitude(x, [0.11, 0.19]);
 //!     gp.append(x, measured)?;            // off-lattice point, exact bordered update
 //!     let _ = (m, gp.variance(x));
 //! }
 //! // Next block: warm start from this block's hyperparameters, buffers reused in place.
-//! let (us2, vs2, y2) = synth::beam_problem([0.1, 0.2], [0.112, 0.188], 9, 0.03, &mut rng);
+//! let (us2, vs2, y2) = beam_problem([0.1, 0.2], [0.112, 0.188], 9, 0.03, &mut rng);
 //! let rep2 = gp.reoptimise(&us2, &vs2, &y2, rep.hyper, &bounds, &opts)?;
 //! assert!(rep2.converged && gp.n_extras() == 0);
 //! # Ok::<(), uavbeam_core::gpr::GprError>(())
@@ -82,7 +94,6 @@ pub mod eigen;
 mod lattice;
 mod packed;
 pub mod optim;
-pub mod synth;
 
 pub use dense::DenseGp;
 pub use lattice::{LatticeGp, LatticeObjective};

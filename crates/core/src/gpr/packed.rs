@@ -1,5 +1,4 @@
-//! Packed lower-triangular factors (row i holds L[i][0..=i]) shared by the
-//! dense GP's Cholesky factor and the lattice GP's Schur-complement factor.
+//! Packed lower-triangular factors (row i holds L[i][0..=i]) shared by the dense GP's Cholesky factor and the lattice GP's Schur-complement factor.
 
 /// Offset of row `i` in the packed storage.
 #[inline]

@@ -1,7 +1,7 @@
-//! `codebook-tracking`: communication-only tracking in the style of Huang et
-//! al. 2020 — after one GPS-aided acquisition, a local codebook search
-//! around the last estimate extrapolated with its estimated angular rate.
-//! Flight data is never used after the first block.
+//! `codebook-tracking`: communication-only tracking in the style of Huang et al.
+//! 2020 — after one GPS-aided acquisition, a local codebook search around the last
+//! estimate extrapolated with its estimated angular rate. Flight data is never used
+//! after the first block.
 use super::{argmax, BlockContext, Scheme, SchemeOutput};
 use crate::array::{Beam, CandidateSet};
 use crate::frontend::{FrontEnd, FrontEndError};

@@ -1,6 +1,4 @@
-//! `gpr-analog`: paper Algorithm 2. Sweep D_s with the analog codebook, fit
-//! the GP, climb its posterior mean from the strongest beam without new
-//! pilots; the estimate can fall between lattice points.
+//! `gpr-analog`: paper Algorithm 2. Sweep D_s with the analog codebook, fit the GP, climb its posterior mean from the strongest beam without new pilots; the estimate can fall between lattice points.
 use super::gp::{ascend, fallback, output, GpState};
 use super::{BlockContext, Scheme, SchemeOutput, SchemeParams};
 use crate::frontend::{FrontEnd, FrontEndError};

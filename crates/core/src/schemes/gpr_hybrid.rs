@@ -1,6 +1,4 @@
-//! `gpr-hybrid`: paper Algorithm 1. As `gpr-analog`, but every ascent
-//! iterate is measured with an exact (off-grid) beam and added to the
-//! training set before the next gradient: G_s + iterations pilots.
+//! `gpr-hybrid`: paper Algorithm 1. As `gpr-analog`, but every ascent iterate is measured with an exact (off-grid) beam and added to the training set before the next gradient: G_s + iterations pilots.
 use super::gp::{ascend, fallback, measure_exact, output, GpState, GridData};
 use super::{BlockContext, Scheme, SchemeOutput, SchemeParams};
 use crate::frontend::{FrontEnd, FrontEndError};

@@ -1,7 +1,5 @@
-//! `gpr-ml` (beyond the paper): gpr-hybrid, then a maximum-likelihood fit of
-//! the known array pattern to every magnitude the block measured (no extra
-//! pilots), aimed at the Cramér–Rao bound. Falls back to the GP estimate if
-//! the fit degenerates or leaves the candidate span.
+//! `gpr-ml` (beyond the paper): gpr-hybrid, then a maximum-likelihood fit of the known array pattern to every magnitude the block measured (no extra pilots), aimed at the Cramér–Rao bound.
+//! Falls back to the GP estimate if the fit degenerates or leaves the candidate span.
 use super::gp::profile;
 use super::gpr_hybrid::GprHybrid;
 use super::{BlockContext, Scheme, SchemeOutput, SchemeParams};

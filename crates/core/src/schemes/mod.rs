@@ -1,10 +1,11 @@
-//! Beam-estimation schemes (SPEC §5 table), one type per file behind the
-//! [`Scheme`] trait. A scheme takes the predicted direction and a front end,
-//! spends pilots, and returns its estimate of the true direction (û, v̂).
-//! Pilots are counted by the tracker's [`CountingFrontEnd`](crate::frontend::CountingFrontEnd),
-//! not by the scheme.
+//! Beam-estimation schemes (SPEC §5 table), one type per file behind the [`Scheme`] trait.
+//! A scheme takes the predicted direction and a front end, spends pilots, and returns
+//! its estimate of the true direction (û, v̂). Pilots are counted by the tracker's
+//! [`CountingFrontEnd`](crate::frontend::CountingFrontEnd), not by the scheme.
 //!
-//! Adding a scheme: write its file, then add one line to [`REGISTRY`].
+//! Adding a scheme: write its file, declare its module below and add its
+//! [`REGISTRY`] entry. Config validation, the experiments' all-scheme lists
+//! and the plot colours derive from the registry.
 use crate::array::{CandidateSet, Lattice, Upa};
 use crate::frontend::{FrontEnd, FrontEndError};
 use crate::gpr::{Bounds, Hyper};

@@ -1,9 +1,8 @@
-//! `perturbation`: adaptive beamforming by perturbation (Fakharzadeh 2009,
-//! Zhao 2018). From the prediction, each iteration measures x ± δe_j on both
-//! axes (4 pilots), forms the finite-difference gradient, steps uphill and
-//! measures the new point (1 pilot), until the measured magnitude changes by
-//! less than ε or t_max is reached. Perturbed beams are off-grid, so this is
-//! a hybrid (exact-beam) scheme.
+//! `perturbation`: adaptive beamforming by perturbation (Fakharzadeh 2009, Zhao 2018).
+//! From the prediction, each iteration measures x ± δe_j on both axes (4 pilots), forms
+//! the finite-difference gradient, steps uphill and measures the new point (1 pilot),
+//! until the measured magnitude changes by less than ε or t_max is reached. Perturbed
+//! beams are off-grid, so this is a hybrid (exact-beam) scheme.
 use super::{BlockContext, Scheme, SchemeOutput};
 use crate::array::Beam;
 use crate::frontend::{FrontEnd, FrontEndError};

@@ -1,7 +1,4 @@
-//! Constant-velocity Kalman predictor in ENU (beyond the paper): fuses GPS
-//! fixes with the beam-derived positions, whose covariance comes from the
-//! scheme's angular accuracy, so the track keeps its velocity and coasts
-//! through GPS gaps on the beam alone.
+//! Constant-velocity Kalman predictor in ENU (beyond the paper): fuses GPS fixes with the beam-derived positions, whose covariance comes from the scheme's angular accuracy, so the track keeps its velocity and coasts through GPS gaps on the beam alone.
 //!
 //! State x = [p; v] (6), covariance P. Process noise: white acceleration of
 //! spectral density σ_a² per axis. Fixes older than the filter time (they

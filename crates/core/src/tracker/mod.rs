@@ -1,5 +1,4 @@
-//! The tracker: one synchronous, I/O-free implementation that the live
-//! service, tlog replay and the experiments all call.
+//! The tracker: one synchronous, I/O-free implementation that the live service, tlog replay and the experiments all call.
 //!
 //! Events in — position fixes, attitude, and a pilot block against a
 //! [`FrontEnd`] at a given time — and out comes a [`BlockReport`]: the beam

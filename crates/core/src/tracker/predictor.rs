@@ -1,5 +1,4 @@
-//! Position prediction from flight data (SPEC §4, paper (pred)), and the
-//! [`Predictor`] trait both predictors implement.
+//! Position prediction from flight data (SPEC §4, paper (pred)), and the [`Predictor`] trait both predictors implement.
 use nalgebra::{Matrix3, Vector3};
 
 /// A position fix as the tracker consumes it (from MAVLink

@@ -1,6 +1,6 @@
-//! Vehicle time → service time: a vehicle clock mapped onto the receiver's monotonic clock. Telemetry carries the vehicle's
-//! `time_boot_ms`; the tracker needs message times on the service's
-//! monotonic clock (SPEC §4: use message timestamps, not arrival order).
+//! Vehicle time → service time: a vehicle clock mapped onto the receiver's monotonic clock.
+//! Telemetry carries the vehicle's `time_boot_ms`; the tracker needs message times on
+//! the service's monotonic clock (SPEC §4: use message timestamps, not arrival order).
 //!
 //! offset = min over messages of (receive time − boot time): the minimum
 //! tracks the smallest transit delay, so t = boot + offset never lies in the

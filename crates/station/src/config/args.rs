@@ -22,8 +22,8 @@ pub struct GsArgs {
     /// Record every received MAVLink frame to this tlog (appended).
     #[arg(long, value_name = "FILE")]
     pub tlog: Option<PathBuf>,
-    /// Tracking scheme (gps-only, codebook, codebook-tracking, perturbation,
-    /// gpr-analog, gpr-hybrid, gpr-ml).
+    /// Tracking scheme: a name from the scheme registry (an unknown name is
+    /// refused with the list).
     #[arg(long, value_name = "NAME")]
     pub scheme: Option<String>,
     /// Also print beam commands and status lines on stdout.

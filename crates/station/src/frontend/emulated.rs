@@ -1,6 +1,6 @@
-//! `--frontend sim`: the front-end emulator in process. Truth arrives as
-//! MAVLink SIM_STATE (+ NAMED_VALUE_FLOAT `UA_HAT`) on its own UDP socket —
-//! the same truth channel the `uavbeam-sim frontend` process reads — so the
+//! `--frontend sim`: the front-end emulator in process.
+//! Truth arrives as MAVLink SIM_STATE (+ NAMED_VALUE_FLOAT `UA_HAT`) on its own UDP
+//! socket — the same truth channel the `uavbeam-sim frontend` process reads — so the
 //! ground station itself never sees the truth, only pilots.
 use uavbeam_core::array::Beam;
 use uavbeam_core::frontend::emulator::{self, Emulator};

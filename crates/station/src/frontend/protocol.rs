@@ -1,5 +1,5 @@
-//! Datagram protocol between the ground station and an array front end
-//! (simulator process or hardware). Specification: `docs/frontend-protocol.md`.
+//! Datagram protocol between the ground station and an array front end (simulator process or hardware).
+//! Specification: `docs/frontend-protocol.md`.
 //!
 //! Binary, little-endian, one message per UDP datagram, 16-byte versioned
 //! header. Binary rather than JSON because a block's batch is large (289

@@ -1,6 +1,4 @@
-//! The thin tokio shell around [`LinkState`]: owns the UDP socket (so every
-//! datagram's source address is known and replies go to each vehicle's own
-//! address), records received frames to a tlog, forwards [`LinkEvent`]s.
+//! The thin tokio shell around [`LinkState`]: owns the UDP socket (so every datagram's source address is known and replies go to each vehicle's own address), records received frames to a tlog, forwards [`LinkEvent`]s.
 
 use anyhow::Context;
 use std::net::SocketAddr;

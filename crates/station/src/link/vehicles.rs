@@ -1,5 +1,4 @@
-//! Per-vehicle link state: reply address, liveness, message clock (duplicate /
-//! out-of-order / stale / reboot detection) and the stream-request queue.
+//! Per-vehicle link state: reply address, liveness, message clock (duplicate / out-of-order / stale / reboot detection) and the stream-request queue.
 
 use serde::Serialize;
 use std::collections::HashMap;

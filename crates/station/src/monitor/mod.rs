@@ -1,7 +1,4 @@
-//! `uavbeam monitor --listen udp:HOST:PORT`: subscribe to a ground
-//! station's published lines (`uavbeam gs --publish udp:HOST:PORT`) and show
-//! them live — a terminal view (ratatui), or with `--plain` one block of
-//! `key=value` lines per second for logs and scripts.
+//! `uavbeam monitor --listen udp:HOST:PORT`: subscribe to a ground station's published lines (`uavbeam gs --publish udp:HOST:PORT`) and show them live — a terminal view (ratatui), or with `--plain` one block of `key=value` lines per second for logs and scripts.
 //!
 //! Structure: [`state::MonitorState`] is pure (lines in with their receive
 //! time, a [`state::MonitorView`] out); [`tui`] and [`plain`] render views.

@@ -1,8 +1,7 @@
-//! `--plain`: one block of `key=value` lines per interval, for logs and
-//! scripts. The first line of a block starts with `t=` (seconds since the
-//! monitor started) and describes the GS; one `vehicle=` line per vehicle
-//! follows. Missing numbers print as `-`; a stale GS or vehicle prints
-//! `no-data` instead of numbers.
+//! `--plain`: one block of `key=value` lines per interval, for logs and scripts.
+//! The first line of a block starts with `t=` (seconds since the monitor started) and
+//! describes the GS; one `vehicle=` line per vehicle follows. Missing numbers print as
+//! `-`; a stale GS or vehicle prints `no-data` instead of numbers.
 use super::state::MonitorView;
 use std::fmt::Write as _;
 

@@ -1,5 +1,5 @@
-//! The monitor's state: parsed lines in (with their receive time), a view
-//! model out. Pure: time is passed in (seconds on any monotonic clock).
+//! The monitor's state: parsed lines in (with their receive time), a view model out.
+//! Pure: time is passed in (seconds on any monotonic clock).
 use crate::publish::{BeamCommand, Line, Rates, StatusLine, VehicleLine};
 use std::collections::{BTreeMap, VecDeque};
 

@@ -1,7 +1,6 @@
-//! The live terminal view (ratatui): a GS header, one table row per
-//! vehicle, rejections by reason, and a plot of the gain over the last
-//! seconds. [`draw`] renders a [`MonitorView`] into any ratatui frame (the
-//! tests use `TestBackend`).
+//! The live terminal view (ratatui): a GS header, one table row per vehicle, rejections by reason, and a plot of the gain over the last seconds.
+//! [`draw`] renders a [`MonitorView`] into any ratatui frame (the tests use
+//! `TestBackend`).
 use super::state::{MonitorView, VehicleView};
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};

@@ -1,5 +1,4 @@
-//! `uavbeam bench ingest`: sustained MAVLink ingest rate of the running
-//! service with no loss, on loopback.
+//! `uavbeam bench ingest`: sustained MAVLink ingest rate of the running service with no loss, on loopback.
 //!
 //! A sender thread paces valid GLOBAL_POSITION_INT / ATTITUDE frames (one per
 //! datagram, the way radios and routers deliver them) from many vehicles to

@@ -1,11 +1,10 @@
-//! `experiment analog` (paper Fig. analobf_mse): the analog beamformer —
-//! angle MSE with CRB, iterations, pilots and simulated vs MAE-predicted SE
-//! against SNR for gpr-analog (η = 0.01, ε = 1e-4 and the finer η = 0.005,
-//! ε = 1e-5 the paper mentions) and the codebook (strongest beam of D_s),
-//! l = 6 bits. Same world and trial definition as `hybrid` (σ_G = 4 m, one
-//! block per trial). Every beam of these schemes is an on-lattice l-bit beam
-//! of D_s, so the CRB of the measured beams is the CRB of D_s around the
-//! prediction.
+//! `experiment analog` (paper Fig.
+//! analobf_mse): the analog beamformer — angle MSE with CRB, iterations, pilots and
+//! simulated vs MAE-predicted SE against SNR for gpr-analog (η = 0.01, ε = 1e-4 and the
+//! finer η = 0.005, ε = 1e-5 the paper mentions) and the codebook (strongest beam of
+//! D_s), l = 6 bits. Same world and trial definition as `hybrid` (σ_G = 4 m, one block
+//! per trial). Every beam of these schemes is an on-lattice l-bit beam of D_s, so the
+//! CRB of the measured beams is the CRB of D_s around the prediction.
 use super::setup::Variant;
 use super::hybrid::{self, sweep, sweep_panels};
 use super::rows::ExperimentOutput;

@@ -1,7 +1,8 @@
-//! `experiment bits` (paper Fig. cdb_sz): angle MSE vs phase-shifter
-//! resolution l = 3…7 (default; any list with `--bits`) for gpr-analog and the codebook at a fixed SNR, with
-//! G_s = |D_s| = (2·round(B_s/Δ) + 1)², Δ = 2/2^l, B_s = 2/N, for each l.
-//! Same world and trial definition as `hybrid` (σ_G = 4 m, one block).
+//! `experiment bits` (paper Fig.
+//! cdb_sz): angle MSE vs phase-shifter resolution l = 3…7 (default; any list with
+//! `--bits`) for gpr-analog and the codebook at a fixed SNR, with G_s = |D_s| =
+//! (2·round(B_s/Δ) + 1)², Δ = 2/2^l, B_s = 2/N, for each l. Same world and trial
+//! definition as `hybrid` (σ_G = 4 m, one block).
 use super::accumulators::point_rows;
 use super::runners::run_points;
 use super::setup::Variant;

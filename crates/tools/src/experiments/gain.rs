@@ -1,9 +1,9 @@
-//! `experiment gain` (paper Fig. performance_tracking): normalised gain and
-//! SE of the data beam over k = 1…20, Monte Carlo, for every scheme, in the
-//! high-accuracy case (σ_G = 2 m, σ_G,ins = 1 m, σ_I = 0.01°) and the
-//! poor-accuracy case (σ_G = 5 m, σ_G,ins = 5 m, σ_I = 0.05°). The paper does
-//! not state the SNR of this figure; we use the SNRs its tracking figure
-//! pairs with the same σ_G: 20 dB (high) and 10 dB (poor).
+//! `experiment gain` (paper Fig.
+//! performance_tracking): normalised gain and SE of the data beam over k = 1…20, Monte
+//! Carlo, for every scheme, in the high-accuracy case (σ_G = 2 m, σ_G,ins = 1 m, σ_I =
+//! 0.01°) and the poor-accuracy case (σ_G = 5 m, σ_G,ins = 5 m, σ_I = 0.05°). The paper
+//! does not state the SNR of this figure; we use the SNRs its tracking figure pairs
+//! with the same σ_G: 20 dB (high) and 10 dB (poor).
 //!
 //! `improvement` rows: the mean (over trials and k) gain and SE of each
 //! proposed scheme relative to each baseline, 100·(x_p/x_ref − 1) %.

@@ -1,7 +1,7 @@
-//! `experiment hybrid` (paper Fig. hybridbf_mse): angle MSE with its CRB,
-//! iterations, pilots, and simulated vs MAE-predicted SE against SNR
-//! 0–30 dB, σ_G = 4 m, for gpr-hybrid (η = 0.01 and 0.005), the perturbation
-//! baseline and gpr-ml; gps-only as the no-pilot reference.
+//! `experiment hybrid` (paper Fig.
+//! hybridbf_mse): angle MSE with its CRB, iterations, pilots, and simulated vs
+//! MAE-predicted SE against SNR 0–30 dB, σ_G = 4 m, for gpr-hybrid (η = 0.01 and
+//! 0.005), the perturbation baseline and gpr-ml; gps-only as the no-pilot reference.
 //!
 //! One trial is one block from a fresh start: the prediction is one noisy GPS
 //! fix (σ_G = 4 m per horizontal axis), the UAV precoder uses its EGI

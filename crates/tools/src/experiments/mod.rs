@@ -1,6 +1,4 @@
-//! `uavbeam experiment …`: the Monte Carlo experiments that reproduce the
-//! paper's figures (SPEC §7), through the same [`Scenario`](uavbeam_core::scenario::Scenario)
-//! / tracker code the service runs.
+//! `uavbeam experiment …`: the Monte Carlo experiments that reproduce the paper's figures (SPEC §7), through the same [`Scenario`](uavbeam_core::scenario::Scenario) / tracker code the service runs.
 //!
 //! | name | paper figure | what |
 //! |---|---|---|

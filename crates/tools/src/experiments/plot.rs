@@ -1,5 +1,4 @@
-//! Multi-panel SVG line plots (plotters, SVG backend, no font dependencies:
-//! the viewer renders the text).
+//! Multi-panel SVG line plots (plotters, SVG backend, no font dependencies: the viewer renders the text).
 use plotters::prelude::*;
 use std::path::Path;
 

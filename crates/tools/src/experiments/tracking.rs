@@ -1,10 +1,10 @@
-//! `experiment tracking` (paper Fig. pos_tracking): position tracking over
-//! blocks k = 1…20 for every scheme, σ_G = 2 m / SNR 20 dB and σ_G = 5 m /
-//! SNR 10 dB, σ_G,ins = 0, σ_I = 0.01°. The plot shows one representative
-//! seeded trajectory (trial 0 of each case: truth and each scheme's
-//! estimated track, east/north) and the Monte Carlo horizontal position RMSE
-//! per k; the CSV has both (`per_k` rows: RMSE over trials plus the
-//! representative trial's true/estimated position; `mean` rows: over k).
+//! `experiment tracking` (paper Fig.
+//! pos_tracking): position tracking over blocks k = 1…20 for every scheme, σ_G = 2 m /
+//! SNR 20 dB and σ_G = 5 m / SNR 10 dB, σ_G,ins = 0, σ_I = 0.01°. The plot shows one
+//! representative seeded trajectory (trial 0 of each case: truth and each scheme's
+//! estimated track, east/north) and the Monte Carlo horizontal position RMSE per k; the
+//! CSV has both (`per_k` rows: RMSE over trials plus the representative trial's
+//! true/estimated position; `mean` rows: over k).
 use super::accumulators::SeriesAcc;
 use super::runners::{run_time_series, BlockSample};
 use super::setup::{all_schemes, Sensing, Variant};

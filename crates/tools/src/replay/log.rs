@@ -1,9 +1,7 @@
-//! Reading a flight log for replay: every record of the tlog goes through
-//! the ground station's own link state machine ([`LinkState`]) with its tlog
-//! timestamp as receive time, exactly as the live service would have seen it
-//! arrive. So the replay validates telemetry (no fix, out of range, stale,
-//! duplicates), detects reboots and link loss, and maps vehicle clocks to the
-//! receive clock ([`VehicleClock`]) with the very code the live run uses.
+//! Reading a flight log for replay: every record of the tlog goes through the ground station's own link state machine ([`LinkState`]) with its tlog timestamp as receive time, exactly as the live service would have seen it arrive.
+//! So the replay validates telemetry (no fix, out of range, stale, duplicates), detects
+//! reboots and link loss, and maps vehicle clocks to the receive clock
+//! ([`VehicleClock`]) with the very code the live run uses.
 //!
 //! What comes out is, for one vehicle, the time-ordered list of what the GS
 //! learnt and when: fixes and attitude samples (each with its receive time

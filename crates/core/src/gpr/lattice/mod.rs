@@ -1,5 +1,4 @@
-//! Structured GP on a full grid `us × vs` (Kronecker eigen-decomposition) plus extra
-//! off-lattice points handled through a bordered system.
+//! Structured GP on a full grid `us × vs` (Kronecker eigen-decomposition) plus extra off-lattice points handled through a bordered system.
 //!
 //! With `Ku = Qu Λu Quᵀ`, `Kv = Qv Λv Qvᵀ` (unit signal variance) and the row-major
 //! vectorisation `y[i*nv + j]`, `K = (Qu⊗Qv) S (Qu⊗Qv)ᵀ` with `S_ij = σs² λu_i λv_j + σn²`,

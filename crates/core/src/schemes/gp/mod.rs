@@ -1,7 +1,4 @@
-//! The GP machinery the GP schemes share: the per-block fit (warm-started from the
-//! previous block's hyperparameters) and the ascent on the posterior mean
-//! (paper Algorithms 1 and 2 with SPEC's errata: loop *while* the change
-//! exceeds ε, step *uphill* x ← x + η g, stay inside the candidate span).
+//! The GP machinery the GP schemes share: the per-block fit (warm-started from the previous block's hyperparameters) and the ascent on the posterior mean (paper Algorithms 1 and 2 with SPEC's errata: loop *while* the change exceeds ε, step *uphill* x ← x + η g, stay inside the candidate span).
 //!
 //! Magnitudes are normalised by the block's largest measurement before the
 //! fit, so η and ε are scale-free: a receiver does not know its absolute path

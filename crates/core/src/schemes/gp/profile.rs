@@ -1,6 +1,6 @@
-//! Opt-in, per-thread timers of the GP schemes (for `uavbeam bench tracker`):
-//! where a block's time goes. Disabled (one thread-local test per timer)
-//! unless [`start`] was called on this thread.
+//! Opt-in, per-thread timers of the GP schemes (for `uavbeam bench tracker`): where a block's time goes.
+//! Disabled (one thread-local test per timer) unless [`start`] was called on this
+//! thread.
 //!
 //! The core reads no clock: the caller of [`start`] passes the clock (a
 //! function returning monotonic nanoseconds), so only a benchmark that asks

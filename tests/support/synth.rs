@@ -1,4 +1,4 @@
-//! Synthetic beam-space data for tests and benchmarks (not used by the tracker).
+//! Synthetic beam-space data for the GP tests and benchmarks: the magnitude of an 8×8 array's main lobe on a lattice, plus noise.
 //!
 //! `y = |D8(u − u0) · D8(v − v0)| + noise` on a lattice, with the normalised Dirichlet
 //! kernel of an 8-element half-wavelength array `D8(d) = sin(4πd) / (8 sin(πd/2))`
@@ -70,16 +70,4 @@ pub fn beam_problem<R: Rng + ?Sized>(
     let (us, vs) = lattice(centre, n, 2.0 / 64.0);
     let y = beam_lattice(&us, &vs, peak, noise_std, rng);
     (us, vs, y)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    #[test]
-    fn dirichlet_shape() {
-        assert!((dirichlet(8, 0.0) - 1.0).abs() < 1e-15);
-        assert!(dirichlet(8, 0.25).abs() < 1e-12);
-        assert!(dirichlet(8, 0.1) > 0.5 && dirichlet(8, 0.1) < 1.0);
-        assert!((dirichlet(8, 1e-7) - 1.0).abs() < 1e-9);
-    }
 }

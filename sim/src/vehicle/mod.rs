@@ -16,19 +16,30 @@
 //! output does not depend on how often it is polled);
 //! [`SimVehicle::on_datagram`] handles what the ground station sends.
 
+mod commands;
+mod encoding;
+mod faults;
+mod output;
+mod schedule;
+
+pub use encoding::{body_rates, quaternion, sim_state};
+use encoding::{e7, local_ned};
+pub use faults::{Faults, Outage};
+pub use output::{Dest, OutKind, Outgoing, VehicleStats};
+pub use schedule::vehicle_seed;
+use schedule::{dur, rng, secs, Event, Stream, StreamId};
+
 use crate::world::{VehicleParams, WorldError};
 use mavlink::dialects::common::{
-    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, ATTITUDE_DATA,
-    COMMAND_ACK_DATA, COMMAND_LONG_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA,
-    NAMED_VALUE_FLOAT_DATA, SIM_STATE_DATA,
+    MavAutopilot, MavMessage, MavModeFlag, MavState, ATTITUDE_DATA, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA,
+    NAMED_VALUE_FLOAT_DATA,
 };
 use mavlink::MavHeader;
 use nalgebra::Vector3;
-use rand::{RngExt, SeedableRng};
+use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
 use std::time::Duration;
-use uavbeam_core::frames::{departure_cosine_enu, wrap_360, Attitude};
+use uavbeam_core::frames::{departure_cosine_enu, wrap_360};
 use uavbeam_core::geodesy::{Geodetic, LocalFrame};
 use uavbeam_station::link::codec::{self, Scanned};
 use uavbeam_core::motion::{TruthMotion, TruthState};
@@ -46,251 +57,6 @@ pub const MSG_SIM_STATE: u32 = 108;
 pub const MSG_NAMED_VALUE_FLOAT: u32 = 251;
 /// Name of the precoder-direction NAMED_VALUE_FLOAT on the truth channel.
 pub use uavbeam_station::frontend::truth_channel::UA_HAT_NAME;
-
-/// A GPS outage: no GLOBAL_POSITION_INT in `[start_s, start_s + duration_s)`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Outage {
-    pub start_s: f64,
-    pub duration_s: f64,
-}
-
-impl Outage {
-    /// Parse `START_S:DURATION_S`.
-    pub fn parse(s: &str) -> Result<Self, String> {
-        let (a, b) = s.split_once(':').ok_or("START_S:DURATION_S")?;
-        let num = |x: &str| {
-            x.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite() && *v >= 0.0)
-        };
-        match (num(a), num(b)) {
-            (Some(start_s), Some(duration_s)) => Ok(Self {
-                start_s,
-                duration_s,
-            }),
-            _ => Err(format!(
-                "START_S:DURATION_S with two non-negative numbers, found {s:?}"
-            )),
-        }
-    }
-
-    fn contains(&self, t: f64) -> bool {
-        t >= self.start_s && t < self.start_s + self.duration_s
-    }
-}
-
-/// Fault injection for tests.
-#[derive(Debug, Clone, PartialEq, Default, Serialize)]
-pub struct Faults {
-    /// GPS outage windows (GLOBAL_POSITION_INT suppressed; nothing else).
-    pub gps_outages: Vec<Outage>,
-    /// Fraction of telemetry-link datagrams lost, each direction independently
-    /// (seeded). The truth channel is never lossy.
-    pub loss: f64,
-    /// Reboot instants [s since start]: time_boot_ms restarts at 0, the MAVLink
-    /// sequence restarts, stream intervals return to their defaults.
-    pub reboot_at: Vec<f64>,
-}
-
-/// Where an outgoing datagram goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum Dest {
-    /// The ground station (`--gcs`).
-    Gcs,
-    /// The truth channel (`--truth`).
-    Truth,
-}
-
-/// What an outgoing datagram carries.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum OutKind {
-    Heartbeat,
-    Position,
-    Attitude,
-    CommandAck,
-    /// SIM_STATE (+ NAMED_VALUE_FLOAT `UA_HAT` in the same datagram).
-    Truth,
-}
-
-/// One datagram to send.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outgoing {
-    pub dest: Dest,
-    pub kind: OutKind,
-    /// The instant the content describes (vehicle start clock).
-    pub t: Duration,
-    pub bytes: Vec<u8>,
-    /// For truth datagrams: the true state that was encoded (for tests).
-    pub truth: Option<TruthState>,
-}
-
-/// Counters of one vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
-pub struct VehicleStats {
-    pub heartbeats: u64,
-    pub positions: u64,
-    pub attitudes: u64,
-    pub command_acks: u64,
-    pub truth: u64,
-    /// Telemetry datagrams lost on the way out (`--loss`).
-    pub tx_lost: u64,
-    /// GLOBAL_POSITION_INT not sent because of a GPS outage.
-    pub positions_suppressed: u64,
-    pub rx_datagrams: u64,
-    /// Datagrams from the GS lost on the way in (`--loss`).
-    pub rx_lost: u64,
-    /// Bytes that formed no valid frame.
-    pub rx_bad: u64,
-    /// Datagrams that arrived while the vehicle was rebooting.
-    pub rx_while_rebooting: u64,
-    pub commands: u64,
-    /// Commands addressed to another system or component.
-    pub commands_not_for_us: u64,
-    pub reboots: u64,
-    pub encode_errors: u64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum StreamId {
-    Heartbeat,
-    Position,
-    Attitude,
-}
-
-impl StreamId {
-    fn from_msg_id(id: u32) -> Option<Self> {
-        match id {
-            MSG_HEARTBEAT => Some(Self::Heartbeat),
-            MSG_GLOBAL_POSITION_INT => Some(Self::Position),
-            MSG_ATTITUDE => Some(Self::Attitude),
-            _ => None,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy)]
-struct Stream {
-    default: Duration,
-    /// `None` = disabled.
-    interval: Option<Duration>,
-    next_due: Duration,
-    last_sent: Option<Duration>,
-}
-
-impl Stream {
-    fn new(default: Duration, start: Duration) -> Self {
-        Self {
-            default,
-            interval: Some(default),
-            next_due: start,
-            last_sent: None,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-enum Event {
-    // Declaration order = order of events due at the same instant.
-    Reboot,
-    Egi,
-    Truth,
-    Stream(u8),
-}
-
-/// Per-vehicle seed derived from the run seed and the sysid (SplitMix64), so
-/// that every vehicle of a fleet flies its own reproducible trajectory.
-pub fn vehicle_seed(seed: u64, sysid: u8) -> u64 {
-    let mut z = seed ^ (u64::from(sysid) << 56) ^ 0x9E37_79B9_7F4A_7C15;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
-    let mut r = ChaCha8Rng::seed_from_u64(seed);
-    r.set_stream(stream);
-    r
-}
-
-fn secs(d: Duration) -> f64 {
-    d.as_secs_f64()
-}
-
-fn dur(s: f64) -> Duration {
-    Duration::try_from_secs_f64(s.max(0.0)).unwrap_or(Duration::MAX)
-}
-
-/// Quaternion (w, x, y, z) of the ZYX Euler attitude (MAVLink convention).
-pub fn quaternion(att: &Attitude) -> [f64; 4] {
-    let (sr, cr) = (att.roll / 2.0).sin_cos();
-    let (sp, cp) = (att.pitch / 2.0).sin_cos();
-    let (sy, cy) = (att.yaw / 2.0).sin_cos();
-    [
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ]
-}
-
-/// Body angular rates (p, q, r) [rad/s] of a truth state. The motion model
-/// turns at its heading rate; its coordinated-turn roll is white from step to
-/// step (see `uavbeam_core::motion`), which is not a rotation a body performs, so
-/// the Euler rates used are ψ̇ = −φ̇_v and φ̇ = θ̇ = 0.
-pub fn body_rates(s: &TruthState) -> [f64; 3] {
-    let psi_dot = -s.heading_rate;
-    let (sphi, cphi) = s.roll.sin_cos();
-    let (sth, cth) = s.pitch.sin_cos();
-    [-psi_dot * sth, psi_dot * sphi * cth, psi_dot * cphi * cth]
-}
-
-/// Velocity of a site-ENU state in the local-level NED frame at its position.
-fn local_ned(frame: &LocalFrame, pos_enu: &Vector3<f64>, vel_enu: &Vector3<f64>) -> Vector3<f64> {
-    let v = frame.local_to_site_rotation(pos_enu).transpose() * vel_enu;
-    Vector3::new(v.y, v.x, -v.z)
-}
-
-/// degE7, rounded.
-fn e7(deg: f64) -> i32 {
-    (deg * 1e7).round() as i32
-}
-
-/// The SIM_STATE message of a true state (site frame `frame`).
-pub fn sim_state(frame: &LocalFrame, s: &TruthState, gravity: f64) -> SIM_STATE_DATA {
-    let g = frame.to_geodetic(&s.pos_enu);
-    let att = s.attitude();
-    let q = quaternion(&att);
-    let rates = body_rates(s);
-    // Specific force of level flight, (0, 0, −g) NED, in body axes.
-    let f = att.dcm() * Vector3::new(0.0, 0.0, -gravity);
-    let v = local_ned(frame, &s.pos_enu, &s.vel_enu);
-    SIM_STATE_DATA {
-        q1: q[0] as f32,
-        q2: q[1] as f32,
-        q3: q[2] as f32,
-        q4: q[3] as f32,
-        roll: s.roll as f32,
-        pitch: s.pitch as f32,
-        yaw: s.yaw as f32,
-        xacc: f.x as f32,
-        yacc: f.y as f32,
-        zacc: f.z as f32,
-        xgyro: rates[0] as f32,
-        ygyro: rates[1] as f32,
-        zgyro: rates[2] as f32,
-        lat: g.lat_deg as f32,
-        lon: g.lon_deg as f32,
-        alt: g.alt_m as f32,
-        std_dev_horz: 0.0,
-        std_dev_vert: 0.0,
-        vn: v.x as f32,
-        ve: v.y as f32,
-        vd: v.z as f32,
-        lat_int: e7(g.lat_deg),
-        lon_int: e7(g.lon_deg),
-    }
-}
 
 /// One simulated UAV (see the module docs).
 pub struct SimVehicle {
@@ -711,64 +477,5 @@ impl SimVehicle {
             }
         }
         out
-    }
-
-    fn on_command(
-        &mut self,
-        now: Duration,
-        src_sys: u8,
-        src_comp: u8,
-        c: &COMMAND_LONG_DATA,
-    ) -> Option<MavMessage> {
-        self.stats.commands += 1;
-        let for_sys = c.target_system == 0 || c.target_system == self.sysid;
-        let for_comp = c.target_component == 0 || c.target_component == self.params.compid;
-        if !(for_sys && for_comp) {
-            self.stats.commands_not_for_us += 1;
-            return None;
-        }
-        let result = match c.command {
-            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
-                self.set_message_interval(now, c.param1, c.param2)
-            }
-            _ => MavResult::MAV_RESULT_UNSUPPORTED,
-        };
-        tracing::debug!(sysid = self.sysid, command = ?c.command, ?result, "command");
-        Some(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-            command: c.command,
-            result,
-            progress: 0,
-            result_param2: 0,
-            target_system: src_sys,
-            target_component: src_comp,
-        }))
-    }
-
-    /// MAV_CMD_SET_MESSAGE_INTERVAL: param1 = message id, param2 = interval
-    /// µs (−1 disables, 0 restores the default).
-    fn set_message_interval(&mut self, now: Duration, param1: f32, param2: f32) -> MavResult {
-        let id = f64::from(param1);
-        if !(id.is_finite() && id >= 0.0 && id.fract() == 0.0 && id < f64::from(1u32 << 24)) {
-            return MavResult::MAV_RESULT_DENIED;
-        }
-        let Some(sid) = StreamId::from_msg_id(id as u32) else {
-            return MavResult::MAV_RESULT_DENIED;
-        };
-        let us = f64::from(param2);
-        let s = &mut self.streams[sid as usize];
-        let interval = if us == -1.0 {
-            None
-        } else if us == 0.0 {
-            Some(s.default)
-        } else if us.is_finite() && us > 0.0 {
-            Some(Duration::from_micros(us.min(3.6e9) as u64).max(self.params.min_interval))
-        } else {
-            return MavResult::MAV_RESULT_DENIED;
-        };
-        s.interval = interval;
-        if let Some(iv) = interval {
-            s.next_due = s.last_sent.map_or(now, |ls| (ls + iv).max(now));
-        }
-        MavResult::MAV_RESULT_ACCEPTED
     }
 }
