@@ -6,7 +6,7 @@
 use super::optim::{minimise_box, OptimOptions};
 use super::packed::{append_row, back_solve, forward_solve, row_start};
 use super::{
-    check_point, kernel, mean_of, Bounds, FitReport, GprError, Hyper, MeanMode, Posterior, LN_2PI,
+    check_append, check_point, kernel, mean_of, Bounds, FitReport, GprError, Hyper, MeanMode, Posterior, LN_2PI,
 };
 
 /// A GP fitted on arbitrary points by a Cholesky factorisation.
@@ -156,13 +156,7 @@ impl DenseGp {
     /// `l12 = L⁻¹ k12`, `l22 = √(k22 + σn² − l12·l12)` and updates α (and the sample mean).
     /// On error the model is unchanged.
     pub fn append(&mut self, x: [f64; 2], y: f64) -> Result<(), GprError> {
-        check_point(x, "appended input")?;
-        if !y.is_finite() {
-            return Err(GprError::NonFinite("appended output"));
-        }
-        if !self.fitted {
-            return Err(GprError::NotPsd("model not fitted (a previous fit failed)"));
-        }
+        check_append(x, y, self.fitted)?;
         let n = self.x.len();
         let h = self.hyper;
         let start = self.l.len();

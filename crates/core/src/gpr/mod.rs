@@ -320,6 +320,18 @@ pub(crate) fn check_point(x: [f64; 2], what: &'static str) -> Result<(), GprErro
     }
 }
 
+/// The checks every GP's `append` makes before touching the model.
+pub(crate) fn check_append(x: [f64; 2], y: f64, fitted: bool) -> Result<(), GprError> {
+    check_point(x, "appended input")?;
+    if !y.is_finite() {
+        return Err(GprError::NonFinite("appended output"));
+    }
+    if !fitted {
+        return Err(GprError::NotPsd("model not fitted (a previous fit failed)"));
+    }
+    Ok(())
+}
+
 pub(crate) fn mean_of(y: &[f64]) -> f64 {
     if y.is_empty() {
         0.0

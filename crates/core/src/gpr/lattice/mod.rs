@@ -24,7 +24,7 @@
 use crate::gpr::optim::{minimise_box_warm, LbfgsMemory, OptimOptions};
 use crate::gpr::packed::{append_row, back_solve, forward_solve, row_start};
 use crate::gpr::{
-    check_point, kernel, mean_of, Bounds, FitReport, GprError, Hyper, MeanMode, Posterior, LN_2PI,
+    check_append, kernel, mean_of, Bounds, FitReport, GprError, Hyper, MeanMode, Posterior, LN_2PI,
 };
 
 mod axis;
@@ -487,13 +487,7 @@ impl LatticeGp {
     /// dense GP on the union of points. Cost O(nu² + nv² + m·N + m²) plus the O(N^{3/2})
     /// refresh of the prediction weights. On error the model is unchanged.
     pub fn append(&mut self, x: [f64; 2], y: f64) -> Result<(), GprError> {
-        check_point(x, "appended input")?;
-        if !y.is_finite() {
-            return Err(GprError::NonFinite("appended output"));
-        }
-        if !self.fitted {
-            return Err(GprError::NotPsd("model not fitted (a previous fit failed)"));
-        }
+        check_append(x, y, self.fitted)?;
         self.append_inner(x, y)?;
         self.finish_extras();
         Ok(())
