@@ -207,7 +207,7 @@ fn gp_fit_stopping_rules_study() {
             let (mut gp0, r0) =
                 LatticeGp::optimise(&cs.us, &cs.vs, &y, MeanMode::SampleMean, h_precise, &bounds, &OptimOptions::default()).unwrap();
             h_precise = r0.hyper;
-            let a0 = ascend(&mut gp0, cs.point(best), &cs, 0.01, 1e-12, 3000, None).unwrap();
+            let a0 = ascend(&mut gp0, cs.point(best), &cs, [0.01; 2], 1e-12, 3000, None).unwrap();
             // What the default chain had before this block.
             let h_last = hs[2];
             for v in 0..nv {
@@ -235,7 +235,7 @@ fn gp_fit_stopping_rules_study() {
                 if k == 0 {
                     continue;
                 }
-                let a = ascend(gp, cs.point(best), &cs, 0.01, 1e-12, 3000, None).unwrap();
+                let a = ascend(gp, cs.point(best), &cs, [0.01; 2], 1e-12, 3000, None).unwrap();
                 ev[v].push(evals as f64);
                 dl[v].push(r0.lml - gp.lml());
                 dx[v].push(dist(&a.x, &a0.x));

@@ -113,13 +113,13 @@ fn gp_ascent_converges_to_the_posterior_mean_argmax() {
         let x0 = cs.point(best);
         let want = brute_argmax(&gp, &cs);
         // Run to convergence: the fixed point is the argmax (to the brute-force resolution).
-        let a = ascend(&mut gp, x0, &cs, 0.01, 1e-14, 5000, None).unwrap();
+        let a = ascend(&mut gp, x0, &cs, [0.01; 2], 1e-14, 5000, None).unwrap();
         let d = ((a.x[0] - want[0]).powi(2) + (a.x[1] - want[1]).powi(2)).sqrt();
         assert!(d < 2e-5, "case {case}: ascent {:?} vs brute force {want:?} ({d:e})", a.x);
         assert!((a.f - gp.mean(want)).abs() < 1e-8);
         // The paper's settings (η = 0.01, ε = 1e-4) stop early but close:
         // |Δf| < ε with f ≈ f* − ½ H d², g = H d, H ≈ 50 ⇒ d ≲ 2e-3.
-        let b = ascend(&mut gp, x0, &cs, 0.01, 1e-4, 30, None).unwrap();
+        let b = ascend(&mut gp, x0, &cs, [0.01; 2], 1e-4, 30, None).unwrap();
         let d = ((b.x[0] - want[0]).powi(2) + (b.x[1] - want[1]).powi(2)).sqrt();
         assert!(d < 3e-3, "case {case}: paper-settings ascent {:?} vs {want:?} ({d:e})", b.x);
         assert!(b.f >= gp.mean(x0), "the ascent must not go downhill");
@@ -128,7 +128,7 @@ fn gp_ascent_converges_to_the_posterior_mean_argmax() {
         // same ascent.
         let pts: Vec<[f64; 2]> = cs.points().collect();
         let mut dense = DenseGp::fit(&pts, &y, gp.hyper(), MeanMode::SampleMean).unwrap();
-        let c = ascend(&mut dense as &mut dyn AscentGp, x0, &cs, 0.01, 1e-14, 5000, None).unwrap();
+        let c = ascend(&mut dense as &mut dyn AscentGp, x0, &cs, [0.01; 2], 1e-14, 5000, None).unwrap();
         assert!((c.x[0] - a.x[0]).abs() < 1e-7 && (c.x[1] - a.x[1]).abs() < 1e-7, "{:?} vs {:?}", c.x, a.x);
     }
 }
@@ -148,7 +148,7 @@ fn gp_ascent_stays_inside_the_span() {
         &OptimOptions::tracking(),
     )
     .unwrap();
-    let a = ascend(&mut gp, cs.point(16 * 17 + 8), &cs, 0.05, 1e-12, 500, None).unwrap();
+    let a = ascend(&mut gp, cs.point(16 * 17 + 8), &cs, [0.05; 2], 1e-12, 500, None).unwrap();
     assert!(cs.contains(a.x[0], a.x[1]), "{:?}", a.x);
     assert!((a.x[0] - cs.us[16]).abs() < 1e-12, "should end on the +u edge: {:?}", a.x);
 }
@@ -193,7 +193,7 @@ fn perturbation_gradient_matches_analytic_pattern_gradient() {
                 direct([x[0], x[1] + delta]),
                 direct([x[0], x[1] - delta]),
             ];
-            let fd = fd_gradient(&y, delta);
+            let fd = fd_gradient(&y, [delta; 2]);
             errs.push(((fd[0] - g[0]).powi(2) + (fd[1] - g[1]).powi(2)).sqrt());
         }
         let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
@@ -215,7 +215,7 @@ fn perturbation_gradient_matches_analytic_pattern_gradient() {
     let d = 0.02;
     let probe = [Beam::exact(x[0] + d, x[1]), Beam::exact(x[0] - d, x[1]), Beam::exact(x[0], x[1] + d), Beam::exact(x[0], x[1] - d)];
     let m = fe.measure(&probe).unwrap().magnitudes;
-    let fd = fd_gradient(&[m[0], m[1], m[2], m[3]], d);
+    let fd = fd_gradient(&[m[0], m[1], m[2], m[3]], [d; 2]);
     // The simulator includes the UAV-side coupling √Nu (aligned precoder).
     let (_, g) = mag_and_beam_grad(&upa, x, t);
     let g = [g[0] * 8f64.sqrt(), g[1] * 8f64.sqrt()];
@@ -244,7 +244,7 @@ fn power_target_puts_the_noiseless_posterior_peak_on_the_truth() {
             let (mut gp, _) =
                 LatticeGp::optimise(&cs.us, &cs.vs, t, MeanMode::SampleMean, Hyper::beam_default(), &bounds, &OptimOptions::default()).unwrap();
             let best = (0..t.len()).max_by(|&a, &b| t[a].total_cmp(&t[b])).unwrap();
-            let a = ascend(&mut gp, cs.point(best), &cs, 0.01, 1e-14, 5000, None).unwrap();
+            let a = ascend(&mut gp, cs.point(best), &cs, [0.01; 2], 1e-14, 5000, None).unwrap();
             ((a.x[0] - truth[0]).powi(2) + (a.x[1] - truth[1]).powi(2)).sqrt()
         };
         let power: Vec<f64> = y.iter().map(|v| v * v).collect();

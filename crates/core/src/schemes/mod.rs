@@ -31,23 +31,27 @@ pub struct SchemeParams {
     pub bits: u8,
     /// Half-width B_s of D_s as a multiple of the paper's 2/N.
     pub half_width_factor: f64,
-    /// Ascent step η on the normalised posterior mean (paper: 0.01, 0.005).
+    /// Ascent step η on the normalised posterior mean (paper: 0.01, 0.005),
+    /// for the reference aperture (scaled by [`BlockContext::step`]).
     pub eta: f64,
     /// Convergence threshold ε on the normalised magnitude.
     pub epsilon: f64,
     /// Iteration cap t_max for ascents.
     pub max_iterations: usize,
-    /// Perturbation baseline: perturbation size δ (spatial units).
+    /// Perturbation baseline: perturbation size δ (spatial units, reference
+    /// aperture; scaled by [`BlockContext::aperture_scale`]).
     pub perturbation_delta: f64,
-    /// Perturbation baseline: gradient step.
+    /// Perturbation baseline: gradient step (reference aperture, like η).
     pub perturbation_eta: f64,
     /// Codebook tracking: half-width of the local search in lattice steps.
     pub tracking_window: usize,
     /// Codebook tracking: smoothing of the angular-rate estimate (0…1).
     pub tracking_rate_gain: f64,
-    /// GP hyperparameter start (also the first block's warm start).
+    /// GP hyperparameter start (also the first block's warm start); length
+    /// scales for the reference aperture ([`BlockContext::scale_hyper`]).
     pub gp_init: Hyper,
-    /// GP hyperparameter bounds.
+    /// GP hyperparameter bounds; lower length-scale bounds for the reference
+    /// aperture ([`BlockContext::scale_bounds`]).
     pub gp_bounds: Bounds,
     /// How the GP schemes fit the GP each block (backend, optimiser stops).
     pub gp_fit: GpFit,
@@ -90,7 +94,44 @@ pub struct BlockContext<'a> {
     pub widen: f64,
 }
 
+/// Elements per axis of the array the beamwidth-dependent settings are
+/// written for (the paper's 8×8): η, the perturbation δ and η, and the GP
+/// length-scale prior and bounds hold for it as given, and are scaled per axis
+/// to the array in use ([`BlockContext::aperture_scale`]).
+pub const REFERENCE_ELEMENTS: f64 = 8.0;
+
 impl BlockContext<'_> {
+    /// Per axis, the beamwidth relative to the reference array's
+    /// (`REFERENCE_ELEMENTS / N`): the main lobe (±2/N) and every angular
+    /// scale of the beam pattern shrink with N, and the pattern's slopes grow
+    /// with it. Settings in direction-cosine units are multiplied by this
+    /// (lengths) or its square (gradient steps), so the ascent, the
+    /// perturbation probes and the GP prior behave alike on every array
+    /// (exactly 1 on 8×8: the paper's settings unchanged).
+    pub fn aperture_scale(&self) -> [f64; 2] {
+        [REFERENCE_ELEMENTS / self.upa.nx as f64, REFERENCE_ELEMENTS / self.upa.ny as f64]
+    }
+
+    /// A gradient step size for the reference array, per axis for this one.
+    pub fn step(&self, eta: f64) -> [f64; 2] {
+        let s = self.aperture_scale();
+        [eta * s[0] * s[0], eta * s[1] * s[1]]
+    }
+
+    /// GP hyperparameters (length scales in direction cosines) for the
+    /// reference array, scaled to this one.
+    pub fn scale_hyper(&self, h: Hyper) -> Hyper {
+        let s = self.aperture_scale();
+        Hyper { length: [h.length[0] * s[0], h.length[1] * s[1]], ..h }
+    }
+
+    /// GP hyperparameter bounds for the reference array, scaled to this one.
+    pub fn scale_bounds(&self, b: Bounds) -> Bounds {
+        let s = self.aperture_scale();
+        let l = |(lo, hi): (f64, f64), s: f64| (lo * s, hi);
+        Bounds { length: [l(b.length[0], s[0]), l(b.length[1], s[1])], ..b }
+    }
+
     pub fn lattice(&self) -> Lattice {
         Lattice::new(self.params.bits)
     }

@@ -17,8 +17,8 @@ pub const TUNED_ETA: f64 = 0.02;
 
 /// The finite-difference gradient from the four perturbed magnitudes
 /// (u+δ, u−δ, v+δ, v−δ).
-pub fn fd_gradient(y: &[f64; 4], delta: f64) -> [f64; 2] {
-    [(y[0] - y[1]) / (2.0 * delta), (y[2] - y[3]) / (2.0 * delta)]
+pub fn fd_gradient(y: &[f64; 4], delta: [f64; 2]) -> [f64; 2] {
+    [(y[0] - y[1]) / (2.0 * delta[0]), (y[2] - y[3]) / (2.0 * delta[1])]
 }
 
 impl Scheme for Perturbation {
@@ -30,7 +30,10 @@ impl Scheme for Perturbation {
     }
     fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError> {
         let p = ctx.params;
-        let d = p.perturbation_delta;
+        // δ and η are written for the reference array: scaled per axis.
+        let s = ctx.aperture_scale();
+        let d = [p.perturbation_delta * s[0], p.perturbation_delta * s[1]];
+        let eta = ctx.step(p.perturbation_eta);
         // Stay inside the span D_s would have: the same search region as the
         // GP schemes, so the comparison is like for like.
         let cs = ctx.candidate_set();
@@ -46,14 +49,14 @@ impl Scheme for Perturbation {
         while iterations < p.max_iterations {
             iterations += 1;
             let probe = [
-                Beam::exact(x[0] + d, x[1]),
-                Beam::exact(x[0] - d, x[1]),
-                Beam::exact(x[0], x[1] + d),
-                Beam::exact(x[0], x[1] - d),
+                Beam::exact(x[0] + d[0], x[1]),
+                Beam::exact(x[0] - d[0], x[1]),
+                Beam::exact(x[0], x[1] + d[1]),
+                Beam::exact(x[0], x[1] - d[1]),
             ];
             let m = fe.measure(&probe)?.magnitudes;
             let g = fd_gradient(&[m[0] * scale, m[1] * scale, m[2] * scale, m[3] * scale], d);
-            x = cs.clamp(x[0] + p.perturbation_eta * g[0], x[1] + p.perturbation_eta * g[1]);
+            x = cs.clamp(x[0] + eta[0] * g[0], x[1] + eta[1] * g[1]);
             let y = fe.measure(&[Beam::exact(x[0], x[1])])?.magnitudes[0] * scale;
             let change = (y - y_prev).abs();
             y_prev = y;

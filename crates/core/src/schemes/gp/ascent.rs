@@ -19,7 +19,7 @@ pub fn ascend(
     gp: &mut dyn AscentGp,
     x0: [f64; 2],
     cs: &CandidateSet,
-    eta: f64,
+    eta: [f64; 2],
     epsilon: f64,
     max_iterations: usize,
     mut measure: Option<&mut dyn FnMut([f64; 2]) -> Result<f64, FrontEndError>>,
@@ -33,7 +33,7 @@ pub fn ascend(
     let mut iterations = 0;
     while iterations < max_iterations {
         iterations += 1;
-        let x_new = cs.clamp(x[0] + eta * g[0], x[1] + eta * g[1]);
+        let x_new = cs.clamp(x[0] + eta[0] * g[0], x[1] + eta[1] * g[1]);
         if !(x_new[0].is_finite() && x_new[1].is_finite()) {
             // A degenerate posterior: never ask the front end for a NaN beam.
             break;

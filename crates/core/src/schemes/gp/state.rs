@@ -43,7 +43,10 @@ impl Model {
 pub struct GpState {
     fit: GpFit,
     model: Option<Model>,
-    hyper: Hyper,
+    /// Where the next fit starts: the last fit's hyperparameters; `None` =
+    /// from `init` (scaled to the array, [`BlockContext::scale_hyper`]).
+    hyper: Option<Hyper>,
+    /// The starting point for the reference array.
     init: Hyper,
     /// Grid points of the dense backend (reused buffer).
     points: Vec<[f64; 2]>,
@@ -73,7 +76,7 @@ impl GpState {
     }
 
     pub fn with_fit(init: Hyper, fit: GpFit) -> Self {
-        GpState { fit, model: None, hyper: init, init, points: Vec::new(), fit_failures: 0 }
+        GpState { fit, model: None, hyper: None, init, points: Vec::new(), fit_failures: 0 }
     }
 
     pub fn fit_params(&self) -> GpFit {
@@ -81,12 +84,13 @@ impl GpState {
     }
 
     pub fn reset(&mut self) {
-        self.hyper = self.init;
+        self.hyper = None;
         self.model = None;
     }
 
+    /// The last fit's hyperparameters (the reference-array start before any fit).
     pub fn hyper(&self) -> Hyper {
-        self.hyper
+        self.hyper.unwrap_or(self.init)
     }
 
     /// Measure D_s and normalise.
@@ -107,9 +111,9 @@ impl GpState {
     /// `None` if the fit failed (counted; the caller falls back).
     pub fn fit(&mut self, ctx: &BlockContext, g: &GridData) -> Option<&mut dyn AscentGp> {
         let t0 = profile::now();
-        let bounds = ctx.params.gp_bounds;
+        let bounds = ctx.scale_bounds(ctx.params.gp_bounds);
         let opts = self.fit.optim_options();
-        let start = bounds.clamp(&self.hyper);
+        let start = bounds.clamp(&self.hyper.unwrap_or_else(|| ctx.scale_hyper(self.init)));
         let result: Result<FitReport, GprError> = match self.fit.backend {
             GpBackend::Lattice => match self.model.as_mut() {
                 Some(Model::Lattice(m)) => m.reoptimise(&g.cs.us, &g.cs.vs, &g.targets, start, &bounds, &opts),
@@ -136,14 +140,14 @@ impl GpState {
         });
         match result {
             Ok(r) => {
-                self.hyper = r.hyper;
+                self.hyper = Some(r.hyper);
                 self.model.as_mut().map(Model::as_ascent)
             }
             Err(_) => {
                 // Counted here; the caller falls back to the strongest beam.
                 self.fit_failures += 1;
                 self.model = None;
-                self.hyper = self.init;
+                self.hyper = None;
                 None
             }
         }
