@@ -57,6 +57,11 @@ impl FrontEnd for EmulatorFrontEnd {
 pub async fn truth_listener(socket: UdpSocket, emu: Arc<RwLock<Emulator>>, epoch: Instant, shutdown: impl std::future::Future<Output = ()>) {
     let mut buf = vec![0u8; 65_536];
     let mut parsed = Vec::new();
+    // The site never changes: read it once.
+    let site = match emu.read() {
+        Ok(e) => *e.site(),
+        Err(_) => return,
+    };
     tokio::pin!(shutdown);
     loop {
         let n = tokio::select! {
@@ -73,10 +78,6 @@ pub async fn truth_listener(socket: UdpSocket, emu: Arc<RwLock<Emulator>>, epoch
         // Decode before taking the (write) lock: the workers' reads wait
         // only for the few stores below.
         parsed.clear();
-        let site = match emu.read() {
-            Ok(e) => *e.site(),
-            Err(_) => return,
-        };
         truth_channel::decode_datagram(&site, t, &buf[..n], &mut parsed);
         parsed.retain(|(_, item)| !matches!(item, TruthItem::Ignored | TruthItem::Bad));
         if parsed.is_empty() {

@@ -125,7 +125,10 @@ impl WorkerPool {
             Ok(()) => Ok(()),
             Err(TrySendError::Full(m)) => {
                 self.events_dropped += 1;
-                tracing::warn!(vehicle = %m.key(), worker = w, dropped = self.events_dropped, "tracker worker queue full: event dropped");
+                // Rate-limited: the 1st, 2nd, 4th, 8th, … drop.
+                if self.events_dropped.is_power_of_two() {
+                    tracing::warn!(vehicle = %m.key(), worker = w, dropped = self.events_dropped, "tracker worker queue full: events dropped");
+                }
                 Ok(())
             }
             Err(TrySendError::Disconnected(_)) => Err(WorkerStopped(w)),
