@@ -3,8 +3,9 @@
 //! The GS runs in process (`service::run`, sim front end); the vehicle is
 //! the simulator's own (telemetry to the GS, SIM_STATE to the front end's
 //! truth port), driven from blocking test code.
+use super::station::hp;
 use uavbeam_sim::VehicleOptions;
-use uavbeam_station::config::{HostPort, Site};
+use uavbeam_station::config::Site;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -72,7 +73,6 @@ pub struct Vehicle {
 
 impl Vehicle {
     pub fn fly(sysid: u8, site: Geodetic, gcs: SocketAddr, truth: SocketAddr, seed: u64) -> Vehicle {
-        let hp = |a: SocketAddr| HostPort { host: a.ip().to_string(), port: a.port() };
         let mut o = VehicleOptions::new(hp(gcs), Site { lat_deg: site.lat_deg, lon_deg: site.lon_deg, alt_m: site.alt_m });
         o.truth = Some(hp(truth));
         o.sysid = sysid;
