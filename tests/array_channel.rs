@@ -4,7 +4,7 @@ use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use uavbeam_core::array::{ula_coupling, Beam, CandidateSet, Lattice, Upa};
+use uavbeam_core::array::{ula_coupling, Beam, CandidateSet, Lattice, Phases, Upa};
 use uavbeam_core::channel::{db_to_linear, LosChannel, PilotBlock};
 
 // ---------- references ----------
@@ -35,11 +35,16 @@ fn my_weights(nx: usize, ny: usize, b: &Beam) -> Vec<Complex64> {
     let mut w = Vec::new();
     for ix in 0..nx {
         for iy in 0..ny {
-            let mut p = -PI * (ix as f64 * b.u + iy as f64 * b.v);
-            if let Some(l) = b.bits {
+            let round = |p: f64, l: u8| {
                 let step = 2.0 * PI / 2f64.powi(l as i32);
-                p = (p / step).round() * step;
-            }
+                (p / step).round() * step
+            };
+            let (px, py) = (-PI * ix as f64 * b.u, -PI * iy as f64 * b.v);
+            let p = match b.phases {
+                Phases::Exact => px + py,
+                Phases::Rounded(l) => round(px + py, l),
+                Phases::PerAxis(l) => round(px, l) + round(py, l),
+            };
             w.push(Complex64::from_polar(s, p));
         }
     }
@@ -247,7 +252,7 @@ fn candidate_set_is_17_by_17_on_the_snapped_prediction() {
         let beams = cs.beams();
         assert_eq!(beams.len(), 289);
         for (i, b) in beams.iter().enumerate() {
-            assert_eq!(b.bits, Some(6));
+            assert_eq!(b.phases, Phases::PerAxis(6));
             assert_eq!([b.u, b.v], cs.point(i));
             assert_eq!([b.u, b.v], [cs.us[i / 17], cs.vs[i % 17]], "u-major layout");
         }

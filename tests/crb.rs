@@ -17,7 +17,7 @@ use num_complex::Complex64;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use uavbeam_core::array::{Beam, CandidateSet, Upa};
+use uavbeam_core::array::{Beam, CandidateSet, Phases, Upa};
 use uavbeam_core::crb::{crb_from_fisher, digital_crb_axis, CrbError, MagnitudeModel};
 
 // ---------- independent references (SPEC §1 formulas, written from scratch) ----------
@@ -38,11 +38,16 @@ fn weights(nx: usize, ny: usize, b: &Beam) -> Vec<Complex64> {
     let mut w = Vec::with_capacity(nx * ny);
     for ix in 0..nx {
         for iy in 0..ny {
-            let mut p = -PI * (ix as f64 * b.u + iy as f64 * b.v);
-            if let Some(l) = b.bits {
+            let round = |p: f64, l: u8| {
                 let step = 2.0 * PI / 2f64.powi(l as i32);
-                p = (p / step).round() * step;
-            }
+                (p / step).round() * step
+            };
+            let (px, py) = (-PI * ix as f64 * b.u, -PI * iy as f64 * b.v);
+            let p = match b.phases {
+                Phases::Exact => px + py,
+                Phases::Rounded(l) => round(px + py, l),
+                Phases::PerAxis(l) => round(px, l) + round(py, l),
+            };
             w.push(Complex64::from_polar(s, p));
         }
     }
@@ -151,7 +156,7 @@ fn dft_set(upa: &Upa, bits: Option<u8>) -> Vec<Beam> {
         for ky in 0..upa.ny {
             let u = 2.0 * kx as f64 / upa.nx as f64 - 1.0;
             let v = 2.0 * ky as f64 / upa.ny as f64 - 1.0;
-            out.push(Beam { u, v, bits });
+            out.push(match bits { None => Beam::exact(u, v), Some(l) => Beam::quantised(u, v, l) });
         }
     }
     out

@@ -32,6 +32,7 @@ fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
         iterations: 3,
         gain_pred: Some(0.97),
         se_pred: Some(11.2),
+        estimate: Some("measured".into()),
         gps_age_ms: Some(20.0),
         enu_m: [10.0, 20.0, 175.0],
         lat_deg: -35.36,

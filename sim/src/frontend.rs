@@ -335,6 +335,7 @@ impl FrontendServer {
     fn array_beam(phase: &Phase, u: f64, v: f64) -> ArrayBeam {
         match phase {
             Phase::Quantised { bits } => ArrayBeam::quantised(u, v, *bits),
+            Phase::PerAxis { bits } => ArrayBeam::per_axis(u, v, *bits),
             _ => ArrayBeam::exact(u, v),
         }
     }

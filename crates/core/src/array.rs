@@ -84,18 +84,103 @@ pub fn ula_coupling(n: usize, psi: f64, u: f64) -> Complex64 {
     dirichlet_sum(n, u - psi) / (n as f64).sqrt()
 }
 
-/// Index of `x` (bitwise) in a list of distinct steering values, appending it
-/// if new — how the per-axis fast paths (pilot synthesis, the ML pattern fit)
-/// share one 1-D factor among the beams of a grid. A linear scan from the most
-/// recent value: D_s has only 17 distinct values per axis, repeated in runs (u)
-/// or cycles (v).
-pub(crate) fn distinct_index(list: &mut Vec<f64>, x: f64) -> u32 {
-    match list.iter().rposition(|p| p.to_bits() == x.to_bits()) {
+/// Index of an axis beam (bitwise, with its bits) in a list of distinct ones,
+/// appending it if new — how the per-axis fast paths (pilot synthesis, the ML
+/// pattern fit) share one 1-D factor among the beams of a grid. A linear scan
+/// from the most recent value: D_s has only 17 distinct values per axis,
+/// repeated in runs (u) or cycles (v).
+pub(crate) fn distinct_index(list: &mut Vec<AxisBeam>, x: AxisBeam) -> u32 {
+    match list.iter().rposition(|p| p.psi.to_bits() == x.psi.to_bits() && p.bits == x.bits) {
         Some(i) => i as u32,
         None => {
             list.push(x);
             (list.len() - 1) as u32
         }
+    }
+}
+
+/// The progressive phase of element k of a ULA beam toward ψ, rounded to a
+/// multiple of 2π/2^l when `bits` says so: φ_k = −πkψ (or its rounding).
+#[inline]
+fn axis_phase(k: usize, psi: f64, bits: Option<u8>) -> f64 {
+    let p = -PI * k as f64 * psi;
+    match bits {
+        None => p,
+        Some(b) => {
+            let step = 2.0 * PI / 2f64.powi(b as i32);
+            (p / step).round() * step
+        }
+    }
+}
+
+/// One axis of a separable beam: its steering cosine ψ and, when its element
+/// phases are rounded off the exact ones, the shifter bits (`None`: exact, or
+/// quantised on the lattice, which is lossless).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisBeam {
+    pub psi: f64,
+    pub bits: Option<u8>,
+}
+
+impl AxisBeam {
+    /// The conjugated unit-norm weights e^{−jφ_k}/√n of this axis: the 1-D
+    /// coupling at u is Σ_k q_k e^{−jπku}.
+    pub fn conj_weights(&self, n: usize) -> Vec<Complex64> {
+        let s = 1.0 / (n as f64).sqrt();
+        (0..n).map(|k| Complex64::from_polar(s, -axis_phase(k, self.psi, self.bits))).collect()
+    }
+
+    /// The 1-D coupling of this axis's unit-norm weights with the response at
+    /// u: the Dirichlet closed form when exact, else the element sum.
+    pub fn coupling(&self, n: usize, u: f64) -> Complex64 {
+        match self.bits {
+            None => ula_coupling(n, self.psi, u),
+            Some(_) => {
+                let step = Complex64::from_polar(1.0, -PI * u);
+                let mut z = Complex64::new(1.0, 0.0);
+                let mut c = Complex64::new(0.0, 0.0);
+                for q in self.conj_weights(n) {
+                    c += q * z;
+                    z *= step;
+                }
+                c
+            }
+        }
+    }
+
+    /// The direction this axis beam's power pattern peaks at (its effective
+    /// pointing): ψ itself when exact; for rounded phases, the maximiser of
+    /// |c(u)| near ψ by Newton steps on the derivative (the main lobe is
+    /// concave there). `n` elements.
+    pub fn peak(&self, n: usize) -> f64 {
+        let Some(_) = self.bits else { return self.psi };
+        let q = self.conj_weights(n);
+        // f(u) = |c(u)|², f′ = 2 Re(c̄ c′), f″ = 2 (|c′|² + Re(c̄ c″)).
+        let mut u = self.psi;
+        for _ in 0..8 {
+            let step = Complex64::from_polar(1.0, -PI * u);
+            let mut z = Complex64::new(1.0, 0.0);
+            let (mut c, mut c1, mut c2) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+            for (k, qk) in q.iter().enumerate() {
+                let t = qk * z;
+                let a = -PI * k as f64;
+                c += t;
+                c1 += t * Complex64::new(0.0, a);
+                c2 += t * (-a * a);
+                z *= step;
+            }
+            let f1 = 2.0 * (c.conj() * c1).re;
+            let f2 = 2.0 * (c1.norm_sqr() + (c.conj() * c2).re);
+            if !(f2 < 0.0) {
+                break;
+            }
+            let du = (-f1 / f2).clamp(-0.5 / n as f64, 0.5 / n as f64);
+            u += du;
+            if du.abs() < 1e-12 {
+                break;
+            }
+        }
+        u
     }
 }
 
@@ -112,36 +197,85 @@ impl Default for Upa {
     }
 }
 
-/// A beam the front end can form: a steering direction, realised either
-/// exactly (hybrid / digital baseband) or with l-bit analog phase shifters.
+/// How a beam's element phases are realised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Phases {
+    /// Exact phases (hybrid / digital baseband).
+    Exact,
+    /// l-bit analog phase shifters, every element's phase rounded to the
+    /// nearest of the 2^l codes (the data beam: the best per-element rounding).
+    Rounded(u8),
+    /// l-bit analog phase shifters set to the sum of the two axes' rounded
+    /// progressive phases: w = w_x ⊗ w_y with w_x, w_y rounded ULA beams
+    /// (codes add mod 2^l, so it is realisable by the same shifters). The
+    /// pilot codebook's beams: they factorise, so measuring and modelling a
+    /// grid of them costs per-axis work, and each axis has a well-defined
+    /// effective pointing ([`AxisBeam::peak`]). On the lattice it equals
+    /// [`Phases::Rounded`] (both lossless).
+    PerAxis(u8),
+}
+
+/// A beam the front end can form: a steering direction and how its element
+/// phases are realised.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Beam {
     pub u: f64,
     pub v: f64,
-    /// `Some(l)`: every element phase rounded to a multiple of 2π/2^l.
-    pub bits: Option<u8>,
+    pub phases: Phases,
 }
 
 impl Beam {
-    /// Whether the beam's weights are a product of two ULA weight vectors
-    /// (exact beams, and quantised beams on the lattice, whose rounded phases
-    /// are exact), so its coupling is the product of two 1-D Dirichlet sums
-    /// ([`Upa::coupling`] and the per-axis fast paths rely on this).
-    pub fn separable(&self) -> bool {
-        match self.bits {
-            None => true,
-            Some(bits) => {
+    /// Its two axis beams if the weights are a product of two ULA weight
+    /// vectors (exact beams, per-axis quantised beams, and rounded beams on
+    /// the lattice, whose rounded phases are exact), so its coupling is the
+    /// product of two 1-D couplings ([`Upa::coupling`] and the per-axis fast
+    /// paths rely on this). `None` for a rounded beam off the lattice.
+    pub fn axes(&self) -> Option<[AxisBeam; 2]> {
+        let exact = |psi| AxisBeam { psi, bits: None };
+        match self.phases {
+            Phases::Exact => Some([exact(self.u), exact(self.v)]),
+            Phases::Rounded(bits) => {
                 let l = Lattice::new(bits);
-                l.is_on_lattice(self.u) && l.is_on_lattice(self.v)
+                (l.is_on_lattice(self.u) && l.is_on_lattice(self.v)).then(|| [exact(self.u), exact(self.v)])
+            }
+            Phases::PerAxis(bits) => {
+                let l = Lattice::new(bits);
+                let axis = |psi| AxisBeam { psi, bits: (!l.is_on_lattice(psi)).then_some(bits) };
+                Some([axis(self.u), axis(self.v)])
             }
         }
     }
 
-    pub fn exact(u: f64, v: f64) -> Self {
-        Beam { u, v, bits: None }
+    /// Whether the beam factorises per axis ([`Beam::axes`]).
+    pub fn separable(&self) -> bool {
+        self.axes().is_some()
     }
+
+    /// Whether both axes are exact steering vectors (then each 1-D factor is
+    /// a closed-form Dirichlet sum).
+    pub fn dirichlet(&self) -> bool {
+        matches!(self.axes(), Some([a, b]) if a.bits.is_none() && b.bits.is_none())
+    }
+
+    /// The shifter resolution, if the beam is quantised.
+    pub fn bits(&self) -> Option<u8> {
+        match self.phases {
+            Phases::Exact => None,
+            Phases::Rounded(b) | Phases::PerAxis(b) => Some(b),
+        }
+    }
+
+    pub fn exact(u: f64, v: f64) -> Self {
+        Beam { u, v, phases: Phases::Exact }
+    }
+    /// Every element's phase rounded ([`Phases::Rounded`]).
     pub fn quantised(u: f64, v: f64, bits: u8) -> Self {
-        Beam { u, v, bits: Some(bits) }
+        Beam { u, v, phases: Phases::Rounded(bits) }
+    }
+    /// Per-axis rounded phases ([`Phases::PerAxis`]).
+    pub fn per_axis(u: f64, v: f64, bits: u8) -> Self {
+        Beam { u, v, phases: Phases::PerAxis(bits) }
     }
 }
 
@@ -196,13 +330,23 @@ impl Upa {
     /// Weight vector of a beam (unit norm), quantised if the beam says so.
     pub fn weights(&self, beam: &Beam) -> Vec<Complex64> {
         let s = 1.0 / (self.len() as f64).sqrt();
-        match beam.bits {
-            None => self
+        match beam.phases {
+            Phases::Exact => self
                 .steering_phases(beam.u, beam.v)
                 .into_iter()
                 .map(|p| Complex64::from_polar(s, p))
                 .collect(),
-            Some(bits) => {
+            Phases::PerAxis(bits) => {
+                let mut out = Vec::with_capacity(self.len());
+                for ix in 0..self.nx {
+                    let px = axis_phase(ix, beam.u, Some(bits));
+                    for iy in 0..self.ny {
+                        out.push(Complex64::from_polar(s, px + axis_phase(iy, beam.v, Some(bits))));
+                    }
+                }
+                out
+            }
+            Phases::Rounded(bits) => {
                 // Round each phase to the nearest multiple of 2π/2^l. (Not via
                 // `phase_codes`: its u32 codes truncate for l > 32.)
                 let step = 2.0 * PI / 2f64.powi(bits as i32);
@@ -216,14 +360,13 @@ impl Upa {
 
     /// Coupling wᴴ a_g(u, v) of a beam with the response toward (u, v).
     ///
-    /// Fast path: an exact beam, or a quantised one whose direction lies on
-    /// the l-bit lattice (quantisation is then lossless), factorises into
-    /// two 1-D Dirichlet sums. Otherwise the element sum is used.
+    /// Fast path: a beam that factorises ([`Beam::axes`]) is the product of
+    /// two 1-D couplings (Dirichlet sums when exact). Otherwise the element
+    /// sum is used.
     pub fn coupling(&self, beam: &Beam, u: f64, v: f64) -> Complex64 {
-        if beam.separable() {
-            ula_coupling(self.nx, beam.u, u) * ula_coupling(self.ny, beam.v, v)
-        } else {
-            self.coupling_reference(beam, u, v)
+        match beam.axes() {
+            Some([ax, ay]) => ax.coupling(self.nx, u) * ay.coupling(self.ny, v),
+            None => self.coupling_reference(beam, u, v),
         }
     }
 
@@ -297,32 +440,60 @@ impl Lattice {
     }
 }
 
-/// The candidate set D_s: a full (2m+1) × (2m+1) lattice grid centred on the
-/// lattice point nearest the predicted direction (SPEC §5). With B_s = 2/N and
-/// Δ = 2/2^l, m = round(B_s/Δ) (8 for N = 8, l = 6: 17 × 17 = 289 beams).
+/// The candidate set D_s: a full (2m_u+1) × (2m_v+1) grid of pilot beams
+/// centred on the grid point nearest the predicted direction (SPEC §5).
+///
+/// The grid is defined by the beam pattern, not by the phase lattice: its
+/// spacing is a fraction of the main-lobe half-width 2/N (peak to first
+/// null), so every array gets the same number of points across its lobe and
+/// the pilot count does not grow with the shifter resolution. The pilot beams
+/// are realised by the l-bit shifters per axis ([`Phases::PerAxis`]): a
+/// grid point off the l-bit lattice is a slightly distorted beam, whose
+/// effective pointing [`CandidateSet::effective_axes`] gives. With 8 points
+/// per 2/N on 8×8 at l = 6 the grid is the paper's lattice (17 × 17 = 289).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CandidateSet {
     /// Grid abscissae along u (ascending).
     pub us: Vec<f64>,
     /// Grid abscissae along v (ascending).
     pub vs: Vec<f64>,
-    pub lattice: Lattice,
+    /// Grid spacing per axis.
+    pub step: [f64; 2],
+    /// Shifter bits the pilot beams are realised with.
+    pub bits: u8,
 }
 
 impl CandidateSet {
-    /// D_s around the prediction (ũ, ṽ) with half-width `half_width` (B_s).
-    pub fn around(u_pred: f64, v_pred: f64, half_width_u: f64, half_width_v: f64, lattice: Lattice) -> Self {
-        let axis = |c: f64, hw: f64| {
-            let c0 = lattice.snap(c);
-            let m = (hw / lattice.step).round() as i64;
-            (-m..=m).map(|i| c0 + i as f64 * lattice.step).collect::<Vec<_>>()
+    /// A grid with `half_points` points either side of the grid point
+    /// (multiple of `step`) nearest `centre`, per axis.
+    pub fn grid(centre: [f64; 2], step: [f64; 2], half_points: [usize; 2], bits: u8) -> Self {
+        let axis = |c: f64, s: f64, m: usize| {
+            let c0 = (c / s).round() * s;
+            let m = m as i64;
+            (-m..=m).map(|i| c0 + i as f64 * s).collect::<Vec<_>>()
         };
-        CandidateSet { us: axis(u_pred, half_width_u), vs: axis(v_pred, half_width_v), lattice }
+        CandidateSet { us: axis(centre[0], step[0], half_points[0]), vs: axis(centre[1], step[1], half_points[1]), step, bits }
     }
 
-    /// The paper's default: B_s = 2/N on each axis.
+    /// The paper's D_s: the l-bit lattice (step 2/2^l) over B_s = 2/N on
+    /// each axis.
     pub fn paper(upa: &Upa, u_pred: f64, v_pred: f64, bits: u8) -> Self {
-        Self::around(u_pred, v_pred, 2.0 / upa.nx as f64, 2.0 / upa.ny as f64, Lattice::new(bits))
+        let l = Lattice::new(bits);
+        let m = |n: usize| (2.0 / n as f64 / l.step).round() as usize;
+        Self::grid([u_pred, v_pred], [l.step, l.step], [m(upa.nx), m(upa.ny)], bits)
+    }
+
+    /// Where each grid abscissa's realised axis beam actually peaks
+    /// ([`AxisBeam::peak`]; the abscissa itself where the grid lies on the
+    /// lattice): the inputs an estimator of the pattern should use.
+    pub fn effective_axes(&self, upa: &Upa) -> (Vec<f64>, Vec<f64>) {
+        let l = Lattice::new(self.bits);
+        let eff = |xs: &[f64], n: usize| {
+            xs.iter()
+                .map(|&psi| AxisBeam { psi, bits: (!l.is_on_lattice(psi)).then_some(self.bits) }.peak(n))
+                .collect::<Vec<_>>()
+        };
+        (eff(&self.us, upa.nx), eff(&self.vs, upa.ny))
     }
 
     /// G_s = |D_s|.
@@ -343,9 +514,9 @@ impl CandidateSet {
         self.us.iter().flat_map(move |&u| self.vs.iter().map(move |&v| [u, v]))
     }
 
-    /// The beams of D_s, realisable by `bits`-bit phase shifters.
+    /// The pilot beams of D_s, realised per axis by the `bits`-bit shifters.
     pub fn beams(&self) -> Vec<Beam> {
-        self.points().map(|[u, v]| Beam::quantised(u, v, self.lattice.bits)).collect()
+        self.points().map(|[u, v]| Beam::per_axis(u, v, self.bits)).collect()
     }
 
     /// Whether (u, v) lies inside the span of the grid (SPEC §5: the ascent
@@ -399,8 +570,9 @@ mod tests {
         let upa = Upa::default();
         let cs = CandidateSet::paper(&upa, 0.137, -0.201, 6);
         assert_eq!(cs.len(), 289);
-        assert!(cs.us.iter().all(|&u| cs.lattice.is_on_lattice(u)));
+        let l = Lattice::new(6);
+        assert!(cs.us.iter().all(|&u| l.is_on_lattice(u)));
         // centred on the nearest lattice point
-        assert!((cs.us[8] - cs.lattice.snap(0.137)).abs() < 1e-15);
+        assert!((cs.us[8] - l.snap(0.137)).abs() < 1e-15);
     }
 }

@@ -4,7 +4,7 @@
 //! block. A pilot measured with the unit-norm beam w gives
 //! r = wᴴ H̄ f + wᴴ n, n ~ CN(0, σ² I), and the GS sees |r| only. SNR is
 //! E_s/σ² per element before array gain, so σ² = 1/SNR with s = 1.
-use crate::array::{dirichlet_sum, distinct_index, ula_coupling, Beam, Upa};
+use crate::array::{dirichlet_sum, distinct_index, AxisBeam, Beam, Upa};
 use num_complex::Complex64;
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
@@ -46,15 +46,15 @@ impl LosChannel {
     }
 }
 
-/// Per-axis coupling values of a batch, one per distinct steering cosine.
+/// Per-axis coupling values of a batch, one per distinct axis beam.
 #[derive(Default)]
 struct AxisMemo {
-    psi: Vec<f64>,
+    psi: Vec<AxisBeam>,
     vals: Vec<Complex64>,
 }
 
 impl AxisMemo {
-    fn get(&mut self, x: f64, f: impl Fn(f64) -> Complex64) -> Complex64 {
+    fn get(&mut self, x: AxisBeam, f: impl Fn(AxisBeam) -> Complex64) -> Complex64 {
         let i = distinct_index(&mut self.psi, x) as usize;
         if i == self.vals.len() {
             self.vals.push(f(x));
@@ -101,8 +101,8 @@ impl PilotBlock {
     /// beam by beam).
     ///
     /// A grid sweep has only 17 + 17 distinct steering cosines for 289
-    /// beams, so the per-axis ULA couplings are computed once per distinct
-    /// value and the UAV-side coupling once per batch.
+    /// beams, so the per-axis couplings are computed once per distinct
+    /// axis beam and the UAV-side coupling once per batch.
     pub fn measure<R: Rng + ?Sized>(&self, beams: &[Beam], rng: &mut R) -> Vec<f64> {
         let ch = &self.channel;
         let g = self.mu * ch.uav_coupling(self.u_a_hat);
@@ -112,10 +112,9 @@ impl PilotBlock {
         beams
             .iter()
             .map(|b| {
-                let a = if b.separable() {
-                    cu.get(b.u, |x| ula_coupling(ch.upa.nx, x, ch.u)) * cv.get(b.v, |x| ula_coupling(ch.upa.ny, x, ch.v))
-                } else {
-                    ch.upa.coupling_reference(b, ch.u, ch.v)
+                let a = match b.axes() {
+                    Some([ax, ay]) => cu.get(ax, |x| x.coupling(ch.upa.nx, ch.u)) * cv.get(ay, |x| x.coupling(ch.upa.ny, ch.v)),
+                    None => ch.upa.coupling_reference(b, ch.u, ch.v),
                 };
                 let re: f64 = StandardNormal.sample(rng);
                 let im: f64 = StandardNormal.sample(rng);

@@ -135,7 +135,7 @@ impl MagnitudeModel {
 
     /// μ and ∇μ for one beam (fast separable path where possible).
     pub fn mu_grad(&self, beam: &Beam, u: f64, v: f64) -> MuGrad {
-        if beam.separable() {
+        if beam.dirichlet() {
             let (dx, dx1) = dirichlet_real(self.upa.nx, u - beam.u);
             let (dy, dy1) = dirichlet_real(self.upa.ny, v - beam.v);
             let k = self.uav_amp / (self.upa.len() as f64).sqrt();

@@ -8,7 +8,7 @@
 //! maximised by Fisher scoring with step halving from the GP estimate. The
 //! exact Rician form (not a Gaussian one) keeps low-SNR sidelobe beams from
 //! biasing the fit.
-use crate::array::{distinct_index, Beam, Upa};
+use crate::array::{distinct_index, AxisBeam, Beam, Upa};
 #[cfg(doc)]
 use crate::array::{dirichlet_sum, dirichlet_sum_deriv};
 use std::f64::consts::PI;
@@ -107,13 +107,51 @@ fn axis_value(n: usize, psi: f64, u: f64) -> Complex64 {
     c * (1.0 / (n as f64).sqrt())
 }
 
+/// The 1-D factor of an axis with rounded phases, from its conjugated
+/// weights q ([`AxisBeam::conj_weights`]): c = Σ q_k e^{−jπku},
+/// ∂c/∂u = Σ (−jπk) q_k e^{−jπku}.
+#[inline]
+fn axis_factor_q(q: &[Complex64], u: f64) -> (Complex64, Complex64) {
+    let step = Complex64::from_polar(1.0, -PI * u);
+    let mut z = Complex64::new(1.0, 0.0);
+    let (mut c, mut kz) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+    for (k, qk) in q.iter().enumerate() {
+        let t = qk * z;
+        c += t;
+        kz += t * k as f64;
+        z *= step;
+    }
+    (c, Complex64::new(PI * kz.im, -PI * kz.re))
+}
+
+/// [`axis_factor_q`] without the derivative.
+#[inline]
+fn axis_value_q(q: &[Complex64], u: f64) -> Complex64 {
+    let step = Complex64::from_polar(1.0, -PI * u);
+    let mut z = Complex64::new(1.0, 0.0);
+    let mut c = Complex64::new(0.0, 0.0);
+    for qk in q {
+        c += qk * z;
+        z *= step;
+    }
+    c
+}
+
+/// One axis's factor at u: closed-form steering or rounded weights.
+fn factor_of(n: usize, a: &AxisBeam, u: f64) -> (Complex64, Complex64) {
+    match a.bits {
+        None => axis_factor(n, a.psi, u),
+        Some(_) => axis_factor_q(&a.conj_weights(n), u),
+    }
+}
+
 /// |c| and its gradient wrt (u, v) for one beam, evaluated on its own (the
 /// slow reference path: two 1-D factors per axis per beam, or the element
-/// sums for a quantised off-lattice beam, which does not factorise).
+/// sums for a rounded off-lattice beam, which does not factorise).
 pub fn coupling_mag_grad(upa: &Upa, b: &Beam, u: f64, v: f64) -> (f64, [f64; 2]) {
-    if b.separable() {
-        let (cx, dx) = axis_factor(upa.nx, b.u, u);
-        let (cy, dy) = axis_factor(upa.ny, b.v, v);
+    if let Some([ax, ay]) = b.axes() {
+        let (cx, dx) = factor_of(upa.nx, &ax, u);
+        let (cy, dy) = factor_of(upa.ny, &ay, v);
         combine(cx, dx, cy, dy)
     } else {
         let (c, [du, dv]) = upa.coupling_grad(b, u, v);
@@ -150,17 +188,19 @@ impl PatternEval for PerBeam<'_> {
 
 const NOT_SEPARABLE: u32 = u32::MAX;
 
-/// Fast path: the lattice beams of D_s share 17 distinct ψu and 17 distinct
-/// ψv, so the 1-D factors are computed once per distinct steering value and
-/// axis (34 Dirichlet evaluations per trial point instead of 578) and combined
-/// per beam. Beams that do not factorise (quantised off-lattice) fall back to
-/// the element sums; off-lattice *exact* beams (the hybrid iterates) simply
-/// add their own distinct values.
+/// Fast path: the grid beams of D_s share 17 distinct ψu and 17 distinct
+/// ψv, so the 1-D factors are computed once per distinct axis beam (34
+/// evaluations per trial point instead of 578) and combined per beam. Beams
+/// that do not factorise (rounded off-lattice) fall back to the element
+/// sums; off-grid *exact* beams (the hybrid iterates) simply add their own
+/// distinct values; rounded axes keep their conjugated weights.
 struct AxisCached<'a> {
     upa: &'a Upa,
     beams: &'a [Beam],
-    /// Distinct steering values per axis, and each beam's index into them.
-    psi: [Vec<f64>; 2],
+    /// Distinct axis beams per axis, and each beam's index into them.
+    psi: [Vec<AxisBeam>; 2],
+    /// Conjugated weights of the rounded distinct axis beams (empty: exact).
+    q: [Vec<Vec<Complex64>>; 2],
     idx: [Vec<u32>; 2],
     /// Factors (c, ∂c) per distinct value at the current trial point.
     fac: [Vec<(Complex64, Complex64)>; 2],
@@ -168,17 +208,27 @@ struct AxisCached<'a> {
 
 impl<'a> AxisCached<'a> {
     fn new(upa: &'a Upa, beams: &'a [Beam]) -> Self {
-        let mut psi: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+        let mut psi: [Vec<AxisBeam>; 2] = [Vec::new(), Vec::new()];
         let mut idx: [Vec<u32>; 2] = [Vec::with_capacity(beams.len()), Vec::with_capacity(beams.len())];
         for b in beams {
-            let sep = b.separable();
-            for (axis, x) in [b.u, b.v].into_iter().enumerate() {
-                let i = if sep { distinct_index(&mut psi[axis], x) } else { NOT_SEPARABLE };
-                idx[axis].push(i);
+            match b.axes() {
+                Some(axes) => {
+                    for (axis, a) in axes.into_iter().enumerate() {
+                        idx[axis].push(distinct_index(&mut psi[axis], a));
+                    }
+                }
+                None => {
+                    idx[0].push(NOT_SEPARABLE);
+                    idx[1].push(NOT_SEPARABLE);
+                }
             }
         }
+        let ns = [upa.nx, upa.ny];
+        let q = [0, 1].map(|axis| {
+            psi[axis].iter().map(|a| if a.bits.is_some() { a.conj_weights(ns[axis]) } else { Vec::new() }).collect()
+        });
         let fac = [Vec::with_capacity(psi[0].len()), Vec::with_capacity(psi[1].len())];
-        AxisCached { upa, beams, psi, idx, fac }
+        AxisCached { upa, beams, psi, q, idx, fac }
     }
 }
 
@@ -188,11 +238,14 @@ impl PatternEval for AxisCached<'_> {
         for (axis, (n, x)) in [(self.upa.nx, u), (self.upa.ny, v)].into_iter().enumerate() {
             let fac = &mut self.fac[axis];
             fac.clear();
-            if grad {
-                fac.extend(self.psi[axis].iter().map(|&p| axis_factor(n, p, x)));
-            } else {
-                // Magnitudes only: skip the derivative sums.
-                fac.extend(self.psi[axis].iter().map(|&p| (axis_value(n, p, x), zero)));
+            for (a, q) in self.psi[axis].iter().zip(&self.q[axis]) {
+                fac.push(match (a.bits, grad) {
+                    (None, true) => axis_factor(n, a.psi, x),
+                    // Magnitudes only: skip the derivative sums.
+                    (None, false) => (axis_value(n, a.psi, x), zero),
+                    (Some(_), true) => axis_factor_q(q, x),
+                    (Some(_), false) => (axis_value_q(q, x), zero),
+                });
             }
         }
         for (i, b) in self.beams.iter().enumerate() {

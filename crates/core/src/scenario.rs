@@ -45,6 +45,8 @@ pub enum ScenarioError {
     Tracker(#[from] TrackerError),
     #[error(transparent)]
     Scheme(#[from] crate::schemes::UnknownScheme),
+    #[error("scheme setting {0}")]
+    Setting(#[from] crate::schemes::SettingError),
 }
 
 /// The truth and the tracker's decision for one block.
@@ -99,6 +101,7 @@ impl Scenario {
     }
 
     fn with_motion(world: WorldParams, tp: TrackerParams, scheme: &str, motion: TruthMotion, mut rng: ChaCha8Rng) -> Result<Self, ScenarioError> {
+        tp.scheme.check(&tp.upa)?;
         let gps = GpsSensor::new(world.gps).map_err(|e| ScenarioError::Params(e.to_string()))?;
         let egi = EgiSensor::new(world.egi).map_err(|e| ScenarioError::Params(e.to_string()))?;
         use rand::RngExt;

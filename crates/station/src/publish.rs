@@ -49,6 +49,11 @@ pub struct BeamCommand {
     /// Predicted normalised beamforming gain (0..1) and spectral efficiency (bit/s/Hz).
     pub gain_pred: Option<f64>,
     pub se_pred: Option<f64>,
+    /// What the direction rests on: "measured", "prediction", "fit-failed"
+    /// or "at-edge" (the last two: the estimate failed and `gain_pred` is
+    /// the flight data's, with the beam's offset from the prediction).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimate: Option<String>,
     /// Age of the newest GPS fix used, ms.
     pub gps_age_ms: Option<f64>,
     /// Estimated vehicle position, ENU metres from the site.
@@ -397,6 +402,7 @@ mod tests {
             iterations: 3,
             gain_pred: Some(0.97),
             se_pred: Some(11.2),
+            estimate: Some("measured".into()),
             gps_age_ms: Some(20.0),
             enu_m: [10.0, 20.0, 175.0],
             lat_deg: -35.36,

@@ -15,14 +15,18 @@ impl Scheme for Codebook {
         let cs = ctx.candidate_set();
         let m = fe.measure(&cs.beams())?;
         let (i, y) = argmax(&m.magnitudes);
-        // A uniform error over one lattice cell has std step/√12 per axis.
-        let s = cs.lattice.step / 12f64.sqrt();
+        // A uniform error over one grid cell has std step/√12 per axis.
+        let s = [cs.step[0] / 12f64.sqrt(), cs.step[1] / 12f64.sqrt()];
+        // Where the chosen beam actually points (its realised pattern's peak).
+        let (ue, ve) = cs.effective_axes(&ctx.upa);
+        let nv = cs.vs.len();
         Ok(SchemeOutput {
-            uv: cs.point(i),
+            uv: [ue[i / nv], ve[i % nv]],
             iterations: 1,
             span: SchemeOutput::span_of(&cs),
             peak_magnitude: Some(y),
-            angle_std: Some([s, s]),
+            angle_std: Some(s),
+            fit_failed: false,
         })
     }
 }

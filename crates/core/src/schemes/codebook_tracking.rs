@@ -3,7 +3,7 @@
 //! estimate extrapolated with its estimated angular rate. Flight data is never used
 //! after the first block.
 use super::{argmax, BlockContext, Scheme, SchemeOutput};
-use crate::array::{Beam, CandidateSet};
+use crate::array::Beam;
 use crate::frontend::{FrontEnd, FrontEndError};
 
 #[derive(Debug, Default)]
@@ -22,15 +22,15 @@ impl Scheme for CodebookTracking {
         true
     }
     fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError> {
-        let lattice = ctx.lattice();
+        let step = ctx.grid_step();
         let cs = match self.last {
             // First acquisition: the full D_s around the GPS prediction.
             None => ctx.candidate_set(),
             Some((x, t0)) => {
                 let dt = ctx.t - t0;
                 let centre = [x[0] + self.rate[0] * dt, x[1] + self.rate[1] * dt];
-                let hw = self.window(ctx) as f64 * lattice.step;
-                CandidateSet::around(centre[0], centre[1], hw, hw, lattice)
+                let w = self.window(ctx);
+                ctx.grid_at(centre, [w, w])
             }
         };
         let beams: Vec<Beam> = cs.beams();
@@ -47,13 +47,14 @@ impl Scheme for CodebookTracking {
             }
         }
         self.last = Some((uv, ctx.t));
-        let s = lattice.step / 12f64.sqrt();
+        let s = [step[0] / 12f64.sqrt(), step[1] / 12f64.sqrt()];
         Ok(SchemeOutput {
             uv,
             iterations: 1,
             span: SchemeOutput::span_of(&cs),
             peak_magnitude: Some(y),
-            angle_std: Some([s, s]),
+            angle_std: Some(s),
+            fit_failed: false,
         })
     }
     fn reset(&mut self) {

@@ -24,7 +24,7 @@ impl Scheme for GprAnalog {
         let g = GpState::measure_grid(ctx, fe)?;
         let p = ctx.params;
         let Some(gp) = self.gp.fit(ctx, &g) else { return Ok(fallback(&g)) };
-        let a = ascend(gp, g.cs.point(g.best), &g.cs, ctx.step(p.eta), p.epsilon, p.max_iterations, None)?;
+        let a = ascend(gp, g.best_point(), &g.cs, ctx.step(p.eta), p.epsilon, p.max_iterations, None)?;
         Ok(output(&g, &a))
     }
     fn reset(&mut self) {

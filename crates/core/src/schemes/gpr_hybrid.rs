@@ -29,7 +29,7 @@ impl GprHybrid {
             extra.push((x, y * scale));
             Ok(target.of(y))
         };
-        let a = ascend(gp, g.cs.point(g.best), &g.cs, ctx.step(p.eta), p.epsilon, p.max_iterations, Some(&mut recording))?;
+        let a = ascend(gp, g.best_point(), &g.cs, ctx.step(p.eta), p.epsilon, p.max_iterations, Some(&mut recording))?;
         Ok((output(&g, &a), g, extra))
     }
 }

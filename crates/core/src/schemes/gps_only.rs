@@ -15,6 +15,6 @@ impl Scheme for GpsOnly {
         false
     }
     fn estimate(&mut self, ctx: &BlockContext, _fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError> {
-        Ok(SchemeOutput { uv: ctx.pred, iterations: 0, span: None, peak_magnitude: None, angle_std: None })
+        Ok(SchemeOutput { uv: ctx.pred, iterations: 0, span: None, peak_magnitude: None, angle_std: None, fit_failed: false })
     }
 }

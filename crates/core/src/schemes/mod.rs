@@ -6,7 +6,7 @@
 //! Adding a scheme: write its file, declare its module below and add its
 //! [`REGISTRY`] entry. Config validation, the experiments' all-scheme lists
 //! and the plot colours derive from the registry.
-use crate::array::{CandidateSet, Lattice, Upa};
+use crate::array::{CandidateSet, Upa};
 use crate::frontend::{FrontEnd, FrontEndError};
 use crate::gpr::{Bounds, Hyper};
 use serde::{Deserialize, Serialize};
@@ -18,19 +18,26 @@ pub mod gpr_analog;
 pub mod gp;
 pub mod gpr_hybrid;
 pub mod gpr_ml;
+pub mod limits;
 pub mod perturbation;
 
 pub use gp::{GpBackend, GpFit, GpTarget};
+pub use limits::SettingError;
 
 /// Tunable parameters shared by the schemes (config `[tracker]`/`[gpr]`;
 /// defaults are the paper's settings where it gives them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SchemeParams {
-    /// Phase-shifter bits l (lattice step 2/2^l).
+    /// Phase-shifter bits l of the array (pilot and analog data beams are
+    /// realised with them; they do not define the candidate set).
     pub bits: u8,
     /// Half-width B_s of D_s as a multiple of the paper's 2/N.
     pub half_width_factor: f64,
+    /// Candidate-grid points per main-lobe half-width 2/N (peak to first
+    /// null), per axis: the grid spacing is (2/N)/this on every array (8 is
+    /// the paper's 6-bit lattice on 8×8: 17 × 17 beams over B_s = 2/N).
+    pub points_per_beamwidth: f64,
     /// Ascent step η on the normalised posterior mean (paper: 0.01, 0.005),
     /// for the reference aperture (scaled by [`BlockContext::step`]).
     pub eta: f64,
@@ -43,7 +50,7 @@ pub struct SchemeParams {
     pub perturbation_delta: f64,
     /// Perturbation baseline: gradient step (reference aperture, like η).
     pub perturbation_eta: f64,
-    /// Codebook tracking: half-width of the local search in lattice steps.
+    /// Codebook tracking: half-width of the local search in grid steps.
     pub tracking_window: usize,
     /// Codebook tracking: smoothing of the angular-rate estimate (0…1).
     pub tracking_rate_gain: f64,
@@ -64,6 +71,7 @@ impl Default for SchemeParams {
         SchemeParams {
             bits: 6,
             half_width_factor: 1.0,
+            points_per_beamwidth: 8.0,
             eta: 0.01,
             epsilon: 1e-4,
             max_iterations: 30,
@@ -76,6 +84,20 @@ impl Default for SchemeParams {
             gp_fit: GpFit::default(),
             gp_target: GpTarget::default(),
         }
+    }
+}
+
+impl SchemeParams {
+    /// The candidate grid's spacing per axis on `upa`: (2/N)/points_per_beamwidth.
+    pub fn grid_step(&self, upa: &Upa) -> [f64; 2] {
+        let s = |n: usize| 2.0 / n as f64 / self.points_per_beamwidth;
+        [s(upa.nx), s(upa.ny)]
+    }
+
+    /// Grid points either side of the centre of D_s, per axis, with the
+    /// search widened by `widen` (the paper's m = B_s/Δ: 8 by default).
+    pub fn half_points(&self, widen: f64) -> usize {
+        (self.half_width_factor * widen * self.points_per_beamwidth).round().max(0.0) as usize
     }
 }
 
@@ -132,20 +154,20 @@ impl BlockContext<'_> {
         Bounds { length: [l(b.length[0], s[0]), l(b.length[1], s[1])], ..b }
     }
 
-    pub fn lattice(&self) -> Lattice {
-        Lattice::new(self.params.bits)
+    /// The candidate grid's spacing per axis: (2/N)/points_per_beamwidth.
+    pub fn grid_step(&self) -> [f64; 2] {
+        self.params.grid_step(&self.upa)
+    }
+
+    /// A grid of `half_points` steps either side of `centre`, per axis.
+    pub fn grid_at(&self, centre: [f64; 2], half_points: [usize; 2]) -> CandidateSet {
+        CandidateSet::grid(centre, self.grid_step(), half_points, self.params.bits)
     }
 
     /// D_s around a centre, with the configured and widened half-width.
     pub fn candidate_set_at(&self, centre: [f64; 2]) -> CandidateSet {
-        let f = self.params.half_width_factor * self.widen;
-        CandidateSet::around(
-            centre[0],
-            centre[1],
-            f * 2.0 / self.upa.nx as f64,
-            f * 2.0 / self.upa.ny as f64,
-            self.lattice(),
-        )
+        let m = self.params.half_points(self.widen);
+        self.grid_at(centre, [m, m])
     }
 
     /// D_s around the prediction (SPEC §5).
@@ -170,6 +192,10 @@ pub struct SchemeOutput {
     /// Per-axis error standard deviation the scheme expects (spatial units),
     /// if it can say: feeds the Kalman predictor and the predicted gain.
     pub angle_std: Option<[f64; 2]>,
+    /// The scheme's model of the pilots failed (the GP fit) and it fell back
+    /// to a cruder estimate: the tracker flags the block and does not trust
+    /// `angle_std` for the predicted gain.
+    pub fit_failed: bool,
 }
 
 impl SchemeOutput {

@@ -1,8 +1,10 @@
 //! `perturbation`: adaptive beamforming by perturbation (Fakharzadeh 2009, Zhao 2018).
 //! From the prediction, each iteration measures x ± δe_j on both axes (4 pilots), forms
 //! the finite-difference gradient, steps uphill and measures the new point (1 pilot),
-//! until the measured magnitude changes by less than ε or t_max is reached. Perturbed
-//! beams are off-grid, so this is a hybrid (exact-beam) scheme.
+//! until the measured magnitude changes by less than ε or t_max is reached. A step
+//! that measures markedly worse is not taken (the best probe is, if it gained; else
+//! δ halves).
+//! Perturbed beams are off-grid, so this is a hybrid (exact-beam) scheme.
 use super::{BlockContext, Scheme, SchemeOutput};
 use crate::array::Beam;
 use crate::frontend::{FrontEnd, FrontEndError};
@@ -14,6 +16,12 @@ pub struct Perturbation;
 /// GP schemes' ε and t_max (docs/RESULTS.md §3.1); the paper gives none.
 pub const TUNED_DELTA: f64 = 0.125;
 pub const TUNED_ETA: f64 = 0.02;
+
+/// A step whose magnitude falls by more than this fraction (2.5 dB) is not
+/// taken: well beyond the pilot noise at any SNR the schemes work at (≈ 10 %
+/// at 0 dB per element on 8×8; 10 % here cost 0.0013 of gain there), it is
+/// what a step over the peak or probes past the first null produce.
+pub const SLUMP: f64 = 0.25;
 
 /// The finite-difference gradient from the four perturbed magnitudes
 /// (u+δ, u−δ, v+δ, v−δ).
@@ -32,33 +40,59 @@ impl Scheme for Perturbation {
         let p = ctx.params;
         // δ and η are written for the reference array: scaled per axis.
         let s = ctx.aperture_scale();
-        let d = [p.perturbation_delta * s[0], p.perturbation_delta * s[1]];
+        let d0 = [p.perturbation_delta * s[0], p.perturbation_delta * s[1]];
+        let mut d = d0;
         let eta = ctx.step(p.perturbation_eta);
         // Stay inside the span D_s would have: the same search region as the
         // GP schemes, so the comparison is like for like.
         let cs = ctx.candidate_set();
         let mut x = ctx.pred;
         let y0 = fe.measure(&[Beam::exact(x[0], x[1])])?.magnitudes[0];
-        // Normalise by the first magnitude so η is scale-free, as for the GP
-        // schemes (the receiver does not know the absolute path gain).
-        // (1/y0 overflows for a subnormal y0: then leave the scale alone
-        // rather than steer the next probes toward NaN.)
-        let scale = if y0 > 0.0 && (1.0 / y0).is_finite() { 1.0 / y0 } else { 1.0 };
-        let mut y_prev = y0 * scale;
+        // Magnitudes are normalised by the current point's, so η and ε are
+        // scale-free, as for the GP schemes (the receiver does not know the
+        // absolute path gain), and the step does not stay inflated when the
+        // ascent starts far down the main lobe (normalising every step by a
+        // small first magnitude steepens every slope by its inverse).
+        // (1/y overflows for a subnormal y: then leave the scale alone rather
+        // than steer the next probes toward NaN.)
+        let scale = |y: f64| if y > 0.0 && (1.0 / y).is_finite() { 1.0 / y } else { 1.0 };
+        let mut y_prev = y0;
         let mut iterations = 0;
         while iterations < p.max_iterations {
             iterations += 1;
-            let probe = [
-                Beam::exact(x[0] + d[0], x[1]),
-                Beam::exact(x[0] - d[0], x[1]),
-                Beam::exact(x[0], x[1] + d[1]),
-                Beam::exact(x[0], x[1] - d[1]),
-            ];
-            let m = fe.measure(&probe)?.magnitudes;
-            let g = fd_gradient(&[m[0] * scale, m[1] * scale, m[2] * scale, m[3] * scale], d);
-            x = cs.clamp(x[0] + eta[0] * g[0], x[1] + eta[1] * g[1]);
-            let y = fe.measure(&[Beam::exact(x[0], x[1])])?.magnitudes[0] * scale;
-            let change = (y - y_prev).abs();
+            let probe = [[x[0] + d[0], x[1]], [x[0] - d[0], x[1]], [x[0], x[1] + d[1]], [x[0], x[1] - d[1]]];
+            let beams = probe.map(|q| Beam::exact(q[0], q[1]));
+            let m = fe.measure(&beams)?.magnitudes;
+            let m = [m[0], m[1], m[2], m[3]];
+            let k = scale(y_prev);
+            let g = fd_gradient(&m.map(|v| v * k), d);
+            // The gradient is a difference over ±δ: a step longer than δ
+            // extrapolates it past where it was measured.
+            let step = |a: usize| (eta[a] * g[a]).clamp(-d[a], d[a]);
+            let x_new = cs.clamp(x[0] + step(0), x[1] + step(1));
+            let y = fe.measure(&[Beam::exact(x_new[0], x_new[1])])?.magnitudes[0];
+            let (best, y_best) = super::argmax(&m);
+            // A drop of more than SLUMP is an overshoot or a probe past the
+            // null, not pilot noise; smaller changes are judged by ε as usual.
+            let y = if y >= (1.0 - SLUMP) * y_prev {
+                x = x_new;
+                y
+            } else if y_best > y_prev {
+                // The step lost but a probe gained: take the measured gain.
+                x = cs.clamp(probe[best][0], probe[best][1]);
+                y_best
+            } else {
+                // Everything measured is worse: the probes straddle the peak
+                // or, far down the main lobe (a prediction off by a good part
+                // of a beamwidth, as on large arrays), reach past the first
+                // null where the differences mislead. Probe closer.
+                d = [d[0] / 2.0, d[1] / 2.0];
+                if d[0] < d0[0] / 16.0 {
+                    break;
+                }
+                continue;
+            };
+            let change = (y - y_prev).abs() * scale(y_prev);
             y_prev = y;
             if change < p.epsilon {
                 break;
@@ -68,8 +102,9 @@ impl Scheme for Perturbation {
             uv: x,
             iterations,
             span: SchemeOutput::span_of(&cs),
-            peak_magnitude: Some(y_prev / scale),
+            peak_magnitude: Some(y_prev),
             angle_std: None,
+            fit_failed: false,
         })
     }
 }

@@ -12,11 +12,13 @@ use crate::schemes::{self, BlockContext, Scheme, SchemeParams, UnknownScheme};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+pub mod estimate;
 pub mod event;
 pub mod kalman;
 pub mod position_update;
 pub mod predictor;
 
+pub use estimate::Estimate;
 pub use event::TrackerEvent;
 pub use kalman::{KalmanParams, KalmanPredictor};
 pub use position_update::Rejection;
@@ -125,6 +127,8 @@ pub struct BlockReport {
     pub pred_enu: [f64; 3],
     /// Why the beam estimate did not update the position, if it did not.
     pub rejection: Option<Rejection>,
+    /// What the beam direction rests on; `gain_pred` is honest about it.
+    pub estimate: Estimate,
     /// Expected normalised gain of the data beam and the SE it implies.
     pub gain_pred: f64,
     pub se_pred: f64,
@@ -270,15 +274,29 @@ impl Tracker {
         let data_beam = if self.scheme.analog() { Beam::quantised(uv[0], uv[1], bits) } else { Beam::exact(uv[0], uv[1]) };
         let phase_codes = p.upa.phase_codes(uv[0], uv[1], bits);
 
-        // Expected gain from the expected angular error.
-        let angle_std = match out.angle_std {
-            Some(s) if rejection.is_none() => s,
-            _ => {
-                let s = p.gps_sigma_h / range.max(1.0);
-                [s, s]
+        let estimate = if rejection.is_some() || pilots == 0 {
+            Estimate::Prediction
+        } else if out.fit_failed {
+            Estimate::FitFailed
+        } else if out.span.is_some_and(|span| estimate::on_edge(out.uv, span)) {
+            Estimate::AtEdge
+        } else {
+            Estimate::Measured
+        };
+        // Expected gain from the expected angular error: the scheme's own
+        // when its estimate is trusted; otherwise the flight data's, about
+        // the prediction, and the beam's offset from it counts against it.
+        let gps_std = {
+            let s = p.gps_sigma_h / range.max(1.0);
+            [s, s]
+        };
+        let gain_pred = match (estimate, out.angle_std) {
+            (Estimate::Measured, Some(s)) => estimate::expected_gain(&p.upa, [0.0, 0.0], s),
+            (Estimate::Measured | Estimate::Prediction, _) => estimate::expected_gain(&p.upa, [0.0, 0.0], gps_std),
+            (Estimate::FitFailed | Estimate::AtEdge, _) => {
+                estimate::expected_gain(&p.upa, [uv[0] - pred_uv[0], uv[1] - pred_uv[1]], gps_std)
             }
         };
-        let gain_pred = p.upa.normalised_gain(&Beam::exact(angle_std[0], angle_std[1]), 0.0, 0.0);
         let se_pred = match (out.peak_magnitude, noise_var) {
             (Some(peak), Some(nv)) if nv > 0.0 => {
                 // Peak magnitude² ≈ aligned received power + noise.
@@ -304,6 +322,7 @@ impl Tracker {
             pos_enu: [pos.x, pos.y, pos.z],
             pred_enu: [prediction.pos.x, prediction.pos.y, prediction.pos.z],
             rejection,
+            estimate,
             gain_pred,
             se_pred,
             gps_age: Some(t - fix.t),

@@ -34,6 +34,7 @@ const KIND_ERROR: u8 = 0x7F;
 const MODE_IDEAL: u8 = 0;
 const MODE_QUANTISED: u8 = 1;
 const MODE_CODES: u8 = 2;
+const MODE_PER_AXIS: u8 = 3;
 
 const ACK_HAS_GAIN: u8 = 0x01;
 const ACK_HAS_SE: u8 = 0x02;
@@ -45,6 +46,9 @@ pub enum Phase {
     Ideal,
     /// The steering vector's phases rounded to `bits` bits (analog shifters).
     Quantised { bits: u8 },
+    /// Each axis's progressive phases rounded to `bits` bits, the element
+    /// phase their sum: w = w_x ⊗ w_y (the pilot codebook's beams).
+    PerAxis { bits: u8 },
     /// Explicit per-element phase codes `0..2^bits`, `n_elements` per beam,
     /// beam-major, element order n = ix·ny + iy; the (u, v) are nominal.
     Codes {
@@ -233,7 +237,7 @@ fn check_phase(phase: &Phase, n_beams: usize) -> Result<(), DecodeError> {
     let bits_ok = |bits: u8| (1..=8).contains(&bits);
     match phase {
         Phase::Ideal => Ok(()),
-        Phase::Quantised { bits } if bits_ok(*bits) => Ok(()),
+        Phase::Quantised { bits } | Phase::PerAxis { bits } if bits_ok(*bits) => Ok(()),
         Phase::Codes {
             bits,
             n_elements,
@@ -258,7 +262,7 @@ fn check_phase(phase: &Phase, n_beams: usize) -> Result<(), DecodeError> {
             }
             Ok(())
         }
-        Phase::Quantised { bits } | Phase::Codes { bits, .. } => {
+        Phase::Quantised { bits } | Phase::PerAxis { bits } | Phase::Codes { bits, .. } => {
             Err(invalid("phase_bits", format!("{bits} not in 1..=8")))
         }
     }
@@ -326,6 +330,7 @@ fn phase_header(p: &Phase) -> (u8, u8, u16) {
     match p {
         Phase::Ideal => (MODE_IDEAL, 0, 0),
         Phase::Quantised { bits } => (MODE_QUANTISED, *bits, 0),
+        Phase::PerAxis { bits } => (MODE_PER_AXIS, *bits, 0),
         Phase::Codes {
             bits, n_elements, ..
         } => (MODE_CODES, *bits, *n_elements),
@@ -490,6 +495,8 @@ fn phase_from(
         )),
         MODE_QUANTISED if n_el == 0 => Ok(Phase::Quantised { bits }),
         MODE_QUANTISED => Err(invalid("n_elements", "must be 0 for quantised phases")),
+        MODE_PER_AXIS if n_el == 0 => Ok(Phase::PerAxis { bits }),
+        MODE_PER_AXIS => Err(invalid("n_elements", "must be 0 for per-axis phases")),
         MODE_CODES => {
             let n = usize::from(n_el)
                 .checked_mul(n_beams)

@@ -7,7 +7,7 @@
 //! request id; stale replies to earlier, timed-out requests are discarded.
 use super::protocol::{self, Body, MeasureRequest, Packet, Phase, SteerRequest};
 use uavbeam_core::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
-use uavbeam_core::array::Beam;
+use uavbeam_core::array::{Beam, Phases};
 use uavbeam_core::vehicle::VehicleKey;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
@@ -49,9 +49,10 @@ impl UdpFrontEnd {
     }
 
     fn phase_of(b: &Beam) -> Phase {
-        match b.bits {
-            None => Phase::Ideal,
-            Some(bits) => Phase::Quantised { bits },
+        match b.phases {
+            Phases::Exact => Phase::Ideal,
+            Phases::Rounded(bits) => Phase::Quantised { bits },
+            Phases::PerAxis(bits) => Phase::PerAxis { bits },
         }
     }
 
@@ -115,8 +116,8 @@ impl FrontEnd for UdpFrontEnd {
         // One request per run of beams realised the same way.
         let mut start = 0;
         while start < beams.len() {
-            let bits = beams[start].bits;
-            let end = beams[start..].iter().position(|b| b.bits != bits).map_or(beams.len(), |i| start + i);
+            let phases = beams[start].phases;
+            let end = beams[start..].iter().position(|b| b.phases != phases).map_or(beams.len(), |i| start + i);
             let req = MeasureRequest {
                 vehicle: self.vehicle,
                 k: self.k,

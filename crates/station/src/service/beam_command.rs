@@ -28,6 +28,7 @@ pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &BlockReport, epoch_u
         iterations: r.iterations as u32,
         gain_pred: Some(r.gain_pred),
         se_pred: Some(r.se_pred),
+        estimate: Some(r.estimate.as_str().to_string()),
         gps_age_ms: r.gps_age.map(|a| a * 1e3),
         enu_m: r.pos_enu,
         lat_deg: geo.lat_deg,

@@ -1,8 +1,10 @@
 //! `experiment bits` (paper Fig.
-//! cdb_sz): angle MSE vs phase-shifter resolution l = 3…7 (default; any list with
-//! `--bits`) for gpr-analog and the codebook at a fixed SNR, with G_s = |D_s| =
-//! (2·round(B_s/Δ) + 1)², Δ = 2/2^l, B_s = 2/N, for each l. Same world and trial
-//! definition as `hybrid` (σ_G = 4 m, one block).
+//! cdb_sz): angle MSE, gain and pilots per block vs phase-shifter resolution l = 3…7
+//! (default; any list with `--bits`) for gpr-analog and the codebook at a fixed SNR,
+//! each with our candidate grid (8 points per 2/N, 289 pilots at every l; the
+//! shifters only shape the beams) and with the paper's lattice grid (step 2/2^l over
+//! B_s = 2/N: G_s = (2·2^l/N + 1)², 9 … 1,089 pilots). Same world and trial definition
+//! as `hybrid` (σ_G = 4 m, one block).
 use super::accumulators::point_rows;
 use super::runners::run_points;
 use super::setup::Variant;
@@ -18,12 +20,27 @@ pub const BITS: [u8; 5] = [3, 4, 5, 6, 7];
 /// SNR of the sweep (dB per element; the paper does not state it).
 pub const SNR_DB: f64 = 10.0;
 
+/// The paper's lattice as a grid density: step 2/2^l = (2/N)/(2^l/N).
+fn paper_lattice(opts: &Options, bits: u8) -> f64 {
+    2f64.powi(bits as i32) / opts.upa().nx as f64
+}
+
 fn variants(opts: &Options, bits: u8) -> Vec<Variant> {
     let v = vec![
         Variant::with("gpr-analog", "gpr-analog", |p| p.bits = bits),
         Variant::with("codebook", "codebook", |p| p.bits = bits),
+        Variant::with("gpr-analog", "gpr-analog (paper lattice)", |p| {
+            p.bits = bits;
+            p.points_per_beamwidth = paper_lattice(opts, bits);
+        }),
+        Variant::with("codebook", "codebook (paper lattice)", |p| {
+            p.bits = bits;
+            p.points_per_beamwidth = paper_lattice(opts, bits);
+        }),
     ];
-    v.into_iter().filter(|v| opts.wants(v.scheme)).collect()
+    // The paper's lattice has no grid at all for a coarse l on a large array
+    // (2^l/N < 1/2 points per 2/N): those points are left out.
+    v.into_iter().filter(|v| opts.wants(v.scheme) && v.params.check(&opts.upa()).is_ok()).collect()
 }
 
 pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
@@ -32,14 +49,16 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
     let at = |b: &u8| (sensing(snr), variants(opts, *b));
     let res = run_points("bits", &bits, at, opts)?;
     let rows = point_rows(&bits, &res, at, |_, _| {});
-    let gs: Vec<String> = rows
-        .iter()
-        .filter(|r| r.scheme == "codebook" || !opts.wants("codebook"))
-        .map(|r| format!("l={}: G_s={}", r.bits.unwrap_or(0), r.g_s.unwrap_or(0)))
-        .collect();
+    let gs = |paper: bool| -> Vec<String> {
+        rows.iter()
+            .filter(|r| r.scheme == "gpr-analog" && r.variant.is_some() == paper)
+            .map(|r| format!("l={}: G_s={}", r.bits.unwrap_or(0), r.g_s.unwrap_or(0)))
+            .collect()
+    };
     let notes = vec![
         format!("settings: SNR = {snr} dB, sigma_G = 4 m, sigma_G,ins = 0, sigma_I = 0.01 deg; one block per trial"),
-        format!("G_s per l (B_s = 2/N, step 2/2^l): {}", gs.join(", ")),
+        format!("G_s per l, our grid (8 points per 2/N): {}", gs(false).join(", ")),
+        format!("G_s per l, the paper's lattice (B_s = 2/N, step 2/2^l): {}", gs(true).join(", ")),
         "paper claims (reference text, not our output): MSE improves with l, markedly from l = 4 to 6 and little beyond 6; \
          the paper quotes G_s = {2, 4, 6, 12, 22} over its l range"
             .to_string(),
@@ -85,9 +104,9 @@ pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
     if let Some((_, pts)) = curves(&out.rows, |r| r.crb_ds_u).into_iter().next() {
         mse.push(Series::new("CRB(u) of D_s at truth", pts).color(plotters::style::RGBColor(0, 0, 0)).dashed().no_markers());
     }
-    let mut gs = Panel::new("Candidate-set size G_s = |D_s|", "phase-shifter bits l", "G_s (log)").log().legend(Legend::UpperLeft).x_ticks(nt);
-    if let Some((_, pts)) = curves(&out.rows, |r| r.g_s.map(|g| g as f64)).into_iter().next() {
-        gs.push(Series::new("G_s = |D_s|", pts).color(plotters::style::RGBColor(0, 0, 0)));
+    let mut gs = Panel::new("Pilots per block", "phase-shifter bits l", "pilots (log)").log().legend(Legend::UpperLeft).x_ticks(nt);
+    for (l, pts) in curves(&out.rows, |r| r.pilots) {
+        gs.push(Series::new(l, pts));
     }
     let mut gain = Panel::new("Normalised gain of the data beam", "phase-shifter bits l", "gain").legend(Legend::LowerRight).x_ticks(nt);
     for (l, pts) in curves(&out.rows, |r| r.gain) {

@@ -17,6 +17,7 @@
 //! reduced in trial order, so the numbers are bit-identical for any thread
 //! count.
 use uavbeam_core::tracker::PredictorKind;
+use uavbeam_core::array::Upa;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -94,9 +95,14 @@ pub struct ExperimentArgs {
     #[arg(long, value_delimiter = ',')]
     pub snr: Option<Vec<f64>>,
     /// Phase-shifter bits for `bits` (comma-separated; default 3,4,5,6,7 —
-    /// l = 8 has G_s = 4225 and alone costs more than the rest of the sweep).
+    /// l = 8's paper lattice has G_s = 4225 and alone costs more than the
+    /// rest of the sweep).
     #[arg(long, value_delimiter = ',')]
     pub bits: Option<Vec<u8>>,
+    /// The ground station's array, NXxNY (default: the built-in 8x8); every
+    /// beamwidth-dependent setting scales with it.
+    #[arg(long, value_parser = parse_array)]
+    pub array: Option<Upa>,
     /// Trajectories (of 20 blocks each) for the tracking and gain Monte Carlo
     /// (default: trials/5, i.e. 4×trials blocks per scheme and case, at least
     /// min(20, trials)): a trajectory runs every scheme for 20 blocks, the
@@ -129,6 +135,8 @@ pub struct Options {
     pub snrs: Option<Vec<f64>>,
     /// Bits swept by `bits` (`None`: [`bits::BITS`]).
     pub bits: Option<Vec<u8>>,
+    /// The GS array (`None`: the built-in configuration's).
+    pub array: Option<Upa>,
     /// Trajectories of the tracking/gain Monte Carlo (`None`: see [`Options::trajectories`]).
     pub trajectories: Option<usize>,
     /// Blocks per trajectory (tracking/gain).
@@ -147,6 +155,7 @@ impl Default for Options {
             schemes: None,
             snrs: None,
             bits: None,
+            array: None,
             trajectories: None,
             blocks: 20,
             sweep_perturbation: false,
@@ -155,7 +164,22 @@ impl Default for Options {
     }
 }
 
+/// `NXxNY` (e.g. `16x16`) → the array, 1…64 elements per axis as the config allows.
+fn parse_array(s: &str) -> Result<Upa, String> {
+    let (a, b) = s.split_once(['x', 'X', '×']).ok_or_else(|| format!("{s:?}: expected NXxNY, e.g. 16x16"))?;
+    let n = |t: &str| match t.trim().parse::<usize>() {
+        Ok(n) if (1..=64).contains(&n) => Ok(n),
+        _ => Err(format!("{s:?}: elements per axis must be 1…64")),
+    };
+    Ok(Upa::new(n(a)?, n(b)?))
+}
+
 impl Options {
+    /// The GS array the experiments use.
+    pub fn upa(&self) -> Upa {
+        self.array.unwrap_or_else(|| setup::base_tracker().upa)
+    }
+
     fn from_args(a: &ExperimentArgs) -> Self {
         Options {
             trials: a.trials,
@@ -165,6 +189,7 @@ impl Options {
             schemes: a.schemes.clone(),
             snrs: a.snr.clone(),
             bits: a.bits.clone(),
+            array: a.array,
             trajectories: a.trajectories,
             blocks: a.blocks,
             sweep_perturbation: a.sweep_perturbation,
@@ -267,11 +292,14 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         let wall = t0.elapsed().as_secs_f64();
         write_outputs(&out, &args.out)?;
         let table = rows::render_table(&out);
-        let size = if matches!(which, Which::Tracking | Which::Gain) {
+        let mut size = if matches!(which, Which::Tracking | Which::Gain) {
             format!("{} trajectories of {} blocks", opts.trajectories(), opts.blocks)
         } else {
             format!("{} trials", opts.trials)
         };
+        if let Some(a) = opts.array {
+            size += &format!(", {}x{} array", a.nx, a.ny);
+        }
         let footer = format!(
             "{}: {size}, seed {}, {:.1} s wall; wrote {}/{}.csv and .svg\n",
             out.experiment,

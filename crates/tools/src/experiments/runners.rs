@@ -1,7 +1,7 @@
 //! The experiments' runners: seeded trajectories and single blocks of the in-process scenario, over trials in parallel (results in trial order).
 use super::setup::{Sensing, Variant};
 use super::Options;
-use uavbeam_core::array::{Beam, CandidateSet, Lattice};
+use uavbeam_core::array::{Beam, CandidateSet};
 use uavbeam_core::channel::{db_to_linear, LosChannel};
 use uavbeam_core::crb::MagnitudeModel;
 use uavbeam_core::scenario::Scenario;
@@ -107,8 +107,8 @@ pub fn run_one_block(sensing: &Sensing, opts: &Options, v: &Variant, seed: u64) 
     let model = MagnitudeModel::with_uav_amplitude(upa, channel.uav_coupling(r.u_a_hat).norm());
     let noise_var = 1.0 / db_to_linear(sensing.snr_db);
     let crb = (!beams.is_empty()).then(|| model.crb_per_axis(&beams, u, v_true, noise_var));
-    let hw = v.params.half_width_factor;
-    let ds = CandidateSet::around(u, v_true, hw * 2.0 / upa.nx as f64, hw * 2.0 / upa.ny as f64, Lattice::new(v.params.bits));
+    let m = v.params.half_points(1.0);
+    let ds = CandidateSet::grid([u, v_true], v.params.grid_step(&upa), [m, m], v.params.bits);
     let crb_ds = model.crb_per_axis(&ds.beams(), u, v_true, noise_var);
     Ok(OneBlock {
         err: r.err(),

@@ -45,6 +45,7 @@ impl Sensing {
     /// and SNR of the case (for its predicted gain/SE only).
     pub fn tracker(&self, opts: &Options, params: &SchemeParams) -> TrackerParams {
         TrackerParams {
+            upa: opts.upa(),
             scheme: params.clone(),
             predictor: opts.predictor,
             gps_sigma_h: self.sigma_g,

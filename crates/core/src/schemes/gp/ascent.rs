@@ -78,32 +78,34 @@ pub fn ascend(
 
 /// Output for a GP scheme's estimate.
 ///
-/// Its angular std is reported as the lattice-cell bound step/√12 of the
+/// Its angular std is reported as the grid-cell bound step/√12 of the
 /// strongest beam the ascent starts from: conservative (the GP estimate is
 /// typically ~7× better), but without *some* value the Kalman predictor
 /// treats the GP schemes' positions as uninformative (covariance 1e6) and
 /// their predictions degrade to GPS-only, and the predicted gain falls back
 /// to the GPS error.
 pub fn output(g: &GridData, a: &Ascent) -> SchemeOutput {
-    let s = g.cs.lattice.step / 12f64.sqrt();
+    let s = [g.cs.step[0] / 12f64.sqrt(), g.cs.step[1] / 12f64.sqrt()];
     SchemeOutput {
         uv: a.x,
         iterations: a.iterations,
         span: SchemeOutput::span_of(&g.cs),
         peak_magnitude: Some(g.target.magnitude(a.f) * g.scale),
-        angle_std: Some([s, s]),
+        angle_std: Some(s),
+        fit_failed: false,
     }
 }
 
 /// Output when the GP fit failed: the strongest measured beam.
 pub fn fallback(g: &GridData) -> SchemeOutput {
-    let s = g.cs.lattice.step / 12f64.sqrt();
+    let s = [g.cs.step[0] / 12f64.sqrt(), g.cs.step[1] / 12f64.sqrt()];
     SchemeOutput {
-        uv: g.cs.point(g.best),
+        uv: g.best_point(),
         iterations: 0,
         span: SchemeOutput::span_of(&g.cs),
         peak_magnitude: Some(g.scale),
-        angle_std: Some([s, s]),
+        angle_std: Some(s),
+        fit_failed: true,
     }
 }
 

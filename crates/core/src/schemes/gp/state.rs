@@ -57,7 +57,13 @@ pub struct GpState {
 
 /// The lattice measurements of one block.
 pub struct GridData {
+    /// The grid as measured (nominal steering directions).
     pub cs: CandidateSet,
+    /// Where each grid abscissa's realised beam points, per axis
+    /// ([`CandidateSet::effective_axes`]): the GP's training inputs, so the
+    /// GP models the shifters' rounding (equal to `cs.us`/`cs.vs` on the
+    /// lattice).
+    pub inputs: [Vec<f64>; 2],
     /// Normalised magnitudes (max = 1), u-major like the candidate set.
     pub y: Vec<f64>,
     /// What the GP is fitted to, and the fitted values `target.of(y)`.
@@ -67,6 +73,24 @@ pub struct GridData {
     pub scale: f64,
     /// Index of the strongest beam.
     pub best: usize,
+}
+
+impl GridData {
+    /// Training input i (u-major, like the candidate set).
+    pub fn point(&self, i: usize) -> [f64; 2] {
+        let nv = self.inputs[1].len();
+        [self.inputs[0][i / nv], self.inputs[1][i % nv]]
+    }
+
+    /// All training inputs, u-major.
+    pub fn points(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        self.inputs[0].iter().flat_map(move |&u| self.inputs[1].iter().map(move |&v| [u, v]))
+    }
+
+    /// The strongest beam's input: where the ascent starts.
+    pub fn best_point(&self) -> [f64; 2] {
+        self.point(self.best)
+    }
 }
 
 impl GpState {
@@ -104,7 +128,8 @@ impl GpState {
         let y: Vec<f64> = m.magnitudes.iter().map(|v| v / scale).collect();
         let target = ctx.params.gp_target;
         let targets = y.iter().map(|&v| target.of(v)).collect();
-        Ok(GridData { cs, y, target, targets, scale, best })
+        let (ue, ve) = cs.effective_axes(&ctx.upa);
+        Ok(GridData { cs, inputs: [ue, ve], y, target, targets, scale, best })
     }
 
     /// Fit the GP to the grid with ML hyperparameters, warm-started.
@@ -116,15 +141,15 @@ impl GpState {
         let start = bounds.clamp(&self.hyper.unwrap_or_else(|| ctx.scale_hyper(self.init)));
         let result: Result<FitReport, GprError> = match self.fit.backend {
             GpBackend::Lattice => match self.model.as_mut() {
-                Some(Model::Lattice(m)) => m.reoptimise(&g.cs.us, &g.cs.vs, &g.targets, start, &bounds, &opts),
-                _ => LatticeGp::optimise(&g.cs.us, &g.cs.vs, &g.targets, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
+                Some(Model::Lattice(m)) => m.reoptimise(&g.inputs[0], &g.inputs[1], &g.targets, start, &bounds, &opts),
+                _ => LatticeGp::optimise(&g.inputs[0], &g.inputs[1], &g.targets, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
                     self.model = Some(Model::Lattice(Box::new(m)));
                     r
                 }),
             },
             GpBackend::Dense => {
                 self.points.clear();
-                self.points.extend(g.cs.points());
+                self.points.extend(g.points());
                 DenseGp::optimise(&self.points, &g.targets, MeanMode::SampleMean, start, &bounds, &opts).map(|(m, r)| {
                     self.model = Some(Model::Dense(Box::new(m)));
                     r

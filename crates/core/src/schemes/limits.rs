@@ -1,0 +1,175 @@
+//! Which scheme settings can work on a given array, from the beam pattern's closed forms, and the refusal (naming the setting) when one cannot.
+use super::{SchemeParams, REFERENCE_ELEMENTS};
+use crate::array::Upa;
+use std::f64::consts::PI;
+
+/// A setting the schemes cannot work with on this array.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{param}: expected {expected}, found {found}")]
+pub struct SettingError {
+    /// The [`SchemeParams`] field (the config maps it to its key).
+    pub param: &'static str,
+    pub expected: String,
+    pub found: String,
+}
+
+/// Fewest phase-shifter bits the schemes accept: at l bits the rounded data
+/// beam keeps sinc²(π/2^l) of the gain (SPEC §1 quantisation), 0.81
+/// (−0.9 dB) at l = 2 and 0.41 (−3.9 dB, a mirror lobe as strong as the
+/// beam) at l = 1, and the pilot codebook's beams are as distorted.
+pub const MIN_BITS: u8 = 3;
+/// Most phase-shifter bits (the front-end protocol's codes are 8-bit).
+pub const MAX_BITS: u8 = 8;
+/// Largest candidate grid, per axis (33 × 33 = 1,089 pilots, 9.7 ms of
+/// air at 8.93 µs a symbol: a whole 10 ms block).
+pub const MAX_GRID_POINTS: usize = 33;
+
+/// The curvature −f″(0) at the peak of an N-element axis's normalised
+/// pattern: π²(N²−1)/12 for the magnitude |D(d)|/N, twice that for the
+/// power (the Taylor expansion of the Dirichlet kernel).
+pub fn peak_curvature(n: usize, power: bool) -> f64 {
+    let c = PI * PI * ((n * n) as f64 - 1.0) / 12.0;
+    if power {
+        2.0 * c
+    } else {
+        c
+    }
+}
+
+/// The largest reference-array step η an ascent with step η·(8/N)² can take
+/// on the peak of an N-element axis without overshooting it (η·κ < 2 for a
+/// gradient step on a quadratic of curvature κ).
+pub fn max_step(n: usize, power: bool) -> f64 {
+    let s = REFERENCE_ELEMENTS / n as f64;
+    2.0 / (peak_curvature(n, power) * s * s)
+}
+
+fn refuse(param: &'static str, expected: impl Into<String>, found: impl std::fmt::Display) -> SettingError {
+    SettingError { param, expected: expected.into(), found: found.to_string() }
+}
+
+impl SchemeParams {
+    /// Refuse settings that cannot work on `upa`, with what would.
+    pub fn check(&self, upa: &Upa) -> Result<(), SettingError> {
+        if !(MIN_BITS..=MAX_BITS).contains(&self.bits) {
+            return Err(refuse(
+                "bits",
+                format!("{MIN_BITS}..={MAX_BITS} phase-shifter bits (fewer form beams with quantisation lobes)"),
+                self.bits,
+            ));
+        }
+        if !(self.half_width_factor.is_finite() && self.half_width_factor > 0.0 && self.half_width_factor <= 4.0) {
+            return Err(refuse("half_width_factor", "a search half-width in (0, 4] × 2/N", self.half_width_factor));
+        }
+        if !self.points_per_beamwidth.is_finite() || self.points_per_beamwidth <= 0.0 {
+            return Err(refuse("points_per_beamwidth", "a positive number", self.points_per_beamwidth));
+        }
+        let m = self.half_points(1.0);
+        if m < 1 {
+            return Err(refuse(
+                "points_per_beamwidth",
+                format!("a grid of at least 3 points per axis (points_per_beamwidth × half-width ≥ 0.5; half-width {})", self.half_width_factor),
+                format!("{} (a 1 × 1 grid)", self.points_per_beamwidth),
+            ));
+        }
+        if 2 * m + 1 > MAX_GRID_POINTS {
+            return Err(refuse(
+                "points_per_beamwidth",
+                format!("at most {MAX_GRID_POINTS} grid points per axis ({} pilots per block)", MAX_GRID_POINTS * MAX_GRID_POINTS),
+                format!("{} ({} × {} = {} pilots per block)", self.points_per_beamwidth, 2 * m + 1, 2 * m + 1, (2 * m + 1) * (2 * m + 1)),
+            ));
+        }
+        let n = upa.nx.max(upa.ny);
+        let power = matches!(self.gp_target, super::GpTarget::Power);
+        let eta_max = max_step(n, power);
+        if !(self.eta.is_finite() && self.eta > 0.0 && self.eta < eta_max) {
+            return Err(refuse(
+                "eta",
+                format!("0 < eta < {eta_max:.4} on this {}×{} array (the ascent step η·(8/N)² overshoots the main lobe's peak beyond)", upa.nx, upa.ny),
+                self.eta,
+            ));
+        }
+        if !(self.epsilon.is_finite() && self.epsilon > 0.0 && self.epsilon < 0.1) {
+            return Err(refuse("epsilon", "0 < epsilon < 0.1 (a change of the normalised peak)", self.epsilon));
+        }
+        if self.max_iterations < 1 {
+            return Err(refuse("max_iterations", "at least 1", self.max_iterations));
+        }
+        // Probes at ±δ·(8/N) must stay inside the main lobe (first null at 2/N).
+        let delta_max = 2.0 / REFERENCE_ELEMENTS;
+        if !(self.perturbation_delta.is_finite() && self.perturbation_delta > 0.0 && self.perturbation_delta < delta_max) {
+            return Err(refuse("perturbation_delta", format!("0 < δ < {delta_max} (probes inside the main lobe)"), self.perturbation_delta));
+        }
+        let peta_max = max_step(n, false);
+        if !(self.perturbation_eta.is_finite() && self.perturbation_eta > 0.0 && self.perturbation_eta < peta_max) {
+            return Err(refuse("perturbation_eta", format!("0 < eta < {peta_max:.4} on this array"), self.perturbation_eta));
+        }
+        if self.tracking_window < 1 || !(0.0..=1.0).contains(&self.tracking_rate_gain) {
+            return Err(refuse(
+                "tracking_window",
+                "a window of at least 1 grid step and a rate gain in [0, 1]",
+                format!("{} steps, gain {}", self.tracking_window, self.tracking_rate_gain),
+            ));
+        }
+        // The GP's length scale must be able to resolve the main lobe
+        // (lower bound, scaled to this array, below 2/N) and to reach across
+        // neighbouring grid points (upper bound at least a grid step).
+        let step = self.grid_step(upa);
+        for (axis, (lo, hi)) in self.gp_bounds.length.iter().copied().enumerate() {
+            let n_axis = if axis == 0 { upa.nx } else { upa.ny };
+            let lo_here = lo * REFERENCE_ELEMENTS / n_axis as f64;
+            let lobe = 2.0 / n_axis as f64;
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi && lo_here < lobe && hi >= step[axis]) {
+                return Err(refuse(
+                    if axis == 0 { "gp_bounds.length_u" } else { "gp_bounds.length_v" },
+                    format!(
+                        "0 < lower < upper, lower × 8/N < 2/N = {lobe:.4} (resolve the main lobe), upper ≥ the grid step {:.4}",
+                        step[axis]
+                    ),
+                    format!("[{lo}, {hi}]"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::array::{Beam, Upa};
+
+    #[test]
+    fn peak_curvature_matches_finite_differences_of_the_pattern() {
+        for n in [4usize, 8, 16, 32] {
+            let upa = Upa::new(n, 1);
+            let g = |d: f64| upa.normalised_gain(&Beam::exact(d, 0.0), 0.0, 0.0);
+            let h = 1e-4;
+            let fd_power = -(g(h) - 2.0 * g(0.0) + g(-h)) / (h * h);
+            let m = |d: f64| g(d).sqrt();
+            let fd_mag = -(m(h) - 2.0 * m(0.0) + m(-h)) / (h * h);
+            assert!((fd_power / peak_curvature(n, true) - 1.0).abs() < 1e-4, "n={n}: {fd_power}");
+            assert!((fd_mag / peak_curvature(n, false) - 1.0).abs() < 1e-4, "n={n}: {fd_mag}");
+        }
+    }
+
+    #[test]
+    fn the_defaults_pass_on_every_array_and_bad_settings_are_named() {
+        let p = SchemeParams::default();
+        for n in [4usize, 8, 16, 32, 64] {
+            for bits in MIN_BITS..=MAX_BITS {
+                assert_eq!(SchemeParams { bits, ..p.clone() }.check(&Upa::new(n, n)), Ok(()), "{n}x{n} l={bits}");
+            }
+        }
+        let upa = Upa::new(16, 16);
+        let bad = |q: SchemeParams| q.check(&upa).unwrap_err().param;
+        assert_eq!(bad(SchemeParams { bits: 1, ..p.clone() }), "bits");
+        assert_eq!(bad(SchemeParams { points_per_beamwidth: 0.4, ..p.clone() }), "points_per_beamwidth");
+        assert_eq!(bad(SchemeParams { points_per_beamwidth: 20.0, ..p.clone() }), "points_per_beamwidth");
+        assert_eq!(bad(SchemeParams { eta: 0.05, ..p.clone() }), "eta");
+        assert_eq!(bad(SchemeParams { perturbation_delta: 0.3, ..p.clone() }), "perturbation_delta");
+        let mut q = p.clone();
+        q.gp_bounds.length[1] = (0.5, 2.0);
+        assert_eq!(bad(q), "gp_bounds.length_v");
+    }
+}
