@@ -167,10 +167,11 @@ fn random_beams(rng: &mut ChaCha8Rng, n: usize, centre: (f64, f64), spread: f64)
         .map(|i| {
             let u = centre.0 + rng.random_range(-spread..spread);
             let v = centre.1 + rng.random_range(-spread..spread);
-            match i % 3 {
+            match i % 4 {
                 0 => Beam::exact(u, v),
                 1 => Beam::quantised((u * 32.0).round() / 32.0, (v * 32.0).round() / 32.0, 6), // on lattice
-                _ => Beam::quantised(u, v, 4),                                                 // off lattice
+                2 => Beam::quantised(u, v, 4),                                                 // off lattice
+                _ => Beam::per_axis(u, v, 4),                                                  // per axis, off lattice
             }
         })
         .collect()
@@ -187,7 +188,7 @@ fn mu_and_grad_match_finite_differences() {
             let amp = if trial % 2 == 0 { 8f64.sqrt() } else { rng.random_range(0.1..2.8) };
             let model = MagnitudeModel::with_uav_amplitude(upa, amp);
             let (u, v) = (rng.random_range(-0.9..0.9), rng.random_range(-0.9..0.9));
-            let beam = random_beams(&mut rng, 3, (u, v), 0.4)[trial % 3];
+            let beam = random_beams(&mut rng, 4, (u, v), 0.4)[trial % 4];
             let w = weights(nx, ny, &beam);
             let mu = mu_ref(&upa, amp, &w, u, v);
             let got = model.mu_grad(&beam, u, v);

@@ -148,6 +148,28 @@ impl AxisBeam {
         }
     }
 
+    /// The 1-D coupling at u and its derivative with respect to u.
+    pub fn coupling_and_deriv(&self, n: usize, u: f64) -> (Complex64, Complex64) {
+        match self.bits {
+            None => {
+                let s = 1.0 / (n as f64).sqrt();
+                (ula_coupling(n, self.psi, u), dirichlet_sum_deriv(n, u - self.psi) * s)
+            }
+            Some(_) => {
+                let step = Complex64::from_polar(1.0, -PI * u);
+                let mut z = Complex64::new(1.0, 0.0);
+                let (mut c, mut d) = (Complex64::new(0.0, 0.0), Complex64::new(0.0, 0.0));
+                for (k, q) in self.conj_weights(n).into_iter().enumerate() {
+                    let t = q * z;
+                    c += t;
+                    d += t * Complex64::new(0.0, -PI * k as f64);
+                    z *= step;
+                }
+                (c, d)
+            }
+        }
+    }
+
     /// The direction this axis beam's power pattern peaks at (its effective
     /// pointing): ψ itself when exact; for rounded phases, the maximiser of
     /// |c(u)| near ψ by Newton steps on the derivative (the main lobe is
@@ -171,7 +193,8 @@ impl AxisBeam {
             }
             let f1 = 2.0 * (c.conj() * c1).re;
             let f2 = 2.0 * (c1.norm_sqr() + (c.conj() * c2).re);
-            if !(f2 < 0.0) {
+            // Not concave here (or NaN): no Newton step to take.
+            if f2.is_nan() || f2 >= 0.0 {
                 break;
             }
             let du = (-f1 / f2).clamp(-0.5 / n as f64, 0.5 / n as f64);

@@ -142,6 +142,19 @@ impl MagnitudeModel {
             let a = dx * dy;
             let s = if a < 0.0 { -k } else { k };
             MuGrad { mu: k * a.abs(), grad: [s * dx1 * dy, s * dx * dy1] }
+        } else if let Some([ax, ay]) = beam.axes() {
+            // Per-axis quantised beams still factorise: c = c_x c_y.
+            let (cx, dx) = ax.coupling_and_deriv(self.upa.nx, u);
+            let (cy, dy) = ay.coupling_and_deriv(self.upa.ny, v);
+            let c = cx * cy;
+            let mag = c.norm();
+            let grad = if mag > 0.0 {
+                let gc = c.conj();
+                [self.uav_amp * (gc * dx * cy).re / mag, self.uav_amp * (gc * cx * dy).re / mag]
+            } else {
+                [0.0, 0.0]
+            };
+            MuGrad { mu: self.uav_amp * mag, grad }
         } else {
             self.mu_grad_reference(beam, u, v)
         }

@@ -36,7 +36,9 @@ impl Scheme for CodebookTracking {
         let beams: Vec<Beam> = cs.beams();
         let m = fe.measure(&beams)?;
         let (i, y) = argmax(&m.magnitudes);
-        let uv = cs.point(i);
+        // Where the chosen beam actually points (its realised pattern's peak).
+        let (ue, ve) = cs.effective_axes(&ctx.upa);
+        let uv = [ue[i / cs.vs.len()], ve[i % cs.vs.len()]];
         if let Some((x, t0)) = self.last {
             let dt = ctx.t - t0;
             if dt > 0.0 {

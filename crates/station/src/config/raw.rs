@@ -49,6 +49,8 @@ pub(super) struct RawTracker {
     pub(super) eta: f64,
     pub(super) epsilon: f64,
     pub(super) max_iterations: i64,
+    pub(super) points_per_beamwidth: f64,
+    pub(super) search_half_width: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -21,6 +21,8 @@ impl Config {
             eta: self.tracker.eta,
             epsilon: self.tracker.epsilon,
             max_iterations: self.tracker.max_iterations as usize,
+            points_per_beamwidth: self.tracker.points_per_beamwidth,
+            half_width_factor: self.tracker.search_half_width,
             gp_bounds: HyperBounds {
                 signal_var: sq(g.sigma_s),
                 length: [(g.length_u.lo, g.length_u.hi), (g.length_v.lo, g.length_v.hi)],

@@ -8,6 +8,33 @@ use std::time::Duration;
 
 /// Validate every section.
 pub(super) fn config(r: RawConfig) -> Result<Config> {
+    let cfg = sections(r)?;
+    schemes_can_work(&cfg)?;
+    Ok(cfg)
+}
+
+/// The scheme settings must work on this array (the core's limits, from the
+/// beam pattern); a refusal names the config key.
+fn schemes_can_work(cfg: &Config) -> Result<()> {
+    let tp = cfg.tracker_params();
+    tp.scheme.check(&tp.upa).map_err(|e| {
+        let key = match e.param {
+            "bits" => "array.phase_bits",
+            "eta" => "tracker.eta",
+            "epsilon" => "tracker.epsilon",
+            "max_iterations" => "tracker.max_iterations",
+            "points_per_beamwidth" => "tracker.points_per_beamwidth",
+            "half_width_factor" => "tracker.search_half_width",
+            "gp_bounds.length_u" => "gpr.length_u",
+            "gp_bounds.length_v" => "gpr.length_v",
+            // Not in the config (core defaults): named as the core names them.
+            other => other,
+        };
+        ConfigError::invalid(key, e.expected, e.found)
+    })
+}
+
+fn sections(r: RawConfig) -> Result<Config> {
     Ok(Config {
         site: validate_site("site", r.site.lat, r.site.lon, r.site.alt_m)?,
         array: array(&r.array)?,
@@ -42,6 +69,8 @@ fn tracker(t: &RawTracker) -> Result<TrackerConfig> {
         eta: positive("tracker.eta", t.eta)?,
         epsilon: positive("tracker.epsilon", t.epsilon)?,
         max_iterations: int_in("tracker.max_iterations", t.max_iterations, 1, 10_000)? as u32,
+        points_per_beamwidth: positive("tracker.points_per_beamwidth", t.points_per_beamwidth)?,
+        search_half_width: positive("tracker.search_half_width", t.search_half_width)?,
     })
 }
 

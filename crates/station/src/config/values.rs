@@ -136,6 +136,10 @@ pub struct TrackerConfig {
     pub eta: f64,
     pub epsilon: f64,
     pub max_iterations: u32,
+    /// Candidate-grid points per main-lobe half-width 2/N.
+    pub points_per_beamwidth: f64,
+    /// Half-width of D_s in units of 2/N.
+    pub search_half_width: f64,
 }
 
 /// Closed interval `[lo, hi]`, 0 < lo < hi.
