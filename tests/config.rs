@@ -336,3 +336,26 @@ fn built_in_config_maps_to_the_core_default_tracker() {
     p.scheme.gp_bounds.signal_var = core.scheme.gp_bounds.signal_var;
     assert_eq!(p, core);
 }
+
+#[test]
+fn scheme_settings_that_cannot_work_on_the_array_are_refused_by_key() {
+    // Defaults work on every array the config allows, at every accepted resolution.
+    for n in [8, 16, 32, 64] {
+        for bits in 3..=8 {
+            let c = user(&format!("[array]\nnx = {n}\nny = {n}\nphase_bits = {bits}\n"));
+            assert!(c.is_ok(), "{n}x{n} l={bits}: {c:?}");
+        }
+    }
+    let key = |text: &str| match user(text) {
+        Err(ConfigError::Invalid { key, .. }) => key,
+        other => panic!("{text:?} was not refused: {other:?}"),
+    };
+    // η = 0.05 overshoots the 16×16 main lobe's peak (limit π²(N²−1)/6 · η(8/N)² < 2).
+    assert_eq!(key("[array]\nnx = 16\nny = 16\n[tracker]\neta = 0.05\n"), "tracker.eta");
+    assert_eq!(key("[array]\nphase_bits = 2\n"), "array.phase_bits");
+    assert_eq!(key("[tracker]\npoints_per_beamwidth = 0.3\n"), "tracker.points_per_beamwidth");
+    assert_eq!(key("[tracker]\npoints_per_beamwidth = 20.0\n"), "tracker.points_per_beamwidth");
+    assert_eq!(key("[gpr]\nlength_u = [0.5, 2.0]\n"), "gpr.length_u");
+    let msg = user("[array]\nnx = 16\nny = 16\n[tracker]\neta = 0.05\n").unwrap_err().to_string();
+    assert!(msg.contains("0.0191") && msg.contains("16×16"), "{msg}");
+}
