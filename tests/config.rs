@@ -359,3 +359,13 @@ fn scheme_settings_that_cannot_work_on_the_array_are_refused_by_key() {
     let msg = user("[array]\nnx = 16\nny = 16\n[tracker]\neta = 0.05\n").unwrap_err().to_string();
     assert!(msg.contains("0.0191") && msg.contains("16×16"), "{msg}");
 }
+
+#[test]
+fn the_section_list_is_the_default_files_sections() {
+    let table: toml::Table = uavbeam_station::config::DEFAULT_TOML.parse().expect("default toml");
+    let mut in_file: Vec<&str> = table.keys().map(String::as_str).collect();
+    let mut listed = uavbeam_station::config::SECTIONS.to_vec();
+    in_file.sort_unstable();
+    listed.sort_unstable();
+    assert_eq!(in_file, listed);
+}

@@ -138,7 +138,7 @@ fn synthetic_log_with_real_log_features() {
     let files = uavbeam_tools::replay::report::write_all(&out, &r, &rp::load(&a).unwrap().prepared, &runs).unwrap();
     assert_eq!(files.len(), 4);
     let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    assert!(csv.starts_with("scheme,blocks,gain_mean,gain_p5,se_mean,err_deg_mean,pilots_mean") && csv.contains("\ngpr-hybrid,"));
+    assert!(csv.starts_with("scheme,blocks,gain_mean,gain_p5,se_mean,se_eff_mean,err_deg_mean,pilots_mean,rounds_mean,overhead_mean") && csv.contains("\ngpr-hybrid,"));
     assert!(std::fs::read_to_string(out.join("gain.svg")).unwrap().contains("<svg"));
     // JSON shape.
     let j = serde_json::to_value(&r).unwrap();

@@ -58,7 +58,11 @@ pub struct DemoVehicle {
     pub gain_mean: f64,
     pub gain_p5: f64,
     pub se_mean: f64,
+    /// (1 − pilot overhead)·SE, mean over blocks.
+    pub se_eff_mean: f64,
     pub pilots_mean: f64,
+    pub rounds_mean: f64,
+    pub overhead_mean: f64,
     pub iterations_mean: f64,
     pub deadline_misses: u64,
     pub msgs_in: u64,
@@ -168,7 +172,10 @@ pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
             gain_mean: s.gain_mean,
             gain_p5: s.gain_p5,
             se_mean: s.se_mean,
+            se_eff_mean: s.se_eff_mean,
             pilots_mean: s.pilots_mean,
+            rounds_mean: s.rounds_mean,
+            overhead_mean: s.overhead_mean,
             iterations_mean: s.iterations_mean,
             deadline_misses: s.deadline_misses,
             msgs_in: s.msgs_in,
@@ -184,13 +191,24 @@ pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
 /// The summary as a table.
 pub fn summary_table(s: &DemoSummary) -> String {
     let mut out = format!(
-        "{:>5}  {:<18} {:>9} {:>9} {:>8} {:>12} {:>10} {:>7} {:>8} {:>8}\n",
-        "sysid", "scheme", "gain_mean", "gain_p5", "se_mean", "pilots/block", "iter/block", "misses", "msgs_in", "rejected"
+        "{:>5}  {:<18} {:>9} {:>9} {:>8} {:>8} {:>12} {:>12} {:>10} {:>7} {:>8} {:>8}\n",
+        "sysid", "scheme", "gain_mean", "gain_p5", "se_mean", "se_eff", "pilots/block", "rounds/block", "overhead", "misses", "msgs_in", "rejected"
     );
     for v in &s.vehicles {
         out += &format!(
-            "{:>5}  {:<18} {:>9.4} {:>9.4} {:>8.3} {:>12.1} {:>10.2} {:>7} {:>8} {:>8}\n",
-            v.sysid, v.scheme, v.gain_mean, v.gain_p5, v.se_mean, v.pilots_mean, v.iterations_mean, v.deadline_misses, v.msgs_in, v.msgs_rejected
+            "{:>5}  {:<18} {:>9.4} {:>9.4} {:>8.3} {:>8.3} {:>12.1} {:>12.2} {:>9.1}% {:>7} {:>8} {:>8}\n",
+            v.sysid,
+            v.scheme,
+            v.gain_mean,
+            v.gain_p5,
+            v.se_mean,
+            v.se_eff_mean,
+            v.pilots_mean,
+            v.rounds_mean,
+            100.0 * v.overhead_mean,
+            v.deadline_misses,
+            v.msgs_in,
+            v.msgs_rejected
         );
     }
     out

@@ -13,9 +13,9 @@
 //! ```
 //!
 //! A ground-station config file (`config/default.toml` layout) is accepted too:
-//! its `[site]` is used and the GS-only sections (`array`, `uav`, `tracker`,
-//! `gpr`, `mavlink`, `frontend`, `publish`) are ignored. Any other section or
-//! key is an error naming it.
+//! its `[site]` is used and the GS-only sections
+//! (`uavbeam_station::config::SECTIONS`) are ignored. Any other section or key
+//! is an error naming it.
 
 use mavlink::dialects::common::MavType;
 use serde::Deserialize;
@@ -25,10 +25,11 @@ use uavbeam_station::config::Site;
 use uavbeam_core::motion::MotionParams;
 use uavbeam_core::sensors::{EgiParams, GpsParams};
 
-/// Sections of a GS config file that the vehicle ignores.
-const GS_SECTIONS: [&str; 7] = [
-    "array", "uav", "tracker", "gpr", "mavlink", "frontend", "publish",
-];
+/// Whether `name` is a section of a GS config file that the vehicle ignores
+/// (every GS section but `[site]`).
+fn gs_only_section(name: &str) -> bool {
+    name != "site" && uavbeam_station::config::SECTIONS.contains(&name)
+}
 
 /// What the vehicle announces in its HEARTBEAT.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -226,7 +227,7 @@ impl WorldFile {
                     out.params.egi = section(origin, "egi", value)?;
                 }
                 "vehicle" => vehicle = section(origin, "vehicle", value)?,
-                gs if GS_SECTIONS.contains(&gs) => {}
+                gs if gs_only_section(gs) => {}
                 other => {
                     return Err(WorldError::Parse {
                         origin: origin.to_string(),

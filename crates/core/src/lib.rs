@@ -12,6 +12,7 @@
 // Index loops read better than iterator chains in the numerical kernels.
 #![allow(clippy::needless_range_loop)]
 
+pub mod airtime;
 pub mod array;
 pub mod channel;
 pub mod crb;

@@ -58,9 +58,11 @@ pub struct BlockRecord {
     pub u_a: f64,
     pub u_a_hat: f64,
     pub report: BlockReport,
-    /// Achieved normalised gain and SE of the data beam (SPEC §6).
+    /// Achieved normalised gain and SE of the data beam (SPEC §6), and the
+    /// SE on the air time the block's pilots leave.
     pub gain: f64,
     pub se: f64,
+    pub se_eff: f64,
 }
 
 impl BlockRecord {
@@ -102,6 +104,8 @@ impl Scenario {
 
     fn with_motion(world: WorldParams, tp: TrackerParams, scheme: &str, motion: TruthMotion, mut rng: ChaCha8Rng) -> Result<Self, ScenarioError> {
         tp.scheme.check(&tp.upa)?;
+        // The pilots share the world's block period with the data.
+        let tp = TrackerParams { pilot_period_s: world.pilot_period_s, ..tp };
         let gps = GpsSensor::new(world.gps).map_err(|e| ScenarioError::Params(e.to_string()))?;
         let egi = EgiSensor::new(world.egi).map_err(|e| ScenarioError::Params(e.to_string()))?;
         use rand::RngExt;
@@ -160,6 +164,7 @@ impl Scenario {
         let report = run(&mut self.tracker, t, &mut self.fe)?;
         let beam: Beam = report.data_beam;
         let (gain, se) = self.fe.evaluate(&beam).unwrap_or((f64::NAN, f64::NAN));
-        Ok(BlockRecord { truth, uv_true: [u, v], u_a, u_a_hat, report, gain, se })
+        let se_eff = crate::airtime::effective_se(se, report.overhead);
+        Ok(BlockRecord { truth, uv_true: [u, v], u_a, u_a_hat, report, gain, se, se_eff })
     }
 }

@@ -70,6 +70,18 @@ pub struct BeamCommand {
     /// The ground station's compute time for this block (µs), front end included.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub compute_us: Option<f64>,
+    /// Measurement rounds (batches to the front end) in this block.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rounds: Option<u32>,
+    /// Pilot air time over the block period (0..), `[airtime]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overhead: Option<f64>,
+    /// Predicted and achieved SE on the air time the pilots leave:
+    /// (1 − overhead)·SE (bit/s/Hz).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub se_eff_pred: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub se_eff_achieved: Option<f64>,
 }
 
 /// Per-second rates over the last status period.
@@ -403,6 +415,10 @@ mod tests {
             gain_pred: Some(0.97),
             se_pred: Some(11.2),
             estimate: Some("measured".into()),
+            rounds: Some(4),
+            overhead: Some(0.26),
+            se_eff_pred: Some(8.29),
+            se_eff_achieved: None,
             gps_age_ms: Some(20.0),
             enu_m: [10.0, 20.0, 175.0],
             lat_deg: -35.36,

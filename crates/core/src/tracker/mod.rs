@@ -5,6 +5,7 @@
 //! decision, its phase codes, pilots and iterations spent, and the updated
 //! position estimate. Time is always passed in (seconds on the caller's
 //! monotonic clock); nothing here reads a clock or touches a socket.
+use crate::airtime::{effective_se, Airtime};
 use crate::array::{Beam, Upa};
 use crate::frames::{ArrayFrame, ArrayMount};
 use crate::frontend::{CountingFrontEnd, FrontEnd, FrontEndError, SteerAck};
@@ -76,6 +77,10 @@ pub struct TrackerParams {
     pub widen_max: f64,
     /// Widening applied while the telemetry link is lost.
     pub widen_link_lost: f64,
+    /// Pilot block period T_p (s): the air time the pilots share with data.
+    pub pilot_period_s: f64,
+    /// What a pilot and a measurement round cost on the air.
+    pub airtime: Airtime,
 }
 
 impl Default for TrackerParams {
@@ -93,6 +98,8 @@ impl Default for TrackerParams {
             widen_per_rejection: 0.25,
             widen_max: 2.0,
             widen_link_lost: 1.5,
+            pilot_period_s: 0.010,
+            airtime: Airtime::default(),
         }
     }
 }
@@ -120,6 +127,12 @@ pub struct BlockReport {
     /// The l-bit phase code of every element for the data beam.
     pub phase_codes: Vec<u32>,
     pub pilots: usize,
+    /// Measurement rounds (batches sent to the front end and answered).
+    pub rounds: usize,
+    /// Pilot air time over the block period, and rounds·turnaround +
+    /// pilots·symbol (µs) ([`Airtime::cost`]).
+    pub overhead: f64,
+    pub air_latency_us: f64,
     pub iterations: usize,
     /// Position estimate after the update (ENU, m).
     pub pos_enu: [f64; 3],
@@ -129,9 +142,11 @@ pub struct BlockReport {
     pub rejection: Option<Rejection>,
     /// What the beam direction rests on; `gain_pred` is honest about it.
     pub estimate: Estimate,
-    /// Expected normalised gain of the data beam and the SE it implies.
+    /// Expected normalised gain of the data beam and the SE it implies,
+    /// and that SE on the air time the pilots leave, (1 − overhead)·SE.
     pub gain_pred: f64,
     pub se_pred: f64,
+    pub se_eff_pred: f64,
     /// Age of the newest fix at block time (s).
     pub gps_age: Option<f64>,
     /// Search widening used (1 = nominal D_s).
@@ -244,7 +259,8 @@ impl Tracker {
 
         let mut counting = CountingFrontEnd::new(fe);
         let out = self.scheme.estimate(&ctx, &mut counting)?;
-        let (pilots, noise_var) = (counting.pilots, counting.noise_var);
+        let (pilots, rounds, noise_var) = (counting.pilots, counting.batches, counting.noise_var);
+        let cost = p.airtime.cost(pilots, rounds, p.pilot_period_s);
 
         // Position update (SPEC §5), falling back to the prediction.
         let dh = fix.pos_enu.z;
@@ -318,6 +334,9 @@ impl Tracker {
             data_beam,
             phase_codes,
             pilots,
+            rounds,
+            overhead: cost.overhead,
+            air_latency_us: cost.air_latency_us,
             iterations: out.iterations,
             pos_enu: [pos.x, pos.y, pos.z],
             pred_enu: [prediction.pos.x, prediction.pos.y, prediction.pos.z],
@@ -325,6 +344,7 @@ impl Tracker {
             estimate,
             gain_pred,
             se_pred,
+            se_eff_pred: effective_se(se_pred, cost.overhead),
             gps_age: Some(t - fix.t),
             widen,
             ack,

@@ -23,6 +23,11 @@ pub use values::*;
 use error::Result;
 use std::path::Path;
 
+/// The sections of a ground-station config file, as [`RawConfig`](raw)
+/// has them (a test checks the two agree). The simulated vehicle reads a GS
+/// file's `[site]` and ignores the others.
+pub const SECTIONS: [&str; 9] = ["site", "array", "uav", "tracker", "airtime", "gpr", "mavlink", "frontend", "publish"];
+
 /// The built-in defaults (the paper's settings).
 pub const DEFAULT_TOML: &str = include_str!("../../../../config/default.toml");
 

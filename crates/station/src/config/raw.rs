@@ -10,6 +10,7 @@ pub(super) struct RawConfig {
     pub(super) array: RawArray,
     pub(super) uav: RawUav,
     pub(super) tracker: RawTracker,
+    pub(super) airtime: RawAirtime,
     pub(super) gpr: RawGpr,
     pub(super) mavlink: RawMavlink,
     pub(super) frontend: RawFrontend,
@@ -51,6 +52,13 @@ pub(super) struct RawTracker {
     pub(super) max_iterations: i64,
     pub(super) points_per_beamwidth: f64,
     pub(super) search_half_width: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawAirtime {
+    pub(super) symbol_us: f64,
+    pub(super) turnaround_us: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -10,7 +10,8 @@ impl Config {
     /// The tracker parameters this configuration asks for: the array, the
     /// UAV array, the mount, the scheme settings (phase bits, ascent step and
     /// stop, GP hyperparameter bounds and target), the predictor and the
-    /// nominal pilot SNR (`frontend.snr_db`). Everything else is the core's
+    /// nominal pilot SNR (`frontend.snr_db`), the block period and the
+    /// air-time costs (`[airtime]`). Everything else is the core's
     /// default.
     pub fn tracker_params(&self) -> TrackerParams {
         let g = &self.gpr;
@@ -38,6 +39,8 @@ impl Config {
             scheme,
             predictor: self.tracker.predictor,
             nominal_snr_db: self.frontend.snr_db,
+            pilot_period_s: self.tracker.pilot_period.as_secs_f64(),
+            airtime: self.airtime,
             ..TrackerParams::default()
         }
     }

@@ -1,7 +1,7 @@
 //! Raw TOML → the validated [`Config`], one function per section; every error names the key and what it expected.
 use super::error::{ConfigError, Result};
 use super::parse::{bounds, float_in, int_in, millis, parse_endpoint, parse_frontend, parse_scheme, positive, validate_site};
-use super::raw::{RawArray, RawConfig, RawFrontend, RawGpr, RawMavlink, RawPublish, RawTracker};
+use super::raw::{RawAirtime, RawArray, RawConfig, RawFrontend, RawGpr, RawMavlink, RawPublish, RawTracker};
 use super::values::*;
 use crate::link::{ClockRules, GsType, LinkConfig};
 use std::time::Duration;
@@ -40,6 +40,7 @@ fn sections(r: RawConfig) -> Result<Config> {
         array: array(&r.array)?,
         uav: UavConfig { nu: int_in("uav.nu", r.uav.nu, 1, 64)? as usize },
         tracker: tracker(&r.tracker)?,
+        airtime: airtime(&r.airtime)?,
         gpr: gpr(&r.gpr)?,
         mavlink: mavlink(&r.mavlink)?,
         frontend: frontend(&r.frontend)?,
@@ -71,6 +72,13 @@ fn tracker(t: &RawTracker) -> Result<TrackerConfig> {
         max_iterations: int_in("tracker.max_iterations", t.max_iterations, 1, 10_000)? as u32,
         points_per_beamwidth: positive("tracker.points_per_beamwidth", t.points_per_beamwidth)?,
         search_half_width: positive("tracker.search_half_width", t.search_half_width)?,
+    })
+}
+
+fn airtime(a: &RawAirtime) -> Result<uavbeam_core::airtime::Airtime> {
+    Ok(uavbeam_core::airtime::Airtime {
+        symbol_us: float_in("airtime.symbol_us", a.symbol_us, 0.1, 10_000.0)?,
+        turnaround_us: float_in("airtime.turnaround_us", a.turnaround_us, 0.0, 1_000_000.0)?,
     })
 }
 

@@ -215,6 +215,8 @@ pub struct Config {
     pub array: ArrayConfig,
     pub uav: UavConfig,
     pub tracker: TrackerConfig,
+    /// What a pilot and a measurement round cost on the air.
+    pub airtime: uavbeam_core::airtime::Airtime,
     pub gpr: GprConfig,
     pub mavlink: MavlinkConfig,
     pub frontend: FrontendConfig,

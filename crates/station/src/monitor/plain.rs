@@ -40,7 +40,7 @@ pub fn render(view: &MonitorView) -> String {
             Some(b) => {
                 let _ = writeln!(
                     o,
-                    " scheme={} k={} beam_age_s={} beams_per_s={:.1} gps_age_ms={} u={:.4} v={:.4} az_deg={:.2} el_deg={:.2} gain_pred={} gain={} gain_1s={} se_pred={} se={} pilots={} iterations={} compute_us={}",
+                    " scheme={} k={} beam_age_s={} beams_per_s={:.1} gps_age_ms={} u={:.4} v={:.4} az_deg={:.2} el_deg={:.2} gain_pred={} estimate={} gain={} gain_1s={} se_pred={} se={} se_eff={} pilots={} rounds={} overhead={} iterations={} compute_us={}",
                     b.scheme,
                     b.k,
                     opt(v.beam_age_s, 2),
@@ -51,11 +51,15 @@ pub fn render(view: &MonitorView) -> String {
                     b.az_deg,
                     b.el_deg,
                     opt(b.gain_pred, 4),
+                    b.estimate.as_deref().unwrap_or("-"),
                     opt(b.gain_achieved, 4),
                     opt(b.gain_mean_1s, 4),
                     opt(b.se_pred, 2),
                     opt(b.se_achieved, 2),
+                    opt(b.se_eff, 2),
                     b.pilots,
+                    b.rounds.map_or("-".into(), |r| r.to_string()),
+                    opt(b.overhead, 4),
                     b.iterations,
                     opt(b.compute_us, 0),
                 );

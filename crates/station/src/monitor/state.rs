@@ -84,10 +84,18 @@ pub struct BeamView {
     pub az_deg: f64,
     pub el_deg: f64,
     pub gain_pred: Option<f64>,
+    /// What the direction rests on (`measured`, `prediction`, `fit-failed`,
+    /// `at-edge`), if the GS says.
+    pub estimate: Option<String>,
     pub gain_achieved: Option<f64>,
     pub se_pred: Option<f64>,
     pub se_achieved: Option<f64>,
     pub pilots: u32,
+    /// Measurement rounds, pilot air-time overhead and effective SE
+    /// (achieved if known, else predicted), if the GS publishes them.
+    pub rounds: Option<u32>,
+    pub overhead: Option<f64>,
+    pub se_eff: Option<f64>,
     pub iterations: u32,
     pub gps_age_ms: Option<f64>,
     /// Compute time per block, if the GS publishes it (optional field
@@ -229,10 +237,14 @@ impl MonitorState {
                         az_deg: b.az_deg,
                         el_deg: b.el_deg,
                         gain_pred: b.gain_pred,
+                        estimate: b.estimate.clone(),
                         gain_achieved: b.gain_achieved,
                         se_pred: b.se_pred,
                         se_achieved: b.se_achieved,
                         pilots: b.pilots,
+                        rounds: b.rounds,
+                        overhead: b.overhead,
+                        se_eff: b.se_eff_achieved.or(b.se_eff_pred),
                         iterations: b.iterations,
                         gps_age_ms: b.gps_age_ms,
                         compute_us: *compute,

@@ -19,7 +19,7 @@ fn f(x: Option<f64>, prec: usize) -> String {
 }
 
 /// Column headers of the vehicle table.
-pub const HEADERS: [&str; 16] = ["vehicle", "link", "blk/s", "gps ms", "scheme", "u", "v", "az°", "el°", "G pred", "G ach", "SE pred", "SE ach", "pilots", "iter", "comp µs"];
+pub const HEADERS: [&str; 18] = ["vehicle", "link", "blk/s", "gps ms", "scheme", "u", "v", "az°", "el°", "G pred", "G ach", "SE pred", "SE ach", "SE eff", "pilots", "air %", "iter", "comp µs"];
 
 /// The cells of one vehicle row.
 pub fn row_cells(v: &VehicleView) -> Vec<String> {
@@ -36,11 +36,18 @@ pub fn row_cells(v: &VehicleView) -> Vec<String> {
             format!("{:+.4}", b.v),
             format!("{:.1}", b.az_deg),
             format!("{:.1}", b.el_deg),
-            f(b.gain_pred, 4),
+            // A failed estimate's (fit-failed, at-edge) prediction is the
+            // flight data's, not the scheme's: marked with `!`.
+            match b.estimate.as_deref() {
+                Some("fit-failed" | "at-edge") => format!("{}!", f(b.gain_pred, 4)),
+                _ => f(b.gain_pred, 4),
+            },
             f(b.gain_achieved, 4),
             f(b.se_pred, 2),
             f(b.se_achieved, 2),
+            f(b.se_eff, 2),
             b.pilots.to_string(),
+            f(b.overhead.map(|o| 100.0 * o), 1),
             b.iterations.to_string(),
             f(b.compute_us, 0),
         ],
@@ -107,10 +114,12 @@ fn draw_table(frame: &mut Frame, area: Rect, view: &MonitorView) {
         Constraint::Length(8),
         Constraint::Length(6),
         Constraint::Length(6),
+        Constraint::Length(8),
         Constraint::Length(7),
         Constraint::Length(7),
         Constraint::Length(7),
         Constraint::Length(7),
+        Constraint::Length(6),
         Constraint::Length(6),
         Constraint::Length(5),
         Constraint::Length(8),

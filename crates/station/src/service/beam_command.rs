@@ -1,4 +1,4 @@
-//! A tracker block report as the published beam command (site geodesy, az/el, phase codes, predictions and what the front end achieved).
+//! A tracker block report as the published beam command (site geodesy, az/el, phase codes, predictions, pilot air time and what the front end achieved).
 use crate::publish::{BeamCommand, SCHEMA_VERSION};
 use nalgebra::Vector3;
 use std::time::Duration;
@@ -37,6 +37,10 @@ pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &BlockReport, epoch_u
         gain_achieved: r.ack.and_then(|a| a.gain_achieved),
         se_achieved: r.ack.and_then(|a| a.se_achieved),
         compute_us: compute.map(|c| c.as_secs_f64() * 1e6),
+        rounds: Some(r.rounds as u32),
+        overhead: Some(r.overhead),
+        se_eff_pred: Some(r.se_eff_pred),
+        se_eff_achieved: r.ack.and_then(|a| a.se_achieved).map(|se| uavbeam_core::airtime::effective_se(se, r.overhead)),
     }
 }
 

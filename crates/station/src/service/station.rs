@@ -152,6 +152,8 @@ impl Station {
                     self.misses_total += 1;
                 }
                 s.pilots.push(report.pilots as f64);
+                s.rounds.push(report.rounds as f64);
+                s.overhead.push(report.overhead);
                 s.iterations.push(report.iterations as f64);
                 s.compute_us.push(compute.as_secs_f64() * 1e6);
                 if let Some(ack) = report.ack {
@@ -160,6 +162,7 @@ impl Station {
                     }
                     if let Some(se) = ack.se_achieved {
                         s.se.push(se);
+                        s.se_eff.push(uavbeam_core::airtime::effective_se(se, report.overhead));
                     }
                 }
                 let cmd = beam_command(&self.site, key, &report, self.epoch_unix_us, Some(compute));

@@ -230,6 +230,11 @@ pub struct SchemeBench {
     pub ratio_cpu_p99: Option<f64>,
     pub breakdown: Breakdown,
     pub pilots_mean: f64,
+    /// Mean measurement rounds, pilot air-time overhead and effective SE
+    /// (1 − overhead)·SE per block.
+    pub rounds_mean: f64,
+    pub overhead_mean: f64,
+    pub se_eff_mean: f64,
     pub iterations_mean: f64,
     /// RMS per-axis angle error and mean achieved gain (sanity: same world).
     pub rmse: f64,
@@ -280,6 +285,7 @@ pub fn bench_scheme(
     // Per-block phase times: fit, ascent, append, ml-fit, other.
     let mut phase: [Vec<u64>; 5] = Default::default();
     let (mut pilots, mut iters, mut e2, mut gain) = (0.0, 0.0, 0.0, 0.0);
+    let (mut rounds, mut overhead, mut se_eff) = (0.0, 0.0, 0.0);
     profile::start(monotonic_ns);
     let mut prev = profile::snapshot();
     for _ in 0..blocks {
@@ -316,6 +322,9 @@ pub fn bench_scheme(
         }
         prev = now;
         pilots += r.report.pilots as f64;
+        rounds += r.report.rounds as f64;
+        overhead += r.report.overhead;
+        se_eff += r.se_eff;
         iters += r.report.iterations as f64;
         let e = r.err();
         e2 += e[0] * e[0] + e[1] * e[1];
@@ -346,6 +355,9 @@ pub fn bench_scheme(
         ratio_cpu_p99: None,
         breakdown,
         pilots_mean: pilots / n,
+        rounds_mean: rounds / n,
+        overhead_mean: overhead / n,
+        se_eff_mean: se_eff / n,
         iterations_mean: iters / n,
         rmse: (e2 / n / 2.0).sqrt(),
         gain_mean: gain / n,
@@ -430,19 +442,19 @@ impl TrackerBenchReport {
         let _ = writeln!(s, "ratios: scheme ÷ {DENSE_BASELINE} (the same gpr-hybrid on the dense Cholesky GP)\n");
         let _ = writeln!(
             s,
-            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>6} {:>5} {:>7} {:>6}",
-            "", "", "wall", "", "", "", "", "", "", "cpu", "", "", "", "", "", "", "", ""
+            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>6} {:>6} {:>6} {:>5} {:>7} {:>6} {:>7}",
+            "", "", "wall", "", "", "", "", "", "", "cpu", "", "", "", "", "", "", "", "", "", "", ""
         );
         let _ = writeln!(
             s,
-            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>6} {:>5} {:>7} {:>6}",
+            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>6} {:>6} {:>6} {:>5} {:>7} {:>6} {:>7}",
             "scheme", "blocks", "median µs", "p99 µs", "mean µs", "max µs", "÷ med", "÷ p99", "÷ mean", "median µs", "p99 µs", "mean µs",
-            "÷ med", "÷ p99", "pilots", "iters", "rmse", "gain"
+            "÷ med", "÷ p99", "pilots", "rounds", "air %", "iters", "rmse", "gain", "SE_eff"
         );
         for b in &self.schemes {
             let _ = writeln!(
                 s,
-                "{:<18} {:>6} | {:>9.1} {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} {:>8} | {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} | {:>6.1} {:>5.2} {:>7.5} {:>6.4}",
+                "{:<18} {:>6} | {:>9.1} {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} {:>8} | {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} | {:>6.1} {:>6.2} {:>6.2} {:>5.2} {:>7.5} {:>6.4} {:>7.3}",
                 b.scheme,
                 b.blocks,
                 b.compute.median_us,
@@ -458,9 +470,12 @@ impl TrackerBenchReport {
                 r(b.ratio_cpu_median),
                 r(b.ratio_cpu_p99),
                 b.pilots_mean,
+                b.rounds_mean,
+                100.0 * b.overhead_mean,
                 b.iterations_mean,
                 b.rmse,
-                b.gain_mean
+                b.gain_mean,
+                b.se_eff_mean
             );
         }
         let _ = writeln!(s, "\nwhere the time goes (GP schemes' timers, wall µs per block: median / mean):");

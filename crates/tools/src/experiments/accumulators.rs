@@ -11,7 +11,10 @@ pub struct SeriesAcc {
     pub pos_err2: f64,
     pub gain: f64,
     pub se: f64,
+    pub se_eff: f64,
     pub pilots: f64,
+    pub rounds: f64,
+    pub overhead: f64,
     pub iterations: f64,
     pub rejected: f64,
     pub n: f64,
@@ -24,7 +27,10 @@ impl SeriesAcc {
         self.pos_err2 += s.pos_err2;
         self.gain += s.gain;
         self.se += s.se;
+        self.se_eff += s.se_eff;
         self.pilots += s.pilots as f64;
+        self.rounds += s.rounds as f64;
+        self.overhead += s.overhead;
         self.iterations += s.iterations as f64;
         self.rejected += s.rejected as u8 as f64;
         self.n += 1.0;
@@ -50,7 +56,10 @@ impl SeriesAcc {
         row.pos_rmse_m = Some((self.pos_err2 / n).sqrt());
         row.gain = Some(self.gain / n);
         row.se = Some(self.se / n);
+        row.se_eff = Some(self.se_eff / n);
         row.pilots = Some(self.pilots / n);
+        row.rounds = Some(self.rounds / n);
+        row.overhead = Some(self.overhead / n);
         row.iterations = Some(self.iterations / n);
         row.rejected = Some(self.rejected / n);
     }
@@ -66,8 +75,11 @@ pub struct PointAcc {
     pub crb_ds_v: ErrorStats,
     pub iterations: f64,
     pub pilots: f64,
+    pub rounds: f64,
+    pub overhead: f64,
     pub gain: f64,
     pub se: f64,
+    pub se_eff: f64,
     pub rejected: f64,
     pub g_s: usize,
     pub n: f64,
@@ -87,8 +99,11 @@ impl PointAcc {
         self.crb_ds_v.push(b.crb_ds[1]);
         self.iterations += b.iterations as f64;
         self.pilots += b.pilots as f64;
+        self.rounds += b.rounds as f64;
+        self.overhead += b.overhead;
         self.gain += b.gain;
         self.se += b.se;
+        self.se_eff += b.se_eff;
         self.rejected += b.rejected as u8 as f64;
         self.g_s = b.g_s;
         self.n += 1.0;
@@ -114,8 +129,11 @@ impl PointAcc {
         row.mae = Some(0.5 * (self.errs.u.mae() + self.errs.v.mae()));
         row.iterations = Some(self.iterations / n);
         row.pilots = Some(self.pilots / n);
+        row.rounds = Some(self.rounds / n);
+        row.overhead = Some(self.overhead / n);
         row.gain = Some(self.gain / n);
         row.se = Some(self.se / n);
+        row.se_eff = Some(self.se_eff / n);
         row.se_predicted = Some(se_from_mae(self.errs.u.mae(), self.errs.v.mae(), snr_db, 8, 8, 8));
         row.rejected = Some(self.rejected / n);
         row.g_s = Some(self.g_s);

@@ -66,7 +66,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
     Ok(ExperimentOutput {
         experiment: "bits",
         rows,
-        table_columns: vec!["scheme", "bits", "g_s", "snr_db", "mse_u", "mse_v", "crb_u", "crb_v", "mae", "iterations", "pilots", "gain", "se", "se_predicted"],
+        table_columns: vec!["scheme", "bits", "g_s", "snr_db", "mse_u", "mse_v", "crb_u", "crb_v", "mae", "iterations", "pilots", "overhead", "gain", "se", "se_eff", "se_predicted"],
         table_kinds: vec!["point"],
         notes,
         extra_csv: Vec::new(),

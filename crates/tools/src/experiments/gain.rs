@@ -96,7 +96,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
     Ok(ExperimentOutput {
         experiment: "gain",
         rows,
-        table_columns: vec!["case", "scheme", "reference", "gain", "se", "mae", "pilots", "iterations", "gain_improvement_pct", "se_improvement_pct"],
+        table_columns: vec!["case", "scheme", "reference", "gain", "se", "se_eff", "mae", "pilots", "rounds", "overhead", "iterations", "gain_improvement_pct", "se_improvement_pct"],
         table_kinds: vec!["mean"],
         notes,
         extra_csv: Vec::new(),

@@ -59,8 +59,8 @@ pub fn variants(opts: &Options) -> Vec<Variant> {
 const UNTUNED: &str = "perturbation (δ=0.02, η=0.01)";
 
 pub const TABLE: &[&str] = &[
-    "scheme", "snr_db", "mse_u", "mse_v", "crb_u", "crb_v", "mse_crb_u", "mse_crb_v", "mae", "iterations", "pilots", "gain", "se",
-    "se_predicted", "rejected",
+    "scheme", "snr_db", "mse_u", "mse_v", "crb_u", "crb_v", "mse_crb_u", "mse_crb_v", "mae", "iterations", "pilots", "rounds",
+    "overhead", "gain", "se", "se_eff", "se_predicted", "rejected",
 ];
 
 /// Run an SNR sweep for a variant list (shared with `analog`).

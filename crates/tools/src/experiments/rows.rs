@@ -78,6 +78,14 @@ pub struct Row {
     /// Mean simulated SE (bps/Hz).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub se: Option<f64>,
+    /// Mean measurement rounds per block, mean pilot air-time overhead, and
+    /// mean effective SE (1 − overhead)·SE ([`uavbeam_core::airtime`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rounds: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub overhead: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub se_eff: Option<f64>,
     /// SE predicted from the MAEs (paper (eq:se), `se_from_mae`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub se_predicted: Option<f64>,
@@ -124,7 +132,7 @@ impl Row {
 pub const COLUMNS: &[&str] = &[
     "scheme", "variant", "case", "kind", "k", "snr_db", "sigma_g_m", "sigma_g_ins_m", "sigma_i_deg", "bits", "g_s", "eta",
     "epsilon", "delta", "trials", "mse_u", "mse_v", "crb_u", "crb_v", "mse_crb_u", "mse_crb_v", "crb_ds_u", "crb_ds_v",
-    "mae_u", "mae_v", "mae", "iterations", "pilots", "gain", "se", "se_predicted", "rejected", "pos_rmse_m", "true_x",
+    "mae_u", "mae_v", "mae", "iterations", "pilots", "rounds", "overhead", "gain", "se", "se_eff", "se_predicted", "rejected", "pos_rmse_m", "true_x",
     "true_y", "est_x", "est_y", "reference", "gain_improvement_pct", "se_improvement_pct",
 ];
 
@@ -192,7 +200,7 @@ fn fmt_num(col: &str, x: f64) -> String {
         format!("{x:.2}")
     } else if col == "gain" {
         format!("{x:.5}")
-    } else if col == "iterations" || col == "pilots" || col == "snr_db" || col.starts_with("sigma") {
+    } else if col == "iterations" || col == "pilots" || col == "rounds" || col == "snr_db" || col.starts_with("sigma") {
         format!("{x:.1}")
     } else {
         format!("{x:.4}")

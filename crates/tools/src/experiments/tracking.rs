@@ -83,7 +83,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
     Ok(ExperimentOutput {
         experiment: "tracking",
         rows,
-        table_columns: vec!["case", "scheme", "pos_rmse_m", "mae", "gain", "se", "pilots", "iterations", "rejected"],
+        table_columns: vec!["case", "scheme", "pos_rmse_m", "mae", "gain", "se", "se_eff", "pilots", "rounds", "overhead", "iterations", "rejected"],
         table_kinds: vec!["mean"],
         notes,
         extra_csv: Vec::new(),

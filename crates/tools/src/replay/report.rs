@@ -89,14 +89,14 @@ pub fn table_text(r: &ReplayResult) -> String {
     let mut o = String::new();
     let _ = writeln!(
         o,
-        "{:<18} {:>7} {:>9} {:>8} {:>8} {:>8} {:>7} {:>6} {:>8} {:>10}",
-        "scheme", "blocks", "gain", "gain_p5", "SE", "err_deg", "pilots", "iters", "fallback", "compute_us"
+        "{:<18} {:>7} {:>9} {:>8} {:>8} {:>8} {:>8} {:>7} {:>6} {:>8} {:>8} {:>10}",
+        "scheme", "blocks", "gain", "gain_p5", "SE", "SE_eff", "err_deg", "pilots", "rounds", "air_%", "fallback", "compute_us"
     );
     for row in &r.rows {
         let _ = writeln!(
             o,
-            "{:<18} {:>7} {:>9.5} {:>8.4} {:>8.3} {:>8.3} {:>7.1} {:>6.2} {:>8} {:>10.0}",
-            row.scheme, row.blocks, row.gain_mean, row.gain_p5, row.se_mean, row.err_deg_mean, row.pilots_mean, row.iterations_mean, row.fallbacks, row.compute_us_median
+            "{:<18} {:>7} {:>9.5} {:>8.4} {:>8.3} {:>8.3} {:>8.3} {:>7.1} {:>6.2} {:>8.2} {:>8} {:>10.0}",
+            row.scheme, row.blocks, row.gain_mean, row.gain_p5, row.se_mean, row.se_eff_mean, row.err_deg_mean, row.pilots_mean, row.rounds_mean, 100.0 * row.overhead_mean, row.fallbacks, row.compute_us_median
         );
     }
     for row in r.rows.iter().filter(|r| r.fallbacks > 0) {
@@ -116,7 +116,7 @@ pub fn table_text(r: &ReplayResult) -> String {
         k.no_fix,
         k.front_end
     );
-    let _ = writeln!(o, "(gain: mean normalised beamforming gain, gain_p5: 5th percentile; SE bit/s/Hz; err_deg: angle between beam and truth; fallback: estimates rejected, beam on the prediction)");
+    let _ = writeln!(o, "(gain: mean normalised beamforming gain, gain_p5: 5th percentile; SE bit/s/Hz, SE_eff = (1 − air_%)·SE on the air time the pilots leave; err_deg: angle between beam and truth; fallback: estimates rejected, beam on the prediction)");
     let _ = writeln!(o, "wall time {:.1} s", r.wall_s);
     o
 }
@@ -141,12 +141,12 @@ pub fn write_all(dir: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun])
     std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
     let mut files = Vec::new();
     let summary = dir.join("summary.csv");
-    let mut s = String::from("scheme,blocks,gain_mean,gain_p5,se_mean,err_deg_mean,pilots_mean,iterations_mean,fallbacks,compute_us_median\n");
+    let mut s = String::from("scheme,blocks,gain_mean,gain_p5,se_mean,se_eff_mean,err_deg_mean,pilots_mean,rounds_mean,overhead_mean,iterations_mean,fallbacks,compute_us_median\n");
     for row in &r.rows {
         let _ = writeln!(
             s,
-            "{},{},{:.6},{:.6},{:.5},{:.5},{:.3},{:.4},{},{:.1}",
-            row.scheme, row.blocks, row.gain_mean, row.gain_p5, row.se_mean, row.err_deg_mean, row.pilots_mean, row.iterations_mean, row.fallbacks, row.compute_us_median
+            "{},{},{:.6},{:.6},{:.5},{:.5},{:.5},{:.3},{:.3},{:.5},{:.4},{},{:.1}",
+            row.scheme, row.blocks, row.gain_mean, row.gain_p5, row.se_mean, row.se_eff_mean, row.err_deg_mean, row.pilots_mean, row.rounds_mean, row.overhead_mean, row.iterations_mean, row.fallbacks, row.compute_us_median
         );
     }
     std::fs::write(&summary, s)?;

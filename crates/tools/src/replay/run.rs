@@ -113,8 +113,13 @@ pub struct SchemeRow {
     pub gain_mean: f64,
     pub gain_p5: f64,
     pub se_mean: f64,
+    /// (1 − pilot overhead)·SE, mean over blocks.
+    pub se_eff_mean: f64,
     pub err_deg_mean: f64,
     pub pilots_mean: f64,
+    /// Mean measurement rounds and pilot air-time overhead per block.
+    pub rounds_mean: f64,
+    pub overhead_mean: f64,
     pub iterations_mean: f64,
     pub blocks: u64,
     /// Blocks whose estimate was rejected (beam toward the prediction).
@@ -273,6 +278,7 @@ pub fn run_scheme_with(
     let mut skips = Skips::default();
     let (mut gain, mut se, mut err, mut pilots, mut iters, mut compute) =
         (ErrorStats::with_samples(p.blocks as usize), ErrorStats::new(), ErrorStats::new(), ErrorStats::new(), ErrorStats::new(), ErrorStats::with_samples(p.blocks as usize));
+    let (mut se_eff, mut rounds, mut overhead) = (ErrorStats::new(), ErrorStats::new(), ErrorStats::new());
     let mut fallbacks = 0u64;
     let mut reasons: std::collections::BTreeMap<String, u64> = Default::default();
     let mut blocks = Vec::new();
@@ -348,8 +354,11 @@ pub fn run_scheme_with(
         };
         gain.push(g);
         se.push(e_se);
+        se_eff.push(uavbeam_core::airtime::effective_se(e_se, report.overhead));
         err.push(err_deg);
         pilots.push(report.pilots as f64);
+        rounds.push(report.rounds as f64);
+        overhead.push(report.overhead);
         iters.push(report.iterations as f64);
         compute.push(us);
         let fallback = report.rejection.is_some();
@@ -382,8 +391,11 @@ pub fn run_scheme_with(
             gain_mean: gain.mean(),
             gain_p5: gain.percentile(5.0).unwrap_or(f64::NAN),
             se_mean: se.mean(),
+            se_eff_mean: se_eff.mean(),
             err_deg_mean: err.mean(),
             pilots_mean: pilots.mean(),
+            rounds_mean: rounds.mean(),
+            overhead_mean: overhead.mean(),
             iterations_mean: iters.mean(),
             blocks: gain.count() + gain.nonfinite(),
             fallbacks,
