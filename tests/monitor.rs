@@ -55,7 +55,7 @@ fn status(uptime: f64, vehicles: &[(u8, &str)]) -> StatusLine {
         schema: SCHEMA_VERSION,
         t_us: 1,
         uptime_s: uptime,
-        rates: Rates { datagrams_per_s: 70.0, frames_per_s: 71.0, position_per_s: 20.0, attitude_per_s: 50.0, rejected_per_s: 0.0, blocks_per_s: 100.0, beams_per_s: 100.0 },
+        rates: Rates { datagrams_per_s: 70.0, frames_per_s: 71.0, position_per_s: 20.0, attitude_per_s: 50.0, rejected_per_s: 0.0, blocks_per_s: 100.0, beams_per_s: 100.0, pilot_airtime: 0.0009 },
         rejections,
         deadline_misses: 3,
         vehicles: vehicles

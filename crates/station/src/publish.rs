@@ -94,6 +94,11 @@ pub struct Rates {
     pub rejected_per_s: f64,
     pub blocks_per_s: f64,
     pub beams_per_s: f64,
+    /// Share of the array's air time spent on pilots over the period, all
+    /// vehicles together: beams_per_s × `[airtime] symbol_us` (1 = every
+    /// symbol a pilot). Optional in schema 1 (0 from older senders).
+    #[serde(default)]
+    pub pilot_airtime: f64,
 }
 
 /// Link state of one vehicle in a status line.
@@ -166,12 +171,25 @@ impl Totals {
 }
 
 /// Builds status lines, turning cumulative totals into rates.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct StatusBuilder {
     last: Option<(Duration, Totals)>,
+    /// Air time of one pilot (s).
+    symbol_s: f64,
+}
+
+impl Default for StatusBuilder {
+    fn default() -> Self {
+        Self::new(&uavbeam_core::airtime::Airtime::default())
+    }
 }
 
 impl StatusBuilder {
+    /// A builder that counts pilots at `airtime.symbol_us` each.
+    pub fn new(airtime: &uavbeam_core::airtime::Airtime) -> Self {
+        StatusBuilder { last: None, symbol_s: airtime.symbol_us * 1e-6 }
+    }
+
     /// `now`: monotonic time; `t_us`: wall clock for the line.
     #[allow(clippy::too_many_arguments)]
     pub fn build(
@@ -197,6 +215,7 @@ impl StatusBuilder {
                     rejected_per_s: r(totals.rejected, prev.rejected),
                     blocks_per_s: r(totals.blocks, prev.blocks),
                     beams_per_s: r(totals.beams, prev.beams),
+                    pilot_airtime: r(totals.beams, prev.beams) * self.symbol_s,
                 }
             }
             _ => Rates::default(),
@@ -478,6 +497,9 @@ mod tests {
         );
         assert_eq!(s1.rates.frames_per_s, 250.0);
         assert_eq!(s1.rates.blocks_per_s, 100.0);
+        // 200 pilots in 2 s at 125/14 µs each: 0.089 % of the air.
+        assert_eq!(s1.rates.beams_per_s, 100.0);
+        assert!((s1.rates.pilot_airtime - 100.0 * 125e-6 / 14.0).abs() < 1e-15, "{}", s1.rates.pilot_airtime);
         assert_eq!(s1.rates.rejected_per_s, 1.0);
         assert_eq!(s1.rejections["bad_crc"], 2);
         assert_eq!(s1.rejections.len(), RejectReason::ALL.len());

@@ -23,10 +23,10 @@ pub fn render(view: &MonitorView) -> String {
             let rej = if s.rejections.is_empty() { "none".to_string() } else { s.rejections.iter().map(|(k, n)| format!("{k}:{n}")).collect::<Vec<_>>().join(",") };
             let _ = write!(
                 o,
-                " gs=up status_age_s={} uptime_s={:.1} datagrams_per_s={:.1} frames_per_s={:.1} position_per_s={:.1} attitude_per_s={:.1} rejected_per_s={:.1} blocks_per_s={:.1} deadline_misses={} publish_errors={} rejected={}",
+                " gs=up status_age_s={} uptime_s={:.1} datagrams_per_s={:.1} frames_per_s={:.1} position_per_s={:.1} attitude_per_s={:.1} rejected_per_s={:.1} blocks_per_s={:.1} pilot_airtime={:.4} deadline_misses={} publish_errors={} rejected={}",
                 opt(g.status_age_s, 1),
                 s.uptime_s,
-                r.datagrams_per_s, r.frames_per_s, r.position_per_s, r.attitude_per_s, r.rejected_per_s, r.blocks_per_s, s.deadline_misses, s.publish_errors, rej
+                r.datagrams_per_s, r.frames_per_s, r.position_per_s, r.attitude_per_s, r.rejected_per_s, r.blocks_per_s, r.pilot_airtime, s.deadline_misses, s.publish_errors, rej
             );
         }
         None => {

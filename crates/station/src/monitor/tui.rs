@@ -81,8 +81,8 @@ fn draw_header(frame: &mut Frame, area: Rect, view: &MonitorView, listen: &str) 
                     Span::raw(format!("{:.0} s   restarts {}   deadline misses {}   publish errors {}", s.uptime_s, g.restarts, s.deadline_misses, s.publish_errors)),
                 ]),
                 Line::from(format!(
-                    "MAVLink {:.0} datagrams/s {:.0} frames/s   position {:.1}/s   attitude {:.1}/s   rejected {:.1}/s   blocks {:.0}/s   beams {:.0}/s",
-                    r.datagrams_per_s, r.frames_per_s, r.position_per_s, r.attitude_per_s, r.rejected_per_s, r.blocks_per_s, r.beams_per_s
+                    "MAVLink {:.0} datagrams/s {:.0} frames/s   position {:.1}/s   attitude {:.1}/s   rejected {:.1}/s   blocks {:.0}/s   beams {:.0}/s   pilot air {:.1} %",
+                    r.datagrams_per_s, r.frames_per_s, r.position_per_s, r.attitude_per_s, r.rejected_per_s, r.blocks_per_s, r.beams_per_s, 100.0 * r.pilot_airtime
                 )),
             ]
         }

@@ -51,7 +51,7 @@ impl Station {
             router: Router::new(workers.len()),
             workers,
             publisher,
-            status: StatusBuilder::default(),
+            status: StatusBuilder::new(&opts.tracker.airtime),
             blocks_total: 0,
             beams_total: 0,
             misses_total: 0,
