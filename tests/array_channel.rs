@@ -1,4 +1,6 @@
 //! Independent review tests of `array` and `channel` (SPEC §1, §2, §5): references are written from the SPEC formulas here, not taken from the library.
+#[path = "support/reference_weights.rs"]
+mod reference_weights;
 use num_complex::Complex64;
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -31,24 +33,7 @@ fn my_response(nx: usize, ny: usize, u: f64, v: f64) -> Vec<Complex64> {
 }
 
 fn my_weights(nx: usize, ny: usize, b: &Beam) -> Vec<Complex64> {
-    let s = 1.0 / ((nx * ny) as f64).sqrt();
-    let mut w = Vec::new();
-    for ix in 0..nx {
-        for iy in 0..ny {
-            let round = |p: f64, l: u8| {
-                let step = 2.0 * PI / 2f64.powi(l as i32);
-                (p / step).round() * step
-            };
-            let (px, py) = (-PI * ix as f64 * b.u, -PI * iy as f64 * b.v);
-            let p = match b.phases {
-                Phases::Exact => px + py,
-                Phases::Rounded(l) => round(px + py, l),
-                Phases::PerAxis(l) => round(px, l) + round(py, l),
-            };
-            w.push(Complex64::from_polar(s, p));
-        }
-    }
-    w
+    reference_weights::reference_weights(nx, ny, b)
 }
 
 fn my_coupling(nx: usize, ny: usize, b: &Beam, u: f64, v: f64) -> Complex64 {

@@ -12,12 +12,14 @@
 //! DFT) set of steering beams: every steering-beam coupling has the same
 //! phase rate −π(N−1)/2, so the tangential (phase) part of ∂s is entirely
 //! absorbed by the unknown common phase and magnitudes lose nothing else.
+#[path = "support/reference_weights.rs"]
+mod reference_weights;
 use nalgebra::{DMatrix, Matrix2, Matrix3};
 use num_complex::Complex64;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use uavbeam_core::array::{Beam, CandidateSet, Phases, Upa};
+use uavbeam_core::array::{Beam, CandidateSet, Upa};
 use uavbeam_core::crb::{crb_from_fisher, digital_crb_axis, CrbError, MagnitudeModel};
 
 // ---------- independent references (SPEC §1 formulas, written from scratch) ----------
@@ -32,26 +34,8 @@ fn response(nx: usize, ny: usize, u: f64, v: f64) -> Vec<Complex64> {
     a
 }
 
-/// Unit-norm weights; quantised: each element phase rounded to k·2π/2^l.
 fn weights(nx: usize, ny: usize, b: &Beam) -> Vec<Complex64> {
-    let s = 1.0 / ((nx * ny) as f64).sqrt();
-    let mut w = Vec::with_capacity(nx * ny);
-    for ix in 0..nx {
-        for iy in 0..ny {
-            let round = |p: f64, l: u8| {
-                let step = 2.0 * PI / 2f64.powi(l as i32);
-                (p / step).round() * step
-            };
-            let (px, py) = (-PI * ix as f64 * b.u, -PI * iy as f64 * b.v);
-            let p = match b.phases {
-                Phases::Exact => px + py,
-                Phases::Rounded(l) => round(px + py, l),
-                Phases::PerAxis(l) => round(px, l) + round(py, l),
-            };
-            w.push(Complex64::from_polar(s, p));
-        }
-    }
-    w
+    reference_weights::reference_weights(nx, ny, b)
 }
 
 fn inner(w: &[Complex64], a: &[Complex64]) -> Complex64 {

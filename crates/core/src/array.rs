@@ -510,13 +510,19 @@ impl CandidateSet {
     /// ([`AxisBeam::peak`]; the abscissa itself where the grid lies on the
     /// lattice): the inputs an estimator of the pattern should use.
     pub fn effective_axes(&self, upa: &Upa) -> (Vec<f64>, Vec<f64>) {
-        let l = Lattice::new(self.bits);
-        let eff = |xs: &[f64], n: usize| {
-            xs.iter()
-                .map(|&psi| AxisBeam { psi, bits: (!l.is_on_lattice(psi)).then_some(self.bits) }.peak(n))
-                .collect::<Vec<_>>()
-        };
+        let eff = |xs: &[f64], n: usize| xs.iter().map(|&psi| self.axis_beam(psi).peak(n)).collect::<Vec<_>>();
         (eff(&self.us, upa.nx), eff(&self.vs, upa.ny))
+    }
+
+    /// The realised axis beam of grid abscissa ψ (as [`Beam::axes`] forms it).
+    fn axis_beam(&self, psi: f64) -> AxisBeam {
+        AxisBeam { psi, bits: (!Lattice::new(self.bits).is_on_lattice(psi)).then_some(self.bits) }
+    }
+
+    /// Where grid beam i (u-major) actually points ([`Self::effective_axes`]).
+    pub fn effective_point(&self, upa: &Upa, i: usize) -> [f64; 2] {
+        let [u, v] = self.point(i);
+        [self.axis_beam(u).peak(upa.nx), self.axis_beam(v).peak(upa.ny)]
     }
 
     /// G_s = |D_s|.

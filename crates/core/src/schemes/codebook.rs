@@ -18,10 +18,8 @@ impl Scheme for Codebook {
         // A uniform error over one grid cell has std step/√12 per axis.
         let s = [cs.step[0] / 12f64.sqrt(), cs.step[1] / 12f64.sqrt()];
         // Where the chosen beam actually points (its realised pattern's peak).
-        let (ue, ve) = cs.effective_axes(&ctx.upa);
-        let nv = cs.vs.len();
         Ok(SchemeOutput {
-            uv: [ue[i / nv], ve[i % nv]],
+            uv: cs.effective_point(&ctx.upa, i),
             iterations: 1,
             span: SchemeOutput::span_of(&cs),
             peak_magnitude: Some(y),

@@ -37,8 +37,7 @@ impl Scheme for CodebookTracking {
         let m = fe.measure(&beams)?;
         let (i, y) = argmax(&m.magnitudes);
         // Where the chosen beam actually points (its realised pattern's peak).
-        let (ue, ve) = cs.effective_axes(&ctx.upa);
-        let uv = [ue[i / cs.vs.len()], ve[i % cs.vs.len()]];
+        let uv = cs.effective_point(&ctx.upa, i);
         if let Some((x, t0)) = self.last {
             let dt = ctx.t - t0;
             if dt > 0.0 {
