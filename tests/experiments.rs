@@ -39,6 +39,7 @@ fn every_experiment_is_deterministic_across_threads_and_well_formed() {
                 &["snr_db", "mse_u", "mse_v", "crb_u", "crb_v", "mae", "iterations", "pilots", "gain", "se", "se_predicted", "g_s"]
             }
             Which::Bits => &["bits", "g_s", "mse_u", "mse_v", "crb_u", "mae", "gain", "se"],
+            Which::Airtime => &["case", "snr_db", "gain", "gain_p5", "se", "se_eff", "pilots", "rounds", "overhead", "mse_u", "crb_ds_u"],
             Which::All => unreachable!(),
         };
         let sample = one

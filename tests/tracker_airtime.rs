@@ -26,6 +26,8 @@ fn rounds_overhead_and_effective_se_follow_the_pilots_spent() {
             "gpr-hybrid" | "gpr-ml" => 1 + r.pilots - 289,
             // The first point, then per iteration its 4 probes and the step.
             "perturbation" => 1 + 2 * r.iterations,
+            // One batch when it measures at all.
+            "flank-track" => usize::from(r.pilots > 0),
             other => panic!("no expectation for {other}"),
         };
         assert_eq!(r.rounds, expect_rounds, "{scheme}: {} pilots, {} iterations", r.pilots, r.iterations);

@@ -87,7 +87,7 @@ fn paired_errors(scheme: &str, configs: &[SchemeParams], tracks: u64, blocks: u6
             // Prediction error of a 5 m GPS at ~200 m: ~0.025 per axis.
             let pred = [truth[0] + 0.025 * rng.random::<f64>() - 0.0125, truth[1] + 0.025 * rng.random::<f64>() - 0.0125];
             for (i, (s, p)) in schemes.iter_mut().zip(configs).enumerate() {
-                let ctx = BlockContext { k: k + 1, t: k as f64 * 0.01, pred, upa, params: p, widen: 1.0 };
+                let ctx = BlockContext::new(k + 1, k as f64 * 0.01, pred, upa, p, 1.0);
                 let mut fe = PairedNoise { upa, truth, block: track * 100_000 + k, noise_var: 1.0 / db_to_linear(snr_db) };
                 let o = s.estimate(&ctx, &mut fe).unwrap();
                 out[i].push([o.uv[0] - truth[0], o.uv[1] - truth[1]]);

@@ -2,7 +2,7 @@
 use plotters::style::RGBColor;
 
 /// The colours of the registered schemes, in `uavbeam_core::schemes::REGISTRY` order.
-const SCHEMES: [RGBColor; 7] = [
+const SCHEMES: [RGBColor; 8] = [
     RGBColor(100, 100, 100),
     RGBColor(31, 119, 180),
     RGBColor(23, 190, 207),
@@ -10,6 +10,7 @@ const SCHEMES: [RGBColor; 7] = [
     RGBColor(44, 160, 44),
     RGBColor(214, 39, 40),
     RGBColor(148, 103, 189),
+    RGBColor(0, 0, 139),
 ];
 
 /// For labels that are not a registered scheme (picked by a hash of the label).

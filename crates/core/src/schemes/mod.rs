@@ -13,6 +13,8 @@ use serde::{Deserialize, Serialize};
 
 pub mod codebook;
 pub mod codebook_tracking;
+pub mod flank_track;
+pub mod flight;
 pub mod gps_only;
 pub mod gpr_analog;
 pub mod gp;
@@ -21,6 +23,7 @@ pub mod gpr_ml;
 pub mod limits;
 pub mod perturbation;
 
+pub use flight::{FlightNoise, FlightPrior};
 pub use gp::{GpBackend, GpFit, GpTarget};
 pub use limits::SettingError;
 
@@ -64,6 +67,8 @@ pub struct SchemeParams {
     pub gp_fit: GpFit,
     /// What the GP schemes fit: the pilot magnitudes (paper) or powers.
     pub gp_target: GpTarget,
+    /// `flank-track`: its loss bound, budget and acquisition settings.
+    pub flank: flank_track::FlankParams,
 }
 
 impl Default for SchemeParams {
@@ -83,6 +88,7 @@ impl Default for SchemeParams {
             gp_bounds: Bounds::beam_default(),
             gp_fit: GpFit::default(),
             gp_target: GpTarget::default(),
+            flank: flank_track::FlankParams::default(),
         }
     }
 }
@@ -114,6 +120,15 @@ pub struct BlockContext<'a> {
     /// Search widening (≥ 1): the tracker raises it while the prediction is
     /// uncertain (telemetry lost, coasting), so D_s grows to keep the UAV in.
     pub widen: f64,
+    /// The raw flight data's direction and rate (the newest fix, not the
+    /// predictor's output); `None` when built without a fix.
+    pub flight: Option<FlightPrior>,
+    /// Block period T_p (s) and one pilot's air time as a fraction of it.
+    pub period_s: f64,
+    pub pilot_cost: f64,
+    /// The aligned receive SNR the tracker assumes before any pilot tells
+    /// better (linear: per-element SNR · NxNy · Nu).
+    pub nominal_rho: f64,
 }
 
 /// Elements per axis of the array the beamwidth-dependent settings are
@@ -122,7 +137,17 @@ pub struct BlockContext<'a> {
 /// to the array in use ([`BlockContext::aperture_scale`]).
 pub const REFERENCE_ELEMENTS: f64 = 8.0;
 
-impl BlockContext<'_> {
+impl<'a> BlockContext<'a> {
+    /// A context with no flight prior, the default 10 ms block, NR FR2
+    /// pilot symbols and a 10 dB per-element SNR with an 8-element UAV array
+    /// (tests, benches and replays that build one by hand).
+    pub fn new(k: u64, t: f64, pred: [f64; 2], upa: Upa, params: &'a SchemeParams, widen: f64) -> Self {
+        let period_s = 0.010;
+        let pilot_cost = crate::airtime::Airtime::default().cost(1, 0, period_s).overhead;
+        let nominal_rho = 10.0 * (upa.len() * 8) as f64;
+        BlockContext { k, t, pred, upa, params, widen, flight: None, period_s, pilot_cost, nominal_rho }
+    }
+
     /// Per axis, the beamwidth relative to the reference array's
     /// (`REFERENCE_ELEMENTS / N`): the main lobe (±2/N) and every angular
     /// scale of the beam pattern shrink with N, and the pattern's slopes grow
@@ -230,6 +255,7 @@ pub const REGISTRY: &[(&str, Ctor)] = &[
     ("gpr-analog", |p| Box::new(gpr_analog::GprAnalog::new(p))),
     ("gpr-hybrid", |p| Box::new(gpr_hybrid::GprHybrid::new(p))),
     ("gpr-ml", |p| Box::new(gpr_ml::GprMl::new(p))),
+    ("flank-track", |_| Box::new(flank_track::FlankTrack::default())),
 ];
 
 /// All scheme names.

@@ -11,6 +11,9 @@ pub enum Estimate {
     /// The prediction from flight data (no pilots, or the estimate was
     /// rejected by the position update).
     Prediction,
+    /// No pilots this block: the scheme's filter carried its last
+    /// measurement forward with the flight data, and says how sure it is.
+    Carried,
     /// The scheme's model of the pilots failed (GP fit) and it fell back to
     /// a cruder estimate.
     FitFailed,
@@ -24,6 +27,7 @@ impl Estimate {
         match self {
             Estimate::Measured => "measured",
             Estimate::Prediction => "prediction",
+            Estimate::Carried => "carried",
             Estimate::FitFailed => "fit-failed",
             Estimate::AtEdge => "at-edge",
         }
@@ -31,7 +35,7 @@ impl Estimate {
 
     /// Whether the scheme's own error estimate may be trusted.
     pub fn trusted(self) -> bool {
-        matches!(self, Estimate::Measured)
+        matches!(self, Estimate::Measured | Estimate::Carried)
     }
 }
 

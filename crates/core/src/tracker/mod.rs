@@ -9,7 +9,7 @@ use crate::airtime::{effective_se, Airtime};
 use crate::array::{Beam, Upa};
 use crate::frames::{ArrayFrame, ArrayMount};
 use crate::frontend::{CountingFrontEnd, FrontEnd, FrontEndError, SteerAck};
-use crate::schemes::{self, BlockContext, Scheme, SchemeParams, UnknownScheme};
+use crate::schemes::{self, BlockContext, FlightNoise, FlightPrior, Scheme, SchemeParams, UnknownScheme};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -72,6 +72,14 @@ pub struct TrackerParams {
     pub nominal_snr_db: f64,
     /// GPS σ per horizontal axis assumed for predicted gain without pilots (m).
     pub gps_sigma_h: f64,
+    /// GPS velocity σ per horizontal axis (m/s), and how far the true
+    /// velocity wanders from a held one between fixes (stationary σ, m/s,
+    /// and correlation time, s): what a scheme filtering the flight data
+    /// across blocks assumes (defaults: the simulated GPS and the SPEC §3
+    /// Gauss–Markov speed, σ 10 km/h, ρ 0.95 per 10 ms).
+    pub gps_vel_sigma: f64,
+    pub wander_mps: f64,
+    pub wander_tau_s: f64,
     /// Search widening per consecutive rejected estimate, and its cap.
     pub widen_per_rejection: f64,
     pub widen_max: f64,
@@ -95,6 +103,9 @@ impl Default for TrackerParams {
             min_elevation_deg: 5.0,
             nominal_snr_db: 10.0,
             gps_sigma_h: 5.0,
+            gps_vel_sigma: 0.1,
+            wander_mps: 10.0 / 3.6,
+            wander_tau_s: 0.2,
             widen_per_rejection: 0.25,
             widen_max: 2.0,
             widen_link_lost: 1.5,
@@ -255,7 +266,27 @@ impl Tracker {
         let pred_uv = if range > 0.0 { [d_arr.x / range, d_arr.y / range] } else { [0.0, 0.0] };
         self.k += 1;
         let widen = self.widen();
-        let ctx = BlockContext { k: self.k, t, pred: pred_uv, upa: p.upa, params: &p.scheme, widen };
+        let noise = FlightNoise {
+            pos_m: p.gps_sigma_h,
+            vel_mps: p.gps_vel_sigma,
+            wander_mps: p.wander_mps,
+            wander_tau_s: p.wander_tau_s,
+        };
+        let flight = FlightPrior::from_fix(&self.frame, &fix, t, noise);
+        let pilot_cost = p.airtime.cost(1, 0, p.pilot_period_s).overhead;
+        let nominal_rho = 10f64.powf(p.nominal_snr_db / 10.0) * (p.upa.len() * p.nu) as f64;
+        let ctx = BlockContext {
+            k: self.k,
+            t,
+            pred: pred_uv,
+            upa: p.upa,
+            params: &p.scheme,
+            widen,
+            flight,
+            period_s: p.pilot_period_s,
+            pilot_cost,
+            nominal_rho,
+        };
 
         let mut counting = CountingFrontEnd::new(fe);
         let out = self.scheme.estimate(&ctx, &mut counting)?;
@@ -290,8 +321,12 @@ impl Tracker {
         let data_beam = if self.scheme.analog() { Beam::quantised(uv[0], uv[1], bits) } else { Beam::exact(uv[0], uv[1]) };
         let phase_codes = p.upa.phase_codes(uv[0], uv[1], bits);
 
-        let estimate = if rejection.is_some() || pilots == 0 {
+        let estimate = if rejection.is_some() {
             Estimate::Prediction
+        } else if pilots == 0 {
+            // A filtering scheme carries its last measurement forward and
+            // says how far it trusts it; otherwise the beam is the prediction.
+            if out.angle_std.is_some() { Estimate::Carried } else { Estimate::Prediction }
         } else if out.fit_failed {
             Estimate::FitFailed
         } else if out.span.is_some_and(|span| estimate::on_edge(out.uv, span)) {
@@ -307,8 +342,8 @@ impl Tracker {
             [s, s]
         };
         let gain_pred = match (estimate, out.angle_std) {
-            (Estimate::Measured, Some(s)) => estimate::expected_gain(&p.upa, [0.0, 0.0], s),
-            (Estimate::Measured | Estimate::Prediction, _) => estimate::expected_gain(&p.upa, [0.0, 0.0], gps_std),
+            (Estimate::Measured | Estimate::Carried, Some(s)) => estimate::expected_gain(&p.upa, [0.0, 0.0], s),
+            (Estimate::Measured | Estimate::Carried | Estimate::Prediction, _) => estimate::expected_gain(&p.upa, [0.0, 0.0], gps_std),
             (Estimate::FitFailed | Estimate::AtEdge, _) => {
                 estimate::expected_gain(&p.upa, [uv[0] - pred_uv[0], uv[1] - pred_uv[1]], gps_std)
             }

@@ -405,7 +405,7 @@ pub fn tracker_bench(a: &TrackerBenchArgs) -> anyhow::Result<TrackerBenchReport>
             s.ratio_cpu_p99 = Some(s.cpu.p99_us / base_cpu.p99_us);
         }
     }
-    let g_s = uavbeam_core::schemes::BlockContext { k: 1, t: 0.0, pred: [0.0, 0.0], upa: tp.upa, params: &tp.scheme, widen: 1.0 }
+    let g_s = uavbeam_core::schemes::BlockContext::new(1, 0.0, [0.0, 0.0], tp.upa, &tp.scheme, 1.0)
         .candidate_set()
         .len();
     Ok(TrackerBenchReport {

@@ -7,6 +7,7 @@
 //! | `hybrid` | Fig. hybridbf_mse | MSE(u), MSE(v) with CRB, iterations, pilots, simulated and MAE-predicted SE vs SNR |
 //! | `analog` | Fig. analobf_mse | the same for the analog beamformer (gpr-analog vs codebook) |
 //! | `bits` | Fig. cdb_sz | MSE vs phase-shifter bits l, with G_s |
+//! | `airtime` | beyond the paper | effective SE vs SNR on 8×8/16×16/32×32, high and poor accuracy; MSE vs pilots per block with the full-grid CRB |
 //!
 //! # Determinism
 //! Trial `i` of case `c` of experiment `e` runs with the seed
@@ -25,6 +26,7 @@ use std::path::{Path, PathBuf};
 pub mod analog;
 pub mod bits;
 pub mod accumulators;
+pub mod airtime;
 pub mod runners;
 pub mod setup;
 pub mod gain;
@@ -43,12 +45,13 @@ pub enum Which {
     Hybrid,
     Analog,
     Bits,
+    Airtime,
     All,
 }
 
 impl Which {
     /// The single experiments, in the order `all` runs them.
-    pub const EACH: [Which; 5] = [Which::Tracking, Which::Gain, Which::Hybrid, Which::Analog, Which::Bits];
+    pub const EACH: [Which; 6] = [Which::Tracking, Which::Gain, Which::Hybrid, Which::Analog, Which::Bits, Which::Airtime];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -57,6 +60,7 @@ impl Which {
             Which::Hybrid => "hybrid",
             Which::Analog => "analog",
             Which::Bits => "bits",
+            Which::Airtime => "airtime",
             Which::All => "all",
         }
     }
@@ -259,6 +263,7 @@ pub fn run_experiment(which: Which, opts: &Options) -> anyhow::Result<Experiment
         Which::Hybrid => hybrid::run(opts),
         Which::Analog => analog::run(opts),
         Which::Bits => bits::run(opts),
+        Which::Airtime => airtime::run(opts),
         Which::All => anyhow::bail!("`all` is not a single experiment"),
     })?
 }
@@ -277,6 +282,7 @@ pub fn write_outputs(out: &ExperimentOutput, dir: &Path) -> anyhow::Result<()> {
         "hybrid" => hybrid::plot(out, &svg),
         "analog" => analog::plot(out, &svg),
         "bits" => bits::plot(out, &svg),
+        "airtime" => airtime::plot(out, &svg),
         other => anyhow::bail!("no plot for {other}"),
     }
 }
@@ -292,7 +298,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         let wall = t0.elapsed().as_secs_f64();
         write_outputs(&out, &args.out)?;
         let table = rows::render_table(&out);
-        let mut size = if matches!(which, Which::Tracking | Which::Gain) {
+        let mut size = if matches!(which, Which::Tracking | Which::Gain | Which::Airtime) {
             format!("{} trajectories of {} blocks", opts.trajectories(), opts.blocks)
         } else {
             format!("{} trials", opts.trials)

@@ -75,6 +75,9 @@ pub struct Row {
     /// Mean normalised gain G of the data beam.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gain: Option<f64>,
+    /// 5th percentile of the per-block gain (airtime).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gain_p5: Option<f64>,
     /// Mean simulated SE (bps/Hz).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub se: Option<f64>,
@@ -132,7 +135,7 @@ impl Row {
 pub const COLUMNS: &[&str] = &[
     "scheme", "variant", "case", "kind", "k", "snr_db", "sigma_g_m", "sigma_g_ins_m", "sigma_i_deg", "bits", "g_s", "eta",
     "epsilon", "delta", "trials", "mse_u", "mse_v", "crb_u", "crb_v", "mse_crb_u", "mse_crb_v", "crb_ds_u", "crb_ds_v",
-    "mae_u", "mae_v", "mae", "iterations", "pilots", "rounds", "overhead", "gain", "se", "se_eff", "se_predicted", "rejected", "pos_rmse_m", "true_x",
+    "mae_u", "mae_v", "mae", "iterations", "pilots", "rounds", "overhead", "gain", "gain_p5", "se", "se_eff", "se_predicted", "rejected", "pos_rmse_m", "true_x",
     "true_y", "est_x", "est_y", "reference", "gain_improvement_pct", "se_improvement_pct",
 ];
 
@@ -198,7 +201,7 @@ fn fmt_num(col: &str, x: f64) -> String {
         format!("{x:.3e}")
     } else if col.ends_with("_pct") || col == "mse_crb_u" || col == "mse_crb_v" {
         format!("{x:.2}")
-    } else if col == "gain" {
+    } else if col == "gain" || col == "gain_p5" {
         format!("{x:.5}")
     } else if col == "iterations" || col == "pilots" || col == "rounds" || col == "snr_db" || col.starts_with("sigma") {
         format!("{x:.1}")

@@ -249,7 +249,7 @@ pub fn replay(args: &ReplayArgs, keep_blocks: bool) -> anyhow::Result<(ReplayRes
 }
 
 fn candidate_set_size(p: &TrackerParams) -> usize {
-    let ctx = uavbeam_core::schemes::BlockContext { k: 0, t: 0.0, pred: [0.0, 0.0], upa: p.upa, params: &p.scheme, widen: 1.0 };
+    let ctx = uavbeam_core::schemes::BlockContext::new(0, 0.0, [0.0, 0.0], p.upa, &p.scheme, 1.0);
     ctx.candidate_set().len()
 }
 

@@ -1,0 +1,347 @@
+//! `flank-track` (beyond the paper): few pilots, spent only where they pay — a direction filter across blocks fed by the flight data, a cross of beams on the main-lobe flanks when the air-time rule says a measurement pays, and a fit of the array's own pattern to them climbed to the peak.
+//!
+//! Per block:
+//! 1. The filter ([`filter`]) carries the direction with the rate the newest
+//!    fix's velocity implies; a new fix adds its (weak) direction and its
+//!    (strong) velocity. This uses the raw fix ([`FlightPrior`]), never the
+//!    tracker's predictor, which feeds the scheme's own estimates back.
+//! 2. The budget ([`budget`]) compares the beam loss the filter's
+//!    uncertainty costs now with the long-run cost of measuring (pilots'
+//!    air time plus the loss until the next measurement): usually zero
+//!    pilots; otherwise one cross of four beams at the flank offset
+//!    ([`design`]), or more crosses at low SNR. When the direction is too
+//!    uncertain for the flanks to straddle it (acquisition, a GPS outage, a
+//!    lost beam, a large array) it measures a grid covering ±3σ instead.
+//! 3. The measurement: one round. The paper's idea — fit a model to the
+//!    pilot magnitudes and climb to its peak — with the model the array's own
+//!    pattern instead of a GP surrogate: four flank pilots are too few to
+//!    learn a surface from, but enough to fit a known one (the Rician ML fit
+//!    of `gpr-ml`, [`fit_pattern`], by Fisher scoring, with the CRB as its
+//!    covariance). The fit enters the filter as a measurement, gated against
+//!    the prediction; an inconsistent or signal-free fit is not used.
+//!
+//! Integrity: without a detectable signal (blocked front end, pilots far
+//! below the noise) nothing is fused and the beam follows the flight data;
+//! after two such blocks the filter restarts from the flight data and
+//! re-measures with a growing back-off, so a blockage costs few pilots.
+use super::{BlockContext, Scheme, SchemeOutput};
+use crate::frontend::{FrontEnd, FrontEndError};
+use crate::ml_fit::{coupling_mag_grad, fit_pattern};
+use crate::schemes::flight::FlightPrior;
+use crate::schemes::limits::peak_curvature;
+use serde::{Deserialize, Serialize};
+
+pub mod budget;
+pub mod design;
+pub mod filter;
+
+use budget::{BudgetInputs, Decision, FixSchedule};
+use design::{flank_offset, Design};
+use filter::AxisFilter;
+
+/// `flank-track`'s settings (`SchemeParams::flank`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FlankParams {
+    /// The expected gain loss 1 − E[G] the beam may reach before a
+    /// measurement is forced, whatever the air-time rule says (1e-4: gain
+    /// 0.9999, 0.0004 dB).
+    pub max_loss: f64,
+    /// Most crosses (of four pilots) in one block.
+    pub max_crosses: usize,
+    /// The longest measurement cycle the budget looks at (blocks).
+    pub horizon_blocks: usize,
+    /// The cross is used while 3σ of the direction is within this fraction
+    /// of the flank offset; beyond, an acquisition grid.
+    pub capture: f64,
+    /// The acquisition grid's largest half-width (grid points per side).
+    pub max_grid_half: usize,
+    /// Gate (σ) of a fit against the prediction.
+    pub gate_sigma: f64,
+    /// Aligned receive SNR below which a fit is not a detection (dB).
+    pub detect_snr_db: f64,
+}
+
+impl Default for FlankParams {
+    fn default() -> Self {
+        FlankParams {
+            max_loss: 1e-4,
+            max_crosses: 4,
+            horizon_blocks: 200,
+            capture: 0.6,
+            max_grid_half: 8,
+            gate_sigma: 5.0,
+            detect_snr_db: 6.0,
+        }
+    }
+}
+
+/// What the scheme did in its last block (for tests and diagnostics).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LastBlock {
+    pub design: Design,
+    pub decision: Option<Decision>,
+    /// The fit was used (false: no pilots, no detection, or gated out).
+    pub fused: bool,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Track {
+    axes: [AxisFilter; 2],
+    t: f64,
+    fix_t: f64,
+    rate: [f64; 2],
+}
+
+/// The scheme's state across blocks.
+#[derive(Debug, Clone, Default)]
+pub struct FlankTrack {
+    track: Option<Track>,
+    /// Path amplitude A of the last fit (aligned magnitude = A·√(NxNy)).
+    amplitude: Option<f64>,
+    /// Noise variance σ²: the receiver's when it reports one, else the fit
+    /// residuals' running estimate (sum of 2·RSS, residual degrees).
+    noise_reported: Option<f64>,
+    resid: (f64, f64),
+    /// Fix period estimate (s) from successive fix times.
+    fix_period: Option<f64>,
+    /// Consecutive blocks whose measurement found no usable signal.
+    misses: u32,
+    /// Blocks since the last measurement attempt (for the miss back-off).
+    since_attempt: u32,
+    pub last: Option<LastBlock>,
+}
+
+impl FlankTrack {
+    fn noise_var(&self, aligned_guess: f64) -> f64 {
+        if let Some(nv) = self.noise_reported {
+            return nv;
+        }
+        // Until the residuals have spoken, assume a 30 dB aligned SNR
+        // (two degrees' worth): overconfident only at low SNR, where the
+        // residuals quickly say so.
+        let prior = aligned_guess * aligned_guess / 1000.0;
+        (self.resid.0 + 2.0 * prior) / (self.resid.1 + 2.0)
+    }
+}
+
+/// The flight prior when the tracker has none to give (tests, replays of
+/// beam-only data): the prediction, with a σ of a tenth of the main lobe.
+fn prior_at_prediction(ctx: &BlockContext) -> FlightPrior {
+    let s = [0.2 / ctx.upa.nx as f64, 0.2 / ctx.upa.ny as f64];
+    FlightPrior {
+        fix_t: f64::NEG_INFINITY,
+        uv: ctx.pred,
+        std: s,
+        rate: [0.0, 0.0],
+        rate_std: [0.0, 0.0],
+        wander_std: s,
+        wander_tau_s: 1.0,
+        range_m: f64::NAN,
+    }
+}
+
+impl Scheme for FlankTrack {
+    fn name(&self) -> &'static str {
+        "flank-track"
+    }
+    fn analog(&self) -> bool {
+        false
+    }
+
+    fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError> {
+        let p = &ctx.params.flank;
+        let fl = ctx.flight.unwrap_or_else(|| prior_at_prediction(ctx));
+        let ns = [ctx.upa.nx, ctx.upa.ny];
+        let offset = ns.map(flank_offset);
+        let kappa = ns.map(|n| peak_curvature(n, true) / 2.0);
+        let new_track = |fl: &FlightPrior| Track {
+            axes: [0, 1].map(|a| AxisFilter::new(fl.uv[a], fl.std[a].powi(2), fl.rate_std[a].powi(2) + fl.wander_std[a].powi(2))),
+            t: ctx.t,
+            fix_t: fl.fix_t,
+            rate: fl.rate,
+        };
+
+        // 1. Carry the filter to this block; fuse a new fix.
+        let mut track = match self.track {
+            None => new_track(&fl),
+            Some(mut tr) => {
+                let dt = ctx.t - tr.t;
+                for a in 0..2 {
+                    tr.axes[a].propagate(dt, tr.rate[a], fl.wander_std[a], fl.wander_tau_s);
+                    tr.axes[a].rebase_rate(tr.rate[a], fl.rate[a]);
+                }
+                tr.t = ctx.t;
+                tr.rate = fl.rate;
+                if fl.fix_t > tr.fix_t {
+                    if tr.fix_t.is_finite() {
+                        let dtf = fl.fix_t - tr.fix_t;
+                        self.fix_period = Some(self.fix_period.map_or(dtf, |q| 0.8 * q + 0.2 * dtf));
+                    }
+                    for a in 0..2 {
+                        tr.axes[a].update_b_zero(fl.rate_std[a].powi(2).max(1e-18));
+                        tr.axes[a].update_x(fl.uv[a], fl.std[a].powi(2).max(1e-18));
+                    }
+                    tr.fix_t = fl.fix_t;
+                }
+                tr
+            }
+        };
+        // After repeated misses the filter's own history is suspect: start
+        // again from the flight data.
+        if self.misses >= 2 && self.misses.is_power_of_two() {
+            track = new_track(&fl);
+        }
+
+        // 2. Choose the design.
+        let sigma = [track.axes[0].pxx.sqrt(), track.axes[1].pxx.sqrt()];
+        let needs_grid = (0..2).any(|a| 3.0 * sigma[a] > p.capture * offset[a]);
+        let centre = [track.axes[0].x, track.axes[1].x];
+        let n_tot = ctx.upa.len() as f64;
+        let mut decision = None;
+        // After failed measurements, retry with a back-off that doubles per
+        // miss (up to 32 blocks), but never waits longer than the beam loss
+        // being suffered takes to outweigh one attempt's air time: a narrow
+        // beam on the flight data alone loses far more than a grid costs.
+        let backoff = self.misses >= 2 && {
+            let rho = self.amplitude.map_or(ctx.nominal_rho, |a| a * a * n_tot / self.noise_var(a * n_tot.sqrt()));
+            let loss = budget::se_loss(rho, budget::gain_loss(kappa, [track.axes[0].pxx, track.axes[1].pxx]));
+            let attempt = if needs_grid { 25.0 } else { 4.0 } * ctx.pilot_cost * (1.0 + rho).log2();
+            let by_loss = if loss > 0.0 { (attempt / loss).ceil().min(32.0) as u32 } else { 32 };
+            let interval = (1u32 << (self.misses - 1).min(5)).min(by_loss.max(1));
+            self.since_attempt + 1 < interval
+        };
+        let design = if backoff {
+            Design::None
+        } else if needs_grid {
+            let half = [0, 1].map(|a| ((3.0 * sigma[a] / offset[a]).ceil() as usize).clamp(1, p.max_grid_half));
+            Design::Grid { half }
+        } else {
+            // Before any fit, the tracker's nominal SNR stands in for the
+            // measured one (σ² = 1: A² = ρ/(NxNy)).
+            let (amp, nv) = match self.amplitude {
+                Some(a) => (a, self.noise_var(a * n_tot.sqrt())),
+                None => ((ctx.nominal_rho / n_tot).sqrt(), 1.0),
+            };
+            let probe = Design::Cross { repeats: 1 }.beams(centre, offset);
+            let mut info = [0.0; 2];
+            for b in &probe {
+                let (_, g) = coupling_mag_grad(&ctx.upa, b, centre[0], centre[1]);
+                for a in 0..2 {
+                    info[a] += (amp * g[a]).powi(2) / (nv / 2.0);
+                }
+            }
+            let fixes = self.fix_period.filter(|_| fl.fix_t.is_finite()).map(|period| FixSchedule {
+                period,
+                next_in: (fl.fix_t + period - ctx.t).max(0.0),
+                vel_var: [fl.rate_std[0].powi(2), fl.rate_std[1].powi(2)],
+            });
+            let d = budget::decide(&BudgetInputs {
+                axes: track.axes,
+                dt: ctx.period_s,
+                wander: fl.wander_std,
+                tau: fl.wander_tau_s,
+                fixes,
+                kappa,
+                rho: (amp * amp * n_tot / nv).max(1e-6),
+                info_per_cross: info,
+                pilot_cost: ctx.pilot_cost,
+                max_loss: p.max_loss,
+                max_crosses: p.max_crosses,
+                horizon: p.horizon_blocks,
+            });
+            decision = Some(d);
+            if d.crosses == 0 {
+                Design::None
+            } else {
+                Design::Cross { repeats: d.crosses }
+            }
+        };
+
+        // 3. Measure and fuse.
+        let mut out_peak = None;
+        let mut iterations = 0;
+        let mut fused = false;
+        let mut failed = false;
+        if design != Design::None {
+            self.since_attempt = 0;
+            let beams = design.beams(centre, offset);
+            let m = fe.measure(&beams)?;
+            if let Some(nv) = m.noise_var.filter(|v| *v > 0.0 && v.is_finite()) {
+                self.noise_reported = Some(nv);
+            }
+            let y = &m.magnitudes;
+            let (imax, ymax) = super::argmax(y);
+            // The grid's strongest beam is inside the main lobe of the
+            // truth: the fit starts there; a cross starts at its centre.
+            let start = match design {
+                Design::Grid { .. } => [beams[imax].u, beams[imax].v],
+                _ => centre,
+            };
+            // ymax is ≥ 42 % of the aligned magnitude for a cross, more for a grid.
+            let nv = self.noise_var(ymax / 0.42);
+            let span = design.span(centre, offset);
+            let fit = if ymax > 0.0 { fit_pattern(&ctx.upa, &beams, y, nv, start, span, 20) } else { None };
+            let detect = 10f64.powf(p.detect_snr_db / 10.0);
+            match fit {
+                Some(fit) if fit.amplitude * fit.amplitude * n_tot / nv >= detect => {
+                    iterations = fit.iterations;
+                    // Residual degrees of freedom feed the noise estimate.
+                    let dof = beams.len().saturating_sub(3) as f64;
+                    if dof > 0.0 {
+                        let rss: f64 = beams
+                            .iter()
+                            .zip(y)
+                            .map(|(b, yi)| (yi - fit.amplitude * coupling_mag_grad(&ctx.upa, b, fit.uv[0], fit.uv[1]).0).powi(2))
+                            .sum();
+                        self.resid = (0.98 * self.resid.0 + 2.0 * rss, 0.98 * self.resid.1 + dof);
+                    }
+                    let r = [fit.cov_uv[0][0], fit.cov_uv[1][1]];
+                    let gate = p.gate_sigma * p.gate_sigma;
+                    let nis = |a: usize, tr: &Track| (fit.uv[a] - tr.axes[a].x).powi(2) / (tr.axes[a].pxx + r[a]);
+                    let consistent = |tr: &Track| (0..2).all(|a| nis(a, tr) <= gate);
+                    if !consistent(&track) {
+                        // The filter and the pilots disagree: if the flight
+                        // data sides with the pilots the filter was wrong.
+                        let fresh = new_track(&fl);
+                        if consistent(&fresh) {
+                            track = fresh;
+                        }
+                    }
+                    if consistent(&track) && r.iter().all(|v| v.is_finite() && *v > 0.0) {
+                        for a in 0..2 {
+                            track.axes[a].update_x(fit.uv[a], r[a]);
+                        }
+                        fused = true;
+                        self.amplitude = Some(fit.amplitude);
+                        out_peak = Some(fit.amplitude * n_tot.sqrt());
+                    }
+                }
+                _ => {}
+            }
+            if fused {
+                self.misses = 0;
+            } else {
+                self.misses += 1;
+                failed = true;
+            }
+        } else {
+            self.since_attempt += 1;
+        }
+        self.track = Some(track);
+        self.last = Some(LastBlock { design, decision, fused });
+        let sd = [track.axes[0].pxx.max(0.0).sqrt(), track.axes[1].pxx.max(0.0).sqrt()];
+        Ok(SchemeOutput {
+            uv: [track.axes[0].x, track.axes[1].x],
+            iterations,
+            span: None,
+            peak_magnitude: out_peak,
+            angle_std: Some(sd),
+            fit_failed: failed,
+        })
+    }
+
+    fn reset(&mut self) {
+        *self = FlankTrack::default();
+    }
+}
