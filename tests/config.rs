@@ -38,6 +38,15 @@ fn default_toml_has_the_documented_values() {
         (c.tracker.eta, c.tracker.epsilon, c.tracker.max_iterations),
         (0.01, 1e-4, 30)
     );
+    assert_eq!(
+        (
+            c.tracker.nr_p1_points_per_beamwidth,
+            c.tracker.nr_p3_half_points,
+            c.tracker.nr_failure_threshold_db,
+            c.tracker.nr_failure_count
+        ),
+        (2.0, 1, -6.0, 4)
+    );
     assert_eq!((c.gpr.length_u.lo, c.gpr.length_u.hi), (0.015, 2.0));
     assert_eq!((c.gpr.sigma_n.lo, c.gpr.sigma_n.hi), (1e-4, 1.0));
     assert_eq!(c.gpr.target, uavbeam_core::schemes::GpTarget::Power);
@@ -92,6 +101,14 @@ fn user_file_overrides_only_what_it_sets() {
     );
     assert_eq!(c.publish.targets[1].to_string(), "[::1]:9001");
     assert_eq!(c.tracker.eta, 0.01, "untouched key keeps its default");
+    // NR beam management's keys reach the tracker.
+    let c = user("[tracker]\nscheme = \"nr-beam-mgmt\"\nnr_failure_threshold_db = -10.0\nnr_failure_count = 2\nnr_p3_half_points = 2\nnr_p1_points_per_beamwidth = 3.0\n")
+        .expect("valid");
+    let nr = c.tracker_params().scheme.nr;
+    assert_eq!(
+        (nr.failure_threshold_db, nr.failure_count, nr.p3_half_points, nr.p1_points_per_beamwidth),
+        (-10.0, 2, 2, 3.0)
+    );
 }
 
 #[test]
@@ -100,6 +117,7 @@ fn every_scheme_name_is_accepted() {
         "gps-only",
         "codebook",
         "codebook-tracking",
+        "nr-beam-mgmt",
         "perturbation",
         "gpr-analog",
         "gpr-hybrid",
@@ -356,6 +374,15 @@ fn scheme_settings_that_cannot_work_on_the_array_are_refused_by_key() {
     assert_eq!(key("[tracker]\npoints_per_beamwidth = 0.3\n"), "tracker.points_per_beamwidth");
     assert_eq!(key("[tracker]\npoints_per_beamwidth = 20.0\n"), "tracker.points_per_beamwidth");
     assert_eq!(key("[gpr]\nlength_u = [0.5, 2.0]\n"), "gpr.length_u");
+    // nr-beam-mgmt: sweeps of at most 64 beams, a threshold below the reference.
+    assert_eq!(key("[tracker]\nnr_p1_points_per_beamwidth = 4.0\n"), "tracker.nr_p1_points_per_beamwidth");
+    assert_eq!(key("[tracker]\nsearch_half_width = 2.0\n"), "tracker.nr_p1_points_per_beamwidth");
+    assert_eq!(key("[tracker]\nnr_p3_half_points = 0\n"), "tracker.nr_p3_half_points");
+    assert_eq!(key("[tracker]\nnr_p3_half_points = 4\n"), "tracker.nr_p3_half_points");
+    assert_eq!(key("[tracker]\nnr_failure_threshold_db = 0.0\n"), "tracker.nr_failure_threshold_db");
+    assert_eq!(key("[tracker]\nnr_failure_count = 0\n"), "tracker.nr_failure_count");
+    let c = user("[tracker]\nsearch_half_width = 2.0\nnr_p1_points_per_beamwidth = 1.0\n").expect("5 × 5 P1 over 2 × 2/N");
+    assert_eq!(c.tracker_params().scheme.nr.p1_points_per_beamwidth, 1.0);
     let msg = user("[array]\nnx = 16\nny = 16\n[tracker]\neta = 0.05\n").unwrap_err().to_string();
     assert!(msg.contains("0.0191") && msg.contains("16×16"), "{msg}");
 }

@@ -155,6 +155,20 @@ fn every_scheme_counts_its_pilots() {
                         25
                     }
                 }
+                // P1 (5 × 5 over ±B_s, at most 7 × 7 when widened) then P3
+                // (3 × 3) on acquisition and recovery blocks, P3 alone otherwise.
+                "nr-beam-mgmt" => {
+                    let m = (2.0 * r.widen).round().min(3.0) as usize;
+                    let p1 = (2 * m + 1) * (2 * m + 1);
+                    if k == 0 {
+                        assert_eq!(r.rounds, 2, "{name}: the first block acquires");
+                    }
+                    if r.rounds == 2 {
+                        p1 + 9
+                    } else {
+                        9
+                    }
+                }
                 // One pilot at the start, then 4 perturbed + 1 re-measured per iteration.
                 "perturbation" => 1 + 5 * r.iterations,
                 // G_s, then one measured iterate per ascent iteration.

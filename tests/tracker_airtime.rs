@@ -22,6 +22,8 @@ fn rounds_overhead_and_effective_se_follow_the_pilots_spent() {
         let expect_rounds = match scheme {
             "gps-only" => 0,
             "codebook" | "codebook-tracking" | "gpr-analog" => 1,
+            // A first block: the P1 sweep, then P3 around its winner.
+            "nr-beam-mgmt" => 2,
             // The grid, then one round per measured ascent iterate.
             "gpr-hybrid" | "gpr-ml" => 1 + r.pilots - 289,
             // The first point, then per iteration its 4 probes and the step.

@@ -50,9 +50,10 @@ fn every_scheme_reaches_its_limit_with_exact_gps_on_every_array_and_resolution()
     for scheme in schemes::names() {
         // What a scheme can reach: the data beam's quantisation limit for
         // analog schemes (1 for exact beams), times, for the codebook
-        // schemes, their grid-resolution loss as measured on the paper's
-        // hardware (8×8, 6 bits): they point at a grid beam by design.
-        let grid_loss = if scheme.starts_with("codebook") {
+        // schemes and NR beam management, their grid-resolution loss as
+        // measured on the paper's hardware (8×8, 6 bits): they point at a
+        // grid beam by design.
+        let grid_loss = if scheme.starts_with("codebook") || scheme == "nr-beam-mgmt" {
             let r = run(8, 6, scheme, 0.0, 3);
             r.gain / r.limit
         } else {

@@ -26,7 +26,7 @@ impl FrontEnd for Blocked {
     }
 }
 
-const PILOT_SCHEMES: [&str; 6] = ["codebook", "codebook-tracking", "perturbation", "gpr-analog", "gpr-hybrid", "gpr-ml"];
+const PILOT_SCHEMES: [&str; 7] = ["codebook", "codebook-tracking", "nr-beam-mgmt", "perturbation", "gpr-analog", "gpr-hybrid", "gpr-ml"];
 
 #[test]
 fn a_block_that_measured_the_uav_is_flagged_measured_and_predicts_what_it_achieves() {

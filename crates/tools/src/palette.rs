@@ -2,10 +2,13 @@
 use plotters::style::RGBColor;
 
 /// The colours of the registered schemes, in `uavbeam_core::schemes::REGISTRY` order.
-const SCHEMES: [RGBColor; 7] = [
+const SCHEMES: [RGBColor; 8] = [
     RGBColor(100, 100, 100),
     RGBColor(31, 119, 180),
     RGBColor(23, 190, 207),
+    // nr-beam-mgmt, inserted after codebook-tracking so that the schemes
+    // after it keep the colours of earlier figures.
+    RGBColor(140, 86, 75),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
     RGBColor(214, 39, 40),

@@ -111,6 +111,7 @@ impl SchemeParams {
                 format!("{} steps, gain {}", self.tracking_window, self.tracking_rate_gain),
             ));
         }
+        self.check_nr()?;
         // The GP's length scale must be able to resolve the main lobe
         // (lower bound, scaled to this array, below 2/N) and to reach across
         // neighbouring grid points (upper bound at least a grid step).
@@ -129,6 +130,53 @@ impl SchemeParams {
                     format!("[{lo}, {hi}]"),
                 ));
             }
+        }
+        Ok(())
+    }
+}
+
+impl SchemeParams {
+    /// The NR beam-management settings: P1 and P3 sweeps of 3 × 3 to 64
+    /// beams (NR's FR2 SSB burst), adjacent P1 beams within a main-lobe
+    /// half-width of each other, a failure threshold below the reference.
+    /// The beam counts are in beamwidths, so they are the same on every array.
+    fn check_nr(&self) -> Result<(), SettingError> {
+        use super::nr_beam_mgmt::{MAX_HALF_POINTS, MAX_SWEEP_BEAMS};
+        let nr = &self.nr;
+        let p1 = nr.p1_points_per_beamwidth;
+        // Fewer than one beam per 2/N leaves gaps between the P1 beams below
+        // −4 dB, where the UAV can sit unseen by the sweep.
+        if !(p1.is_finite() && p1 >= 1.0) {
+            return Err(refuse("nr.p1_points_per_beamwidth", "at least 1 P1 beam per main-lobe half-width 2/N", p1));
+        }
+        let m = nr.p1_half_points(self.half_width_factor);
+        let side = 2 * m + 1;
+        if !(1..=MAX_HALF_POINTS).contains(&m) {
+            return Err(refuse(
+                "nr.p1_points_per_beamwidth",
+                format!(
+                    "a P1 sweep of 3 × 3 to at most {MAX_SWEEP_BEAMS} beams (NR's SSB burst): p1_points_per_beamwidth × half-width in [0.5, {}) (half-width {})",
+                    MAX_HALF_POINTS as f64 + 0.5,
+                    self.half_width_factor
+                ),
+                format!("{p1} ({side} × {side} = {} beams)", side * side),
+            ));
+        }
+        let h = nr.p3_half_points;
+        if !(1..=MAX_HALF_POINTS).contains(&h) {
+            let side = 2 * h + 1;
+            return Err(refuse(
+                "nr.p3_half_points",
+                format!("1..={MAX_HALF_POINTS} fine-grid steps either side (a P3 set of 3 × 3 to at most {MAX_SWEEP_BEAMS} beams)"),
+                format!("{h} ({side} × {side} beams)"),
+            ));
+        }
+        let db = nr.failure_threshold_db;
+        if !(db.is_finite() && db < 0.0) {
+            return Err(refuse("nr.failure_threshold_db", "a finite level below 0 dB (relative to the reference magnitude)", db));
+        }
+        if nr.failure_count < 1 {
+            return Err(refuse("nr.failure_count", "at least 1 failure instance", nr.failure_count));
         }
         Ok(())
     }
@@ -171,5 +219,22 @@ mod tests {
         let mut q = p.clone();
         q.gp_bounds.length[1] = (0.5, 2.0);
         assert_eq!(bad(q), "gp_bounds.length_v");
+        let nr = |f: &dyn Fn(&mut super::super::NrParams)| {
+            let mut q = p.clone();
+            f(&mut q.nr);
+            bad(q)
+        };
+        assert_eq!(nr(&|n| n.p1_points_per_beamwidth = 0.5), "nr.p1_points_per_beamwidth");
+        assert_eq!(nr(&|n| n.p1_points_per_beamwidth = 4.0), "nr.p1_points_per_beamwidth");
+        assert_eq!(nr(&|n| n.p1_points_per_beamwidth = f64::NAN), "nr.p1_points_per_beamwidth");
+        assert_eq!(nr(&|n| n.p3_half_points = 0), "nr.p3_half_points");
+        assert_eq!(nr(&|n| n.p3_half_points = 4), "nr.p3_half_points");
+        assert_eq!(nr(&|n| n.failure_threshold_db = 0.0), "nr.failure_threshold_db");
+        assert_eq!(nr(&|n| n.failure_threshold_db = f64::NEG_INFINITY), "nr.failure_threshold_db");
+        assert_eq!(nr(&|n| n.failure_count = 0), "nr.failure_count");
+        // 3.4 beams per 2/N is a 7 × 7 sweep (49 ≤ 64): accepted.
+        let mut q = p.clone();
+        q.nr.p1_points_per_beamwidth = 3.4;
+        assert_eq!(q.check(&upa), Ok(()));
     }
 }

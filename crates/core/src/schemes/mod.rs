@@ -19,10 +19,12 @@ pub mod gp;
 pub mod gpr_hybrid;
 pub mod gpr_ml;
 pub mod limits;
+pub mod nr_beam_mgmt;
 pub mod perturbation;
 
 pub use gp::{GpBackend, GpFit, GpTarget};
 pub use limits::SettingError;
+pub use nr_beam_mgmt::NrParams;
 
 /// Tunable parameters shared by the schemes (config `[tracker]`/`[gpr]`;
 /// defaults are the paper's settings where it gives them).
@@ -64,6 +66,8 @@ pub struct SchemeParams {
     pub gp_fit: GpFit,
     /// What the GP schemes fit: the pilot magnitudes (paper) or powers.
     pub gp_target: GpTarget,
+    /// NR beam management: P1 and P3 sizes, beam-failure detection.
+    pub nr: NrParams,
 }
 
 impl Default for SchemeParams {
@@ -83,6 +87,7 @@ impl Default for SchemeParams {
             gp_bounds: Bounds::beam_default(),
             gp_fit: GpFit::default(),
             gp_target: GpTarget::default(),
+            nr: NrParams::default(),
         }
     }
 }
@@ -226,6 +231,7 @@ pub const REGISTRY: &[(&str, Ctor)] = &[
     ("gps-only", |_| Box::new(gps_only::GpsOnly)),
     ("codebook", |_| Box::new(codebook::Codebook)),
     ("codebook-tracking", |_| Box::new(codebook_tracking::CodebookTracking::default())),
+    ("nr-beam-mgmt", |_| Box::new(nr_beam_mgmt::NrBeamMgmt::default())),
     ("perturbation", |_| Box::new(perturbation::Perturbation)),
     ("gpr-analog", |p| Box::new(gpr_analog::GprAnalog::new(p))),
     ("gpr-hybrid", |p| Box::new(gpr_hybrid::GprHybrid::new(p))),

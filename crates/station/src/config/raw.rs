@@ -52,6 +52,10 @@ pub(super) struct RawTracker {
     pub(super) max_iterations: i64,
     pub(super) points_per_beamwidth: f64,
     pub(super) search_half_width: f64,
+    pub(super) nr_p1_points_per_beamwidth: f64,
+    pub(super) nr_p3_half_points: i64,
+    pub(super) nr_failure_threshold_db: f64,
+    pub(super) nr_failure_count: i64,
 }
 
 #[derive(Debug, Clone, Deserialize)]

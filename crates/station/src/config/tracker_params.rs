@@ -3,13 +3,14 @@ use super::values::{Config, Interval};
 use uavbeam_core::array::Upa;
 use uavbeam_core::frames::ArrayMount;
 use uavbeam_core::gpr::Bounds as HyperBounds;
-use uavbeam_core::schemes::SchemeParams;
+use uavbeam_core::schemes::{NrParams, SchemeParams};
 use uavbeam_core::tracker::TrackerParams;
 
 impl Config {
     /// The tracker parameters this configuration asks for: the array, the
     /// UAV array, the mount, the scheme settings (phase bits, ascent step and
-    /// stop, GP hyperparameter bounds and target), the predictor and the
+    /// stop, GP hyperparameter bounds and target, NR beam management's
+    /// sweeps and beam-failure detection), the predictor and the
     /// nominal pilot SNR (`frontend.snr_db`), the block period and the
     /// air-time costs (`[airtime]`). Everything else is the core's
     /// default.
@@ -30,6 +31,12 @@ impl Config {
                 noise_var: sq(g.sigma_n),
             },
             gp_target: g.target,
+            nr: NrParams {
+                p1_points_per_beamwidth: self.tracker.nr_p1_points_per_beamwidth,
+                p3_half_points: self.tracker.nr_p3_half_points as usize,
+                failure_threshold_db: self.tracker.nr_failure_threshold_db,
+                failure_count: self.tracker.nr_failure_count,
+            },
             ..SchemeParams::default()
         };
         TrackerParams {

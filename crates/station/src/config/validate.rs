@@ -27,6 +27,10 @@ fn schemes_can_work(cfg: &Config) -> Result<()> {
             "half_width_factor" => "tracker.search_half_width",
             "gp_bounds.length_u" => "gpr.length_u",
             "gp_bounds.length_v" => "gpr.length_v",
+            "nr.p1_points_per_beamwidth" => "tracker.nr_p1_points_per_beamwidth",
+            "nr.p3_half_points" => "tracker.nr_p3_half_points",
+            "nr.failure_threshold_db" => "tracker.nr_failure_threshold_db",
+            "nr.failure_count" => "tracker.nr_failure_count",
             // Not in the config (core defaults): named as the core names them.
             other => other,
         };
@@ -72,6 +76,12 @@ fn tracker(t: &RawTracker) -> Result<TrackerConfig> {
         max_iterations: int_in("tracker.max_iterations", t.max_iterations, 1, 10_000)? as u32,
         points_per_beamwidth: positive("tracker.points_per_beamwidth", t.points_per_beamwidth)?,
         search_half_width: positive("tracker.search_half_width", t.search_half_width)?,
+        // Ranges here only bound the types; what works on the array is the
+        // core's check (`schemes_can_work`).
+        nr_p1_points_per_beamwidth: positive("tracker.nr_p1_points_per_beamwidth", t.nr_p1_points_per_beamwidth)?,
+        nr_p3_half_points: int_in("tracker.nr_p3_half_points", t.nr_p3_half_points, 0, 64)? as u32,
+        nr_failure_threshold_db: float_in("tracker.nr_failure_threshold_db", t.nr_failure_threshold_db, -100.0, 100.0)?,
+        nr_failure_count: int_in("tracker.nr_failure_count", t.nr_failure_count, 0, 1000)? as u32,
     })
 }
 

@@ -140,6 +140,15 @@ pub struct TrackerConfig {
     pub points_per_beamwidth: f64,
     /// Half-width of D_s in units of 2/N.
     pub search_half_width: f64,
+    /// `nr-beam-mgmt`: P1 beams per 2/N, per axis.
+    pub nr_p1_points_per_beamwidth: f64,
+    /// `nr-beam-mgmt`: P3 fine-grid steps either side of the serving beam.
+    pub nr_p3_half_points: u32,
+    /// `nr-beam-mgmt`: a beam-failure instance is the serving beam this far
+    /// below its reference (dB).
+    pub nr_failure_threshold_db: f64,
+    /// `nr-beam-mgmt`: consecutive failure instances before a P1 sweep.
+    pub nr_failure_count: u32,
 }
 
 /// Closed interval `[lo, hi]`, 0 < lo < hi.
