@@ -191,7 +191,7 @@ fn faulty_pilots_are_never_worse_than_gps_only() {
 
 /// Pilots 30 dB below the noise (per element) carry no usable information:
 /// with exact GPS the beam stays with the flight data, within 0.01 of
-/// gps-only's gain, instead of chasing the noise.
+/// gps-only's gain, instead of chasing the noise, and few pilots are spent.
 #[test]
 fn pilots_far_below_the_noise_do_not_mislead() {
     let mut world = WorldParams { snr_db: -30.0, ..WorldParams::default() };
@@ -205,5 +205,35 @@ fn pilots_far_below_the_noise_do_not_mislead() {
         let spent: usize = ours.iter().map(|x| x.1).sum();
         eprintln!("seed {seed}: flank-track {a:.5} ({spent} pilots in 60 blocks) vs gps-only {b:.5}");
         assert!(a >= b - 0.01, "seed {seed}: flank-track {a:.4} vs gps-only {b:.4}");
+        // Undetectable pilots are not worth air time: a probing cross now
+        // and then, not the budget's low-SNR maximum every block.
+        assert!(spent <= 16, "seed {seed}: {spent} pilots at −30 dB");
     }
+}
+
+/// A strong signal far from where the flight data puts the UAV (0.31 off
+/// on 8×8, beyond the first null): the first block flags the fit failed and
+/// points toward the signal; the next sweeps a grid over both and locks on.
+#[test]
+fn a_uav_far_from_its_fix_is_reacquired_by_a_grid() {
+    use nalgebra::Vector3;
+    use uavbeam_core::tracker::{Estimate, PositionFix, Tracker};
+    let mut tr = Tracker::new(TrackerParams::default(), "flank-track").expect("tracker");
+    let pred = [0.1f64, 0.1];
+    let w = (1.0 - pred[0] * pred[0] - pred[1] * pred[1]).sqrt();
+    tr.on_fix(PositionFix { t: 0.0, pos_enu: Vector3::new(pred[0], pred[1], w) * (175.0 / w), vel_enu: Vector3::zeros() });
+    let mut fe = SimFrontEnd::new(TrackerParams::default().upa, 8, 20.0, 3);
+    let mut seen = Vec::new();
+    for k in 0..3 {
+        let t = k as f64 * 0.01;
+        fe.begin_block(t, 0.41, 0.1, 0.2, 0.2);
+        let r = tr.run_block(t, &mut fe).expect("block");
+        let achieved = r.ack.and_then(|a| a.gain_achieved).expect("gain");
+        eprintln!("block {k}: {:?}, {} pilots, gain_pred {:.4}, achieved {achieved:.4}", r.estimate, r.pilots, r.gain_pred);
+        seen.push((r.estimate, r.pilots, achieved));
+    }
+    assert_eq!(seen[0].0, Estimate::FitFailed);
+    assert!(seen[1].1 > 4, "the second block sweeps a grid: {seen:?}");
+    assert_eq!(seen[1].0, Estimate::Measured, "{seen:?}");
+    assert!(seen[1].2 > 0.99 && seen[2].2 > 0.99, "{seen:?}");
 }

@@ -26,7 +26,7 @@ impl FrontEnd for Blocked {
     }
 }
 
-const PILOT_SCHEMES: [&str; 6] = ["codebook", "codebook-tracking", "perturbation", "gpr-analog", "gpr-hybrid", "gpr-ml"];
+const PILOT_SCHEMES: [&str; 8] = ["codebook", "codebook-tracking", "nr-beam-mgmt", "perturbation", "gpr-analog", "gpr-hybrid", "gpr-ml", "flank-track"];
 
 #[test]
 fn a_block_that_measured_the_uav_is_flagged_measured_and_predicts_what_it_achieves() {
@@ -52,7 +52,10 @@ fn a_peak_outside_the_search_region_is_flagged_and_not_claimed() {
         let r = tr.run_block(0.0, &mut fe).expect("block");
         let achieved = r.ack.and_then(|a| a.gain_achieved).expect("sim reports gain");
         eprintln!("{scheme}: estimate {:?}, gain_pred {:.4}, achieved {achieved:.4}, uv {:?}", r.estimate, r.gain_pred, r.uv);
-        assert_eq!(r.estimate, Estimate::AtEdge, "{scheme}");
+        // flank-track has no search region: its fit of a UAV beyond the
+        // flanks fails the gate and says so.
+        let want = if scheme == "flank-track" { Estimate::FitFailed } else { Estimate::AtEdge };
+        assert_eq!(r.estimate, want, "{scheme}");
         assert!(r.gain_pred <= achieved + 0.05, "{scheme}: claims {} with {achieved}", r.gain_pred);
     }
 }

@@ -7,8 +7,15 @@
 //! compute time. Everything shares the same cores — the vehicles and the
 //! emulator's pilot computation included — so this is a conservative figure
 //! for the GS alone.
+//!
+//! With `--gs-process` the GS is its own process (`uavbeam gs`, found beside
+//! this binary or given), as in service: this process runs only the
+//! vehicles, stops the GS with SIGTERM after the run and reads the summary
+//! it prints.
 use crate::fleet::{spawn_vehicles, VehicleOptions};
 use serde::Serialize;
+use anyhow::Context;
+use std::path::Path;
 use std::time::Duration;
 use tokio::net::UdpSocket;
 use uavbeam_station::config::{Config, HostPort, Site};
@@ -37,11 +44,17 @@ pub struct CapacityReport {
     pub max_vehicles_zero_misses: u8,
 }
 
-pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize>) -> anyhow::Result<CapacityReport> {
+pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize>, gs_process: Option<&Path>) -> anyhow::Result<CapacityReport> {
     let cfg = Config::from_sources(None)?;
     let mut rows = Vec::new();
     let mut used_workers = 0;
     for &n in sizes {
+        if let Some(bin) = gs_process {
+            let row = run_process(bin, n, seconds, scheme, &cfg).await?;
+            print_row(&row);
+            rows.push(row);
+            continue;
+        }
         let mut opts = ServiceOptions::from_config(&cfg)?;
         opts.scheme = scheme.to_string();
         opts.frontend = FrontEndSpec::Sim { snr_db: 10.0, seed: 1 };
@@ -86,14 +99,94 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
             gain_mean,
             gain_min_vehicle,
         };
-        eprintln!(
-            "{:>3} vehicles  {:>4.0} s  blocks {:>8} (≈{:>8} expected)  misses {:>5}  compute median {:>6.0} µs  p99 {:>6.0} µs  gain {:.4} (worst vehicle {:.4})",
-            row.vehicles, row.seconds, row.blocks, row.blocks_expected, row.deadline_misses, row.compute_us_median, row.compute_us_p99, row.gain_mean, row.gain_min_vehicle
-        );
+        print_row(&row);
         rows.push(row);
     }
     let max_vehicles_zero_misses = rows.iter().filter(|r| r.deadline_misses == 0).map(|r| r.vehicles).max().unwrap_or(0);
     Ok(CapacityReport { scheme: scheme.to_string(), workers: used_workers, rows, max_vehicles_zero_misses })
+}
+
+fn print_row(row: &CapacityRow) {
+    eprintln!(
+        "{:>3} vehicles  {:>4.0} s  blocks {:>8} (≈{:>8} expected)  misses {:>5}  compute median {:>6.0} µs  p99 {:>6.0} µs  gain {:.4} (worst vehicle {:.4})",
+        row.vehicles, row.seconds, row.blocks, row.blocks_expected, row.deadline_misses, row.compute_us_median, row.compute_us_p99, row.gain_mean, row.gain_min_vehicle
+    );
+}
+
+/// A free loopback UDP port (bound and released: the GS binds it next).
+fn free_port() -> anyhow::Result<u16> {
+    Ok(std::net::UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
+/// One fleet size against `uavbeam gs` as its own process.
+async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config) -> anyhow::Result<CapacityRow> {
+    let (mav, truth) = (free_port()?, free_port()?);
+    let dir = std::env::temp_dir().join(format!("uavbeam-capacity-{}-{n}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let config = dir.join("gs.toml");
+    let toml = format!(
+        "[tracker]\nscheme = \"{scheme}\"\n[mavlink]\nlisten = \"udpin:127.0.0.1:{mav}\"\nmax_vehicles = {}\n\
+         [frontend]\nkind = \"sim\"\ntruth = \"udpin:127.0.0.1:{truth}\"\nsnr_db = 10.0\nseed = 1\n",
+        (n as usize + 4).max(cfg.mavlink.link.max_vehicles)
+    );
+    std::fs::write(&config, toml).with_context(|| format!("writing {}", config.display()))?;
+    let mut child = tokio::process::Command::new(bin)
+        .arg("gs")
+        .arg("--config")
+        .arg(&config)
+        .env("RUST_LOG", "warn")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .kill_on_drop(true)
+        .spawn()
+        .with_context(|| format!("starting {}", bin.display()))?;
+    let mut stderr = child.stderr.take().context("GS stderr")?;
+    // Drain stderr while it runs (a full pipe would stall the GS).
+    let reader = tokio::spawn(async move {
+        use tokio::io::AsyncReadExt;
+        let mut s = String::new();
+        let _ = stderr.read_to_string(&mut s).await;
+        s
+    });
+    // Let it bind before the vehicles talk to it.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let site = cfg.site;
+    let hp = |port: u16| HostPort::parse(&format!("127.0.0.1:{port}")).map_err(anyhow::Error::msg);
+    let mut v = VehicleOptions::new(hp(mav)?, site);
+    v.truth = Some(hp(truth)?);
+    v.vehicles = n;
+    v.seed = n as u64;
+    v.bind_ip = Some("127.0.0.1".parse()?);
+    let fleet = spawn_vehicles(v).await?;
+    tokio::time::sleep(Duration::from_secs_f64(seconds)).await;
+    fleet.stop().await?;
+    let pid = child.id().context("GS exited early")?;
+    // SAFETY: signalling our own child by its pid.
+    unsafe {
+        libc::kill(pid as libc::pid_t, libc::SIGTERM);
+    }
+    let status = tokio::time::timeout(Duration::from_secs(30), child.wait()).await.context("GS did not stop within 30 s of SIGTERM")??;
+    let err = reader.await?;
+    let _ = std::fs::remove_dir_all(&dir);
+    anyhow::ensure!(status.success(), "GS exited with {status}: {}", err.lines().last().unwrap_or(""));
+    // The summary is the pretty-printed JSON object that ends stderr.
+    let start = err.rfind("\n{\n").map(|i| i + 1).or_else(|| err.starts_with('{').then_some(0)).context("no summary on the GS's stderr")?;
+    let s: serde_json::Value = serde_json::from_str(&err[start..]).context("parsing the GS summary")?;
+    let vehicles = s["vehicles"].as_array().cloned().unwrap_or_default();
+    let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    let tp = cfg.tracker.pilot_period.as_secs_f64();
+    Ok(CapacityRow {
+        vehicles: n,
+        seconds,
+        blocks: vehicles.iter().map(|v| v["blocks"].as_u64().unwrap_or(0)).sum(),
+        blocks_expected: (n as f64 * seconds / tp) as u64,
+        deadline_misses: s["deadline_misses"].as_u64().unwrap_or(u64::MAX),
+        compute_us_median: median_of(vehicles.iter().map(|v| num(v, "compute_us_median"))),
+        compute_us_p99: vehicles.iter().map(|v| num(v, "compute_us_p99")).fold(0.0, f64::max),
+        gain_mean: vehicles.iter().map(|v| num(v, "gain_mean")).sum::<f64>() / vehicles.len().max(1) as f64,
+        gain_min_vehicle: vehicles.iter().map(|v| num(v, "gain_mean")).fold(f64::INFINITY, f64::min),
+    })
 }
 
 fn median_of(it: impl Iterator<Item = f64>) -> f64 {

@@ -40,7 +40,14 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{}", serde_json::to_string(&stats)?);
         }
         Command::Capacity(a) => {
-            let r = uavbeam_sim::capacity::run(&a.vehicles, a.seconds, &a.scheme, a.workers).await?;
+            let gs = match &a.gs_process {
+                Some(p) if p.as_os_str().is_empty() => {
+                    let me = std::env::current_exe()?;
+                    Some(me.with_file_name("uavbeam"))
+                }
+                other => other.clone(),
+            };
+            let r = uavbeam_sim::capacity::run(&a.vehicles, a.seconds, &a.scheme, a.workers, gs.as_deref()).await?;
             if a.json {
                 println!("{}", serde_json::to_string(&r)?);
             } else {

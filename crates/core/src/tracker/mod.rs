@@ -344,8 +344,11 @@ impl Tracker {
         let gain_pred = match (estimate, out.angle_std) {
             (Estimate::Measured | Estimate::Carried, Some(s)) => estimate::expected_gain(&p.upa, [0.0, 0.0], s),
             (Estimate::Measured | Estimate::Carried | Estimate::Prediction, _) => estimate::expected_gain(&p.upa, [0.0, 0.0], gps_std),
-            (Estimate::FitFailed | Estimate::AtEdge, _) => {
-                estimate::expected_gain(&p.upa, [uv[0] - pred_uv[0], uv[1] - pred_uv[1]], gps_std)
+            (Estimate::FitFailed | Estimate::AtEdge, s) => {
+                // A scheme that knows it lost the UAV may say it is less
+                // sure than the flight data alone.
+                let s = s.map_or(gps_std, |s| [s[0].max(gps_std[0]), s[1].max(gps_std[1])]);
+                estimate::expected_gain(&p.upa, [uv[0] - pred_uv[0], uv[1] - pred_uv[1]], s)
             }
         };
         let se_pred = match (out.peak_magnitude, noise_var) {

@@ -228,6 +228,10 @@ pub struct SchemeBench {
     /// scheme ÷ dense baseline, CPU median / p99.
     pub ratio_cpu_median: Option<f64>,
     pub ratio_cpu_p99: Option<f64>,
+    /// scheme ÷ gpr-hybrid (the paper's scheme, measured in the same run),
+    /// wall median / p99.
+    pub vs_hybrid_median: Option<f64>,
+    pub vs_hybrid_p99: Option<f64>,
     pub breakdown: Breakdown,
     pub pilots_mean: f64,
     /// Mean measurement rounds, pilot air-time overhead and effective SE
@@ -353,6 +357,8 @@ pub fn bench_scheme(
         ratio_mean: None,
         ratio_cpu_median: None,
         ratio_cpu_p99: None,
+        vs_hybrid_median: None,
+        vs_hybrid_p99: None,
         breakdown,
         pilots_mean: pilots / n,
         rounds_mean: rounds / n,
@@ -405,6 +411,12 @@ pub fn tracker_bench(a: &TrackerBenchArgs) -> anyhow::Result<TrackerBenchReport>
             s.ratio_cpu_p99 = Some(s.cpu.p99_us / base_cpu.p99_us);
         }
     }
+    if let Some(h) = out.iter().find(|s| s.scheme == "gpr-hybrid").map(|s| s.compute) {
+        for s in &mut out {
+            s.vs_hybrid_median = Some(s.compute.median_us / h.median_us);
+            s.vs_hybrid_p99 = Some(s.compute.p99_us / h.p99_us);
+        }
+    }
     let g_s = uavbeam_core::schemes::BlockContext::new(1, 0.0, [0.0, 0.0], tp.upa, &tp.scheme, 1.0)
         .candidate_set()
         .len();
@@ -439,22 +451,25 @@ impl TrackerBenchReport {
             "tracker compute per block, front end excluded, one thread — seed {}, G_s = {}, σ_G = {} m, {} dB, GP ftol {:e}",
             self.seed, self.g_s, self.sigma_g_m, self.snr_db, self.gp_ftol
         );
-        let _ = writeln!(s, "ratios: scheme ÷ {DENSE_BASELINE} (the same gpr-hybrid on the dense Cholesky GP)\n");
         let _ = writeln!(
             s,
-            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>6} {:>6} {:>6} {:>5} {:>7} {:>6} {:>7}",
-            "", "", "wall", "", "", "", "", "", "", "cpu", "", "", "", "", "", "", "", "", "", "", ""
+            "ratios: ÷ = scheme ÷ {DENSE_BASELINE} (the same gpr-hybrid on the dense Cholesky GP); ÷hyb = scheme ÷ gpr-hybrid (wall)\n"
         );
         let _ = writeln!(
             s,
-            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>6} {:>6} {:>6} {:>5} {:>7} {:>6} {:>7}",
+            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>8} {:>8} | {:>6} {:>6} {:>6} {:>5} {:>7} {:>6} {:>7}",
+            "", "", "wall", "", "", "", "", "", "", "cpu", "", "", "", "", "", "", "", "", "", "", "", "", ""
+        );
+        let _ = writeln!(
+            s,
+            "{:<18} {:>6} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} {:>8} | {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>8} {:>8} | {:>6} {:>6} {:>6} {:>5} {:>7} {:>6} {:>7}",
             "scheme", "blocks", "median µs", "p99 µs", "mean µs", "max µs", "÷ med", "÷ p99", "÷ mean", "median µs", "p99 µs", "mean µs",
-            "÷ med", "÷ p99", "pilots", "rounds", "air %", "iters", "rmse", "gain", "SE_eff"
+            "÷ med", "÷ p99", "÷hyb med", "÷hyb p99", "pilots", "rounds", "air %", "iters", "rmse", "gain", "SE_eff"
         );
         for b in &self.schemes {
             let _ = writeln!(
                 s,
-                "{:<18} {:>6} | {:>9.1} {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} {:>8} | {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} | {:>6.1} {:>6.2} {:>6.2} {:>5.2} {:>7.5} {:>6.4} {:>7.3}",
+                "{:<18} {:>6} | {:>9.1} {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} {:>8} | {:>9.1} {:>9.1} {:>9.1} | {:>8} {:>8} | {:>8} {:>8} | {:>6.1} {:>6.2} {:>6.2} {:>5.2} {:>7.5} {:>6.4} {:>7.3}",
                 b.scheme,
                 b.blocks,
                 b.compute.median_us,
@@ -469,6 +484,8 @@ impl TrackerBenchReport {
                 b.cpu.mean_us,
                 r(b.ratio_cpu_median),
                 r(b.ratio_cpu_p99),
+                r(b.vs_hybrid_median),
+                r(b.vs_hybrid_p99),
                 b.pilots_mean,
                 b.rounds_mean,
                 100.0 * b.overhead_mean,

@@ -58,7 +58,9 @@ pub struct FlankParams {
     pub max_grid_half: usize,
     /// Gate (σ) of a fit against the prediction.
     pub gate_sigma: f64,
-    /// Aligned receive SNR below which a fit is not a detection (dB).
+    /// Aligned receive SNR below which a fit is not a detection (dB):
+    /// noise alone fits a cross at ≈ 6.4 dB (Rayleigh magnitudes read as
+    /// the flanks of a weak beam), so the threshold sits well above it.
     pub detect_snr_db: f64,
 }
 
@@ -71,7 +73,7 @@ impl Default for FlankParams {
             capture: 0.6,
             max_grid_half: 8,
             gate_sigma: 5.0,
-            detect_snr_db: 6.0,
+            detect_snr_db: 12.0,
         }
     }
 }
@@ -251,7 +253,16 @@ impl Scheme for FlankTrack {
                 horizon: p.horizon_blocks,
             });
             decision = Some(d);
-            if d.crosses == 0 {
+            // Pilots too weak to be detected buy nothing: probe with one
+            // cross every 32 blocks to see whether the link came back.
+            let rho = amp * amp * n_tot / nv;
+            if rho < 10f64.powf(p.detect_snr_db / 10.0) {
+                if self.since_attempt + 1 >= 32 {
+                    Design::Cross { repeats: 1 }
+                } else {
+                    Design::None
+                }
+            } else if d.crosses == 0 {
                 Design::None
             } else {
                 Design::Cross { repeats: d.crosses }
@@ -263,6 +274,7 @@ impl Scheme for FlankTrack {
         let mut iterations = 0;
         let mut fused = false;
         let mut failed = false;
+        let mut toward = None;
         if design != Design::None {
             self.since_attempt = 0;
             let beams = design.beams(centre, offset);
@@ -300,15 +312,32 @@ impl Scheme for FlankTrack {
                     let gate = p.gate_sigma * p.gate_sigma;
                     let nis = |a: usize, tr: &Track| (fit.uv[a] - tr.axes[a].x).powi(2) / (tr.axes[a].pxx + r[a]);
                     let consistent = |tr: &Track| (0..2).all(|a| nis(a, tr) <= gate);
+                    let mut usable = r.iter().all(|v| v.is_finite() && *v > 0.0);
                     if !consistent(&track) {
                         // The filter and the pilots disagree: if the flight
                         // data sides with the pilots the filter was wrong.
                         let fresh = new_track(&fl);
                         if consistent(&fresh) {
                             track = fresh;
+                        } else if usable && fit.amplitude * fit.amplitude * n_tot / nv >= 10.0 * detect {
+                            // A strong signal where neither expects the UAV
+                            // (a GPS glitch, a wrong fix). A fit of flank
+                            // beams is not to be trusted far outside them:
+                            // widen the uncertainty about the flight data to
+                            // reach it, so that the next block sweeps a grid
+                            // over both and the fit starts at its strongest.
+                            let mut t = new_track(&fl);
+                            for a in 0..2 {
+                                let reach = 0.5 * (fit.uv[a] - fl.uv[a]).abs();
+                                t.axes[a].pxx = t.axes[a].pxx.max(reach * reach);
+                            }
+                            track = t;
+                            usable = false;
+                            // Meanwhile the beam goes where the signal was.
+                            toward = Some(fit.uv);
                         }
                     }
-                    if consistent(&track) && r.iter().all(|v| v.is_finite() && *v > 0.0) {
+                    if consistent(&track) && usable {
                         for a in 0..2 {
                             track.axes[a].update_x(fit.uv[a], r[a]);
                         }
@@ -332,7 +361,7 @@ impl Scheme for FlankTrack {
         self.last = Some(LastBlock { design, decision, fused });
         let sd = [track.axes[0].pxx.max(0.0).sqrt(), track.axes[1].pxx.max(0.0).sqrt()];
         Ok(SchemeOutput {
-            uv: [track.axes[0].x, track.axes[1].x],
+            uv: toward.unwrap_or([track.axes[0].x, track.axes[1].x]),
             iterations,
             span: None,
             peak_magnitude: out_peak,
