@@ -31,7 +31,7 @@ fn default_toml_has_the_documented_values() {
     assert_eq!((c.array.nx, c.array.ny, c.array.phase_bits), (8, 8, 6));
     assert_eq!((c.array.yaw_deg, c.array.tilt_deg), (0.0, 0.0));
     assert_eq!(c.uav.nu, 8);
-    assert_eq!(c.tracker.scheme.as_str(), "gpr-hybrid");
+    assert_eq!(c.tracker.scheme.as_str(), "flank-track");
     assert_eq!(c.tracker.predictor, Predictor::Paper);
     assert_eq!(c.tracker.pilot_period, Duration::from_millis(10));
     assert_eq!(

@@ -46,8 +46,9 @@ async fn live(n: usize, bits: u8, scheme: &str, sigma_g: f64, secs: f64) -> (f64
 async fn large_arrays_and_coarse_or_fine_shifters_keep_the_beam_through_the_service() {
     // Before issue 18 (pymavlink vehicle, exact GPS): 16×16 gpr-hybrid 0.53,
     // gpr-analog 0.57; 32×32 gpr-hybrid 0.11; 8-bit shifters 4,228 pilots.
-    let cases: [(usize, u8, &str, bool); 5] = [
+    let cases: [(usize, u8, &str, bool); 6] = [
         (16, 8, "gpr-hybrid", false),
+        (32, 6, "flank-track", false),
         (32, 4, "gpr-hybrid", false),
         (32, 4, "gpr-analog", true),
         (16, 5, "perturbation", false),
@@ -74,4 +75,9 @@ async fn with_5_m_gps_on_32x32_the_gp_tracker_beats_gps_only_through_the_service
     let (gp, _, _) = live(32, 4, "gpr-hybrid", 5.0, 4.5).await;
     eprintln!("live 32x32 l=4 σ_G = 5 m: gpr-hybrid {gp:.5} vs gps-only {gps:.5}");
     assert!(gp >= gps && gp >= 0.99, "gpr-hybrid {gp} vs gps-only {gps}");
+    // The few-pilot tracker: the same beam on a handful of pilots per block
+    // (an acquisition grid, then flank crosses when they pay).
+    let (ft, _, pilots) = live(32, 4, "flank-track", 5.0, 4.5).await;
+    eprintln!("live 32x32 σ_G = 5 m: flank-track {ft:.5} with {pilots:.2} pilots per block");
+    assert!(ft >= gps && ft >= 0.99 && pilots <= 8.0, "flank-track {ft} ({pilots} pilots) vs gps-only {gps}");
 }

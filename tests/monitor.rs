@@ -223,7 +223,7 @@ fn plain_monitor_follows_a_live_gs_through_a_restart() {
                 let v = fields(lines[i + 1]);
                 assert_eq!(f["vehicles"], "1", "{l}");
                 assert_eq!(v["vehicle"], "42/1");
-                assert_eq!(v["scheme"], "gpr-hybrid");
+                assert_eq!(v["scheme"], "flank-track");
                 // Rates: blocks per second (monitor-side) and MAVLink from status.
                 let num = |m: &BTreeMap<String, String>, k: &str| m[k].parse::<f64>().unwrap_or_else(|_| panic!("{k} in {m:?}"));
                 let first_second = num(&f, "uptime_s") < 2.5;

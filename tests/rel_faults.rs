@@ -25,6 +25,9 @@ async fn frontend_lost_replies_cost_blocks_not_the_track() {
     let proxy = Proxy::start(fe.listen_addr).await;
     let mut o = options();
     o.frontend = FrontEndSpec::Udp { addr: proxy.vehicle_side, timeout: Duration::from_millis(5) };
+    // A scheme that measures every block, ≈ 11 requests each (the default
+    // flank-track measures rarely: few requests to lose).
+    o.scheme = "gpr-hybrid".into();
     let gs = start(o).await;
     let mut v = gs.vehicle_options(1, 1, 5);
     v.truth = Some(hp(fe.truth_addr));

@@ -44,7 +44,7 @@ pub struct CapacityArgs {
     /// Seconds per fleet size.
     #[arg(long, default_value_t = 60.0)]
     pub seconds: f64,
-    #[arg(long, default_value = "gpr-hybrid")]
+    #[arg(long, default_value = "flank-track")]
     pub scheme: String,
     /// Tracker worker threads (default: the machine's cores).
     #[arg(long)]
@@ -68,7 +68,7 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 1)]
     pub vehicles: u8,
     /// Tracking scheme of the ground station.
-    #[arg(long, default_value = "gpr-hybrid")]
+    #[arg(long, default_value = "flank-track")]
     pub scheme: String,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -38,7 +38,7 @@ impl Default for DemoOptions {
         DemoOptions {
             seconds: 20.0,
             vehicles: 1,
-            scheme: "gpr-hybrid".into(),
+            scheme: "flank-track".into(),
             seed: 1,
             gps_sigma: 5.0,
             egi_sigma: 5.0,
