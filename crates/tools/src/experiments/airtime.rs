@@ -169,6 +169,9 @@ pub fn verdicts(rows: &[Row]) -> Vec<String> {
     notes
 }
 
+/// The effective-SE panels' floor (% vs gps-only).
+const FLOOR_PCT: f64 = -1.5;
+
 pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
     let pts: Vec<&Row> = out.rows.iter().filter(|r| r.is_kind("point")).collect();
     let mut cases: Vec<String> = Vec::new();
@@ -187,7 +190,10 @@ pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
     // Effective SE vs SNR, one panel per array and accuracy (relative to
     // gps-only, so that the differences of a fraction of a percent show).
     for c in &cases {
-        let mut p = Panel::new(format!("Effective SE vs gps-only, {c}"), "SNR [dB]", "(1 − o)·SE / SE_gps-only − 1 [%]").legend(Legend::LowerRight);
+        // The leaders differ by fractions of a percent: the panel shows
+        // −1.5 % … and leaves the far-behind schemes to the table.
+        let mut p = Panel::new(format!("Effective SE vs gps-only, {c} (below −1.5 %: see the table)"), "SNR [dB]", "(1 − o)·SE / SE_gps-only − 1 [%]")
+            .legend(Legend::LowerRight);
         let base = |snr: f64| pts.iter().find(|r| r.case.as_deref() == Some(c) && r.snr_db == Some(snr) && r.label() == "gps-only").and_then(|r| r.se_eff);
         for l in &labels {
             let s: Vec<(f64, f64)> = pts
@@ -198,8 +204,11 @@ pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
                     let b = base(snr)?;
                     Some((snr, 100.0 * (r.se_eff? / b - 1.0)))
                 })
+                .filter(|(_, y)| *y >= FLOOR_PCT)
                 .collect();
-            p.push(Series::new(l.clone(), s));
+            if !s.is_empty() {
+                p.push(Series::new(l.clone(), s));
+            }
         }
         panels.push(p);
     }

@@ -50,7 +50,8 @@ pub struct FixSchedule {
 pub struct Decision {
     /// Crosses to measure now (0 = none).
     pub crosses: usize,
-    /// ℓ(now) and g*, in bits/s/Hz.
+    /// ℓ(now) and g*, in bits/s/Hz (g* is a lower bound on it when the
+    /// look-ahead was skipped).
     pub loss_now: f64,
     pub rate_star: f64,
     /// The expected gain loss now, without measuring.
@@ -75,6 +76,13 @@ pub fn decide(b: &BudgetInputs) -> Decision {
     let loss_now = se_loss(b.rho, gl_now);
     let se = (1.0 + b.rho).log2();
     let mut best = (0usize, f64::INFINITY);
+    // No cycle within the horizon costs less per block than its pilots
+    // spread over the whole horizon, C_1/horizon: below that, and inside the
+    // bound, nothing pays — the common case, decided without the look-ahead.
+    let floor = 4.0 * b.pilot_cost * se / b.horizon.max(1) as f64;
+    if loss_now < floor && gl_now <= b.max_loss {
+        return Decision { crosses: 0, loss_now, rate_star: floor, gain_loss_now: gl_now };
+    }
     for m in 1..=b.max_crosses.max(1) {
         // The state a measurement of m crosses leaves (the estimate's value
         // does not matter for the covariance).
@@ -117,6 +125,9 @@ pub fn decide(b: &BudgetInputs) -> Decision {
         }
         if rate_m < best.1 {
             best = (m, rate_m);
+        } else {
+            // More crosses stopped paying; more still would pay less.
+            break;
         }
     }
     // The bound binds only where the most crosses of one block can meet it
