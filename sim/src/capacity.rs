@@ -50,6 +50,8 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
     let mut used_workers = 0;
     for &n in sizes {
         if let Some(bin) = gs_process {
+            // The GS's own default: one tracker worker per core.
+            used_workers = std::thread::available_parallelism().map_or(1, |n| n.get());
             let row = run_process(bin, n, seconds, scheme, &cfg).await?;
             print_row(&row);
             rows.push(row);
@@ -134,7 +136,9 @@ async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config
         .arg("gs")
         .arg("--config")
         .arg(&config)
-        .env("RUST_LOG", "warn")
+        // The GS logs warnings only, unless UAVBEAM_GS_LOG says otherwise
+        // (e.g. uavbeam_station::service::worker=debug: every miss).
+        .env("RUST_LOG", std::env::var("UAVBEAM_GS_LOG").unwrap_or_else(|_| "warn".into()))
         .stdin(std::process::Stdio::null())
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
@@ -169,6 +173,10 @@ async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config
     let status = tokio::time::timeout(Duration::from_secs(30), child.wait()).await.context("GS did not stop within 30 s of SIGTERM")??;
     let err = reader.await?;
     let _ = std::fs::remove_dir_all(&dir);
+    // The GS's own log lines (with UAVBEAM_GS_LOG), before its summary.
+    for l in err.lines().filter(|l| !l.is_empty() && !l.starts_with(['{', '}', ' ', '"', ']', '['])).take(200) {
+        eprintln!("gs: {l}");
+    }
     anyhow::ensure!(status.success(), "GS exited with {status}: {}", err.lines().last().unwrap_or(""));
     // The summary is the pretty-printed JSON object that ends stderr.
     let start = err.rfind("\n{\n").map(|i| i + 1).or_else(|| err.starts_with('{').then_some(0)).context("no summary on the GS's stderr")?;

@@ -52,10 +52,12 @@ pub struct CapacityArgs {
     /// Print the report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
-    /// Run the GS as its own process (`uavbeam gs`), as in service: this
-    /// binary's sibling `uavbeam`, or the given path.
-    #[arg(long, num_args = 0..=1, default_missing_value = "")]
-    pub gs_process: Option<std::path::PathBuf>,
+    /// Run the GS as its own process (`uavbeam gs`), as in service.
+    #[arg(long)]
+    pub gs_process: bool,
+    /// The `uavbeam` binary for `--gs-process` (default: beside this one).
+    #[arg(long, requires = "gs_process")]
+    pub gs_bin: Option<std::path::PathBuf>,
 }
 
 /// `uavbeam-sim demo` flags (defaults: the paper's poor-accuracy case).

@@ -40,12 +40,10 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             println!("{}", serde_json::to_string(&stats)?);
         }
         Command::Capacity(a) => {
-            let gs = match &a.gs_process {
-                Some(p) if p.as_os_str().is_empty() => {
-                    let me = std::env::current_exe()?;
-                    Some(me.with_file_name("uavbeam"))
-                }
-                other => other.clone(),
+            let gs = match (a.gs_process, &a.gs_bin) {
+                (false, _) => None,
+                (true, Some(p)) => Some(p.clone()),
+                (true, None) => Some(std::env::current_exe()?.with_file_name("uavbeam")),
             };
             let r = uavbeam_sim::capacity::run(&a.vehicles, a.seconds, &a.scheme, a.workers, gs.as_deref()).await?;
             if a.json {

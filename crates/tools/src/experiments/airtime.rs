@@ -72,7 +72,12 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
     };
     let snrs = opts.snrs.clone().unwrap_or_else(|| SNRS.to_vec());
     let mut rows = Vec::new();
-    let mc = Options { trials: opts.trajectories(), ..opts.clone() };
+    // 30 points × every scheme: half the trajectories of tracking/gain
+    // (trials/10 unless --trajectories), so that `experiment all` stays
+    // within its two minutes; common random numbers keep the differences
+    // between schemes tight.
+    let trajectories = opts.trajectories.unwrap_or_else(|| (opts.trials / 10).clamp(opts.trials.min(10), opts.trials.max(1)));
+    let mc = Options { trials: trajectories, ..opts.clone() };
     for &n in &arrays {
         let upa = match opts.array {
             Some(a) => a,

@@ -74,7 +74,8 @@ pub struct ExperimentArgs {
     pub which: Which,
     /// Monte Carlo trials per point of hybrid/analog/bits (a trial is one
     /// block from a fresh start); tracking/gain run trials/5 trajectories of
-    /// 20 blocks unless --trajectories is given.
+    /// 20 blocks and airtime trials/10 (30 points × every scheme) unless
+    /// --trajectories is given.
     #[arg(long, default_value_t = 200)]
     pub trials: usize,
     /// Base seed; the same seed gives the same numbers for any thread count.
@@ -299,7 +300,11 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         write_outputs(&out, &args.out)?;
         let table = rows::render_table(&out);
         let mut size = if matches!(which, Which::Tracking | Which::Gain | Which::Airtime) {
-            format!("{} trajectories of {} blocks", opts.trajectories(), opts.blocks)
+            let n = match which {
+                Which::Airtime => out.rows.first().and_then(|r| r.trials).map_or(0, |t| t / opts.blocks.max(1)),
+                _ => opts.trajectories(),
+            };
+            format!("{n} trajectories of {} blocks", opts.blocks)
         } else {
             format!("{} trials", opts.trials)
         };
