@@ -74,15 +74,7 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
         let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
             let _ = stop_rx.await;
         }));
-        let hp = |a: std::net::SocketAddr| HostPort::parse(&a.to_string()).map_err(anyhow::Error::msg);
-        let mut v = VehicleOptions::new(hp(gs_addr)?, site);
-        v.truth = Some(hp(truth_addr)?);
-        v.vehicles = n;
-        v.seed = n as u64;
-        v.bind_ip = Some("127.0.0.1".parse()?);
-        let fleet = spawn_vehicles(v).await?;
-        tokio::time::sleep(Duration::from_secs_f64(seconds)).await;
-        fleet.stop().await?;
+        fly(gs_addr, truth_addr, site, n, seconds).await?;
         let _ = stop_tx.send(());
         let s = gs.await??;
         let blocks: u64 = s.vehicles.iter().map(|v| v.blocks).sum();
@@ -106,6 +98,20 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
     }
     let max_vehicles_zero_misses = rows.iter().filter(|r| r.deadline_misses == 0).map(|r| r.vehicles).max().unwrap_or(0);
     Ok(CapacityReport { scheme: scheme.to_string(), workers: used_workers, rows, max_vehicles_zero_misses })
+}
+
+/// Fly `n` simulated vehicles at the GS for `seconds` (seeded by the fleet
+/// size), with their truth to the front end, then stop them.
+async fn fly(gs: std::net::SocketAddr, truth: std::net::SocketAddr, site: Site, n: u8, seconds: f64) -> anyhow::Result<()> {
+    let hp = |a: std::net::SocketAddr| HostPort::parse(&a.to_string()).map_err(anyhow::Error::msg);
+    let mut v = VehicleOptions::new(hp(gs)?, site);
+    v.truth = Some(hp(truth)?);
+    v.vehicles = n;
+    v.seed = n as u64;
+    v.bind_ip = Some("127.0.0.1".parse()?);
+    let fleet = spawn_vehicles(v).await?;
+    tokio::time::sleep(Duration::from_secs_f64(seconds)).await;
+    fleet.stop().await.map(|_| ())
 }
 
 fn print_row(row: &CapacityRow) {
@@ -155,16 +161,8 @@ async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config
     });
     // Let it bind before the vehicles talk to it.
     tokio::time::sleep(Duration::from_millis(500)).await;
-    let site = cfg.site;
-    let hp = |port: u16| HostPort::parse(&format!("127.0.0.1:{port}")).map_err(anyhow::Error::msg);
-    let mut v = VehicleOptions::new(hp(mav)?, site);
-    v.truth = Some(hp(truth)?);
-    v.vehicles = n;
-    v.seed = n as u64;
-    v.bind_ip = Some("127.0.0.1".parse()?);
-    let fleet = spawn_vehicles(v).await?;
-    tokio::time::sleep(Duration::from_secs_f64(seconds)).await;
-    fleet.stop().await?;
+    let local = |port: u16| std::net::SocketAddr::from(([127, 0, 0, 1], port));
+    fly(local(mav), local(truth), cfg.site, n, seconds).await?;
     let pid = child.id().context("GS exited early")?;
     // SAFETY: signalling our own child by its pid.
     unsafe {

@@ -25,12 +25,12 @@ pub const SNRS: [f64; 5] = [-10.0, 0.0, 10.0, 20.0, 30.0];
 /// Default arrays (elements per axis).
 pub const ARRAYS: [usize; 3] = [8, 16, 32];
 
-/// The paper's two sensing accuracies (SPEC §7 item 2) at a given SNR.
+/// The paper's two sensing accuracies (SPEC §7 item 2, the `gain`
+/// experiment's cases) at a given SNR.
 pub fn accuracy(name: &str, snr_db: f64) -> Sensing {
-    match name {
-        "high" => Sensing { sigma_g: 2.0, sigma_g_ins: 1.0, sigma_i_deg: 0.01, snr_db },
-        _ => Sensing { sigma_g: 5.0, sigma_g_ins: 5.0, sigma_i_deg: 0.05, snr_db },
-    }
+    let cases = super::gain::cases();
+    let s = cases.iter().find(|c| c.0 == name).or(cases.last()).map_or(cases[0].1, |c| c.1);
+    Sensing { snr_db, ..s }
 }
 
 fn case_id(n: usize, acc: &str) -> String {
