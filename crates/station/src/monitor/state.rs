@@ -84,7 +84,7 @@ pub struct BeamView {
     pub az_deg: f64,
     pub el_deg: f64,
     pub gain_pred: Option<f64>,
-    /// What the direction rests on (`measured`, `prediction`, `fit-failed`,
+    /// What the direction rests on (`measured`, `prediction`, `carried`, `fit-failed`,
     /// `at-edge`), if the GS says.
     pub estimate: Option<String>,
     pub gain_achieved: Option<f64>,
