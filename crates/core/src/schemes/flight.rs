@@ -5,7 +5,7 @@
 //! count its own beam estimates twice (the predictors feed them back).
 use crate::frames::ArrayFrame;
 use crate::tracker::PositionFix;
-use nalgebra::Vector3;
+use nalgebra::Matrix3;
 
 /// How much the tracker trusts the flight data (per horizontal axis, ENU).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,29 +45,19 @@ impl FlightPrior {
     /// array (no direction).
     pub fn from_fix(frame: &ArrayFrame, fix: &PositionFix, t: f64, noise: FlightNoise) -> Option<Self> {
         let pos = fix.pos_enu + fix.vel_enu * (t - fix.t);
-        let uv_of = |p: &Vector3<f64>| {
-            let d = frame.enu_to_array(p);
-            let r = d.norm();
-            (r > 0.0).then(|| [d.x / r, d.y / r])
-        };
-        let uv = uv_of(&pos)?;
-        let range_m = pos.norm();
-        // Jacobian of (u, v) wrt the horizontal ENU position, by central
-        // differences (smooth map, 10 cm steps at ≥ metres of range).
-        let h = 0.1_f64.min(range_m * 1e-3).max(1e-6);
-        let mut jac = [[0.0; 2]; 2];
-        for (axis, e) in [Vector3::x(), Vector3::y()].iter().enumerate() {
-            let (a, b) = (uv_of(&(pos + e * h))?, uv_of(&(pos - e * h))?);
-            for k in 0..2 {
-                jac[k][axis] = (a[k] - b[k]) / (2.0 * h);
-            }
+        let d = frame.enu_to_array(&pos);
+        let range_m = d.norm();
+        if !(range_m > 0.0 && range_m.is_finite()) {
+            return None;
         }
+        let dir = d / range_m;
+        let uv = [dir.x, dir.y];
+        // Jacobian of the unit direction wrt the ENU position:
+        // ∂r̂/∂p = (I − r̂r̂ᵀ)·R_enu→array / r; rows 0 and 1 are u and v.
+        let j = (Matrix3::identity() - dir * dir.transpose()) * frame.rot_array_to_enu().transpose() / range_m;
+        let jac = [[j[(0, 0)], j[(0, 1)]], [j[(1, 0)], j[(1, 1)]]];
         // The vertical velocity moves the direction too (climbs, descents).
-        let dz = {
-            let e = Vector3::z();
-            let (a, b) = (uv_of(&(pos + e * h))?, uv_of(&(pos - e * h))?);
-            [(a[0] - b[0]) / (2.0 * h), (a[1] - b[1]) / (2.0 * h)]
-        };
+        let dz = [j[(0, 2)], j[(1, 2)]];
         let horiz = |k: usize, s: f64| s * jac[k][0].hypot(jac[k][1]);
         let rate = [0, 1].map(|k| jac[k][0] * fix.vel_enu.x + jac[k][1] * fix.vel_enu.y + dz[k] * fix.vel_enu.z);
         Some(FlightPrior {
@@ -87,6 +77,36 @@ impl FlightPrior {
 mod tests {
     use super::*;
     use crate::frames::ArrayMount;
+    use nalgebra::Vector3;
+
+    /// The analytic rate is the time derivative of the carried direction
+    /// (central differences), on a tilted, yawed array with a climbing UAV;
+    /// σ scales like the rate's Jacobian (one metre moves the direction by
+    /// the σ for 1 m).
+    #[test]
+    fn rate_and_sigma_match_finite_differences() {
+        let frame = ArrayMount { yaw_deg: 30.0, tilt_deg: 20.0 }.frame();
+        let vel = Vector3::new(12.0, -7.0, 1.5);
+        let fix = PositionFix { t: 0.0, pos_enu: Vector3::new(80.0, 40.0, 150.0), vel_enu: vel };
+        let noise = FlightNoise { pos_m: 1.0, vel_mps: 0.1, wander_mps: 2.0, wander_tau_s: 0.2 };
+        let at = |t: f64| FlightPrior::from_fix(&frame, &fix, t, noise).expect("direction");
+        let (h, p) = (1e-4, at(0.3));
+        for k in 0..2 {
+            let fd = (at(0.3 + h).uv[k] - at(0.3 - h).uv[k]) / (2.0 * h);
+            assert!((p.rate[k] - fd).abs() < 1e-8, "axis {k}: {} vs {fd}", p.rate[k]);
+        }
+        // σ for 1 m horizontally: the norm of the horizontal Jacobian row.
+        let dir = |q: Vector3<f64>| {
+            let d = frame.enu_to_array(&q);
+            [d.x / d.norm(), d.y / d.norm()]
+        };
+        let q = fix.pos_enu + vel * 0.3;
+        for k in 0..2 {
+            let gx = (dir(q + Vector3::x() * h)[k] - dir(q - Vector3::x() * h)[k]) / (2.0 * h);
+            let gy = (dir(q + Vector3::y() * h)[k] - dir(q - Vector3::y() * h)[k]) / (2.0 * h);
+            assert!((p.std[k] - gx.hypot(gy)).abs() < 1e-8, "axis {k}: {} vs {}", p.std[k], gx.hypot(gy));
+        }
+    }
 
     /// A fix straight above a zenith-facing array moving east: u grows at
     /// v_e/r, v stays, and a 5 m position σ is 5/r in both cosines.

@@ -13,6 +13,7 @@ use super::rows::{ExperimentOutput, Row};
 use super::plot::{self, Legend, Panel, Series};
 use super::Options;
 use uavbeam_core::array::Upa;
+use uavbeam_core::metrics::ErrorStats;
 use rayon::prelude::*;
 use std::path::Path;
 
@@ -37,17 +38,6 @@ fn case_id(n: usize, acc: &str) -> String {
     format!("{n}x{n}-{acc}")
 }
 
-/// p-quantile of a sample (nearest rank; sorts a copy).
-fn quantile(xs: &[f64], p: f64) -> f64 {
-    let mut v: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(|a, b| a.total_cmp(b));
-    let i = ((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
-    v[i]
-}
-
 fn point_row(v: &Variant, id: &str, s: &Sensing, samples: &[&BlockSample], crb: [f64; 2]) -> Row {
     let mut acc = super::accumulators::SeriesAcc::default();
     for b in samples {
@@ -58,8 +48,11 @@ fn point_row(v: &Variant, id: &str, s: &Sensing, samples: &[&BlockSample], crb: 
     row.kind = Some("point".into());
     s.tag(&mut row);
     acc.fill(&mut row);
-    let gains: Vec<f64> = samples.iter().map(|b| b.gain).collect();
-    row.gain_p5 = Some(quantile(&gains, 0.05));
+    let mut gains = ErrorStats::new();
+    for b in samples {
+        gains.push(b.gain);
+    }
+    row.gain_p5 = gains.percentile(5.0);
     row.crb_ds_u = Some(crb[0]);
     row.crb_ds_v = Some(crb[1]);
     row

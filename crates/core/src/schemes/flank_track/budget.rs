@@ -69,6 +69,19 @@ pub fn se_loss(rho: f64, gain_loss: f64) -> f64 {
     (1.0 + rho).log2() - (1.0 + rho * (1.0 - gain_loss)).log2()
 }
 
+/// The filters a measurement of `m` crosses leaves (the estimate's value
+/// does not matter for the covariance).
+fn after_crosses(b: &BudgetInputs, m: usize) -> [AxisFilter; 2] {
+    let mut f = b.axes;
+    for (a, fa) in f.iter_mut().enumerate() {
+        let info = m as f64 * b.info_per_cross[a];
+        if info > 0.0 {
+            fa.update_x(fa.x, 1.0 / info);
+        }
+    }
+    f
+}
+
 /// Decide this block's crosses.
 pub fn decide(b: &BudgetInputs) -> Decision {
     let pxx_now = [b.axes[0].pxx, b.axes[1].pxx];
@@ -84,15 +97,7 @@ pub fn decide(b: &BudgetInputs) -> Decision {
         return Decision { crosses: 0, loss_now, rate_star: floor, gain_loss_now: gl_now };
     }
     for m in 1..=b.max_crosses.max(1) {
-        // The state a measurement of m crosses leaves (the estimate's value
-        // does not matter for the covariance).
-        let mut f = b.axes;
-        for (a, fa) in f.iter_mut().enumerate() {
-            let info = m as f64 * b.info_per_cross[a];
-            if info > 0.0 {
-                fa.update_x(fa.x, 1.0 / info);
-            }
-        }
+        let mut f = after_crosses(b, m);
         let cost = 4.0 * m as f64 * b.pilot_cost * se;
         let mut total = cost;
         let mut rate_m = f64::INFINITY;
@@ -134,13 +139,7 @@ pub fn decide(b: &BudgetInputs) -> Decision {
     // (at very low SNR no block's pilots can: spending them all every block
     // would buy little gain for a lot of air time; the rate rule decides).
     let reachable = {
-        let mut f = b.axes;
-        for (a, fa) in f.iter_mut().enumerate() {
-            let info = b.max_crosses.max(1) as f64 * b.info_per_cross[a];
-            if info > 0.0 {
-                fa.update_x(fa.x, 1.0 / info);
-            }
-        }
+        let f = after_crosses(b, b.max_crosses.max(1));
         gain_loss(b.kappa, [f[0].pxx, f[1].pxx]) < b.max_loss
     };
     let forced = gl_now > b.max_loss && reachable;

@@ -48,35 +48,32 @@ impl AxisFilter {
 
     /// Measure x with variance `r`: returns the normalised innovation ν²/S.
     pub fn update_x(&mut self, z: f64, r: f64) -> f64 {
-        let s = self.pxx + r;
-        if !(s > 0.0 && s.is_finite()) {
-            return 0.0;
-        }
-        let nu = z - self.x;
-        let (kx, kb) = (self.pxx / s, self.pxb / s);
-        self.x += kx * nu;
-        self.b += kb * nu;
-        let (pxx, pxb, pbb) = (self.pxx, self.pxb, self.pbb);
-        self.pxx = pxx - kx * pxx;
-        self.pxb = pxb - kx * pxb;
-        self.pbb = pbb - kb * pxb;
-        nu * nu / s
+        self.update(0, z, r)
     }
 
     /// Measure b = 0 with variance `r` (a fix's velocity is the true rate).
     pub fn update_b_zero(&mut self, r: f64) {
-        let s = self.pbb + r;
+        self.update(1, 0.0, r);
+    }
+
+    /// The scalar Kalman update of state component `i` (0: x, 1: b)
+    /// measured as `z` with variance `r`; returns ν²/S (0 if S is
+    /// degenerate, and then nothing changes).
+    fn update(&mut self, i: usize, z: f64, r: f64) -> f64 {
+        let p = [[self.pxx, self.pxb], [self.pxb, self.pbb]];
+        let s = p[i][i] + r;
         if !(s > 0.0 && s.is_finite()) {
-            return;
+            return 0.0;
         }
-        let nu = -self.b;
-        let (kx, kb) = (self.pxb / s, self.pbb / s);
-        self.x += kx * nu;
-        self.b += kb * nu;
-        let (pxx, pxb, pbb) = (self.pxx, self.pxb, self.pbb);
-        self.pxx = pxx - kx * pxb;
-        self.pxb = pxb - kx * pbb;
-        self.pbb = pbb - kb * pbb;
+        let nu = z - [self.x, self.b][i];
+        let k = [p[0][i] / s, p[1][i] / s];
+        self.x += k[0] * nu;
+        self.b += k[1] * nu;
+        // P ← P − k·(row i of P).
+        self.pxx = p[0][0] - k[0] * p[i][0];
+        self.pxb = p[0][1] - k[0] * p[i][1];
+        self.pbb = p[1][1] - k[1] * p[i][1];
+        nu * nu / s
     }
 
     /// The pxx this filter would have `blocks` periods of `dt` from now

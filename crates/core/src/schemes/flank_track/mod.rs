@@ -111,10 +111,29 @@ pub struct FlankTrack {
     misses: u32,
     /// Blocks since the last measurement attempt (for the miss back-off).
     since_attempt: u32,
+    /// The flank offsets of the array in use (NX, NY and d per axis):
+    /// a golden-section search, done once, not every block.
+    offsets: Option<([usize; 2], [f64; 2])>,
     pub last: Option<LastBlock>,
 }
 
+/// The aligned receive SNR ρ = A²·NxNy/σ² of path amplitude A.
+fn aligned_snr(amp: f64, n_tot: f64, noise_var: f64) -> f64 {
+    amp * amp * n_tot / noise_var
+}
+
 impl FlankTrack {
+    fn flank_offsets(&mut self, ns: [usize; 2]) -> [f64; 2] {
+        match self.offsets {
+            Some((n, d)) if n == ns => d,
+            _ => {
+                let d = ns.map(flank_offset);
+                self.offsets = Some((ns, d));
+                d
+            }
+        }
+    }
+
     fn noise_var(&self, aligned_guess: f64) -> f64 {
         if let Some(nv) = self.noise_reported {
             return nv;
@@ -155,7 +174,7 @@ impl Scheme for FlankTrack {
         let p = &ctx.params.flank;
         let fl = ctx.flight.unwrap_or_else(|| prior_at_prediction(ctx));
         let ns = [ctx.upa.nx, ctx.upa.ny];
-        let offset = ns.map(flank_offset);
+        let offset = self.flank_offsets(ns);
         let kappa = ns.map(|n| peak_curvature(n, true) / 2.0);
         let new_track = |fl: &FlightPrior| Track {
             axes: [0, 1].map(|a| AxisFilter::new(fl.uv[a], fl.std[a].powi(2), fl.rate_std[a].powi(2) + fl.wander_std[a].powi(2))),
@@ -200,31 +219,27 @@ impl Scheme for FlankTrack {
         let needs_grid = (0..2).any(|a| 3.0 * sigma[a] > p.capture * offset[a]);
         let centre = [track.axes[0].x, track.axes[1].x];
         let n_tot = ctx.upa.len() as f64;
-        let mut decision = None;
-        // After failed measurements, retry with a back-off that doubles per
-        // miss (up to 32 blocks), but never waits longer than the beam loss
-        // being suffered takes to outweigh one attempt's air time: a narrow
-        // beam on the flight data alone loses far more than a grid costs.
-        let backoff = self.misses >= 2 && {
-            let rho = self.amplitude.map_or(ctx.nominal_rho, |a| a * a * n_tot / self.noise_var(a * n_tot.sqrt()));
-            let loss = budget::se_loss(rho, budget::gain_loss(kappa, [track.axes[0].pxx, track.axes[1].pxx]));
-            let attempt = if needs_grid { 25.0 } else { 4.0 } * ctx.pilot_cost * (1.0 + rho).log2();
-            let by_loss = if loss > 0.0 { (attempt / loss).ceil().min(32.0) as u32 } else { 32 };
-            let interval = (1u32 << (self.misses - 1).min(5)).min(by_loss.max(1));
-            self.since_attempt + 1 < interval
+        let detect = 10f64.powf(p.detect_snr_db / 10.0);
+        // Before any fit, the tracker's nominal SNR stands in for the
+        // measured one (σ² = 1: A² = ρ/(NxNy)).
+        let (amp, nv) = match self.amplitude {
+            Some(a) => (a, self.noise_var(a * n_tot.sqrt())),
+            None => ((ctx.nominal_rho / n_tot).sqrt(), 1.0),
         };
-        let design = if backoff {
-            Design::None
-        } else if needs_grid {
+        let rho = aligned_snr(amp, n_tot, nv);
+        let mut decision = None;
+        let candidate = if needs_grid {
             let half = [0, 1].map(|a| ((3.0 * sigma[a] / offset[a]).ceil() as usize).clamp(1, p.max_grid_half));
             Design::Grid { half }
+        } else if rho < detect {
+            // Pilots too weak to be detected buy nothing: probe with one
+            // cross every 32 blocks to see whether the link came back.
+            if self.since_attempt + 1 >= 32 {
+                Design::Cross { repeats: 1 }
+            } else {
+                Design::None
+            }
         } else {
-            // Before any fit, the tracker's nominal SNR stands in for the
-            // measured one (σ² = 1: A² = ρ/(NxNy)).
-            let (amp, nv) = match self.amplitude {
-                Some(a) => (a, self.noise_var(a * n_tot.sqrt())),
-                None => ((ctx.nominal_rho / n_tot).sqrt(), 1.0),
-            };
             let probe = Design::Cross { repeats: 1 }.beams(centre, offset);
             let mut info = [0.0; 2];
             for b in &probe {
@@ -245,7 +260,7 @@ impl Scheme for FlankTrack {
                 tau: fl.wander_tau_s,
                 fixes,
                 kappa,
-                rho: (amp * amp * n_tot / nv).max(1e-6),
+                rho: rho.max(1e-6),
                 info_per_cross: info,
                 pilot_cost: ctx.pilot_cost,
                 max_loss: p.max_loss,
@@ -253,21 +268,24 @@ impl Scheme for FlankTrack {
                 horizon: p.horizon_blocks,
             });
             decision = Some(d);
-            // Pilots too weak to be detected buy nothing: probe with one
-            // cross every 32 blocks to see whether the link came back.
-            let rho = amp * amp * n_tot / nv;
-            if rho < 10f64.powf(p.detect_snr_db / 10.0) {
-                if self.since_attempt + 1 >= 32 {
-                    Design::Cross { repeats: 1 }
-                } else {
-                    Design::None
-                }
-            } else if d.crosses == 0 {
+            if d.crosses == 0 {
                 Design::None
             } else {
                 Design::Cross { repeats: d.crosses }
             }
         };
+        // After failed measurements, retry with a back-off that doubles per
+        // miss (up to 32 blocks), but never waits longer than the beam loss
+        // being suffered takes to outweigh one attempt's air time: a narrow
+        // beam on the flight data alone loses far more than a grid costs.
+        let backoff = self.misses >= 2 && candidate != Design::None && {
+            let loss = budget::se_loss(rho, budget::gain_loss(kappa, [track.axes[0].pxx, track.axes[1].pxx]));
+            let attempt = candidate.pilots() as f64 * ctx.pilot_cost * (1.0 + rho).log2();
+            let by_loss = if loss > 0.0 { (attempt / loss).ceil().min(32.0) as u32 } else { 32 };
+            let interval = (1u32 << (self.misses - 1).min(5)).min(by_loss.max(1));
+            self.since_attempt + 1 < interval
+        };
+        let design = if backoff { Design::None } else { candidate };
 
         // 3. Measure and fuse.
         let mut out_peak = None;
@@ -294,9 +312,8 @@ impl Scheme for FlankTrack {
             let nv = self.noise_var(ymax / 0.42);
             let span = design.span(centre, offset);
             let fit = if ymax > 0.0 { fit_pattern(&ctx.upa, &beams, y, nv, start, span, 20) } else { None };
-            let detect = 10f64.powf(p.detect_snr_db / 10.0);
             match fit {
-                Some(fit) if fit.amplitude * fit.amplitude * n_tot / nv >= detect => {
+                Some(fit) if aligned_snr(fit.amplitude, n_tot, nv) >= detect => {
                     iterations = fit.iterations;
                     // Residual degrees of freedom feed the noise estimate.
                     let dof = beams.len().saturating_sub(3) as f64;
@@ -319,7 +336,7 @@ impl Scheme for FlankTrack {
                         let fresh = new_track(&fl);
                         if consistent(&fresh) {
                             track = fresh;
-                        } else if usable && fit.amplitude * fit.amplitude * n_tot / nv >= 10.0 * detect {
+                        } else if usable && aligned_snr(fit.amplitude, n_tot, nv) >= 10.0 * detect {
                             // A strong signal where neither expects the UAV
                             // (a GPS glitch, a wrong fix). A fit of flank
                             // beams is not to be trusted far outside them:
