@@ -48,7 +48,7 @@ fn point_row(v: &Variant, id: &str, s: &Sensing, samples: &[&BlockSample], crb: 
     row.kind = Some("point".into());
     s.tag(&mut row);
     acc.fill(&mut row);
-    let mut gains = ErrorStats::new();
+    let mut gains = ErrorStats::with_samples(samples.len());
     for b in samples {
         gains.push(b.gain);
     }
