@@ -39,6 +39,11 @@ pub enum FrontEndError {
     Refused(String),
     #[error("front end I/O error: {0}")]
     Io(String),
+    /// The next measurement round cannot finish inside the block's slot
+    /// (said by a front end that knows its slot deadline, before sending):
+    /// a scheme stops measuring and uses what it has.
+    #[error("no time left in the slot for another measurement round")]
+    OutOfTime,
 }
 
 /// What the tracker needs from an array front end.

@@ -20,6 +20,22 @@ pub enum Estimate {
     /// The estimate ended on the edge of the search region: the peak is
     /// probably outside it, so the estimate is a bound, not a measurement.
     AtEdge,
+    /// The pilots carried no usable signal (all-zero or flat magnitudes,
+    /// or far below the expected SNR): the path is blocked; the beam is the
+    /// prediction.
+    Blockage,
+    /// The pilots' peak is too weak to be a detection: the beam is the
+    /// prediction.
+    LowSnr,
+    /// The pilot estimate disagrees with the prediction beyond what their
+    /// uncertainties allow (innovation test): the beam is the prediction.
+    Inconsistent,
+    /// The vehicle is outside the array's field of view: no pilots, the
+    /// beam points at the prediction clamped to the field of view.
+    OutsideFov,
+    /// The front end had no time left in the slot for a first measurement
+    /// round: the beam is the prediction.
+    OutOfTime,
 }
 
 impl Estimate {
@@ -30,6 +46,11 @@ impl Estimate {
             Estimate::Carried => "carried",
             Estimate::FitFailed => "fit-failed",
             Estimate::AtEdge => "at-edge",
+            Estimate::Blockage => "blockage",
+            Estimate::LowSnr => "low-snr",
+            Estimate::Inconsistent => "inconsistent",
+            Estimate::OutsideFov => "outside-fov",
+            Estimate::OutOfTime => "out-of-time",
         }
     }
 

@@ -289,7 +289,23 @@ impl Tracker {
         };
 
         let mut counting = CountingFrontEnd::new(fe);
-        let out = self.scheme.estimate(&ctx, &mut counting)?;
+        let out = match self.scheme.estimate(&ctx, &mut counting) {
+            Ok(out) => Some(out),
+            // Not even a first round fits in the slot: the beam is the
+            // prediction (a multi-round scheme that runs out later keeps
+            // what it measured and returns Ok).
+            Err(FrontEndError::OutOfTime) => None,
+            Err(e) => return Err(e.into()),
+        };
+        let out_of_time = out.is_none();
+        let out = out.unwrap_or(schemes::SchemeOutput {
+            uv: pred_uv,
+            iterations: 0,
+            span: None,
+            peak_magnitude: None,
+            angle_std: None,
+            fit_failed: false,
+        });
         let (pilots, rounds, noise_var) = (counting.pilots, counting.batches, counting.noise_var);
         let cost = p.airtime.cost(pilots, rounds, p.pilot_period_s);
 
@@ -321,7 +337,9 @@ impl Tracker {
         let data_beam = if self.scheme.analog() { Beam::quantised(uv[0], uv[1], bits) } else { Beam::exact(uv[0], uv[1]) };
         let phase_codes = p.upa.phase_codes(uv[0], uv[1], bits);
 
-        let estimate = if rejection.is_some() {
+        let estimate = if out_of_time {
+            Estimate::OutOfTime
+        } else if rejection.is_some() {
             Estimate::Prediction
         } else if pilots == 0 {
             // A filtering scheme carries its last measurement forward and
@@ -343,7 +361,17 @@ impl Tracker {
         };
         let gain_pred = match (estimate, out.angle_std) {
             (Estimate::Measured | Estimate::Carried, Some(s)) => estimate::expected_gain(&p.upa, [0.0, 0.0], s),
-            (Estimate::Measured | Estimate::Carried | Estimate::Prediction, _) => estimate::expected_gain(&p.upa, [0.0, 0.0], gps_std),
+            (
+                Estimate::Measured
+                | Estimate::Carried
+                | Estimate::Prediction
+                | Estimate::Blockage
+                | Estimate::LowSnr
+                | Estimate::Inconsistent
+                | Estimate::OutsideFov
+                | Estimate::OutOfTime,
+                _,
+            ) => estimate::expected_gain(&p.upa, [0.0, 0.0], gps_std),
             (Estimate::FitFailed | Estimate::AtEdge, s) => {
                 // A scheme that knows it lost the UAV may say it is less
                 // sure than the flight data alone.
