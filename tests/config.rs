@@ -359,7 +359,7 @@ fn built_in_config_maps_to_the_core_default_tracker() {
 fn scheme_settings_that_cannot_work_on_the_array_are_refused_by_key() {
     // Defaults work on every array the config allows, at every accepted resolution.
     for n in [8, 16, 32, 64] {
-        for bits in 3..=8 {
+        for bits in 1..=8 {
             let c = user(&format!("[array]\nnx = {n}\nny = {n}\nphase_bits = {bits}\n"));
             assert!(c.is_ok(), "{n}x{n} l={bits}: {c:?}");
         }
@@ -370,7 +370,9 @@ fn scheme_settings_that_cannot_work_on_the_array_are_refused_by_key() {
     };
     // η = 0.05 overshoots the 16×16 main lobe's peak (limit π²(N²−1)/6 · η(8/N)² < 2).
     assert_eq!(key("[array]\nnx = 16\nny = 16\n[tracker]\neta = 0.05\n"), "tracker.eta");
-    assert_eq!(key("[array]\nphase_bits = 2\n"), "array.phase_bits");
+    // (1- and 2-bit shifters are accepted since issue 13: integrity checks
+    // keep their pilots from misleading; 0 and 9+ are out of range.)
+    assert_eq!(key("[array]\nphase_bits = 0\n"), "array.phase_bits");
     assert_eq!(key("[tracker]\npoints_per_beamwidth = 0.3\n"), "tracker.points_per_beamwidth");
     assert_eq!(key("[tracker]\npoints_per_beamwidth = 20.0\n"), "tracker.points_per_beamwidth");
     assert_eq!(key("[gpr]\nlength_u = [0.5, 2.0]\n"), "gpr.length_u");

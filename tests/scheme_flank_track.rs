@@ -212,28 +212,38 @@ fn pilots_far_below_the_noise_do_not_mislead() {
 }
 
 /// A strong signal far from where the flight data puts the UAV (0.31 off
-/// on 8×8, beyond the first null): the first block flags the fit failed and
-/// points toward the signal; the next sweeps a grid over both and locks on.
+/// on 8×8, beyond the first null, 54 m at 175 m). With the GPS said to be
+/// good to 5 m that is 11σ: the pilots contradict the flight data, so the
+/// tracker flags the blocks and keeps the beam on the prediction (issue
+/// 13: pilots never override good GPS; `gain_pred` is then the GPS's, which
+/// the operator said to trust). Told that the GPS may be 25 m off, the same signal
+/// is within 2.2σ: a grid sweeps both and locks on.
 #[test]
-fn a_uav_far_from_its_fix_is_reacquired_by_a_grid() {
+fn a_uav_far_from_its_fix_is_reacquired_only_when_the_gps_allows_it() {
     use nalgebra::Vector3;
     use uavbeam_core::tracker::{Estimate, PositionFix, Tracker};
-    let mut tr = Tracker::new(TrackerParams::default(), "flank-track").expect("tracker");
-    let pred = [0.1f64, 0.1];
-    let w = (1.0 - pred[0] * pred[0] - pred[1] * pred[1]).sqrt();
-    tr.on_fix(PositionFix { t: 0.0, pos_enu: Vector3::new(pred[0], pred[1], w) * (175.0 / w), vel_enu: Vector3::zeros() });
-    let mut fe = SimFrontEnd::new(TrackerParams::default().upa, 8, 20.0, 3);
-    let mut seen = Vec::new();
-    for k in 0..3 {
-        let t = k as f64 * 0.01;
-        fe.begin_block(t, 0.41, 0.1, 0.2, 0.2);
-        let r = tr.run_block(t, &mut fe).expect("block");
-        let achieved = r.ack.and_then(|a| a.gain_achieved).expect("gain");
-        eprintln!("block {k}: {:?}, {} pilots, gain_pred {:.4}, achieved {achieved:.4}", r.estimate, r.pilots, r.gain_pred);
-        seen.push((r.estimate, r.pilots, achieved));
-    }
-    assert_eq!(seen[0].0, Estimate::FitFailed);
-    assert!(seen[1].1 > 4, "the second block sweeps a grid: {seen:?}");
-    assert_eq!(seen[1].0, Estimate::Measured, "{seen:?}");
-    assert!(seen[1].2 > 0.99 && seen[2].2 > 0.99, "{seen:?}");
+    let run = |gps_sigma_h: f64| {
+        let mut tr = Tracker::new(TrackerParams { gps_sigma_h, ..TrackerParams::default() }, "flank-track").expect("tracker");
+        let pred = [0.1f64, 0.1];
+        let w = (1.0 - pred[0] * pred[0] - pred[1] * pred[1]).sqrt();
+        tr.on_fix(PositionFix { t: 0.0, pos_enu: Vector3::new(pred[0], pred[1], w) * (175.0 / w), vel_enu: Vector3::zeros() });
+        let mut fe = SimFrontEnd::new(TrackerParams::default().upa, 8, 20.0, 3);
+        let mut seen = Vec::new();
+        for k in 0..4 {
+            let t = k as f64 * 0.01;
+            fe.begin_block(t, 0.41, 0.1, 0.2, 0.2);
+            let r = tr.run_block(t, &mut fe).expect("block");
+            let achieved = r.ack.and_then(|a| a.gain_achieved).expect("gain");
+            eprintln!("σ {gps_sigma_h} m, block {k}: {:?}, {} pilots, gain_pred {:.4}, achieved {achieved:.4}", r.estimate, r.pilots, r.gain_pred);
+            seen.push((r.estimate, r.pilots, achieved, r.gain_pred));
+        }
+        seen
+    };
+    let trusted = run(5.0);
+    assert!(trusted.iter().all(|b| !matches!(b.0, Estimate::Measured | Estimate::Carried)), "{trusted:?}");
+    assert!(trusted.iter().any(|b| b.0 == Estimate::Inconsistent), "{trusted:?}");
+    let loose = run(25.0);
+    assert!(loose[0].1 > 4, "a prior this wide is swept by a grid: {loose:?}");
+    assert!(loose.iter().skip(1).all(|b| b.2 > 0.99), "{loose:?}");
+    assert!(loose.iter().any(|b| b.0 == Estimate::Measured), "{loose:?}");
 }

@@ -55,8 +55,22 @@ fn a_peak_outside_the_search_region_is_flagged_and_not_claimed() {
         // flank-track has no search region: its fit of a UAV beyond the
         // flanks fails the gate and says so.
         let want = if scheme == "flank-track" { Estimate::FitFailed } else { Estimate::AtEdge };
-        assert_eq!(r.estimate, want, "{scheme}");
-        assert!(r.gain_pred <= achieved + 0.05, "{scheme}: claims {} with {achieved}", r.gain_pred);
+        // Since issue 13 an edge estimate 11σ from the GPS (5 m at 175 m) is
+        // also inconsistent with the flight data: either flag is honest.
+        assert!(r.estimate == want || r.estimate == Estimate::Inconsistent, "{scheme}: {:?}", r.estimate);
+        if r.estimate == Estimate::Inconsistent {
+            // The beam stays on the flight data, and claims at most what the
+            // flight data (told 5 m) gives there; when the strongest pilots
+            // sit on the rejected estimate's lobe, the claim drops to what
+            // the beam would have were the pilots right. (A GPS 11σ off
+            // whose pilots show only sidelobes can still over-claim: the
+            // operator said to trust the GPS; docs/RELIABILITY.md.)
+            let gps = uavbeam_core::tracker::estimate::expected_gain(&TrackerParams::default().upa, [0.0, 0.0], [5.0 / 175.0; 2]);
+            assert!(r.uv == [0.1, 0.1] || (r.uv[0] - 0.1).abs() < 1e-9, "{scheme}: the beam left the prediction: {:?}", r.uv);
+            assert!(r.gain_pred <= gps + 0.01, "{scheme}: claims {} (flight data {gps})", r.gain_pred);
+        } else {
+            assert!(r.gain_pred <= achieved + 0.05, "{scheme}: claims {} with {achieved}", r.gain_pred);
+        }
     }
 }
 

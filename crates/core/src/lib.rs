@@ -17,6 +17,7 @@ pub mod array;
 pub mod channel;
 pub mod crb;
 pub mod frames;
+pub mod fov;
 pub mod frontend;
 pub mod geodesy;
 pub mod gpr;

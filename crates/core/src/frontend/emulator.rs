@@ -18,6 +18,7 @@ use super::{FrontEndError, Measurement, SteerAck};
 use crate::array::{Beam, Upa};
 use crate::channel::{LosChannel, PilotBlock};
 use super::geometry::{LinkGeometry, Precoder};
+use crate::fov::FieldOfView;
 use crate::frames::{ArrayFrame, ArrayMount, Attitude};
 use crate::geodesy::{Geodetic, LocalFrame};
 use crate::metrics::spectral_efficiency;
@@ -66,6 +67,9 @@ pub struct Emulator {
     max_vehicles: usize,
     /// Truth messages rejected, by reason.
     pub rejected: u64,
+    /// The array's element pattern (cosᵠθ, nothing behind the plane): it
+    /// scales the pilots' signal and the achieved gain.
+    pub fov: FieldOfView,
 }
 
 const HISTORY: usize = 64;
@@ -84,6 +88,7 @@ impl Emulator {
             vehicles: HashMap::new(),
             max_vehicles: 256,
             rejected: 0,
+            fov: FieldOfView::default(),
         })
     }
 
@@ -169,12 +174,22 @@ impl Emulator {
         LinkGeometry::from_truth(&self.frame, &truth.pos_enu, &truth.attitude, precoder)
     }
 
-    /// The true channel of vehicle `sysid` at `t` and its precoder direction û_a.
-    fn channel(&self, sysid: u8, t: f64) -> Result<(LosChannel, f64), FrontEndError> {
-        let g = self
-            .geometry(sysid, t)
-            .ok_or_else(|| FrontEndError::Refused(format!("no current truth for vehicle {sysid}")))?;
-        Ok((LosChannel { upa: self.upa, nu: self.nu, u: g.u, v: g.v, u_a: g.u_a }, g.u_a_hat))
+    /// The true channel of vehicle `sysid` at `t`, its precoder direction
+    /// û_a and the element power gain toward it (0 behind the array plane).
+    fn channel(&self, sysid: u8, t: f64) -> Result<(LosChannel, f64, f64), FrontEndError> {
+        let none = || FrontEndError::Refused(format!("no current truth for vehicle {sysid}"));
+        let g = self.geometry(sysid, t).ok_or_else(none)?;
+        let truth = self.truth_at(sysid, t).ok_or_else(none)?;
+        let element = self.fov.element_gain(&self.frame.enu_to_array(&truth.pos_enu));
+        Ok((LosChannel { upa: self.upa, nu: self.nu, u: g.u, v: g.v, u_a: g.u_a }, g.u_a_hat, element))
+    }
+
+    /// A pilot block whose signal carries the element gain (amplitude √e).
+    fn block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<PilotBlock, FrontEndError> {
+        let (channel, ua_hat, element) = self.channel(sysid, t)?;
+        let mut block = PilotBlock::new(channel, ua_hat, self.snr_db, rng);
+        block.mu *= element.sqrt();
+        Ok(block)
     }
 
     /// The pilot block of vehicle `sysid` at `t` (truth geometry, a fresh
@@ -182,22 +197,24 @@ impl Emulator {
     /// shared lock can take it and draw the pilots after releasing the lock
     /// ([`measurement`]).
     pub fn pilot_block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<PilotBlock, FrontEndError> {
-        let (channel, ua_hat) = self.channel(sysid, t)?;
-        Ok(PilotBlock::new(channel, ua_hat, self.snr_db, rng))
+        self.block(sysid, t, rng)
     }
 
     /// Measure beams for vehicle `sysid` at time `t` (the emulator's own noise stream).
     pub fn measure(&mut self, sysid: u8, t: f64, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
-        let (channel, ua_hat) = self.channel(sysid, t)?;
-        let block = PilotBlock::new(channel, ua_hat, self.snr_db, &mut self.rng);
-        Ok(measurement(&block, t, beams, &mut self.rng))
+        let mut rng = self.rng.clone();
+        let block = self.block(sysid, t, &mut rng)?;
+        let m = measurement(&block, t, beams, &mut rng);
+        self.rng = rng;
+        Ok(m)
     }
 
-    /// Steer the data beam; acknowledged with the achieved gain and SE.
+    /// Steer the data beam; acknowledged with the achieved gain (the
+    /// array's normalised gain times the element gain) and SE.
     pub fn steer(&self, sysid: u8, t: f64, beam: &Beam) -> Result<SteerAck, FrontEndError> {
-        let (channel, ua_hat) = self.channel(sysid, t)?;
+        let (channel, ua_hat, element) = self.channel(sysid, t)?;
         let (u, v) = (channel.u, channel.v);
-        let g = self.upa.normalised_gain(beam, u, v);
+        let g = self.upa.normalised_gain(beam, u, v) * element;
         let ga = channel.uav_gain(ua_hat);
         let se = spectral_efficiency(self.snr_db, self.upa.nx, self.upa.ny, self.nu, g, ga);
         Ok(SteerAck { t, gain_achieved: Some(g), se_achieved: Some(se) })

@@ -62,11 +62,13 @@ pub struct CountingFrontEnd<'a> {
     pub batches: usize,
     pub noise_var: Option<f64>,
     pub last_t: Option<f64>,
+    /// What the pilots showed (for the tracker's integrity checks).
+    pub evidence: crate::tracker::integrity::PilotEvidence,
 }
 
 impl<'a> CountingFrontEnd<'a> {
     pub fn new(inner: &'a mut dyn FrontEnd) -> Self {
-        CountingFrontEnd { inner, pilots: 0, batches: 0, noise_var: None, last_t: None }
+        CountingFrontEnd { inner, pilots: 0, batches: 0, noise_var: None, last_t: None, evidence: Default::default() }
     }
 }
 
@@ -85,6 +87,7 @@ impl FrontEnd for CountingFrontEnd<'_> {
         }
         self.pilots += beams.len();
         self.batches += 1;
+        self.evidence.observe(beams.iter().map(|b| [b.u, b.v]), &m.magnitudes, m.noise_var);
         if m.noise_var.is_some() {
             self.noise_var = m.noise_var;
         }

@@ -16,8 +16,11 @@ pub struct SettingError {
 /// Fewest phase-shifter bits the schemes accept: at l bits the rounded data
 /// beam keeps sinc²(π/2^l) of the gain (SPEC §1 quantisation), 0.81
 /// (−0.9 dB) at l = 2 and 0.41 (−3.9 dB, a mirror lobe as strong as the
-/// beam) at l = 1, and the pilot codebook's beams are as distorted.
-pub const MIN_BITS: u8 = 3;
+/// beam) at l = 1, and the pilot codebook's beams are as distorted. Such
+/// arrays exist (1-bit panels are cheap); the tracker's integrity check
+/// keeps their pilots from misleading the beam and `gain_pred` counts the
+/// rounding loss.
+pub const MIN_BITS: u8 = 1;
 /// Most phase-shifter bits (the front-end protocol's codes are 8-bit).
 pub const MAX_BITS: u8 = 8;
 /// Largest candidate grid, per axis (33 × 33 = 1,089 pilots, 9.7 ms of
@@ -211,7 +214,8 @@ mod tests {
         }
         let upa = Upa::new(16, 16);
         let bad = |q: SchemeParams| q.check(&upa).unwrap_err().param;
-        assert_eq!(bad(SchemeParams { bits: 1, ..p.clone() }), "bits");
+        assert_eq!(bad(SchemeParams { bits: 0, ..p.clone() }), "bits");
+        assert_eq!(bad(SchemeParams { bits: 9, ..p.clone() }), "bits");
         assert_eq!(bad(SchemeParams { points_per_beamwidth: 0.4, ..p.clone() }), "points_per_beamwidth");
         assert_eq!(bad(SchemeParams { points_per_beamwidth: 20.0, ..p.clone() }), "points_per_beamwidth");
         assert_eq!(bad(SchemeParams { eta: 0.05, ..p.clone() }), "eta");

@@ -7,6 +7,7 @@
 //! monotonic clock); nothing here reads a clock or touches a socket.
 use crate::airtime::{effective_se, Airtime};
 use crate::array::{Beam, Upa};
+use crate::fov::{Coverage, FieldOfView};
 use crate::frames::{ArrayFrame, ArrayMount};
 use crate::frontend::{CountingFrontEnd, FrontEnd, FrontEndError, SteerAck};
 use crate::schemes::{self, BlockContext, FlightNoise, FlightPrior, Scheme, SchemeParams, UnknownScheme};
@@ -15,11 +16,13 @@ use serde::{Deserialize, Serialize};
 
 pub mod estimate;
 pub mod event;
+pub mod integrity;
 pub mod kalman;
 pub mod position_update;
 pub mod predictor;
 
 pub use estimate::Estimate;
+pub use integrity::IntegrityParams;
 pub use event::TrackerEvent;
 pub use kalman::{KalmanParams, KalmanPredictor};
 pub use position_update::Rejection;
@@ -68,6 +71,10 @@ pub struct TrackerParams {
     pub kalman: KalmanParams,
     /// Estimates below this elevation are rejected (deg).
     pub min_elevation_deg: f64,
+    /// The directions the array serves and its element pattern.
+    pub fov: FieldOfView,
+    /// When a block's pilots may not steer the beam.
+    pub integrity: IntegrityParams,
     /// SNR assumed for the predicted SE when no pilot tells better (dB).
     pub nominal_snr_db: f64,
     /// GPS σ per horizontal axis assumed for predicted gain without pilots (m).
@@ -101,6 +108,8 @@ impl Default for TrackerParams {
             predictor: PredictorKind::Paper,
             kalman: KalmanParams::default(),
             min_elevation_deg: 5.0,
+            fov: FieldOfView::default(),
+            integrity: IntegrityParams::default(),
             nominal_snr_db: 10.0,
             gps_sigma_h: 5.0,
             gps_vel_sigma: 0.1,
@@ -288,36 +297,80 @@ impl Tracker {
             nominal_rho,
         };
 
+        // Outside the field of view the pilots cannot say anything (behind
+        // the plane they would fit the mirror image): none are spent, and the
+        // beam waits at the nearest direction the array serves.
+        let coverage = p.fov.coverage(&d_arr);
+        let element = p.fov.element_gain(&d_arr);
         let mut counting = CountingFrontEnd::new(fe);
-        let out = match self.scheme.estimate(&ctx, &mut counting) {
-            Ok(out) => Some(out),
-            // Not even a first round fits in the slot: the beam is the
-            // prediction (a multi-round scheme that runs out later keeps
-            // what it measured and returns Ok).
-            Err(FrontEndError::OutOfTime) => None,
-            Err(e) => return Err(e.into()),
+        let out = if coverage != Coverage::Inside {
+            Ok(None)
+        } else {
+            match self.scheme.estimate(&ctx, &mut counting) {
+                Ok(out) => Ok(Some(out)),
+                // Not even a first round fits in the slot: the beam is the
+                // prediction (a multi-round scheme that runs out later keeps
+                // what it measured and returns Ok).
+                Err(FrontEndError::OutOfTime) => Err(Estimate::OutOfTime),
+                Err(e) => return Err(e.into()),
+            }
         };
-        let out_of_time = out.is_none();
-        let out = out.unwrap_or(schemes::SchemeOutput {
-            uv: pred_uv,
+        let (pilots, rounds, noise_var) = (counting.pilots, counting.batches, counting.noise_var);
+        let evidence = counting.evidence;
+        let cost = p.airtime.cost(pilots, rounds, p.pilot_period_s);
+        // Pilots that carry no signal, or an estimate the flight data rules
+        // out, fall back to the prediction (for every scheme, here).
+        let fallback = match &out {
+            Ok(None) => Some(Estimate::OutsideFov),
+            Err(flag) => Some(*flag),
+            Ok(Some(o)) => integrity::check(&evidence, o.uv, o.angle_std, flight.as_ref(), t - fix.t, &p.integrity),
+        };
+        // Where the rejected pilots put the UAV, if they saw its main lobe
+        // there: their strongest pilot within 6 dB of the nominal aligned
+        // power, on a beam nearer the estimate than the prediction. Then the
+        // flight data may be what is wrong, and the gain is in doubt.
+        let strong = match evidence.noise_var {
+            Some(nv) if nv > 0.0 => evidence.max * evidence.max / nv >= 0.25 * nominal_rho,
+            _ => true,
+        };
+        let contradicted = match (&out, fallback) {
+            (Ok(Some(o)), Some(Estimate::Inconsistent)) if strong => {
+                let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+                let b = evidence.max_beam;
+                // Within half the main lobe (1/N per axis) of the estimate.
+                let on_lobe = (b[0] - o.uv[0]).abs() < 1.0 / p.upa.nx as f64 && (b[1] - o.uv[1]).abs() < 1.0 / p.upa.ny as f64;
+                // …and that lobe does not cover the prediction as well.
+                let apart = (o.uv[0] - pred_uv[0]).abs() > 1.0 / p.upa.nx as f64 || (o.uv[1] - pred_uv[1]).abs() > 1.0 / p.upa.ny as f64;
+                (on_lobe && apart && d(b, o.uv) < d(b, pred_uv)).then_some(o.uv)
+            }
+            _ => None,
+        };
+        let out = out.ok().flatten().filter(|_| fallback.is_none()).unwrap_or(schemes::SchemeOutput {
+            uv: if coverage == Coverage::Inside { pred_uv } else { p.fov.clamp_uv(pred_uv) },
             iterations: 0,
             span: None,
             peak_magnitude: None,
             angle_std: None,
             fit_failed: false,
         });
-        let (pilots, rounds, noise_var) = (counting.pilots, counting.batches, counting.noise_var);
-        let cost = p.airtime.cost(pilots, rounds, p.pilot_period_s);
 
         // Position update (SPEC §5), falling back to the prediction.
         let dh = fix.pos_enu.z;
         let min_el = p.min_elevation_deg.to_radians();
-        let updated = position_update::update_position(out.uv, out.span, &self.frame, dh, min_el);
+        let updated = match fallback {
+            None => position_update::update_position(out.uv, out.span, &self.frame, dh, min_el).map(Some),
+            Some(_) => Ok(None),
+        };
         let (pos, rejection) = match updated {
-            Ok(pos) => (pos, None),
+            Ok(Some(pos)) => (pos, None),
+            Ok(None) => (prediction.pos, None),
             Err(r) => (prediction.pos, Some(r)),
         };
-        let measured = if rejection.is_none() && pilots > 0 {
+        // A UAV that really is low (its prediction below the minimum
+        // elevation too) cannot be located from angles; that says nothing
+        // about the beam, so it neither widens the search nor moves the beam.
+        let geometric = rejection == Some(Rejection::BelowHorizon) && prediction.pos.z <= min_el.sin() * prediction.pos.norm();
+        let measured = if rejection.is_none() && fallback.is_none() && pilots > 0 {
             Some(BeamPosition { t, pos, cov: out.angle_std.map(|s| angle_to_position_cov(&self.frame, &pos, s)) })
         } else {
             None
@@ -325,21 +378,29 @@ impl Tracker {
         self.predictor.update(t, measured.as_ref());
         match rejection {
             Some(r) => {
-                self.consecutive_rejections += 1;
+                if !geometric {
+                    self.consecutive_rejections += 1;
+                }
                 *self.rejections.entry(r.as_str()).or_default() += 1;
             }
-            None => self.consecutive_rejections = 0,
+            // A fallback keeps the widening as it was: no signal is no
+            // evidence that the search region missed the UAV.
+            None if fallback.is_none() => self.consecutive_rejections = 0,
+            None => {}
+        }
+        if let Some(f) = fallback {
+            *self.rejections.entry(f.as_str()).or_default() += 1;
         }
 
         // The data beam: toward the estimate, or the prediction if rejected.
-        let uv = if rejection.is_some() { pred_uv } else { out.uv };
+        let uv = if rejection.is_some() && !geometric { pred_uv } else { out.uv };
         let bits = p.scheme.bits;
         let data_beam = if self.scheme.analog() { Beam::quantised(uv[0], uv[1], bits) } else { Beam::exact(uv[0], uv[1]) };
         let phase_codes = p.upa.phase_codes(uv[0], uv[1], bits);
 
-        let estimate = if out_of_time {
-            Estimate::OutOfTime
-        } else if rejection.is_some() {
+        let estimate = if let Some(f) = fallback {
+            f
+        } else if rejection.is_some() && !geometric {
             Estimate::Prediction
         } else if pilots == 0 {
             // A filtering scheme carries its last measurement forward and
@@ -359,26 +420,26 @@ impl Tracker {
             let s = p.gps_sigma_h / range.max(1.0);
             [s, s]
         };
-        let gain_pred = match (estimate, out.angle_std) {
+        let offset = [uv[0] - pred_uv[0], uv[1] - pred_uv[1]];
+        let array_gain = match (estimate, out.angle_std) {
             (Estimate::Measured | Estimate::Carried, Some(s)) => estimate::expected_gain(&p.upa, [0.0, 0.0], s),
-            (
-                Estimate::Measured
-                | Estimate::Carried
-                | Estimate::Prediction
-                | Estimate::Blockage
-                | Estimate::LowSnr
-                | Estimate::Inconsistent
-                | Estimate::OutsideFov
-                | Estimate::OutOfTime,
-                _,
-            ) => estimate::expected_gain(&p.upa, [0.0, 0.0], gps_std),
+            (Estimate::Measured | Estimate::Carried | Estimate::Prediction, _) => estimate::expected_gain(&p.upa, [0.0, 0.0], gps_std),
+            (Estimate::Blockage | Estimate::LowSnr | Estimate::Inconsistent | Estimate::OutOfTime | Estimate::OutsideFov, _) => {
+                let g = estimate::expected_gain(&p.upa, offset, gps_std);
+                // Strong pilots elsewhere: the beam may be that far off.
+                contradicted.map_or(g, |e| g.min(estimate::expected_gain(&p.upa, [uv[0] - e[0], uv[1] - e[1]], gps_std)))
+            }
             (Estimate::FitFailed | Estimate::AtEdge, s) => {
                 // A scheme that knows it lost the UAV may say it is less
                 // sure than the flight data alone.
                 let s = s.map_or(gps_std, |s| [s[0].max(gps_std[0]), s[1].max(gps_std[1])]);
-                estimate::expected_gain(&p.upa, [uv[0] - pred_uv[0], uv[1] - pred_uv[1]], s)
+                estimate::expected_gain(&p.upa, offset, s)
             }
         };
+        // Rounded phases lose gain even on target (1 bit: (2/π)² ≈ 0.41), and
+        // the elements give only their pattern's share toward the UAV.
+        let rounding = if self.scheme.analog() { p.upa.normalised_gain(&data_beam, uv[0], uv[1]) } else { 1.0 };
+        let gain_pred = array_gain * rounding * element;
         let se_pred = match (out.peak_magnitude, noise_var) {
             (Some(peak), Some(nv)) if nv > 0.0 => {
                 // Peak magnitude² ≈ aligned received power + noise.

@@ -127,7 +127,9 @@ fn front_ends(
     Ok(match opts.frontend.clone() {
         FrontEndSpec::Sim { snr_db, seed } => {
             let p = &opts.tracker;
-            let emu = Emulator::new(opts.site, p.mount, p.upa, p.nu, snr_db, seed).map_err(|e| anyhow::anyhow!(e))?;
+            let mut emu = Emulator::new(opts.site, p.mount, p.upa, p.nu, snr_db, seed).map_err(|e| anyhow::anyhow!(e))?;
+            // The in-process emulator is this array: its element pattern too.
+            emu.fov = p.fov;
             let emu = Arc::new(RwLock::new(emu));
             let truth = truth.context("the sim front end needs a truth socket")?;
             tracing::info!(addr = ?truth.local_addr().ok(), "in-process front-end emulator: truth channel listening");
