@@ -40,7 +40,7 @@ impl FieldOfView {
     /// Coverage of a direction given in the array frame (any length > 0).
     pub fn coverage(&self, dir_array: &nalgebra::Vector3<f64>) -> Coverage {
         let r = dir_array.norm();
-        if !(r > 0.0) || dir_array.z <= 0.0 {
+        if r.is_nan() || r <= 0.0 || dir_array.z <= 0.0 {
             return Coverage::Behind;
         }
         let cos_theta = dir_array.z / r;
@@ -55,7 +55,7 @@ impl FieldOfView {
     /// boresight: cosᵠθ in front, 0 behind the plane.
     pub fn element_gain(&self, dir_array: &nalgebra::Vector3<f64>) -> f64 {
         let r = dir_array.norm();
-        if !(r > 0.0) || dir_array.z <= 0.0 {
+        if r.is_nan() || r <= 0.0 || dir_array.z <= 0.0 {
             return 0.0;
         }
         let c = dir_array.z / r;

@@ -95,7 +95,7 @@ pub fn check(
     // Nothing, or the same magnitude on every beam: no receiver noise is
     // that quiet, so the front end is blocked or saturated, not measuring.
     let flat = evidence.max - evidence.min <= 1e-12 * evidence.max;
-    if !(evidence.max > 0.0) || (evidence.pilots > 1 && flat) {
+    if evidence.max.is_nan() || evidence.max <= 0.0 || (evidence.pilots > 1 && flat) {
         return Some(Estimate::Blockage);
     }
     if let Some(nv) = evidence.noise_var.filter(|nv| *nv > 0.0) {
