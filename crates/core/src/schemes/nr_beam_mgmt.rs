@@ -123,6 +123,8 @@ impl Scheme for NrBeamMgmt {
         };
         let mut rounds = 0;
         let mut span = None;
+        // Where P1's strongest beam actually points (the estimate if P3 runs out of time).
+        let mut p1_effective = None;
         // P1: the strongest beam of the coarse sweep and its magnitude (the
         // new reference); failures start over.
         let (centre, mut reference, failures) = match self.serving {
@@ -133,13 +135,31 @@ impl Scheme for NrBeamMgmt {
                 rounds += 1;
                 span = union(span, set_span(ctx, &p1));
                 let (i, y) = strongest(&m.magnitudes, p1.len() / 2);
+                p1_effective = Some(p1.effective_point(&ctx.upa, i));
                 (p1.point(i), y, 0)
             }
         };
         // P3: the serving beam and its neighbours on the fine grid.
         let h = nr.p3_half_points;
         let p3 = ctx.grid_at(centre, [h, h]);
-        let m = fe.measure(&p3.beams())?;
+        let m = match fe.measure(&p3.beams()) {
+            Ok(m) => m,
+            // Out of time after a P1 sweep: its strongest beam is the
+            // estimate (a P3 alone is the first round and propagates).
+            Err(FrontEndError::OutOfTime) if p1_effective.is_some() => {
+                self.serving = Some(Serving { beam: centre, reference, failures });
+                let step = ctx.grid_step();
+                return Ok(SchemeOutput {
+                    uv: p1_effective.unwrap_or(centre),
+                    iterations: rounds,
+                    span,
+                    peak_magnitude: Some(reference),
+                    angle_std: Some([step[0] / 12f64.sqrt(), step[1] / 12f64.sqrt()]),
+                    fit_failed: false,
+                });
+            }
+            Err(e) => return Err(e),
+        };
         rounds += 1;
         span = union(span, set_span(ctx, &p3));
         let (i, y) = strongest(&m.magnitudes, p3.len() / 2);

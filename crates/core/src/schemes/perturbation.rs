@@ -62,7 +62,12 @@ impl Scheme for Perturbation {
             iterations += 1;
             let probe = [[x[0] + d[0], x[1]], [x[0] - d[0], x[1]], [x[0], x[1] + d[1]], [x[0], x[1] - d[1]]];
             let beams = probe.map(|q| Beam::exact(q[0], q[1]));
-            let m = fe.measure(&beams)?.magnitudes;
+            // Out of time after the first round: stop at the best point so far.
+            let m = match fe.measure(&beams) {
+                Ok(m) => m.magnitudes,
+                Err(FrontEndError::OutOfTime) => break,
+                Err(e) => return Err(e),
+            };
             let m = [m[0], m[1], m[2], m[3]];
             let k = scale(y_prev);
             let g = fd_gradient(&m.map(|v| v * k), d);
@@ -70,8 +75,19 @@ impl Scheme for Perturbation {
             // extrapolates it past where it was measured.
             let step = |a: usize| (eta[a] * g[a]).clamp(-d[a], d[a]);
             let x_new = cs.clamp(x[0] + step(0), x[1] + step(1));
-            let y = fe.measure(&[Beam::exact(x_new[0], x_new[1])])?.magnitudes[0];
             let (best, y_best) = super::argmax(&m);
+            let y = match fe.measure(&[Beam::exact(x_new[0], x_new[1])]) {
+                Ok(m) => m.magnitudes[0],
+                Err(FrontEndError::OutOfTime) => {
+                    // The step cannot be measured: a probe that gained is the best point.
+                    if y_best > y_prev {
+                        x = cs.clamp(probe[best][0], probe[best][1]);
+                        y_prev = y_best;
+                    }
+                    break;
+                }
+                Err(e) => return Err(e),
+            };
             // A drop of more than SLUMP is an overshoot or a probe past the
             // null, not pilot noise; smaller changes are judged by ε as usual.
             let y = if y >= (1.0 - SLUMP) * y_prev {

@@ -14,7 +14,9 @@ pub struct Ascent {
 
 /// Ascend the posterior mean from `x0`. With `measure`, each iterate is
 /// measured (one pilot, hybrid) and appended to the training set before the
-/// next gradient; without, the posterior is fixed (analog).
+/// next gradient; without, the posterior is fixed (analog). A measurement
+/// out of time ([`FrontEndError::OutOfTime`]) ends the ascent at the last
+/// iterate reached (the best estimate so far), not the block.
 pub fn ascend(
     gp: &mut dyn AscentGp,
     x0: [f64; 2],
@@ -40,7 +42,15 @@ pub fn ascend(
         }
         if let Some(m) = measure.as_mut() {
             let t0 = profile::now();
-            let y = m(x_new)?;
+            let y = match m(x_new) {
+                Ok(y) => y,
+                Err(FrontEndError::OutOfTime) => {
+                    // The step was not taken: x (and f_prev) stay the estimate.
+                    iterations -= 1;
+                    break;
+                }
+                Err(e) => return Err(e),
+            };
             let t1 = profile::now();
             let appended = gp.add_point(x_new, y);
             if let (Some(t0), Some(t1), Some(t2)) = (t0, t1, profile::now()) {
