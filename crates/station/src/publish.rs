@@ -111,6 +111,28 @@ pub struct VehicleLine {
     pub link: String,
     pub silent_ms: u64,
     pub streams_confirmed: u32,
+    /// Front-end health over the last status period: "ok" | "degraded" |
+    /// "failing" (see [`FrontendStatus`]); absent for a vehicle not tracked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frontend: Option<String>,
+}
+
+/// Front-end health over the last status period, all vehicles together.
+/// `state` is the worst vehicle's: "ok" (no failed request), "degraded"
+/// (some failed), "failing" (half or more failed, or none answered).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FrontendStatus {
+    pub state: String,
+    /// Requests answered (measure rounds and steers).
+    pub ok: u64,
+    pub timeouts: u64,
+    /// Replies rejected (undecodable, wrong length, NaN or negative magnitudes).
+    pub malformed: u64,
+    /// Requests the front end answered with an error.
+    pub refused: u64,
+    pub io: u64,
+    /// Rounds not sent because they would not have finished in the block's slot.
+    pub out_of_time: u64,
 }
 
 /// Periodic status line.
@@ -127,6 +149,15 @@ pub struct StatusLine {
     pub vehicles: Vec<VehicleLine>,
     /// Cumulative lines that could not be published.
     pub publish_errors: u64,
+    /// Vehicles refused so far (distinct): by admission control (the
+    /// workers' load) or at the link's full vehicle table.
+    #[serde(default)]
+    pub vehicles_refused: u64,
+    /// Vehicles refused by admission control now, waiting for capacity.
+    #[serde(default)]
+    pub vehicles_waiting: u64,
+    #[serde(default)]
+    pub frontend: FrontendStatus,
 }
 
 /// A published line.
@@ -240,9 +271,13 @@ impl StatusBuilder {
                     link: v.link.to_string(),
                     silent_ms: v.silent_ms,
                     streams_confirmed: v.streams_confirmed,
+                    frontend: None,
                 })
                 .collect(),
             publish_errors,
+            vehicles_refused: 0,
+            vehicles_waiting: 0,
+            frontend: FrontendStatus::default(),
         }
     }
 }

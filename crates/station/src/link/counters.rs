@@ -26,6 +26,8 @@ pub struct LinkCounters {
     pub attitude_accepted: u64,
     pub vehicles_new: u64,
     pub vehicles_evicted: u64,
+    /// Vehicles (distinct) refused at the full vehicle table.
+    pub vehicles_refused: u64,
     pub reboots: u64,
     pub links_lost: u64,
     pub links_restored: u64,

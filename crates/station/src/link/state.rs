@@ -22,6 +22,8 @@ pub struct LinkState {
     seq: u8,
     next_heartbeat: Duration,
     signing: Option<SigningData>,
+    /// One bit per (sysid, compid): refused at the full table at least once.
+    refused_keys: Box<[u64; 1024]>,
 }
 
 impl std::fmt::Debug for LinkState {
@@ -51,6 +53,7 @@ impl LinkState {
             seq: 0,
             next_heartbeat: Duration::ZERO,
             signing,
+            refused_keys: Box::new([0; 1024]),
         }
     }
 
@@ -221,6 +224,7 @@ impl LinkState {
                     events.push(LinkEvent::VehicleEvicted { vehicle: old });
                 }
                 None => {
+                    self.refuse_at_full_table(key);
                     self.reject(events, None, RejectReason::TableFull, None);
                     return false;
                 }
@@ -233,6 +237,22 @@ impl LinkState {
         tracing::info!(vehicle = %key, %src, "new vehicle");
         events.push(LinkEvent::VehicleNew { vehicle: key, addr: src });
         true
+    }
+
+    /// Count a vehicle refused at the full table (once per vehicle) and say
+    /// so, rate-limited: the 1st, 2nd, 4th, 8th, … vehicle refused.
+    fn refuse_at_full_table(&mut self, key: VehicleKey) {
+        let i = (usize::from(key.sysid) << 8) | usize::from(key.compid);
+        let (word, bit) = (i / 64, 1u64 << (i % 64));
+        if self.refused_keys[word] & bit != 0 {
+            return;
+        }
+        self.refused_keys[word] |= bit;
+        self.counters.vehicles_refused += 1;
+        if self.counters.vehicles_refused.is_power_of_two() {
+            tracing::warn!(vehicle = %key, max_vehicles = self.cfg.max_vehicles, refused = self.counters.vehicles_refused,
+                "vehicle table full (no lost vehicle to displace): new vehicle refused, its frames dropped");
+        }
     }
 
     /// A known vehicle's frame from `src`: follow an address change, or

@@ -1,5 +1,6 @@
 //! What the service runs with: its validated options (from the config), the front-end choice, and the sockets the caller binds.
 use crate::config::{Config, FrontendKind};
+use super::worker::Admission;
 use crate::link::LinkConfig;
 use anyhow::Context;
 use std::net::SocketAddr;
@@ -33,6 +34,8 @@ pub struct ServiceOptions {
     pub status_period: Duration,
     /// Tracker worker threads (default: the machine's cores).
     pub workers: usize,
+    /// Admission control and the slot reserve of the workers.
+    pub admission: Admission,
 }
 
 /// The sockets the service runs on (bound by the caller, so tests can use
@@ -74,6 +77,7 @@ impl ServiceOptions {
             stdout: cfg.publish.stdout,
             status_period: cfg.publish.status_period,
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
+            admission: Admission::default(),
         })
     }
 }

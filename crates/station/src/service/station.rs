@@ -2,11 +2,12 @@
 use super::beam_command::beam_command;
 use super::options::ServiceOptions;
 use super::router::Router;
-use super::stats::{Finished, Summary, VehicleStats};
+use super::stats::{Finished, Health, Summary, VehicleStats};
 use super::worker::{WorkerMsg, WorkerPool, WorkerReport, WorkerStopped};
 use crate::link::task::LinkSnapshot;
 use crate::link::{LinkEvent, TelemetryData};
-use crate::publish::{Publisher, StatusBuilder, Totals};
+use crate::frontend::slot::FrontEndCounts;
+use crate::publish::{FrontendStatus, Publisher, StatusBuilder, Totals};
 use crate::link::tlog::unix_time_us;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::time::{Duration, Instant};
@@ -18,6 +19,17 @@ use uavbeam_core::vehicle::{VehicleClock, VehicleKey};
 /// A vehicle missing from the link's table and silent for this long is
 /// treated as evicted even if its eviction event was lost.
 const RECONCILE_AFTER: Duration = Duration::from_secs(2);
+
+/// A vehicle refused by admission control is offered to the workers again
+/// this often (capacity frees when a vehicle is evicted or blocks get cheaper);
+/// its telemetry in between is dropped here, before any conversion.
+const RETRY_REFUSED: Duration = Duration::from_secs(1);
+
+/// The same operator warning (per vehicle, or service-wide) at most this often.
+const WARN_EVERY: Duration = Duration::from_secs(10);
+
+/// Deadline misses over a status period above this share of its blocks are logged.
+const MISS_WARN_SHARE: f64 = 0.01;
 
 /// Everything the service knows between events.
 pub(super) struct Station {
@@ -36,6 +48,21 @@ pub(super) struct Station {
     blocks_total: u64,
     beams_total: u64,
     misses_total: u64,
+    pilot_period: Duration,
+    /// Vehicles refused by admission control, and when (for the retry).
+    refused: HashMap<VehicleKey, Instant>,
+    /// Every vehicle refused at least once (bounded by the 65 536 keys).
+    refused_ever: HashSet<VehicleKey>,
+    telemetry_dropped_refused: u64,
+    refusal_warned: Option<Instant>,
+    /// (blocks, misses) totals at the last status line.
+    at_last_status: (u64, u64),
+    miss_warned: Option<Instant>,
+}
+
+/// Whether a warning last logged at `at` may be logged again.
+fn due(at: Option<Instant>) -> bool {
+    at.is_none_or(|t| t.elapsed() >= WARN_EVERY)
 }
 
 impl Station {
@@ -55,6 +82,13 @@ impl Station {
             blocks_total: 0,
             beams_total: 0,
             misses_total: 0,
+            pilot_period: opts.pilot_period,
+            refused: HashMap::new(),
+            refused_ever: HashSet::new(),
+            telemetry_dropped_refused: 0,
+            refusal_warned: None,
+            at_last_status: (0, 0),
+            miss_warned: None,
         }
     }
 
@@ -64,6 +98,14 @@ impl Station {
         let rx = self.epoch.elapsed().as_secs_f64();
         let msg = match ev {
             LinkEvent::Telemetry { vehicle, data, .. } => {
+                if let Some(at) = self.refused.get(&vehicle) {
+                    if at.elapsed() < RETRY_REFUSED {
+                        self.telemetry_dropped_refused += 1;
+                        return Ok(());
+                    }
+                    // Time to offer it again: this message goes to a worker.
+                    self.refused.remove(&vehicle);
+                }
                 let st = self.stats.entry(vehicle).or_default();
                 st.msgs_in += 1;
                 st.touched = Instant::now();
@@ -99,6 +141,7 @@ impl Station {
                 Some(WorkerMsg::Event(vehicle, TrackerEvent::LinkRestored))
             }
             LinkEvent::VehicleEvicted { vehicle } => {
+                self.refused.remove(&vehicle);
                 self.forget(vehicle);
                 Some(WorkerMsg::Evicted(vehicle))
             }
@@ -141,10 +184,14 @@ impl Station {
     /// A worker's report: statistics, and a beam command for every block.
     pub(super) fn on_report(&mut self, rep: WorkerReport) {
         match rep {
-            WorkerReport::Block { key, report, compute, missed } => {
+            WorkerReport::Block { key, report, compute, missed, fe } => {
                 self.blocks_total += 1;
                 self.beams_total += report.pilots as u64;
                 let s = self.stats.entry(key).or_default();
+                s.count_frontend(&fe.counts, fe.last_error);
+                if s.period.compute_us.len() < 1024 {
+                    s.period.compute_us.push(compute.as_secs_f64() * 1e6);
+                }
                 s.scheme = report.scheme.to_string();
                 s.blocks += 1;
                 if missed {
@@ -172,13 +219,113 @@ impl Station {
                 self.stats.entry(key).or_default().misses += slots;
                 self.misses_total += slots;
             }
-            WorkerReport::Skipped { key, reason } => {
+            WorkerReport::Skipped { key, reason, fe } => {
                 tracing::debug!(%key, %reason, "block skipped");
-                self.stats.entry(key).or_default().skipped += 1;
+                let s = self.stats.entry(key).or_default();
+                s.skipped += 1;
+                s.count_frontend(&fe.counts, fe.last_error.or(Some(reason)));
             }
             WorkerReport::FrontEndUnavailable { key, reason } => {
                 tracing::error!(%key, %reason, "no front end for vehicle");
             }
+            WorkerReport::Refused { key, worker, vehicles, load } => self.on_refused(key, worker, vehicles, load),
+        }
+    }
+
+    /// Admission control refused `key`: it keeps no worker, no statistics and
+    /// no clock, and its telemetry is dropped until the next retry.
+    fn on_refused(&mut self, key: VehicleKey, worker: usize, vehicles: usize, load: f64) {
+        self.router.release(key);
+        if self.stats.get(&key).is_some_and(|s| s.blocks == 0) {
+            self.stats.remove(&key);
+            self.clocks.remove(&key);
+        }
+        self.refused.insert(key, Instant::now());
+        let first = self.refused_ever.insert(key);
+        if first && due(self.refusal_warned) {
+            self.refusal_warned = Some(Instant::now());
+            tracing::warn!(
+                vehicle = %key,
+                worker,
+                worker_vehicles = vehicles,
+                load_pct = (100.0 * load).round(),
+                refused = self.refused_ever.len(),
+                "admission control: vehicle refused, tracking it would overrun the pilot period of the vehicles already tracked (retried every second; count in the status line's vehicles_refused)"
+            );
+        }
+    }
+
+    /// Per vehicle, the period's front-end health (logged when not ok, and
+    /// on recovery) and block time against T_p; overall, the worst health
+    /// and the summed counts. Resets the period.
+    fn frontend_period(&mut self) -> (FrontendStatus, HashMap<VehicleKey, Health>) {
+        let tp_us = self.pilot_period.as_secs_f64() * 1e6;
+        let mut total = FrontEndCounts::default();
+        let mut worst = Health::Ok;
+        let mut per = HashMap::new();
+        for (key, st) in self.stats.iter_mut() {
+            let p = std::mem::take(&mut st.period);
+            let health = Health::of(&p.fe);
+            total.add(&p.fe);
+            worst = worst.max(health);
+            let c = &p.fe;
+            if health != Health::Ok && (health != st.fe_health || due(st.fe_warned)) {
+                st.fe_warned = Some(Instant::now());
+                tracing::warn!(
+                    vehicle = %key,
+                    state = health.as_str(),
+                    answered = c.ok,
+                    timeouts = c.timeouts,
+                    malformed = c.malformed,
+                    refused = c.refused,
+                    io = c.io,
+                    last_error = p.last_error.as_deref().unwrap_or(""),
+                    "front end trouble: requests failing, beams rest on the prediction or stop"
+                );
+            } else if health == Health::Ok && st.fe_health != Health::Ok {
+                tracing::info!(vehicle = %key, answered = c.ok, "front end ok again");
+            }
+            st.fe_health = health;
+            if !p.compute_us.is_empty() {
+                let mut v = p.compute_us;
+                v.sort_unstable_by(f64::total_cmp);
+                let median = v[v.len() / 2];
+                if median > tp_us && !st.slow_warned {
+                    st.slow_warned = true;
+                    tracing::warn!(vehicle = %key, median_us = median.round(), pilot_period_us = tp_us.round(), scheme = %st.scheme,
+                        "median block time above the pilot period T_p: every block misses; lengthen T_p or use a cheaper scheme");
+                } else if median <= tp_us {
+                    st.slow_warned = false;
+                }
+            }
+            per.insert(*key, health);
+        }
+        let status = FrontendStatus {
+            state: worst.as_str().to_string(),
+            ok: total.ok,
+            timeouts: total.timeouts,
+            malformed: total.malformed,
+            refused: total.refused,
+            io: total.io,
+            out_of_time: total.out_of_time,
+        };
+        (status, per)
+    }
+
+    /// Deadline misses over the period above [`MISS_WARN_SHARE`] of its blocks: logged (rate-limited).
+    fn warn_misses(&mut self) {
+        let (b0, m0) = self.at_last_status;
+        let (blocks, misses) = (self.blocks_total - b0, self.misses_total - m0);
+        self.at_last_status = (self.blocks_total, self.misses_total);
+        if misses > 0 && misses as f64 > MISS_WARN_SHARE * (blocks + misses) as f64 && due(self.miss_warned) {
+            self.miss_warned = Some(Instant::now());
+            tracing::warn!(
+                misses,
+                blocks,
+                share_pct = (1000.0 * misses as f64 / (blocks + misses) as f64).round() / 10.0,
+                vehicles = self.stats.len(),
+                "deadline misses over the last status period: blocks finish after their slot (overload, or a slow front end)"
+            );
         }
     }
 
@@ -201,7 +348,16 @@ impl Station {
         let now = self.epoch.elapsed();
         let totals = Totals::from_link(&snap.counters, self.blocks_total, self.beams_total);
         let errors = self.publisher.errors();
-        let line = self.status.build(now, unix_time_us(), now, &snap.counters, &snap.vehicles, totals, self.misses_total, errors);
+        let mut line = self.status.build(now, unix_time_us(), now, &snap.counters, &snap.vehicles, totals, self.misses_total, errors);
+        let (frontend, per) = self.frontend_period();
+        for v in line.vehicles.iter_mut() {
+            let key = VehicleKey { sysid: v.sysid, compid: v.compid };
+            v.frontend = per.get(&key).map(|h| h.as_str().to_string());
+        }
+        line.frontend = frontend;
+        line.vehicles_refused = self.refused_ever.len() as u64 + snap.counters.vehicles_refused;
+        line.vehicles_waiting = self.refused.len() as u64;
+        self.warn_misses();
         self.publisher.status(line);
     }
 
@@ -237,6 +393,9 @@ impl Station {
             lines_published: self.publisher.lines(),
             worker_events_dropped: dropped.0,
             worker_reports_dropped: dropped.1,
+            vehicles_refused: self.refused_ever.len() as u64,
+            vehicles_refused_table: snap.counters.vehicles_refused,
+            telemetry_dropped_refused: self.telemetry_dropped_refused,
         }
     }
 }

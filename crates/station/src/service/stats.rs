@@ -28,6 +28,11 @@ pub struct VehicleSummary {
     pub blocks_skipped: u64,
     pub msgs_in: u64,
     pub msgs_rejected: u64,
+    /// Front-end requests that failed (timeouts, malformed or refused
+    /// replies, I/O errors) and measurement rounds not sent because they
+    /// would not have finished in the block's slot.
+    pub frontend_errors: u64,
+    pub rounds_out_of_time: u64,
 }
 
 /// What a run ends with.
@@ -50,6 +55,11 @@ pub struct Summary {
     pub worker_events_dropped: u64,
     /// Worker reports (beam commands) dropped because the station's queue was full.
     pub worker_reports_dropped: u64,
+    /// Vehicles refused (distinct) by admission control (the workers' load)
+    /// and at the link's full vehicle table; telemetry of refused vehicles dropped.
+    pub vehicles_refused: u64,
+    pub vehicles_refused_table: u64,
+    pub telemetry_dropped_refused: u64,
 }
 
 pub(crate) struct VehicleStats {
@@ -69,6 +79,56 @@ pub(crate) struct VehicleStats {
     pub(crate) rejected: u64,
     /// Last telemetry or rejection for this vehicle (for reconciliation).
     pub(crate) touched: Instant,
+    pub(crate) fe_errors: u64,
+    pub(crate) fe_out_of_time: u64,
+    /// Since the last status line.
+    pub(crate) period: PeriodStats,
+    /// Front-end health in the last status line, and when trouble was last logged.
+    pub(crate) fe_health: Health,
+    pub(crate) fe_warned: Option<Instant>,
+    /// Whether "block time above T_p" was logged (re-armed when it drops below).
+    pub(crate) slow_warned: bool,
+}
+
+/// A vehicle's figures since the last status line.
+#[derive(Debug, Default)]
+pub(crate) struct PeriodStats {
+    pub(crate) fe: crate::frontend::slot::FrontEndCounts,
+    pub(crate) last_error: Option<String>,
+    /// Block compute times (µs), for the median against T_p.
+    pub(crate) compute_us: Vec<f64>,
+}
+
+/// Front-end health of one status period.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Health {
+    #[default]
+    Ok,
+    Degraded,
+    Failing,
+}
+
+impl Health {
+    /// From a period's counts: any failed request degrades, half or more
+    /// (or failures with nothing answered) is failing.
+    pub(crate) fn of(c: &crate::frontend::slot::FrontEndCounts) -> Health {
+        let errors = c.errors();
+        if errors == 0 {
+            Health::Ok
+        } else if c.ok == 0 || 2 * errors >= errors + c.ok {
+            Health::Failing
+        } else {
+            Health::Degraded
+        }
+    }
+
+    pub(crate) fn as_str(self) -> &'static str {
+        match self {
+            Health::Ok => "ok",
+            Health::Degraded => "degraded",
+            Health::Failing => "failing",
+        }
+    }
 }
 
 /// Summaries of forgotten (evicted) vehicles kept for the final summary; older
@@ -97,6 +157,20 @@ impl VehicleStats {
             blocks_skipped: self.skipped,
             msgs_in: self.msgs_in,
             msgs_rejected: self.rejected,
+            frontend_errors: self.fe_errors,
+            rounds_out_of_time: self.fe_out_of_time,
+        }
+    }
+}
+
+impl VehicleStats {
+    /// A block's front-end counts, into the period and the run's totals.
+    pub(crate) fn count_frontend(&mut self, c: &crate::frontend::slot::FrontEndCounts, last_error: Option<String>) {
+        self.period.fe.add(c);
+        self.fe_errors += c.errors();
+        self.fe_out_of_time += c.out_of_time;
+        if c.errors() > 0 && last_error.is_some() {
+            self.period.last_error = last_error;
         }
     }
 }
@@ -124,6 +198,12 @@ impl Default for VehicleStats {
             msgs_in: 0,
             rejected: 0,
             touched: Instant::now(),
+            fe_errors: 0,
+            fe_out_of_time: 0,
+            period: PeriodStats::default(),
+            fe_health: Health::Ok,
+            fe_warned: None,
+            slow_warned: false,
         }
     }
 }

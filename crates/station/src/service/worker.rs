@@ -8,8 +8,9 @@
 //! rather than grow without limit or stall a block; a worker stops when its
 //! queue's sender — the shutdown path of [`WorkerPool::stop`] — is dropped.
 use super::options::ServiceOptions;
+use crate::frontend::slot::{FrontEndCounts, SlotFrontEnd};
 use anyhow::Context;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::Arc;
@@ -100,11 +101,12 @@ impl WorkerPool {
                 pilot_period: opts.pilot_period,
                 epoch,
                 factory: factory.clone(),
+                admission: opts.admission,
             };
             let out = reports.clone();
             let join = std::thread::Builder::new()
                 .name(format!("tracker-{i}"))
-                .spawn(move || run(cfg, rx, out))
+                .spawn(move || run(cfg, i, rx, out))
                 .context("cannot start a tracker worker thread")?;
             workers.push((tx, join));
         }
@@ -158,13 +160,51 @@ impl WorkerPool {
 /// What a worker reports.
 #[derive(Debug)]
 pub enum WorkerReport {
-    Block { key: VehicleKey, report: Box<BlockReport>, compute: Duration, missed: bool },
+    Block { key: VehicleKey, report: Box<BlockReport>, compute: Duration, missed: bool, fe: FrontEndReport },
     /// Slots that passed without a block (the worker was behind).
     Missed { key: VehicleKey, slots: u64 },
     /// The block could not run (front end failed): skipped and counted.
-    Skipped { key: VehicleKey, reason: String },
+    Skipped { key: VehicleKey, reason: String, fe: FrontEndReport },
     /// The vehicle's front end could not be created.
     FrontEndUnavailable { key: VehicleKey, reason: String },
+    /// Admission control refused the vehicle: nothing was created for it and
+    /// its events are dropped; `load` is the worker's utilisation of T_p
+    /// (its vehicles' recent block times) that admitting it would exceed.
+    Refused { key: VehicleKey, worker: usize, vehicles: usize, load: f64 },
+}
+
+/// What a block's front end did (for the status line's front-end health).
+#[derive(Debug, Clone, Default)]
+pub struct FrontEndReport {
+    pub counts: FrontEndCounts,
+    /// The latest failed request's error, if any.
+    pub last_error: Option<String>,
+}
+
+/// Admission control: a worker admits a new vehicle while its vehicles'
+/// recent block times, with the newcomer's estimated one, stay within
+/// `utilisation` of T_p — vehicles already tracked keep their deadlines when
+/// more arrive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Admission {
+    /// Share of T_p a worker may fill with blocks (0..1].
+    pub utilisation: f64,
+    /// What a vehicle's block is assumed to cost before any block on the
+    /// worker was timed (a fleet powering up all at once).
+    pub prior_block: Duration,
+    /// Time kept back in each slot after the last measurement round
+    /// (compute after it; the data-beam steer is measured and added).
+    pub slot_reserve: Duration,
+}
+
+impl Default for Admission {
+    /// 70 % of T_p, leaving room for the jitter of the block times and the
+    /// rest of the process (link, publisher); the prior is a cold GP block
+    /// (0.4–1 ms measured), so a burst of new vehicles is admitted at the
+    /// rate their blocks are timed rather than all at once.
+    fn default() -> Self {
+        Admission { utilisation: 0.7, prior_block: Duration::from_micros(800), slot_reserve: Duration::from_micros(500) }
+    }
 }
 
 pub struct WorkerConfig {
@@ -173,21 +213,39 @@ pub struct WorkerConfig {
     pub pilot_period: Duration,
     pub epoch: Instant,
     pub factory: FrontEndFactory,
+    pub admission: Admission,
 }
 
 struct Slot {
     tracker: Tracker,
-    fe: Box<dyn FrontEnd + Send>,
+    fe: SlotFrontEnd,
     /// Start of the next block's slot; `None` until the first fix.
     next: Option<Instant>,
+    /// Recent block time (µs, front end included): an exponential average.
+    cost_us: Option<f64>,
+}
+
+/// Weight of the newest block in a vehicle's average block time (≈ the last 20 blocks).
+const COST_WEIGHT: f64 = 0.1;
+
+/// A refused vehicle's events are dropped without a new admission check for this long.
+const REFUSED_HOLD: Duration = Duration::from_secs(1);
+
+/// The worker's state besides its vehicles.
+struct WorkerState {
+    /// Index of this worker (for reports).
+    index: usize,
+    /// Earliest first block of the next newly tracked vehicle (see first_slot).
+    admit_after: Instant,
+    /// Vehicles refused recently, and when.
+    refused: HashMap<VehicleKey, Instant>,
 }
 
 /// The worker loop; returns when the sender side is dropped.
-fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: ReportSink) {
+fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink) {
     raise_priority();
     let mut slots: BTreeMap<VehicleKey, Slot> = BTreeMap::new();
-    // Earliest first block of the next newly tracked vehicle (see first_slot).
-    let mut admit_after = cfg.epoch;
+    let mut ws = WorkerState { index, admit_after: cfg.epoch, refused: HashMap::new() };
     let tp = cfg.pilot_period;
     let secs = |i: Instant| i.saturating_duration_since(cfg.epoch).as_secs_f64();
     loop {
@@ -197,10 +255,10 @@ fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: ReportSink) {
         if !wait.is_zero() {
             match rx.recv_timeout(wait) {
                 Ok(msg) => {
-                    handle(&cfg, &mut slots, &mut admit_after, msg, &out);
+                    handle(&cfg, &mut slots, &mut ws, msg, &out);
                     // Drain whatever else is queued before looking at deadlines.
                     while let Ok(msg) = rx.try_recv() {
-                        handle(&cfg, &mut slots, &mut admit_after, msg, &out);
+                        handle(&cfg, &mut slots, &mut ws, msg, &out);
                     }
                     continue;
                 }
@@ -225,9 +283,12 @@ fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: ReportSink) {
             } else {
                 start
             };
+            // Rounds that cannot finish by the slot's end are not sent.
+            slot.fe.arm(start + tp);
             let t0 = Instant::now();
-            let result = slot.tracker.run_block(secs(t0), slot.fe.as_mut());
+            let result = slot.tracker.run_block(secs(t0), &mut slot.fe);
             let finish = Instant::now();
+            let fe = FrontEndReport { counts: slot.fe.take_counts(), last_error: slot.fe.last_error.take().map(|e| e.to_string()) };
             if finish > start + tp || lost > 0 {
                 tracing::debug!(
                     vehicle = %key,
@@ -238,15 +299,18 @@ fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: ReportSink) {
                 );
             }
             slot.next = Some(start + tp);
+            let took = (finish - t0).as_secs_f64() * 1e6;
+            slot.cost_us = Some(slot.cost_us.map_or(took, |c| c + COST_WEIGHT * (took - c)));
             let report = match result {
                 Ok(r) => WorkerReport::Block {
                     key: *key,
                     report: Box::new(r),
                     compute: finish - t0,
                     missed: finish > start + tp,
+                    fe,
                 },
                 Err(TrackerError::NoFix) => continue,
-                Err(e) => WorkerReport::Skipped { key: *key, reason: e.to_string() },
+                Err(e) => WorkerReport::Skipped { key: *key, reason: e.to_string(), fe },
             };
             if !out.send(report) {
                 return;
@@ -260,55 +324,82 @@ fn run(cfg: WorkerConfig, rx: Receiver<WorkerMsg>, out: ReportSink) {
 /// dozen of them at once would overrun T_p for everyone on the worker.
 const ADMISSION_SPACING: Duration = Duration::from_millis(1);
 
-fn handle(
-    cfg: &WorkerConfig,
-    slots: &mut BTreeMap<VehicleKey, Slot>,
-    admit_after: &mut Instant,
-    msg: WorkerMsg,
-    out: &ReportSink,
-) {
+/// The worker's utilisation of T_p with its vehicles and one more: the sum
+/// of their recent block times (unmeasured ones at the mean of the measured,
+/// or the prior when none is), over T_p.
+fn load_with_one_more(cfg: &WorkerConfig, slots: &BTreeMap<VehicleKey, Slot>) -> f64 {
+    let measured: Vec<f64> = slots.values().filter_map(|s| s.cost_us).collect();
+    let prior = cfg.admission.prior_block.as_secs_f64() * 1e6;
+    let each = if measured.is_empty() { prior } else { measured.iter().sum::<f64>() / measured.len() as f64 };
+    let unmeasured = slots.len() - measured.len();
+    let total = measured.iter().sum::<f64>() + each * (unmeasured + 1) as f64;
+    total / (cfg.pilot_period.as_secs_f64() * 1e6)
+}
+
+fn handle(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, ws: &mut WorkerState, msg: WorkerMsg, out: &ReportSink) {
     let (key, event) = match msg {
         WorkerMsg::Evicted(key) => {
             slots.remove(&key);
+            ws.refused.remove(&key);
             return;
         }
         WorkerMsg::Event(key, event) => (key, event),
     };
-    let slot = match slots.entry(key) {
-        std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
-        std::collections::btree_map::Entry::Vacant(e) => {
-            // Only telemetry creates a slot; a stray state change does not.
-            if !event.is_telemetry() {
-                return;
-            }
-            let fe = match (cfg.factory)(key) {
-                Ok(fe) => fe,
-                Err(err) => {
-                    out.send(WorkerReport::FrontEndUnavailable { key, reason: format!("{err:#}") });
-                    return;
-                }
-            };
-            let tracker = match Tracker::new(cfg.tracker.clone(), &cfg.scheme) {
-                Ok(t) => t,
-                Err(err) => {
-                    out.send(WorkerReport::FrontEndUnavailable { key, reason: err.to_string() });
-                    return;
-                }
-            };
-            e.insert(Slot { tracker, fe, next: None })
-        }
-    };
+    if !slots.contains_key(&key) && !admit(cfg, slots, ws, key, &event, out) {
+        return;
+    }
+    let Some(slot) = slots.get_mut(&key) else { return };
     // The first fix starts the block schedule (below).
     let unscheduled = matches!(event, TrackerEvent::Fix(_)) && slot.next.is_none();
     slot.tracker.apply(event);
     if unscheduled {
-        let from = Instant::now().max(*admit_after);
+        let from = Instant::now().max(ws.admit_after);
         let start = first_slot(slots.values().filter_map(|s| s.next), from, cfg.epoch, cfg.pilot_period);
-        *admit_after = start + ADMISSION_SPACING;
+        ws.admit_after = start + ADMISSION_SPACING;
         if let Some(slot) = slots.get_mut(&key) {
             slot.next = Some(start);
         }
     }
+}
+
+/// A vehicle's first event: admit it (create its tracker and front end) if
+/// its telemetry would fit the worker's load; whether it now has a slot.
+fn admit(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, ws: &mut WorkerState, key: VehicleKey, event: &TrackerEvent, out: &ReportSink) -> bool {
+    // Only telemetry creates a slot; a stray state change does not.
+    if !event.is_telemetry() {
+        return false;
+    }
+    // A vehicle refused a moment ago: dropped without another look.
+    let now = Instant::now();
+    if ws.refused.get(&key).is_some_and(|at| now.duration_since(*at) < REFUSED_HOLD) {
+        return false;
+    }
+    let load = load_with_one_more(cfg, slots);
+    if load > cfg.admission.utilisation {
+        if ws.refused.len() >= 4096 {
+            ws.refused.retain(|_, at| now.duration_since(*at) < REFUSED_HOLD);
+        }
+        ws.refused.insert(key, now);
+        out.send(WorkerReport::Refused { key, worker: ws.index, vehicles: slots.len(), load });
+        return false;
+    }
+    ws.refused.remove(&key);
+    let fe = match (cfg.factory)(key) {
+        Ok(fe) => fe,
+        Err(err) => {
+            out.send(WorkerReport::FrontEndUnavailable { key, reason: format!("{err:#}") });
+            return false;
+        }
+    };
+    let tracker = match Tracker::new(cfg.tracker.clone(), &cfg.scheme) {
+        Ok(t) => t,
+        Err(err) => {
+            out.send(WorkerReport::FrontEndUnavailable { key, reason: err.to_string() });
+            return false;
+        }
+    };
+    slots.insert(key, Slot { tracker, fe: SlotFrontEnd::new(fe, cfg.admission.slot_reserve), next: None, cost_us: None });
+    true
 }
 
 /// When a newly tracked vehicle's first block runs: at the middle of the
