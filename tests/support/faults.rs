@@ -29,6 +29,13 @@ pub enum Mode {
     RewriteSysid(u8),
     /// Forward requests, drop this fraction of the replies (seeded).
     DropReplies(f64),
+    /// Forward requests, delay every reply by a seeded uniform time in
+    /// [min, max] µs (a slow front end: replies may overtake each other).
+    DelayReplies(u64, u64),
+    /// Front-end replies with their request id changed (answers to nobody).
+    WrongReplyId,
+    /// Front-end measure replies with their first magnitude set to NaN.
+    NanReplies,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -40,6 +47,8 @@ pub struct ProxyStats {
     /// Datagram pairs swapped (Reorder).
     pub swapped: u64,
     pub dropped: u64,
+    /// Replies changed (WrongReplyId, NanReplies).
+    pub mangled: u64,
 }
 
 struct Shared {
@@ -124,7 +133,7 @@ impl Proxy {
                         }
                     }
                     match s.mode {
-                        Mode::Pass | Mode::DropReplies(_) => vec![data],
+                        Mode::Pass | Mode::DropReplies(_) | Mode::DelayReplies(..) | Mode::WrongReplyId | Mode::NanReplies => vec![data],
                         Mode::Blackout => {
                             s.stats.dropped += 1;
                             vec![]
@@ -159,7 +168,7 @@ impl Proxy {
         tokio::spawn(async move {
             let mut buf = vec![0u8; 65536];
             while let Ok((n, _)) = g3.recv_from(&mut buf).await {
-                let (to, pass) = {
+                let (to, pass, delay) = {
                     let mut s = s3.lock().unwrap();
                     let pass = match s.mode {
                         Mode::Blackout => false,
@@ -169,8 +178,37 @@ impl Proxy {
                     if !pass {
                         s.stats.dropped += 1;
                     }
-                    (s.vehicle, pass)
+                    let delay = match s.mode {
+                        Mode::DelayReplies(lo, hi) => Some(std::time::Duration::from_micros(rand::RngExt::random_range(&mut s.rng, lo..=hi))),
+                        _ => None,
+                    };
+                    match s.mode {
+                        // Header: magic(4) version kind flags(2) request_id(4) body_len(4).
+                        Mode::WrongReplyId if n >= 16 => {
+                            let id = u32::from_le_bytes([buf[8], buf[9], buf[10], buf[11]]).wrapping_add(1000);
+                            buf[8..12].copy_from_slice(&id.to_le_bytes());
+                            s.stats.mangled += 1;
+                        }
+                        // A measure reply (kind 2): sysid compid count(2) duration(4) t_meas(8), then f64 magnitudes.
+                        Mode::NanReplies if n >= 40 && buf[5] == 2 => {
+                            buf[32..40].copy_from_slice(&f64::NAN.to_le_bytes());
+                            s.stats.mangled += 1;
+                        }
+                        _ => {}
+                    }
+                    (s.vehicle, pass, delay)
                 };
+                if let (Some(to), true, Some(d)) = (to, pass, delay) {
+                    // Off the receive loop, so one slow reply does not hold up the next.
+                    let (v4, s4, reply) = (v3.clone(), s3.clone(), buf[..n].to_vec());
+                    tokio::spawn(async move {
+                        let _ = tokio::task::spawn_blocking(move || std::thread::sleep(d)).await;
+                        if v4.send_to(&reply, to).await.is_ok() {
+                            s4.lock().unwrap().stats.to_vehicle += 1;
+                        }
+                    });
+                    continue;
+                }
                 if let (Some(to), true) = (to, pass) {
                     if v3.send_to(&buf[..n], to).await.is_ok() {
                         s3.lock().unwrap().stats.to_vehicle += 1;

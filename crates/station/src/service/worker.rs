@@ -195,6 +195,9 @@ pub struct Admission {
     /// Time kept back in each slot after the last measurement round
     /// (compute after it; the data-beam steer is measured and added).
     pub slot_reserve: Duration,
+    /// Whether rounds are bounded by the slot at all (`false` only to
+    /// measure what the bound buys).
+    pub slot_bound: bool,
 }
 
 impl Default for Admission {
@@ -203,7 +206,7 @@ impl Default for Admission {
     /// (0.4–1 ms measured), so a burst of new vehicles is admitted at the
     /// rate their blocks are timed rather than all at once.
     fn default() -> Self {
-        Admission { utilisation: 0.7, prior_block: Duration::from_micros(800), slot_reserve: Duration::from_micros(500) }
+        Admission { utilisation: 0.7, prior_block: Duration::from_micros(800), slot_reserve: Duration::from_micros(500), slot_bound: true }
     }
 }
 
@@ -284,7 +287,9 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
                 start
             };
             // Rounds that cannot finish by the slot's end are not sent.
-            slot.fe.arm(start + tp);
+            if cfg.admission.slot_bound {
+                slot.fe.arm(start + tp);
+            }
             let t0 = Instant::now();
             let result = slot.tracker.run_block(secs(t0), &mut slot.fe);
             let finish = Instant::now();
