@@ -29,6 +29,9 @@ pub enum Mode {
     RewriteSysid(u8),
     /// Forward requests, drop this fraction of the replies (seeded).
     DropReplies(f64),
+    /// Re-stamp GLOBAL_POSITION_INT / ATTITUDE: `time_boot_ms` + the two
+    /// shifts (ms) in turn, per message kind (equal shifts: a clock step).
+    ShiftTime([i64; 2]),
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -52,6 +55,8 @@ struct Shared {
     /// The latest GLOBAL_POSITION_INT forwarded, per sysid (to forge plausible frames).
     last_gpi: BTreeMap<u8, (u8, GLOBAL_POSITION_INT_DATA)>,
     seq: u8,
+    /// Frames re-stamped so far per message id (ShiftTime alternates on it).
+    shifted: BTreeMap<u32, u64>,
 }
 
 pub struct Proxy {
@@ -85,6 +90,36 @@ fn rewrite(bytes: &[u8], sysid: u8) -> Vec<u8> {
     out
 }
 
+fn restamp(bytes: &[u8], shifts: [i64; 2], count: &mut BTreeMap<u32, u64>) -> Vec<u8> {
+    let shift = |t: u32, id: u32, count: &mut BTreeMap<u32, u64>| {
+        let k = count.entry(id).or_insert(0);
+        *k += 1;
+        (i64::from(t) + shifts[(*k % 2) as usize]).clamp(0, i64::from(u32::MAX)) as u32
+    };
+    let mut out = Vec::new();
+    for item in scan(bytes) {
+        if let Scanned::Frame(f) = item {
+            let h = MavHeader { system_id: u32::from(f.sysid), component_id: f.compid, sequence: f.seq };
+            let m = match f.parse() {
+                Ok(MavMessage::GLOBAL_POSITION_INT(mut m)) => {
+                    m.time_boot_ms = shift(m.time_boot_ms, 33, count);
+                    MavMessage::GLOBAL_POSITION_INT(m)
+                }
+                Ok(MavMessage::ATTITUDE(mut m)) => {
+                    m.time_boot_ms = shift(m.time_boot_ms, 30, count);
+                    MavMessage::ATTITUDE(m)
+                }
+                Ok(m) => m,
+                Err(_) => continue,
+            };
+            if let Ok(b) = encode_v2(h, &m, None) {
+                out.extend(b);
+            }
+        }
+    }
+    out
+}
+
 impl Proxy {
     /// A proxy forwarding to `gs` (the GS MAVLink address) — or any UDP peer.
     pub async fn start(gs: SocketAddr) -> Proxy {
@@ -99,6 +134,7 @@ impl Proxy {
             rng: <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(99),
             last_gpi: BTreeMap::new(),
             seq: 0,
+            shifted: BTreeMap::new(),
         }));
         let p = Proxy {
             vehicle_side: vsock.local_addr().unwrap(),
@@ -144,6 +180,7 @@ impl Proxy {
                             }
                         },
                         Mode::RewriteSysid(id) => vec![rewrite(&data, id)],
+                        Mode::ShiftTime(shifts) => vec![restamp(&data, shifts, &mut s.shifted)],
                     }
                 };
                 let target = s2.lock().unwrap().target;

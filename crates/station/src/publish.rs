@@ -111,6 +111,17 @@ pub struct VehicleLine {
     pub link: String,
     pub silent_ms: u64,
     pub streams_confirmed: u32,
+    /// "ok" | "rejecting": every frame of one of its telemetry streams
+    /// rejected by the message clock (stale, out of order, clock ahead) for
+    /// over a second. Added in schema 2 ("" from older senders).
+    #[serde(default)]
+    pub clock: String,
+    /// Length of that run of rejections so far, ms (0 when accepting).
+    #[serde(default)]
+    pub rejecting_ms: u64,
+    /// Why, while `clock` is "rejecting".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rejecting_reason: Option<String>,
 }
 
 /// Periodic status line.
@@ -240,6 +251,9 @@ impl StatusBuilder {
                     link: v.link.to_string(),
                     silent_ms: v.silent_ms,
                     streams_confirmed: v.streams_confirmed,
+                    clock: v.clock.to_string(),
+                    rejecting_ms: v.rejecting_ms,
+                    rejecting_reason: v.rejecting_reason.map(str::to_string),
                 })
                 .collect(),
             publish_errors,

@@ -34,6 +34,8 @@ pub struct LinkCounters {
     pub address_conflicts: u64,
     /// Position jumps accepted as a new anchor after persisting (see `JumpGate`).
     pub gate_reanchors: u64,
+    /// Vehicle clock steps accepted as a new time base (see `ClockRules::step_frames`).
+    pub clock_steps: u64,
     pub heartbeats_sent: u64,
     pub commands_sent: u64,
     pub command_retries: u64,

@@ -27,7 +27,7 @@ pub use events::{LinkEvent, Outgoing, OutgoingKind, TelemetryData};
 pub use signing::SigningKey;
 pub use state::LinkState;
 pub use validate::{Attitude, Position, RejectReason};
-pub use vehicles::{ClockRules, GatePoint, GateVerdict, JumpGate, Stream, TimeVerdict, Vehicle, VehicleKey, VehicleStatus};
+pub use vehicles::{ClockRules, GatePoint, GateVerdict, JumpGate, Rejecting, Stream, TimeVerdict, Vehicle, VehicleKey, VehicleStatus};
 
 /// GLOBAL_POSITION_INT message id.
 pub const MSG_GLOBAL_POSITION_INT: u32 = 33;

@@ -4,7 +4,7 @@ use super::config::LinkConfig;
 use super::counters::LinkCounters;
 use super::events::{LinkEvent, Outgoing, OutgoingKind, TelemetryData};
 use super::validate::{self, RejectReason};
-use super::vehicles::{GateVerdict, GatePoint, Stream, StreamRequest, TimeVerdict, Vehicle, VehicleStatus, VehicleTable};
+use super::vehicles::{ClockRules, GateVerdict, GatePoint, Rejecting, Stream, StreamRequest, TimeVerdict, Vehicle, VehicleStatus, VehicleTable};
 use super::{MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT};
 use mavlink::dialects::common::{
     MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA,
@@ -84,6 +84,7 @@ impl LinkState {
                 silent_ms: now.saturating_sub(v.last_rx).as_millis() as u64,
                 streams_confirmed: v.streams_confirmed,
                 requests_pending: v.requests.len(),
+                ..clock_status(v, now, &self.cfg.clock)
             })
             .collect()
     }
@@ -346,8 +347,10 @@ impl LinkState {
                 }
             }
         }
+        let run_before = v.clock.rejecting(stream);
         let verdict = v.clock.check(stream, data.time_boot_ms(), now, &rules);
-        if let (Some(p), false) = (point, matches!(verdict, TimeVerdict::Reject(_))) {
+        clock_alarm(v, stream, run_before, verdict, now, &rules);
+        if let (Some(p), true) = (point, verdict.accepted()) {
             v.gate.accepted(p);
             if reanchor {
                 self.counters.gate_reanchors += 1;
@@ -363,6 +366,14 @@ impl LinkState {
                 v.streams_confirmed = 0;
                 self.counters.reboots += 1;
                 tracing::warn!(vehicle = %key, "vehicle rebooted (time_boot_ms went backwards)");
+                events.push(LinkEvent::VehicleRebooted { vehicle: key });
+            }
+            TimeVerdict::Stepped { by_ms } => {
+                // A new time base like a reboot's (the service re-times on
+                // the same event), but the vehicle did not restart: its
+                // streams stay as requested.
+                self.counters.clock_steps += 1;
+                tracing::warn!(vehicle = %key, ?stream, step_ms = by_ms, "vehicle clock stepped: frames agreeing on a new transit delay accepted as a new time base");
                 events.push(LinkEvent::VehicleRebooted { vehicle: key });
             }
             TimeVerdict::Accept => {}
@@ -576,5 +587,47 @@ impl LinkState {
                 None
             }
         }
+    }
+}
+
+/// The rate-limited WARN while a stream's frames are all rejected by the
+/// clock (stale, out of order, ahead) for over `rejecting_after`, and the INFO
+/// when one is accepted again.
+fn clock_alarm(v: &mut Vehicle, stream: Stream, before: Option<Rejecting>, verdict: TimeVerdict, now: Duration, rules: &ClockRules) {
+    let key = v.key;
+    match (before, v.clock.rejecting(stream)) {
+        (Some(run), None) if verdict.accepted() && run.warned > 0 => {
+            let rejected_ms = now.saturating_sub(run.since).as_millis() as u64;
+            tracing::info!(vehicle = %key, ?stream, rejected_ms, "telemetry accepted again after its clock rejected it");
+        }
+        (_, Some(run)) => {
+            // WARNs at 1, 2, 4 … 64 s, then every 64 s.
+            let due = rules.rejecting_after.mul_f64(f64::from(1u32 << run.warned.min(6)));
+            let due = if run.warned > 6 { due * (run.warned - 5) } else { due };
+            if run.duration() > due {
+                tracing::warn!(vehicle = %key, ?stream, reason = %run.reason, rejected_ms = run.duration().as_millis() as u64,
+                    "every frame of this stream rejected by the message clock: the tracker is blind to it");
+                v.clock.mark_warned(stream);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// The clock fields of a vehicle's status: `"rejecting"` while a stream's
+/// run of rejections is longer than `rejecting_after` and still going (a
+/// rejected frame within `rejecting_after`).
+fn clock_status(v: &Vehicle, now: Duration, rules: &ClockRules) -> VehicleStatus {
+    let worst = [Stream::Position, Stream::Attitude]
+        .into_iter()
+        .filter_map(|s| v.clock.rejecting(s))
+        .filter(|r| now.saturating_sub(r.last_rx) <= rules.rejecting_after)
+        .max_by_key(|r| r.duration());
+    let flagged = worst.filter(|r| r.duration() > rules.rejecting_after);
+    VehicleStatus {
+        clock: if flagged.is_some() { "rejecting" } else { "ok" },
+        rejecting_ms: worst.map_or(0, |r| r.duration().as_millis() as u64),
+        rejecting_reason: flagged.map(|r| r.reason.as_str()),
+        ..VehicleStatus::default()
     }
 }

@@ -55,11 +55,15 @@ pub enum RejectReason {
     /// A known vehicle heard from a second source address while its
     /// established address is live (spoofing, or a redundant link).
     AddressConflict,
+    /// `time_boot_ms` ahead of the vehicle's clock: transit delay more than
+    /// `ahead_margin` below the stream's floor (a forged or glitched stamp;
+    /// a clock that really stepped is re-based after a few such frames).
+    ClockAhead,
 }
 
 impl RejectReason {
     /// All reasons, in declaration order.
-    pub const ALL: [RejectReason; 17] = [
+    pub const ALL: [RejectReason; 18] = [
         Self::Noise,
         Self::Truncated,
         Self::BadCrc,
@@ -77,6 +81,7 @@ impl RejectReason {
         Self::TableFull,
         Self::PositionJump,
         Self::AddressConflict,
+        Self::ClockAhead,
     ];
 
     /// Stable snake_case name (used in the status line and logs).
@@ -99,6 +104,7 @@ impl RejectReason {
             Self::TableFull => "table_full",
             Self::PositionJump => "position_jump",
             Self::AddressConflict => "address_conflict",
+            Self::ClockAhead => "clock_ahead",
         }
     }
 

@@ -22,7 +22,18 @@ pub enum TimeVerdict {
     Accept,
     /// `time_boot_ms` jumped back: the vehicle rebooted; accept (new time base).
     Rebooted,
+    /// Frames of one stream agreed on a new transit delay for long enough
+    /// while none on the old one arrived: the vehicle's clock stepped (by
+    /// `by_ms`, + = ahead); accept (new time base for that stream).
+    Stepped { by_ms: i64 },
     Reject(RejectReason),
+}
+
+impl TimeVerdict {
+    /// Whether the message is used.
+    pub fn accepted(&self) -> bool {
+        !matches!(self, Self::Reject(_))
+    }
 }
 
 /// Tuning of the message-clock checks.
@@ -36,6 +47,27 @@ pub struct ClockRules {
     /// Allowed clock-rate mismatch between vehicle and GS (fraction), so the
     /// delay floor may creep up by this much per second of receive time.
     pub drift: f64,
+    /// Transit-delay jitter tolerated below a stream's delay floor. A frame
+    /// further below is stamped ahead of the vehicle's clock (`clock_ahead`):
+    /// rejected without moving the floor or the stream's last time.
+    pub ahead_margin: Duration,
+    /// While a stream's floor is settling (until both this long and
+    /// `settle_frames` frames after its first frame since boot or a step) the
+    /// floor follows any lower delay: the first frames may have been queued
+    /// (the real 3DR log delivers its first second of attitude 1.4 s late).
+    pub settle: Duration,
+    pub settle_frames: u32,
+    /// A clock step is accepted as a new time base after this many rejected
+    /// frames agreeing on the new delay (within `ahead_margin`) …
+    pub step_frames: u32,
+    /// … spanning at least this much receive time, with no frame of that
+    /// stream accepted meanwhile (so frames injected between honest ones
+    /// never take over the time base).
+    pub step_span: Duration,
+    /// A stream rejected (stale, out of order, ahead) for longer than this
+    /// with no frame accepted raises the vehicle's `clock: "rejecting"` flag
+    /// and a WARN.
+    pub rejecting_after: Duration,
 }
 
 impl Default for ClockRules {
@@ -44,8 +76,57 @@ impl Default for ClockRules {
             reboot_backstep: Duration::from_secs(2),
             stale_after: Duration::from_secs(1),
             drift: 1e-3,
+            // The real 3DR log has frames up to 160 ms below a settled floor.
+            ahead_margin: Duration::from_millis(250),
+            settle: Duration::from_secs(1),
+            settle_frames: 10,
+            step_frames: 5,
+            step_span: Duration::from_millis(250),
+            rejecting_after: Duration::from_secs(1),
         }
     }
+}
+
+/// Rejected frames agreeing on one transit delay: a clock step being confirmed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StepCandidate {
+    /// Smallest transit delay among them, ms.
+    delay: f64,
+    first_rx: Duration,
+    last_ms: u32,
+    frames: u32,
+}
+
+/// A run of rejected frames on one stream with none accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rejecting {
+    pub since: Duration,
+    /// The latest rejected frame and why.
+    pub last_rx: Duration,
+    pub reason: RejectReason,
+    /// WARNs logged for this run (they back off: 1 s, 2 s, 4 s … 64 s).
+    pub warned: u32,
+}
+
+impl Rejecting {
+    pub fn duration(&self) -> Duration {
+        self.last_rx.saturating_sub(self.since)
+    }
+}
+
+/// One stream's time base: its own delay floor (a single frame cannot lower
+/// another stream's), last accepted time and pending step.
+#[derive(Debug, Clone, Default)]
+struct StreamClock {
+    last_ms: Option<u32>,
+    /// Smallest (receive time − message time) accepted, ms, and when.
+    floor: Option<(f64, Duration)>,
+    /// First accepted frame of this time base, and frames accepted on it
+    /// (for `ClockRules::settle`).
+    based_at: Option<Duration>,
+    based_frames: u32,
+    step: Option<StepCandidate>,
+    rejecting: Option<Rejecting>,
 }
 
 /// The vehicle's message clock since its last boot.
@@ -53,13 +134,33 @@ impl Default for ClockRules {
 pub struct MessageClock {
     /// Largest `time_boot_ms` accepted since boot (any stream).
     max_ms: Option<u32>,
-    last_position_ms: Option<u32>,
-    last_attitude_ms: Option<u32>,
-    /// Smallest (receive time − message time) seen, ms, and when.
-    delay_floor: Option<(f64, Duration)>,
+    position: StreamClock,
+    attitude: StreamClock,
 }
 
 impl MessageClock {
+    fn stream(&mut self, s: Stream) -> &mut StreamClock {
+        match s {
+            Stream::Position => &mut self.position,
+            Stream::Attitude => &mut self.attitude,
+        }
+    }
+
+    /// The stream's current run of rejections, if any.
+    pub fn rejecting(&self, s: Stream) -> Option<Rejecting> {
+        match s {
+            Stream::Position => self.position.rejecting,
+            Stream::Attitude => self.attitude.rejecting,
+        }
+    }
+
+    /// Record that a WARN was logged for the stream's rejection run.
+    pub fn mark_warned(&mut self, s: Stream) {
+        if let Some(r) = self.stream(s).rejecting.as_mut() {
+            r.warned += 1;
+        }
+    }
+
     /// Check a message stamped `t_ms` received at `rx`; updates the clock when
     /// the message is accepted.
     pub fn check(
@@ -70,11 +171,8 @@ impl MessageClock {
         rules: &ClockRules,
     ) -> TimeVerdict {
         let back_ms = rules.reboot_backstep.as_secs_f64() * 1e3;
+        let margin = rules.ahead_margin.as_secs_f64() * 1e3;
         let mut verdict = TimeVerdict::Accept;
-        let mut last = match stream {
-            Stream::Position => self.last_position_ms,
-            Stream::Attitude => self.last_attitude_ms,
-        };
         // A reboot is a stream's own clock jumping back (the newest of any
         // stream only for a stream not seen since boot). Comparing with the
         // newest of any stream always made a vehicle whose ATTITUDE clock is
@@ -82,42 +180,76 @@ impl MessageClock {
         // caller stamps EulerAngle.timestamp_us) "reboot" on every attitude
         // once its positions were 2 s ahead: clock resets and stream
         // re-requests at the attitude rate. Now those are duplicates.
-        if let Some(prev) = last.or(self.max_ms) {
+        let max_ms = self.max_ms;
+        if let Some(prev) = self.stream(stream).last_ms.or(max_ms) {
             if f64::from(t_ms) + back_ms < f64::from(prev) {
                 *self = MessageClock::default();
                 verdict = TimeVerdict::Rebooted;
-                last = None;
             }
         }
-        if let Some(last) = last {
-            if t_ms == last {
-                return TimeVerdict::Reject(RejectReason::Duplicate);
-            }
-            if t_ms < last {
-                return TimeVerdict::Reject(RejectReason::OutOfOrder);
-            }
+        let s = self.stream(stream);
+        if s.last_ms == Some(t_ms) {
+            return TimeVerdict::Reject(RejectReason::Duplicate);
         }
         // Transit delay relative to the best (smallest) seen; the floor may
         // creep up slowly to follow clock drift.
-        let rx_ms = rx.as_secs_f64() * 1e3;
-        let delay = rx_ms - f64::from(t_ms);
-        let floor = match self.delay_floor {
-            Some((floor, at)) => {
-                let creep = rules.drift * rx.saturating_sub(at).as_secs_f64() * 1e3;
-                (floor + creep).min(delay)
-            }
-            None => delay,
+        let delay = rx.as_secs_f64() * 1e3 - f64::from(t_ms);
+        let floor = s.floor.map(|(floor, at)| floor + rules.drift * rx.saturating_sub(at).as_secs_f64() * 1e3);
+        let settling = s.based_frames < rules.settle_frames || s.based_at.is_none_or(|at| rx.saturating_sub(at) < rules.settle);
+        let reason = if s.last_ms.is_some_and(|last| t_ms < last) {
+            Some(RejectReason::OutOfOrder)
+        } else if floor.is_some_and(|f| delay < f - margin) && !settling {
+            // Stamped ahead of the vehicle's clock: one such frame used to
+            // lower the floor (every honest frame after it `stale`) and
+            // become `last` (every honest frame `out_of_order`).
+            Some(RejectReason::ClockAhead)
+        } else if floor.is_some_and(|f| delay - f > rules.stale_after.as_secs_f64() * 1e3) {
+            Some(RejectReason::Stale)
+        } else {
+            None
         };
-        if delay - floor > rules.stale_after.as_secs_f64() * 1e3 {
-            return TimeVerdict::Reject(RejectReason::Stale);
+        let Some(reason) = reason else {
+            s.floor = Some((floor.map_or(delay, |f| f.min(delay)), rx));
+            s.based_at.get_or_insert(rx);
+            s.based_frames = s.based_frames.saturating_add(1);
+            s.last_ms = Some(t_ms);
+            s.step = None;
+            s.rejecting = None;
+            self.max_ms = Some(self.max_ms.map_or(t_ms, |m| m.max(t_ms)));
+            return verdict;
+        };
+        // A rejected frame may be the start of a clock step: frames that
+        // agree on a new delay, while the old time base has gone quiet. A
+        // step back shows in the stamps themselves (out of order first); a
+        // run that is only stale is the link queueing, not the clock, and
+        // stays stale.
+        let step = match s.step {
+            Some(c) if (delay - c.delay).abs() <= margin && t_ms > c.last_ms => Some(StepCandidate {
+                delay: c.delay.min(delay),
+                last_ms: t_ms,
+                frames: c.frames + 1,
+                ..c
+            }),
+            _ if reason == RejectReason::Stale => None,
+            _ => Some(StepCandidate { delay, first_rx: rx, last_ms: t_ms, frames: 1 }),
+        };
+        if let Some(step) = step.filter(|c| c.frames >= rules.step_frames.max(1) && rx.saturating_sub(c.first_rx) >= rules.step_span) {
+            let by_ms = floor.map_or(0.0, |f| f - step.delay).round() as i64;
+            *s = StreamClock {
+                last_ms: Some(t_ms),
+                floor: Some((step.delay, rx)),
+                based_at: Some(rx),
+                based_frames: 1,
+                ..StreamClock::default()
+            };
+            self.max_ms = self.position.last_ms.max(self.attitude.last_ms);
+            return TimeVerdict::Stepped { by_ms };
         }
-        self.delay_floor = Some((floor, rx));
-        match stream {
-            Stream::Position => self.last_position_ms = Some(t_ms),
-            Stream::Attitude => self.last_attitude_ms = Some(t_ms),
-        }
-        self.max_ms = Some(self.max_ms.map_or(t_ms, |m| m.max(t_ms)));
-        verdict
+        s.step = step;
+        let run = s.rejecting.get_or_insert(Rejecting { since: rx, last_rx: rx, reason, warned: 0 });
+        run.last_rx = rx;
+        run.reason = reason;
+        TimeVerdict::Reject(reason)
     }
 }
 
@@ -285,7 +417,7 @@ impl Vehicle {
 }
 
 /// Snapshot of one vehicle for status reporting.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct VehicleStatus {
     pub sysid: u8,
     pub compid: u8,
@@ -295,6 +427,14 @@ pub struct VehicleStatus {
     pub silent_ms: u64,
     pub streams_confirmed: u32,
     pub requests_pending: usize,
+    /// "ok", or "rejecting" while one of its streams has had every frame
+    /// rejected by the message clock (stale, out of order, ahead) for over
+    /// `ClockRules::rejecting_after`.
+    pub clock: &'static str,
+    /// Length of the current run of clock rejections (longest stream), ms.
+    pub rejecting_ms: u64,
+    /// The latest reason of a flagged run.
+    pub rejecting_reason: Option<&'static str>,
 }
 
 /// Bounded table of vehicles.

@@ -229,7 +229,7 @@ impl FlightLog {
 /// errors are the tlog reader's business).
 fn is_telemetry_reason(r: RejectReason) -> bool {
     use RejectReason::*;
-    matches!(r, NonFinite | OutOfRange | NoFix | Duplicate | OutOfOrder | Stale)
+    matches!(r, NonFinite | OutOfRange | NoFix | Duplicate | OutOfOrder | Stale | ClockAhead)
 }
 
 #[derive(Default)]
