@@ -115,6 +115,17 @@ pub struct VehicleLine {
     /// "failing" (see [`FrontendStatus`]); absent for a vehicle not tracked.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frontend: Option<String>,
+    /// "ok" | "rejecting": every frame of one of its telemetry streams
+    /// rejected by the message clock (stale, out of order, clock ahead) for
+    /// over a second. Added in schema 2 ("" from older senders).
+    #[serde(default)]
+    pub clock: String,
+    /// Length of that run of rejections so far, ms (0 when accepting).
+    #[serde(default)]
+    pub rejecting_ms: u64,
+    /// Why, while `clock` is "rejecting".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rejecting_reason: Option<String>,
 }
 
 /// Front-end health over the last status period, all vehicles together.
@@ -272,6 +283,9 @@ impl StatusBuilder {
                     silent_ms: v.silent_ms,
                     streams_confirmed: v.streams_confirmed,
                     frontend: None,
+                    clock: v.clock.to_string(),
+                    rejecting_ms: v.rejecting_ms,
+                    rejecting_reason: v.rejecting_reason.map(str::to_string),
                 })
                 .collect(),
             publish_errors,
