@@ -268,8 +268,8 @@ pub fn run_scheme_with(
     params.mount = p.installation.mount();
     let mut tracker = Tracker::new(params.clone(), scheme).map_err(|e| e.to_string())?;
     let array = params.mount.frame();
-    let boresight = p.installation.boresight_enu();
-    let cos_fov = s.fov_deg.to_radians().cos();
+    // The replay scores the blocks inside its field of view, by the core's rule.
+    let fov = uavbeam_core::fov::FieldOfView { max_off_boresight_deg: s.fov_deg, ..params.fov };
     let sin_min_el = params.min_elevation_deg.to_radians().sin();
     let mut egi_rng = ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x0065_6769));
     let egi_noise = Normal::new(0.0, s.egi_sigma_deg.max(0.0).to_radians()).map_err(|e| e.to_string())?;
@@ -314,7 +314,7 @@ pub fn run_scheme_with(
             skips.below_min_elevation += 1;
             continue;
         }
-        if d.dot(&boresight) / range < cos_fov {
+        if fov.coverage(&array.enu_to_array(&d)) != uavbeam_core::fov::Coverage::Inside {
             skips.outside_fov += 1;
             continue;
         }
