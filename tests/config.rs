@@ -142,7 +142,7 @@ fn bad_keys_and_values_name_the_key() {
         ("[array]\nnxx = 8\n", &["nxx", "array"]),
         ("[arrays]\nnx = 8\n", &["arrays"]),
         ("[array]\nnx = \"eight\"\n", &["array.nx"]),
-        ("[array]\nnx = 0\n", &["array.nx", "1..=64"]),
+        ("[array]\nnx = 0\n", &["array.nx", "2..=64"]),
         (
             "[array]\nphase_bits = 12\n",
             &["array.phase_bits", "1..=8", "12"],
@@ -395,4 +395,86 @@ fn the_section_list_is_the_default_files_sections() {
     in_file.sort_unstable();
     listed.sort_unstable();
     assert_eq!(in_file, listed);
+}
+
+/// Issue #13: settings the service accepted although they cannot work are
+/// refused, each with one line naming the key and the value.
+#[test]
+fn configs_that_cannot_work_are_refused_by_key() {
+    const UDP_FE: &str = "[frontend]\nkind = \"udp:127.0.0.1:7700\"\n";
+    let cases: Vec<(String, &[&str])> = vec![
+        (format!("{UDP_FE}timeout_ms = 1000\n"), &["frontend.timeout_ms", "tracker.pilot_period_ms (10 ms)", "1000 ms"]),
+        (format!("{UDP_FE}timeout_ms = 10\n"), &["frontend.timeout_ms", "less than", "10 ms"]),
+        (format!("{UDP_FE}timeout_ms = 5\n[tracker]\npilot_period_ms = 5\n"), &["frontend.timeout_ms", "(5 ms)"]),
+        ("[tracker]\npilot_period_ms = 1\n".into(), &["tracker.pilot_period_ms", "2..=1000", "found 1"]),
+        ("[array]\nnx = 1\nny = 1\n".into(), &["array.nx", "2..=64", "found 1"]),
+        ("[array]\nny = 1\n".into(), &["array.ny", "2..=64"]),
+        ("[publish]\ntargets = [\"udp:255.255.255.255:9000\"]\n".into(), &["publish.targets[0]", "broadcast", "allow_broadcast", "255.255.255.255:9000"]),
+        ("[publish]\ntargets = [\"udp:127.0.0.1:9000\", \"udp:239.1.2.3:9000\"]\n".into(), &["publish.targets[1]", "multicast", "239.1.2.3"]),
+        ("[publish]\ntargets = [\"udp:[ff02::1]:9000\"]\nallow_broadcast = true\n".into(), &["publish.targets[0]", "multicast"]),
+        ("[publish]\ntargets = [\"udp:127.0.0.1:0\"]\n".into(), &["publish.targets[0]", "port 0", "127.0.0.1:0"]),
+        ("[publish]\ntargets = [\"udp:0.0.0.0:9000\"]\n".into(), &["publish.targets[0]", "unspecified"]),
+    ];
+    for (text, needles) in &cases {
+        let msg = user(text).err().unwrap_or_else(|| panic!("{text:?} must be rejected")).to_string();
+        assert!(!msg.contains('\n'), "one line: {msg:?}");
+        for n in *needles {
+            assert!(msg.contains(n), "{text:?}: error {msg:?} lacks {n:?}");
+        }
+    }
+    // The boundaries that work.
+    let ok = user(&format!("{UDP_FE}timeout_ms = 9\n")).expect("timeout just below T_p");
+    assert_eq!(ok.frontend.timeout, Duration::from_millis(9));
+    // The in-process simulator has no request timeout to miss.
+    user("[frontend]\ntimeout_ms = 1000\n").expect("sim ignores the timeout");
+    assert_eq!(user("[tracker]\npilot_period_ms = 2\n").expect("T_p 2 ms").tracker.pilot_period, Duration::from_millis(2));
+    let a = user("[array]\nnx = 2\nny = 2\n").expect("2×2");
+    assert_eq!((a.array.nx, a.array.ny), (2, 2));
+    let b = user("[publish]\ntargets = [\"udp:255.255.255.255:9000\", \"udp:10.0.0.255:9000\"]\nallow_broadcast = true\n").expect("broadcast allowed");
+    assert!(b.publish.allow_broadcast && b.publish.targets.len() == 2);
+    user("[publish]\ntargets = [\"udp:127.0.0.1:65535\", \"udp:localhost:9000\"]\n").expect("unicast");
+}
+
+#[test]
+fn flags_go_through_the_same_checks() {
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["--publish", "udp:255.255.255.255:9000"], &["--publish", "broadcast"]),
+        (&["--publish", "udp:224.0.0.1:9000"], &["--publish", "multicast"]),
+        (&["--publish", "udp:127.0.0.1:0"], &["--publish", "port 0"]),
+    ];
+    for (argv, needles) in cases {
+        let msg = Config::build(&args(argv)).expect_err("must fail").to_string();
+        for n in *needles {
+            assert!(msg.contains(n), "{argv:?}: {msg:?} lacks {n:?}");
+        }
+    }
+    // --frontend udp:… with a file whose timeout only the simulator could ignore.
+    let dir = std::env::temp_dir().join(format!("uavbeam-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    let file = dir.join("slow-fe.toml");
+    std::fs::write(&file, "[frontend]\ntimeout_ms = 50\n").expect("write");
+    let f = file.to_str().expect("utf-8 path");
+    assert!(Config::build(&args(&["--config", f])).is_ok());
+    let msg = Config::build(&args(&["--config", f, "--frontend", "udp:127.0.0.1:7700"])).expect_err("timeout ≥ T_p").to_string();
+    assert!(msg.contains("frontend.timeout_ms") && msg.contains("50 ms"), "{msg}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A subnet-directed broadcast address cannot be told from its text: the
+/// sink refuses it when opened unless broadcast is allowed, and with
+/// `allow_broadcast` lines really arrive (loopback's 127.255.255.255).
+#[test]
+fn broadcast_sinks_fail_at_start_or_work() {
+    use uavbeam_station::publish::{Sink, UdpSink};
+    let rx = std::net::UdpSocket::bind("0.0.0.0:0").expect("bind");
+    rx.set_read_timeout(Some(Duration::from_secs(2))).expect("timeout");
+    let port = rx.local_addr().expect("addr").port();
+    let bcast: std::net::SocketAddr = format!("127.255.255.255:{port}").parse().expect("addr");
+    let err = UdpSink::new(bcast).expect_err("broadcast without the option").to_string();
+    assert!(err.contains("allow_broadcast"), "{err}");
+    let mut sink = UdpSink::with_broadcast(bcast, true).expect("with the option");
+    sink.send_line("{\"type\":\"status\"}\n").expect("sent");
+    let mut buf = [0u8; 64];
+    let n = rx.recv(&mut buf).expect("a broadcast line arrives");
+    assert_eq!(&buf[..n], b"{\"type\":\"status\"}\n");
 }

@@ -278,13 +278,38 @@ pub struct UdpSink {
 }
 
 impl UdpSink {
+    /// A sink to a unicast `target` (a broadcast address is refused).
     pub fn new(target: SocketAddr) -> io::Result<Self> {
+        Self::with_broadcast(target, false)
+    }
+
+    /// A sink to `target`; with `allow_broadcast` it may be a broadcast
+    /// address (the socket gets SO_BROADCAST).
+    pub fn with_broadcast(target: SocketAddr, allow_broadcast: bool) -> io::Result<Self> {
         let bind: SocketAddr = if target.is_ipv4() {
             ([0, 0, 0, 0], 0).into()
         } else {
             (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
         };
         let socket = UdpSocket::bind(bind)?;
+        if allow_broadcast {
+            socket.set_broadcast(true)?;
+        } else {
+            // Only the kernel knows a subnet's broadcast address: connecting
+            // a throwaway socket there fails (EACCES) without SO_BROADCAST,
+            // where every send would fail later, counted and nothing else.
+            // The sink itself stays unconnected so an absent subscriber's
+            // ICMP errors are not reported as publish errors.
+            let probe = UdpSocket::bind(bind)?;
+            if let Err(e) = probe.connect(target) {
+                if e.kind() == io::ErrorKind::PermissionDenied {
+                    return Err(io::Error::new(
+                        e.kind(),
+                        format!("{target} is a broadcast address: set publish.allow_broadcast = true to publish to it"),
+                    ));
+                }
+            }
+        }
         socket.set_nonblocking(true)?;
         Ok(Self { socket, target })
     }
@@ -369,7 +394,7 @@ impl Publisher {
         let mut p = Self::new();
         for t in &cfg.targets {
             let addr = t.resolve()?;
-            p.add(Box::new(UdpSink::new(addr)?));
+            p.add(Box::new(UdpSink::with_broadcast(addr, cfg.allow_broadcast)?));
         }
         if cfg.stdout {
             p.add(Box::new(StdoutSink));

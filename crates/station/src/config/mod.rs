@@ -17,7 +17,7 @@ mod values;
 
 pub use args::GsArgs;
 pub use error::ConfigError;
-pub use parse::{parse_endpoint, parse_site};
+pub use parse::{check_publish_addr, parse_endpoint, parse_site};
 pub use values::*;
 
 use error::Result;
@@ -95,7 +95,7 @@ impl Config {
             self.publish.targets = args
                 .publish
                 .iter()
-                .map(|s| parse::parse_endpoint("--publish", "udp", s))
+                .map(|s| parse::publish_target("--publish", "udp", s, self.publish.allow_broadcast))
                 .collect::<Result<_>>()?;
         }
         if let Some(p) = &args.tlog {
@@ -113,6 +113,8 @@ impl Config {
         if let Some(db) = args.snr {
             self.frontend.snr_db = parse::float_in("--snr", db, -50.0, 100.0)?;
         }
-        Ok(())
+        // A flag may have broken a cross-key rule (`--frontend udp:…` with a
+        // timeout that only the simulator could ignore).
+        validate::keys_agree(self)
     }
 }

@@ -15,6 +15,38 @@ pub fn parse_endpoint(key: &str, scheme: &str, s: &str) -> Result<HostPort> {
     })
 }
 
+/// A publish target must be a unicast address with a port: every line to
+/// port 0, a multicast group or (without `publish.allow_broadcast`) the
+/// broadcast address used to fail at send time, counted and nothing else.
+/// Host names are checked again once resolved (`check_publish_addr`); a
+/// subnet-directed broadcast address is caught when the sink is opened.
+pub(super) fn publish_target(key: &str, scheme: &str, s: &str, allow_broadcast: bool) -> Result<HostPort> {
+    let hp = parse_endpoint(key, scheme, s)?;
+    let ip = hp.ip();
+    check_target(key, ip, hp.port, allow_broadcast).map_err(|why| ConfigError::invalid(key, why, format!("{s:?}")))?;
+    Ok(hp)
+}
+
+/// [`publish_target`]'s check on a resolved address; `Err` says what was expected.
+pub fn check_publish_addr(addr: std::net::SocketAddr, allow_broadcast: bool) -> std::result::Result<(), String> {
+    check_target("", Some(addr.ip()), addr.port(), allow_broadcast)
+}
+
+fn check_target(_key: &str, ip: Option<std::net::IpAddr>, port: u16, allow_broadcast: bool) -> std::result::Result<(), String> {
+    use std::net::IpAddr;
+    if port == 0 {
+        return Err("a port 1..=65535 (port 0 cannot be sent to)".into());
+    }
+    match ip {
+        Some(ip) if ip.is_multicast() => Err("a unicast address (multicast publishing is not supported)".into()),
+        Some(ip) if ip.is_unspecified() => Err("a unicast address (not the unspecified address)".into()),
+        Some(IpAddr::V4(v4)) if v4.is_broadcast() && !allow_broadcast => {
+            Err("a unicast address (broadcast needs publish.allow_broadcast = true)".into())
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Parse `LAT,LON,ALT_M`.
 pub fn parse_site(key: &str, s: &str) -> Result<Site> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();

@@ -112,6 +112,7 @@ pub(super) struct RawFrontend {
 #[serde(deny_unknown_fields)]
 pub(super) struct RawPublish {
     pub(super) targets: Vec<String>,
+    pub(super) allow_broadcast: bool,
     pub(super) stdout: bool,
     pub(super) status_period_ms: i64,
 }

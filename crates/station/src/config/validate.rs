@@ -1,6 +1,6 @@
 //! Raw TOML → the validated [`Config`], one function per section; every error names the key and what it expected.
 use super::error::{ConfigError, Result};
-use super::parse::{bounds, float_in, int_in, millis, parse_endpoint, parse_frontend, parse_scheme, positive, validate_site};
+use super::parse::{bounds, float_in, int_in, millis, parse_endpoint, parse_frontend, parse_scheme, positive, publish_target, validate_site};
 use super::raw::{RawAirtime, RawArray, RawConfig, RawFrontend, RawGpr, RawMavlink, RawPublish, RawTracker};
 use super::values::*;
 use crate::link::{ClockRules, GsType, LinkConfig};
@@ -10,7 +10,23 @@ use std::time::Duration;
 pub(super) fn config(r: RawConfig) -> Result<Config> {
     let cfg = sections(r)?;
     schemes_can_work(&cfg)?;
+    keys_agree(&cfg)?;
     Ok(cfg)
+}
+
+/// Checks across sections (also run after the command-line flags).
+pub(super) fn keys_agree(cfg: &Config) -> Result<()> {
+    // A front-end request that may outlast the pilot block misses the
+    // block's deadline every time it is slow (1000 ms with T_p 10 ms:
+    // every late reply a miss). The in-process simulator has no timeout.
+    if matches!(cfg.frontend.kind, FrontendKind::Udp(_)) && cfg.frontend.timeout >= cfg.tracker.pilot_period {
+        return Err(ConfigError::invalid(
+            "frontend.timeout_ms",
+            format!("less than tracker.pilot_period_ms ({} ms) with a udp front end", cfg.tracker.pilot_period.as_millis()),
+            format!("{} ms", cfg.frontend.timeout.as_millis()),
+        ));
+    }
+    Ok(())
 }
 
 /// The scheme settings must work on this array (the core's limits, from the
@@ -54,8 +70,10 @@ fn sections(r: RawConfig) -> Result<Config> {
 
 fn array(a: &RawArray) -> Result<ArrayConfig> {
     Ok(ArrayConfig {
-        nx: int_in("array.nx", a.nx, 1, 64)? as usize,
-        ny: int_in("array.ny", a.ny, 1, 64)? as usize,
+        // Below 2×2 the array has no beam to steer in one axis: the search
+        // never converges (a 1×1 array spent 55,807 pilots per block).
+        nx: int_in("array.nx", a.nx, 2, 64)? as usize,
+        ny: int_in("array.ny", a.ny, 2, 64)? as usize,
         phase_bits: int_in("array.phase_bits", a.phase_bits, 1, 8)? as u8,
         yaw_deg: float_in("array.yaw_deg", a.yaw_deg, -360.0, 360.0)?,
         tilt_deg: float_in("array.tilt_deg", a.tilt_deg, 0.0, 90.0)?,
@@ -70,7 +88,9 @@ fn tracker(t: &RawTracker) -> Result<TrackerConfig> {
             "kalman" => Predictor::Kalman,
             other => return Err(ConfigError::invalid("tracker.predictor", "\"paper\" or \"kalman\"", format!("{other:?}"))),
         },
-        pilot_period: millis("tracker.pilot_period_ms", t.pilot_period_ms, 1, 1000)?,
+        // 1 ms missed 2,842 blocks in 6 s: a front-end round trip and the
+        // GP schemes' fits take milliseconds.
+        pilot_period: millis("tracker.pilot_period_ms", t.pilot_period_ms, 2, 1000)?,
         eta: positive("tracker.eta", t.eta)?,
         epsilon: positive("tracker.epsilon", t.epsilon)?,
         max_iterations: int_in("tracker.max_iterations", t.max_iterations, 1, 10_000)? as u32,
@@ -167,8 +187,9 @@ fn publish(p: &RawPublish) -> Result<PublishConfig> {
             .targets
             .iter()
             .enumerate()
-            .map(|(i, s)| parse_endpoint(&format!("publish.targets[{i}]"), "udp", s))
+            .map(|(i, s)| publish_target(&format!("publish.targets[{i}]"), "udp", s, p.allow_broadcast))
             .collect::<Result<_>>()?,
+        allow_broadcast: p.allow_broadcast,
         stdout: p.stdout,
         status_period: millis("publish.status_period_ms", p.status_period_ms, 100, 3_600_000)?,
     })

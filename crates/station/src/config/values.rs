@@ -213,6 +213,8 @@ pub struct FrontendConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PublishConfig {
     pub targets: Vec<HostPort>,
+    /// Targets may be broadcast addresses (the sockets get SO_BROADCAST).
+    pub allow_broadcast: bool,
     pub stdout: bool,
     pub status_period: Duration,
 }

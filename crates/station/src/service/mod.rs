@@ -107,7 +107,8 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
 fn publisher(opts: &ServiceOptions) -> anyhow::Result<Publisher> {
     let mut publisher = Publisher::new();
     for t in &opts.publish_targets {
-        publisher.add(Box::new(crate::publish::UdpSink::new(*t).with_context(|| format!("publish target {t}"))?));
+        let sink = crate::publish::UdpSink::with_broadcast(*t, opts.publish_allow_broadcast).with_context(|| format!("publish target {t}"))?;
+        publisher.add(Box::new(sink));
     }
     if opts.stdout {
         publisher.add(Box::new(crate::publish::StdoutSink));

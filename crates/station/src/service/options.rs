@@ -29,6 +29,8 @@ pub struct ServiceOptions {
     pub tlog: Option<PathBuf>,
     pub frontend: FrontEndSpec,
     pub publish_targets: Vec<SocketAddr>,
+    /// Publish targets may be broadcast addresses (`publish.allow_broadcast`).
+    pub publish_allow_broadcast: bool,
     pub stdout: bool,
     pub status_period: Duration,
     /// Tracker worker threads (default: the machine's cores).
@@ -60,7 +62,13 @@ impl ServiceOptions {
             .publish
             .targets
             .iter()
-            .map(|hp| hp.resolve().with_context(|| format!("publish target {hp:?}")))
+            .map(|hp| {
+                let a = hp.resolve().with_context(|| format!("publish target {hp}"))?;
+                // A host name may resolve to what a literal would be refused for.
+                crate::config::check_publish_addr(a, cfg.publish.allow_broadcast)
+                    .map_err(|why| anyhow::anyhow!("publish target {hp} resolves to {a}: expected {why}"))?;
+                Ok(a)
+            })
             .collect::<anyhow::Result<_>>()?;
         Ok(ServiceOptions {
             site,
@@ -71,6 +79,7 @@ impl ServiceOptions {
             tlog: cfg.mavlink.tlog.clone(),
             frontend,
             publish_targets,
+            publish_allow_broadcast: cfg.publish.allow_broadcast,
             stdout: cfg.publish.stdout,
             status_period: cfg.publish.status_period,
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
