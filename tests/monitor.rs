@@ -25,8 +25,10 @@ fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
         scheme: "gpr-hybrid".into(),
         u: 0.1504,
         v: -0.0868,
-        az_deg: 30.0,
-        el_deg: 80.0,
+        az_array_deg: 30.0,
+        el_array_deg: 80.0,
+        bearing_deg: 26.57,
+        elevation_deg: 82.7,
         phase_codes: vec![0; 64],
         pilots: 292,
         iterations: 3,
@@ -138,7 +140,7 @@ fn tui_screenshot_has_the_rows() {
     let r1 = find("│1/1 ");
     let r2 = find("│2/1 ");
     assert!(header < r1 && r1 < r2);
-    for cell in ["up", "100", "20", "gpr-hybrid", "+0.1504", "-0.0868", "30.0", "80.0", "0.9700", "0.9500", "11.20", "11.00", "292", "3"] {
+    for cell in ["up", "100", "20", "gpr-hybrid", "+0.1504", "-0.0868", "26.6", "82.7", "0.9700", "0.9500", "11.20", "11.00", "292", "3"] {
         assert!(rows[r1].contains(cell), "row 1 lacks {cell:?}: {}", rows[r1]);
     }
     assert!(rows[r2].contains("lost") && rows[r2].contains("no data") && !rows[r2].contains("0.5000"), "{}", rows[r2]);

@@ -88,7 +88,7 @@ fn run(fault: Fault, seed: u64) -> Outcome {
         let shift = match f {
             Fault::Step { ms } if send >= T_INJ => ms,
             Fault::Scrambled if (T_INJ..T_INJ + 3000).contains(&send) => {
-                if (send / period) % 2 == 0 {
+                if (send / period).is_multiple_of(2) {
                     600
                 } else {
                     1400
@@ -99,11 +99,11 @@ fn run(fault: Fault, seed: u64) -> Outcome {
         BOOT0 + send as i64 + shift
     };
     for send in (1000..T_END).step_by(10) {
-        if send % 50 == 0 {
+        if send.is_multiple_of(50) {
             let t = vclock(send, 50, fault) as u32;
             frames.push((send + rng.random_range(0..=15), true, HONEST, frame(&gpi(t))));
         }
-        if send % 20 == 0 {
+        if send.is_multiple_of(20) {
             let t = vclock(send, 20, fault) as u32;
             frames.push((send + rng.random_range(0..=15), true, HONEST, frame(&att(t))));
         }
@@ -225,7 +225,7 @@ fn one_frame_far_behind_is_a_reboot_that_blinds_nothing() {
 fn consistent_frames_between_live_honest_ones_never_take_over() {
     for (name, ms) in [("+1.5 s", 1500), ("−1.5 s", -1500), ("−0.5 s", -500)] {
         let o = run(Fault::Interleaved { ms }, 5);
-        report(&format!("injected clock {name} between honest frames"), &format!("another host: ATTITUDE + GLOBAL_POSITION_INT at 50 Hz for 5 s, stamped {name}"), &o);
+        report(&format!("injected clock {name} between honest frames"), &format!("from the vehicle's address: ATTITUDE + GLOBAL_POSITION_INT at 50 Hz for 5 s, stamped {name}"), &o);
         assert_eq!((o.rejected_after, o.steps, o.reboots), (0, 0, 0), "{name}: {}", o.counts);
     }
 }

@@ -225,6 +225,15 @@ pub fn az_el_deg(d_enu: &Vector3<f64>) -> Option<(f64, f64)> {
     Some((az, d.z.atan2(horiz).to_degrees()))
 }
 
+/// Azimuth and elevation \[deg\] of the array-frame direction with spatial
+/// frequencies (u, v): azimuth from the array x-axis towards y, in [0, 360)
+/// (0 at boresight), elevation above the array plane = 90° − the angle off
+/// boresight = acos(√(u² + v²)) (|(u, v)| > 1, not a direction, clamps to 0°).
+pub fn array_az_el_deg(u: f64, v: f64) -> (f64, f64) {
+    let az = if u == 0.0 && v == 0.0 { 0.0 } else { wrap_360(v.atan2(u).to_degrees()) };
+    (az, u.hypot(v).min(1.0).acos().to_degrees())
+}
+
 /// Unit ENU direction of a compass azimuth / elevation \[deg\].
 pub fn enu_dir_from_az_el_deg(az_deg: f64, el_deg: f64) -> Vector3<f64> {
     let (sa, ca) = az_deg.to_radians().sin_cos();

@@ -16,7 +16,7 @@ use std::time::Duration;
 use crate::link::{LinkCounters, RejectReason, VehicleStatus};
 
 /// Version of the line schema; bumped on any incompatible change.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 /// Largest line we send in one datagram.
 pub const MAX_DATAGRAM: usize = 65_000;
 
@@ -35,10 +35,16 @@ pub struct BeamCommand {
     /// Steered spatial frequencies in the array frame.
     pub u: f64,
     pub v: f64,
-    /// The same direction as azimuth (degrees, from the array x-axis towards
-    /// y) and elevation (degrees above the array plane).
-    pub az_deg: f64,
-    pub el_deg: f64,
+    /// The steered direction (u, v) in the array frame: azimuth from the
+    /// array x-axis towards y, [0, 360), and elevation above the array plane
+    /// (90° − off boresight), degrees.
+    pub az_array_deg: f64,
+    pub el_array_deg: f64,
+    /// The estimated position seen from the site: compass bearing (from
+    /// North, clockwise, [0, 360)) and elevation above the horizon, degrees.
+    /// Schema 1's `az_deg`/`el_deg` were these, documented as the former.
+    pub bearing_deg: f64,
+    pub elevation_deg: f64,
     /// Phase code of every element, `0..2^phase_bits`, element order
     /// n = ix·ny + iy.
     pub phase_codes: Vec<u16>,
@@ -465,8 +471,10 @@ mod tests {
             scheme: "gpr-hybrid".into(),
             u: 0.1504,
             v: 0.0868,
-            az_deg: 30.0,
-            el_deg: 80.0,
+            az_array_deg: 30.0,
+            el_array_deg: 80.0,
+            bearing_deg: 26.57,
+            elevation_deg: 82.7,
             phase_codes: (0..64).map(|i| (i * 5 % 64) as u16).collect(),
             pilots: 292,
             iterations: 3,
@@ -492,7 +500,7 @@ mod tests {
     fn beam_line_has_type_schema_and_round_trips() {
         let line = Line::Beam(sample());
         let s = serde_json::to_string(&line).expect("json");
-        assert!(s.starts_with("{\"type\":\"beam\",\"schema\":1,"), "{s}");
+        assert!(s.starts_with("{\"type\":\"beam\",\"schema\":2,"), "{s}");
         assert!(
             !s.contains("gain_achieved"),
             "absent optional fields are omitted"
@@ -543,7 +551,7 @@ mod tests {
         assert_eq!(s1.rejections["bad_crc"], 2);
         assert_eq!(s1.rejections.len(), RejectReason::ALL.len());
         let text = serde_json::to_string(&Line::Status(s1.clone())).expect("json");
-        assert!(text.starts_with("{\"type\":\"status\",\"schema\":1,"));
+        assert!(text.starts_with("{\"type\":\"status\",\"schema\":2,"));
         assert_eq!(Line::parse(&text).expect("parse"), Line::Status(s1));
     }
 

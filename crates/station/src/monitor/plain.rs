@@ -40,7 +40,7 @@ pub fn render(view: &MonitorView) -> String {
             Some(b) => {
                 let _ = writeln!(
                     o,
-                    " scheme={} k={} beam_age_s={} beams_per_s={:.1} gps_age_ms={} u={:.4} v={:.4} az_deg={:.2} el_deg={:.2} gain_pred={} estimate={} gain={} gain_1s={} se_pred={} se={} se_eff={} pilots={} rounds={} overhead={} iterations={} compute_us={}",
+                    " scheme={} k={} beam_age_s={} beams_per_s={:.1} gps_age_ms={} u={:.4} v={:.4} az_array_deg={:.2} el_array_deg={:.2} bearing_deg={:.2} elevation_deg={:.2} gain_pred={} estimate={} gain={} gain_1s={} se_pred={} se={} se_eff={} pilots={} rounds={} overhead={} iterations={} compute_us={}",
                     b.scheme,
                     b.k,
                     opt(v.beam_age_s, 2),
@@ -48,8 +48,10 @@ pub fn render(view: &MonitorView) -> String {
                     opt(b.gps_age_ms, 0),
                     b.u,
                     b.v,
-                    b.az_deg,
-                    b.el_deg,
+                    b.az_array_deg,
+                    b.el_array_deg,
+                    b.bearing_deg,
+                    b.elevation_deg,
                     opt(b.gain_pred, 4),
                     b.estimate.as_deref().unwrap_or("-"),
                     opt(b.gain_achieved, 4),

@@ -81,8 +81,12 @@ pub struct BeamView {
     pub k: u64,
     pub u: f64,
     pub v: f64,
-    pub az_deg: f64,
-    pub el_deg: f64,
+    /// Steered direction in the array frame, and the estimated position's
+    /// compass bearing and elevation (degrees; see `BeamCommand`).
+    pub az_array_deg: f64,
+    pub el_array_deg: f64,
+    pub bearing_deg: f64,
+    pub elevation_deg: f64,
     pub gain_pred: Option<f64>,
     /// What the direction rests on (`measured`, `prediction`, `carried`, `fit-failed`,
     /// `at-edge`), if the GS says.
@@ -234,8 +238,10 @@ impl MonitorState {
                         k: b.k,
                         u: b.u,
                         v: b.v,
-                        az_deg: b.az_deg,
-                        el_deg: b.el_deg,
+                        az_array_deg: b.az_array_deg,
+                        el_array_deg: b.el_array_deg,
+                        bearing_deg: b.bearing_deg,
+                        elevation_deg: b.elevation_deg,
                         gain_pred: b.gain_pred,
                         estimate: b.estimate.clone(),
                         gain_achieved: b.gain_achieved,

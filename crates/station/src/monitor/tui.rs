@@ -19,7 +19,7 @@ fn f(x: Option<f64>, prec: usize) -> String {
 }
 
 /// Column headers of the vehicle table.
-pub const HEADERS: [&str; 18] = ["vehicle", "link", "blk/s", "gps ms", "scheme", "u", "v", "az°", "el°", "G pred", "G ach", "SE pred", "SE ach", "SE eff", "pilots", "air %", "iter", "comp µs"];
+pub const HEADERS: [&str; 18] = ["vehicle", "link", "blk/s", "gps ms", "scheme", "u", "v", "brg°", "elev°", "G pred", "G ach", "SE pred", "SE ach", "SE eff", "pilots", "air %", "iter", "comp µs"];
 
 /// The cells of one vehicle row.
 pub fn row_cells(v: &VehicleView) -> Vec<String> {
@@ -34,8 +34,10 @@ pub fn row_cells(v: &VehicleView) -> Vec<String> {
             b.scheme.clone(),
             format!("{:+.4}", b.u),
             format!("{:+.4}", b.v),
-            format!("{:.1}", b.az_deg),
-            format!("{:.1}", b.el_deg),
+            // Compass bearing / elevation of the estimate (u, v are the
+            // array frame's).
+            format!("{:.1}", b.bearing_deg),
+            format!("{:.1}", b.elevation_deg),
             // A failed estimate's (fit-failed, at-edge) prediction is the
             // flight data's, not the scheme's: marked with `!`.
             match b.estimate.as_deref() {

@@ -21,7 +21,7 @@ pub mod stats;
 pub mod shutdown;
 pub mod worker;
 
-pub use beam_command::beam_command;
+pub use beam_command::{beam_angles, beam_command, BeamAngles};
 pub use options::{bind_sockets, FrontEndSpec, ServiceOptions, Sockets};
 pub use router::Router;
 pub use shutdown::shutdown_signal;
