@@ -21,7 +21,7 @@ pub mod stats;
 pub mod shutdown;
 pub mod worker;
 
-pub use beam_command::beam_command;
+pub use beam_command::{beam_angles, beam_command, BeamAngles};
 pub use options::{bind_sockets, FrontEndSpec, ServiceOptions, Sockets};
 pub use router::Router;
 pub use shutdown::shutdown_signal;
@@ -107,7 +107,8 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
 fn publisher(opts: &ServiceOptions) -> anyhow::Result<Publisher> {
     let mut publisher = Publisher::new();
     for t in &opts.publish_targets {
-        publisher.add(Box::new(crate::publish::UdpSink::new(*t).with_context(|| format!("publish target {t}"))?));
+        let sink = crate::publish::UdpSink::with_broadcast(*t, opts.publish_allow_broadcast).with_context(|| format!("publish target {t}"))?;
+        publisher.add(Box::new(sink));
     }
     if opts.stdout {
         publisher.add(Box::new(crate::publish::StdoutSink));
