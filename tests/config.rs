@@ -148,6 +148,8 @@ fn bad_keys_and_values_name_the_key() {
             &["array.phase_bits", "1..=8", "12"],
         ),
         ("[array]\ntilt_deg = 95.0\n", &["array.tilt_deg"]),
+        ("[array]\nfov_deg = 120.0\n", &["array.fov_deg", "120"]),
+        ("[array]\nelement_exponent = -1.0\n", &["array.element_exponent"]),
         ("[site]\nlat = 91.0\n", &["site.lat", "[-90, 90]"]),
         ("[site]\nlon = -181\n", &["site.lon"]),
         ("[site]\nalt_m = nan\n", &["site.alt_m"]),
@@ -479,4 +481,13 @@ fn broadcast_sinks_fail_at_start_or_work() {
     let mut buf = [0u8; 64];
     let n = rx.recv(&mut buf).expect("a broadcast line arrives");
     assert_eq!(&buf[..n], b"{\"type\":\"status\"}\n");
+}
+
+/// The field of view reaches the tracker (and the emulator) through the one mapping.
+#[test]
+fn the_field_of_view_reaches_the_tracker() {
+    let c = user("[array]\nfov_deg = 60.0\nelement_exponent = 1.2\n").expect("config");
+    let fov = c.tracker_params().fov;
+    assert_eq!((fov.max_off_boresight_deg, fov.element_exponent), (60.0, 1.2));
+    assert_eq!(Config::default().tracker_params().fov, uavbeam_core::fov::FieldOfView::default());
 }

@@ -46,6 +46,9 @@ pub struct FrontendParams {
     /// Truth older than this past its newest sample is not extrapolated
     /// (requests are then refused as `Busy`).
     pub max_extrapolation_s: f64,
+    /// The array's element pattern (`[array] element_exponent`; nothing
+    /// behind the plane): it scales the pilots and the achieved gain.
+    pub fov: uavbeam_core::fov::FieldOfView,
 }
 
 impl Default for FrontendParams {
@@ -70,6 +73,7 @@ impl FrontendParams {
             snr_db: cfg.frontend.snr_db,
             seed: cfg.frontend.seed,
             max_extrapolation_s: 0.5,
+            fov: cfg.tracker_params().fov,
         }
     }
 }
@@ -174,6 +178,7 @@ impl FrontendServer {
         )
         .map_err(|e| anyhow::anyhow!(e))?;
         emu.max_extrapolation_s = params.max_extrapolation_s;
+        emu.fov = params.fov;
         let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
         rng.set_stream(1);
         Ok(Self {

@@ -55,9 +55,11 @@ pub struct BeamCommand {
     /// Predicted normalised beamforming gain (0..1) and spectral efficiency (bit/s/Hz).
     pub gain_pred: Option<f64>,
     pub se_pred: Option<f64>,
-    /// What the direction rests on: "measured", "prediction", "carried", "fit-failed"
-    /// or "at-edge" (the last two: the estimate failed and `gain_pred` is
-    /// the flight data's, with the beam's offset from the prediction).
+    /// What the direction rests on: "measured", "prediction", "carried", "fit-failed",
+    /// "at-edge" (the estimate failed and `gain_pred` is the flight data's,
+    /// with the beam's offset from the prediction), or a fallback to the
+    /// prediction: "blockage", "low-snr", "inconsistent", "outside-fov",
+    /// "out-of-time" (docs/beam-command.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub estimate: Option<String>,
     /// Age of the newest GPS fix used, ms.

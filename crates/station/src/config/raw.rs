@@ -33,6 +33,8 @@ pub(super) struct RawArray {
     pub(super) phase_bits: i64,
     pub(super) yaw_deg: f64,
     pub(super) tilt_deg: f64,
+    pub(super) fov_deg: f64,
+    pub(super) element_exponent: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]

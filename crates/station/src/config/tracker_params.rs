@@ -1,6 +1,7 @@
 //! The one mapping from a validated [`Config`] to the core's tracker parameters (service, replay and experiments all use it).
 use super::values::{Config, Interval};
 use uavbeam_core::array::Upa;
+use uavbeam_core::fov::FieldOfView;
 use uavbeam_core::frames::ArrayMount;
 use uavbeam_core::gpr::Bounds as HyperBounds;
 use uavbeam_core::schemes::{NrParams, SchemeParams};
@@ -43,6 +44,7 @@ impl Config {
             upa: Upa::new(self.array.nx, self.array.ny),
             nu: self.uav.nu,
             mount: ArrayMount { yaw_deg: self.array.yaw_deg, tilt_deg: self.array.tilt_deg },
+            fov: FieldOfView { max_off_boresight_deg: self.array.fov_deg, element_exponent: self.array.element_exponent },
             scheme,
             predictor: self.tracker.predictor,
             nominal_snr_db: self.frontend.snr_db,

@@ -77,6 +77,10 @@ fn array(a: &RawArray) -> Result<ArrayConfig> {
         phase_bits: int_in("array.phase_bits", a.phase_bits, 1, 8)? as u8,
         yaw_deg: float_in("array.yaw_deg", a.yaw_deg, -360.0, 360.0)?,
         tilt_deg: float_in("array.tilt_deg", a.tilt_deg, 0.0, 90.0)?,
+        // Beyond 90° off boresight is behind the plane, where the array's
+        // pilots cannot tell a direction from its mirror image.
+        fov_deg: float_in("array.fov_deg", a.fov_deg, 1.0, 90.0)?,
+        element_exponent: float_in("array.element_exponent", a.element_exponent, 0.0, 10.0)?,
     })
 }
 

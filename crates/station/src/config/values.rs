@@ -121,6 +121,10 @@ pub struct ArrayConfig {
     pub phase_bits: u8,
     pub yaw_deg: f64,
     pub tilt_deg: f64,
+    /// Largest off-boresight angle served (deg) and the element pattern
+    /// exponent q of cosᵠθ.
+    pub fov_deg: f64,
+    pub element_exponent: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
