@@ -15,9 +15,12 @@ use uavbeam_core::tracker::{PositionFix, Tracker, TrackerParams};
 const STEP: f64 = 1.0 / 32.0;
 
 /// A tracker whose prediction is (ũ, ṽ) for the default mount, via a fix on
-/// the ray through it at height 175 m.
+/// the ray through it at height 175 m. These tests put the truth anywhere
+/// in the search region, up to 0.35 from the prediction: the GPS is told
+/// 60 m, so the integrity check (6σ from the flight data) lets every
+/// estimate through and the estimators themselves are tested.
 fn tracker_towards(scheme: &str, pred: [f64; 2]) -> Tracker {
-    let mut tr = Tracker::new(TrackerParams::default(), scheme).unwrap();
+    let mut tr = Tracker::new(TrackerParams { gps_sigma_h: 60.0, ..TrackerParams::default() }, scheme).unwrap();
     let w = (1.0 - pred[0] * pred[0] - pred[1] * pred[1]).sqrt();
     let p = Vector3::new(pred[0], pred[1], w) * (175.0 / w);
     tr.on_fix(PositionFix { t: 0.0, pos_enu: p, vel_enu: Vector3::zeros() });

@@ -108,13 +108,28 @@ fn tracker_reports_rejections_and_keeps_the_prediction() {
     let pred = p + Vector3::new(0.5, 0.0, 50.0);
     assert_eq!(r.pos_enu, [pred.x, pred.y, pred.z]);
     assert_eq!(r.uv, r.pred_uv);
-    // Far away and low: below the 5° minimum elevation.
+    // Consecutive rejections widen the search.
+    let r2 = tr.run_block(0.51, &mut Quiet).unwrap();
+    assert_eq!(r2.rejection, Some(Rejection::NoHeight));
+    assert!(r2.widen > r.widen, "{} vs {}", r2.widen, r.widen);
+    // Far away and low (1.4° elevation). A zenith-facing array does not
+    // serve it (85° off boresight at most): outside its field of view, no
+    // rejection, no widening.
+    let fix = PositionFix { t: 0.0, pos_enu: Vector3::new(2000.0, 0.0, 50.0), vel_enu: Vector3::zeros() };
     let mut tr = Tracker::new(TrackerParams::default(), "gps-only").unwrap();
-    tr.on_fix(PositionFix { t: 0.0, pos_enu: Vector3::new(2000.0, 0.0, 50.0), vel_enu: Vector3::zeros() });
+    tr.on_fix(fix);
+    let r1 = tr.run_block(0.0, &mut Quiet).unwrap();
+    assert_eq!((r1.rejection, r1.estimate), (None, uavbeam_core::tracker::Estimate::OutsideFov));
+    // An array facing it (boresight east, 2° up) serves it, but the
+    // position update is below the 5° minimum elevation: rejected, counted,
+    // and — the UAV really is that low — not widened (issue 13: a low UAV
+    // searched at the maximum width every block).
+    let facing = TrackerParams { mount: uavbeam_core::frames::ArrayMount::from_boresight(90.0, 2.0), ..TrackerParams::default() };
+    let mut tr = Tracker::new(facing, "gps-only").unwrap();
+    tr.on_fix(fix);
     let r1 = tr.run_block(0.0, &mut Quiet).unwrap();
     let r2 = tr.run_block(0.01, &mut Quiet).unwrap();
     assert_eq!(r1.rejection, Some(Rejection::BelowHorizon));
     assert_eq!(tr.rejections.get("below-horizon"), Some(&2));
-    // Consecutive rejections widen the search.
-    assert!(r2.widen > r1.widen, "{} vs {}", r2.widen, r1.widen);
+    assert_eq!((r1.widen, r2.widen), (1.0, 1.0));
 }
