@@ -65,6 +65,8 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
         }
         used_workers = opts.workers;
         opts.link.max_vehicles = opts.link.max_vehicles.max(n as usize + 4);
+        // Raw capacity: admission control would refuse the vehicles that overrun.
+        opts.admission.utilisation = f64::INFINITY;
         let tp = opts.pilot_period.as_secs_f64();
         let mavlink = UdpSocket::bind("127.0.0.1:0").await?;
         let truth = UdpSocket::bind("127.0.0.1:0").await?;

@@ -123,6 +123,10 @@ impl FrontEnd for SlotFrontEnd {
         let t0 = Instant::now();
         if self.round_deadline.is_some_and(|d| t0 + self.round_estimate() > d) {
             self.counts.out_of_time += 1;
+            // Forget the oldest latency: one slow round (a preempted thread)
+            // must not keep every later round from being sent.
+            self.recent[self.next] = Duration::ZERO;
+            self.next = (self.next + 1) % RECENT_ROUNDS;
             return Err(FrontEndError::OutOfTime);
         }
         let m = self.inner.measure(beams).map_err(|e| self.failed(e))?;
@@ -181,13 +185,26 @@ mod tests {
         }
         // Rounds of 2 ms by 9 ms (slot less the reserve): four fit, the
         // fifth is refused before sending. (Margins for a preempted thread.)
-        assert!(start.elapsed() <= Duration::from_millis(11), "{:?}", start.elapsed());
+        // (A preempted round, longer than predicted, may still overrun: the
+        // bound is on what is sent, judged only when no round overran.)
+        if fe.round_estimate() < Duration::from_micros(2500) {
+            assert!(start.elapsed() <= Duration::from_micros(9500), "{:?}", start.elapsed());
+        }
         assert!((2..=4).contains(&rounds), "{rounds} rounds");
         let c = fe.take_counts();
         assert_eq!((c.ok, c.out_of_time, c.errors()), (rounds, 1, 0));
-        // Unarmed (or re-armed later) it measures again.
+        // Re-armed for the next slot it measures again.
         fe.arm(Instant::now() + Duration::from_millis(10));
         assert!(fe.measure(&b).is_ok());
+        // A spike (one 20 ms round) is forgotten after RECENT_ROUNDS refusals.
+        fe.recent[0] = Duration::from_millis(20);
+        let refused = (0..2 * RECENT_ROUNDS)
+            .take_while(|_| {
+                fe.arm(Instant::now() + Duration::from_millis(10));
+                fe.measure(&b).is_err()
+            })
+            .count();
+        assert!(refused <= RECENT_ROUNDS, "{refused} rounds refused after one spike");
 
         let mut bad = SlotFrontEnd::new(Box::new(Slow { delay: Duration::ZERO, nan: true }), Duration::ZERO);
         assert!(matches!(bad.measure(&b), Err(FrontEndError::Malformed(_))));

@@ -181,6 +181,32 @@ async fn run(
                     break;
                 }
             }
+            // The tick before the socket: a socket that is always readable
+            // (hundreds of vehicles, a flood) must not starve heartbeats,
+            // stream requests, link-loss detection and the snapshot.
+            _ = timer.tick() => {
+                let now = t0.elapsed();
+                let events = state.tick(now);
+                forward(events, &mut snap, &mut consumer_gone);
+                for out in state.poll(now) {
+                    if let Err(e) = socket.try_send_to(&out.bytes, out.addr) {
+                        snap.send_errors += 1;
+                        tracing::debug!(addr = %out.addr, error = %e, "UDP send failed");
+                    }
+                }
+                if let Some(w) = recorder.as_mut() {
+                    if let Err(e) = w.flush_if_due(now) {
+                        snap.tlog_errors += 1;
+                        tlog_error(&mut last_tlog_log, snap.tlog_errors, &e, "tlog flush failed");
+                    }
+                }
+                snap.counters = state.counters().clone();
+                snap.vehicles = state.vehicle_status(now);
+                snap.tlog_frames = recorder.as_ref().map_or(0, |w| w.frames());
+                if let Ok(mut s) = shared.lock() {
+                    *s = snap.clone();
+                }
+            }
             r = socket.recv_from(&mut buf) => match r {
                 Ok((n, src)) => {
                     let now = t0.elapsed();
@@ -205,29 +231,6 @@ async fn run(
                     tracing::debug!(error = %e, "UDP receive error");
                 }
             },
-            _ = timer.tick() => {
-                let now = t0.elapsed();
-                let events = state.tick(now);
-                forward(events, &mut snap, &mut consumer_gone);
-                for out in state.poll(now) {
-                    if let Err(e) = socket.try_send_to(&out.bytes, out.addr) {
-                        snap.send_errors += 1;
-                        tracing::debug!(addr = %out.addr, error = %e, "UDP send failed");
-                    }
-                }
-                if let Some(w) = recorder.as_mut() {
-                    if let Err(e) = w.flush_if_due(now) {
-                        snap.tlog_errors += 1;
-                        tlog_error(&mut last_tlog_log, snap.tlog_errors, &e, "tlog flush failed");
-                    }
-                }
-                snap.counters = state.counters().clone();
-                snap.vehicles = state.vehicle_status(now);
-                snap.tlog_frames = recorder.as_ref().map_or(0, |w| w.frames());
-                if let Ok(mut s) = shared.lock() {
-                    *s = snap.clone();
-                }
-            }
         }
         if consumer_gone {
             tracing::info!("link event consumer gone; stopping link task");

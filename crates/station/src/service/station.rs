@@ -55,6 +55,8 @@ pub(super) struct Station {
     refused_ever: HashSet<VehicleKey>,
     telemetry_dropped_refused: u64,
     refusal_warned: Option<Instant>,
+    vehicles_shed: u64,
+    shed_warned: Option<Instant>,
     /// (blocks, misses) totals at the last status line.
     at_last_status: (u64, u64),
     miss_warned: Option<Instant>,
@@ -87,6 +89,8 @@ impl Station {
             refused_ever: HashSet::new(),
             telemetry_dropped_refused: 0,
             refusal_warned: None,
+            vehicles_shed: 0,
+            shed_warned: None,
             at_last_status: (0, 0),
             miss_warned: None,
         }
@@ -228,13 +232,13 @@ impl Station {
             WorkerReport::FrontEndUnavailable { key, reason } => {
                 tracing::error!(%key, %reason, "no front end for vehicle");
             }
-            WorkerReport::Refused { key, worker, vehicles, load } => self.on_refused(key, worker, vehicles, load),
+            WorkerReport::Refused { key, worker, vehicles, load, shed } => self.on_refused(key, worker, vehicles, load, shed),
         }
     }
 
     /// Admission control refused `key`: it keeps no worker, no statistics and
     /// no clock, and its telemetry is dropped until the next retry.
-    fn on_refused(&mut self, key: VehicleKey, worker: usize, vehicles: usize, load: f64) {
+    fn on_refused(&mut self, key: VehicleKey, worker: usize, vehicles: usize, load: f64, shed: bool) {
         self.router.release(key);
         if self.stats.get(&key).is_some_and(|s| s.blocks == 0) {
             self.stats.remove(&key);
@@ -242,7 +246,14 @@ impl Station {
         }
         self.refused.insert(key, Instant::now());
         let first = self.refused_ever.insert(key);
-        if first && due(self.refusal_warned) {
+        if shed {
+            self.vehicles_shed += 1;
+            if due(self.shed_warned) {
+                self.shed_warned = Some(Instant::now());
+                tracing::warn!(vehicle = %key, worker, worker_vehicles = vehicles, shed = self.vehicles_shed,
+                    "load shedding: the worker kept missing deadlines, its newest vehicle is no longer tracked (offered again every second)");
+            }
+        } else if first && due(self.refusal_warned) {
             self.refusal_warned = Some(Instant::now());
             tracing::warn!(
                 vehicle = %key,
@@ -348,6 +359,8 @@ impl Station {
         let now = self.epoch.elapsed();
         let totals = Totals::from_link(&snap.counters, self.blocks_total, self.beams_total);
         let errors = self.publisher.errors();
+        // The workers' count: a miss whose report was dropped still counts.
+        self.misses_total = self.misses_total.max(self.workers.misses());
         let mut line = self.status.build(now, unix_time_us(), now, &snap.counters, &snap.vehicles, totals, self.misses_total, errors);
         let (frontend, per) = self.frontend_period();
         for v in line.vehicles.iter_mut() {
@@ -385,7 +398,7 @@ impl Station {
             uptime_s: self.epoch.elapsed().as_secs_f64(),
             vehicles,
             vehicles_summary_dropped: self.finished.dropped,
-            deadline_misses: self.misses_total,
+            deadline_misses: self.misses_total.max(self.workers.misses()),
             frames_in: snap.counters.frames,
             frames_rejected: snap.counters.rejected_total(),
             tlog_frames: snap.tlog_frames,
@@ -396,6 +409,7 @@ impl Station {
             vehicles_refused: self.refused_ever.len() as u64,
             vehicles_refused_table: snap.counters.vehicles_refused,
             telemetry_dropped_refused: self.telemetry_dropped_refused,
+            vehicles_shed: self.vehicles_shed,
         }
     }
 }

@@ -60,6 +60,8 @@ pub struct Summary {
     pub vehicles_refused: u64,
     pub vehicles_refused_table: u64,
     pub telemetry_dropped_refused: u64,
+    /// Tracked vehicles dropped (then refused) because their worker kept missing deadlines.
+    pub vehicles_shed: u64,
 }
 
 pub(crate) struct VehicleStats {

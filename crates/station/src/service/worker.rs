@@ -52,11 +52,14 @@ pub const REPORT_QUEUE: usize = 4096;
 pub struct ReportSink {
     tx: tokio::sync::mpsc::Sender<WorkerReport>,
     dropped: Arc<AtomicU64>,
+    /// Deadline misses (late blocks and lost slots), counted here too: a
+    /// dropped report must not hide a miss.
+    misses: Arc<AtomicU64>,
 }
 
 impl ReportSink {
     pub fn new(tx: tokio::sync::mpsc::Sender<WorkerReport>) -> Self {
-        ReportSink { tx, dropped: Arc::new(AtomicU64::new(0)) }
+        ReportSink { tx, dropped: Arc::new(AtomicU64::new(0)), misses: Arc::new(AtomicU64::new(0)) }
     }
 
     /// Queue a report; `false` when the station is gone (the worker stops).
@@ -73,6 +76,14 @@ impl ReportSink {
 
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
+    }
+
+    pub fn misses(&self) -> u64 {
+        self.misses.load(Ordering::Relaxed)
+    }
+
+    fn missed(&self, n: u64) {
+        self.misses.fetch_add(n, Ordering::Relaxed);
     }
 }
 
@@ -147,6 +158,11 @@ impl WorkerPool {
         self.reports.dropped()
     }
 
+    /// Deadline misses so far, as the workers counted them.
+    pub fn misses(&self) -> u64 {
+        self.reports.misses()
+    }
+
     /// Stop every worker (their queues close; each finishes its current
     /// block and returns) and wait for them.
     pub fn stop(&mut self) {
@@ -170,7 +186,8 @@ pub enum WorkerReport {
     /// Admission control refused the vehicle: nothing was created for it and
     /// its events are dropped; `load` is the worker's utilisation of T_p
     /// (its vehicles' recent block times) that admitting it would exceed.
-    Refused { key: VehicleKey, worker: usize, vehicles: usize, load: f64 },
+    /// `shed`: it was tracked, and dropped because its worker kept missing deadlines.
+    Refused { key: VehicleKey, worker: usize, vehicles: usize, load: f64, shed: bool },
 }
 
 /// What a block's front end did (for the status line's front-end health).
@@ -187,11 +204,19 @@ pub struct FrontEndReport {
 /// more arrive.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Admission {
-    /// Share of T_p a worker may fill with blocks (0..1].
+    /// Share of T_p a worker may fill with blocks (0..1]; infinite: no
+    /// admission control (every vehicle in the link's table is tracked).
     pub utilisation: f64,
     /// What a vehicle's block is assumed to cost before any block on the
     /// worker was timed (a fleet powering up all at once).
     pub prior_block: Duration,
+    /// What each vehicle costs the process per T_p besides its block
+    /// (telemetry ingest, the beam line, the emulator's truth), charged to
+    /// its worker: with cheap blocks this is what limits the fleet.
+    pub per_vehicle: Duration,
+    /// After a deadline miss on a worker, it admits nobody for this long:
+    /// the machine is already short (other processes, a slow front end).
+    pub hold_after_miss: Duration,
     /// Time kept back in each slot after the last measurement round
     /// (compute after it; the data-beam steer is measured and added).
     pub slot_reserve: Duration,
@@ -201,12 +226,22 @@ pub struct Admission {
 }
 
 impl Default for Admission {
-    /// 70 % of T_p, leaving room for the jitter of the block times and the
-    /// rest of the process (link, publisher); the prior is a cold GP block
-    /// (0.4–1 ms measured), so a burst of new vehicles is admitted at the
-    /// rate their blocks are timed rather than all at once.
+    /// 50 % of T_p per worker: the workers share the cores with the link,
+    /// the publisher and (in tests and `capacity`) the simulated fleet. The
+    /// per-vehicle charge of 50 µs is the measured capacity's: 120
+    /// flank-track vehicles (2 µs blocks) on 2 cores with the GS as its own
+    /// process (docs/BENCHMARKS.md). The prior is a cold GP block (0.4–1 ms
+    /// measured), so a burst of new vehicles is admitted at the rate their
+    /// blocks are timed rather than all at once.
     fn default() -> Self {
-        Admission { utilisation: 0.7, prior_block: Duration::from_micros(800), slot_reserve: Duration::from_micros(500), slot_bound: true }
+        Admission {
+            utilisation: 0.5,
+            prior_block: Duration::from_micros(800),
+            per_vehicle: Duration::from_micros(50),
+            hold_after_miss: Duration::from_secs(2),
+            slot_reserve: Duration::from_micros(500),
+            slot_bound: true,
+        }
     }
 }
 
@@ -226,6 +261,8 @@ struct Slot {
     next: Option<Instant>,
     /// Recent block time (µs, front end included): an exponential average.
     cost_us: Option<f64>,
+    /// Admission rank on this worker.
+    admitted: u64,
 }
 
 /// Weight of the newest block in a vehicle's average block time (≈ the last 20 blocks).
@@ -242,13 +279,26 @@ struct WorkerState {
     admit_after: Instant,
     /// Vehicles refused recently, and when.
     refused: HashMap<VehicleKey, Instant>,
+    /// The latest deadline miss on this worker.
+    last_miss: Option<Instant>,
+    /// Admissions so far (a slot's `admitted` is its rank: the newest is shed first).
+    admissions: u64,
+    /// The current shedding window: its start, blocks and misses.
+    window: (Instant, u64, u64),
 }
+
+/// A worker whose misses over this window exceed [`SHED_SHARE`] of its
+/// blocks drops its newest vehicle (refused, offered again later): the
+/// machine got slower than when the vehicles were admitted (other work,
+/// a slower front end), and the vehicles tracked longest keep their deadlines.
+const SHED_WINDOW: Duration = Duration::from_secs(1);
+const SHED_SHARE: f64 = 0.01;
 
 /// The worker loop; returns when the sender side is dropped.
 fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink) {
     raise_priority();
     let mut slots: BTreeMap<VehicleKey, Slot> = BTreeMap::new();
-    let mut ws = WorkerState { index, admit_after: cfg.epoch, refused: HashMap::new() };
+    let mut ws = WorkerState { index, admit_after: cfg.epoch, refused: HashMap::new(), last_miss: None, admissions: 0, window: (cfg.epoch, 0, 0) };
     let tp = cfg.pilot_period;
     let secs = |i: Instant| i.saturating_duration_since(cfg.epoch).as_secs_f64();
     loop {
@@ -270,6 +320,8 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
             }
         }
         let now = Instant::now();
+        let mut missed_any = false;
+        let (mut ran, mut missed) = (0u64, 0u64);
         for (key, slot) in slots.iter_mut() {
             let Some(start) = slot.next else { continue };
             if start > now {
@@ -279,6 +331,7 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
             let behind = now.duration_since(start);
             let lost = (behind.as_nanos() / tp.as_nanos().max(1)) as u64;
             let start = if lost > 0 {
+                out.missed(lost);
                 if !out.send(WorkerReport::Missed { key: *key, slots: lost }) {
                     return;
                 }
@@ -294,7 +347,13 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
             let result = slot.tracker.run_block(secs(t0), &mut slot.fe);
             let finish = Instant::now();
             let fe = FrontEndReport { counts: slot.fe.take_counts(), last_error: slot.fe.last_error.take().map(|e| e.to_string()) };
+            if finish > start + tp {
+                out.missed(1);
+            }
+            ran += 1;
             if finish > start + tp || lost > 0 {
+                missed_any = true;
+                missed += 1;
                 tracing::debug!(
                     vehicle = %key,
                     lost,
@@ -304,8 +363,13 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
                 );
             }
             slot.next = Some(start + tp);
-            let took = (finish - t0).as_secs_f64() * 1e6;
-            slot.cost_us = Some(slot.cost_us.map_or(took, |c| c + COST_WEIGHT * (took - c)));
+            // A block cut short (rounds out of time: the worker or the front
+            // end was late) says nothing of what the vehicle needs; counting
+            // it would admit more exactly when there is less room.
+            if fe.counts.out_of_time == 0 {
+                let took = (finish - t0).as_secs_f64() * 1e6;
+                slot.cost_us = Some(slot.cost_us.map_or(took, |c| c + COST_WEIGHT * (took - c)));
+            }
             let report = match result {
                 Ok(r) => WorkerReport::Block {
                     key: *key,
@@ -321,7 +385,34 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
                 return;
             }
         }
+        if missed_any {
+            ws.last_miss = Some(Instant::now());
+        }
+        if !shed_if_missing(&cfg, &mut slots, &mut ws, ran, missed, &out) {
+            return;
+        }
     }
+}
+
+/// Count a pass's blocks and misses into the shedding window; at its end,
+/// shed the newest vehicle if the worker missed too often. `false` when the
+/// station is gone.
+fn shed_if_missing(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, ws: &mut WorkerState, ran: u64, missed: u64, out: &ReportSink) -> bool {
+    ws.window.1 += ran;
+    ws.window.2 += missed;
+    let now = Instant::now();
+    if now.duration_since(ws.window.0) < SHED_WINDOW {
+        return true;
+    }
+    let (_, blocks, misses) = std::mem::replace(&mut ws.window, (now, 0, 0));
+    if !cfg.admission.utilisation.is_finite() || slots.len() < 2 || (misses as f64) <= SHED_SHARE * blocks.max(1) as f64 {
+        return true;
+    }
+    let Some(newest) = slots.iter().max_by_key(|(_, s)| s.admitted).map(|(k, _)| *k) else { return true };
+    slots.remove(&newest);
+    ws.refused.insert(newest, now);
+    let load = load_with_one_more(cfg, slots);
+    out.send(WorkerReport::Refused { key: newest, worker: ws.index, vehicles: slots.len(), load, shed: true })
 }
 
 /// Spacing of first blocks of vehicles that appear together: a first block
@@ -337,7 +428,8 @@ fn load_with_one_more(cfg: &WorkerConfig, slots: &BTreeMap<VehicleKey, Slot>) ->
     let prior = cfg.admission.prior_block.as_secs_f64() * 1e6;
     let each = if measured.is_empty() { prior } else { measured.iter().sum::<f64>() / measured.len() as f64 };
     let unmeasured = slots.len() - measured.len();
-    let total = measured.iter().sum::<f64>() + each * (unmeasured + 1) as f64;
+    let overhead = cfg.admission.per_vehicle.as_secs_f64() * 1e6 * (slots.len() + 1) as f64;
+    let total = measured.iter().sum::<f64>() + each * (unmeasured + 1) as f64 + overhead;
     total / (cfg.pilot_period.as_secs_f64() * 1e6)
 }
 
@@ -380,12 +472,14 @@ fn admit(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, ws: &mut Wo
         return false;
     }
     let load = load_with_one_more(cfg, slots);
-    if load > cfg.admission.utilisation {
+    let short = cfg.admission.utilisation.is_finite()
+        && ws.last_miss.is_some_and(|t| now.duration_since(t) < cfg.admission.hold_after_miss) && !slots.is_empty();
+    if load > cfg.admission.utilisation || short {
         if ws.refused.len() >= 4096 {
             ws.refused.retain(|_, at| now.duration_since(*at) < REFUSED_HOLD);
         }
         ws.refused.insert(key, now);
-        out.send(WorkerReport::Refused { key, worker: ws.index, vehicles: slots.len(), load });
+        out.send(WorkerReport::Refused { key, worker: ws.index, vehicles: slots.len(), load, shed: false });
         return false;
     }
     ws.refused.remove(&key);
@@ -403,7 +497,8 @@ fn admit(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, ws: &mut Wo
             return false;
         }
     };
-    slots.insert(key, Slot { tracker, fe: SlotFrontEnd::new(fe, cfg.admission.slot_reserve), next: None, cost_us: None });
+    ws.admissions += 1;
+    slots.insert(key, Slot { tracker, fe: SlotFrontEnd::new(fe, cfg.admission.slot_reserve), next: None, cost_us: None, admitted: ws.admissions });
     true
 }
 
@@ -455,8 +550,73 @@ fn raise_priority() {
 
 #[cfg(test)]
 mod tests {
-    use super::first_slot;
+    use super::*;
     use std::time::{Duration, Instant};
+
+    fn config() -> WorkerConfig {
+        let factory: FrontEndFactory = Arc::new(|_| {
+            Ok(Box::new(uavbeam_core::frontend::sim::SimFrontEnd::new(Default::default(), 8, 10.0, 1)) as Box<dyn FrontEnd + Send>)
+        });
+        WorkerConfig {
+            tracker: TrackerParams::default(),
+            scheme: "gps-only".into(),
+            pilot_period: TP,
+            epoch: Instant::now(),
+            factory,
+            admission: Admission::default(),
+        }
+    }
+
+    #[test]
+    fn admission_stops_at_the_utilisation_bound_and_resumes_when_a_vehicle_leaves() {
+        let cfg = config();
+        let (tx, mut rx) = tokio::sync::mpsc::channel(64);
+        let out = ReportSink::new(tx);
+        let mut slots = BTreeMap::new();
+        let mut ws = WorkerState { index: 0, admit_after: cfg.epoch, refused: HashMap::new(), last_miss: None, admissions: 0, window: (cfg.epoch, 0, 0) };
+        let attitude = TrackerEvent::Attitude { t: 0.0, rpy: [0.0; 3] };
+        let key = |s: u8| VehicleKey { sysid: s, compid: 1 };
+        // Nothing timed yet: each at the prior (0.8 ms) + 50 µs, bound 50 % of 10 ms → 5.
+        let admitted = (1..=20).filter(|&s| admit(&cfg, &mut slots, &mut ws, key(s), &attitude, &out)).count();
+        assert_eq!(admitted, 5);
+        assert!(matches!(rx.try_recv(), Ok(WorkerReport::Refused { vehicles: 5, .. })));
+        // Timed at 200 µs each: n·250 µs ≤ 5 ms admits up to 20 in all,
+        // but refused vehicles wait REFUSED_HOLD before another look.
+        for s in slots.values_mut() {
+            s.cost_us = Some(200.0);
+        }
+        assert!(!admit(&cfg, &mut slots, &mut ws, key(6), &attitude, &out), "held");
+        assert!(admit(&cfg, &mut slots, &mut ws, key(30), &attitude, &out));
+        // A deadline miss stops admission for a while.
+        ws.last_miss = Some(Instant::now());
+        assert!(!admit(&cfg, &mut slots, &mut ws, key(31), &attitude, &out));
+        // Later, with the worker full, a refused vehicle is admitted once one leaves.
+        ws.last_miss = None;
+        for s in 100.. {
+            if !admit(&cfg, &mut slots, &mut ws, key(s), &attitude, &out) {
+                break;
+            }
+            for v in slots.values_mut() {
+                v.cost_us.get_or_insert(200.0);
+            }
+        }
+        assert_eq!(slots.len(), 20);
+        let back = Instant::now() - REFUSED_HOLD;
+        ws.refused.insert(key(6), back);
+        assert!(!admit(&cfg, &mut slots, &mut ws, key(6), &attitude, &out), "still full");
+        ws.refused.insert(key(6), back);
+        handle(&cfg, &mut slots, &mut ws, WorkerMsg::Evicted(key(1)), &out);
+        assert!(admit(&cfg, &mut slots, &mut ws, key(6), &attitude, &out), "room again after an eviction");
+        // Misses over a window shed the newest vehicle, not the oldest.
+        ws.window = (Instant::now() - SHED_WINDOW, 0, 0);
+        while rx.try_recv().is_ok() {}
+        assert!(shed_if_missing(&cfg, &mut slots, &mut ws, 100, 5, &out));
+        assert!(matches!(rx.try_recv(), Ok(WorkerReport::Refused { key: k, shed: true, .. }) if k == key(6)));
+        assert!(!slots.contains_key(&key(6)) && slots.contains_key(&key(2)));
+        ws.window = (Instant::now() - SHED_WINDOW, 0, 0);
+        assert!(shed_if_missing(&cfg, &mut slots, &mut ws, 100, 1, &out));
+        assert!(rx.try_recv().is_err(), "1 % of blocks is within the bound");
+    }
 
     const TP: Duration = Duration::from_millis(10);
 

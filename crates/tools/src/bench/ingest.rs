@@ -87,6 +87,8 @@ pub fn run(base: &ServiceOptions, rates: &[f64], seconds: f64, vehicles: u32, fr
         opts.publish_targets.clear();
         opts.stdout = false;
         opts.link.max_vehicles = opts.link.max_vehicles.max(vehicles as usize + 8);
+        // Ingest only: every vehicle's telemetry reaches its worker.
+        opts.admission.utilisation = f64::INFINITY;
         let tlog = std::env::temp_dir().join(format!("uavbeam-ingest-{}-{rate}.tlog", std::process::id()));
         let _ = std::fs::remove_file(&tlog);
         opts.tlog = Some(tlog.clone());
