@@ -35,9 +35,12 @@ impl FrontEnd for Slotted {
 
 const BLOCKS: usize = 25;
 
-/// A straight, level pass at 175 m (GPS 4 m off, fixes every 5 blocks);
-/// per block: (report, front end after it, achieved gain).
-fn pass(scheme: &str, rounds: usize) -> Vec<(uavbeam_core::tracker::BlockReport, Vec<(Beam, f64)>, usize, f64)> {
+/// One block: its report, the (beam, magnitude) pairs measured, the rounds
+/// refused as out of time and the data beam's achieved gain.
+type Block = (uavbeam_core::tracker::BlockReport, Vec<(Beam, f64)>, usize, f64);
+
+/// A straight, level pass at 175 m (GPS 4 m off, fixes every 5 blocks).
+fn pass(scheme: &str, rounds: usize) -> Vec<Block> {
     let mut tracker = Tracker::new(TrackerParams::default(), scheme).unwrap();
     let mut fe = Slotted { sim: SimFrontEnd::new(Upa::default(), 8, 10.0, 77), rounds, calls: 0, refused: 0, measured: Vec::new() };
     let mut out = Vec::new();
