@@ -21,7 +21,7 @@ pub mod stats;
 pub mod shutdown;
 pub mod worker;
 
-pub use beam_command::beam_command;
+pub use beam_command::{beam_angles, beam_command, BeamAngles};
 pub use options::{bind_sockets, FrontEndSpec, ServiceOptions, Sockets};
 pub use router::Router;
 pub use shutdown::shutdown_signal;
@@ -107,7 +107,8 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
 fn publisher(opts: &ServiceOptions) -> anyhow::Result<Publisher> {
     let mut publisher = Publisher::new();
     for t in &opts.publish_targets {
-        publisher.add(Box::new(crate::publish::UdpSink::new(*t).with_context(|| format!("publish target {t}"))?));
+        let sink = crate::publish::UdpSink::with_broadcast(*t, opts.publish_allow_broadcast).with_context(|| format!("publish target {t}"))?;
+        publisher.add(Box::new(sink));
     }
     if opts.stdout {
         publisher.add(Box::new(crate::publish::StdoutSink));
@@ -127,7 +128,9 @@ fn front_ends(
     Ok(match opts.frontend.clone() {
         FrontEndSpec::Sim { snr_db, seed } => {
             let p = &opts.tracker;
-            let emu = Emulator::new(opts.site, p.mount, p.upa, p.nu, snr_db, seed).map_err(|e| anyhow::anyhow!(e))?;
+            let mut emu = Emulator::new(opts.site, p.mount, p.upa, p.nu, snr_db, seed).map_err(|e| anyhow::anyhow!(e))?;
+            // The in-process emulator is this array: its element pattern too.
+            emu.fov = p.fov;
             let emu = Arc::new(RwLock::new(emu));
             let truth = truth.context("the sim front end needs a truth socket")?;
             tracing::info!(addr = ?truth.local_addr().ok(), "in-process front-end emulator: truth channel listening");
