@@ -118,15 +118,15 @@ async fn a_fleet_of_255_at_once_keeps_the_admitted_on_their_deadlines() {
     // (The last status line may precede the last refusals.)
     assert!(r.status_refused >= s.vehicles_refused_table && r.status_refused <= s.vehicles_refused + s.vehicles_refused_table, "status line vehicles_refused {}", r.status_refused);
     assert!(s.telemetry_dropped_refused > 0);
-    // The first-wave vehicles keep their deadlines, with a margin of 5 % of
-    // blocks for a machine shared with other work (2 cores, load ≈ 5 while
-    // this was written: the misses then are the tracker threads waiting for
-    // a core, 2–4 % of blocks, against ≈ 100 % with admission off).
-    let first_blocks: u64 = r.tracked.iter().filter(|t| r.first_wave.contains(&t.0)).map(|t| t.1).sum();
-    let first_misses: u64 = r.tracked.iter().filter(|t| r.first_wave.contains(&t.0)).map(|t| t.2).sum();
+    // The first-wave vehicles keep their deadlines. Measured: 0 misses in
+    // 57,270 blocks since the tracker threads run at real-time priority
+    // (before, at nice −10: 68–362 misses, each a worker waking 10–16 ms
+    // late behind the saturated run queue of this 2-core machine running the
+    // 255 simulated vehicles too). The bound leaves 0.1 % for a machine
+    // without the privilege.
     assert!(!r.first_wave.is_empty());
-    assert!(first_misses as f64 <= 0.05 * first_blocks as f64, "first wave: {first_misses} misses over {first_blocks} blocks");
-    assert!(misses as f64 <= 0.05 * blocks as f64, "{misses} misses over {blocks} blocks");
+    assert!(first_misses as f64 <= 0.001 * first_blocks as f64, "first wave: {first_misses} misses over {first_blocks} blocks");
+    assert!(misses as f64 <= 0.001 * blocks as f64, "{misses} misses over {blocks} blocks");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -536,14 +536,32 @@ pub fn first_slot(existing: impl Iterator<Item = Instant>, now: Instant, epoch: 
 fn raise_priority() {
     #[cfg(target_os = "linux")]
     {
-        // SAFETY: gettid/setpriority have no memory-safety preconditions;
-        // on Linux PRIO_PROCESS with a thread id changes only that thread.
+        // First choice: the lowest real-time priority (SCHED_RR 1), so a
+        // due block preempts every ordinary thread of the machine at once —
+        // under load a nice −10 thread still woke 10–16 ms late (a whole
+        // block) behind a saturated run queue. A block runs µs to ms and
+        // sleeps until the next slot, and the kernel's RT throttling leaves
+        // the rest of the machine its share; without the privilege (no
+        // CAP_SYS_NICE, or a container's RT budget of 0) fall back to nice.
+        // SAFETY: sched_setscheduler(0, …) with a valid sched_param changes
+        // only the calling thread; gettid/setpriority have no memory-safety
+        // preconditions (PRIO_PROCESS with a thread id changes that thread).
+        let rt = unsafe {
+            let param = libc::sched_param { sched_priority: 1 };
+            libc::sched_setscheduler(0, libc::SCHED_RR, &param)
+        };
+        if rt == 0 {
+            return;
+        }
+        let rt_error = std::io::Error::last_os_error();
         let rc = unsafe {
             let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
             libc::setpriority(libc::PRIO_PROCESS, tid, -10)
         };
         if rc != 0 {
             tracing::info!(error = %std::io::Error::last_os_error(), "tracker worker keeps normal priority");
+        } else {
+            tracing::info!(error = %rt_error, "tracker worker at nice -10 (no real-time priority)");
         }
     }
 }
