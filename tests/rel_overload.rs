@@ -124,6 +124,8 @@ async fn a_fleet_of_255_at_once_keeps_the_admitted_on_their_deadlines() {
     // late behind the saturated run queue of this 2-core machine running the
     // 255 simulated vehicles too). The bound leaves 0.1 % for a machine
     // without the privilege.
+    let first_blocks: u64 = r.tracked.iter().filter(|t| r.first_wave.contains(&t.0)).map(|t| t.1).sum();
+    let first_misses: u64 = r.tracked.iter().filter(|t| r.first_wave.contains(&t.0)).map(|t| t.2).sum();
     assert!(!r.first_wave.is_empty());
     assert!(first_misses as f64 <= 0.001 * first_blocks as f64, "first wave: {first_misses} misses over {first_blocks} blocks");
     assert!(misses as f64 <= 0.001 * blocks as f64, "{misses} misses over {blocks} blocks");
