@@ -30,6 +30,8 @@ impl Default for IntegrityParams {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PilotEvidence {
     pub pilots: usize,
+    /// Σ|r|² over the pilots.
+    pub energy: f64,
     /// Largest and smallest magnitude |r| measured.
     pub max: f64,
     pub min: f64,
@@ -48,6 +50,7 @@ impl PilotEvidence {
                 self.max_beam = b;
             }
             self.min = if self.pilots == 0 { y } else { self.min.min(y) };
+            self.energy += y * y;
             self.pilots += 1;
         }
         if noise_var.is_some() {
@@ -60,6 +63,27 @@ impl PilotEvidence {
 /// probability `pfa`: each is exponential(1), so P(max > T) ≈ n·e^{−T}.
 pub fn detection_threshold(n: usize, pfa: f64) -> f64 {
     (n.max(1) as f64 / pfa).ln()
+}
+
+/// Σ|r|²/σ² that `n` noise-only pilots exceed with probability at most
+/// `pfa`: the sum is Gamma(n, 1), whose Chernoff bound
+/// P(Σ > n·x) ≤ exp(−n(x − 1 − ln x)) is solved for x > 1 by Newton's
+/// method. The energy of all the pilots detects a signal spread over many
+/// beams (a flank cross at low SNR) that no single beam shows.
+pub fn energy_threshold(n: usize, pfa: f64) -> f64 {
+    let n = n.max(1) as f64;
+    let target = (1.0 / pfa).ln() / n;
+    // f(x) = x − 1 − ln x − target, increasing for x > 1.
+    let mut x = 1.0 + target + (2.0 * target).sqrt();
+    for _ in 0..50 {
+        let f = x - 1.0 - x.ln() - target;
+        let step = f / (1.0 - 1.0 / x);
+        x -= step;
+        if step.abs() < 1e-12 * x {
+            break;
+        }
+    }
+    n * x
 }
 
 /// Squared Mahalanobis distance of the estimate `uv` (per-axis σ `est_std`,
@@ -99,7 +123,9 @@ pub fn check(
         return Some(Estimate::Blockage);
     }
     if let Some(nv) = evidence.noise_var.filter(|nv| *nv > 0.0) {
-        if evidence.max * evidence.max / nv < detection_threshold(evidence.pilots, p.false_alarm) {
+        let strongest = evidence.max * evidence.max / nv >= detection_threshold(evidence.pilots, p.false_alarm);
+        let energy = evidence.energy / nv >= energy_threshold(evidence.pilots, p.false_alarm);
+        if !strongest && !energy {
             return Some(Estimate::LowSnr);
         }
     }
@@ -136,6 +162,49 @@ mod tests {
         }
         let rate = pass as f64 / blocks as f64;
         assert!((rate - pfa).abs() < 0.3 * pfa, "false-alarm rate {rate}");
+    }
+
+    /// P(Gamma(n, 1) > t) = e^{−t} Σ_{k<n} t^k/k!, summed in logs (the
+    /// closed form the Chernoff bound must stay above).
+    fn gamma_tail(n: usize, t: f64) -> f64 {
+        let mut log_term = -t; // k = 0
+        let mut sum = log_term.exp();
+        for k in 1..n {
+            log_term += t.ln() - (k as f64).ln();
+            sum += log_term.exp();
+        }
+        sum
+    }
+
+    #[test]
+    fn the_energy_threshold_bounds_its_false_alarm_rate_on_noise() {
+        // The bound is conservative: the exact tail at the threshold is at
+        // most pfa (and within 20× of it); noise-only blocks pass at the
+        // exact tail's rate.
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let (pfa, blocks) = (0.05, 40_000);
+        for n in [4usize, 64] {
+            let t = energy_threshold(n, pfa);
+            let exact = gamma_tail(n, t);
+            assert!(exact <= pfa && exact >= pfa / 20.0, "n = {n}: exact tail {exact} at {t}");
+            let mut pass = 0;
+            for _ in 0..blocks {
+                let e: f64 = (0..n)
+                    .map(|_| {
+                        let (re, im): (f64, f64) = (StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+                        (re * re + im * im) / 2.0
+                    })
+                    .sum();
+                pass += (e > t) as u32;
+            }
+            let rate = pass as f64 / blocks as f64;
+            let sd = (exact * (1.0 - exact) / blocks as f64).sqrt();
+            assert!((rate - exact).abs() <= 4.0 * sd, "n = {n}: rate {rate} vs exact {exact}");
+        }
+        // The solved x satisfies the bound's equation.
+        let (n, pfa) = (16usize, 1e-6);
+        let x = energy_threshold(n, pfa) / n as f64;
+        assert!((n as f64 * (x - 1.0 - x.ln()) - (1.0 / pfa).ln()).abs() < 1e-9);
     }
 
     #[test]
