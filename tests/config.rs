@@ -149,6 +149,7 @@ fn bad_keys_and_values_name_the_key() {
         ),
         ("[array]\ntilt_deg = 95.0\n", &["array.tilt_deg"]),
         ("[array]\nfov_deg = 120.0\n", &["array.fov_deg", "120"]),
+        ("[tracker]\nmax_worker_load = 1.5\n", &["tracker.max_worker_load", "1.5"]),
         ("[array]\nelement_exponent = -1.0\n", &["array.element_exponent"]),
         ("[site]\nlat = 91.0\n", &["site.lat", "[-90, 90]"]),
         ("[site]\nlon = -181\n", &["site.lon"]),
@@ -490,4 +491,14 @@ fn the_field_of_view_reaches_the_tracker() {
     let fov = c.tracker_params().fov;
     assert_eq!((fov.max_off_boresight_deg, fov.element_exponent), (60.0, 1.2));
     assert_eq!(Config::default().tracker_params().fov, uavbeam_core::fov::FieldOfView::default());
+}
+
+/// Admission control's load bound reaches the service.
+#[test]
+fn the_worker_load_bound_reaches_the_service() {
+    let c = user("[tracker]\nmax_worker_load = 0.3\n").expect("config");
+    let o = uavbeam_station::service::ServiceOptions::from_config(&c).expect("options");
+    assert_eq!(o.admission.utilisation, 0.3);
+    let d = uavbeam_station::service::ServiceOptions::from_config(&Config::default()).expect("options");
+    assert_eq!(d.admission.utilisation, 0.5);
 }

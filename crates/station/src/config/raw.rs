@@ -49,6 +49,7 @@ pub(super) struct RawTracker {
     pub(super) scheme: String,
     pub(super) predictor: String,
     pub(super) pilot_period_ms: i64,
+    pub(super) max_worker_load: f64,
     pub(super) eta: f64,
     pub(super) epsilon: f64,
     pub(super) max_iterations: i64,

@@ -95,6 +95,7 @@ fn tracker(t: &RawTracker) -> Result<TrackerConfig> {
         // 1 ms missed 2,842 blocks in 6 s: a front-end round trip and the
         // GP schemes' fits take milliseconds.
         pilot_period: millis("tracker.pilot_period_ms", t.pilot_period_ms, 2, 1000)?,
+        max_worker_load: float_in("tracker.max_worker_load", t.max_worker_load, 0.05, 1.0)?,
         eta: positive("tracker.eta", t.eta)?,
         epsilon: positive("tracker.epsilon", t.epsilon)?,
         max_iterations: int_in("tracker.max_iterations", t.max_iterations, 1, 10_000)? as u32,

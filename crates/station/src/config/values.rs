@@ -137,6 +137,9 @@ pub struct TrackerConfig {
     pub scheme: Scheme,
     pub predictor: Predictor,
     pub pilot_period: Duration,
+    /// Share of T_p a tracker worker may fill before it refuses new
+    /// vehicles (admission control).
+    pub max_worker_load: f64,
     pub eta: f64,
     pub epsilon: f64,
     pub max_iterations: u32,

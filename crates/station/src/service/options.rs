@@ -86,7 +86,7 @@ impl ServiceOptions {
             stdout: cfg.publish.stdout,
             status_period: cfg.publish.status_period,
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
-            admission: Admission::default(),
+            admission: Admission { utilisation: cfg.tracker.max_worker_load, ..Admission::default() },
         })
     }
 }
