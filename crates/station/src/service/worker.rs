@@ -365,8 +365,10 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
             slot.next = Some(start + tp);
             // A block cut short (rounds out of time: the worker or the front
             // end was late) says nothing of what the vehicle needs; counting
-            // it would admit more exactly when there is less room.
-            if fe.counts.out_of_time == 0 {
+            // it would admit more exactly when there is less room. Nor does
+            // a block that failed (no truth yet, a front-end error: µs): a
+            // fleet powering up had every vehicle admitted on those.
+            if fe.counts.out_of_time == 0 && result.is_ok() {
                 let took = (finish - t0).as_secs_f64() * 1e6;
                 slot.cost_us = Some(slot.cost_us.map_or(took, |c| c + COST_WEIGHT * (took - c)));
             }
