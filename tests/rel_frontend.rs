@@ -50,6 +50,13 @@ fn log_lines(needle: &str) -> Vec<String> {
     String::from_utf8_lossy(&logs().lock().unwrap()).lines().filter(|l| l.contains(needle)).map(str::to_string).collect()
 }
 
+/// The default front-end emulator as its own UDP server, seeded.
+async fn emulator(seed: u64) -> uavbeam_sim::FrontendHandle {
+    let mut params = FrontendParams::from_config(&Config::default());
+    params.seed = seed;
+    uavbeam_sim::spawn_frontend(FrontendOptions::new(hp0(), hp0(), params)).await.unwrap()
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -61,9 +68,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_front_end_answering_in_1_to_2_ms_leaves_blocks_in_their_slot() {
     logs();
-    let mut params = FrontendParams::from_config(&Config::default());
-    params.seed = 11;
-    let fe = uavbeam_sim::spawn_frontend(FrontendOptions::new(hp0(), hp0(), params)).await.unwrap();
+    let fe = emulator(11).await;
     // Two ground stations side by side, each through its own slow proxy:
     // rounds bounded by the slot (the service as built) and unbounded.
     let mut gss = Vec::new();
@@ -137,9 +142,7 @@ fn says(status: &[StatusLine], sysid: u8, state: &str, from: u64, to: u64) -> Op
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn wrong_request_ids_or_nan_replies_say_failing_then_ok() {
     logs();
-    let mut params = FrontendParams::from_config(&Config::default());
-    params.seed = 12;
-    let fe = uavbeam_sim::spawn_frontend(FrontendOptions::new(hp0(), hp0(), params)).await.unwrap();
+    let fe = emulator(12).await;
     let proxy = Proxy::start(fe.listen_addr).await;
     let mut o = options();
     let period = Duration::from_millis(200);
@@ -174,7 +177,7 @@ async fn wrong_request_ids_or_nan_replies_say_failing_then_ok() {
         let failing = says(&status, 7, "failing", *bad, *good);
         let ok = says(&status, 7, "ok", *good, *end);
         let counts: Vec<_> = status.iter().filter(|s| s.t_us > *bad && s.t_us <= *good).map(|s| &s.frontend).collect();
-        let (timeouts, malformed): (u64, u64) = (counts.iter().map(|c| c.timeouts).sum(), counts.iter().map(|c| c.malformed).sum());
+        let (timeouts, malformed): (u64, u64) = (counts.iter().map(|c| c.counts.timeouts).sum(), counts.iter().map(|c| c.counts.malformed).sum());
         let blocks: f64 = status.iter().filter(|s| s.t_us > *bad + p_us && s.t_us <= *good).map(|s| s.rates.blocks_per_s).sum::<f64>()
             / status.iter().filter(|s| s.t_us > *bad + p_us && s.t_us <= *good).count().max(1) as f64;
         row(
@@ -196,8 +199,8 @@ async fn wrong_request_ids_or_nan_replies_say_failing_then_ok() {
     }
     let (t, m) = (&phases[0], &phases[1]);
     let sum = |from: u64, to: u64, f: fn(&uavbeam_station::publish::FrontendStatus) -> u64| status.iter().filter(|s| s.t_us > from && s.t_us <= to).map(|s| f(&s.frontend)).sum::<u64>();
-    assert!(sum(t.1, t.2, |c| c.timeouts) > 20, "wrong ids are waited out as timeouts");
-    assert!(sum(m.1, m.2, |c| c.malformed) > 20, "NaN replies are counted as malformed");
+    assert!(sum(t.1, t.2, |c| c.counts.timeouts) > 20, "wrong ids are waited out as timeouts");
+    assert!(sum(m.1, m.2, |c| c.counts.malformed) > 20, "NaN replies are counted as malformed");
     assert!(warns.iter().any(|l| l.contains("WARN") && l.contains("failing")), "no WARN: {warns:?}");
     assert!(warns.len() <= 10, "WARN rate-limited: {} lines", warns.len());
     assert!(recovered.len() >= 2, "recovery logged: {recovered:?}");

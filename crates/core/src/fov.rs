@@ -36,33 +36,30 @@ pub enum Coverage {
     Behind,
 }
 
+/// cos θ off boresight of an array-frame direction, `None` behind the
+/// plane (or in it, or no direction at all).
+fn cos_off_boresight(dir_array: &nalgebra::Vector3<f64>) -> Option<f64> {
+    let r = dir_array.norm();
+    (r > 0.0 && dir_array.z > 0.0).then(|| dir_array.z / r)
+}
+
 impl FieldOfView {
     /// Coverage of a direction given in the array frame (any length > 0).
     pub fn coverage(&self, dir_array: &nalgebra::Vector3<f64>) -> Coverage {
-        let r = dir_array.norm();
-        if r.is_nan() || r <= 0.0 || dir_array.z <= 0.0 {
-            return Coverage::Behind;
-        }
-        let cos_theta = dir_array.z / r;
-        if cos_theta < self.max_off_boresight_deg.to_radians().cos() {
-            Coverage::BeyondScan
-        } else {
-            Coverage::Inside
+        match cos_off_boresight(dir_array) {
+            None => Coverage::Behind,
+            Some(c) if c < self.max_off_boresight_deg.to_radians().cos() => Coverage::BeyondScan,
+            Some(_) => Coverage::Inside,
         }
     }
 
     /// Element power gain toward an array-frame direction, relative to
     /// boresight: cosᵠθ in front, 0 behind the plane.
     pub fn element_gain(&self, dir_array: &nalgebra::Vector3<f64>) -> f64 {
-        let r = dir_array.norm();
-        if r.is_nan() || r <= 0.0 || dir_array.z <= 0.0 {
-            return 0.0;
-        }
-        let c = dir_array.z / r;
-        if self.element_exponent == 0.0 {
-            1.0
-        } else {
-            c.powf(self.element_exponent)
+        match cos_off_boresight(dir_array) {
+            None => 0.0,
+            Some(_) if self.element_exponent == 0.0 => 1.0,
+            Some(c) => c.powf(self.element_exponent),
         }
     }
 

@@ -142,16 +142,10 @@ pub struct VehicleLine {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct FrontendStatus {
     pub state: String,
-    /// Requests answered (measure rounds and steers).
-    pub ok: u64,
-    pub timeouts: u64,
-    /// Replies rejected (undecodable, wrong length, NaN or negative magnitudes).
-    pub malformed: u64,
-    /// Requests the front end answered with an error.
-    pub refused: u64,
-    pub io: u64,
-    /// Rounds not sent because they would not have finished in the block's slot.
-    pub out_of_time: u64,
+    /// What the front ends did over the period (the same fields on the wire:
+    /// ok, timeouts, malformed, refused, io, out_of_time).
+    #[serde(flatten)]
+    pub counts: crate::frontend::slot::FrontEndCounts,
 }
 
 /// Periodic status line.

@@ -187,9 +187,7 @@ impl Emulator {
     /// A pilot block whose signal carries the element gain (amplitude √e).
     fn block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<PilotBlock, FrontEndError> {
         let (channel, ua_hat, element) = self.channel(sysid, t)?;
-        let mut block = PilotBlock::new(channel, ua_hat, self.snr_db, rng);
-        block.mu *= element.sqrt();
-        Ok(block)
+        Ok(element_block(channel, ua_hat, element, self.snr_db, rng))
     }
 
     /// The pilot block of vehicle `sysid` at `t` (truth geometry, a fresh
@@ -202,11 +200,9 @@ impl Emulator {
 
     /// Measure beams for vehicle `sysid` at time `t` (the emulator's own noise stream).
     pub fn measure(&mut self, sysid: u8, t: f64, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
-        let mut rng = self.rng.clone();
-        let block = self.block(sysid, t, &mut rng)?;
-        let m = measurement(&block, t, beams, &mut rng);
-        self.rng = rng;
-        Ok(m)
+        let (channel, ua_hat, element) = self.channel(sysid, t)?;
+        let block = element_block(channel, ua_hat, element, self.snr_db, &mut self.rng);
+        Ok(measurement(&block, t, beams, &mut self.rng))
     }
 
     /// Steer the data beam; acknowledged with the achieved gain (the
@@ -224,6 +220,14 @@ impl Emulator {
     pub fn vehicles(&self) -> impl Iterator<Item = u8> + '_ {
         self.vehicles.keys().copied()
     }
+}
+
+/// A pilot block (fresh phase from `rng`) whose signal is scaled by the
+/// element power gain `element` (amplitude √e).
+fn element_block<R: rand::Rng + ?Sized>(channel: LosChannel, ua_hat: f64, element: f64, snr_db: f64, rng: &mut R) -> PilotBlock {
+    let mut block = PilotBlock::new(channel, ua_hat, snr_db, rng);
+    block.mu *= element.sqrt();
+    block
 }
 
 /// The measurement of `beams` in `block`, noise from `rng`.

@@ -15,7 +15,8 @@ use uavbeam_core::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
 const RECENT_ROUNDS: usize = 8;
 
 /// What a front end did, counted since the last [`SlotFrontEnd::take_counts`].
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct FrontEndCounts {
     /// Requests answered (measure rounds and steers).
     pub ok: u64,

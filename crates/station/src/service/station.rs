@@ -311,15 +311,7 @@ impl Station {
             }
             per.insert(*key, health);
         }
-        let status = FrontendStatus {
-            state: worst.as_str().to_string(),
-            ok: total.ok,
-            timeouts: total.timeouts,
-            malformed: total.malformed,
-            refused: total.refused,
-            io: total.io,
-            out_of_time: total.out_of_time,
-        };
+        let status = FrontendStatus { state: worst.as_str().to_string(), counts: total };
         (status, per)
     }
 
