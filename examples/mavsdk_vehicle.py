@@ -26,8 +26,8 @@ Two MAVSDK details the script handles:
     (SIM_STATE with lat_int/lon_int, docs/truth-channel.md) is therefore
     encoded with pymavlink and sent on a plain UDP socket to --truth.
 
-    python examples/mavsdk_vehicle.py --gcs 127.0.0.1:14550 \\
-        --truth 127.0.0.1:14560 --site -35.363261,149.165230,609 --duration 20
+    python examples/mavsdk_vehicle.py --gcs udpout:127.0.0.1:14550 \\
+        --truth udpout:127.0.0.1:14560 --site=-35.363261,149.165230,609 --duration 20
 """
 import argparse
 import math
@@ -51,8 +51,9 @@ from mavsdk.plugins.telemetry_server import (  # noqa: E402
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--gcs", default="127.0.0.1:14550")
-    ap.add_argument("--truth", default="127.0.0.1:14560")
+    # pymavlink-style connection strings (udpout:HOST:PORT; a bare HOST:PORT works too).
+    ap.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="the GS's MAVLink address")
+    ap.add_argument("--truth", default="udpout:127.0.0.1:14560", help="the front-end emulator's truth channel")
     ap.add_argument("--site", default="-35.363261,149.165230,609")
     ap.add_argument("--sysid", type=int, default=43)
     ap.add_argument("--duration", type=float, default=20.0)
@@ -66,7 +67,9 @@ def main():
     a = ap.parse_args()
 
     site = tuple(float(x) for x in a.site.split(","))
-    truth = (a.truth.rsplit(":", 1)[0], int(a.truth.rsplit(":", 1)[1]))
+    gcs = a.gcs.removeprefix("udpout:")
+    host, port = a.truth.removeprefix("udpout:").rsplit(":", 1)
+    truth = (host, int(port))
     rng = random.Random(a.seed)
 
     # MAVSDK logs through a callback: count the stream requests it answers
@@ -84,9 +87,9 @@ def main():
 
     with Mavsdk(Configuration.create_manual(a.sysid, 1, True)) as drone:
         t0 = time.monotonic()  # ~ MAVSDK's own boot clock (GLOBAL_POSITION_INT's time_boot_ms)
-        result = drone.add_any_connection(f"udpout://{a.gcs}")
+        result = drone.add_any_connection(f"udpout://{gcs}")
         if result != ConnectionResult.SUCCESS:
-            sys.exit(f"cannot connect udpout://{a.gcs}: {result.name}")
+            sys.exit(f"cannot connect udpout://{gcs}: {result.name}")
         telemetry = TelemetryServer(drone.server_component())
 
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -100,7 +103,8 @@ def main():
             if t >= due["pos"]:
                 g = enu_to_geodetic(site, e + rng.gauss(0, a.gps_sigma), n + rng.gauss(0, a.gps_sigma), a.height)
                 telemetry.publish_position(Position(g[0], g[1], g[2], a.height), VelocityNed(vn, ve, 0.0),
-                                           Heading(math.degrees(yaw) % 360))
+                                           # hdg must be 0..35999 cdeg: round, then wrap
+                                           Heading((round(math.degrees(yaw) * 100) % 36000) / 100))
                 due["pos"] = t + 0.05
             if t >= due["att"]:
                 telemetry.publish_attitude(

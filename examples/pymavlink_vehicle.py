@@ -10,8 +10,11 @@ altitude above the ground station and sends
   * to the front-end emulator's truth channel (--truth): its TRUE state as
     SIM_STATE (with the degE7 lat_int/lon_int extension fields) every 10 ms.
 
-    python examples/pymavlink_vehicle.py --gcs 127.0.0.1:14550 \
-        --truth 127.0.0.1:14560 --site -35.363261,149.165230,609 --duration 20
+    python examples/pymavlink_vehicle.py --gcs udpout:127.0.0.1:14550 \
+        --truth udpout:127.0.0.1:14560 --site=-35.363261,149.165230,609 --duration 20
+
+Addresses are pymavlink connection strings for where it sends (udpout:HOST:PORT;
+a bare HOST:PORT is accepted too).
 """
 import argparse
 import math
@@ -81,10 +84,22 @@ def flight(t, pattern, radius, speed, centre=(50.0, 50.0)):
     return e, n, vn, ve, math.atan2(ve, vn), roll, yaw_rate
 
 
+def udpout(s):
+    """`udpout:HOST:PORT` (or `HOST:PORT`) -> (host, port)."""
+    host, port = s.removeprefix("udpout:").rsplit(":", 1)
+    return host, int(port)
+
+
+def heading_cdeg(yaw):
+    """GLOBAL_POSITION_INT.hdg in centidegrees, 0..35999: rounding first, then
+    wrapping (a yaw a hair below 0 would otherwise round to 36000, invalid)."""
+    return int(round(math.degrees(yaw) * 100)) % 36000
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--gcs", default="127.0.0.1:14550")
-    ap.add_argument("--truth", default="127.0.0.1:14560")
+    ap.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="the GS's MAVLink address")
+    ap.add_argument("--truth", default="udpout:127.0.0.1:14560", help="the front-end emulator's truth channel")
     ap.add_argument("--site", default="-35.363261,149.165230,609")
     ap.add_argument("--sysid", type=int, default=42)
     ap.add_argument("--duration", type=float, default=20.0)
@@ -97,8 +112,7 @@ def main():
     a = ap.parse_args()
 
     site = tuple(float(x) for x in a.site.split(","))
-    gcs = (a.gcs.rsplit(":", 1)[0], int(a.gcs.rsplit(":", 1)[1]))
-    truth = (a.truth.rsplit(":", 1)[0], int(a.truth.rsplit(":", 1)[1]))
+    gcs, truth = udpout(a.gcs), udpout(a.truth)
     rng = random.Random(a.seed)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setblocking(False)
@@ -130,7 +144,7 @@ def main():
             mav.global_position_int_send(boot_ms, int(round(gn[0] * 1e7)), int(round(gn[1] * 1e7)),
                                          int(round(gn[2] * 1000)), int(round(a.height * 1000)),
                                          int(round(vn * 100)), int(round(ve * 100)), 0,
-                                         int(round(math.degrees(yaw) % 360 * 100)))
+                                         heading_cdeg(yaw))
             due[33] = t + intervals[33]
         if intervals[30] > 0 and t >= due[30]:
             mav.attitude_send(boot_ms, roll, 0.0, yaw, 0.0, 0.0, omega)

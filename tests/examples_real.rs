@@ -1,4 +1,4 @@
-//! The third-party-vehicle examples against the REAL `uavbeam` binary, as an operator pairs them (README, "Your own vehicle or simulator"): the GS runs as its own process (`uavbeam gs --frontend sim`, loopback ports), both example vehicles fly at once for ~6 s — `examples/pymavlink_vehicle.py` (sysid 42, figure-eight) and `examples/mavsdk_vehicle.py` (sysid 43, MAVSDK 4 native binding: HEARTBEAT with MAV_AUTOPILOT_GENERIC and base_mode 0, SET_MESSAGE_INTERVAL acknowledged but rates unchanged) — and we read the published beam lines.
+//! The third-party-vehicle examples against the REAL `uavbeam` binary, as an operator pairs them (README, "Your own vehicle or simulator"): the GS runs as its own process (`uavbeam gs --frontend sim`, loopback ports), both example vehicles fly at once for ~6 s — `examples/pymavlink_vehicle.py` (sysid 42, circle) and `examples/mavsdk_vehicle.py` (sysid 43, figure-eight, MAVSDK 4 native binding: HEARTBEAT with MAV_AUTOPILOT_GENERIC and base_mode 0, SET_MESSAGE_INTERVAL acknowledged but rates unchanged) — and we read the published beam lines.
 //! Then SIGTERM: the GS must exit 0 and print its JSON summary on stderr.
 //!
 //! Skips (saying so) without `.venv`; the MAVSDK vehicle alone is skipped when
@@ -79,7 +79,7 @@ fn start_gs(publish: u16) -> Gs {
         let (mavlink, truth) = (free_port(), free_port());
         let mut child = Command::new(bin)
             .args(["gs", "--mavlink", &format!("udpin:127.0.0.1:{mavlink}"), "--frontend", "sim"])
-            .args(["--truth", &format!("udpin:127.0.0.1:{truth}"), "--publish", &format!("udp:127.0.0.1:{publish}")])
+            .args(["--truth", &format!("udpin:127.0.0.1:{truth}"), "--publish", &format!("udpout:127.0.0.1:{publish}")])
             .env("NO_COLOR", "1")
             .env("RUST_LOG", "info")
             .stdin(Stdio::null())
@@ -124,7 +124,7 @@ fn spawn_vehicle(py: &Path, script: &str, gs: &Gs, sysid: u8, pattern: &str, see
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples").join(script);
     Command::new(py)
         .arg(script)
-        .args(["--gcs", &format!("127.0.0.1:{}", gs.mavlink), "--truth", &format!("127.0.0.1:{}", gs.truth)])
+        .args(["--gcs", &format!("udpout:127.0.0.1:{}", gs.mavlink), "--truth", &format!("udpout:127.0.0.1:{}", gs.truth)])
         .args(["--site=-35.363261,149.165230,609", "--duration", FLIGHT_S, "--gps-sigma", "5"])
         .args(["--sysid", &sysid.to_string(), "--pattern", pattern, "--seed", seed])
         .stdin(Stdio::null())
@@ -154,9 +154,12 @@ fn example_vehicles_are_tracked_by_the_real_binary() {
     sub.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
     let gs = start_gs(sub.local_addr().unwrap().port());
 
-    let mut vehicles = vec![(PYMAVLINK_SYSID, spawn_vehicle(&py, "pymavlink_vehicle.py", &gs, PYMAVLINK_SYSID, "eight", "3"))];
+    // The pymavlink vehicle flies the circle: its first fix has a yaw a hair
+    // below 0, whose heading the example once rounded to 36000 cdeg (invalid,
+    // rejected by the GS); 0 rejections below says it no longer does.
+    let mut vehicles = vec![(PYMAVLINK_SYSID, spawn_vehicle(&py, "pymavlink_vehicle.py", &gs, PYMAVLINK_SYSID, "circle", "3"))];
     if with_mavsdk {
-        vehicles.push((MAVSDK_SYSID, spawn_vehicle(&py, "mavsdk_vehicle.py", &gs, MAVSDK_SYSID, "circle", "4")));
+        vehicles.push((MAVSDK_SYSID, spawn_vehicle(&py, "mavsdk_vehicle.py", &gs, MAVSDK_SYSID, "eight", "4")));
     }
 
     // Read lines while they fly (and a moment after: lines already in flight).
@@ -211,9 +214,14 @@ fn example_vehicles_are_tracked_by_the_real_binary() {
         eprintln!("{}", err.trim());
     }
 
+    let truth_port = gs.truth;
     let (status, stderr) = gs.terminate();
     assert!(status.success(), "GS exited with {status} after SIGTERM:\n{stderr}");
     assert!(stderr.contains("SIGTERM: shutting down"), "{stderr}");
+    // Canonical connection strings: no deprecation warning; the start-up
+    // says which front end and where its truth is expected.
+    assert!(!stderr.contains("deprecated"), "{stderr}");
+    assert!(stderr.contains("simulated one in process") && stderr.contains(&format!("expected on udpin:127.0.0.1:{truth_port}")), "{stderr}");
     let json = &stderr[stderr.find("\n{\n").map(|i| i + 1).unwrap_or_else(|| panic!("no JSON summary on stderr:\n{stderr}"))..];
     let summary: serde_json::Value = serde_json::from_str(json.trim()).unwrap_or_else(|e| panic!("summary ({e}):\n{json}"));
     let in_summary: BTreeMap<u64, &serde_json::Value> =
@@ -234,7 +242,8 @@ fn example_vehicles_are_tracked_by_the_real_binary() {
         assert!(v["blocks"].as_u64().unwrap() >= 300, "{v}");
         // Telemetry used, not dropped (MAVSDK's timestamps and heartbeat are accepted).
         let (msgs, rejected) = (v["msgs_in"].as_u64().unwrap(), v["msgs_rejected"].as_u64().unwrap());
-        assert!(msgs >= 200 && rejected * 100 <= msgs, "sysid {sysid}: {rejected} of {msgs} messages rejected");
+        assert!(msgs >= 200, "sysid {sysid}: only {msgs} messages");
+        assert_eq!(rejected, 0, "sysid {sysid}: {rejected} of {msgs} messages rejected");
     }
     assert!(summary["lines_published"].as_u64().unwrap() > 0);
     eprintln!("examples_real: {:.1} s", started.elapsed().as_secs_f64());
