@@ -60,7 +60,7 @@ pub fn config_toml(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
     if let Ok(cfg) = uavbeam_station::config::Config::from_sources(Some(("fuzz.toml", text))) {
         // Key files and host names need the file system / DNS: left to tests.
-        let plain = cfg.mavlink.signing_key_file.is_none() && !text.contains("localhost") && !text.contains("udp:");
+        let plain = cfg.mavlink.signing_key_file.is_none() && !text.contains("localhost") && !text.contains("udp");
         if plain {
             let _ = uavbeam_station::service::ServiceOptions::from_config(&cfg);
         }

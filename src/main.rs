@@ -3,6 +3,7 @@
 //! Each subcommand's arguments live beside the code that runs it; this file
 //! only dispatches. Adding a subcommand is one variant and one match arm.
 use clap::{Parser, Subcommand};
+use std::io::Write;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -16,6 +17,8 @@ struct Cli {
 enum Command {
     /// Run the ground-station service (MAVLink in, beam commands out).
     Gs(uavbeam_station::config::GsArgs),
+    /// Check the ground station's effective configuration; `--print` writes it as TOML.
+    Config(uavbeam_station::config::ConfigArgs),
     /// Compute-time benchmarks (`bench tracker`).
     Bench(uavbeam_tools::bench::BenchArgs),
     /// Reproduce the paper's figures (SPEC §7): CSV, SVG, table, optional JSON.
@@ -31,9 +34,10 @@ fn main() -> ExitCode {
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
+    let cli: Cli = uavbeam_station::config::flags::parse_or_exit();
     let result: anyhow::Result<()> = match cli.command {
         Command::Gs(args) => gs(args),
+        Command::Config(args) => config(args),
         Command::Bench(a) => uavbeam_tools::bench::run(&a),
         Command::Experiment(args) => uavbeam_tools::experiments::run(args),
         Command::Monitor(args) => uavbeam_station::monitor::run(args),
@@ -42,7 +46,8 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // One line, whatever a message inside the chain holds.
+            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
             ExitCode::FAILURE
         }
     }
@@ -50,8 +55,12 @@ fn main() -> ExitCode {
 
 fn gs(args: uavbeam_station::config::GsArgs) -> anyhow::Result<()> {
     use uavbeam_station::service;
-    let cfg = uavbeam_station::config::Config::build(&args)?;
+    let (cfg, source) = uavbeam_station::config::Config::load(&args)?;
     let opts = service::ServiceOptions::from_config(&cfg)?;
+    // Logged once the configuration is usable (key read, addresses
+    // resolved): a bad one is the error line alone.
+    tracing::info!("configuration: {source}");
+    tracing::info!("{}", cfg.frontend_summary());
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let summary = rt.block_on(async {
         let sockets = service::bind_sockets(&cfg).await?;
@@ -59,5 +68,18 @@ fn gs(args: uavbeam_station::config::GsArgs) -> anyhow::Result<()> {
         service::run(opts, sockets, service::shutdown_signal()).await
     })?;
     eprintln!("{}", serde_json::to_string_pretty(&summary)?);
+    Ok(())
+}
+
+/// `uavbeam config [--print]`: the configuration `uavbeam gs` would run with.
+fn config(args: uavbeam_station::config::ConfigArgs) -> anyhow::Result<()> {
+    let (cfg, source) = uavbeam_station::config::Config::load(&args.gs)?;
+    tracing::info!("configuration: {source}: valid");
+    if args.print {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "# uavbeam effective configuration: {source}, then the command-line flags")?;
+        write!(out, "{}", cfg.to_toml()?)?;
+        out.flush()?;
+    }
     Ok(())
 }

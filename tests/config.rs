@@ -88,7 +88,7 @@ fn default_toml_has_the_documented_values() {
 
 #[test]
 fn user_file_overrides_only_what_it_sets() {
-    let c = user("[array]\nphase_bits = 4\n[tracker]\nscheme = \"codebook\"\n[publish]\ntargets = [\"udp:127.0.0.1:9000\", \"udp:[::1]:9001\"]\n")
+    let c = user("[array]\nphase_bits = 4\n[tracker]\nscheme = \"codebook\"\n[publish]\ntargets = [\"udpout:127.0.0.1:9000\", \"udpout:[::1]:9001\"]\n")
         .expect("valid");
     assert_eq!((c.array.phase_bits, c.array.nx), (4, 8));
     assert_eq!(c.tracker.scheme.as_str(), "codebook");
@@ -207,11 +207,11 @@ fn bad_keys_and_values_name_the_key() {
             &["frontend.kind", "sim"],
         ),
         (
-            "[frontend]\nkind = \"udp:nohost\"\n",
+            "[frontend]\nkind = \"udpout:nohost\"\n",
             &["frontend.kind", "HOST:PORT"],
         ),
         (
-            "[publish]\ntargets = [\"udp:127.0.0.1:9000\", \"127.0.0.1:9001\"]\n",
+            "[publish]\ntargets = [\"udpout:127.0.0.1:9000\", \"127.0.0.1:9001\"]\n",
             &["publish.targets[1]"],
         ),
         ("[publish]\nstdout = \"yes\"\n", &["publish.stdout"]),
@@ -236,11 +236,11 @@ fn cli_flags_override_the_file() {
         "--mavlink",
         "udpin:127.0.0.1:14551",
         "--frontend",
-        "udp:localhost:7700",
+        "udpout:localhost:7700",
         "--publish",
-        "udp:127.0.0.1:9000",
+        "udpout:127.0.0.1:9000",
         "--publish",
-        "udp:127.0.0.1:9001",
+        "udpout:127.0.0.1:9001",
         "--tlog",
         "/tmp/x.tlog",
         "--scheme",
@@ -284,7 +284,7 @@ fn bad_flags_name_the_flag() {
         (&["--site", "95,2,3"], &["--site", "[-90, 90]"]),
         (&["--mavlink", "udpout:1.2.3.4:5"], &["--mavlink", "udpin"]),
         (&["--frontend", "hw"], &["--frontend", "sim"]),
-        (&["--publish", "udp:1.2.3.4"], &["--publish"]),
+        (&["--publish", "udpout:1.2.3.4"], &["--publish"]),
         (&["--scheme", "best"], &["--scheme", "gps-only"]),
     ];
     for (argv, needles) in cases {
@@ -406,7 +406,7 @@ fn the_section_list_is_the_default_files_sections() {
 /// refused, each with one line naming the key and the value.
 #[test]
 fn configs_that_cannot_work_are_refused_by_key() {
-    const UDP_FE: &str = "[frontend]\nkind = \"udp:127.0.0.1:7700\"\n";
+    const UDP_FE: &str = "[frontend]\nkind = \"udpout:127.0.0.1:7700\"\n";
     let cases: Vec<(String, &[&str])> = vec![
         (format!("{UDP_FE}timeout_ms = 1000\n"), &["frontend.timeout_ms", "tracker.pilot_period_ms (10 ms)", "1000 ms"]),
         (format!("{UDP_FE}timeout_ms = 10\n"), &["frontend.timeout_ms", "less than", "10 ms"]),
@@ -414,11 +414,11 @@ fn configs_that_cannot_work_are_refused_by_key() {
         ("[tracker]\npilot_period_ms = 1\n".into(), &["tracker.pilot_period_ms", "2..=1000", "found 1"]),
         ("[array]\nnx = 1\nny = 1\n".into(), &["array.nx", "2..=64", "found 1"]),
         ("[array]\nny = 1\n".into(), &["array.ny", "2..=64"]),
-        ("[publish]\ntargets = [\"udp:255.255.255.255:9000\"]\n".into(), &["publish.targets[0]", "broadcast", "allow_broadcast", "255.255.255.255:9000"]),
-        ("[publish]\ntargets = [\"udp:127.0.0.1:9000\", \"udp:239.1.2.3:9000\"]\n".into(), &["publish.targets[1]", "multicast", "239.1.2.3"]),
-        ("[publish]\ntargets = [\"udp:[ff02::1]:9000\"]\nallow_broadcast = true\n".into(), &["publish.targets[0]", "multicast"]),
-        ("[publish]\ntargets = [\"udp:127.0.0.1:0\"]\n".into(), &["publish.targets[0]", "port 0", "127.0.0.1:0"]),
-        ("[publish]\ntargets = [\"udp:0.0.0.0:9000\"]\n".into(), &["publish.targets[0]", "unspecified"]),
+        ("[publish]\ntargets = [\"udpout:255.255.255.255:9000\"]\n".into(), &["publish.targets[0]", "broadcast", "allow_broadcast", "255.255.255.255:9000"]),
+        ("[publish]\ntargets = [\"udpout:127.0.0.1:9000\", \"udpout:239.1.2.3:9000\"]\n".into(), &["publish.targets[1]", "multicast", "239.1.2.3"]),
+        ("[publish]\ntargets = [\"udpout:[ff02::1]:9000\"]\nallow_broadcast = true\n".into(), &["publish.targets[0]", "multicast"]),
+        ("[publish]\ntargets = [\"udpout:127.0.0.1:0\"]\n".into(), &["publish.targets[0]", "port 0", "127.0.0.1:0"]),
+        ("[publish]\ntargets = [\"udpout:0.0.0.0:9000\"]\n".into(), &["publish.targets[0]", "unspecified"]),
     ];
     for (text, needles) in &cases {
         let msg = user(text).err().unwrap_or_else(|| panic!("{text:?} must be rejected")).to_string();
@@ -435,17 +435,17 @@ fn configs_that_cannot_work_are_refused_by_key() {
     assert_eq!(user("[tracker]\npilot_period_ms = 2\n").expect("T_p 2 ms").tracker.pilot_period, Duration::from_millis(2));
     let a = user("[array]\nnx = 2\nny = 2\n").expect("2×2");
     assert_eq!((a.array.nx, a.array.ny), (2, 2));
-    let b = user("[publish]\ntargets = [\"udp:255.255.255.255:9000\", \"udp:10.0.0.255:9000\"]\nallow_broadcast = true\n").expect("broadcast allowed");
+    let b = user("[publish]\ntargets = [\"udpout:255.255.255.255:9000\", \"udpout:10.0.0.255:9000\"]\nallow_broadcast = true\n").expect("broadcast allowed");
     assert!(b.publish.allow_broadcast && b.publish.targets.len() == 2);
-    user("[publish]\ntargets = [\"udp:127.0.0.1:65535\", \"udp:localhost:9000\"]\n").expect("unicast");
+    user("[publish]\ntargets = [\"udpout:127.0.0.1:65535\", \"udpout:localhost:9000\"]\n").expect("unicast");
 }
 
 #[test]
 fn flags_go_through_the_same_checks() {
     let cases: &[(&[&str], &[&str])] = &[
-        (&["--publish", "udp:255.255.255.255:9000"], &["--publish", "broadcast"]),
-        (&["--publish", "udp:224.0.0.1:9000"], &["--publish", "multicast"]),
-        (&["--publish", "udp:127.0.0.1:0"], &["--publish", "port 0"]),
+        (&["--publish", "udpout:255.255.255.255:9000"], &["--publish", "broadcast"]),
+        (&["--publish", "udpout:224.0.0.1:9000"], &["--publish", "multicast"]),
+        (&["--publish", "udpout:127.0.0.1:0"], &["--publish", "port 0"]),
     ];
     for (argv, needles) in cases {
         let msg = Config::build(&args(argv)).expect_err("must fail").to_string();
@@ -460,7 +460,7 @@ fn flags_go_through_the_same_checks() {
     std::fs::write(&file, "[frontend]\ntimeout_ms = 50\n").expect("write");
     let f = file.to_str().expect("utf-8 path");
     assert!(Config::build(&args(&["--config", f])).is_ok());
-    let msg = Config::build(&args(&["--config", f, "--frontend", "udp:127.0.0.1:7700"])).expect_err("timeout ≥ T_p").to_string();
+    let msg = Config::build(&args(&["--config", f, "--frontend", "udpout:127.0.0.1:7700"])).expect_err("timeout ≥ T_p").to_string();
     assert!(msg.contains("frontend.timeout_ms") && msg.contains("50 ms"), "{msg}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -501,4 +501,181 @@ fn the_worker_load_bound_reaches_the_service() {
     assert_eq!(o.admission.utilisation, 0.3);
     let d = uavbeam_station::service::ServiceOptions::from_config(&Config::default()).expect("options");
     assert_eq!(d.admission.utilisation, 0.5);
+}
+
+/// One connection-string style, pymavlink's: `udpin:` for what we bind,
+/// `udpout:` for what we send to, `udp:` = udpin. Old spellings parse and
+/// are flagged (the caller warns); the wrong direction is refused.
+#[test]
+fn udp_connection_strings_follow_pymavlink() {
+    use uavbeam_station::config::Direction::{In, Out};
+    let hp = |h: &str, p: u16| HostPort { host: h.into(), port: p };
+    let ok: &[(&str, uavbeam_station::config::Direction, HostPort, bool)] = &[
+        ("udpin:0.0.0.0:14550", In, hp("0.0.0.0", 14550), false),
+        ("udp:0.0.0.0:14550", In, hp("0.0.0.0", 14550), false),
+        ("127.0.0.1:9000", In, hp("127.0.0.1", 9000), true),
+        ("udpin:[::1]:9000", In, hp("::1", 9000), false),
+        ("udpout:127.0.0.1:9000", Out, hp("127.0.0.1", 9000), false),
+        ("udpout:localhost:7700", Out, hp("localhost", 7700), false),
+        ("udp:127.0.0.1:9000", Out, hp("127.0.0.1", 9000), true),
+        ("udpout:[::1]:9001", Out, hp("::1", 9001), false),
+    ];
+    for (s, dir, want, deprecated) in ok {
+        let (got, dep) = HostPort::parse_udp(s, *dir).unwrap_or_else(|e| panic!("{s}: {e}"));
+        assert_eq!((&got, dep), (want, *deprecated), "{s}");
+        // The canonical form parses to the same address, without a flag.
+        assert_eq!(HostPort::parse_udp(&got.canonical(*dir), *dir), Ok((got.clone(), false)), "{s}");
+    }
+    let bad: &[(&str, uavbeam_station::config::Direction, &str)] = &[
+        ("udpout:127.0.0.1:9000", In, "udpin:HOST:PORT"),
+        ("udpin:127.0.0.1:9000", Out, "udpout:HOST:PORT"),
+        ("127.0.0.1:9000", Out, "udpout:HOST:PORT"),
+        ("tcp:127.0.0.1:5760", In, "udpin:HOST:PORT"),
+        ("serial:/dev/ttyUSB0:57600", Out, "udpout:HOST:PORT"),
+        ("udpout:127.0.0.1", Out, "PORT"),
+        ("udpin:127.0.0.1:70000", In, "port"),
+    ];
+    for (s, dir, needle) in bad {
+        let e = HostPort::parse_udp(s, *dir).expect_err(s);
+        assert!(e.contains(needle), "{s}: {e}");
+    }
+}
+
+fn uavbeam(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_uavbeam"));
+    cmd.args(args).env_remove("RUST_LOG").env_remove("UAVBEAM_CONFIG").env("NO_COLOR", "1");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let out = cmd.output().expect("run uavbeam");
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+fn tmp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("uavbeam-config-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("tmp");
+    d
+}
+
+/// A printed configuration parses back to the same configuration, for the
+/// defaults and for one that changes a key of every section.
+#[test]
+fn the_printed_config_parses_back_to_the_same() {
+    let d = tmp_dir("print");
+    let key = d.join("mav.key");
+    std::fs::write(&key, "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff\n").expect("key");
+    let changed = format!(
+        "[site]\nlat = 47.397742\nlon = 8.545594\nalt_m = 488.25\n\
+         [array]\nnx = 16\nny = 4\nphase_bits = 5\nyaw_deg = -12.5\ntilt_deg = 30.0\nfov_deg = 60.0\nelement_exponent = 1.2\n\
+         [uav]\nnu = 4\n\
+         [tracker]\nscheme = \"gpr-hybrid\"\npredictor = \"kalman\"\npilot_period_ms = 20\nmax_worker_load = 0.3\neta = 0.02\nepsilon = 3e-5\nmax_iterations = 12\n\
+         nr_failure_threshold_db = -4.5\nnr_failure_count = 3\n\
+         [airtime]\nsymbol_us = 17.857142857142858\nturnaround_us = 250.0\n\
+         [gpr]\nsigma_n = [0.001, 0.5]\ntarget = \"magnitude\"\n\
+         [mavlink]\nlisten = \"udpin:[::1]:14551\"\ngs_sysid = 200\ngs_type = \"gcs\"\nstale_after_ms = 700\nsigning_key_file = {:?}\nrequire_signed = true\ntlog = \"/var/lib/uavbeam/gs.tlog\"\n\
+         [frontend]\nkind = \"udpout:fe.local:7700\"\ntimeout_ms = 4\ntruth = \"udpin:0.0.0.0:14600\"\nsnr_db = -3.25\nseed = 9\n\
+         [publish]\ntargets = [\"udpout:127.0.0.1:9000\", \"udpout:[::1]:9001\", \"udpout:localhost:9002\"]\nstdout = true\nstatus_period_ms = 500\n",
+        key.display().to_string()
+    );
+    let changed = user(&changed).expect("valid");
+    assert_ne!(changed, Config::default());
+    for c in [Config::default(), changed] {
+        let text = c.to_toml().expect("printable");
+        let back = Config::from_sources(Some(("printed", &text))).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert_eq!(back, c, "{text}");
+        // Every key printed: parsed alone (no defaults under it) it is complete.
+        let table: toml::Table = text.parse().expect("TOML");
+        for section in uavbeam_station::config::SECTIONS {
+            assert!(table.contains_key(section), "[{section}] missing:\n{text}");
+        }
+    }
+    // The binary: the effective configuration of a file plus flags, on stdout.
+    let file = d.join("gs.toml");
+    std::fs::write(&file, "[array]\nphase_bits = 4\n").expect("cfg");
+    let f = file.to_str().expect("utf-8");
+    let argv = ["--config", f, "--scheme", "gps-only", "--publish", "udpout:127.0.0.1:9100", "--site", "-35.1,149.2,612.5"];
+    let (code, out, err) = uavbeam(&[&["config", "--print"][..], &argv[..]].concat(), &[]);
+    assert_eq!(code, 0, "{err}");
+    let want = Config::build(&args(&argv)).expect("valid");
+    assert_eq!(Config::from_sources(Some(("stdout", &out))).expect("parses"), want, "{out}");
+    assert!(out.contains("phase_bits = 4") && out.contains("\"udpout:127.0.0.1:9100\""), "{out}");
+    assert!(err.contains(f) && err.contains("--config") && !err.contains("WARN"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `--config FILE`, else `$UAVBEAM_CONFIG`, else the system file if it
+/// exists, else the built-ins; the binary says which it used.
+#[test]
+fn the_config_file_is_searched_for() {
+    use uavbeam_station::config::ConfigSource;
+    use std::ffi::OsStr;
+    use std::path::Path;
+    let d = tmp_dir("search");
+    let system = d.join("uavbeam.toml");
+    let (flag, env) = (Path::new("/x/flag.toml"), OsStr::new("/x/env.toml"));
+    assert_eq!(ConfigSource::locate(Some(flag), Some(env), &system), ConfigSource::Flag(flag.into()));
+    assert_eq!(ConfigSource::locate(None, Some(env), &system), ConfigSource::Env("/x/env.toml".into()));
+    assert_eq!(ConfigSource::locate(None, None, &system), ConfigSource::BuiltIn, "no system file yet");
+    std::fs::write(&system, "[uav]\nnu = 4\n").expect("system file");
+    assert_eq!(ConfigSource::locate(None, None, &system), ConfigSource::System(system.clone()));
+    assert_eq!(ConfigSource::locate(None, Some(OsStr::new("")), &system), ConfigSource::System(system.clone()), "empty = unset");
+    assert_eq!(ConfigSource::locate(None, Some(env), &system), ConfigSource::Env("/x/env.toml".into()));
+    let (c, _) = Config::load_from(&GsArgs::default(), ConfigSource::System(system.clone())).expect("valid");
+    assert_eq!(c.uav.nu, 4);
+
+    // Through the binary, with $UAVBEAM_CONFIG.
+    let env_file = d.join("env.toml");
+    std::fs::write(&env_file, "[array]\nphase_bits = 3\n").expect("env file");
+    let e = env_file.to_str().expect("utf-8");
+    let (code, out, err) = uavbeam(&["config", "--print"], &[("UAVBEAM_CONFIG", e)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("phase_bits = 3"), "{out}");
+    assert!(err.contains(e) && err.contains("$UAVBEAM_CONFIG"), "{err}");
+    // --config wins over it.
+    let s = system.to_str().expect("utf-8");
+    let (code, out, err) = uavbeam(&["config", "--print", "--config", s], &[("UAVBEAM_CONFIG", e)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("phase_bits = 6") && out.contains("nu = 4"), "{out}");
+    // A file named by the variable must exist, like --config's.
+    let (code, _, err) = uavbeam(&["config"], &[("UAVBEAM_CONFIG", "/nonexistent/uavbeam.toml")]);
+    assert_ne!(code, 0);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("/nonexistent/uavbeam.toml"), "{err}");
+    if !Path::new(uavbeam_station::config::SYSTEM_CONFIG).exists() {
+        let (code, _, err) = uavbeam(&["config"], &[]);
+        assert_eq!(code, 0, "{err}");
+        assert!(err.contains("built-in defaults"), "{err}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The old spellings (`--publish udp:…` meaning send, `--frontend udp:…`,
+/// `monitor --listen HOST:PORT`) still work, each with one WARN line naming
+/// the canonical form; the canonical forms give none.
+#[test]
+fn old_connection_strings_work_with_one_warning_each() {
+    let (code, out, err) = uavbeam(&["config", "--print", "--publish", "udp:127.0.0.1:9000", "--frontend", "udp:127.0.0.1:7700"], &[]);
+    assert_eq!(code, 0, "{err}");
+    let warns: Vec<&str> = err.lines().filter(|l| l.contains("WARN")).collect();
+    assert_eq!(warns.len(), 2, "{err}");
+    assert!(warns.iter().any(|w| w.contains("--publish") && w.contains("write udpout:127.0.0.1:9000")), "{err}");
+    assert!(warns.iter().any(|w| w.contains("--frontend") && w.contains("write udpout:127.0.0.1:7700")), "{err}");
+    assert!(out.contains("targets = [\"udpout:127.0.0.1:9000\"]") && out.contains("kind = \"udpout:127.0.0.1:7700\""), "{out}");
+    // In a file too, naming the key.
+    let d = tmp_dir("old");
+    let f = d.join("old.toml");
+    std::fs::write(&f, "[publish]\ntargets = [\"udp:127.0.0.1:9000\"]\n").expect("cfg");
+    let (code, _, err) = uavbeam(&["config", "--config", f.to_str().expect("utf-8")], &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.lines().filter(|l| l.contains("WARN")).all(|w| w.contains("publish.targets[0]") && w.contains("udpout:127.0.0.1:9000")), "{err}");
+    assert_eq!(err.lines().filter(|l| l.contains("WARN")).count(), 1, "{err}");
+    // The monitor's bare HOST:PORT.
+    let (code, _, err) = uavbeam(&["monitor", "--plain", "--duration", "0.2", "--listen", "127.0.0.1:0"], &[]);
+    assert_eq!(code, 0, "{err}");
+    let warns: Vec<&str> = err.lines().filter(|l| l.contains("WARN")).collect();
+    assert!(warns.len() == 1 && warns[0].contains("write udpin:127.0.0.1:0"), "{err}");
+    let (code, _, err) = uavbeam(&["monitor", "--plain", "--duration", "0.2", "--listen", "udpin:127.0.0.1:0"], &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("WARN"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
 }

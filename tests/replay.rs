@@ -182,7 +182,7 @@ fn clear_errors_for_unreadable_or_non_tlog_input() {
     let empty = tmp("empty.tlog");
     std::fs::write(&empty, b"").unwrap();
     let e = msg(&empty);
-    assert!(e.contains("no valid GLOBAL_POSITION_INT"), "{e}");
+    assert!(e.contains("empty.tlog: empty file") && !e.contains("GLOBAL_POSITION_INT"), "{e}");
     let dir = std::env::temp_dir();
     let e = msg(&dir);
     assert!(e.contains("replay") && e.contains("tlog"), "{e}");

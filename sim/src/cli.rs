@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::time::Duration;
-use uavbeam_station::config::{parse_endpoint, parse_site, Config, HostPort};
+use uavbeam_station::config::{flags, parse_site, udp_endpoint, Config, Direction};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -39,15 +39,15 @@ pub enum Command {
 #[derive(Debug, Clone, Args)]
 pub struct CapacityArgs {
     /// Fleet sizes to try.
-    #[arg(long, value_delimiter = ',', default_value = "8,16,24,32,40")]
+    #[arg(long, value_delimiter = ',', default_value = "8,16,24,32,40", value_parser = clap::value_parser!(u8).range(1..), allow_hyphen_values = true)]
     pub vehicles: Vec<u8>,
     /// Seconds per fleet size.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = flags::positive, allow_hyphen_values = true)]
     pub seconds: f64,
-    #[arg(long, default_value = "flank-track")]
+    #[arg(long, default_value = "flank-track", value_parser = flags::scheme)]
     pub scheme: String,
     /// Tracker worker threads (default: the machine's cores).
-    #[arg(long)]
+    #[arg(long, value_parser = flags::count, allow_hyphen_values = true)]
     pub workers: Option<usize>,
     /// Print the report as JSON on stdout.
     #[arg(long)]
@@ -64,24 +64,24 @@ pub struct CapacityArgs {
 #[derive(Debug, Clone, Args)]
 pub struct DemoArgs {
     /// How long to fly.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, value_parser = flags::positive, allow_hyphen_values = true)]
     pub seconds: f64,
     /// Number of vehicles.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..), allow_hyphen_values = true)]
     pub vehicles: u8,
     /// Tracking scheme of the ground station.
-    #[arg(long, default_value = "flank-track")]
+    #[arg(long, default_value = "flank-track", value_parser = flags::scheme)]
     pub scheme: String,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// GPS σ per horizontal axis (m).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = flags::non_negative, allow_hyphen_values = true)]
     pub gps_sigma: f64,
     /// Pilot SNR per element (dB).
-    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 10.0, value_parser = flags::snr_db, allow_hyphen_values = true)]
     pub snr: f64,
     /// Also publish the beam commands here (e.g. for `uavbeam monitor`).
-    #[arg(long = "publish", value_name = "udp:HOST:PORT")]
+    #[arg(long = "publish", value_name = "udpout:HOST:PORT")]
     pub publish: Vec<String>,
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
@@ -103,13 +103,13 @@ impl DemoArgs {
             .publish
             .iter()
             .map(|s| {
-                let hp = parse_endpoint("--publish", "udp", s)?;
+                let hp = udp_endpoint("--publish", Direction::Out, s)?;
                 hp.resolve().with_context(|| format!("--publish {s}"))
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
         Ok(crate::demo::DemoOptions {
             seconds: self.seconds,
-            vehicles: self.vehicles.max(1),
+            vehicles: self.vehicles,
             scheme: self.scheme.clone(),
             seed: self.seed,
             gps_sigma: self.gps_sigma,
@@ -138,10 +138,10 @@ pub struct VehicleArgs {
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// MAVLink system id of the first vehicle.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..), allow_hyphen_values = true)]
     pub sysid: u8,
     /// Number of vehicles (sysids sysid..sysid+N−1, one socket each).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..), allow_hyphen_values = true)]
     pub vehicles: u8,
     /// Run seed (trajectories, noise, loss).
     #[arg(long, default_value_t = 0)]
@@ -180,8 +180,9 @@ pub struct VehicleArgs {
 /// `uavbeam-sim frontend` flags.
 #[derive(Debug, Clone, Args)]
 pub struct FrontendArgs {
-    /// Request socket (front-end protocol).
-    #[arg(long, value_name = "HOST:PORT")]
+    /// Request socket (front-end protocol), bound here (a bare HOST:PORT,
+    /// the old spelling, still works with a warning).
+    #[arg(long, value_name = "udpin:HOST:PORT")]
     pub listen: String,
     /// Truth channel socket (default: the config's [frontend] truth).
     #[arg(long, value_name = "udpin:HOST:PORT")]
@@ -193,13 +194,13 @@ pub struct FrontendArgs {
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Pilot SNR per element, dB (default: the config's [frontend] snr_db).
-    #[arg(long, value_name = "DB", allow_hyphen_values = true)]
+    #[arg(long, value_name = "DB", value_parser = flags::snr_db, allow_hyphen_values = true)]
     pub snr: Option<f64>,
     /// Seed of the pilot noise and block phases (default: the config's [frontend] seed).
     #[arg(long)]
     pub seed: Option<u64>,
     /// Log the counters every this many seconds.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = flags::non_negative, allow_hyphen_values = true)]
     pub stats_every: Option<f64>,
 }
 
@@ -258,11 +259,11 @@ impl VehicleArgs {
         for &r in &self.reboot_at {
             seconds("--reboot-at", r)?;
         }
-        let mut o = VehicleOptions::new(parse_endpoint("--gcs", "udpout", &self.gcs)?, site);
+        let mut o = VehicleOptions::new(udp_endpoint("--gcs", Direction::Out, &self.gcs)?, site);
         o.truth = self
             .truth
             .as_deref()
-            .map(|s| parse_endpoint("--truth", "udpout", s))
+            .map(|s| udp_endpoint("--truth", Direction::Out, s))
             .transpose()?;
         o.sysid = self.sysid;
         o.vehicles = self.vehicles;
@@ -281,16 +282,6 @@ impl VehicleArgs {
     }
 }
 
-/// `HOST:PORT`, optionally written `udp:HOST:PORT` or `udpin:HOST:PORT`.
-fn listen_addr(flag: &str, s: &str) -> anyhow::Result<HostPort> {
-    let rest = s
-        .strip_prefix("udpin:")
-        .or_else(|| s.strip_prefix("udp:"))
-        .unwrap_or(s);
-    HostPort::parse(rest)
-        .map_err(|why| anyhow::anyhow!("{flag}: expected HOST:PORT with {why}, found {s:?}"))
-}
-
 impl FrontendArgs {
     /// Validate the flags (and read the config file).
     pub fn options(&self) -> anyhow::Result<FrontendOptions> {
@@ -303,20 +294,16 @@ impl FrontendArgs {
         }
         let mut params = FrontendParams::from_config(&cfg);
         if let Some(snr) = self.snr {
-            anyhow::ensure!(
-                snr.is_finite(),
-                "--snr: expected a finite number of dB, found {snr}"
-            );
             params.snr_db = snr;
         }
         if let Some(seed) = self.seed {
             params.seed = seed;
         }
         let truth = match &self.truth {
-            Some(t) => parse_endpoint("--truth", "udpin", t)?,
+            Some(t) => udp_endpoint("--truth", Direction::In, t)?,
             None => cfg.frontend.truth.clone(),
         };
-        let mut o = FrontendOptions::new(listen_addr("--listen", &self.listen)?, truth, params);
+        let mut o = FrontendOptions::new(udp_endpoint("--listen", Direction::In, &self.listen)?, truth, params);
         o.stats_period = self
             .stats_every
             .map(|s| seconds("--stats-every", s))
@@ -437,7 +424,7 @@ mod tests {
             "uavbeam-sim",
             "frontend",
             "--listen",
-            "127.0.0.1:15000",
+            "udpin:127.0.0.1:15000",
             "--truth",
             "udpin:127.0.0.1:14600",
             "--snr",
@@ -456,9 +443,10 @@ mod tests {
         assert_eq!(o.params.seed, 4);
         assert_eq!(o.params.upa.len(), 64);
         assert_eq!(o.params.site, Config::default().site);
-        // Defaults from the config's [frontend] section.
+        // Defaults from the config's [frontend] section; the old bare
+        // HOST:PORT still parses (with a warning).
         let cli =
-            Cli::try_parse_from(["uavbeam-sim", "frontend", "--listen", "udp:127.0.0.1:15000"])
+            Cli::try_parse_from(["uavbeam-sim", "frontend", "--listen", "127.0.0.1:15000"])
                 .expect("parse");
         let Command::Frontend(f) = cli.command else {
             panic!("frontend")
@@ -473,7 +461,7 @@ mod tests {
             "uavbeam-sim",
             "frontend",
             "--listen",
-            "127.0.0.1:1",
+            "udpin:127.0.0.1:1",
             "--truth",
             "udpout:1.2.3.4:5",
         ])

@@ -476,7 +476,7 @@ impl FrontendServer {
 /// Options of [`run_frontend`] / [`spawn_frontend`] (the `frontend` subcommand).
 #[derive(Debug, Clone)]
 pub struct FrontendOptions {
-    /// Request socket (`--listen HOST:PORT`).
+    /// Request socket (`--listen udpin:HOST:PORT`).
     pub listen: HostPort,
     /// Truth-channel socket (`--truth udpin:HOST:PORT`).
     pub truth: HostPort,

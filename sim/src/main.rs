@@ -1,7 +1,6 @@
 //! `uavbeam-sim` — the simulated world's processes:
 //! `vehicle` (one or more simulated UAVs) and `frontend` (the array front-end
 //! emulator).
-use clap::Parser;
 use std::process::ExitCode;
 use uavbeam_sim::cli::{Cli, Command};
 
@@ -71,7 +70,7 @@ fn main() -> ExitCode {
         )
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
+    let cli: Cli = uavbeam_station::config::flags::parse_or_exit();
     let rt = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
@@ -85,7 +84,8 @@ fn main() -> ExitCode {
     match rt.block_on(run(cli)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // One line, whatever a message inside the chain holds.
+            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
             ExitCode::FAILURE
         }
     }

@@ -104,12 +104,9 @@ impl Default for VehicleParams {
 /// Why a world file or parameter set was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum WorldError {
-    #[error("cannot read {path}: {source}")]
-    Read {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// (The OS error in the message only, so a printed chain shows it once.)
+    #[error("cannot read {path}: {error}")]
+    Read { path: String, error: std::io::Error },
     #[error("{origin}: {message}")]
     Parse { origin: String, message: String },
     #[error("{0}")]
@@ -274,9 +271,9 @@ impl WorldFile {
 
     /// Read and parse a world file.
     pub fn from_file(path: &Path) -> Result<Self, WorldError> {
-        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Read {
+        let text = std::fs::read_to_string(path).map_err(|error| WorldError::Read {
             path: path.display().to_string(),
-            source,
+            error,
         })?;
         Self::parse(&path.display().to_string(), &text)
     }

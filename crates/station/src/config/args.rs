@@ -1,10 +1,11 @@
-//! The raw `uavbeam gs` command-line flags, as typed (validated by `Config::build`).
+//! The raw `uavbeam gs` (and `uavbeam config`) command-line flags, as typed (validated by `Config::build`).
 use std::path::PathBuf;
 
 /// `uavbeam gs` flags (raw, unvalidated; see [`Config::build`]).
 #[derive(Debug, Clone, Default, PartialEq, clap::Args)]
 pub struct GsArgs {
-    /// Configuration file merged over the built-in defaults.
+    /// Configuration file merged over the built-in defaults (default:
+    /// $UAVBEAM_CONFIG, else /etc/uavbeam/uavbeam.toml if it exists).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Array reference-element position: latitude, longitude (degrees), altitude (m MSL).
@@ -13,11 +14,13 @@ pub struct GsArgs {
     /// MAVLink listen address.
     #[arg(long, value_name = "udpin:HOST:PORT")]
     pub mavlink: Option<String>,
-    /// Array front end: the in-process simulator or a front-end process.
-    #[arg(long, value_name = "sim|udp:HOST:PORT")]
+    /// Array front end: the in-process simulator or a front-end process
+    /// (`udp:HOST:PORT`, the old spelling, still works with a warning).
+    #[arg(long, value_name = "sim|udpout:HOST:PORT")]
     pub frontend: Option<String>,
-    /// Beam-command subscriber (repeatable; replaces the file's list).
-    #[arg(long = "publish", value_name = "udp:HOST:PORT")]
+    /// Beam-command subscriber (repeatable; replaces the file's list;
+    /// `udp:HOST:PORT`, the old spelling, still works with a warning).
+    #[arg(long = "publish", value_name = "udpout:HOST:PORT")]
     pub publish: Vec<String>,
     /// Record every received MAVLink frame to this tlog (appended).
     #[arg(long, value_name = "FILE")]
@@ -35,4 +38,15 @@ pub struct GsArgs {
     /// `--frontend sim`: per-element pilot SNR in dB.
     #[arg(long, value_name = "DB", allow_hyphen_values = true)]
     pub snr: Option<f64>,
+}
+
+/// `uavbeam config` flags: the ground station's, and what to do with the result.
+#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
+pub struct ConfigArgs {
+    /// Print the effective configuration (defaults, file, flags) as TOML on
+    /// stdout; it parses back to the same configuration.
+    #[arg(long)]
+    pub print: bool,
+    #[command(flatten)]
+    pub gs: GsArgs,
 }

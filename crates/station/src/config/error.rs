@@ -4,12 +4,10 @@ use std::fmt;
 /// A configuration problem.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config file {path}: {source}")]
-    Read {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// (The OS error is in the message, not a source as well: printed as a
+    /// chain it would appear twice.)
+    #[error("cannot read config file {path}: {error}")]
+    Read { path: String, error: std::io::Error },
     /// TOML syntax, unknown key, missing key or wrong type (the message names
     /// the key and, for syntax errors, the line).
     #[error("{origin}: {message}")]

@@ -1,32 +1,90 @@
-//! Configuration: `config/default.toml`, an optional user file merged over it, and command-line overrides.
+//! Configuration: `config/default.toml`, an optional user file merged over it (`--config`, `$UAVBEAM_CONFIG` or `/etc/uavbeam/uavbeam.toml`), and command-line overrides.
 //!
 //! Layers are kept apart, ripgrep style: [`GsArgs`] holds the raw flags as
 //! typed by the user (`args.rs`), `raw.rs` mirrors the TOML (strict:
 //! `deny_unknown_fields`), `validate.rs` turns it into the [`Config`] the
 //! rest of the program uses (`values.rs`), and `tracker_params.rs` is the one
 //! mapping from a config to the core's tracker parameters — used by the
-//! service, the replay and the experiments alike. Every error names the key
+//! service, the replay and the experiments alike; `print.rs` writes a
+//! config back as TOML (`uavbeam config --print`) and `flags.rs` holds the
+//! value checks of the other commands' flags. Every error names the key
 //! (`array.phase_bits`) or flag (`--site`) and says what was expected.
 mod args;
 mod error;
+pub mod flags;
 mod parse;
+mod print;
 mod raw;
 mod tracker_params;
 mod validate;
 mod values;
 
-pub use args::GsArgs;
+pub use args::{ConfigArgs, GsArgs};
 pub use error::ConfigError;
-pub use parse::{check_publish_addr, parse_endpoint, parse_site};
+pub use parse::{check_publish_addr, parse_endpoint, parse_site, udp_endpoint};
 pub use values::*;
 
 use error::Result;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The sections of a ground-station config file, as [`RawConfig`](raw)
 /// has them (a test checks the two agree). The simulated vehicle reads a GS
 /// file's `[site]` and ignores the others.
 pub const SECTIONS: [&str; 9] = ["site", "array", "uav", "tracker", "airtime", "gpr", "mavlink", "frontend", "publish"];
+
+/// The environment variable naming a config file when `--config` is not given.
+pub const CONFIG_ENV: &str = "UAVBEAM_CONFIG";
+/// The system-wide config file, used when it exists and neither `--config`
+/// nor `$UAVBEAM_CONFIG` names one (the systemd unit's, `deploy/`).
+pub const SYSTEM_CONFIG: &str = "/etc/uavbeam/uavbeam.toml";
+
+/// Which configuration file a ground station uses over the built-in defaults.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ConfigSource {
+    /// `--config FILE`.
+    Flag(PathBuf),
+    /// `$UAVBEAM_CONFIG`.
+    Env(PathBuf),
+    /// `/etc/uavbeam/uavbeam.toml`, which exists.
+    System(PathBuf),
+    /// None: the built-in defaults.
+    BuiltIn,
+}
+
+impl ConfigSource {
+    /// The search: `--config FILE`, else `$UAVBEAM_CONFIG` (if set and not
+    /// empty; a file named there must exist, like `--config`'s), else
+    /// `system` if it exists, else the built-ins.
+    pub fn locate(flag: Option<&Path>, env: Option<&std::ffi::OsStr>, system: &Path) -> Self {
+        if let Some(p) = flag {
+            return Self::Flag(p.to_path_buf());
+        }
+        match env {
+            Some(v) if !v.is_empty() => Self::Env(PathBuf::from(v)),
+            _ if system.is_file() => Self::System(system.to_path_buf()),
+            _ => Self::BuiltIn,
+        }
+    }
+
+    /// The file to read, if any.
+    pub fn file(&self) -> Option<&Path> {
+        match self {
+            Self::Flag(p) | Self::Env(p) | Self::System(p) => Some(p),
+            Self::BuiltIn => None,
+        }
+    }
+}
+
+impl std::fmt::Display for ConfigSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Flag(p) => write!(f, "{} (--config) over the built-in defaults", p.display()),
+            Self::Env(p) => write!(f, "{} (${CONFIG_ENV}) over the built-in defaults", p.display()),
+            Self::System(p) => write!(f, "{} over the built-in defaults", p.display()),
+            Self::BuiltIn => write!(f, "the built-in defaults (no --config, ${CONFIG_ENV} or {SYSTEM_CONFIG})"),
+        }
+    }
+}
 
 /// The built-in defaults (the paper's settings).
 pub const DEFAULT_TOML: &str = include_str!("../../../../config/default.toml");
@@ -63,21 +121,49 @@ impl Config {
 
     /// Defaults merged with the TOML file at `path`.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
             path: path.display().to_string(),
-            source,
+            error,
         })?;
         Self::from_sources(Some((&path.display().to_string(), &text)))
     }
 
-    /// Defaults, then `--config FILE`, then the other flags.
+    /// Defaults, then the file [`ConfigSource::locate`] finds (`--config
+    /// FILE`, `$UAVBEAM_CONFIG`, `/etc/uavbeam/uavbeam.toml`), then the
+    /// other flags; logs at info which file was used (once it all validated,
+    /// so an error stays the one line on stderr).
     pub fn build(args: &GsArgs) -> Result<Self> {
-        let mut cfg = match &args.config {
+        let (cfg, source) = Self::load(args)?;
+        tracing::info!("configuration: {source}");
+        Ok(cfg)
+    }
+
+    /// [`Config::build`] without the log line: the config and where it came from.
+    pub fn load(args: &GsArgs) -> Result<(Self, ConfigSource)> {
+        let env = std::env::var_os(CONFIG_ENV);
+        Self::load_from(args, ConfigSource::locate(args.config.as_deref(), env.as_deref(), Path::new(SYSTEM_CONFIG)))
+    }
+
+    /// Defaults, the file of `source`, then the other flags.
+    pub fn load_from(args: &GsArgs, source: ConfigSource) -> Result<(Self, ConfigSource)> {
+        let mut cfg = match source.file() {
             Some(p) => Self::from_file(p)?,
             None => Self::from_sources(None)?,
         };
         cfg.apply_args(args)?;
-        Ok(cfg)
+        Ok((cfg, source))
+    }
+
+    /// One line on the front end in use (logged at start-up): the simulator
+    /// says where its truth is expected, since nothing tracks without it.
+    pub fn frontend_summary(&self) -> String {
+        match &self.frontend.kind {
+            FrontendKind::Sim => format!(
+                "front end: the simulated one in process (no front-end process; --frontend udpout:HOST:PORT for one), pilots computed from SIM_STATE truth expected on {}",
+                self.frontend.truth.canonical(Direction::In)
+            ),
+            FrontendKind::Udp(hp) => format!("front end: the process at {}", hp.canonical(Direction::Out)),
+        }
     }
 
     /// Apply command-line overrides (validated; errors name the flag).
@@ -95,7 +181,7 @@ impl Config {
             self.publish.targets = args
                 .publish
                 .iter()
-                .map(|s| parse::publish_target("--publish", "udp", s, self.publish.allow_broadcast))
+                .map(|s| parse::publish_target("--publish", s, self.publish.allow_broadcast))
                 .collect::<Result<_>>()?;
         }
         if let Some(p) = &args.tlog {
@@ -108,7 +194,7 @@ impl Config {
             self.publish.stdout = true;
         }
         if let Some(s) = &args.truth {
-            self.frontend.truth = parse::parse_endpoint("--truth", "udpin", s)?;
+            self.frontend.truth = parse::udp_endpoint("--truth", Direction::In, s)?;
         }
         if let Some(db) = args.snr {
             self.frontend.snr_db = parse::float_in("--snr", db, -50.0, 100.0)?;

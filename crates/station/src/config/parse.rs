@@ -1,6 +1,6 @@
 //! Value parsers and range checks shared by the file and the flags; every error names its key.
 use super::error::{ConfigError, Result};
-use super::values::{Interval, FrontendKind, HostPort, Scheme, Site};
+use super::values::{Direction, Interval, FrontendKind, HostPort, Scheme, Site};
 use std::time::Duration;
 
 /// Parse `udp:HOST:PORT`-style endpoints.
@@ -15,13 +15,29 @@ pub fn parse_endpoint(key: &str, scheme: &str, s: &str) -> Result<HostPort> {
     })
 }
 
+/// A UDP address in pymavlink's connection-string style (`udpin:` bound
+/// here, `udpout:` sent to; [`HostPort::parse_udp`]). An old spelling is
+/// accepted with one warning line naming the canonical form.
+pub fn udp_endpoint(key: &str, dir: Direction, s: &str) -> Result<HostPort> {
+    let (hp, deprecated) =
+        HostPort::parse_udp(s, dir).map_err(|expected| ConfigError::invalid(key, expected, format!("{s:?}")))?;
+    if deprecated {
+        let why = match dir {
+            Direction::Out => "pymavlink's udp: means udpin, an address bound here",
+            Direction::In => "a bare HOST:PORT says neither bound nor sent to",
+        };
+        tracing::warn!("{key} {s}: deprecated spelling, write {} ({why})", hp.canonical(dir));
+    }
+    Ok(hp)
+}
+
 /// A publish target must be a unicast address with a port: every line to
 /// port 0, a multicast group or (without `publish.allow_broadcast`) the
 /// broadcast address used to fail at send time, counted and nothing else.
 /// Host names are checked again once resolved (`check_publish_addr`); a
 /// subnet-directed broadcast address is caught when the sink is opened.
-pub(super) fn publish_target(key: &str, scheme: &str, s: &str, allow_broadcast: bool) -> Result<HostPort> {
-    let hp = parse_endpoint(key, scheme, s)?;
+pub(super) fn publish_target(key: &str, s: &str, allow_broadcast: bool) -> Result<HostPort> {
+    let hp = udp_endpoint(key, Direction::Out, s)?;
     let ip = hp.ip();
     check_target(key, ip, hp.port, allow_broadcast).map_err(|why| ConfigError::invalid(key, why, format!("{s:?}")))?;
     Ok(hp)
@@ -137,12 +153,7 @@ pub(super) fn parse_frontend(key: &str, s: &str) -> Result<FrontendKind> {
     if s == "sim" {
         return Ok(FrontendKind::Sim);
     }
-    if s.starts_with("udp:") {
-        return parse_endpoint(key, "udp", s).map(FrontendKind::Udp);
-    }
-    Err(ConfigError::invalid(
-        key,
-        "\"sim\" or \"udp:HOST:PORT\"",
-        format!("{s:?}"),
-    ))
+    HostPort::parse_udp(s, Direction::Out)
+        .map_err(|why| ConfigError::invalid(key, format!("\"sim\" or {why}"), format!("{s:?}")))?;
+    udp_endpoint(key, Direction::Out, s).map(FrontendKind::Udp)
 }

@@ -1,9 +1,9 @@
-//! The TOML layers as written: strict mirrors of the file (`deny_unknown_fields`), the merge of a user file over the defaults.
+//! The TOML layers as written: strict mirrors of the file (`deny_unknown_fields`, also what `config --print` writes), the merge of a user file over the defaults.
 use super::error::ConfigError;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawConfig {
     pub(super) site: RawSite,
@@ -17,7 +17,7 @@ pub(super) struct RawConfig {
     pub(super) publish: RawPublish,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawSite {
     pub(super) lat: f64,
@@ -25,7 +25,7 @@ pub(super) struct RawSite {
     pub(super) alt_m: f64,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawArray {
     pub(super) nx: i64,
@@ -37,13 +37,13 @@ pub(super) struct RawArray {
     pub(super) element_exponent: f64,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawUav {
     pub(super) nu: i64,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawTracker {
     pub(super) scheme: String,
@@ -61,14 +61,14 @@ pub(super) struct RawTracker {
     pub(super) nr_failure_count: i64,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawAirtime {
     pub(super) symbol_us: f64,
     pub(super) turnaround_us: f64,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawGpr {
     pub(super) sigma_s: [f64; 2],
@@ -78,7 +78,7 @@ pub(super) struct RawGpr {
     pub(super) target: String,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawMavlink {
     pub(super) listen: String,
@@ -94,14 +94,14 @@ pub(super) struct RawMavlink {
     pub(super) reboot_backstep_ms: i64,
     pub(super) max_vehicles: i64,
     pub(super) evict_after_s: i64,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) signing_key_file: Option<PathBuf>,
     pub(super) require_signed: bool,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) tlog: Option<PathBuf>,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawFrontend {
     pub(super) kind: String,
@@ -111,7 +111,7 @@ pub(super) struct RawFrontend {
     pub(super) seed: i64,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawPublish {
     pub(super) targets: Vec<String>,
@@ -133,8 +133,21 @@ pub(super) fn merge(base: &mut toml::Table, over: toml::Table) {
 }
 
 pub(super) fn parse_table(origin: &str, text: &str) -> Result<toml::Table, ConfigError> {
-    text.parse::<toml::Table>().map_err(|e| ConfigError::Parse {
-        origin: origin.to_string(),
-        message: e.to_string().trim_end().to_string(),
+    // toml's Display draws the offending line over several lines; an error
+    // here is one line: where, then what.
+    text.parse::<toml::Table>().map_err(|e| {
+        let at = e
+            .span()
+            .and_then(|s| text.get(..s.start))
+            .map(|before| {
+                let line = before.matches('\n').count() + 1;
+                let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+                format!("line {line}, column {column}: ")
+            })
+            .unwrap_or_default();
+        ConfigError::Parse {
+            origin: origin.to_string(),
+            message: format!("{at}{}", e.message().trim().replace('\n', "; ")),
+        }
     })
 }

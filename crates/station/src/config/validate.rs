@@ -1,6 +1,6 @@
 //! Raw TOML → the validated [`Config`], one function per section; every error names the key and what it expected.
 use super::error::{ConfigError, Result};
-use super::parse::{bounds, float_in, int_in, millis, parse_endpoint, parse_frontend, parse_scheme, positive, publish_target, validate_site};
+use super::parse::{bounds, float_in, int_in, millis, parse_endpoint, parse_frontend, parse_scheme, positive, publish_target, udp_endpoint, validate_site};
 use super::raw::{RawAirtime, RawArray, RawConfig, RawFrontend, RawGpr, RawMavlink, RawPublish, RawTracker};
 use super::values::*;
 use crate::link::{ClockRules, GsType, LinkConfig};
@@ -180,7 +180,7 @@ fn frontend(f: &RawFrontend) -> Result<FrontendConfig> {
     Ok(FrontendConfig {
         kind: parse_frontend("frontend.kind", &f.kind)?,
         timeout: millis("frontend.timeout_ms", f.timeout_ms, 1, 10_000)?,
-        truth: parse_endpoint("frontend.truth", "udpin", &f.truth)?,
+        truth: udp_endpoint("frontend.truth", Direction::In, &f.truth)?,
         snr_db: float_in("frontend.snr_db", f.snr_db, -50.0, 100.0)?,
         seed: int_in("frontend.seed", f.seed, 0, i64::MAX)? as u64,
     })
@@ -192,7 +192,7 @@ fn publish(p: &RawPublish) -> Result<PublishConfig> {
             .targets
             .iter()
             .enumerate()
-            .map(|(i, s)| publish_target(&format!("publish.targets[{i}]"), "udp", s, p.allow_broadcast))
+            .map(|(i, s)| publish_target(&format!("publish.targets[{i}]"), s, p.allow_broadcast))
             .collect::<Result<_>>()?,
         allow_broadcast: p.allow_broadcast,
         stdout: p.stdout,

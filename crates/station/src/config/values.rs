@@ -64,7 +64,7 @@ impl HostPort {
                 .map_err(|_| "a valid IPv6 address in brackets")?;
             (h, p)
         } else {
-            let (h, p) = s.rsplit_once(':').ok_or("HOST:PORT")?;
+            let (h, p) = s.rsplit_once(':').ok_or("a :PORT after the host")?;
             if h.contains(':') {
                 return Err("IPv6 addresses in brackets, [V6]:PORT".into());
             }
@@ -86,6 +86,44 @@ impl HostPort {
         })
     }
 
+    /// Parse a UDP connection string in pymavlink's style for an address
+    /// used in direction `dir`: `udpin:HOST:PORT` for one this program binds,
+    /// `udpout:HOST:PORT` for one it sends to. `udp:` is pymavlink's
+    /// `udpin:` — accepted as such for a bound address; for one we send to
+    /// it is the old spelling (`--publish udp:…`), and a bare `HOST:PORT` the
+    /// old one of a bound address (`--listen H:P`): both still parse, with
+    /// `true` so the caller can warn, naming [`HostPort::canonical`].
+    /// `Err` says what was expected.
+    pub fn parse_udp(s: &str, dir: Direction) -> std::result::Result<(Self, bool), String> {
+        let canonical = format!("{}:HOST:PORT", dir.prefix());
+        let (rest, deprecated) = if let Some(r) = s.strip_prefix("udpin:") {
+            if dir == Direction::Out {
+                return Err(format!("{canonical} (udpin: is an address this program binds; this one it sends to)"));
+            }
+            (r, false)
+        } else if let Some(r) = s.strip_prefix("udpout:") {
+            if dir == Direction::In {
+                return Err(format!("{canonical} (udpout: is an address this program sends to; this one it binds)"));
+            }
+            (r, false)
+        } else if let Some(r) = s.strip_prefix("udp:") {
+            (r, dir == Direction::Out)
+        } else if looks_like_scheme(s) {
+            return Err(format!("{canonical} (a UDP address)"));
+        } else if dir == Direction::In {
+            (s, true)
+        } else {
+            return Err(canonical);
+        };
+        let hp = Self::parse(rest).map_err(|why| format!("{canonical} with {why}"))?;
+        Ok((hp, deprecated))
+    }
+
+    /// The canonical connection string of this address used in direction `dir`.
+    pub fn canonical(&self, dir: Direction) -> String {
+        format!("{}:{self}", dir.prefix())
+    }
+
     /// The IP address, if the host is a literal.
     pub fn ip(&self) -> Option<IpAddr> {
         self.host.parse().ok()
@@ -102,6 +140,32 @@ impl HostPort {
             .ok_or_else(|| {
                 std::io::Error::new(std::io::ErrorKind::NotFound, format!("{self}: no address"))
             })
+    }
+}
+
+/// `tcp:…`, `serial:…` and the like: a word, a colon and more after it
+/// (a bare `HOST:PORT` has one colon, `[V6]:PORT` starts with a bracket).
+fn looks_like_scheme(s: &str) -> bool {
+    match s.split_once(':') {
+        Some((word, rest)) => !word.is_empty() && word.chars().all(|c| c.is_ascii_alphabetic()) && rest.contains(':'),
+        None => false,
+    }
+}
+
+/// Which way a UDP address is used, named as pymavlink's connection strings
+/// name it: bound here (`udpin:`) or sent to (`udpout:`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    In,
+    Out,
+}
+
+impl Direction {
+    pub fn prefix(self) -> &'static str {
+        match self {
+            Direction::In => "udpin",
+            Direction::Out => "udpout",
+        }
     }
 }
 
@@ -209,7 +273,7 @@ pub enum FrontendKind {
 pub struct FrontendConfig {
     pub kind: FrontendKind,
     pub timeout: Duration,
-    /// `sim` only: where SIM_STATE truth arrives (`udpin:` stripped).
+    /// `sim` only: where SIM_STATE truth arrives (bound; `udpin:` stripped).
     pub truth: HostPort,
     /// `sim` only: per-element pilot SNR (dB).
     pub snr_db: f64,

@@ -15,12 +15,9 @@ impl std::fmt::Debug for SigningKey {
 /// Why a key file could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum SigningKeyError {
-    #[error("cannot read signing key file {path}: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// (The OS error in the message only, so a printed chain shows it once.)
+    #[error("cannot read signing key file {path}: {error}")]
+    Io { path: String, error: std::io::Error },
     #[error("signing key file {path}: expected 32 raw bytes or 64 hex digits, found {len} bytes")]
     Format { path: String, len: usize },
 }
@@ -57,9 +54,9 @@ impl SigningKey {
     /// Load a key file.
     pub fn from_file(path: &Path) -> Result<Self, SigningKeyError> {
         let shown = path.display().to_string();
-        let contents = std::fs::read(path).map_err(|source| SigningKeyError::Io {
+        let contents = std::fs::read(path).map_err(|error| SigningKeyError::Io {
             path: shown.clone(),
-            source,
+            error,
         })?;
         Self::parse(&contents).ok_or(SigningKeyError::Format {
             path: shown,

@@ -1,4 +1,4 @@
-//! `uavbeam monitor --listen udp:HOST:PORT`: subscribe to a ground station's published lines (`uavbeam gs --publish udp:HOST:PORT`) and show them live — a terminal view (ratatui), or with `--plain` one block of `key=value` lines per second for logs and scripts.
+//! `uavbeam monitor --listen udpin:HOST:PORT`: subscribe to a ground station's published lines (`uavbeam gs --publish udpout:HOST:PORT`) and show them live — a terminal view (ratatui), or with `--plain` one block of `key=value` lines per second for logs and scripts.
 //!
 //! Structure: [`state::MonitorState`] is pure (lines in with their receive
 //! time, a [`state::MonitorView`] out); [`tui`] and [`plain`] render views.
@@ -13,15 +13,15 @@ pub mod tui;
 use anyhow::Context;
 use state::{MonitorConfig, MonitorState};
 use std::io::{self, Write};
-use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// `uavbeam monitor` arguments.
 #[derive(Debug, Clone, clap::Args)]
 pub struct MonitorArgs {
-    /// Where to receive the GS's lines: udp:HOST:PORT (the GS's --publish target).
-    #[arg(long, value_parser = parse_listen, default_value = "udp:127.0.0.1:9000")]
+    /// Where to receive the GS's lines, bound here: udpin:HOST:PORT (the GS's --publish target).
+    #[arg(long, value_parser = parse_listen, default_value = "udpin:127.0.0.1:9000")]
     pub listen: SocketAddr,
     /// One block of key=value lines per interval instead of the terminal view.
     #[arg(long)]
@@ -40,10 +40,11 @@ pub struct MonitorArgs {
     pub duration: Option<f64>,
 }
 
-/// `udp:HOST:PORT` (or `HOST:PORT`) → a socket address.
+/// `udpin:HOST:PORT` (`udp:` as pymavlink; a bare `HOST:PORT` with a
+/// deprecation warning) → a socket address.
 pub fn parse_listen(s: &str) -> Result<SocketAddr, String> {
-    let hp = s.strip_prefix("udp:").or_else(|| s.strip_prefix("udpin:")).unwrap_or(s);
-    hp.to_socket_addrs().map_err(|e| format!("{s:?}: {e} (expected udp:HOST:PORT)"))?.next().ok_or_else(|| format!("{s:?}: no address"))
+    let hp = crate::config::udp_endpoint("--listen", crate::config::Direction::In, s).map_err(|e| e.to_string())?;
+    hp.resolve().map_err(|e| format!("{s:?}: {e}"))
 }
 
 impl MonitorArgs {
@@ -138,9 +139,9 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
     if !(args.interval > 0.0 && args.stale_after > 0.0 && args.window > 0.0) {
         anyhow::bail!("--interval, --stale-after and --window must be positive");
     }
-    let sock = UdpSocket::bind(args.listen).with_context(|| format!("cannot listen on udp:{}", args.listen))?;
+    let sock = UdpSocket::bind(args.listen).with_context(|| format!("cannot listen on udpin:{}", args.listen))?;
     let duration = args.duration.map(Duration::from_secs_f64);
-    let listen = format!("udp:{}", sock.local_addr().unwrap_or(args.listen));
+    let listen = format!("udpin:{}", sock.local_addr().unwrap_or(args.listen));
     if args.plain {
         eprintln!("monitor: listening on {listen}");
         let stop = AtomicBool::new(false);

@@ -57,7 +57,7 @@ impl ServiceOptions {
         let frontend = match &cfg.frontend.kind {
             FrontendKind::Sim => FrontEndSpec::Sim { snr_db: cfg.frontend.snr_db, seed: cfg.frontend.seed },
             FrontendKind::Udp(hp) => FrontEndSpec::Udp {
-                addr: hp.resolve().with_context(|| format!("frontend address {hp:?}"))?,
+                addr: hp.resolve().with_context(|| format!("frontend address {hp}"))?,
                 timeout: cfg.frontend.timeout,
             },
         };

@@ -3,6 +3,7 @@ pub mod ingest;
 pub mod tracker;
 
 pub use tracker::TrackerBenchArgs;
+use uavbeam_station::config::flags;
 
 /// `uavbeam bench …`
 #[derive(Debug, clap::Args)]
@@ -22,17 +23,17 @@ pub enum BenchWhat {
 #[derive(Debug, Clone, clap::Args)]
 pub struct IngestBenchArgs {
     /// Offered rates (messages/s) to try.
-    #[arg(long, value_delimiter = ',', default_value = "100000,200000,300000")]
+    #[arg(long, value_delimiter = ',', default_value = "100000,200000,300000", value_parser = flags::positive, allow_hyphen_values = true)]
     pub rates: Vec<f64>,
     /// Seconds per rate.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = flags::positive, allow_hyphen_values = true)]
     pub seconds: f64,
     /// Distinct vehicles the messages come from.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..), allow_hyphen_values = true)]
     pub vehicles: u32,
     /// MAVLink frames per UDP datagram (1 = one message per datagram;
     /// serial-to-UDP bridges forward chunks holding several).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = flags::count, allow_hyphen_values = true)]
     pub frames_per_datagram: usize,
     #[arg(long)]
     pub json: bool,

@@ -26,7 +26,7 @@ use std::time::Instant;
 #[derive(Debug, Clone, clap::Args)]
 pub struct TrackerBenchArgs {
     /// Consecutive pilot blocks per scheme (T_p = 10 ms each).
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 300, value_parser = uavbeam_station::config::flags::count, allow_hyphen_values = true)]
     pub blocks: usize,
     /// Blocks for the dense-GP baseline (~0.25 s each; the first blocks of
     /// the same seeded run).
@@ -39,16 +39,16 @@ pub struct TrackerBenchArgs {
     #[arg(long)]
     pub json: bool,
     /// GPS σ per horizontal axis (m); the EGI position σ is set equal.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = uavbeam_station::config::flags::non_negative, allow_hyphen_values = true)]
     pub sigma_g: f64,
     /// Pilot SNR per element (dB).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = uavbeam_station::config::flags::snr_db, allow_hyphen_values = true)]
     pub snr_db: f64,
     /// Only these schemes (comma-separated; `gpr-hybrid-dense` is the baseline).
     #[arg(long, value_delimiter = ',')]
     pub schemes: Option<Vec<String>>,
     /// Override the GP optimiser's relative lml stop (default: the scheme default, 1e-6).
-    #[arg(long)]
+    #[arg(long, value_parser = uavbeam_station::config::flags::positive, allow_hyphen_values = true)]
     pub gp_ftol: Option<f64>,
     /// Write every block's timings to this CSV file.
     #[arg(long)]

@@ -22,6 +22,7 @@ use uavbeam_core::array::Upa;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use uavbeam_station::config::flags;
 
 pub mod analog;
 pub mod bits;
@@ -76,33 +77,34 @@ pub struct ExperimentArgs {
     /// block from a fresh start); tracking/gain run trials/5 trajectories of
     /// 20 blocks and airtime trials/10 (30 points × every scheme) unless
     /// --trajectories is given.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = flags::count, allow_hyphen_values = true)]
     pub trials: usize,
     /// Base seed; the same seed gives the same numbers for any thread count.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Output directory for <name>.csv and <name>.svg.
+    /// Output directory for <name>.csv and <name>.svg (checked writable
+    /// before the run).
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
     /// Print one JSON object per experiment on stdout (tables go to stderr).
     #[arg(long)]
     pub json: bool,
     /// Worker threads (default: rayon's, one per core).
-    #[arg(long)]
+    #[arg(long, value_parser = flags::count, allow_hyphen_values = true)]
     pub threads: Option<usize>,
     /// Position predictor of the tracker.
     #[arg(long, default_value = "paper")]
     pub predictor: PredictorKind,
     /// Only these schemes (comma-separated names; default: every scheme).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = flags::scheme)]
     pub schemes: Option<Vec<String>>,
     /// SNR points in dB for hybrid/analog (comma-separated; default 0,5,…,30).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = flags::snr_db, allow_hyphen_values = true)]
     pub snr: Option<Vec<f64>>,
     /// Phase-shifter bits for `bits` (comma-separated; default 3,4,5,6,7 —
     /// l = 8's paper lattice has G_s = 4225 and alone costs more than the
     /// rest of the sweep).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..=8), allow_hyphen_values = true)]
     pub bits: Option<Vec<u8>>,
     /// The ground station's array, NXxNY (default: the built-in 8x8); every
     /// beamwidth-dependent setting scales with it.
@@ -112,10 +114,10 @@ pub struct ExperimentArgs {
     /// (default: trials/5, i.e. 4×trials blocks per scheme and case, at least
     /// min(20, trials)): a trajectory runs every scheme for 20 blocks, the
     /// most expensive unit of all.
-    #[arg(long)]
+    #[arg(long, value_parser = flags::count, allow_hyphen_values = true)]
     pub trajectories: Option<usize>,
     /// Blocks per trajectory for tracking/gain (default 20).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = flags::count, allow_hyphen_values = true)]
     pub blocks: usize,
     /// hybrid only: also sweep the perturbation baseline's δ and η and
     /// write perturbation_sweep.csv (the tuning behind its defaults here).
@@ -290,6 +292,8 @@ pub fn write_outputs(out: &ExperimentOutput, dir: &Path) -> anyhow::Result<()> {
 
 /// The CLI entry point.
 pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
+    // Before the run, not after it.
+    flags::writable_dir("--out", &args.out)?;
     let opts = Options::from_args(&args);
     let list: Vec<Which> = if args.which == Which::All { Which::EACH.to_vec() } else { vec![args.which] };
     let t_all = std::time::Instant::now();

@@ -79,6 +79,8 @@ pub enum LogError {
     /// says what went wrong, including any I/O error.)
     #[error("{0}")]
     Tlog(TlogError),
+    #[error("{path}: empty file (no tlog records)")]
+    Empty { path: String },
     #[error("{path}: no valid GLOBAL_POSITION_INT in the log (no vehicle with a GPS fix)")]
     NoFix { path: String },
     #[error("{path}: vehicle {want} sent no valid position (vehicles with fixes: {have})")]
@@ -136,6 +138,10 @@ impl FlightLog {
             }
             last_us = last_us.max(rec.t_us);
             records.push(rec);
+        }
+        if records.is_empty() && reader.stats() == &TlogStats::default() {
+            // Not a byte read: "no valid fix" would send the user looking for a GPS problem.
+            return Err(LogError::Empty { path: name.to_string() });
         }
         records.sort_by_key(|r| r.t_us);
         for rec in records {

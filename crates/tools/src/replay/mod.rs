@@ -26,6 +26,7 @@ pub mod truth;
 
 use uavbeam_core::geodesy::Geodetic;
 use uavbeam_core::tracker::{PredictorKind, TrackerParams};
+use uavbeam_station::config::flags;
 use anyhow::Context;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -48,16 +49,16 @@ pub struct ReplayArgs {
     #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
     pub boresight: Option<(f64, f64)>,
     /// Default site's distance behind the take-off point (m).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = flags::non_negative, allow_hyphen_values = true)]
     pub standoff: f64,
     /// Scheme to run, or `all`.
     #[arg(long, default_value = "all")]
     pub scheme: String,
     /// Pilot SNR per element (dB).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = flags::snr_db, allow_hyphen_values = true)]
     pub snr: f64,
     /// Horizontal noise added to every fix the GS sees (σ per axis, m).
-    #[arg(long = "gps-noise", default_value_t = 0.0)]
+    #[arg(long = "gps-noise", default_value_t = 0.0, value_parser = flags::non_negative, allow_hyphen_values = true)]
     pub gps_noise: f64,
     /// Seed of the pilot, GPS-noise and EGI noise streams.
     #[arg(long, default_value_t = 1)]
@@ -71,18 +72,18 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Replay this vehicle (MAVLink sysid). Default: the one with most fixes.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..), allow_hyphen_values = true)]
     pub sysid: Option<u8>,
     /// Skip blocks with the vehicle closer than this (m).
-    #[arg(long = "min-range", default_value_t = 3.0)]
+    #[arg(long = "min-range", default_value_t = 3.0, value_parser = flags::non_negative, allow_hyphen_values = true)]
     pub min_range: f64,
-    /// Half-angle of the array's field of view (deg).
-    #[arg(long, default_value_t = 60.0)]
+    /// Half-angle of the array's field of view (deg, within (0, 90]).
+    #[arg(long, default_value_t = 60.0, value_parser = flags::fov_deg, allow_hyphen_values = true)]
     pub fov: f64,
     /// Longest gap between fixes the truth interpolates across (s).
-    #[arg(long = "max-gap", default_value_t = 2.0)]
+    #[arg(long = "max-gap", default_value_t = 2.0, value_parser = flags::positive, allow_hyphen_values = true)]
     pub max_gap: f64,
-    /// Write CSV and SVG plots here.
+    /// Write CSV and SVG plots here (checked writable before the run).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Print the result as JSON on stdout (the human summary goes to stderr).
@@ -256,6 +257,10 @@ fn candidate_set_size(p: &TrackerParams) -> usize {
 /// The `uavbeam replay` command.
 pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let started = Instant::now();
+    if let Some(dir) = &args.out {
+        // Before the replay, not after it.
+        flags::writable_dir("--out", dir)?;
+    }
     let l = load(&args)?;
     eprint!("{}", report::setup_text(&args, &l));
     let bar = indicatif::ProgressBar::new(l.prepared.blocks * l.schemes.len() as u64);
