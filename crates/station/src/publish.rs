@@ -16,7 +16,7 @@ use std::time::Duration;
 use crate::link::{LinkCounters, RejectReason, VehicleStatus};
 
 /// Version of the line schema; bumped on any incompatible change.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 /// Largest line we send in one datagram.
 pub const MAX_DATAGRAM: usize = 65_000;
 
@@ -100,10 +100,14 @@ pub struct Rates {
     pub position_per_s: f64,
     pub attitude_per_s: f64,
     pub rejected_per_s: f64,
+    /// Pilot blocks run, all vehicles together: one beam command each.
     pub blocks_per_s: f64,
-    pub beams_per_s: f64,
+    /// Pilot measurements per second, all vehicles together (schema 3; schema
+    /// 2 called it `beams_per_s`, which is still read).
+    #[serde(alias = "beams_per_s")]
+    pub pilots_per_s: f64,
     /// Share of the array's air time spent on pilots over the period, all
-    /// vehicles together: beams_per_s × `[airtime] symbol_us` (1 = every
+    /// vehicles together: pilots_per_s × `[airtime] symbol_us` (1 = every
     /// symbol a pilot). Optional in schema 1 (0 from older senders).
     #[serde(default)]
     pub pilot_airtime: f64,
@@ -134,6 +138,42 @@ pub struct VehicleLine {
     /// Why, while `clock` is "rejecting".
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rejecting_reason: Option<String>,
+    /// Name of the link the vehicle is heard on ("" from older senders).
+    #[serde(default)]
+    pub via: String,
+    /// Frames the vehicle's MAVLink sequence numbers say were lost
+    /// (cumulative), and the fraction lost over the last status period.
+    #[serde(default)]
+    pub seq_lost: u64,
+    #[serde(default)]
+    pub loss: f64,
+    /// Accepted GLOBAL_POSITION_INT and ATTITUDE per second over the period.
+    #[serde(default)]
+    pub position_per_s: f64,
+    #[serde(default)]
+    pub attitude_per_s: f64,
+}
+
+/// One MAVLink link (endpoint) in a status line.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LinkLine {
+    /// The link as configured (connection string).
+    pub name: String,
+    /// Transport: "udp", "tcp", "serial", …
+    pub kind: String,
+    /// "up", "listening", "connecting", "down", …
+    pub state: String,
+    /// Peers (vehicles, clients) heard on it.
+    pub peers: u64,
+    /// Cumulative frames received and sent, bytes received, transport errors.
+    pub frames_in: u64,
+    pub frames_out: u64,
+    pub bytes_in: u64,
+    pub errors: u64,
+    /// Frames lost by the MAVLink sequence numbers (cumulative), and the
+    /// fraction lost over the last status period.
+    pub seq_lost: u64,
+    pub loss: f64,
 }
 
 /// Front-end health over the last status period, all vehicles together.
@@ -171,6 +211,9 @@ pub struct StatusLine {
     pub vehicles_waiting: u64,
     #[serde(default)]
     pub frontend: FrontendStatus,
+    /// Per MAVLink link (absent from older senders).
+    #[serde(default)]
+    pub links: Vec<LinkLine>,
 }
 
 /// A published line.
@@ -197,11 +240,12 @@ pub struct Totals {
     pub attitude: u64,
     pub rejected: u64,
     pub blocks: u64,
-    pub beams: u64,
+    /// Pilot measurements.
+    pub pilots: u64,
 }
 
 impl Totals {
-    pub fn from_link(c: &LinkCounters, blocks: u64, beams: u64) -> Self {
+    pub fn from_link(c: &LinkCounters, blocks: u64, pilots: u64) -> Self {
         Self {
             datagrams: c.datagrams,
             frames: c.frames,
@@ -209,7 +253,7 @@ impl Totals {
             attitude: c.attitude_accepted,
             rejected: c.rejected_total(),
             blocks,
-            beams,
+            pilots,
         }
     }
 }
@@ -258,8 +302,8 @@ impl StatusBuilder {
                     attitude_per_s: r(totals.attitude, prev.attitude),
                     rejected_per_s: r(totals.rejected, prev.rejected),
                     blocks_per_s: r(totals.blocks, prev.blocks),
-                    beams_per_s: r(totals.beams, prev.beams),
-                    pilot_airtime: r(totals.beams, prev.beams) * self.symbol_s,
+                    pilots_per_s: r(totals.pilots, prev.pilots),
+                    pilot_airtime: r(totals.pilots, prev.pilots) * self.symbol_s,
                 }
             }
             _ => Rates::default(),
@@ -288,12 +332,18 @@ impl StatusBuilder {
                     clock: v.clock.to_string(),
                     rejecting_ms: v.rejecting_ms,
                     rejecting_reason: v.rejecting_reason.map(str::to_string),
+                    via: String::new(),
+                    seq_lost: 0,
+                    loss: 0.0,
+                    position_per_s: 0.0,
+                    attitude_per_s: 0.0,
                 })
                 .collect(),
             publish_errors,
             vehicles_refused: 0,
             vehicles_waiting: 0,
             frontend: FrontendStatus::default(),
+            links: Vec::new(),
         }
     }
 }
@@ -531,7 +581,7 @@ mod tests {
     fn beam_line_has_type_schema_and_round_trips() {
         let line = Line::Beam(sample());
         let s = serde_json::to_string(&line).expect("json");
-        assert!(s.starts_with("{\"type\":\"beam\",\"schema\":2,"), "{s}");
+        assert!(s.starts_with("{\"type\":\"beam\",\"schema\":3,"), "{s}");
         assert!(
             !s.contains("gain_achieved"),
             "absent optional fields are omitted"
@@ -576,14 +626,29 @@ mod tests {
         assert_eq!(s1.rates.frames_per_s, 250.0);
         assert_eq!(s1.rates.blocks_per_s, 100.0);
         // 200 pilots in 2 s at 125/14 µs each: 0.089 % of the air.
-        assert_eq!(s1.rates.beams_per_s, 100.0);
+        assert_eq!(s1.rates.pilots_per_s, 100.0);
         assert!((s1.rates.pilot_airtime - 100.0 * 125e-6 / 14.0).abs() < 1e-15, "{}", s1.rates.pilot_airtime);
         assert_eq!(s1.rates.rejected_per_s, 1.0);
         assert_eq!(s1.rejections["bad_crc"], 2);
         assert_eq!(s1.rejections.len(), RejectReason::ALL.len());
         let text = serde_json::to_string(&Line::Status(s1.clone())).expect("json");
-        assert!(text.starts_with("{\"type\":\"status\",\"schema\":2,"));
+        assert!(text.starts_with("{\"type\":\"status\",\"schema\":3,"));
         assert_eq!(Line::parse(&text).expect("parse"), Line::Status(s1));
+    }
+
+    #[test]
+    fn a_schema_2_status_line_still_reads_and_pilots_keep_their_name() {
+        // Schema 2 called pilots per second `beams_per_s` and had no link
+        // fields: read as pilots, the new fields empty.
+        let old = r#"{"type":"status","schema":2,"t_us":1,"uptime_s":2.0,"rates":{"datagrams_per_s":1.0,"frames_per_s":2.0,"position_per_s":3.0,"attitude_per_s":4.0,"rejected_per_s":0.0,"blocks_per_s":100.0,"beams_per_s":48.0},"rejections":{},"deadline_misses":0,"vehicles":[{"sysid":1,"compid":1,"addr":"a","link":"up","silent_ms":1,"streams_confirmed":2}],"publish_errors":0}"#;
+        let Ok(Line::Status(s)) = Line::parse(old) else { panic!("schema 2 line does not parse") };
+        assert_eq!(s.rates.pilots_per_s, 48.0);
+        assert!(s.links.is_empty());
+        let v = &s.vehicles[0];
+        assert_eq!((v.via.as_str(), v.seq_lost, v.loss, v.position_per_s, v.attitude_per_s), ("", 0, 0.0, 0.0, 0.0));
+        let text = serde_json::to_string(&Line::Status(s)).expect("json");
+        assert!(text.contains("\"pilots_per_s\":48.0") && !text.contains("beams_per_s"), "{text}");
+        assert!(text.contains("\"links\":[]") && text.contains("\"via\":\"\""), "{text}");
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! `--plain`: one block of `key=value` lines per interval, for logs and scripts.
 //! The first line of a block starts with `t=` (seconds since the monitor started) and
-//! describes the GS; one `vehicle=` line per vehicle follows. Missing numbers print as
-//! `-`; a stale GS or vehicle prints `no-data` instead of numbers.
+//! describes the GS; one `vehicle=` line per vehicle follows, then one `link_name=` line
+//! per MAVLink link the GS reports. Missing numbers print as `-`; a stale GS or vehicle
+//! prints `no-data` instead of numbers. Angles are named by frame: `az_array_deg` /
+//! `el_array_deg` in the array frame, `bearing_deg` / `elevation_deg` seen from the site.
 use super::state::MonitorView;
 use std::fmt::Write as _;
 
@@ -9,6 +11,19 @@ fn opt(x: Option<f64>, prec: usize) -> String {
     match x {
         Some(v) if v.is_finite() => format!("{v:.prec$}"),
         _ => "-".into(),
+    }
+}
+
+fn num(x: f64, prec: usize) -> String {
+    opt(Some(x), prec)
+}
+
+/// A value safe for `key=value` splitting: no whitespace, never empty.
+fn word(s: &str) -> String {
+    if s.is_empty() {
+        "-".into()
+    } else {
+        s.split_whitespace().collect::<Vec<_>>().join("_")
     }
 }
 
@@ -23,10 +38,10 @@ pub fn render(view: &MonitorView) -> String {
             let rej = if s.rejections.is_empty() { "none".to_string() } else { s.rejections.iter().map(|(k, n)| format!("{k}:{n}")).collect::<Vec<_>>().join(",") };
             let _ = write!(
                 o,
-                " gs=up status_age_s={} uptime_s={:.1} datagrams_per_s={:.1} frames_per_s={:.1} position_per_s={:.1} attitude_per_s={:.1} rejected_per_s={:.1} blocks_per_s={:.1} pilot_airtime={:.4} deadline_misses={} publish_errors={} rejected={}",
+                " gs=up status_age_s={} uptime_s={:.1} datagrams_per_s={:.1} frames_per_s={:.1} position_per_s={:.1} attitude_per_s={:.1} rejected_per_s={:.1} blocks_per_s={:.1} pilots_per_s={:.1} pilot_airtime={:.4} deadline_misses={} publish_errors={} rejected={} links={}",
                 opt(g.status_age_s, 1),
                 s.uptime_s,
-                r.datagrams_per_s, r.frames_per_s, r.position_per_s, r.attitude_per_s, r.rejected_per_s, r.blocks_per_s, r.pilot_airtime, s.deadline_misses, s.publish_errors, rej
+                r.datagrams_per_s, r.frames_per_s, r.position_per_s, r.attitude_per_s, r.rejected_per_s, r.blocks_per_s, r.pilots_per_s, r.pilot_airtime, s.deadline_misses, s.publish_errors, rej, s.links.len()
             );
         }
         None => {
@@ -35,17 +50,36 @@ pub fn render(view: &MonitorView) -> String {
     }
     let _ = writeln!(o, " restarts={} vehicles={} live={} lines={} bad_lines={}", g.restarts, view.vehicles.len(), view.vehicles.iter().filter(|v| v.data.is_some()).count(), g.lines, g.bad_lines);
     for v in &view.vehicles {
-        let _ = write!(o, "vehicle={}/{} link={} silent_ms={}", v.sysid, v.compid, v.link.as_deref().unwrap_or("-"), v.silent_ms.map_or("-".into(), |s| s.to_string()));
+        let _ = write!(
+            o,
+            "vehicle={}/{} link={} silent_ms={} via={} seq_lost={} loss={} position_per_s={} attitude_per_s={}",
+            v.sysid,
+            v.compid,
+            v.link.as_deref().unwrap_or("-"),
+            v.silent_ms.map_or("-".into(), |s| s.to_string()),
+            word(v.via.as_deref().unwrap_or("")),
+            v.seq_lost.map_or("-".into(), |s| s.to_string()),
+            opt(v.loss, 4),
+            opt(v.position_per_s, 1),
+            opt(v.attitude_per_s, 1),
+        );
         match &v.data {
             Some(b) => {
                 let _ = writeln!(
                     o,
-                    " scheme={} k={} beam_age_s={} beams_per_s={:.1} gps_age_ms={} u={:.4} v={:.4} az_array_deg={:.2} el_array_deg={:.2} bearing_deg={:.2} elevation_deg={:.2} gain_pred={} estimate={} gain={} gain_1s={} se_pred={} se={} se_eff={} pilots={} rounds={} overhead={} iterations={} compute_us={}",
+                    " scheme={} k={} beam_age_s={} beam_commands_per_s={:.1} gps_age_ms={} range_m={} alt_m={} lat_deg={} lon_deg={} enu_m={},{},{} u={:.4} v={:.4} az_array_deg={:.2} el_array_deg={:.2} bearing_deg={:.2} elevation_deg={:.2} gain_pred={} estimate={} gain={} gain_1s={} se_pred={} se={} se_eff={} pilots={} rounds={} overhead={} iterations={} compute_us={}",
                     b.scheme,
                     b.k,
                     opt(v.beam_age_s, 2),
-                    b.beams_per_s,
+                    b.beam_commands_per_s,
                     opt(b.gps_age_ms, 0),
+                    num(b.range_m, 1),
+                    num(b.alt_m, 1),
+                    num(b.lat_deg, 7),
+                    num(b.lon_deg, 7),
+                    num(b.enu_m[0], 1),
+                    num(b.enu_m[1], 1),
+                    num(b.enu_m[2], 1),
                     b.u,
                     b.v,
                     b.az_array_deg,
@@ -70,6 +104,22 @@ pub fn render(view: &MonitorView) -> String {
                 let _ = writeln!(o, " no-data beam_age_s={}", opt(v.beam_age_s, 1));
             }
         }
+    }
+    for l in g.status.iter().flat_map(|s| &s.links) {
+        let _ = writeln!(
+            o,
+            "link_name={} kind={} state={} peers={} frames_in={} frames_out={} bytes_in={} errors={} seq_lost={} loss={}",
+            word(&l.name),
+            word(&l.kind),
+            word(&l.state),
+            l.peers,
+            l.frames_in,
+            l.frames_out,
+            l.bytes_in,
+            l.errors,
+            l.seq_lost,
+            num(l.loss, 4)
+        );
     }
     o
 }

@@ -1,6 +1,6 @@
 //! The monitor's state: parsed lines in (with their receive time), a view model out.
 //! Pure: time is passed in (seconds on any monotonic clock).
-use crate::publish::{BeamCommand, Line, Rates, StatusLine, VehicleLine};
+use crate::publish::{BeamCommand, Line, LinkLine, Rates, StatusLine, VehicleLine};
 use std::collections::{BTreeMap, VecDeque};
 
 /// Tunables.
@@ -30,8 +30,8 @@ struct VehicleState {
     last: Option<(f64, BeamCommand, Option<f64>)>,
     /// (receive time, gain shown: achieved if reported, else predicted).
     gains: VecDeque<(f64, f64)>,
-    /// Receive times of beam lines within the rate window.
-    beams: VecDeque<f64>,
+    /// Receive times of beam commands within the rate window.
+    commands: VecDeque<f64>,
     link: Option<(f64, VehicleLine)>,
     /// Times the vehicle's block index went backwards (a GS restart).
     track_restarts: u64,
@@ -65,6 +65,15 @@ pub struct VehicleView {
     /// From the latest status line: "up" | "lost"; `None` if never listed.
     pub link: Option<String>,
     pub silent_ms: Option<u64>,
+    /// Also from a live status line: the link the vehicle is heard on
+    /// (`None` if the GS does not say), frames lost by its MAVLink sequence
+    /// numbers (cumulative) and the fraction lost over the last status
+    /// period, and its accepted position / attitude messages per second.
+    pub via: Option<String>,
+    pub seq_lost: Option<u64>,
+    pub loss: Option<f64>,
+    pub position_per_s: Option<f64>,
+    pub attitude_per_s: Option<f64>,
     /// Seconds since the last beam line (None: never).
     pub beam_age_s: Option<f64>,
     /// The numbers, or `None` for "no data" (no beam line for `stale_after`).
@@ -105,8 +114,16 @@ pub struct BeamView {
     /// Compute time per block, if the GS publishes it (optional field
     /// `compute_us`, not in schema 1's required set).
     pub compute_us: Option<f64>,
-    /// Beam lines per second over the rate window (= blocks per second).
-    pub beams_per_s: f64,
+    /// The estimated position: ENU metres from the site, its distance from
+    /// the site (slant range, m), and WGS84 (altitude m above mean sea level).
+    pub enu_m: [f64; 3],
+    pub range_m: f64,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+    /// Beam commands received per second over the rate window (one per
+    /// pilot block the GS ran for this vehicle).
+    pub beam_commands_per_s: f64,
     /// Mean shown gain over the rate window.
     pub gain_mean_1s: Option<f64>,
 }
@@ -131,6 +148,8 @@ pub struct GsStatus {
     pub publish_errors: u64,
     /// Rejections by reason (cumulative), non-zero ones only.
     pub rejections: Vec<(String, u64)>,
+    /// The MAVLink links, as the GS reports them (empty from older GSs).
+    pub links: Vec<LinkLine>,
 }
 
 /// What a renderer draws.
@@ -177,12 +196,12 @@ impl MonitorState {
                     // Block index went back: a new GS (or tracker) run.
                     v.track_restarts += 1;
                     v.gains.clear();
-                    v.beams.clear();
+                    v.commands.clear();
                 }
                 if let Some(g) = b.gain_achieved.or(b.gain_pred).filter(|g| g.is_finite()) {
                     v.gains.push_back((now, g));
                 }
-                v.beams.push_back(now);
+                v.commands.push_back(now);
                 v.last = Some((now, b, compute_us));
             }
             Line::Status(s) => {
@@ -206,8 +225,8 @@ impl MonitorState {
             while v.gains.front().is_some_and(|(t, _)| *t < now - w) {
                 v.gains.pop_front();
             }
-            while v.beams.front().is_some_and(|t| *t < now - rw) {
-                v.beams.pop_front();
+            while v.commands.front().is_some_and(|t| *t < now - rw) {
+                v.commands.pop_front();
             }
         }
         self.vehicles.retain(|_, v| now - v.last_heard() <= forget);
@@ -224,6 +243,7 @@ impl MonitorState {
             deadline_misses: s.deadline_misses,
             publish_errors: s.publish_errors,
             rejections: s.rejections.iter().filter(|(_, n)| **n > 0).map(|(k, n)| (k.clone(), *n)).collect(),
+            links: s.links.clone(),
         });
         let live_status = status.is_some();
         let vehicles = self
@@ -254,7 +274,12 @@ impl MonitorState {
                         iterations: b.iterations,
                         gps_age_ms: b.gps_age_ms,
                         compute_us: *compute,
-                        beams_per_s: v.beams.iter().filter(|t| **t >= now - cfg.rate_window).count() as f64 / cfg.rate_window,
+                        enu_m: b.enu_m,
+                        range_m: (b.enu_m[0].powi(2) + b.enu_m[1].powi(2) + b.enu_m[2].powi(2)).sqrt(),
+                        lat_deg: b.lat_deg,
+                        lon_deg: b.lon_deg,
+                        alt_m: b.alt_m,
+                        beam_commands_per_s: v.commands.iter().filter(|t| **t >= now - cfg.rate_window).count() as f64 / cfg.rate_window,
                         gain_mean_1s: (!recent.is_empty()).then(|| recent.iter().sum::<f64>() / recent.len() as f64),
                     }
                 });
@@ -265,6 +290,11 @@ impl MonitorState {
                     compid,
                     link: link.map(|(_, l)| l.link.clone()),
                     silent_ms: link.map(|(_, l)| l.silent_ms),
+                    via: link.map(|(_, l)| l.via.clone()).filter(|s| !s.is_empty()),
+                    seq_lost: link.map(|(_, l)| l.seq_lost),
+                    loss: link.map(|(_, l)| l.loss),
+                    position_per_s: link.map(|(_, l)| l.position_per_s),
+                    attitude_per_s: link.map(|(_, l)| l.attitude_per_s),
                     beam_age_s,
                     data,
                     gain_history: v.gains.iter().map(|(t, g)| (t - now, *g)).collect(),

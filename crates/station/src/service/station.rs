@@ -46,7 +46,7 @@ pub(super) struct Station {
     publisher: Publisher,
     status: StatusBuilder,
     blocks_total: u64,
-    beams_total: u64,
+    pilots_total: u64,
     misses_total: u64,
     pilot_period: Duration,
     /// Vehicles refused by admission control, and when (for the retry).
@@ -82,7 +82,7 @@ impl Station {
             publisher,
             status: StatusBuilder::new(&opts.tracker.airtime),
             blocks_total: 0,
-            beams_total: 0,
+            pilots_total: 0,
             misses_total: 0,
             pilot_period: opts.pilot_period,
             refused: HashMap::new(),
@@ -190,7 +190,7 @@ impl Station {
         match rep {
             WorkerReport::Block { key, report, compute, missed, fe } => {
                 self.blocks_total += 1;
-                self.beams_total += report.pilots as u64;
+                self.pilots_total += report.pilots as u64;
                 let s = self.stats.entry(key).or_default();
                 s.count_frontend(&fe.counts, fe.last_error);
                 if s.period.compute_us.len() < 1024 {
@@ -349,7 +349,7 @@ impl Station {
             let _ = self.dispatch(WorkerMsg::Evicted(key));
         }
         let now = self.epoch.elapsed();
-        let totals = Totals::from_link(&snap.counters, self.blocks_total, self.beams_total);
+        let totals = Totals::from_link(&snap.counters, self.blocks_total, self.pilots_total);
         let errors = self.publisher.errors();
         // The workers' count: a miss whose report was dropped still counts.
         self.misses_total = self.misses_total.max(self.workers.misses());
