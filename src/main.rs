@@ -8,6 +8,8 @@ use std::process::ExitCode;
 #[derive(Parser)]
 #[command(name = "uavbeam", version, about = "Keep a mmWave beam locked on moving UAVs")]
 struct Cli {
+    #[command(flatten)]
+    log: uavbeam_station::logging::LogArgs,
     #[command(subcommand)]
     command: Command,
 }
@@ -27,11 +29,11 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
-        .with_writer(std::io::stderr)
-        .init();
     let cli = Cli::parse();
+    // A RUST_LOG that does not parse falls back to the flags' level.
+    let filter = tracing_subscriber::EnvFilter::try_new(cli.log.filter()).unwrap_or_else(|_| cli.log.level().into());
+    tracing_subscriber::fmt().with_env_filter(filter).with_ansi(uavbeam_station::logging::ansi()).with_writer(std::io::stderr).init();
+    tracing::trace!(filter = %cli.log.filter(), ansi = uavbeam_station::logging::ansi(), "log filter");
     let result: anyhow::Result<()> = match cli.command {
         Command::Gs(args) => gs(args),
         Command::Bench(a) => uavbeam_tools::bench::run(&a),
@@ -55,7 +57,7 @@ fn gs(args: uavbeam_station::config::GsArgs) -> anyhow::Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let summary = rt.block_on(async {
         let sockets = service::bind_sockets(&cfg).await?;
-        tracing::info!(scheme = %opts.scheme, site = ?opts.site, "ground station running");
+        tracing::info!(scheme = %opts.scheme, site = %opts.site, "ground station running");
         service::run(opts, sockets, service::shutdown_signal()).await
     })?;
     eprintln!("{}", serde_json::to_string_pretty(&summary)?);

@@ -18,6 +18,8 @@ use uavbeam_station::config::{parse_endpoint, parse_site, Config, HostPort};
     about = "uavbeam's simulated world: UAVs and the array front-end emulator"
 )]
 pub struct Cli {
+    #[command(flatten)]
+    pub log: uavbeam_station::logging::LogArgs,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -86,9 +88,9 @@ pub struct DemoArgs {
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
-    /// No live view.
-    #[arg(long)]
-    pub quiet: bool,
+    /// No live view (`-q` also turns it off, with the info log).
+    #[arg(long = "no-live")]
+    pub no_live: bool,
 }
 
 impl DemoArgs {
@@ -114,7 +116,7 @@ impl DemoArgs {
             seed: self.seed,
             gps_sigma: self.gps_sigma,
             snr_db: self.snr,
-            live: !self.quiet && !self.json,
+            live: !self.no_live && !self.json,
             publish,
             ..crate::demo::DemoOptions::default()
         })

@@ -199,7 +199,7 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
                 .map(|(s, _)| s.local_addr())
                 .transpose()?,
         };
-        tracing::info!(sysid, local = %info.gcs_local, %gcs, truth = ?truth, "vehicle up");
+        tracing::info!(sysid, local = %info.gcs_local, %gcs, truth = truth.map(tracing::field::display), "vehicle up");
         vehicles.push(info);
         tasks.push((v, gcs_sock, truth_sock, info));
     }
@@ -358,7 +358,7 @@ impl VehicleTask {
         }
         self.publish();
         let r = self.report();
-        tracing::info!(sysid = r.info.sysid, stats = ?r.stats, send_errors = r.send_errors, "vehicle stopped");
+        tracing::info!(sysid = r.info.sysid, stats = %r.stats, send_errors = r.send_errors, "vehicle stopped");
         Ok(r)
     }
 }

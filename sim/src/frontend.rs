@@ -105,6 +105,25 @@ pub struct FrontendStats {
     pub not_requests: u64,
 }
 
+/// For the log: what the counters mean, in one line.
+impl std::fmt::Display for FrontendStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} truth datagrams ({} SIM_STATE, {} refused, {} UA_HAT, {} bad, {} other), {} requests ({} measure, {} steer, {} pilots), {} error replies",
+            self.truth_datagrams, self.sim_states, self.sim_states_rejected, self.ua_hats, self.truth_bad, self.truth_ignored, self.requests, self.measures, self.steers, self.pilots, self.errors()
+        )?;
+        if self.errors() > 0 {
+            write!(
+                f,
+                " (malformed {}, unsupported version {}, unknown vehicle {}, no truth {}, internal {})",
+                self.err_malformed, self.err_unsupported_version, self.err_unknown_vehicle, self.err_no_truth, self.err_internal
+            )?;
+        }
+        write!(f, ", {} not requests", self.not_requests)
+    }
+}
+
 impl FrontendStats {
     /// Every error reply sent.
     pub fn errors(&self) -> u64 {
@@ -626,7 +645,7 @@ async fn serve(
             },
             () = tokio::time::sleep_until(next_log) => {
                 next_log += period;
-                tracing::info!(stats = ?server.stats(), "front-end emulator");
+                tracing::info!(stats = %server.stats(), "front-end emulator");
             }
         }
         if let Ok(mut g) = live.lock() {
@@ -637,6 +656,6 @@ async fn serve(
     if let Ok(mut g) = live.lock() {
         *g = s;
     }
-    tracing::info!(stats = ?s, recv_errors, send_errors, "front-end emulator stopped");
+    tracing::info!(stats = %s, recv_errors, send_errors, "front-end emulator stopped");
     Ok(s)
 }

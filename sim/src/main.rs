@@ -53,7 +53,10 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Demo(args) => {
-            let summary = uavbeam_sim::demo::run_demo(args.options()?).await?;
+            let mut o = args.options()?;
+            // -q: quieter everywhere, the live view too.
+            o.live &= cli.log.quiet == 0;
+            let summary = uavbeam_sim::demo::run_demo(o).await?;
             if args.json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
@@ -65,13 +68,16 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    let cli = Cli::parse();
+    // A RUST_LOG that does not parse falls back to the flags' level.
+    let filter = tracing_subscriber::EnvFilter::try_new(cli.log.filter())
+        .unwrap_or_else(|_| cli.log.level().into());
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
+        .with_env_filter(filter)
+        .with_ansi(uavbeam_station::logging::ansi())
         .with_writer(std::io::stderr)
         .init();
-    let cli = Cli::parse();
+    tracing::trace!(filter = %cli.log.filter(), ansi = uavbeam_station::logging::ansi(), "log filter");
     let rt = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -80,6 +80,14 @@ pub struct Geodetic {
     pub alt_m: f64,
 }
 
+/// `LAT,LON,ALT_M` as the command line takes it (`--site`): degrees to 6
+/// decimals (≈ 0.1 m), metres to 1.
+impl std::fmt::Display for Geodetic {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.6},{:.6},{:.1}", self.lat_deg, self.lon_deg, self.alt_m)
+    }
+}
+
 impl Geodetic {
     /// A validated geodetic position.
     pub fn new(lat_deg: f64, lon_deg: f64, alt_m: f64) -> Result<Self, GeodesyError> {

@@ -11,6 +11,7 @@
 pub mod config;
 pub mod frontend;
 pub mod link;
+pub mod logging;
 pub mod monitor;
 pub mod publish;
 pub mod service;

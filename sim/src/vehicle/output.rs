@@ -60,3 +60,28 @@ pub struct VehicleStats {
     pub reboots: u64,
     pub encode_errors: u64,
 }
+
+/// For the log: what the counters mean, in one line.
+impl std::fmt::Display for VehicleStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "sent {} heartbeats, {} positions ({} held back by GPS outages), {} attitudes, {} command acks, {} truth, {} lost on the way out; received {} datagrams ({} lost, {} bad, {} while rebooting), {} commands ({} not for us); {} reboots, {} encode errors",
+            self.heartbeats,
+            self.positions,
+            self.positions_suppressed,
+            self.attitudes,
+            self.command_acks,
+            self.truth,
+            self.tx_lost,
+            self.rx_datagrams,
+            self.rx_lost,
+            self.rx_bad,
+            self.rx_while_rebooting,
+            self.commands,
+            self.commands_not_for_us,
+            self.reboots,
+            self.encode_errors
+        )
+    }
+}

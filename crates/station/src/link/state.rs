@@ -306,7 +306,7 @@ impl LinkState {
             // asking again is cheap and idempotent.
             v.requests = requests.to_vec();
             self.counters.links_restored += 1;
-            tracing::info!(vehicle = %key, ?silent_for, "link restored");
+            tracing::info!(vehicle = %key, silent_ms = silent_for.as_millis() as u64, "link restored");
             events.push(LinkEvent::LinkRestored { vehicle: key, silent_for });
         }
         v.last_rx = v.last_rx.max(now);
@@ -393,7 +393,7 @@ impl LinkState {
                 // the same event), but the vehicle did not restart: its
                 // streams stay as requested.
                 self.counters.clock_steps += 1;
-                tracing::warn!(vehicle = %key, ?stream, step_ms = by_ms, "vehicle clock stepped: frames agreeing on a new transit delay accepted as a new time base");
+                tracing::warn!(vehicle = %key, %stream, step_ms = by_ms, "vehicle clock stepped: frames agreeing on a new transit delay accepted as a new time base");
                 events.push(LinkEvent::VehicleRebooted { vehicle: key });
             }
             TimeVerdict::Accept => {}
@@ -485,12 +485,12 @@ impl LinkState {
             if silent_for >= self.cfg.evict_after {
                 self.vehicles.remove(&key);
                 self.counters.vehicles_evicted += 1;
-                tracing::info!(vehicle = %key, ?silent_for, "vehicle forgotten");
+                tracing::info!(vehicle = %key, silent_ms = silent_for.as_millis() as u64, "vehicle forgotten");
                 events.push(LinkEvent::VehicleEvicted { vehicle: key });
             } else if !v.lost && silent_for >= loss_after {
                 v.lost = true;
                 self.counters.links_lost += 1;
-                tracing::warn!(vehicle = %key, ?silent_for, "link lost");
+                tracing::warn!(vehicle = %key, silent_ms = silent_for.as_millis() as u64, "link lost");
                 events.push(LinkEvent::LinkLost {
                     vehicle: key,
                     silent_for,
@@ -618,14 +618,14 @@ fn clock_alarm(v: &mut Vehicle, stream: Stream, before: Option<Rejecting>, verdi
     match (before, v.clock.rejecting(stream)) {
         (Some(run), None) if verdict.accepted() && run.warned > 0 => {
             let rejected_ms = now.saturating_sub(run.since).as_millis() as u64;
-            tracing::info!(vehicle = %key, ?stream, rejected_ms, "telemetry accepted again after its clock rejected it");
+            tracing::info!(vehicle = %key, %stream, rejected_ms, "telemetry accepted again after its clock rejected it");
         }
         (_, Some(run)) => {
             // WARNs at 1, 2, 4 … 64 s, then every 64 s.
             let due = rules.rejecting_after.mul_f64(f64::from(1u32 << run.warned.min(6)));
             let due = if run.warned > 6 { due * (run.warned - 5) } else { due };
             if run.duration() > due {
-                tracing::warn!(vehicle = %key, ?stream, reason = %run.reason, rejected_ms = run.duration().as_millis() as u64,
+                tracing::warn!(vehicle = %key, %stream, reason = %run.reason, rejected_ms = run.duration().as_millis() as u64,
                     "every frame of this stream rejected by the message clock: the tracker is blind to it");
                 v.clock.mark_warned(stream);
             }

@@ -104,7 +104,7 @@ pub fn spawn_on(
     if let Err(e) = sock.set_recv_buffer_size(RECV_BUFFER_BYTES) {
         tracing::warn!(error = %e, "cannot enlarge the MAVLink receive buffer");
     }
-    tracing::debug!(bytes = ?sock.recv_buffer_size().ok(), "MAVLink receive buffer");
+    tracing::debug!(bytes = sock.recv_buffer_size().ok(), "MAVLink receive buffer");
     let recorder = match &opts.tlog {
         Some(p) => Some(TlogWriter::create(p).with_context(|| format!("tlog {}", p.display()))?),
         None => None,
@@ -113,7 +113,7 @@ pub fn spawn_on(
     let (stop_tx, stop_rx) = watch::channel(false);
     let snapshot = Arc::new(Mutex::new(LinkSnapshot::default()));
     let state = LinkState::new(cfg);
-    tracing::info!(%local_addr, tlog = ?opts.tlog, "MAVLink link listening");
+    tracing::info!(%local_addr, tlog = opts.tlog.as_ref().map(|p| tracing::field::display(p.display())), "MAVLink link listening");
     let join = tokio::spawn(run(
         socket,
         state,

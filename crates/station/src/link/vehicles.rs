@@ -16,6 +16,15 @@ pub enum Stream {
     Attitude,
 }
 
+impl std::fmt::Display for Stream {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Stream::Position => "position",
+            Stream::Attitude => "attitude",
+        })
+    }
+}
+
 /// Verdict of the message-clock check.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TimeVerdict {

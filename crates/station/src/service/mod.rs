@@ -133,7 +133,7 @@ fn front_ends(
             emu.fov = p.fov;
             let emu = Arc::new(RwLock::new(emu));
             let truth = truth.context("the sim front end needs a truth socket")?;
-            tracing::info!(addr = ?truth.local_addr().ok(), "in-process front-end emulator: truth channel listening");
+            tracing::info!(addr = truth.local_addr().ok().map(tracing::field::display), "in-process front-end emulator: truth channel listening");
             let stopped = async move {
                 let _ = stop.wait_for(|s| *s).await;
             };
