@@ -188,11 +188,15 @@ pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
     Ok(DemoSummary { vehicles, seconds: o.seconds, gps_sigma_m: o.gps_sigma, snr_db: o.snr_db })
 }
 
-/// The summary as a table.
+/// The summary table's columns (their meanings: `uavbeam_core::legend`, as replay's).
+pub const COLUMNS: [&str; 12] = ["sysid", "scheme", "gain_mean", "gain_p5", "se_mean", "se_eff", "pilots/block", "rounds/block", "overhead", "misses", "msgs_in", "rejected"];
+
+/// The summary as a table, its legend last.
 pub fn summary_table(s: &DemoSummary) -> String {
+    let c = COLUMNS;
     let mut out = format!(
         "{:>5}  {:<18} {:>9} {:>9} {:>8} {:>8} {:>12} {:>12} {:>10} {:>7} {:>8} {:>8}\n",
-        "sysid", "scheme", "gain_mean", "gain_p5", "se_mean", "se_eff", "pilots/block", "rounds/block", "overhead", "misses", "msgs_in", "rejected"
+        c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11]
     );
     for v in &s.vehicles {
         out += &format!(
@@ -211,5 +215,7 @@ pub fn summary_table(s: &DemoSummary) -> String {
             v.msgs_rejected
         );
     }
+    out += &uavbeam_core::legend::legend(&COLUMNS);
+    out.push('\n');
     out
 }

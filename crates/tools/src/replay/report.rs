@@ -84,13 +84,17 @@ pub fn setup_text(args: &ReplayArgs, l: &Loaded) -> String {
     o
 }
 
+/// The per-scheme table's columns (their meanings: `uavbeam_core::legend`).
+pub const COLUMNS: [&str; 12] = ["scheme", "blocks", "gain", "gain_p5", "SE", "SE_eff", "err_deg", "pilots", "rounds", "air_%", "fallback", "compute_us"];
+
 /// The per-scheme table and the skip counts.
 pub fn table_text(r: &ReplayResult) -> String {
     let mut o = String::new();
+    let c = COLUMNS;
     let _ = writeln!(
         o,
         "{:<18} {:>7} {:>9} {:>8} {:>8} {:>8} {:>8} {:>7} {:>6} {:>8} {:>8} {:>10}",
-        "scheme", "blocks", "gain", "gain_p5", "SE", "SE_eff", "err_deg", "pilots", "rounds", "air_%", "fallback", "compute_us"
+        c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11]
     );
     for row in &r.rows {
         let _ = writeln!(
@@ -116,7 +120,7 @@ pub fn table_text(r: &ReplayResult) -> String {
         k.no_fix,
         k.front_end
     );
-    let _ = writeln!(o, "(gain: mean normalised beamforming gain, gain_p5: 5th percentile; SE bit/s/Hz, SE_eff = (1 − air_%)·SE on the air time the pilots leave; err_deg: angle between beam and truth; fallback: estimates rejected, beam on the prediction)");
+    let _ = writeln!(o, "{}", uavbeam_core::legend::legend(&COLUMNS));
     let _ = writeln!(o, "wall time {:.1} s", r.wall_s);
     o
 }
