@@ -178,7 +178,7 @@ fn bad_keys_and_values_name_the_key() {
             &["gpr.target", "magnitude", "\"log\""],
         ),
         (
-            "[mavlink]\nlisten = \"udp:0.0.0.0:14550\"\n",
+            "[mavlink]\nlisten = \"udpinn:0.0.0.0:14550\"\n",
             &["mavlink.listen", "udpin:HOST:PORT"],
         ),
         (
@@ -282,7 +282,7 @@ fn bad_flags_name_the_flag() {
     let cases: &[(&[&str], &[&str])] = &[
         (&["--site", "1,2"], &["--site", "LAT,LON,ALT_M"]),
         (&["--site", "95,2,3"], &["--site", "[-90, 90]"]),
-        (&["--mavlink", "udpout:1.2.3.4:5"], &["--mavlink", "udpin"]),
+        (&["--mavlink", "udpoot:1.2.3.4:5"], &["--mavlink", "udpin"]),
         (&["--frontend", "hw"], &["--frontend", "sim"]),
         (&["--publish", "udp:1.2.3.4"], &["--publish"]),
         (&["--scheme", "best"], &["--scheme", "gps-only"]),

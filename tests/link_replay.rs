@@ -15,7 +15,7 @@ fn real_log_through_the_link() {
     };
     let reader = TlogReader::open(&path).expect("open");
     let mut s = LinkState::new(LinkConfig::default());
-    let src = "192.168.1.10:14550".parse().expect("addr");
+    let src: std::net::SocketAddr = "192.168.1.10:14550".parse().expect("addr");
     let mut t0 = None;
     let (mut pos, mut att) = (0u64, 0u64);
     let mut events: BTreeMap<&'static str, u64> = BTreeMap::new();

@@ -139,7 +139,7 @@ fn contacted() -> LinkState {
         ev,
         vec![LinkEvent::VehicleNew {
             vehicle: V1KEY,
-            addr: addr(A)
+            addr: addr(A).into()
         }]
     );
     s
@@ -692,7 +692,7 @@ fn signing_required_rejects_unsigned_and_wrongly_signed_frames() {
         ev,
         vec![LinkEvent::VehicleNew {
             vehicle: V1KEY,
-            addr: addr(A)
+            addr: addr(A).into()
         }]
     );
     // A replayed (identical) signed frame fails the timestamp rule.

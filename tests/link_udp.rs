@@ -88,7 +88,7 @@ async fn loopback_vehicle_and_ground_station() {
         ev,
         LinkEvent::VehicleNew {
             vehicle: key,
-            addr: vehicle.local_addr().expect("addr")
+            addr: vehicle.local_addr().expect("addr").into()
         }
     );
     let ev = next_event(&mut events, |e| matches!(e, LinkEvent::Telemetry { .. })).await;

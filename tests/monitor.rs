@@ -62,12 +62,13 @@ fn status(uptime: f64, vehicles: &[(u8, &str)]) -> StatusLine {
         deadline_misses: 3,
         vehicles: vehicles
             .iter()
-            .map(|(s, l)| VehicleLine { sysid: *s, compid: 1, addr: "127.0.0.1:1".into(), link: l.to_string(), silent_ms: 12, streams_confirmed: 2, frontend: None, clock: "ok".into(), rejecting_ms: 0, rejecting_reason: None })
+            .map(|(s, l)| VehicleLine { sysid: *s, compid: 1, addr: "127.0.0.1:1".into(), link: l.to_string(), silent_ms: 12, streams_confirmed: 2, frontend: None, clock: "ok".into(), rejecting_ms: 0, rejecting_reason: None, ..Default::default() })
             .collect(),
         publish_errors: 0,
         vehicles_refused: 0,
         vehicles_waiting: 0,
         frontend: Default::default(),
+        ..Default::default()
     }
 }
 

@@ -4,6 +4,8 @@
 //!   `UAVBEAM_REQUIRE_ALL=1`) failed when missing;
 //! - [`station`]: the ground station in process on loopback with simulated
 //!   vehicles from `uavbeam-sim`, a truth relay and a published-line collector;
+//! - [`links`]: the ground station on several MAVLink links with pymavlink
+//!   vehicles and GCSs on any connection string (tests/link_*.rs);
 //! - [`operator`]: a ground station and `uavbeam-sim` vehicle for the operator-tool tests;
 //! - [`faults`]: a fault-injecting UDP proxy and bad-frame builders (tests/rel_*);
 //! - [`synth`]: synthetic beam-space GP data (a Dirichlet main lobe plus noise);
@@ -12,6 +14,7 @@
 
 pub mod argmin_reference;
 pub mod faults;
+pub mod links;
 pub mod operator;
 pub mod prerequisites;
 pub mod station;

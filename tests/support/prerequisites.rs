@@ -61,3 +61,14 @@ pub fn python_module(py: &std::path::Path, module: &str) -> Option<()> {
         missing(&format!("the Python module {module} is missing in .venv (pip install -r tests/python-requirements.txt)"))
     }
 }
+
+/// `socat` (Debian package `socat`, installed by `.ci/run`) for the serial
+/// link tests' pty pairs; `None` after [`missing`] when it is not on PATH.
+pub fn socat() -> Option<PathBuf> {
+    let found = std::env::var_os("PATH")
+        .and_then(|p| std::env::split_paths(&p).map(|d| d.join("socat")).find(|c| c.is_file()));
+    match found {
+        Some(p) => Some(p),
+        None => missing("socat is not installed (apt-get install socat; .ci/run does)"),
+    }
+}

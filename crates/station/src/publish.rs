@@ -13,7 +13,9 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use crate::link::task::LinkStatus;
 use crate::link::{LinkCounters, RejectReason, VehicleStatus};
+use std::collections::HashMap;
 
 /// Version of the line schema; bumped on any incompatible change.
 pub const SCHEMA_VERSION: u32 = 2;
@@ -110,7 +112,7 @@ pub struct Rates {
 }
 
 /// Link state of one vehicle in a status line.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct VehicleLine {
     pub sysid: u8,
     pub compid: u8,
@@ -134,6 +136,52 @@ pub struct VehicleLine {
     /// Why, while `clock` is "rejecting".
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rejecting_reason: Option<String>,
+    /// The link it is heard on (its `links[].name`; "" from older senders).
+    #[serde(default)]
+    pub via: String,
+    /// Frames missing from its MAVLink sequence numbers, cumulative, and
+    /// the fraction lost over the last status period (lost / (lost + received)).
+    #[serde(default)]
+    pub seq_lost: u64,
+    #[serde(default)]
+    pub loss: f64,
+    /// Telemetry accepted over the last status period, per second.
+    #[serde(default)]
+    pub position_per_s: f64,
+    #[serde(default)]
+    pub attitude_per_s: f64,
+}
+
+/// One MAVLink link in a status line (`links`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LinkLine {
+    /// The connection string, e.g. "tcpin:0.0.0.0:5760".
+    pub name: String,
+    /// "udpin" | "udpout" | "tcp" | "tcpin" | "serial".
+    pub kind: String,
+    /// "vehicles" | "gcs" (a `--forward` link).
+    #[serde(default)]
+    pub role: String,
+    /// "up" | "connecting" | "down" | "listening".
+    pub state: String,
+    /// Peers now (UDP sources, connections, the serial port).
+    pub peers: u64,
+    /// Cumulative: frames received and sent, bytes received, errors.
+    pub frames_in: u64,
+    pub frames_out: u64,
+    pub bytes_in: u64,
+    pub errors: u64,
+    /// Frames missing from the senders' sequence numbers, cumulative.
+    pub seq_lost: u64,
+    /// Fraction of frames lost over the last status period.
+    pub loss: f64,
+    /// Of `frames_out`, frames forwarded (vehicle → GCS on a forward link,
+    /// GCS → vehicle on a vehicle link), cumulative.
+    #[serde(default)]
+    pub forwarded: u64,
+    /// GCS frames for a target no vehicle link has heard of (dropped).
+    #[serde(default)]
+    pub unroutable: u64,
 }
 
 /// Front-end health over the last status period, all vehicles together.
@@ -149,7 +197,7 @@ pub struct FrontendStatus {
 }
 
 /// Periodic status line.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct StatusLine {
     pub schema: u32,
     pub t_us: u64,
@@ -171,6 +219,13 @@ pub struct StatusLine {
     pub vehicles_waiting: u64,
     #[serde(default)]
     pub frontend: FrontendStatus,
+    /// Every MAVLink link (vehicle links, then forward links); absent from
+    /// older senders.
+    #[serde(default)]
+    pub links: Vec<LinkLine>,
+    /// Ground-control stations heard so far (never vehicles).
+    #[serde(default)]
+    pub gcs_peers: u64,
 }
 
 /// A published line.
@@ -214,10 +269,33 @@ impl Totals {
     }
 }
 
+/// A vehicle's or link's cumulative counts at the last status line.
+#[derive(Debug, Clone, Copy, Default)]
+struct Seen {
+    frames: u64,
+    lost: u64,
+    position: u64,
+    attitude: u64,
+}
+
+/// Fraction lost between two counts: lost / (lost + received).
+fn loss(now: Seen, before: Seen) -> f64 {
+    let lost = now.lost.saturating_sub(before.lost) as f64;
+    let got = now.frames.saturating_sub(before.frames) as f64;
+    if lost + got > 0.0 {
+        lost / (lost + got)
+    } else {
+        0.0
+    }
+}
+
 /// Builds status lines, turning cumulative totals into rates.
 #[derive(Debug, Clone)]
 pub struct StatusBuilder {
     last: Option<(Duration, Totals)>,
+    /// Per vehicle (sysid, compid) and per link name, at the last line.
+    vehicles_seen: HashMap<(u8, u8), Seen>,
+    links_seen: HashMap<String, Seen>,
     /// Air time of one pilot (s).
     symbol_s: f64,
 }
@@ -231,7 +309,12 @@ impl Default for StatusBuilder {
 impl StatusBuilder {
     /// A builder that counts pilots at `airtime.symbol_us` each.
     pub fn new(airtime: &uavbeam_core::airtime::Airtime) -> Self {
-        StatusBuilder { last: None, symbol_s: airtime.symbol_us * 1e-6 }
+        StatusBuilder {
+            last: None,
+            vehicles_seen: HashMap::new(),
+            links_seen: HashMap::new(),
+            symbol_s: airtime.symbol_us * 1e-6,
+        }
     }
 
     /// `now`: monotonic time; `t_us`: wall clock for the line.
@@ -247,6 +330,10 @@ impl StatusBuilder {
         deadline_misses: u64,
         publish_errors: u64,
     ) -> StatusLine {
+        let dt = match self.last {
+            Some((t, _)) if now > t => (now - t).as_secs_f64(),
+            _ => 0.0,
+        };
         let rates = match self.last {
             Some((t, prev)) if now > t => {
                 let dt = (now - t).as_secs_f64();
@@ -275,9 +362,32 @@ impl StatusBuilder {
                 .map(|r| (r.as_str().to_string(), link.rejected_for(*r)))
                 .collect(),
             deadline_misses,
-            vehicles: vehicles
-                .iter()
-                .map(|v| VehicleLine {
+            vehicles: self.vehicle_lines(vehicles, dt),
+            publish_errors,
+            vehicles_refused: 0,
+            vehicles_waiting: 0,
+            frontend: FrontendStatus::default(),
+            links: Vec::new(),
+            gcs_peers: link.gcs_peers,
+        }
+    }
+
+    /// Vehicle lines with their period loss and message rates (0 on the
+    /// first line, and for a vehicle's first line).
+    fn vehicle_lines(&mut self, vehicles: &[VehicleStatus], dt: f64) -> Vec<VehicleLine> {
+        let mut seen = HashMap::with_capacity(vehicles.len());
+        let lines = vehicles
+            .iter()
+            .map(|v| {
+                let now = Seen { frames: v.frames_in, lost: v.seq_lost, position: v.position_accepted, attitude: v.attitude_accepted };
+                let before = self.vehicles_seen.get(&(v.sysid, v.compid)).copied();
+                seen.insert((v.sysid, v.compid), now);
+                let rate = |a: u64, b: u64| if dt > 0.0 { a.saturating_sub(b) as f64 / dt } else { 0.0 };
+                let (loss, position_per_s, attitude_per_s) = match before {
+                    Some(b) => (loss(now, b), rate(now.position, b.position), rate(now.attitude, b.attitude)),
+                    None => (0.0, 0.0, 0.0),
+                };
+                VehicleLine {
                     sysid: v.sysid,
                     compid: v.compid,
                     addr: v.addr.clone(),
@@ -288,13 +398,48 @@ impl StatusBuilder {
                     clock: v.clock.to_string(),
                     rejecting_ms: v.rejecting_ms,
                     rejecting_reason: v.rejecting_reason.map(str::to_string),
-                })
-                .collect(),
-            publish_errors,
-            vehicles_refused: 0,
-            vehicles_waiting: 0,
-            frontend: FrontendStatus::default(),
-        }
+                    via: v.via.clone(),
+                    seq_lost: v.seq_lost,
+                    loss,
+                    position_per_s,
+                    attitude_per_s,
+                }
+            })
+            .collect();
+        // Only vehicles still listed are remembered (bounded by the table).
+        self.vehicles_seen = seen;
+        lines
+    }
+
+    /// The status line's `links`, with each link's loss over the period
+    /// since the last call.
+    pub fn links(&mut self, links: &[LinkStatus]) -> Vec<LinkLine> {
+        let mut seen = HashMap::with_capacity(links.len());
+        let lines = links
+            .iter()
+            .map(|l| {
+                let cur = Seen { frames: l.frames_in, lost: l.seq_lost, ..Seen::default() };
+                let before = self.links_seen.get(&l.name).copied();
+                seen.insert(l.name.clone(), cur);
+                LinkLine {
+                    name: l.name.clone(),
+                    kind: l.kind.to_string(),
+                    role: l.role.to_string(),
+                    state: l.state.to_string(),
+                    peers: l.peers,
+                    frames_in: l.frames_in,
+                    frames_out: l.frames_out,
+                    bytes_in: l.bytes_in,
+                    errors: l.errors,
+                    seq_lost: l.seq_lost,
+                    loss: before.map_or(0.0, |b| loss(cur, b)),
+                    forwarded: l.forwarded,
+                    unroutable: l.unroutable,
+                }
+            })
+            .collect();
+        self.links_seen = seen;
+        lines
     }
 }
 

@@ -10,9 +10,16 @@ pub struct GsArgs {
     /// Array reference-element position: latitude, longitude (degrees), altitude (m MSL).
     #[arg(long, value_name = "LAT,LON,ALT_M", allow_hyphen_values = true)]
     pub site: Option<String>,
-    /// MAVLink listen address.
-    #[arg(long, value_name = "udpin:HOST:PORT")]
-    pub mavlink: Option<String>,
+    /// A MAVLink link to vehicles (repeatable; replaces the file's list):
+    /// udpin:HOST:PORT (udp:), udpout:HOST:PORT, tcp:HOST:PORT (client),
+    /// tcpin:HOST:PORT (server), DEVICE,BAUD or serial:DEVICE:BAUD.
+    #[arg(long, value_name = "udpin:HOST:PORT|tcp:…|tcpin:…|udpout:…|DEV,BAUD")]
+    pub mavlink: Vec<String>,
+    /// A ground-control station to forward to (repeatable; replaces the
+    /// file's list; any link kind): it gets every vehicle frame and our
+    /// heartbeat, its frames go to the vehicles they address.
+    #[arg(long = "forward", value_name = "udpout:HOST:PORT|…")]
+    pub forward: Vec<String>,
     /// Array front end: the in-process simulator or a front-end process.
     #[arg(long, value_name = "sim|udp:HOST:PORT")]
     pub frontend: Option<String>,

@@ -17,7 +17,7 @@ mod values;
 
 pub use args::GsArgs;
 pub use error::ConfigError;
-pub use parse::{check_publish_addr, parse_endpoint, parse_site};
+pub use parse::{check_publish_addr, parse_endpoint, parse_link, parse_site};
 pub use values::*;
 
 use error::Result;
@@ -85,8 +85,12 @@ impl Config {
         if let Some(s) = &args.site {
             self.site = parse::parse_site("--site", s)?;
         }
-        if let Some(s) = &args.mavlink {
-            self.mavlink.listen = parse::parse_endpoint("--mavlink", "udpin", s)?;
+        if !args.mavlink.is_empty() {
+            self.mavlink.links = args.mavlink.iter().map(|s| parse::parse_link("--mavlink", s)).collect::<Result<_>>()?;
+            self.mavlink.listen = parse::first_udpin(&self.mavlink.links);
+        }
+        if !args.forward.is_empty() {
+            self.mavlink.forward = args.forward.iter().map(|s| parse::parse_link("--forward", s)).collect::<Result<_>>()?;
         }
         if let Some(s) = &args.frontend {
             self.frontend.kind = parse::parse_frontend("--frontend", s)?;

@@ -15,6 +15,23 @@ pub fn parse_endpoint(key: &str, scheme: &str, s: &str) -> Result<HostPort> {
     })
 }
 
+/// Parse a MAVLink connection string (`udpin:`, `udp:`, `udpout:`, `tcp:`,
+/// `tcpin:`, serial `DEV,BAUD` or `serial:DEV:BAUD`).
+pub fn parse_link(key: &str, s: &str) -> Result<crate::link::Endpoint> {
+    crate::link::Endpoint::parse(s).map_err(|why| ConfigError::invalid(key, why, format!("{s:?}")))
+}
+
+/// The address `listen` keeps: the first `udpin` link's, else unused.
+pub(super) fn first_udpin(links: &[crate::link::Endpoint]) -> HostPort {
+    links
+        .iter()
+        .find_map(|l| match l {
+            crate::link::Endpoint::UdpIn(hp) => Some(hp.clone()),
+            _ => None,
+        })
+        .unwrap_or(HostPort { host: "127.0.0.1".into(), port: 0 })
+}
+
 /// A publish target must be a unicast address with a port: every line to
 /// port 0, a multicast group or (without `publish.allow_broadcast`) the
 /// broadcast address used to fail at send time, counted and nothing else.

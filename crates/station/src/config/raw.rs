@@ -81,7 +81,11 @@ pub(super) struct RawGpr {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawMavlink {
-    pub(super) listen: String,
+    /// One connection string or a list of them.
+    pub(super) listen: OneOrMany,
+    /// GCS links to forward to.
+    #[serde(default)]
+    pub(super) forward: Vec<String>,
     pub(super) gs_sysid: i64,
     pub(super) gs_compid: i64,
     pub(super) gs_type: String,
@@ -118,6 +122,23 @@ pub(super) struct RawPublish {
     pub(super) allow_broadcast: bool,
     pub(super) stdout: bool,
     pub(super) status_period_ms: i64,
+}
+
+/// A string or a list of strings.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub(super) enum OneOrMany {
+    One(String),
+    Many(Vec<String>),
+}
+
+impl OneOrMany {
+    pub(super) fn items(&self) -> Vec<&str> {
+        match self {
+            Self::One(s) => vec![s.as_str()],
+            Self::Many(v) => v.iter().map(String::as_str).collect(),
+        }
+    }
 }
 
 /// Merge `over` into `base`, table by table; other values are replaced.

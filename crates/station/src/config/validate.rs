@@ -1,6 +1,6 @@
 //! Raw TOML → the validated [`Config`], one function per section; every error names the key and what it expected.
 use super::error::{ConfigError, Result};
-use super::parse::{bounds, float_in, int_in, millis, parse_endpoint, parse_frontend, parse_scheme, positive, publish_target, validate_site};
+use super::parse::{bounds, first_udpin, float_in, int_in, millis, parse_endpoint, parse_frontend, parse_link, parse_scheme, positive, publish_target, validate_site};
 use super::raw::{RawAirtime, RawArray, RawConfig, RawFrontend, RawGpr, RawMavlink, RawPublish, RawTracker};
 use super::values::*;
 use crate::link::{ClockRules, GsType, LinkConfig};
@@ -168,8 +168,26 @@ fn mavlink(m: &RawMavlink) -> Result<MavlinkConfig> {
             format!("{} s", link.evict_after.as_secs()),
         ));
     }
+    let items = m.listen.items();
+    let many = items.len() > 1;
+    let links = items
+        .iter()
+        .enumerate()
+        .map(|(i, s)| parse_link(&if many { format!("mavlink.listen[{i}]") } else { "mavlink.listen".into() }, s))
+        .collect::<Result<Vec<_>>>()?;
+    if links.is_empty() {
+        return Err(ConfigError::invalid("mavlink.listen", "at least one MAVLink link", "[]"));
+    }
+    let forward = m
+        .forward
+        .iter()
+        .enumerate()
+        .map(|(i, s)| parse_link(&format!("mavlink.forward[{i}]"), s))
+        .collect::<Result<Vec<_>>>()?;
     Ok(MavlinkConfig {
-        listen: parse_endpoint("mavlink.listen", "udpin", &m.listen)?,
+        listen: first_udpin(&links),
+        links,
+        forward,
         link,
         signing_key_file: m.signing_key_file.clone(),
         tlog: m.tlog.clone(),

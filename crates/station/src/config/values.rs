@@ -175,13 +175,18 @@ pub struct GprConfig {
     pub target: uavbeam_core::schemes::GpTarget,
 }
 
-/// The `[mavlink]` section: where to listen, the link settings, the signing
+/// The `[mavlink]` section: the links, the link settings, the signing
 /// key file (read when the service starts, not when the config is
 /// validated) and the tlog.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MavlinkConfig {
-    /// UDP address to bind (`udpin:` stripped).
+    /// The first `udpin` link's address (`udpin:` stripped), or
+    /// `127.0.0.1:0` when no link is `udpin` (then unused).
     pub listen: HostPort,
+    /// The links to vehicles (`listen`, `--mavlink`), in order.
+    pub links: Vec<crate::link::Endpoint>,
+    /// Ground-control stations to forward to (`forward`, `--forward`).
+    pub forward: Vec<crate::link::Endpoint>,
     /// The link settings; `signing_key` stays `None` here (see [`MavlinkConfig::link_config`]).
     pub link: LinkConfig,
     pub signing_key_file: Option<PathBuf>,

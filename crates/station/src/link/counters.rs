@@ -22,6 +22,9 @@ pub struct LinkCounters {
     pub rejected: BTreeMap<&'static str, u64>,
     /// Frames from senders that are not vehicles (other GCSs, our own echo).
     pub ignored: u64,
+    /// Ground-control stations heard (distinct sysid/compid whose HEARTBEAT
+    /// said MAV_TYPE_GCS or MAV_AUTOPILOT_INVALID): never vehicles.
+    pub gcs_peers: u64,
     pub position_accepted: u64,
     pub attitude_accepted: u64,
     pub vehicles_new: u64,

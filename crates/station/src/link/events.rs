@@ -1,8 +1,8 @@
 //! What the link reports (accepted telemetry, vehicle life cycle, rejections) and what it asks to send.
 use super::validate::{Attitude, Position, RejectReason};
 use mavlink::dialects::common::MavResult;
+use super::peer::Peer;
 use serde::Serialize;
-use std::net::SocketAddr;
 use std::time::Duration;
 use uavbeam_core::vehicle::VehicleKey;
 
@@ -36,7 +36,7 @@ pub enum LinkEvent {
     /// First contact with a vehicle.
     VehicleNew {
         vehicle: VehicleKey,
-        addr: SocketAddr,
+        addr: Peer,
     },
     /// `time_boot_ms` went backwards: the vehicle rebooted (new time base;
     /// streams are requested again).
@@ -61,11 +61,13 @@ pub enum LinkEvent {
         accepted: bool,
     },
     /// Something was not used; `field` names the offending field for content
-    /// rejections.
+    /// rejections, `value` its value as received (wire units; the message
+    /// id for unknown and undecodable messages).
     Rejected {
         vehicle: Option<VehicleKey>,
         reason: RejectReason,
         field: Option<&'static str>,
+        value: Option<f64>,
     },
 }
 
@@ -76,10 +78,10 @@ pub enum OutgoingKind {
     StreamRequest { msg_id: u32, attempt: u32 },
 }
 
-/// A datagram to send.
+/// A datagram (or, on a stream link, a frame) to send.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Outgoing {
-    pub addr: SocketAddr,
+    pub addr: Peer,
     pub bytes: Vec<u8>,
     pub kind: OutgoingKind,
 }

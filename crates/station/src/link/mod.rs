@@ -7,25 +7,38 @@
 //! monotonic [`Duration`] since an arbitrary origin, so the same code runs
 //! live ([`task`]), in tlog replay and in unit tests without sockets.
 //!
+//! Links other than the first UDP socket (`udpout`, `tcp`, `tcpin`, serial,
+//! GCS links to forward to) run in [`transport`] tasks; stream links go
+//! through the sans-I/O [`framer`]; [`endpoint`] parses their connection
+//! strings, [`peer`] names who a frame came from, [`routing`] decides where
+//! a GCS's frames go.
+//!
 //! See `docs/mavlink.md` for the behaviour in protocol terms.
 
 pub mod codec;
 pub mod config;
 pub mod counters;
+pub mod endpoint;
 pub mod events;
+pub mod framer;
+pub mod peer;
+pub mod routing;
 pub mod signing;
 pub mod state;
 pub mod task;
 pub mod tlog;
+pub mod transport;
 pub mod validate;
 pub mod vehicles;
 
 pub use codec::{FrameError, RawFrame, Scanned};
 pub use config::{GsType, LinkConfig};
 pub use counters::LinkCounters;
+pub use endpoint::Endpoint;
+pub use peer::{Peer, PeerAddr};
 pub use events::{LinkEvent, Outgoing, OutgoingKind, TelemetryData};
 pub use signing::SigningKey;
-pub use state::LinkState;
+pub use state::{LinkInStats, LinkState};
 pub use validate::{Attitude, Position, RejectReason};
 pub use vehicles::{ClockRules, GatePoint, GateVerdict, JumpGate, Rejecting, Stream, TimeVerdict, Vehicle, VehicleKey, VehicleStatus};
 

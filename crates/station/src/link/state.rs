@@ -1,5 +1,7 @@
 //! The link state machine: datagrams and time in, link events and datagrams to send out (sans-I/O).
 use super::codec::{self, RawFrame, Scanned};
+use super::peer::Peer;
+use super::routing::{Routes, SeqTracker};
 use super::config::LinkConfig;
 use super::counters::LinkCounters;
 use super::events::{LinkEvent, Outgoing, OutgoingKind, TelemetryData};
@@ -7,10 +9,10 @@ use super::validate::{self, RejectReason};
 use super::vehicles::{ClockRules, GateVerdict, GatePoint, Rejecting, Stream, StreamRequest, TimeVerdict, Vehicle, VehicleStatus, VehicleTable};
 use super::{MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT};
 use mavlink::dialects::common::{
-    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA,
+    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA,
 };
 use mavlink::{MavHeader, MavlinkVersion, SigningConfig, SigningData};
-use std::net::SocketAddr;
+use std::collections::BTreeSet;
 use std::time::Duration;
 use uavbeam_core::vehicle::VehicleKey;
 
@@ -24,6 +26,78 @@ pub struct LinkState {
     signing: Option<SigningData>,
     /// One bit per (sysid, compid): refused at the full table at least once.
     refused_keys: Box<[u64; 1024]>,
+    /// One bit per (sysid, compid): a ground-control station (its HEARTBEAT
+    /// said MAV_TYPE_GCS or MAV_AUTOPILOT_INVALID), never a vehicle.
+    gcs_keys: Box<[u64; 1024]>,
+    /// Per link (by index): what arrived on it.
+    links: Vec<LinkInStats>,
+    seq_in: SeqTracker,
+    routes: Routes,
+    /// Peers that get our HEARTBEAT without being a vehicle's address
+    /// (a `udpout` or `tcp` link's far end, a GCS on a forward link).
+    standing: BTreeSet<Peer>,
+    /// The latest `now` passed in (for the rejection log's rate limit).
+    now: Duration,
+    reject_log: RejectLog,
+}
+
+/// What arrived on one link, as the link layer saw it (the transport adds
+/// what it sent and its connection state).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct LinkInStats {
+    /// CRC-valid frames (and complete frames of unknown message ids).
+    pub frames_in: u64,
+    pub bytes_in: u64,
+    /// Bad regions (noise, bad CRC, truncated frames).
+    pub errors: u64,
+    /// Frames missing from the senders' sequence numbers (cumulative).
+    pub seq_lost: u64,
+}
+
+/// Rate limit of the DEBUG line per rejected frame: at most
+/// [`REJECT_LOG_PER_S`] per reason per second, the rest counted and
+/// reported with the next line of that reason.
+const REJECT_LOG_PER_S: u32 = 5;
+
+#[derive(Debug, Clone, Copy, Default)]
+struct ReasonLog {
+    window: Duration,
+    logged: u32,
+    suppressed: u64,
+}
+
+#[derive(Debug, Clone, Default)]
+struct RejectLog {
+    by_reason: [ReasonLog; RejectReason::ALL.len()],
+}
+
+impl RejectLog {
+    /// Whether to log now, and how many were suppressed since the last line.
+    fn admit(&mut self, reason: RejectReason, now: Duration) -> Option<u64> {
+        let r = &mut self.by_reason[reason.index()];
+        if now >= r.window + Duration::from_secs(1) || (r.window.is_zero() && r.logged == 0) {
+            r.window = now;
+            r.logged = 0;
+        }
+        if r.logged < REJECT_LOG_PER_S {
+            r.logged += 1;
+            Some(std::mem::take(&mut r.suppressed))
+        } else {
+            r.suppressed += 1;
+            None
+        }
+    }
+}
+
+fn key_bit(key: VehicleKey) -> (usize, u64) {
+    let i = (usize::from(key.sysid) << 8) | usize::from(key.compid);
+    (i / 64, 1u64 << (i % 64))
+}
+
+/// A HEARTBEAT from a ground-control station (QGroundControl, MAVProxy,
+/// Mission Planner, another GS): MAV_TYPE_GCS, or no autopilot.
+fn is_gcs_heartbeat(h: &HEARTBEAT_DATA) -> bool {
+    h.mavtype == MavType::MAV_TYPE_GCS || h.autopilot == MavAutopilot::MAV_AUTOPILOT_INVALID
 }
 
 impl std::fmt::Debug for LinkState {
@@ -54,7 +128,64 @@ impl LinkState {
             next_heartbeat: Duration::ZERO,
             signing,
             refused_keys: Box::new([0; 1024]),
+            gcs_keys: Box::new([0; 1024]),
+            links: Vec::new(),
+            seq_in: SeqTracker::default(),
+            routes: Routes::default(),
+            standing: BTreeSet::new(),
+            now: Duration::ZERO,
+            reject_log: RejectLog::default(),
         }
+    }
+
+    /// What arrived on each link so far (index = link; links never heard
+    /// from may be missing at the end).
+    pub fn link_stats(&self) -> &[LinkInStats] {
+        &self.links
+    }
+
+    fn link_mut(&mut self, link: u16) -> &mut LinkInStats {
+        let i = usize::from(link);
+        if self.links.len() <= i {
+            self.links.resize(i + 1, LinkInStats::default());
+        }
+        &mut self.links[i]
+    }
+
+    /// Where each (sysid, compid) was last heard (for routing a GCS's frames).
+    pub fn routes(&self) -> &Routes {
+        &self.routes
+    }
+
+    /// `peer` gets our HEARTBEAT every period from now on, vehicle or not
+    /// (the far end of a `udpout` or `tcp` link, a GCS).
+    pub fn add_standing_peer(&mut self, peer: Peer) {
+        self.standing.insert(peer);
+    }
+
+    /// `peer` is gone (its connection closed): no more heartbeats, no routes to it.
+    pub fn remove_peer(&mut self, peer: Peer) {
+        self.standing.remove(&peer);
+        self.routes.forget_peer(peer);
+    }
+
+    /// Whether `key` announced itself as a ground-control station.
+    pub fn is_gcs(&self, key: &VehicleKey) -> bool {
+        let (w, b) = key_bit(*key);
+        self.gcs_keys[w] & b != 0
+    }
+
+    /// Count and log (once per station) a ground-control station; `false`
+    /// when it was already known.
+    fn mark_gcs(&mut self, key: VehicleKey, src: Peer) -> bool {
+        let (w, b) = key_bit(key);
+        if self.gcs_keys[w] & b != 0 {
+            return false;
+        }
+        self.gcs_keys[w] |= b;
+        self.counters.gcs_peers += 1;
+        tracing::info!(sysid = key.sysid, compid = key.compid, %src, "ground-control station heard (not a vehicle: no stream requests, no track)");
+        true
     }
 
     pub fn config(&self) -> &LinkConfig {
@@ -87,13 +218,19 @@ impl LinkState {
                 silent_ms: now.saturating_sub(v.last_rx).as_millis() as u64,
                 streams_confirmed: v.streams_confirmed,
                 requests_pending: v.requests.len(),
+                link_index: v.addr.link,
+                frames_in: v.frames_in,
+                seq_lost: v.seq_lost,
+                position_accepted: v.position_accepted,
+                attitude_accepted: v.attitude_accepted,
                 ..clock_status(v, now, &self.cfg.clock)
             })
             .collect()
     }
 
-    /// Process one received datagram.
-    pub fn on_datagram(&mut self, now: Duration, src: SocketAddr, data: &[u8]) -> Vec<LinkEvent> {
+    /// Process one received datagram (or a run of whole frames from a
+    /// stream link's framer). A bare `SocketAddr` is a peer of link 0.
+    pub fn on_datagram(&mut self, now: Duration, src: impl Into<Peer>, data: &[u8]) -> Vec<LinkEvent> {
         self.on_datagram_record(now, src, data, |_| {})
     }
 
@@ -103,32 +240,59 @@ impl LinkState {
     pub fn on_datagram_record(
         &mut self,
         now: Duration,
-        src: SocketAddr,
+        src: impl Into<Peer>,
         data: &[u8],
         mut record: impl FnMut(&[u8]),
     ) -> Vec<LinkEvent> {
+        let src = src.into();
         let mut events = Vec::new();
+        self.now = self.now.max(now);
         self.counters.datagrams += 1;
         self.counters.bytes += data.len() as u64;
+        self.link_mut(src.link).bytes_in += data.len() as u64;
         for item in codec::scan(data) {
             match item {
-                Scanned::Bad { error, .. } => self.reject(&mut events, None, error.into(), None),
+                Scanned::Bad { error, .. } => {
+                    self.link_mut(src.link).errors += 1;
+                    self.reject(&mut events, None, error.into(), None, None);
+                }
                 Scanned::Unknown(f) => {
                     record(f.bytes);
+                    self.count_seq(src, &f);
                     let key = VehicleKey {
                         sysid: f.sysid,
                         compid: f.compid,
                     };
                     let known = self.vehicles.get(&key).map(|_| key);
-                    self.reject(&mut events, known, RejectReason::UnknownMessage, None);
+                    self.reject(&mut events, known, RejectReason::UnknownMessage, None, Some(f64::from(f.msg_id)));
                 }
                 Scanned::Frame(f) => {
                     record(f.bytes);
+                    self.count_seq(src, &f);
                     self.on_frame(now, src, &f, &mut events);
                 }
             }
         }
         events
+    }
+
+    /// Count a complete frame on its link, learn its route, and count the
+    /// frames its sequence number says were lost before it (for the link
+    /// and, if it is one, the vehicle).
+    fn count_seq(&mut self, src: Peer, f: &RawFrame<'_>) {
+        if f.sysid == self.cfg.gs_sysid && f.compid == self.cfg.gs_compid {
+            return; // our own frames echoed back: not a sender's stream
+        }
+        self.routes.learn(f.sysid, f.compid, src);
+        let lost = self.seq_in.observe(src.link, f.sysid, f.compid, f.seq);
+        let l = self.link_mut(src.link);
+        l.frames_in += 1;
+        l.seq_lost += lost;
+        let key = VehicleKey { sysid: f.sysid, compid: f.compid };
+        if let Some(v) = self.vehicles.get_mut(&key) {
+            v.frames_in += 1;
+            v.seq_lost += lost;
+        }
     }
 
     fn reject(
@@ -137,36 +301,69 @@ impl LinkState {
         vehicle: Option<VehicleKey>,
         reason: RejectReason,
         field: Option<&'static str>,
+        value: Option<f64>,
     ) {
         self.counters.reject(reason);
+        if tracing::enabled!(tracing::Level::DEBUG) {
+            if let Some(suppressed) = self.reject_log.admit(reason, self.now) {
+                let who = vehicle.map_or_else(|| "-".to_string(), |k| k.to_string());
+                let what = match (field, value) {
+                    (Some(f), Some(v)) => format!("{f}={v}"),
+                    (Some(f), None) => f.to_string(),
+                    (None, Some(v)) => format!("msg_id={v}"),
+                    (None, None) => String::new(),
+                };
+                tracing::debug!(vehicle = %who, %reason, field = %what, suppressed, "frame rejected");
+            }
+        }
         events.push(LinkEvent::Rejected {
             vehicle,
             reason,
             field,
+            value,
         });
     }
 
     /// One complete, CRC-valid frame: count it, apply the signing policy,
     /// decode it, admit or follow its vehicle, then act on the message.
-    fn on_frame(&mut self, now: Duration, src: SocketAddr, f: &RawFrame<'_>, events: &mut Vec<LinkEvent>) {
+    fn on_frame(&mut self, now: Duration, src: Peer, f: &RawFrame<'_>, events: &mut Vec<LinkEvent>) {
         self.count_frame(f);
         let key = VehicleKey { sysid: f.sysid, compid: f.compid };
         let known = self.vehicles.get(&key).map(|_| key);
         // Signing policy: nothing below (not even the reply address) is
         // learned from a frame that fails it.
         if let Err(reason) = self.signing_verdict(f) {
-            return self.reject(events, known, reason, None);
+            return self.reject(events, known, reason, None, None);
         }
         let msg = match f.parse() {
             Ok(m) => m,
             Err(e) => {
                 tracing::debug!(msg_id = f.msg_id, error = %e, "undecodable MAVLink payload");
-                return self.reject(events, known, RejectReason::ParseError, None);
+                return self.reject(events, known, RejectReason::ParseError, None, Some(f64::from(f.msg_id)));
             }
         };
         if key.sysid == self.cfg.gs_sysid && key.compid == self.cfg.gs_compid {
             self.counters.ignored += 1;
             return;
+        }
+        // Ground-control stations are peers, not vehicles: no track, no
+        // stream requests, not in the vehicle list (nor as lost).
+        if self.is_gcs(&key) {
+            self.counters.ignored += 1;
+            return;
+        }
+        if let MavMessage::HEARTBEAT(h) = &msg {
+            if is_gcs_heartbeat(h) {
+                self.mark_gcs(key, src);
+                self.counters.ignored += 1;
+                if known.is_some() {
+                    // It sent telemetry before it said what it is.
+                    self.vehicles.remove(&key);
+                    self.counters.vehicles_evicted += 1;
+                    events.push(LinkEvent::VehicleEvicted { vehicle: key });
+                }
+                return;
+            }
         }
         if known.is_none() && !self.admit(now, src, key, &msg, events) {
             return;
@@ -207,9 +404,9 @@ impl LinkState {
     /// First frame of an unknown vehicle: admit it if the message makes a
     /// vehicle (an autopilot heartbeat or telemetry), making room in a full
     /// table by evicting the longest-lost one. Whether it is now known.
-    fn admit(&mut self, now: Duration, src: SocketAddr, key: VehicleKey, msg: &MavMessage, events: &mut Vec<LinkEvent>) -> bool {
+    fn admit(&mut self, now: Duration, src: Peer, key: VehicleKey, msg: &MavMessage, events: &mut Vec<LinkEvent>) -> bool {
         let makes_vehicle = match msg {
-            MavMessage::HEARTBEAT(h) => h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID,
+            MavMessage::HEARTBEAT(h) => !is_gcs_heartbeat(h),
             MavMessage::GLOBAL_POSITION_INT(_) | MavMessage::ATTITUDE(_) => true,
             _ => false,
         };
@@ -226,7 +423,7 @@ impl LinkState {
                 }
                 None => {
                     self.refuse_at_full_table(key);
-                    self.reject(events, None, RejectReason::TableFull, None);
+                    self.reject(events, None, RejectReason::TableFull, None, None);
                     return false;
                 }
             }
@@ -243,8 +440,7 @@ impl LinkState {
     /// Count a vehicle refused at the full table (once per vehicle) and say
     /// so, rate-limited: the 1st, 2nd, 4th, 8th, … vehicle refused.
     fn refuse_at_full_table(&mut self, key: VehicleKey) {
-        let i = (usize::from(key.sysid) << 8) | usize::from(key.compid);
-        let (word, bit) = (i / 64, 1u64 << (i % 64));
+        let (word, bit) = key_bit(key);
         if self.refused_keys[word] & bit != 0 {
             return;
         }
@@ -258,7 +454,7 @@ impl LinkState {
 
     /// A known vehicle's frame from `src`: follow an address change, or
     /// block a second live source. Whether the frame may be used.
-    fn follow_source(&mut self, now: Duration, src: SocketAddr, key: VehicleKey, events: &mut Vec<LinkEvent>) -> bool {
+    fn follow_source(&mut self, now: Duration, src: Peer, key: VehicleKey, events: &mut Vec<LinkEvent>) -> bool {
         let hold = self.cfg.heartbeat_period;
         let Some(v) = self.vehicles.get_mut(&key) else {
             return false;
@@ -279,7 +475,7 @@ impl LinkState {
             v.prev_addr = None;
             self.counters.address_conflicts += 1;
         } else if v.blocked_addr == Some(src) && current_live {
-            self.reject(events, Some(key), RejectReason::AddressConflict, None);
+            self.reject(events, Some(key), RejectReason::AddressConflict, None, None);
             return false;
         } else {
             tracing::info!(vehicle = %key, old = %v.addr, new = %src, "vehicle address changed");
@@ -322,11 +518,11 @@ impl LinkState {
             }
             MavMessage::GLOBAL_POSITION_INT(m) => match validate::position(&m) {
                 Ok(p) => self.telemetry(events, key, now, Stream::Position, TelemetryData::Position(p), requests),
-                Err(bad) => self.reject(events, Some(key), bad.reason, Some(bad.field)),
+                Err(bad) => self.reject(events, Some(key), bad.reason, Some(bad.field), Some(bad.value)),
             },
             MavMessage::ATTITUDE(m) => match validate::attitude(&m) {
                 Ok(a) => self.telemetry(events, key, now, Stream::Attitude, TelemetryData::Attitude(a), requests),
-                Err(bad) => self.reject(events, Some(key), bad.reason, Some(bad.field)),
+                Err(bad) => self.reject(events, Some(key), bad.reason, Some(bad.field), Some(bad.value)),
             },
             MavMessage::COMMAND_ACK(ack) => self.on_command_ack(events, key, now, &ack),
             _ => {}
@@ -363,7 +559,7 @@ impl LinkState {
                 GateVerdict::Accept => {}
                 GateVerdict::Reanchor => reanchor = true,
                 GateVerdict::Reject => {
-                    return self.reject(events, Some(key), RejectReason::PositionJump, Some("lat/lon/alt"))
+                    return self.reject(events, Some(key), RejectReason::PositionJump, Some("lat/lon/alt"), None)
                 }
             }
         }
@@ -379,7 +575,7 @@ impl LinkState {
         }
         match verdict {
             TimeVerdict::Reject(reason) => {
-                return self.reject(events, Some(key), reason, Some("time_boot_ms"))
+                return self.reject(events, Some(key), reason, Some("time_boot_ms"), Some(f64::from(data.time_boot_ms())))
             }
             TimeVerdict::Rebooted => {
                 v.requests = requests;
@@ -399,8 +595,14 @@ impl LinkState {
             TimeVerdict::Accept => {}
         }
         match stream {
-            Stream::Position => self.counters.position_accepted += 1,
-            Stream::Attitude => self.counters.attitude_accepted += 1,
+            Stream::Position => {
+                self.counters.position_accepted += 1;
+                v.position_accepted += 1;
+            }
+            Stream::Attitude => {
+                self.counters.attitude_accepted += 1;
+                v.attitude_accepted += 1;
+            }
         }
         events.push(LinkEvent::Telemetry {
             vehicle: key,
@@ -475,6 +677,7 @@ impl LinkState {
 
     /// Time-driven events: link loss and eviction.
     pub fn tick(&mut self, now: Duration) -> Vec<LinkEvent> {
+        self.now = self.now.max(now);
         let mut events = Vec::new();
         let loss_after = self.cfg.link_loss_after();
         for key in self.vehicles.keys_sorted() {
@@ -501,12 +704,12 @@ impl LinkState {
     }
 
     /// Datagrams due at `now`: a HEARTBEAT to every distinct vehicle address
-    /// once per heartbeat period, and the head stream request of each live
-    /// vehicle (first transmission or retry).
+    /// and standing peer once per heartbeat period, and the head stream
+    /// request of each live vehicle (first transmission or retry).
     pub fn poll(&mut self, now: Duration) -> Vec<Outgoing> {
         let mut out = Vec::new();
-        if !self.vehicles.is_empty() && now >= self.next_heartbeat {
-            let mut addrs: Vec<SocketAddr> = self.vehicles.iter().map(|v| v.addr).collect();
+        if !(self.vehicles.is_empty() && self.standing.is_empty()) && now >= self.next_heartbeat {
+            let mut addrs: Vec<Peer> = self.vehicles.iter().map(|v| v.addr).chain(self.standing.iter().copied()).collect();
             addrs.sort();
             addrs.dedup();
             let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {

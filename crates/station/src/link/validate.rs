@@ -132,15 +132,17 @@ impl From<super::codec::FrameError> for RejectReason {
     }
 }
 
-/// A content check failed: why, and which field.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A content check failed: why, which field, and its value as received
+/// (wire units: `hdg=36000` is centidegrees).
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Invalid {
     pub reason: RejectReason,
     pub field: &'static str,
+    pub value: f64,
 }
 
-fn invalid(reason: RejectReason, field: &'static str) -> Invalid {
-    Invalid { reason, field }
+fn invalid(reason: RejectReason, field: &'static str, value: impl Into<f64>) -> Invalid {
+    Invalid { reason, field, value: value.into() }
 }
 
 pub use uavbeam_core::telemetry::{Attitude, Position};
@@ -162,32 +164,32 @@ pub const HDG_UNKNOWN: u16 = u16::MAX;
 pub fn position(m: &GLOBAL_POSITION_INT_DATA) -> Result<Position, Invalid> {
     use RejectReason::{NoFix, OutOfRange};
     if m.lat == 0 && m.lon == 0 {
-        return Err(invalid(NoFix, "lat/lon"));
+        return Err(invalid(NoFix, "lat/lon", 0.0));
     }
     if !(-900_000_000..=900_000_000).contains(&m.lat) {
-        return Err(invalid(OutOfRange, "lat"));
+        return Err(invalid(OutOfRange, "lat", m.lat));
     }
     if !(-1_800_000_000..=1_800_000_000).contains(&m.lon) {
-        return Err(invalid(OutOfRange, "lon"));
+        return Err(invalid(OutOfRange, "lon", m.lon));
     }
     let alt = f64::from(m.alt) * 1e-3;
     if !(ALT_MSL_RANGE_M.0..=ALT_MSL_RANGE_M.1).contains(&alt) {
-        return Err(invalid(OutOfRange, "alt"));
+        return Err(invalid(OutOfRange, "alt", m.alt));
     }
     let rel = f64::from(m.relative_alt) * 1e-3;
     if !(REL_ALT_RANGE_M.0..=REL_ALT_RANGE_M.1).contains(&rel) {
-        return Err(invalid(OutOfRange, "relative_alt"));
+        return Err(invalid(OutOfRange, "relative_alt", m.relative_alt));
     }
     let v = [m.vx, m.vy, m.vz].map(|c| f64::from(c) * 1e-2);
-    for (val, name) in v.iter().zip(["vx", "vy", "vz"]) {
+    for ((val, raw), name) in v.iter().zip([m.vx, m.vy, m.vz]).zip(["vx", "vy", "vz"]) {
         if val.abs() > MAX_SPEED_MPS {
-            return Err(invalid(OutOfRange, name));
+            return Err(invalid(OutOfRange, name, raw));
         }
     }
     let heading_rad = match m.hdg {
         HDG_UNKNOWN => None,
         h if h < 36_000 => Some((f64::from(h) * 1e-2).to_radians()),
-        _ => return Err(invalid(OutOfRange, "hdg")),
+        h => return Err(invalid(OutOfRange, "hdg", h)),
     };
     Ok(Position {
         time_boot_ms: m.time_boot_ms,
@@ -214,23 +216,23 @@ pub fn attitude(m: &ATTITUDE_DATA) -> Result<Attitude, Invalid> {
     ];
     for (v, name) in fields {
         if !v.is_finite() {
-            return Err(invalid(NonFinite, name));
+            return Err(invalid(NonFinite, name, v));
         }
     }
     let (roll, pitch, yaw) = (f64::from(m.roll), f64::from(m.pitch), f64::from(m.yaw));
     if roll.abs() > PI + ANGLE_SLACK {
-        return Err(invalid(OutOfRange, "roll"));
+        return Err(invalid(OutOfRange, "roll", m.roll));
     }
     if pitch.abs() > FRAC_PI_2 + ANGLE_SLACK {
-        return Err(invalid(OutOfRange, "pitch"));
+        return Err(invalid(OutOfRange, "pitch", m.pitch));
     }
     if !(-PI - ANGLE_SLACK..=2.0 * PI + ANGLE_SLACK).contains(&yaw) {
-        return Err(invalid(OutOfRange, "yaw"));
+        return Err(invalid(OutOfRange, "yaw", m.yaw));
     }
     let rates = [m.rollspeed, m.pitchspeed, m.yawspeed].map(f64::from);
     for (r, name) in rates.iter().zip(["rollspeed", "pitchspeed", "yawspeed"]) {
         if r.abs() > MAX_RATE_RPS {
-            return Err(invalid(OutOfRange, name));
+            return Err(invalid(OutOfRange, name, *r));
         }
     }
     let yaw = if yaw > PI { yaw - 2.0 * PI } else { yaw };
@@ -332,7 +334,7 @@ mod tests {
             ),
         ];
         for (m, reason, field) in cases {
-            assert_eq!(position(&m), Err(Invalid { reason, field }), "{m:?}");
+            assert_eq!(position(&m).map_err(|e| (e.reason, e.field)), Err((reason, field)), "{m:?}");
         }
     }
 
@@ -350,13 +352,9 @@ mod tests {
             pitch: f32::NAN,
             ..ok
         };
-        assert_eq!(
-            attitude(&nan),
-            Err(Invalid {
-                reason: RejectReason::NonFinite,
-                field: "pitch"
-            })
-        );
+        let e = attitude(&nan).expect_err("NaN pitch");
+        assert_eq!((e.reason, e.field), (RejectReason::NonFinite, "pitch"));
+        assert!(e.value.is_nan(), "the value as received: {}", e.value);
         let inf = ATTITUDE_DATA {
             yawspeed: f32::INFINITY,
             ..ok
@@ -370,7 +368,8 @@ mod tests {
             attitude(&big),
             Err(Invalid {
                 reason: RejectReason::OutOfRange,
-                field: "pitch"
+                field: "pitch",
+                value: 2.0
             })
         );
     }

@@ -2,8 +2,9 @@
 
 use serde::Serialize;
 use std::collections::HashMap;
-use std::net::SocketAddr;
 use std::time::Duration;
+
+use super::peer::Peer;
 
 use super::validate::RejectReason;
 
@@ -376,7 +377,7 @@ pub struct StreamRequest {
 pub struct Vehicle {
     pub key: VehicleKey,
     /// Where replies go: the source of its latest accepted frame.
-    pub addr: SocketAddr,
+    pub addr: Peer,
     pub first_seen: Duration,
     pub last_rx: Duration,
     pub lost: bool,
@@ -391,14 +392,22 @@ pub struct Vehicle {
     /// Outlier gate on its positions.
     pub gate: GateState,
     /// The address it moved away from, and when (to detect two live sources).
-    pub prev_addr: Option<(SocketAddr, Duration)>,
+    pub prev_addr: Option<(Peer, Duration)>,
     /// A second source found competing with `addr`: its frames are rejected
     /// (`AddressConflict`) while `addr` stays live.
-    pub blocked_addr: Option<SocketAddr>,
+    pub blocked_addr: Option<Peer>,
+    /// Its frames received (any message) and those missing from its
+    /// sequence numbers before them, cumulative.
+    pub frames_in: u64,
+    pub seq_lost: u64,
+    /// Telemetry accepted, cumulative.
+    pub position_accepted: u64,
+    pub attitude_accepted: u64,
 }
 
 impl Vehicle {
-    pub fn new(key: VehicleKey, addr: SocketAddr, now: Duration) -> Self {
+    pub fn new(key: VehicleKey, addr: impl Into<Peer>, now: Duration) -> Self {
+        let addr = addr.into();
         Self {
             key,
             addr,
@@ -412,6 +421,10 @@ impl Vehicle {
             gate: GateState::default(),
             prev_addr: None,
             blocked_addr: None,
+            frames_in: 0,
+            seq_lost: 0,
+            position_accepted: 0,
+            attitude_accepted: 0,
         }
     }
 }
@@ -435,6 +448,16 @@ pub struct VehicleStatus {
     pub rejecting_ms: u64,
     /// The latest reason of a flagged run.
     pub rejecting_reason: Option<&'static str>,
+    /// The link it is heard on (index into the service's links) and that
+    /// link's name (filled in by the link task; empty from `LinkState`).
+    pub link_index: u16,
+    pub via: String,
+    /// Frames received, lost (by sequence number) and telemetry accepted,
+    /// cumulative (the status line makes period rates of them).
+    pub frames_in: u64,
+    pub seq_lost: u64,
+    pub position_accepted: u64,
+    pub attitude_accepted: u64,
 }
 
 /// Bounded table of vehicles.

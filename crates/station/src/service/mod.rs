@@ -56,7 +56,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
 
     let (factory, truth_task) = front_ends(&opts, sockets.truth, epoch, epoch_unix_us, stop_rx)?;
     let link_opts = LinkTaskOptions { tlog: opts.tlog.clone(), ..LinkTaskOptions::default() };
-    let (link, mut events) = link_task::spawn_on(sockets.mavlink, opts.link.clone(), link_opts)?;
+    let (link, mut events) = spawn_links(&opts, sockets.mavlink, link_opts).await?;
     let (report_tx, mut reports) = tokio::sync::mpsc::channel(REPORT_QUEUE);
     let workers = WorkerPool::start(&opts, epoch, factory, ReportSink::new(report_tx))?;
     let mut station = Station::new(&opts, site, epoch, epoch_unix_us, workers, publisher(&opts)?);
@@ -101,6 +101,28 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
     let snap = link.stop().await?;
     result?;
     Ok(station.summary(&snap, dropped))
+}
+
+/// The link task on every link: the caller's socket serves the first
+/// `udpin` link (named by its bound address), the service opens the others.
+async fn spawn_links(
+    opts: &ServiceOptions,
+    socket: UdpSocket,
+    link_opts: LinkTaskOptions,
+) -> anyhow::Result<(link_task::LinkHandle, tokio::sync::mpsc::Receiver<crate::link::LinkEvent>)> {
+    use crate::link::Endpoint;
+    let mut links: Vec<(Endpoint, link_task::Role)> = opts.links.iter().map(|e| (e.clone(), link_task::Role::Vehicles)).collect();
+    links.extend(opts.forward.iter().map(|e| (e.clone(), link_task::Role::Gcs)));
+    let first = opts.links.iter().position(|e| matches!(e, Endpoint::UdpIn(_)));
+    let socket = match first {
+        Some(i) => {
+            let a = socket.local_addr().context("MAVLink socket has no local address")?;
+            links[i].0 = Endpoint::UdpIn(crate::config::HostPort { host: a.ip().to_string(), port: a.port() });
+            Some((u16::try_from(i).context("too many MAVLink links")?, socket))
+        }
+        None => None,
+    };
+    link_task::spawn_links(socket, links, opts.link.clone(), link_opts).await
 }
 
 /// The publisher of the configured targets (and stdout).

@@ -1,7 +1,7 @@
 //! What the service runs with: its validated options (from the config), the front-end choice, and the sockets the caller binds.
 use crate::config::{Config, FrontendKind};
 use super::worker::Admission;
-use crate::link::LinkConfig;
+use crate::link::{Endpoint, LinkConfig};
 use anyhow::Context;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -27,6 +27,12 @@ pub struct ServiceOptions {
     pub scheme: String,
     pub pilot_period: Duration,
     pub link: LinkConfig,
+    /// The links to vehicles. The first `udpin` one is served by
+    /// [`Sockets::mavlink`] (bound by the caller); the others are opened by
+    /// the service.
+    pub links: Vec<Endpoint>,
+    /// Ground-control stations to forward to (opened by the service).
+    pub forward: Vec<Endpoint>,
     pub tlog: Option<PathBuf>,
     pub frontend: FrontEndSpec,
     pub publish_targets: Vec<SocketAddr>,
@@ -43,6 +49,8 @@ pub struct ServiceOptions {
 /// The sockets the service runs on (bound by the caller, so tests can use
 /// port 0 and read the ports back).
 pub struct Sockets {
+    /// The first `udpin` link of `ServiceOptions::links` (unused, and
+    /// closed at start, when no link is `udpin`).
     pub mavlink: UdpSocket,
     /// Truth channel for `FrontEndSpec::Sim`.
     pub truth: Option<UdpSocket>,
@@ -79,6 +87,8 @@ impl ServiceOptions {
             scheme: cfg.tracker.scheme.as_str().to_string(),
             pilot_period: cfg.tracker.pilot_period,
             link: cfg.mavlink.link_config().context("mavlink signing key")?,
+            links: cfg.mavlink.links.clone(),
+            forward: cfg.mavlink.forward.clone(),
             tlog: cfg.mavlink.tlog.clone(),
             frontend,
             publish_targets,
@@ -93,8 +103,10 @@ impl ServiceOptions {
 
 /// Bind the sockets the configuration names.
 pub async fn bind_sockets(cfg: &Config) -> anyhow::Result<Sockets> {
-    let listen = cfg.mavlink.listen.resolve().context("mavlink.listen")?;
-    let mavlink = UdpSocket::bind(listen).await.with_context(|| format!("cannot bind MAVLink socket {listen}"))?;
+    // `listen` is the first `udpin` link's address (`127.0.0.1:0`, a socket
+    // the service closes, when there is none).
+    let listen = cfg.mavlink.listen.resolve().with_context(|| format!("mavlink link udpin:{}", cfg.mavlink.listen))?;
+    let mavlink = UdpSocket::bind(listen).await.with_context(|| format!("cannot bind MAVLink socket udpin:{listen}"))?;
     let truth = match cfg.frontend.kind {
         FrontendKind::Sim => {
             let a = cfg.frontend.truth.resolve().context("frontend.truth")?;

@@ -360,6 +360,7 @@ impl Station {
             v.frontend = per.get(&key).map(|h| h.as_str().to_string());
         }
         line.frontend = frontend;
+        line.links = self.status.links(&snap.links);
         line.vehicles_refused = self.refused_ever.len() as u64 + snap.counters.vehicles_refused;
         line.vehicles_waiting = self.refused.len() as u64;
         self.warn_misses();
