@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::Path;
 use std::process::{Command, Output};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -74,7 +74,7 @@ pub async fn start(more: Vec<Endpoint>, forward: Vec<Endpoint>) -> LinkGs {
 
 impl LinkGs {
     /// Run tests/python/link_vehicle.py as `sysid` on `connect` for `secs`.
-    pub fn vehicle(&self, py: &PathBuf, sysid: u8, connect: &str, secs: f64, seed: u64) -> tokio::task::JoinHandle<Output> {
+    pub fn vehicle(&self, py: &Path, sysid: u8, connect: &str, secs: f64, seed: u64) -> tokio::task::JoinHandle<Output> {
         let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/link_vehicle.py");
         let args: Vec<String> = vec![
             script.into(),
@@ -90,7 +90,7 @@ impl LinkGs {
             "--seed".into(),
             seed.to_string(),
         ];
-        let py = py.clone();
+        let py = py.to_path_buf();
         tokio::task::spawn_blocking(move || Command::new(py).args(&args).output().expect("run the pymavlink vehicle"))
     }
 
