@@ -69,7 +69,11 @@ fn to_raw(c: &Config) -> Result<RawConfig> {
             target: gp_target.to_string(),
         },
         mavlink: RawMavlink {
-            listen: c.mavlink.listen.canonical(Direction::In),
+            listen: match c.mavlink.links.as_slice() {
+                [one] => OneOrMany::One(one.to_string()),
+                many => OneOrMany::Many(many.iter().map(ToString::to_string).collect()),
+            },
+            forward: c.mavlink.forward.iter().map(ToString::to_string).collect(),
             gs_sysid: i64::from(l.gs_sysid),
             gs_compid: i64::from(l.gs_compid),
             gs_type: match l.gs_type {
