@@ -40,7 +40,7 @@ async fn pymavlink_vehicle_is_tracked_and_tlog_reads_back() {
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/pymavlink_vehicle.py");
     let vehicle = tokio::task::spawn_blocking(move || {
         Command::new(py)
-            .args([script, "--gcs", &gcs.to_string(), "--truth", &truth_addr.to_string(), &format!("--site={site}")])
+            .args([script, "--gcs", &format!("udpout:{gcs}"), "--truth", &format!("udpout:{truth_addr}"), &format!("--site={site}")])
             .args(["--duration", "6", "--gps-sigma", "5", "--sysid", "42", "--seed", "3"])
             .output()
             .expect("run the pymavlink vehicle")
