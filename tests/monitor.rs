@@ -88,7 +88,7 @@ fn status(uptime: f64, vehicles: &[(u8, &str)]) -> StatusLine {
         vehicles_waiting: 0,
         frontend: Default::default(),
         links: vec![LinkLine { name: LINK.into(), kind: "udp".into(), state: "up".into(), peers: 2, frames_in: 4210, frames_out: 61, bytes_in: 221_043, errors: 1, seq_lost: 79, loss: 0.0433, ..Default::default() }],
-        ..Default::default(),
+        ..Default::default()
     }
 }
 
