@@ -21,8 +21,10 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Clone, clap::Args)]
 pub struct MonitorArgs {
     /// Where to receive the GS's lines, bound here: udpin:HOST:PORT (the GS's --publish target).
-    #[arg(long, value_parser = parse_listen, default_value = "udpin:127.0.0.1:9000")]
-    pub listen: SocketAddr,
+    /// Raw: parsed in [`run`], once logging is up, so a deprecated spelling's
+    /// warning is seen.
+    #[arg(long, default_value = "udpin:127.0.0.1:9000")]
+    pub listen: String,
     /// One block of key=value lines per interval instead of the terminal view.
     #[arg(long)]
     pub plain: bool,
@@ -139,9 +141,10 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
     if !(args.interval > 0.0 && args.stale_after > 0.0 && args.window > 0.0) {
         anyhow::bail!("--interval, --stale-after and --window must be positive");
     }
-    let sock = UdpSocket::bind(args.listen).with_context(|| format!("cannot listen on udpin:{}", args.listen))?;
+    let addr = parse_listen(&args.listen).map_err(anyhow::Error::msg)?;
+    let sock = UdpSocket::bind(addr).with_context(|| format!("cannot listen on udpin:{addr}"))?;
     let duration = args.duration.map(Duration::from_secs_f64);
-    let listen = format!("udpin:{}", sock.local_addr().unwrap_or(args.listen));
+    let listen = format!("udpin:{}", sock.local_addr().unwrap_or(addr));
     if args.plain {
         eprintln!("monitor: listening on {listen}");
         let stop = AtomicBool::new(false);
