@@ -103,6 +103,9 @@ pub struct BlockOut {
     pub iterations: usize,
     /// The estimate was rejected and the beam fell back to the prediction.
     pub fallback: bool,
+    /// What the beam rested on (the tracker's flag: `measured`,
+    /// `inconsistent`, …).
+    pub estimate: &'static str,
     pub compute_us: f64,
 }
 
@@ -126,6 +129,9 @@ pub struct SchemeRow {
     pub fallbacks: u64,
     /// The same, by the tracker's rejection reason.
     pub fallback_reasons: std::collections::BTreeMap<String, u64>,
+    /// Blocks by what their beam rested on (the tracker's estimate flag:
+    /// `measured`, or an integrity fallback such as `inconsistent`).
+    pub estimates: std::collections::BTreeMap<String, u64>,
     pub compute_us_median: f64,
 }
 
@@ -281,6 +287,7 @@ pub fn run_scheme_with(
     let (mut se_eff, mut rounds, mut overhead) = (ErrorStats::new(), ErrorStats::new(), ErrorStats::new());
     let mut fallbacks = 0u64;
     let mut reasons: std::collections::BTreeMap<String, u64> = Default::default();
+    let mut estimates: std::collections::BTreeMap<String, u64> = Default::default();
     let mut blocks = Vec::new();
     let mut ev = 0usize;
     let mut reported = 0u64;
@@ -366,6 +373,7 @@ pub fn run_scheme_with(
             *reasons.entry(r.as_str().to_string()).or_default() += 1;
         }
         fallbacks += u64::from(fallback);
+        *estimates.entry(report.estimate.as_str().to_string()).or_default() += 1;
         if keep_blocks {
             blocks.push(BlockOut {
                 k,
@@ -380,6 +388,7 @@ pub fn run_scheme_with(
                 pilots: report.pilots,
                 iterations: report.iterations,
                 fallback,
+                estimate: report.estimate.as_str(),
                 compute_us: us,
             });
         }
@@ -400,6 +409,7 @@ pub fn run_scheme_with(
             blocks: gain.count() + gain.nonfinite(),
             fallbacks,
             fallback_reasons: reasons,
+            estimates,
             compute_us_median: compute.percentile(50.0).unwrap_or(f64::NAN),
         },
         skips,
