@@ -183,3 +183,55 @@ fn gpr_hybrid_beats_tuned_perturbation_with_the_power_target() {
     let power = gp[2].mse_crb_u.unwrap().max(gp[2].mse_crb_v.unwrap());
     assert!(power < 100.0, "power target at 30 dB: MSE/CRB {power}");
 }
+
+/// The experiments' self-checks at the reference settings (8×8, ≥ 100
+/// trials; seeded): every requirement is enforced and passes — a regression
+/// of gpr-hybrid, gpr-ml, gpr-analog or the proposed schemes' gain fails
+/// here (and makes `uavbeam experiment` exit non-zero) — and every check,
+/// requirement or the paper's claim on a variant, is in the JSON with its
+/// value, bound and verdict.
+#[test]
+fn required_checks_pass_at_the_reference_settings() {
+    use uavbeam_tools::experiments::{Check, CheckKind};
+    let hybrid = Options {
+        trials: 120,
+        seed: 5,
+        schemes: Some(vec!["gpr-hybrid".into(), "perturbation".into(), "gpr-ml".into()]),
+        ..Options::default()
+    };
+    let analog = Options { trials: 120, seed: 5, ..Options::default() };
+    let gain = Options { trials: 100, trajectories: Some(100), seed: 5, ..Options::default() };
+    assert!(hybrid.reference() && analog.reference() && gain.reference());
+    // Not the reference: another array, or too few trials to tell noise from a regression.
+    assert!(!Options { array: Some(uavbeam_core::array::Upa::new(16, 16)), ..hybrid.clone() }.reference());
+    assert!(!Options { trials: 20, ..hybrid.clone() }.reference());
+    let mut required = 0;
+    for (which, opts, expect) in [(Which::Hybrid, &hybrid, 17), (Which::Analog, &analog, 1), (Which::Gain, &gain, 6)] {
+        let out = run_experiment(which, opts).unwrap();
+        assert_eq!(out.checks.len(), expect, "{}: {:#?}", out.experiment, out.checks);
+        for c in &out.checks {
+            eprintln!("{}: {}", out.experiment, c.line());
+            assert_eq!(c.pass, if c.rule == ">=" { c.value >= c.bound } else { c.value <= c.bound }, "{c:?}");
+            if c.kind == CheckKind::Requirement {
+                required += 1;
+                assert!(c.enforced, "{c:?}");
+                assert!(c.pass, "{}: required check failed: {}", out.experiment, c.line());
+            } else {
+                assert!(!c.enforced, "a claim never fails the run: {c:?}");
+            }
+        }
+        let json = serde_json::to_value(&out.checks).unwrap();
+        for key in ["name", "value", "rule", "bound", "pass", "kind", "enforced"] {
+            assert!(json[0].get(key).is_some(), "{}: check JSON lacks {key}: {}", out.experiment, json[0]);
+        }
+    }
+    // gpr-hybrid (η=0.01) ×2 baselines ×2 comparisons, gpr-ml, gpr-analog, 3 schemes × 2 in gain.
+    assert_eq!(required, 4 + 1 + 1 + 6);
+    // A failing requirement counts only where enforced; a failing claim never.
+    let fail = |kind, reference| Check::at_least("x", 1.0, 2.0, kind).enforce_at(reference);
+    let checks = [fail(CheckKind::Requirement, true), fail(CheckKind::Requirement, false), fail(CheckKind::Claim, true), Check::at_most("y", 1.0, 2.0, CheckKind::Requirement).enforce_at(true)];
+    let failed = uavbeam_tools::experiments::rows::failed_requirements(&checks);
+    assert_eq!(failed.len(), 1);
+    assert!(failed[0].enforced && !failed[0].pass && failed[0].kind == CheckKind::Requirement);
+    assert!(!Check::at_least("nan", f64::NAN, 0.0, CheckKind::Requirement).pass);
+}

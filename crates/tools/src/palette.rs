@@ -1,5 +1,8 @@
-//! Legend colours: one per scheme in the scheme registry's order, so every figure of the experiments and the replay colours a scheme alike.
-use plotters::style::RGBColor;
+//! Legend colours, marker shapes and line styles: one per scheme in the scheme registry's order, so every figure of the experiments and the replay draws a scheme alike, and curves of close colours (or on top of each other) stay apart by shape.
+use plotters::element::{Drawable, PointCollection};
+use plotters::prelude::DrawingBackend;
+use plotters::style::{Color, RGBColor, ShapeStyle};
+use plotters_backend::{BackendCoord, DrawingErrorKind};
 
 /// The colours of the registered schemes, in `uavbeam_core::schemes::REGISTRY` order.
 const SCHEMES: [RGBColor; 9] = [
@@ -27,9 +30,124 @@ const OTHER: [RGBColor; 6] = [
     RGBColor(255, 187, 120),
 ];
 
+/// A marker shape (filled unless named hollow).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Marker {
+    Circle,
+    Square,
+    Triangle,
+    InvTriangle,
+    Diamond,
+    Cross,
+    Ring,
+    Plus,
+    HollowSquare,
+}
+
+/// Every marker shape.
+pub const ALL_MARKERS: [Marker; 9] = MARKERS;
+
+/// The markers of the registered schemes, in registry order (all distinct).
+const MARKERS: [Marker; 9] = [
+    Marker::Circle,
+    Marker::Square,
+    Marker::Triangle,
+    Marker::InvTriangle,
+    Marker::Diamond,
+    Marker::Cross,
+    Marker::Ring,
+    Marker::Plus,
+    Marker::HollowSquare,
+];
+
+/// A line style: solid, or dashed with (dash, gap) in pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Line {
+    Solid,
+    Dashed(u32, u32),
+}
+
+/// The line styles of the registered schemes, in registry order: neighbours
+/// in the registry (and in gain) differ.
+const LINES: [Line; 9] = [
+    Line::Solid,
+    Line::Dashed(8, 4),
+    Line::Dashed(2, 3),
+    Line::Dashed(12, 4),
+    Line::Solid,
+    Line::Dashed(8, 4),
+    Line::Solid,
+    Line::Dashed(2, 3),
+    Line::Dashed(12, 4),
+];
+
+fn position(name: &str) -> Option<usize> {
+    uavbeam_core::schemes::names().position(|n| n == name)
+}
+
+/// The marker of a registered scheme, `None` for another name.
+pub fn marker(name: &str) -> Option<Marker> {
+    position(name).map(|i| MARKERS[i % MARKERS.len()])
+}
+
+/// The line style of a registered scheme, `None` for another name.
+pub fn line(name: &str) -> Option<Line> {
+    position(name).map(|i| LINES[i % LINES.len()])
+}
+
+/// A marker of `size` pixels (half-width) at `at`, drawn as one element
+/// (one type for every shape, so one series can be drawn with any of them).
+#[derive(Debug, Clone, Copy)]
+pub struct MarkerAt<C> {
+    pub at: C,
+    pub marker: Marker,
+    pub size: i32,
+    pub color: RGBColor,
+}
+
+/// The element for `marker_element(m, at, size, colour)`.
+pub fn marker_element<C>(marker: Marker, at: C, size: i32, color: RGBColor) -> MarkerAt<C> {
+    MarkerAt { at, marker, size, color }
+}
+
+impl<'a, C> PointCollection<'a, C> for &'a MarkerAt<C> {
+    type Point = &'a C;
+    type IntoIter = std::iter::Once<&'a C>;
+    fn point_iter(self) -> Self::IntoIter {
+        std::iter::once(&self.at)
+    }
+}
+
+impl<C, DB: DrawingBackend> Drawable<DB> for MarkerAt<C> {
+    fn draw<I: Iterator<Item = BackendCoord>>(&self, mut pos: I, backend: &mut DB, _: (u32, u32)) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+        let Some((x, y)) = pos.next() else { return Ok(()) };
+        let s = self.size.max(1);
+        let fill = self.color.filled();
+        let stroke = ShapeStyle { color: self.color.to_rgba(), filled: false, stroke_width: 2 };
+        let t = s + 1;
+        match self.marker {
+            Marker::Circle => backend.draw_circle((x, y), s as u32, &fill, true),
+            Marker::Ring => backend.draw_circle((x, y), s as u32, &stroke, false),
+            Marker::Square => backend.draw_rect((x - s, y - s), (x + s, y + s), &fill, true),
+            Marker::HollowSquare => backend.draw_rect((x - s, y - s), (x + s, y + s), &stroke, false),
+            Marker::Triangle => backend.fill_polygon([(x, y - t), (x + t, y + s), (x - t, y + s)], &fill),
+            Marker::InvTriangle => backend.fill_polygon([(x, y + t), (x + t, y - s), (x - t, y - s)], &fill),
+            Marker::Diamond => backend.fill_polygon([(x, y - t), (x + t, y), (x, y + t), (x - t, y)], &fill),
+            Marker::Cross => {
+                backend.draw_line((x - s, y - s), (x + s, y + s), &stroke)?;
+                backend.draw_line((x - s, y + s), (x + s, y - s), &stroke)
+            }
+            Marker::Plus => {
+                backend.draw_line((x - t, y), (x + t, y), &stroke)?;
+                backend.draw_line((x, y - t), (x, y + t), &stroke)
+            }
+        }
+    }
+}
+
 /// The colour of a registered scheme (its registry position), `None` for another name.
 pub fn scheme(name: &str) -> Option<RGBColor> {
-    let i = uavbeam_core::schemes::names().position(|n| n == name)?;
+    let i = position(name)?;
     // More schemes than colours: cycle (a new scheme still gets one).
     Some(SCHEMES[i % SCHEMES.len()])
 }
@@ -57,5 +175,18 @@ mod tests {
             }
         }
         assert_eq!(super::scheme("not-a-scheme"), None);
+    }
+
+    /// …and its own marker shape, so that two schemes on top of each other
+    /// (or of close colours) still show as two.
+    #[test]
+    fn registered_schemes_have_distinct_markers() {
+        let m: Vec<_> = uavbeam_core::schemes::names().map(|n| super::marker(n).expect("registered")).collect();
+        for i in 0..m.len() {
+            for j in 0..i {
+                assert_ne!(m[i], m[j], "{} and {}", i, j);
+            }
+        }
+        assert_eq!(super::marker("not-a-scheme"), None);
     }
 }

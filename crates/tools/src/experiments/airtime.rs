@@ -121,6 +121,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
         table_kinds: vec!["point"],
         notes,
         extra_csv: Vec::new(),
+        checks: Vec::new(),
     })
 }
 

@@ -7,7 +7,7 @@
 //! CRB of the measured beams is the CRB of D_s around the prediction.
 use super::setup::Variant;
 use super::hybrid::{self, sweep, sweep_panels};
-use super::rows::ExperimentOutput;
+use super::rows::{db_list, Check, CheckKind, ExperimentOutput, Row};
 use super::plot;
 use super::Options;
 use std::path::Path;
@@ -33,13 +33,15 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
     let by = |label: &str| rows.iter().filter(|r| r.label() == label).collect::<Vec<_>>();
     let gp = by("gpr-analog (η=0.01)");
     let cb = by("codebook");
+    let mut checks = Vec::new();
     if !gp.is_empty() && gp.len() == cb.len() {
-        let lower = gp
-            .iter()
-            .zip(&cb)
-            .filter(|(g, c)| g.mse_u.unwrap_or(f64::NAN) + g.mse_v.unwrap_or(f64::NAN) < c.mse_u.unwrap_or(f64::NAN) + c.mse_v.unwrap_or(f64::NAN))
-            .count();
-        notes.push(format!("check: gpr-analog (η=0.01) MSE below codebook at {lower}/{} SNR points", gp.len()));
+        let mse = |r: &Row| r.mse_u.unwrap_or(f64::NAN) + r.mse_v.unwrap_or(f64::NAN);
+        let lower: Vec<String> = gp.iter().zip(&cb).filter(|(g, c)| mse(g) < mse(c)).filter_map(|(g, _)| g.snr_db).map(|s| format!("{s}")).collect();
+        checks.push(
+            Check::at_least("gpr-analog (η=0.01) vs codebook: SNR points with lower MSE(u)+MSE(v)", lower.len() as f64, gp.len() as f64, CheckKind::Requirement)
+                .detail(db_list(&lower))
+                .enforce_at(opts.reference()),
+        );
     }
     notes.push(
         "paper claims (reference text, not our output): gpr-analog beats the codebook in MSE; smaller eta/epsilon improve accuracy \
@@ -53,11 +55,12 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
         table_kinds: vec!["point"],
         notes,
         extra_csv: Vec::new(),
+        checks,
     })
 }
 
 pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
     let panels = sweep_panels(&out.rows, "codebook", &[]);
     let trials = out.rows.first().and_then(|r| r.trials).unwrap_or(0);
-    plot::draw(path, &format!("Analog beamformer (l = 6): angle estimation vs SNR (σ_G = 4 m, {trials} trials)"), &panels, 3, (600, 440))
+    plot::draw_shared(path, &format!("Analog beamformer (l = 6): angle estimation vs SNR (σ_G = 4 m, {trials} trials)"), &panels, 3, (600, 440), 3)
 }

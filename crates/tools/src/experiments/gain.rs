@@ -9,7 +9,7 @@
 //! proposed scheme relative to each baseline, 100·(x_p/x_ref − 1) %.
 use super::runners::run_time_series;
 use super::setup::{all_schemes, Sensing};
-use super::rows::{ExperimentOutput, Row};
+use super::rows::{Check, CheckKind, ExperimentOutput, Row};
 use super::plot::{Legend, Panel, Series};
 use super::tracking::series_rows;
 use super::{plot, Options};
@@ -50,24 +50,35 @@ fn improvement_rows(rows: &[Row]) -> Vec<Row> {
     out
 }
 
-/// The summary against the paper's claims (poor accuracy) and the checks.
-fn summary(rows: &[Row]) -> Vec<String> {
+/// The summary against the paper's claims, and the checks: in the poor
+/// accuracy case every proposed scheme's mean gain beats gps-only's and
+/// every communication-only scheme's (requirements, enforced at `reference`).
+fn summary(rows: &[Row], reference: bool) -> (Vec<String>, Vec<Check>) {
     let imp = |case: &str, p: &str, b: &str| {
         rows.iter()
             .find(|r| r.is_kind("improvement") && r.case.as_deref() == Some(case) && r.scheme == p && r.reference.as_deref() == Some(b))
             .map(|r| (r.gain_improvement_pct.unwrap_or(f64::NAN), r.se_improvement_pct.unwrap_or(f64::NAN)))
     };
     let mut notes = Vec::new();
+    let mut checks = Vec::new();
     for case in ["high", "poor"] {
         for p in PROPOSED {
             let Some((g, s)) = imp(case, p, "gps-only") else { continue };
-            let comm: Vec<(f64, f64)> = COMM_ONLY.iter().filter_map(|b| imp(case, p, b)).collect();
-            let (gc, sc) = comm.iter().fold((f64::INFINITY, f64::INFINITY), |(a, b), (x, y)| (a.min(*x), b.min(*y)));
-            let beats = g > 0.0 && !comm.is_empty() && gc > 0.0;
+            let comm: Vec<(&str, f64, f64)> = COMM_ONLY.iter().filter_map(|b| imp(case, p, b).map(|(g, s)| (*b, g, s))).collect();
+            let (gc, sc) = comm.iter().fold((f64::INFINITY, f64::INFINITY), |(a, b), (_, x, y)| (a.min(*x), b.min(*y)));
             notes.push(format!(
-                "ours [{case}] {p}: gain {g:+.2} %, SE {s:+.2} % vs gps-only; at least gain {gc:+.2} %, SE {sc:+.2} % vs communication-only{}",
-                if case == "poor" { if beats { "  -> beats both: PASS" } else { "  -> FAIL" } } else { "" }
+                "ours [{case}] {p}: gain {g:+.2} %, SE {s:+.2} % vs gps-only; at least gain {gc:+.2} %, SE {sc:+.2} % vs communication-only"
             ));
+            if case == "poor" {
+                checks.push(Check::at_least(format!("[poor] {p}: gain over gps-only (%)"), g, 0.0, CheckKind::Requirement).enforce_at(reference));
+                if let Some((b, _, _)) = comm.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
+                    checks.push(
+                        Check::at_least(format!("[poor] {p}: gain over the best communication-only scheme (%)"), gc, 0.0, CheckKind::Requirement)
+                            .detail(format!("{b}"))
+                            .enforce_at(reference),
+                    );
+                }
+            }
         }
     }
     notes.push(
@@ -75,7 +86,7 @@ fn summary(rows: &[Row]) -> Vec<String> {
          vs communication-only at least gain +4.6 %, SE +1.1 %"
             .to_string(),
     );
-    notes
+    (notes, checks)
 }
 
 pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
@@ -92,7 +103,8 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
          (the paper gives no SNR for this figure); gain = G of the GS data beam, SE includes the UAV-side G_a; means over trials and k = 1..20"
             .to_string(),
     ];
-    notes.extend(summary(&rows));
+    let (summary_notes, checks) = summary(&rows, mc.reference());
+    notes.extend(summary_notes);
     Ok(ExperimentOutput {
         experiment: "gain",
         rows,
@@ -100,6 +112,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
         table_kinds: vec!["mean"],
         notes,
         extra_csv: Vec::new(),
+        checks,
     })
 }
 

@@ -14,8 +14,8 @@
 use super::accumulators::point_rows;
 use super::runners::run_points;
 use super::setup::{Sensing, Variant, PERTURBATION_DELTA, PERTURBATION_ETA};
-use super::rows::{ExperimentOutput, Row};
-use super::plot::{self, Legend, Panel, Series};
+use super::rows::{db_list, Check, CheckKind, ExperimentOutput, Row};
+use super::plot::{self, Panel, Series};
 use super::Options;
 use std::path::Path;
 
@@ -75,9 +75,17 @@ fn rows_of<'a>(rows: &'a [Row], label: &str) -> Vec<&'a Row> {
     rows.iter().filter(|r| r.label() == label && r.is_kind("point")).collect()
 }
 
-/// Criterion checks printed under the table (computed from the rows).
-fn checks(rows: &[Row]) -> Vec<String> {
-    let mut notes = Vec::new();
+/// The label of the default configuration (pilot-power target, η = 0.01):
+/// its checks are requirements, every other variant's are the paper's claim
+/// tested on it.
+pub const DEFAULT_LABEL: &str = "gpr-hybrid (η=0.01)";
+
+/// The self-checks (computed from the rows): each gpr-hybrid variant against
+/// each perturbation baseline — lower MSE(u)+MSE(v), and fewer iterations, at
+/// every SNR point (the paper's claim) — and gpr-ml within 2× the CRB.
+/// `reference`: the run is at the reference settings (requirements enforced).
+pub fn checks(rows: &[Row], reference: bool) -> Vec<Check> {
+    let mut out = Vec::new();
     let mse = |r: &Row| r.mse_u.unwrap_or(f64::NAN) + r.mse_v.unwrap_or(f64::NAN);
     let gp_labels = point_labels(rows, |r| r.scheme == "gpr-hybrid");
     for base in ["perturbation", UNTUNED] {
@@ -87,16 +95,23 @@ fn checks(rows: &[Row]) -> Vec<String> {
             if gp.is_empty() || pert.len() != gp.len() {
                 continue;
             }
-            let lower: Vec<String> =
-                gp.iter().zip(&pert).filter(|(g, p)| mse(g) < mse(p)).filter_map(|(g, _)| g.snr_db).map(|s| format!("{s}")).collect();
-            let fewer = gp.iter().zip(&pert).filter(|(g, p)| g.iterations < p.iterations).count();
-            let n = gp.len();
-            notes.push(format!(
-                "check: {label} vs {base}: lower MSE(u)+MSE(v) at {}/{n} SNR points [{} dB], fewer iterations at {fewer}/{n} -> {}",
-                lower.len(),
-                lower.join(","),
-                if lower.len() == n && fewer == n { "PASS" } else { "FAIL" },
-            ));
+            let kind = if label == DEFAULT_LABEL { CheckKind::Requirement } else { CheckKind::Claim };
+            let snrs = |keep: &dyn Fn(&Row, &Row) -> bool| -> Vec<String> {
+                gp.iter().zip(&pert).filter(|(g, p)| keep(g, p)).filter_map(|(g, _)| g.snr_db).map(|s| format!("{s}")).collect()
+            };
+            let lower = snrs(&|g, p| mse(g) < mse(p));
+            let fewer = snrs(&|g, p| g.iterations.unwrap_or(f64::NAN) < p.iterations.unwrap_or(f64::NAN));
+            let n = gp.len() as f64;
+            out.push(
+                Check::at_least(format!("{label} vs {base}: SNR points with lower MSE(u)+MSE(v)"), lower.len() as f64, n, kind)
+                    .detail(db_list(&lower))
+                    .enforce_at(reference),
+            );
+            out.push(
+                Check::at_least(format!("{label} vs {base}: SNR points with fewer iterations"), fewer.len() as f64, n, kind)
+                    .detail(db_list(&fewer))
+                    .enforce_at(reference),
+            );
         }
     }
     let ml = rows_of(rows, "gpr-ml");
@@ -105,9 +120,9 @@ fn checks(rows: &[Row]) -> Vec<String> {
             .iter()
             .map(|r| r.mse_crb_u.unwrap_or(f64::NAN).max(r.mse_crb_v.unwrap_or(f64::NAN)))
             .fold(f64::NEG_INFINITY, f64::max);
-        notes.push(format!("check: gpr-ml worst MSE/CRB over SNR = {worst:.2} (target <= 2) -> {}", if worst <= 2.0 { "PASS" } else { "FAIL" }));
+        out.push(Check::at_most("gpr-ml: worst MSE/CRB over SNR", worst, 2.0, CheckKind::Requirement).enforce_at(reference));
     }
-    notes
+    out
 }
 
 pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
@@ -121,7 +136,6 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
         "CRB: per trial at the true (u, v) from the beams the scheme actually measured, sigma^2 = 1/SNR; rows: mean over trials"
             .to_string(),
     ];
-    notes.extend(checks(&rows));
     notes.push(
         "paper claims (reference text, not our output): GPR beats perturbation in MSE with much fewer iterations; \
          eta = 0.005 has higher MSE than eta = 0.01 despite more iterations; MAE-predicted SE coincides with simulated SE"
@@ -133,6 +147,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
         notes.extend(sweep_notes);
         extra_csv.push(("perturbation_sweep".to_string(), sweep_rows));
     }
+    let checks = checks(&rows, opts.reference());
     Ok(ExperimentOutput {
         experiment: "hybrid",
         rows,
@@ -140,6 +155,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
         table_kinds: vec!["point"],
         notes,
         extra_csv,
+        checks,
     })
 }
 
@@ -234,11 +250,10 @@ pub fn sweep_panels(rows: &[Row], crb_label: &str, skip: &[&str]) -> Vec<Panel> 
         ("v", |r| r.mse_v, |r| r.crb_v, |r| r.crb_ds_v),
     ];
     let black = plotters::style::RGBColor(0, 0, 0);
-    for (axis, mse, crb, crb_ds) in axes {
-        let mut p = Panel::new(format!("(a) MSE of {axis}; CRB dashed"), "SNR per element [dB]", format!("MSE({axis}), CRB"))
+    for ((axis, mse, crb, crb_ds), letter) in axes.into_iter().zip(["a", "b"]) {
+        let mut p = Panel::new(format!("({letter}) MSE of {axis}; CRB dashed"), "SNR per element [dB]", format!("MSE({axis}), CRB"))
             .log()
-            .legend(Legend::LowerLeft)
-            .pad(0.45, 0.05);
+            .pad(0.05, 0.05);
         for (l, pts) in curves(rows, mse) {
             p.push(Series::new(l, pts));
         }
@@ -250,18 +265,17 @@ pub fn sweep_panels(rows: &[Row], crb_label: &str, skip: &[&str]) -> Vec<Panel> 
         }
         panels.push(p);
     }
-    let mut it = Panel::new("(b) Iterations to convergence", "SNR per element [dB]", "iterations").legend(Legend::UpperRight).pad(0.08, 0.9);
+    let mut it = Panel::new("(c) Iterations to convergence", "SNR per element [dB]", "iterations");
     for (l, pts) in curves(rows, |r| r.iterations) {
         if !skip.contains(&l.as_str()) {
             it.push(Series::new(l, pts));
         }
     }
     panels.push(it);
-    let mut se = Panel::new("(c) SE: simulated (solid), from MAE (dashed)", "SNR per element [dB]", "SE [bps/Hz]").legend(Legend::UpperLeft).pad(0.05, 0.6);
-    let mut loss = Panel::new("(c') SE shortfall from perfect alignment: sim. (solid), from MAE (dashed)", "SNR per element [dB]", "log2(1+512·SNR) − SE")
+    let mut se = Panel::new("(d) SE: simulated (solid), from MAE (dashed)", "SNR per element [dB]", "SE [bps/Hz]");
+    let mut loss = Panel::new("(e) SE shortfall from perfect alignment: sim. (solid), from MAE (dashed)", "SNR per element [dB]", "log2(1+512·SNR) − SE")
         .log()
-        .legend(Legend::LowerLeft)
-        .pad(1.2, 0.05);
+        .pad(0.05, 0.05);
     for (l, pts) in curves(rows, |r| r.se) {
         se.push(Series::new(l.clone(), pts.clone()));
         loss.push(Series::new(l, pts.iter().map(|&(x, y)| (x, se_ideal(x) - y)).collect()));
@@ -275,7 +289,7 @@ pub fn sweep_panels(rows: &[Row], crb_label: &str, skip: &[&str]) -> Vec<Panel> 
     }
     panels.push(se);
     panels.push(loss);
-    let mut pil = Panel::new("Pilots per block", "SNR per element [dB]", "pilots").legend(Legend::MiddleRight).pad(0.08, 0.1);
+    let mut pil = Panel::new("(f) Pilots per block", "SNR per element [dB]", "pilots");
     for (l, pts) in curves(rows, |r| r.pilots) {
         if !skip.contains(&l.as_str()) {
             pil.push(Series::new(l, pts));
@@ -288,5 +302,5 @@ pub fn sweep_panels(rows: &[Row], crb_label: &str, skip: &[&str]) -> Vec<Panel> 
 pub fn plot(out: &ExperimentOutput, path: &Path) -> anyhow::Result<()> {
     let panels = sweep_panels(&out.rows, "gpr-ml", &["gps-only"]);
     let trials = out.rows.first().and_then(|r| r.trials).unwrap_or(0);
-    plot::draw(path, &format!("Hybrid beamformer: angle estimation vs SNR (σ_G = 4 m, {trials} trials)"), &panels, 3, (600, 440))
+    plot::draw_shared(path, &format!("Hybrid beamformer: angle estimation vs SNR (σ_G = 4 m, {trials} trials)"), &panels, 3, (600, 440), 3)
 }

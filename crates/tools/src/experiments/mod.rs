@@ -35,7 +35,7 @@ pub mod rows;
 pub mod plot;
 pub mod tracking;
 
-pub use rows::{ExperimentOutput, Row};
+pub use rows::{Check, CheckKind, ExperimentOutput, Row};
 
 /// Which experiment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -202,6 +202,13 @@ impl Options {
         }
     }
 
+    /// Whether a run with these options is at the reference settings where
+    /// requirement checks are enforced: the built-in array and at least
+    /// [`rows::ENFORCED_MIN_TRIALS`] trials (docs/RESULTS.md, "Self-checks").
+    pub fn reference(&self) -> bool {
+        self.upa() == setup::base_tracker().upa && self.trials >= rows::ENFORCED_MIN_TRIALS
+    }
+
     /// Whether scheme `name` is selected.
     pub fn wants(&self, name: &str) -> bool {
         self.schemes.as_ref().is_none_or(|s| s.iter().any(|x| x == name))
@@ -228,6 +235,10 @@ impl Options {
             pb.set_style(style);
         }
         pb.set_prefix(name.to_string());
+        // Redrawn on a clock, not only when a trial ends: between two slow
+        // trials the elapsed time and the ETA (its rate decays while nothing
+        // finishes) keep moving instead of freezing at their last value.
+        pb.enable_steady_tick(std::time::Duration::from_millis(250));
         pb
     }
 
@@ -293,6 +304,7 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
     let opts = Options::from_args(&args);
     let list: Vec<Which> = if args.which == Which::All { Which::EACH.to_vec() } else { vec![args.which] };
     let t_all = std::time::Instant::now();
+    let mut failed: Vec<String> = Vec::new();
     for which in list {
         let t0 = std::time::Instant::now();
         let out = run_experiment(which, &opts)?;
@@ -321,16 +333,21 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         );
         if args.json {
             eprint!("{table}{footer}");
-            let obj = serde_json::json!({ "experiment": out.experiment, "rows": out.rows });
+            let obj = serde_json::json!({ "experiment": out.experiment, "rows": out.rows, "checks": out.checks });
             let mut stdout = std::io::stdout().lock();
             writeln!(stdout, "{}", serde_json::to_string(&obj)?)?;
             stdout.flush()?;
         } else {
             print!("{table}{footer}");
         }
+        failed.extend(rows::failed_requirements(&out.checks).iter().map(|c| format!("{}: {}", out.experiment, c.name)));
     }
     if args.which == Which::All {
         eprintln!("all experiments: {:.1} s wall", t_all.elapsed().as_secs_f64());
+    }
+    // Every output is written first: a regression is looked at, not lost.
+    if !failed.is_empty() {
+        anyhow::bail!("{} required check(s) failed at the reference settings: {}", failed.len(), failed.join("; "));
     }
     Ok(())
 }

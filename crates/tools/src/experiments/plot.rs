@@ -1,4 +1,5 @@
 //! Multi-panel SVG line plots (plotters, SVG backend, no font dependencies: the viewer renders the text).
+use crate::palette::{self, Marker};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -10,13 +11,17 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     pub dashed: bool,
     pub markers: bool,
+    /// The marker's shape (a registered scheme's own; [`draw_shared`]
+    /// gives variants a shape no other curve of the figure has).
+    pub marker: Marker,
     pub width: u32,
 }
 
 impl Series {
     pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
         let label = label.into();
-        Series { color: color_for(&label), label, points, dashed: false, markers: true, width: 2 }
+        let marker = palette::marker(&label).unwrap_or(Marker::Circle);
+        Series { color: color_for(&label), label, points, dashed: false, markers: true, marker, width: 2 }
     }
     pub fn dashed(mut self) -> Self {
         self.dashed = true;
@@ -44,6 +49,8 @@ pub enum Legend {
     LowerRight,
     LowerLeft,
     MiddleRight,
+    /// None in the panel ([`draw_shared`] draws one for the figure).
+    None,
 }
 
 /// One chart.
@@ -146,16 +153,78 @@ fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
 
 /// Draw panels on a `cols`-wide grid, each `size` pixels, under a title.
 pub fn draw(path: &Path, title: &str, panels: &[Panel], cols: usize, size: (u32, u32)) -> anyhow::Result<()> {
+    draw_grid(path, title, panels, cols, size, None)
+}
+
+/// As [`draw`], with one legend for the whole figure in a strip below the
+/// panels (`legend_cols` entries per row) instead of one inside each panel,
+/// where it would cover curves: every distinct label once, with its colour,
+/// line style and marker. Labels that are not a registered scheme get a
+/// marker no other curve of the figure has.
+pub fn draw_shared(path: &Path, title: &str, panels: &[Panel], cols: usize, size: (u32, u32), legend_cols: usize) -> anyhow::Result<()> {
+    let mut panels = panels.to_vec();
+    let mut seen: Vec<(String, Marker)> = Vec::new();
+    let registered: Vec<Marker> = panels.iter().flat_map(|p| &p.series).filter_map(|s| palette::marker(&s.label)).collect();
+    for p in &mut panels {
+        p.legend = Legend::None;
+        for s in &mut p.series {
+            if let Some((_, m)) = seen.iter().find(|(l, _)| *l == s.label) {
+                s.marker = *m;
+                continue;
+            }
+            if palette::marker(&s.label).is_none() && s.markers {
+                let used: Vec<Marker> = seen.iter().map(|(_, m)| *m).chain(registered.iter().copied()).collect();
+                if let Some(m) = palette::ALL_MARKERS.iter().find(|m| !used.contains(m)) {
+                    s.marker = *m;
+                }
+            }
+            seen.push((s.label.clone(), s.marker));
+        }
+    }
+    let mut entries: Vec<&Series> = Vec::new();
+    for s in panels.iter().flat_map(|p| &p.series) {
+        if !entries.iter().any(|e| e.label == s.label) {
+            entries.push(s);
+        }
+    }
+    let legend_cols = legend_cols.max(1);
+    let legend_h = 20 * entries.len().div_ceil(legend_cols) as u32 + 16;
+    draw_grid(path, title, &panels, cols, size, Some((&entries, legend_cols, legend_h)))
+}
+
+type SharedLegend<'a> = Option<(&'a [&'a Series], usize, u32)>;
+
+fn draw_grid(path: &Path, title: &str, panels: &[Panel], cols: usize, size: (u32, u32), legend: SharedLegend) -> anyhow::Result<()> {
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols).max(1);
-    let (w, h) = (size.0 * cols as u32, size.1 * rows as u32 + 40);
+    let legend_h = legend.map_or(0, |l| l.2);
+    let (w, h) = (size.0 * cols as u32, size.1 * rows as u32 + 40 + legend_h);
     let root = SVGBackend::new(path, (w, h)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let (top, body) = root.split_vertically(40);
     top.draw_text(title, &("sans-serif", 20).into_font().color(&BLACK), (10, 10)).map_err(err)?;
-    let areas = body.split_evenly((rows, cols));
+    let (grid, strip) = body.split_vertically(size.1 * rows as u32);
+    let areas = grid.split_evenly((rows, cols));
     for (area, panel) in areas.iter().zip(panels) {
         draw_panel(area, panel)?;
+    }
+    if let Some((entries, lcols, _)) = legend {
+        let col_w = (w as i32 - 40) / lcols as i32;
+        for (i, s) in entries.iter().enumerate() {
+            let (x, y) = (20 + (i % lcols) as i32 * col_w, 10 + (i / lcols) as i32 * 20 + 8);
+            let style = ShapeStyle { color: s.color.to_rgba(), filled: true, stroke_width: s.width };
+            if s.dashed {
+                for k in 0..3 {
+                    strip.draw(&PathElement::new(vec![(x + k * 11, y), (x + k * 11 + 7, y)], style)).map_err(err)?;
+                }
+            } else {
+                strip.draw(&PathElement::new(vec![(x, y), (x + 30, y)], style)).map_err(err)?;
+            }
+            if s.markers {
+                strip.draw(&palette::marker_element(s.marker, (x + 15, y), 4, s.color)).map_err(err)?;
+            }
+            strip.draw_text(&s.label, &("sans-serif", 13).into_font().color(&BLACK), (x + 40, y - 7)).map_err(err)?;
+        }
     }
     root.present().map_err(err)?;
     Ok(())
@@ -215,7 +284,8 @@ where
             }
         });
         if s.markers {
-            chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, style.filled()))).map_err(err)?;
+            let (m, c) = (s.marker, s.color);
+            chart.draw_series(pts.iter().map(|&p| palette::marker_element(m, p, 3, c))).map_err(err)?;
         }
     }
     let pos = match panel.legend {
@@ -224,6 +294,7 @@ where
         Legend::LowerRight => SeriesLabelPosition::LowerRight,
         Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
         Legend::MiddleRight => SeriesLabelPosition::MiddleRight,
+        Legend::None => return Ok(()),
     };
     chart
         .configure_series_labels()

@@ -152,6 +152,96 @@ pub struct ExperimentOutput {
     pub notes: Vec<String>,
     /// Additional CSV files (name without extension, rows).
     pub extra_csv: Vec<(String, Vec<Row>)>,
+    /// The experiment's self-checks (also printed under the table).
+    pub checks: Vec<Check>,
+}
+
+/// What a failing check means (docs/RESULTS.md, "Self-checks").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CheckKind {
+    /// A property of this implementation at the reference settings (the
+    /// built-in 8×8 array, ≥ [`ENFORCED_MIN_TRIALS`] trials): failing it
+    /// there is a regression, and `uavbeam experiment` exits non-zero.
+    Requirement,
+    /// The paper's claim tested on one of its variants (its literal GP
+    /// target, η = 0.005, …): failing it is a finding about the claim under
+    /// the corrected SPEC, reported and documented, never an error.
+    Claim,
+}
+
+/// Fewest trials (trajectories for tracking/gain) at which a requirement is
+/// enforced: below it a Monte Carlo comparison is noise, and is only reported.
+pub const ENFORCED_MIN_TRIALS: usize = 100;
+
+/// One self-check: `value` compared with `bound` by `rule` (`>=` or `<=`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Check {
+    pub name: String,
+    pub value: f64,
+    pub rule: &'static str,
+    pub bound: f64,
+    pub pass: bool,
+    pub kind: CheckKind,
+    /// Whether a failure makes the run fail (a requirement at the reference settings).
+    pub enforced: bool,
+    /// What was compared, in words (e.g. the SNR points where it held).
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub detail: String,
+}
+
+impl Check {
+    /// `value ≥ bound` (NaN fails).
+    pub fn at_least(name: impl Into<String>, value: f64, bound: f64, kind: CheckKind) -> Self {
+        Check { name: name.into(), value, rule: ">=", bound, pass: value >= bound, kind, enforced: false, detail: String::new() }
+    }
+
+    /// `value ≤ bound` (NaN fails).
+    pub fn at_most(name: impl Into<String>, value: f64, bound: f64, kind: CheckKind) -> Self {
+        Check { name: name.into(), value, rule: "<=", bound, pass: value <= bound, kind, enforced: false, detail: String::new() }
+    }
+
+    pub fn detail(mut self, d: impl Into<String>) -> Self {
+        self.detail = d.into();
+        self
+    }
+
+    /// Enforce it if it is a requirement and the run is at the reference settings.
+    pub fn enforce_at(mut self, reference: bool) -> Self {
+        self.enforced = reference && self.kind == CheckKind::Requirement;
+        self
+    }
+
+    /// The line printed under the table.
+    pub fn line(&self) -> String {
+        let verdict = match (self.pass, self.kind, self.enforced) {
+            (true, _, _) => "PASS",
+            (false, CheckKind::Claim, _) => "FAIL (a finding about the paper's claim, not an error; docs/RESULTS.md, self-checks)",
+            (false, CheckKind::Requirement, true) => "FAIL (regression: the run exits non-zero)",
+            (false, CheckKind::Requirement, false) => "FAIL (not enforced: not the reference settings)",
+        };
+        let kind = match self.kind {
+            CheckKind::Requirement => "requirement",
+            CheckKind::Claim => "claim",
+        };
+        let num = |x: f64| if x.fract() == 0.0 && x.abs() < 1e9 { format!("{x:.0}") } else { format!("{x:.3}") };
+        let detail = if self.detail.is_empty() { String::new() } else { format!(" [{}]", self.detail) };
+        format!("check ({kind}): {} = {} (want {} {}){detail} -> {verdict}", self.name, num(self.value), self.rule, num(self.bound))
+    }
+}
+
+/// SNR points for a check's detail: `0,5,10 dB`, or `none`.
+pub fn db_list(points: &[String]) -> String {
+    if points.is_empty() {
+        "none".to_string()
+    } else {
+        format!("{} dB", points.join(","))
+    }
+}
+
+/// The enforced checks that failed.
+pub fn failed_requirements(checks: &[Check]) -> Vec<&Check> {
+    checks.iter().filter(|c| c.enforced && !c.pass).collect()
 }
 
 fn rows_as_maps(rows: &[Row]) -> Vec<serde_json::Map<String, serde_json::Value>> {
@@ -247,6 +337,9 @@ pub fn render_table(out: &ExperimentOutput) -> String {
     }
     for n in &out.notes {
         let _ = writeln!(s, "{n}");
+    }
+    for c in &out.checks {
+        let _ = writeln!(s, "{}", c.line());
     }
     s
 }

@@ -61,10 +61,15 @@ pub fn run_time_series(
 ) -> anyhow::Result<Vec<Vec<Vec<Vec<BlockSample>>>>> {
     let n = opts.trials;
     let pb = opts.progress_bar(experiment, (cases.len() * n) as u64);
+    // Trial-major order: every stretch of the run mixes all cases, whose
+    // costs differ (SNR, array), so the progress rate — and the bar's ETA —
+    // is the whole run's from the start (case-major, the cheap cases ran
+    // first and the ETA sat at a few seconds while the dear ones ran on).
+    let nc = cases.len().max(1);
     let flat: Vec<Vec<Vec<BlockSample>>> = (0..cases.len() * n)
         .into_par_iter()
         .map(|idx| {
-            let (c, i) = (idx / n.max(1), idx % n.max(1));
+            let (c, i) = (idx % nc, idx / nc);
             let seed = super::trial_seed(opts.seed, experiment, c as u64, i as u64);
             let r = variants.iter().map(|v| run_trajectory(&cases[c], opts, v, seed, opts.blocks)).collect();
             pb.inc(1);
@@ -72,10 +77,10 @@ pub fn run_time_series(
         })
         .collect::<anyhow::Result<_>>()?;
     pb.finish_and_clear();
-    let mut out: Vec<Vec<Vec<Vec<BlockSample>>>> = Vec::with_capacity(cases.len());
-    let mut it = flat.into_iter();
-    for _ in cases {
-        out.push(it.by_ref().take(n).collect());
+    // Back to [case][trial] (trial order within a case, as before).
+    let mut out: Vec<Vec<Vec<Vec<BlockSample>>>> = (0..cases.len()).map(|_| Vec::with_capacity(n)).collect();
+    for (idx, r) in flat.into_iter().enumerate() {
+        out[idx % nc].push(r);
     }
     Ok(out)
 }
@@ -144,12 +149,14 @@ pub fn run_points<P: Sync>(
     variants_at: impl Fn(&P) -> (Sensing, Vec<Variant>) + Sync,
     opts: &Options,
 ) -> anyhow::Result<Vec<Vec<Vec<OneBlock>>>> {
-    let n = opts.trials.max(1);
     let pb = opts.progress_bar(experiment, (points.len() * opts.trials) as u64);
+    // Trial-major, as in [`run_time_series`]: the points' costs differ
+    // (iterations fall with SNR, G_s grows with bits).
+    let np = points.len().max(1);
     let flat: Vec<Vec<OneBlock>> = (0..points.len() * opts.trials)
         .into_par_iter()
         .map(|idx| {
-            let (p, i) = (idx / n, idx % n);
+            let (p, i) = (idx % np, idx / np);
             let seed = super::trial_seed(opts.seed, experiment, 0, i as u64);
             let (sensing, variants) = variants_at(&points[p]);
             let r = variants.iter().map(|v| run_one_block(&sensing, opts, v, seed)).collect();
@@ -158,10 +165,9 @@ pub fn run_points<P: Sync>(
         })
         .collect::<anyhow::Result<_>>()?;
     pb.finish_and_clear();
-    let mut out = Vec::with_capacity(points.len());
-    let mut it = flat.into_iter();
-    for _ in points {
-        out.push(it.by_ref().take(opts.trials).collect());
+    let mut out: Vec<Vec<Vec<OneBlock>>> = (0..points.len()).map(|_| Vec::with_capacity(opts.trials)).collect();
+    for (idx, r) in flat.into_iter().enumerate() {
+        out[idx % np].push(r);
     }
     Ok(out)
 }

@@ -87,6 +87,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
         table_kinds: vec!["mean"],
         notes,
         extra_csv: Vec::new(),
+        checks: Vec::new(),
     })
 }
 

@@ -203,10 +203,11 @@ pub fn load(args: &ReplayArgs) -> anyhow::Result<Loaded> {
 }
 
 /// Run every scheme (in parallel) over a loaded flight.
-pub fn run_schemes(l: &Loaded, keep_blocks: bool, progress: &(dyn Fn(u64) + Sync)) -> anyhow::Result<Vec<SchemeRun>> {
+pub fn run_schemes(l: &Loaded, keep_blocks: bool, progress: &(dyn Fn(usize, u64) + Sync)) -> anyhow::Result<Vec<SchemeRun>> {
     l.schemes
         .par_iter()
-        .map(|s| run::run_scheme(&l.prepared, s, &l.settings, keep_blocks, progress))
+        .enumerate()
+        .map(|(i, s)| run::run_scheme(&l.prepared, s, &l.settings, keep_blocks, &|n| progress(i, n)))
         .collect::<Result<_, _>>()
         .map_err(|e| anyhow::anyhow!(e))
 }
@@ -243,7 +244,7 @@ pub fn result(args: &ReplayArgs, l: &Loaded, runs: &[SchemeRun], started: Instan
 pub fn replay(args: &ReplayArgs, keep_blocks: bool) -> anyhow::Result<(ReplayResult, Loaded, Vec<SchemeRun>)> {
     let started = Instant::now();
     let l = load(args)?;
-    let runs = run_schemes(&l, keep_blocks, &|_| {})?;
+    let runs = run_schemes(&l, keep_blocks, &|_, _| {})?;
     let r = result(args, &l, &runs, started);
     Ok((r, l, runs))
 }
@@ -258,13 +259,37 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     let l = load(&args)?;
     eprint!("{}", report::setup_text(&args, &l));
-    let bar = indicatif::ProgressBar::new(l.prepared.blocks * l.schemes.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% of blocks x schemes, eta {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let runs = run_schemes(&l, args.out.is_some(), &|n| bar.inc(n));
-    bar.finish_and_clear();
+    // One bar per scheme, over the blocks it scores: the schemes' costs per
+    // block differ a thousandfold (gps-only µs, gpr-ml ms), so one bar over
+    // all of them had its rate set by the cheap ones and an ETA of a second
+    // or two while the expensive ones ran on; skipped blocks cost nothing and
+    // are not counted either.
+    let scored = run::scored_blocks(&l.prepared, &l.settings);
+    let bars = indicatif::MultiProgress::new();
+    let style = indicatif::ProgressStyle::with_template("{prefix:>18} [{elapsed_precise}] [{bar:40}] {percent:>3}% of {len} blocks, eta {eta}")
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    let per: Vec<indicatif::ProgressBar> = l
+        .schemes
+        .iter()
+        .map(|name| {
+            let b = bars.add(indicatif::ProgressBar::new(scored).with_style(style.clone()).with_prefix(name.clone()));
+            b.enable_steady_tick(std::time::Duration::from_millis(250));
+            b
+        })
+        .collect();
+    let runs = run_schemes(&l, args.out.is_some(), &|i, n| {
+        // A scheme waiting for a thread starts its clock when it starts.
+        if per[i].position() == 0 {
+            per[i].reset();
+        }
+        per[i].inc(n);
+        if per[i].position() >= scored {
+            per[i].finish();
+        }
+    });
+    for b in &per {
+        b.finish_and_clear();
+    }
     let runs = runs?;
     let result = result(&args, &l, &runs, started);
     let table = report::table_text(&result);

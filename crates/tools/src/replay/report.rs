@@ -103,6 +103,14 @@ pub fn table_text(r: &ReplayResult) -> String {
         let why: Vec<String> = row.fallback_reasons.iter().map(|(k, n)| format!("{k} {n}")).collect();
         let _ = writeln!(o, "  {} fallbacks: {}", row.scheme, why.join(", "));
     }
+    // What the beams rested on besides a trusted measurement (the integrity
+    // checks' fallbacks — inconsistent, low-snr, … — are not rejections).
+    for row in &r.rows {
+        let other: Vec<String> = row.estimates.iter().filter(|(k, _)| k.as_str() != "measured").map(|(k, n)| format!("{k} {n}")).collect();
+        if !other.is_empty() {
+            let _ = writeln!(o, "  {} beams not on a measured estimate: {}", row.scheme, other.join(", "));
+        }
+    }
     let k = &r.skipped;
     let _ = writeln!(
         o,
@@ -281,10 +289,39 @@ fn short(path: &str) -> &str {
     path.rsplit('/').next().unwrap_or(path)
 }
 
-/// Gain per second for every scheme, and a block-level zoom on the 20 s
-/// where gps-only is worst (showing the prediction between ~2.7 Hz fixes).
+/// How a scheme is drawn in the gain figure: its palette colour, marker
+/// shape and line style (every registered scheme differs in all three).
+fn scheme_style(name: &str) -> (RGBColor, crate::palette::Marker, crate::palette::Line) {
+    let c = crate::palette::scheme(name).unwrap_or_else(|| crate::palette::label(name));
+    let m = crate::palette::marker(name).unwrap_or(crate::palette::Marker::Circle);
+    let l = crate::palette::line(name).unwrap_or(crate::palette::Line::Solid);
+    (c, m, l)
+}
+
+/// Split a time series where consecutive points are more than `gap` apart
+/// (no line is drawn across the parked or dropped-out stretches).
+fn runs_of(pts: &[(f64, f64)], gap: f64) -> Vec<Vec<(f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    for &p in pts {
+        match out.last_mut() {
+            Some(run) if run.last().is_some_and(|q| p.0 - q.0 <= gap) => run.push(p),
+            _ => out.push(vec![p]),
+        }
+    }
+    out
+}
+
+/// Smallest gain loss drawn on the log axis (a scheme at G = 1 sits on it).
+const LOSS_FLOOR: f64 = 1e-6;
+
+/// Gain per second for every scheme (linear, then its loss 1 − G on a log
+/// axis, where the schemes near G = 1 separate by decades), and a
+/// block-level zoom on the 20 s where gps-only is worst (showing the
+/// prediction between ~2.7 Hz fixes); one legend for the figure, each
+/// scheme with its own colour, marker and line style.
 fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], series: &[(String, Vec<(f64, f64)>)]) -> anyhow::Result<()> {
-    let root = SVGBackend::new(path, (1200, 760)).into_drawing_area();
+    let (w, h) = (1200u32, 1180u32);
+    let root = SVGBackend::new(path, (w, h)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let (top, body) = root.split_vertically(36);
     top.draw_text(
@@ -293,11 +330,14 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
         (10, 8),
     )
     .map_err(err)?;
-    let (upper, lower) = body.split_vertically(380);
+    let legend_rows = series.len().div_ceil(5).max(1) as u32;
+    let (body, strip) = body.split_vertically(h - 36 - 20 * legend_rows - 20);
+    let (upper, rest) = body.split_vertically(350);
+    let (middle, lower) = rest.split_vertically(390);
     let ts = span(series.iter().flat_map(|(_, v)| v.iter().map(|x| x.0)));
     let gmin = series.iter().flat_map(|(_, v)| v.iter().map(|x| x.1)).fold(1.0f64, f64::min).max(0.0);
     let mut chart = ChartBuilder::on(&upper)
-        .caption("mean gain per second (blocks that ran)", ("sans-serif", 14))
+        .caption("(a) mean gain per second (blocks that ran)", ("sans-serif", 14))
         .margin(10)
         .x_label_area_size(36)
         .y_label_area_size(56)
@@ -306,14 +346,39 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
     chart.configure_mesh().x_desc("log time (s)").y_desc("gain").light_line_style(RGBColor(235, 235, 235)).draw().map_err(err)?;
     // Baselines last, so they stay visible on top of the near-1 curves.
     for (name, pts) in series.iter().rev() {
-        let c = crate::palette::scheme(name).unwrap_or_else(|| crate::palette::label(name));
-        chart
-            .draw_series(pts.iter().map(|&(t, g)| Circle::new((t, g), 2, c.filled())))
-            .map_err(err)?
-            .label(name.as_str())
-            .legend(move |(x, y)| Circle::new((x + 8, y), 3, c.filled()));
+        let (c, m, _) = scheme_style(name);
+        chart.draw_series(pts.iter().map(|&(t, g)| crate::palette::marker_element(m, (t, g), 2, c))).map_err(err)?;
     }
-    chart.configure_series_labels().position(SeriesLabelPosition::LowerLeft).label_font(("sans-serif", 11)).background_style(WHITE.mix(0.85)).border_style(RGBColor(180, 180, 180)).draw().map_err(err)?;
+
+    // The same seconds as loss 1 − G, log scale.
+    let loss = |g: f64| (1.0 - g).max(LOSS_FLOOR);
+    let lmax = series.iter().flat_map(|(_, v)| v.iter().map(|x| loss(x.1))).fold(LOSS_FLOOR * 10.0, f64::max).min(1.0);
+    let mut chart = ChartBuilder::on(&middle)
+        .caption(format!("(b) gain loss 1 − G per second, log scale (where the schemes near G = 1 separate; floor {LOSS_FLOOR:.0e})"), ("sans-serif", 14))
+        .margin(10)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .build_cartesian_2d(ts.0..ts.1, (LOSS_FLOOR * 0.7..lmax * 1.5).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("log time (s)")
+        .y_desc("1 − gain")
+        .y_label_formatter(&|y: &f64| format!("{y:.0e}"))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err)?;
+    for (name, pts) in series.iter().rev() {
+        let (c, m, line) = scheme_style(name);
+        let style = ShapeStyle { color: c.mix(0.6), filled: false, stroke_width: 1 };
+        for run in runs_of(&pts.iter().map(|&(t, g)| (t, loss(g))).collect::<Vec<_>>(), 1.5) {
+            match line {
+                crate::palette::Line::Solid => chart.draw_series(LineSeries::new(run, style)).map_err(err)?,
+                crate::palette::Line::Dashed(a, b) => chart.draw_series(DashedLineSeries::new(run, a, b, style)).map_err(err)?,
+            };
+        }
+        chart.draw_series(pts.iter().map(|&(t, g)| crate::palette::marker_element(m, (t, loss(g)), 2, c))).map_err(err)?;
+    }
 
     // Zoom: the 20 s window with gps-only's lowest mean.
     let gps = series.iter().find(|(n, _)| n == "gps-only").map(|(_, v)| v.clone()).unwrap_or_default();
@@ -330,8 +395,9 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
     let pts: Vec<(String, Vec<(f64, f64)>)> = shown.iter().map(|r| (r.row.scheme.clone(), r.blocks.iter().filter(|b| window.contains(&b.t) && b.gain.is_finite()).map(|b| (b.t, b.gain)).collect())).collect();
     let zmin = pts.iter().flat_map(|(_, v)| v.iter().map(|x| x.1)).fold(1.0f64, f64::min).max(0.0);
     let fixes: Vec<f64> = p.events.iter().filter_map(|(rx, e)| matches!(e, uavbeam_core::tracker::TrackerEvent::Fix(_)).then_some(*rx)).filter(|t| window.contains(t)).collect();
+    let names: Vec<&str> = pts.iter().map(|(n, _)| n.as_str()).collect();
     let mut chart = ChartBuilder::on(&lower)
-        .caption(format!("every block, {:.0}–{:.0} s (ticks: fixes received)", window.start, window.end), ("sans-serif", 14))
+        .caption(format!("(c) every block of {}, {:.0}–{:.0} s (ticks: fixes received)", names.join(" and "), window.start, window.end), ("sans-serif", 14))
         .margin(10)
         .x_label_area_size(36)
         .y_label_area_size(56)
@@ -343,14 +409,36 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
         .draw_series(fixes.iter().map(|&t| PathElement::new(vec![(t, base), (t, base + (1.005 - base) * 0.04)], RGBColor(0, 0, 0))))
         .map_err(err)?;
     for (name, v) in &pts {
-        let c = crate::palette::scheme(name).unwrap_or_else(|| crate::palette::label(name));
-        chart
-            .draw_series(LineSeries::new(v.iter().copied(), ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: 1 }))
-            .map_err(err)?
-            .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c));
+        let (c, _, line) = scheme_style(name);
+        let style = ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: 1 };
+        for run in runs_of(v, 0.05) {
+            match line {
+                crate::palette::Line::Solid => chart.draw_series(LineSeries::new(run, style)).map_err(err)?,
+                crate::palette::Line::Dashed(a, b) => chart.draw_series(DashedLineSeries::new(run, a, b, style)).map_err(err)?,
+            };
+        }
     }
-    chart.configure_series_labels().position(SeriesLabelPosition::LowerLeft).label_font(("sans-serif", 11)).background_style(WHITE.mix(0.85)).border_style(RGBColor(180, 180, 180)).draw().map_err(err)?;
+
+    // One legend for the three panels: colour, marker and line style.
+    let col_w = (w as i32 - 40) / 5;
+    for (i, (name, _)) in series.iter().enumerate() {
+        let (c, m, line) = scheme_style(name);
+        let (x, y) = (20 + (i % 5) as i32 * col_w, 10 + (i / 5) as i32 * 20);
+        let style = ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: 2 };
+        match line {
+            crate::palette::Line::Solid => strip.draw(&PathElement::new(vec![(x, y), (x + 30, y)], style)).map_err(err)?,
+            crate::palette::Line::Dashed(a, b) => {
+                let (a, b) = (a as i32, b as i32);
+                let mut x0 = x;
+                while x0 < x + 30 {
+                    strip.draw(&PathElement::new(vec![(x0, y), ((x0 + a).min(x + 30), y)], style)).map_err(err)?;
+                    x0 += a + b;
+                }
+            }
+        }
+        strip.draw(&crate::palette::marker_element(m, (x + 15, y), 4, c)).map_err(err)?;
+        strip.draw_text(name, &("sans-serif", 13).into_font().color(&BLACK), (x + 40, y - 7)).map_err(err)?;
+    }
     root.present().map_err(err)?;
     Ok(())
 }

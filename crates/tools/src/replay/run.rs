@@ -260,8 +260,70 @@ pub fn run_scheme(p: &Prepared, scheme: &str, s: &RunSettings, keep_blocks: bool
     run_scheme_with(p, scheme, s, keep_blocks, &mut fe, progress)
 }
 
+/// Why a block is not scored (the same for every scheme).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Skip {
+    TruthGap,
+    TooClose,
+    BelowMinElevation,
+    OutsideFov,
+}
+
+impl Skips {
+    fn count(&mut self, skip: Skip) {
+        match skip {
+            Skip::TruthGap => self.truth_gap += 1,
+            Skip::TooClose => self.too_close += 1,
+            Skip::BelowMinElevation => self.below_min_elevation += 1,
+            Skip::OutsideFov => self.outside_fov += 1,
+        }
+    }
+}
+
+/// What decides whether a block is scored: the array, its field of view
+/// (by the core's rule) and the minimum elevation.
+struct View {
+    array: uavbeam_core::frames::ArrayFrame,
+    fov: uavbeam_core::fov::FieldOfView,
+    sin_min_el: f64,
+}
+
+impl View {
+    fn new(p: &Prepared, s: &RunSettings) -> Self {
+        let array = p.installation.mount().frame();
+        let fov = uavbeam_core::fov::FieldOfView { max_off_boresight_deg: s.fov_deg, ..s.tracker.fov };
+        View { array, fov, sin_min_el: s.tracker.min_elevation_deg.to_radians().sin() }
+    }
+}
+
+/// The truth at block time `t`, or why the block is not scored.
+fn scored_truth(p: &Prepared, s: &RunSettings, view: &View, t: f64) -> Result<super::truth::TruthPoint, Skip> {
+    let truth = p.truth.at(t).map_err(|e| match e {
+        NoTruth::Gap | NoTruth::OutsideLog => Skip::TruthGap,
+    })?;
+    let d = truth.pos;
+    let range = d.norm();
+    if range.is_nan() || range < s.min_range_m {
+        return Err(Skip::TooClose);
+    }
+    if d.z / range <= view.sin_min_el {
+        return Err(Skip::BelowMinElevation);
+    }
+    if view.fov.coverage(&view.array.enu_to_array(&d)) != uavbeam_core::fov::Coverage::Inside {
+        return Err(Skip::OutsideFov);
+    }
+    Ok(truth)
+}
+
+/// Blocks a scheme's run scores (the others are skipped for every scheme
+/// alike, before any tracker work): what a progress bar counts.
+pub fn scored_blocks(p: &Prepared, s: &RunSettings) -> u64 {
+    let view = View::new(p, s);
+    (0..p.blocks).filter(|&k| scored_truth(p, s, &view, p.t_start + k as f64 * s.pilot_period_s).is_ok()).count() as u64
+}
+
 /// Run one scheme against a given front end. `progress` is told how many
-/// blocks (run or skipped) passed, now and then.
+/// scored blocks (those [`scored_blocks`] counts) passed, now and then.
 pub fn run_scheme_with(
     p: &Prepared,
     scheme: &str,
@@ -274,9 +336,7 @@ pub fn run_scheme_with(
     params.mount = p.installation.mount();
     let mut tracker = Tracker::new(params.clone(), scheme).map_err(|e| e.to_string())?;
     let array = params.mount.frame();
-    // The replay scores the blocks inside its field of view, by the core's rule.
-    let fov = uavbeam_core::fov::FieldOfView { max_off_boresight_deg: s.fov_deg, ..params.fov };
-    let sin_min_el = params.min_elevation_deg.to_radians().sin();
+    let view = View::new(p, s);
     let mut egi_rng = ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x0065_6769));
     let egi_noise = Normal::new(0.0, s.egi_sigma_deg.max(0.0).to_radians()).map_err(|e| e.to_string())?;
     let mut egi: Option<(f64, Attitude)> = None;
@@ -290,12 +350,8 @@ pub fn run_scheme_with(
     let mut estimates: std::collections::BTreeMap<String, u64> = Default::default();
     let mut blocks = Vec::new();
     let mut ev = 0usize;
-    let mut reported = 0u64;
+    let (mut scored, mut reported) = (0u64, 0u64);
     for k in 0..p.blocks {
-        if k - reported >= 2048 {
-            progress(k - reported);
-            reported = k;
-        }
         let t = p.t_start + k as f64 * s.pilot_period_s;
         while let Some((rx, e)) = p.events.get(ev) {
             if *rx > t {
@@ -304,27 +360,19 @@ pub fn run_scheme_with(
             tracker.apply(*e);
             ev += 1;
         }
-        let truth = match p.truth.at(t) {
+        let truth = match scored_truth(p, s, &view, t) {
             Ok(x) => x,
-            Err(NoTruth::Gap) | Err(NoTruth::OutsideLog) => {
-                skips.truth_gap += 1;
+            Err(skip) => {
+                skips.count(skip);
                 continue;
             }
         };
+        scored += 1;
+        if scored - reported >= 512 {
+            progress(scored - reported);
+            reported = scored;
+        }
         let d = truth.pos;
-        let range = d.norm();
-        if range.is_nan() || range < s.min_range_m {
-            skips.too_close += 1;
-            continue;
-        }
-        if d.z / range <= sin_min_el {
-            skips.below_min_elevation += 1;
-            continue;
-        }
-        if fov.coverage(&array.enu_to_array(&d)) != uavbeam_core::fov::Coverage::Inside {
-            skips.outside_fov += 1;
-            continue;
-        }
         let att = p.truth.attitude(t).unwrap_or_else(|| level_attitude(&truth.vel));
         // The UAV's own EGI (T_INS, σ_I) feeds its precoder.
         if egi.is_none_or(|(te, _)| t - te >= s.egi_period_s - 1e-9) {
@@ -393,7 +441,7 @@ pub fn run_scheme_with(
             });
         }
     }
-    progress(p.blocks - reported);
+    progress(scored - reported);
     Ok(SchemeRun {
         row: SchemeRow {
             scheme: scheme.to_string(),
