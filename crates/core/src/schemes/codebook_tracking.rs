@@ -88,7 +88,9 @@ impl Scheme for CodebookTracking {
             }
         }
         let direction = uv[0] * uv[0] + uv[1] * uv[1] < 1.0;
-        let weak = local && !(y >= self.reference * 10f64.powf(LOST_DB / 20.0));
+        // (A NaN level counts as weak: the front end guarantees finite ones.)
+        let floor = self.reference * 10f64.powf(LOST_DB / 20.0);
+        let weak = local && y.partial_cmp(&floor).is_none_or(|o| o == std::cmp::Ordering::Less);
         let lost = !direction || weak;
         if !lost {
             self.reference = if local { self.reference + REFERENCE_GAIN * (y - self.reference) } else { y };

@@ -74,7 +74,7 @@ fn summary(rows: &[Row], reference: bool) -> (Vec<String>, Vec<Check>) {
                 if let Some((b, _, _)) = comm.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
                     checks.push(
                         Check::at_least(format!("[poor] {p}: gain over the best communication-only scheme (%)"), gc, 0.0, CheckKind::Requirement)
-                            .detail(format!("{b}"))
+                            .detail(b.to_string())
                             .enforce_at(reference),
                     );
                 }
