@@ -244,7 +244,8 @@ fn spawn_task(
         first = Some((i, s));
     }
     let names: Vec<&str> = table.iter().map(|e| e.status.name.as_str()).collect();
-    tracing::info!(links = %names.join(" "), tlog = ?opts.tlog, "MAVLink links");
+    // "MAVLink link listening": what scripts (and tests/examples_real.rs) wait for.
+    tracing::info!(links = %names.join(" "), tlog = ?opts.tlog, "MAVLink link listening");
     let join = tokio::spawn(run(
         Io { first, transports, table },
         state,
