@@ -20,10 +20,9 @@ fn frame(rng: &mut ChaCha8Rng, seq: u8) -> Vec<u8> {
     codec::encode(version, h, &msg).expect("encode")
 }
 
-/// Random noise between frames (start markers are in the corrupt frames;
-/// the pure-noise test below has them in plenty).
+/// Random noise that may hold start markers (as a radio's does).
 fn noise(rng: &mut ChaCha8Rng) -> Vec<u8> {
-    (0..rng.random_range(1..40)).map(|_| rng.random_range(0..0xFD)).collect()
+    (0..rng.random_range(1..40)).map(|_| if rng.random_bool(0.1) { 0xFD } else { rng.random() }).collect()
 }
 
 #[test]
@@ -31,11 +30,10 @@ fn random_chunks_give_the_codecs_frames() {
     chunks_against_the_scanner(false);
 }
 
-/// With corrupt frames between the good ones. Known failure (found at the
-/// deadline, not yet fixed): the framer loses a few frames near corrupt
-/// ones that the scanner finds (seed 0: 194 of 200).
+/// With corrupt frames between the good ones. (A framer that took a frame
+/// of an unknown id without a start marker after it lost frames here that
+/// the scanner finds: seed 0, 194 of 200.)
 #[test]
-#[ignore = "known framer bug with corrupt frames in the stream (issue 14 follow-up)"]
 fn random_chunks_with_corrupt_frames_give_the_codecs_frames() {
     chunks_against_the_scanner(true);
 }
@@ -82,8 +80,11 @@ fn chunks_against_the_scanner(corrupt: bool) {
             assert!(framer.pending() <= MAX_FRAME_LEN, "seed {seed}: {} bytes held", framer.pending());
             pos += n;
         }
-        if let Some(Piece::Junk(j)) = framer.finish() {
-            junk_bytes += j.len();
+        for p in framer.finish() {
+            match p {
+                Piece::Junk(j) => junk_bytes += j.len(),
+                Piece::Frame(f) => got.push(f),
+            }
         }
         if let Some(i) = (0..got.len().min(reference.len())).find(|&i| got[i] != reference[i]) {
             panic!("seed {seed}: frame {i} differs: framer {:?} scanner {:?}", &got[i][..got[i].len().min(12)], &reference[i][..reference[i].len().min(12)]);

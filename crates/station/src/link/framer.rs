@@ -5,6 +5,7 @@
 //! framer holds the bytes of at most one incomplete frame. A candidate start
 //! marker whose CRC fails is dropped one byte at a time (as the datagram
 //! scanner does), so a frame hidden behind a corrupt length byte is found;
+//! a frame of an unknown id counts only when a start marker follows it;
 //! the dropped bytes come out as junk regions for [`LinkState`](super::LinkState)
 //! to count as it counts a datagram's bad regions.
 use super::codec::{self, Check, MAX_FRAME_LEN, STX_V1, STX_V2};
@@ -70,16 +71,27 @@ impl Framer {
                 }
                 Some(_) => {}
             }
-            match codec::check_frame(rest, 0) {
-                Check::Valid(f) | Check::Unknown(f) => {
-                    let n = f.bytes.len();
+            // An id the dialect lacks has no CRC to check: it is a frame only
+            // if a start marker follows it (the datagram scanner's rule), or
+            // a fake header in noise would swallow the real frames behind it.
+            let found = match codec::check_frame(rest, 0) {
+                Check::Valid(f) => Some(f.bytes.len()),
+                Check::Unknown(f) => match rest.get(f.bytes.len()) {
+                    None => break, // wait for the byte that decides
+                    Some(&b) if b == STX_V1 || b == STX_V2 => Some(f.bytes.len()),
+                    Some(_) => None,
+                },
+                Check::Invalid(_) => None,
+            };
+            match found {
+                Some(n) => {
                     if !self.junk.is_empty() {
                         out.push(Piece::Junk(std::mem::take(&mut self.junk)));
                     }
                     out.push(Piece::Frame(rest[..n].to_vec()));
                     pos += n;
                 }
-                Check::Invalid(_) => {
+                None => {
                     // Not a frame here: drop the marker, look again one byte on.
                     self.junk.push(rest[0]);
                     pos += 1;
@@ -104,10 +116,22 @@ impl Framer {
         }
     }
 
-    /// The connection ended: what is held is junk (a frame cut short).
-    pub fn finish(&mut self) -> Option<Piece> {
-        self.junk.append(&mut self.buf);
-        (!self.junk.is_empty()).then(|| Piece::Junk(std::mem::take(&mut self.junk)))
+    /// The connection ended: the held bytes are scanned as a datagram is
+    /// (`codec::scan`: a frame cut short is junk, the frames behind its
+    /// start marker are found, an unknown id's frame at the end counts).
+    pub fn finish(&mut self) -> Vec<Piece> {
+        let held = std::mem::take(&mut self.buf);
+        let mut out = Vec::new();
+        if !self.junk.is_empty() {
+            out.push(Piece::Junk(std::mem::take(&mut self.junk)));
+        }
+        for item in codec::scan(&held) {
+            out.push(match item {
+                codec::Scanned::Frame(f) | codec::Scanned::Unknown(f) => Piece::Frame(f.bytes.to_vec()),
+                codec::Scanned::Bad { offset, len, .. } => Piece::Junk(held[offset..offset + len].to_vec()),
+            });
+        }
+        out
     }
 }
 

@@ -189,8 +189,9 @@ async fn read_frames<R: AsyncRead + Unpin>(peer: Peer, mut r: R, inbound: &mpsc:
             return false;
         }
     }
-    if let Some(Piece::Junk(j)) = framer.finish() {
-        let _ = inbound.send(Inbound::Data { peer, bytes: j }).await;
+    let rest: Vec<u8> = framer.finish().into_iter().flat_map(|(Piece::Frame(f) | Piece::Junk(f))| f).collect();
+    if !rest.is_empty() {
+        let _ = inbound.send(Inbound::Data { peer, bytes: rest }).await;
     }
     true
 }
