@@ -277,13 +277,51 @@ async fn tcp_server(
 
 /// A `tcp:` client: connect, serve the connection, reconnect with backoff
 /// when it drops; each connection a new peer.
-async fn tcp_client(
+async fn tcp_client(link: u16, target: String, inbound: mpsc::Sender<Inbound>, rx: mpsc::Receiver<Outbound>, stop: watch::Receiver<bool>) {
+    let open = || async {
+        let s = TcpStream::connect(&target).await?;
+        let _ = s.set_nodelay(true);
+        Ok(s)
+    };
+    let what = Reconnect { kind: "MAVLink TCP", target: &target, pause_after_close: false };
+    reconnecting(link, what, open, inbound, rx, stop).await;
+}
+
+/// A serial port (telemetry radio): opened, served, reopened with backoff
+/// when it fails (unplugged); each opening a new peer.
+async fn serial(link: u16, path: String, baud: u32, inbound: mpsc::Sender<Inbound>, rx: mpsc::Receiver<Outbound>, stop: watch::Receiver<bool>) {
+    use tokio_serial::SerialPortBuilderExt;
+    let target = format!("{path},{baud}");
+    let open = || async { tokio_serial::new(&path, baud).timeout(Duration::from_millis(100)).open_native_async().map_err(std::io::Error::from) };
+    // A port that closes at once (unplugged) would be reopened in a spin.
+    let what = Reconnect { kind: "serial port", target: &target, pause_after_close: true };
+    reconnecting(link, what, open, inbound, rx, stop).await;
+}
+
+/// What a reconnecting link is, for its log lines and pacing.
+struct Reconnect<'a> {
+    kind: &'static str,
+    target: &'a str,
+    /// Wait the backoff after a connection closes too, not only after a failure.
+    pause_after_close: bool,
+}
+
+/// The client side of a stream link, TCP or serial: open, serve, and on a
+/// failure or a close open again with doubling backoff; each connection a
+/// new peer. Ends when the service stops or the link task is gone.
+async fn reconnecting<S, F, Fut>(
     link: u16,
-    target: String,
+    what: Reconnect<'_>,
+    mut open: F,
     inbound: mpsc::Sender<Inbound>,
     mut rx: mpsc::Receiver<Outbound>,
     mut stop: watch::Receiver<bool>,
-) {
+) where
+    S: AsyncRead + AsyncWrite + Unpin,
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = std::io::Result<S>>,
+{
+    let Reconnect { kind, target, pause_after_close } = what;
     let mut backoff = BACKOFF.0;
     let mut id: u32 = 0;
     let mut failures = 0u32;
@@ -291,7 +329,7 @@ async fn tcp_client(
         let _ = inbound.send(Inbound::State { link, state: LinkUp::Connecting }).await;
         let conn = tokio::select! {
             _ = stopped(&mut stop) => break,
-            c = TcpStream::connect(&target) => c,
+            c = open() => c,
         };
         let stream = match conn {
             Ok(s) => s,
@@ -300,7 +338,7 @@ async fn tcp_client(
                 // The first failure and then every 16th: a vehicle still
                 // powering up should not flood the log.
                 if failures == 1 || failures.is_multiple_of(16) {
-                    tracing::warn!(link, target = %target, error = %e, failures, retry_ms = backoff.as_millis() as u64, "MAVLink TCP connect failed; retrying");
+                    tracing::warn!(link, %target, error = %e, failures, retry_ms = backoff.as_millis() as u64, "{kind}: cannot connect; retrying");
                 }
                 let _ = inbound.try_send(Inbound::Error { link });
                 tokio::select! {
@@ -313,19 +351,24 @@ async fn tcp_client(
         };
         failures = 0;
         backoff = BACKOFF.0;
-        let _ = stream.set_nodelay(true);
         let peer = Peer::conn(link, id);
         id = id.wrapping_add(1);
-        tracing::info!(link, target = %target, "MAVLink TCP connected");
+        tracing::info!(link, %target, "{kind} connected");
         let _ = inbound.send(Inbound::State { link, state: LinkUp::Up }).await;
         let _ = inbound.send(Inbound::PeerUp { peer }).await;
-        let (r, w) = stream.into_split();
+        let (r, w) = tokio::io::split(stream);
         let gone = serve_stream(link, peer, r, w, &inbound, &mut rx, &mut stop).await;
         let _ = inbound.send(Inbound::PeerDown { peer }).await;
         if gone {
             break;
         }
-        tracing::warn!(link, target = %target, "MAVLink TCP connection lost; reconnecting");
+        tracing::warn!(link, %target, "{kind} connection lost; reconnecting");
+        if pause_after_close {
+            tokio::select! {
+                _ = stopped(&mut stop) => break,
+                _ = tokio::time::sleep(backoff) => {}
+            }
+        }
     }
     let _ = inbound.send(Inbound::State { link, state: LinkUp::Down }).await;
 }
@@ -366,56 +409,3 @@ where
     }
 }
 
-/// A serial port (telemetry radio): opened, served, reopened with backoff
-/// when it fails (unplugged); each opening a new peer.
-async fn serial(
-    link: u16,
-    path: String,
-    baud: u32,
-    inbound: mpsc::Sender<Inbound>,
-    mut rx: mpsc::Receiver<Outbound>,
-    mut stop: watch::Receiver<bool>,
-) {
-    use tokio_serial::SerialPortBuilderExt;
-    let mut backoff = BACKOFF.0;
-    let mut id: u32 = 0;
-    let mut failures = 0u32;
-    loop {
-        let _ = inbound.send(Inbound::State { link, state: LinkUp::Connecting }).await;
-        let port = match tokio_serial::new(&path, baud).timeout(Duration::from_millis(100)).open_native_async() {
-            Ok(p) => p,
-            Err(e) => {
-                failures += 1;
-                if failures == 1 || failures.is_multiple_of(16) {
-                    tracing::warn!(link, port = %path, baud, error = %e, failures, "cannot open the serial port; retrying");
-                }
-                let _ = inbound.try_send(Inbound::Error { link });
-                tokio::select! {
-                    _ = stopped(&mut stop) => break,
-                    _ = tokio::time::sleep(backoff) => {}
-                }
-                backoff = (backoff * 2).min(BACKOFF.1);
-                continue;
-            }
-        };
-        failures = 0;
-        backoff = BACKOFF.0;
-        let peer = Peer::conn(link, id);
-        id = id.wrapping_add(1);
-        tracing::info!(link, port = %path, baud, "serial port open");
-        let _ = inbound.send(Inbound::State { link, state: LinkUp::Up }).await;
-        let _ = inbound.send(Inbound::PeerUp { peer }).await;
-        let (r, w) = tokio::io::split(port);
-        let gone = serve_stream(link, peer, r, w, &inbound, &mut rx, &mut stop).await;
-        let _ = inbound.send(Inbound::PeerDown { peer }).await;
-        if gone {
-            break;
-        }
-        tracing::warn!(link, port = %path, "serial port closed; reopening");
-        tokio::select! {
-            _ = stopped(&mut stop) => break,
-            _ = tokio::time::sleep(backoff) => {}
-        }
-    }
-    let _ = inbound.send(Inbound::State { link, state: LinkUp::Down }).await;
-}
