@@ -132,6 +132,9 @@ pub struct VehicleArgs {
     /// Truth channel (SIM_STATE + UA_HAT) to the front-end emulator.
     #[arg(long, value_name = "udpout:HOST:PORT")]
     pub truth: Option<String>,
+    /// More sites' truth channels (the multi-site world): SIM_STATE only.
+    #[arg(long = "truth-also", value_name = "udpout:HOST:PORT")]
+    pub truth_also: Vec<String>,
     /// GS array reference element: latitude, longitude (deg), altitude (m MSL).
     /// Default: the config file's [site], else the built-in GS default.
     #[arg(long, value_name = "LAT,LON,ALT_M", allow_hyphen_values = true)]
@@ -267,6 +270,7 @@ impl VehicleArgs {
             .as_deref()
             .map(|s| udp_endpoint("--truth", Direction::Out, s))
             .transpose()?;
+        o.truth_also = self.truth_also.iter().map(|s| udp_endpoint("--truth-also", Direction::Out, s)).collect::<Result<_, _>>()?;
         o.sysid = self.sysid;
         o.vehicles = self.vehicles;
         o.seed = self.seed;

@@ -23,6 +23,10 @@ pub struct VehicleOptions {
     /// The truth-channel address (`--truth udpout:HOST:PORT`); `None` = no
     /// truth channel.
     pub truth: Option<HostPort>,
+    /// Other sites' truth channels (`--truth-also`, the multi-site world):
+    /// they get SIM_STATE only — UA_HAT, the UAV's own beam, points at the
+    /// first site, so theirs is taken as aligned.
+    pub truth_also: Vec<HostPort>,
     /// The GS array reference element (`--site`).
     pub site: Site,
     /// Sysid of the first vehicle (`--sysid`).
@@ -46,6 +50,7 @@ impl VehicleOptions {
         Self {
             gcs,
             truth: None,
+            truth_also: Vec::new(),
             site,
             sysid: 1,
             vehicles: 1,
@@ -162,6 +167,11 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
         Some(hp) => Some(resolve(hp, "--truth").await?),
         None => None,
     };
+    let mut truth_also = Vec::with_capacity(opts.truth_also.len());
+    for hp in &opts.truth_also {
+        truth_also.push(resolve(hp, "--truth-also").await?);
+    }
+    anyhow::ensure!(truth_also.is_empty() || truth.is_some(), "--truth-also needs --truth");
     let (stop, stop_rx) = watch::channel(false);
     let start = Instant::now();
     let end = opts.duration;
@@ -224,6 +234,7 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
                 gcs_sock: gs,
                 gcs,
                 truth: ts,
+                truth_also: truth_also.clone(),
                 info,
                 start,
                 end,
@@ -259,11 +270,25 @@ pub async fn run_vehicles(
     }
 }
 
+/// The SIM_STATE frames of a truth datagram (what another site's front end may use).
+fn sim_state_only(bytes: &[u8]) -> Vec<u8> {
+    use uavbeam_station::link::codec::{scan, Scanned};
+    scan(bytes)
+        .into_iter()
+        .filter_map(|i| match i {
+            Scanned::Frame(f) if f.msg_id == crate::vehicle::MSG_SIM_STATE => Some(f.bytes.to_vec()),
+            _ => None,
+        })
+        .flatten()
+        .collect()
+}
+
 struct VehicleTask {
     v: SimVehicle,
     gcs_sock: UdpSocket,
     gcs: SocketAddr,
     truth: Option<(UdpSocket, SocketAddr)>,
+    truth_also: Vec<SocketAddr>,
     info: VehicleInfo,
     start: Instant,
     end: Option<Duration>,
@@ -278,7 +303,17 @@ impl VehicleTask {
         for o in out {
             let r = match (o.dest, &self.truth) {
                 (Dest::Gcs, _) => self.gcs_sock.send_to(&o.bytes, self.gcs).await,
-                (Dest::Truth, Some((s, addr))) => s.send_to(&o.bytes, addr).await,
+                (Dest::Truth, Some((s, addr))) => {
+                    if !self.truth_also.is_empty() {
+                        let state = sim_state_only(&o.bytes);
+                        for a in &self.truth_also {
+                            if s.send_to(&state, a).await.is_err() {
+                                self.send_errors += 1;
+                            }
+                        }
+                    }
+                    s.send_to(&o.bytes, addr).await
+                }
                 (Dest::Truth, None) => continue,
             };
             if let Err(e) = r {

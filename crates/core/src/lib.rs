@@ -21,6 +21,7 @@ pub mod fov;
 pub mod frontend;
 pub mod geodesy;
 pub mod gpr;
+pub mod handover;
 pub mod legend;
 pub mod metrics;
 pub mod ml_fit;

@@ -8,6 +8,7 @@
 //! ([`monitor`]). Sockets, timers, files and logs live here, never in
 //! `uavbeam-core`.
 
+pub mod bus;
 pub mod config;
 pub mod frontend;
 pub mod link;

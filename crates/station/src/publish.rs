@@ -92,6 +92,9 @@ pub struct BeamCommand {
     pub se_eff_pred: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub se_eff_achieved: Option<f64>,
+    /// The site that serves this block (with a bus, docs/bus.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub site: Option<String>,
 }
 
 /// Per-second rates over the last status period.
@@ -154,6 +157,14 @@ pub struct VehicleLine {
     pub position_per_s: f64,
     #[serde(default)]
     pub attitude_per_s: f64,
+    /// With a bus: the site that owns (serves) the vehicle, whether this
+    /// site serves it now, and how long ago the owner last renewed (ms).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub owner: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub serving: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lease_age_ms: Option<u64>,
 }
 
 /// One MAVLink link in a status line (`links`).
@@ -186,6 +197,13 @@ pub struct LinkLine {
     /// GCS frames for a target no vehicle link has heard of (dropped).
     #[serde(default)]
     pub unroutable: u64,
+    /// The bus link: relayed frames this site already had (dropped).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub duplicates: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// Front-end health over the last status period, all vehicles together.
@@ -230,6 +248,22 @@ pub struct StatusLine {
     /// Ground-control stations heard so far (never vehicles).
     #[serde(default)]
     pub gcs_peers: u64,
+    /// With a bus: this site, the bus state and its counters (docs/bus.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bus: Option<BusLine>,
+}
+
+/// The bus part of a status line.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BusLine {
+    pub site: String,
+    /// Whether the track bucket is in view.
+    pub connected: bool,
+    /// Vehicles this site serves now, and tracks without serving.
+    pub serving: u64,
+    pub standby: u64,
+    #[serde(flatten)]
+    pub counters: crate::bus::shared::BusCounters,
 }
 
 /// A published line.
@@ -374,6 +408,7 @@ impl StatusBuilder {
             frontend: FrontendStatus::default(),
             links: Vec::new(),
             gcs_peers: link.gcs_peers,
+            bus: None,
         }
     }
 
@@ -408,6 +443,7 @@ impl StatusBuilder {
                     loss,
                     position_per_s,
                     attitude_per_s,
+                    ..VehicleLine::default()
                 }
             })
             .collect();
@@ -440,6 +476,7 @@ impl StatusBuilder {
                     loss: before.map_or(0.0, |b| loss(cur, b)),
                     forwarded: l.forwarded,
                     unroutable: l.unroutable,
+                    duplicates: l.duplicates,
                 }
             })
             .collect();
@@ -455,6 +492,11 @@ pub trait Sink: Send {
     /// Send one newline-terminated line.
     fn send_line(&mut self, line: &str) -> io::Result<()>;
     fn describe(&self) -> String;
+    /// Send a line knowing what it is (a sink that routes by type or
+    /// vehicle, like the bus's, overrides this).
+    fn send(&mut self, _line: &Line, text: &str) -> io::Result<()> {
+        self.send_line(text)
+    }
 }
 
 /// One UDP subscriber (non-blocking socket; one datagram per line).
@@ -607,7 +649,7 @@ impl Publisher {
         self.buf.push('\n');
         let mut ok = 0;
         for sink in &mut self.sinks {
-            match sink.send_line(&self.buf) {
+            match sink.send(line, &self.buf) {
                 Ok(()) => ok += 1,
                 Err(e) => {
                     self.errors += 1;

@@ -45,6 +45,12 @@ pub struct GsArgs {
     /// `--frontend sim`: per-element pilot SNR in dB.
     #[arg(long, value_name = "DB", allow_hyphen_values = true)]
     pub snr: Option<f64>,
+    /// Share tracks with other sites over NATS (JetStream): nats://HOST:PORT.
+    #[arg(long, value_name = "nats://HOST:PORT")]
+    pub bus: Option<String>,
+    /// This site's name on the bus (with --bus).
+    #[arg(long = "site-id", value_name = "NAME")]
+    pub site_id: Option<String>,
 }
 
 /// `uavbeam config` flags: the ground station's, and what to do with the result.

@@ -10,6 +10,7 @@
 //! value checks of the other commands' flags. Every error names the key
 //! (`array.phase_bits`) or flag (`--site`) and says what was expected.
 mod args;
+mod bus;
 mod error;
 pub mod flags;
 mod parse;
@@ -20,6 +21,7 @@ mod validate;
 mod values;
 
 pub use args::{ConfigArgs, GsArgs};
+pub use bus::{bus_url, site_id, BusConfig};
 pub use error::ConfigError;
 pub use parse::{check_publish_addr, parse_endpoint, parse_link, parse_site, udp_endpoint};
 pub use values::*;
@@ -30,7 +32,7 @@ use std::path::{Path, PathBuf};
 /// The sections of a ground-station config file, as [`RawConfig`](raw)
 /// has them (a test checks the two agree). The simulated vehicle reads a GS
 /// file's `[site]` and ignores the others.
-pub const SECTIONS: [&str; 9] = ["site", "array", "uav", "tracker", "airtime", "gpr", "mavlink", "frontend", "publish"];
+pub const SECTIONS: [&str; 10] = ["site", "array", "uav", "tracker", "airtime", "gpr", "mavlink", "frontend", "publish", "bus"];
 
 /// The environment variable naming a config file when `--config` is not given.
 pub const CONFIG_ENV: &str = "UAVBEAM_CONFIG";
@@ -199,6 +201,15 @@ impl Config {
         }
         if let Some(s) = &args.truth {
             self.frontend.truth = parse::udp_endpoint("--truth", Direction::In, s)?;
+        }
+        if let Some(s) = &args.bus {
+            self.bus.url = Some(bus::bus_url("--bus", s)?);
+        }
+        if let Some(s) = &args.site_id {
+            self.bus.site_id = bus::site_id("--site-id", s)?;
+        }
+        if self.bus.url.is_some() && self.bus.site_id.is_empty() {
+            return Err(ConfigError::invalid("--site-id", "a site id with --bus (or bus.site_id)", "none"));
         }
         if let Some(db) = args.snr {
             self.frontend.snr_db = parse::float_in("--snr", db, -50.0, 100.0)?;

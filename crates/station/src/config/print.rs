@@ -110,5 +110,6 @@ fn to_raw(c: &Config) -> Result<RawConfig> {
             stdout: c.publish.stdout,
             status_period_ms: ms(c.publish.status_period),
         },
+        bus: super::bus::to_raw(&c.bus),
     })
 }

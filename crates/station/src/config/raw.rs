@@ -15,6 +15,7 @@ pub(super) struct RawConfig {
     pub(super) mavlink: RawMavlink,
     pub(super) frontend: RawFrontend,
     pub(super) publish: RawPublish,
+    pub(super) bus: super::bus::RawBus,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]

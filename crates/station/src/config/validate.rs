@@ -65,6 +65,7 @@ fn sections(r: RawConfig) -> Result<Config> {
         mavlink: mavlink(&r.mavlink)?,
         frontend: frontend(&r.frontend)?,
         publish: publish(&r.publish)?,
+        bus: super::bus::bus(&r.bus)?,
     })
 }
 

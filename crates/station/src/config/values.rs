@@ -308,4 +308,5 @@ pub struct Config {
     pub mavlink: MavlinkConfig,
     pub frontend: FrontendConfig,
     pub publish: PublishConfig,
+    pub bus: super::BusConfig,
 }

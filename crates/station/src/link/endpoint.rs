@@ -18,6 +18,9 @@ pub enum Endpoint {
     TcpServer(HostPort),
     /// A serial port (telemetry radio) at a baud rate.
     Serial { path: String, baud: u32 },
+    /// Other sites' vehicles over the NATS bus, and ours relayed to them
+    /// (`--bus`; never parsed from a connection string).
+    Bus { url: String, site: String },
 }
 
 impl Endpoint {
@@ -29,6 +32,7 @@ impl Endpoint {
             Self::TcpClient(_) => "tcp",
             Self::TcpServer(_) => "tcpin",
             Self::Serial { .. } => "serial",
+            Self::Bus { .. } => "nats",
         }
     }
 
@@ -89,6 +93,7 @@ impl fmt::Display for Endpoint {
             Self::TcpClient(hp) => write!(f, "tcp:{hp}"),
             Self::TcpServer(hp) => write!(f, "tcpin:{hp}"),
             Self::Serial { path, baud } => write!(f, "{path},{baud}"),
+            Self::Bus { url, site } => write!(f, "{url} ({site})"),
         }
     }
 }

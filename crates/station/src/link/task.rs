@@ -53,6 +53,10 @@ pub enum Role {
     /// and our heartbeat; its frames go to the vehicles they address and
     /// never make a vehicle.
     Gcs,
+    /// Other sites' vehicles over the bus: their frames feed the tracker
+    /// (once: a frame this site already has is dropped, counted), and every
+    /// frame heard on a vehicle link is relayed to it.
+    Bus,
 }
 
 impl Role {
@@ -60,6 +64,7 @@ impl Role {
         match self {
             Self::Vehicles => "vehicles",
             Self::Gcs => "gcs",
+            Self::Bus => "bus",
         }
     }
 }
@@ -90,6 +95,8 @@ pub struct LinkStatus {
     pub forwarded: u64,
     /// GCS frames whose target no vehicle link has heard of (dropped).
     pub unroutable: u64,
+    /// Bus link: relayed frames this site already had (dropped).
+    pub duplicates: u64,
 }
 
 /// Shared, periodically refreshed view of the link for status reporting.
@@ -329,6 +336,11 @@ impl Io {
         self.table.get(usize::from(link)).map_or(Role::Vehicles, |e| e.role)
     }
 
+    /// The bus link, if there is one.
+    fn bus_link(&self) -> Option<u16> {
+        self.table.iter().position(|e| e.role == Role::Bus).and_then(|i| u16::try_from(i).ok())
+    }
+
     fn has_gcs(&self) -> bool {
         self.table.iter().any(|e| e.role == Role::Gcs)
     }
@@ -410,6 +422,43 @@ struct Core {
     gcs_in: Vec<GcsIn>,
     gcs_seq: SeqTracker,
     t0: Instant,
+    /// Frames lately handed to the link state, for the bus link's duplicates.
+    recent: RecentFrames,
+}
+
+/// The frames lately handed to the link state, by content (a relayed frame
+/// is byte for byte the one its site heard): a bounded ring.
+#[derive(Default)]
+struct RecentFrames {
+    ring: std::collections::VecDeque<u64>,
+    set: std::collections::HashSet<u64>,
+}
+
+impl RecentFrames {
+    /// ≈ 2 s of 100 vehicles' telemetry.
+    const CAPACITY: usize = 16_384;
+
+    fn hash(frame: &[u8]) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        frame.hash(&mut h);
+        h.finish()
+    }
+
+    /// Remember `frame`; whether it was new.
+    fn insert(&mut self, frame: &[u8]) -> bool {
+        let h = Self::hash(frame);
+        if !self.set.insert(h) {
+            return false;
+        }
+        self.ring.push_back(h);
+        if self.ring.len() > Self::CAPACITY {
+            if let Some(old) = self.ring.pop_front() {
+                self.set.remove(&old);
+            }
+        }
+        true
+    }
 }
 
 impl Core {
@@ -418,10 +467,41 @@ impl Core {
     /// vehicles they address.
     fn on_data(&mut self, peer: Peer, bytes: &[u8]) -> Vec<LinkEvent> {
         let now = self.t0.elapsed();
-        if self.io.role(peer.link) == Role::Gcs {
+        let role = self.io.role(peer.link);
+        if role == Role::Gcs {
             self.on_gcs_data(peer, bytes);
             return Vec::new();
         }
+        let deduped;
+        let bytes = if role == Role::Bus {
+            // A relayed frame this site already has (its own radio heard it,
+            // or another site relayed it first) is dropped, counted.
+            let mut keep = Vec::with_capacity(bytes.len());
+            let mut dup = 0;
+            for item in codec::scan(bytes) {
+                match item {
+                    Scanned::Frame(f) | Scanned::Unknown(f) => {
+                        if self.recent.insert(f.bytes) {
+                            keep.extend_from_slice(f.bytes);
+                        } else {
+                            dup += 1;
+                        }
+                    }
+                    Scanned::Bad { .. } => {}
+                }
+            }
+            if let Some(e) = self.io.table.get_mut(usize::from(peer.link)) {
+                e.status.duplicates += dup;
+            }
+            if keep.is_empty() {
+                return Vec::new();
+            }
+            deduped = keep;
+            &deduped[..]
+        } else {
+            bytes
+        };
+        let relay = if role == Role::Bus { None } else { self.io.bus_link() };
         if let PeerAddr::Udp(_) = peer.addr {
             // A UDP link's peers: the sources heard (bounded like the table).
             if let Some(e) = self.io.table.get_mut(usize::from(peer.link)) {
@@ -434,7 +514,9 @@ impl Core {
         let mut rec_err = None;
         let forwarding = self.io.has_gcs();
         let mut frames: Vec<Vec<u8>> = Vec::new();
+        let mut relayed: Vec<Vec<u8>> = Vec::new();
         let recorder = &mut self.recorder;
+        let recent = &mut self.recent;
         let events = self.state.on_datagram_record(now, peer, bytes, |frame| {
             if let Some(w) = recorder.as_mut() {
                 if let Err(e) = w.write_frame(wall, frame) {
@@ -444,7 +526,17 @@ impl Core {
             if forwarding {
                 frames.push(frame.to_vec());
             }
+            if relay.is_some() {
+                recent.insert(frame);
+                relayed.push(frame.to_vec());
+            }
         });
+        if let Some(bus) = relay {
+            let to = Peer::conn(bus, crate::bus::relay::PUBLISH);
+            for f in relayed {
+                self.io.send(to, f, &mut self.snap);
+            }
+        }
         if let Some(e) = rec_err {
             self.snap.tlog_errors += 1;
             tlog_error(&mut self.last_tlog_log, self.snap.tlog_errors, &e, "tlog write failed");
@@ -587,6 +679,7 @@ async fn run(
         gcs_in: Vec::new(),
         gcs_seq: SeqTracker::default(),
         t0: Instant::now(),
+        recent: RecentFrames::default(),
     };
     let mut buf = vec![0u8; 65_536];
     let mut timer = tokio::time::interval(tick);

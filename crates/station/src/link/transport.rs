@@ -107,6 +107,9 @@ pub async fn start(
         Endpoint::Serial { path, baud } => {
             tokio::spawn(serial(link, path.clone(), *baud, inbound, rx, stop));
         }
+        Endpoint::Bus { url, site } => {
+            tokio::spawn(crate::bus::relay::run(link, url.clone(), site.clone(), inbound, rx, stop));
+        }
     }
     Ok(tx)
 }

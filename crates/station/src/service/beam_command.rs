@@ -62,6 +62,7 @@ pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &BlockReport, epoch_u
         overhead: Some(r.overhead),
         se_eff_pred: Some(r.se_eff_pred),
         se_eff_achieved: r.ack.and_then(|a| a.se_achieved).map(|se| uavbeam_core::airtime::effective_se(se, r.overhead)),
+        site: None,
     }
 }
 

@@ -16,6 +16,7 @@
 pub mod beam_command;
 pub mod options;
 pub mod router;
+mod sites;
 mod station;
 pub mod stats;
 pub mod shutdown;
@@ -54,12 +55,22 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
     // Tasks of our own (the truth listener) stop when this flips.
     let (stop_tx, stop_rx) = watch::channel(false);
 
+    // The bus first: a site that cannot reach it refuses to start.
+    let bus = match &opts.bus {
+        Some(b) => Some(join_bus(b, stop_rx.clone()).await?),
+        None => None,
+    };
     let (factory, truth_task) = front_ends(&opts, sockets.truth, epoch, epoch_unix_us, stop_rx)?;
     let link_opts = LinkTaskOptions { tlog: opts.tlog.clone(), ..LinkTaskOptions::default() };
     let (link, mut events) = spawn_links(&opts, sockets.mavlink, link_opts).await?;
     let (report_tx, mut reports) = tokio::sync::mpsc::channel(REPORT_QUEUE);
     let workers = WorkerPool::start(&opts, epoch, factory, ReportSink::new(report_tx))?;
-    let mut station = Station::new(&opts, site, epoch, epoch_unix_us, workers, publisher(&opts)?);
+    let mut publisher = publisher(&opts)?;
+    let sites = bus.as_ref().map(|b| {
+        publisher.add(Box::new(crate::bus::sink::BusSink::new(&b.site, b.out.clone(), b.shared.clone())));
+        sites::Sites::new(&b.site, b.shared.clone(), opts.tracker.gps_sigma_h, opts.pilot_period)
+    });
+    let mut station = Station::new(&opts, site, epoch, epoch_unix_us, workers, publisher, sites);
 
     let mut status_timer = tokio::time::interval(opts.status_period);
     status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -99,8 +110,40 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         }
     }
     let snap = link.stop().await?;
+    if let Some(b) = bus {
+        b.stop().await;
+    }
     result?;
     Ok(station.summary(&snap, dropped))
+}
+
+/// A site on the bus: its shared state, the queue to the publishing task,
+/// and the tasks.
+struct Bus {
+    site: String,
+    shared: crate::bus::shared::Shared,
+    out: tokio::sync::mpsc::Sender<crate::bus::sink::Outgoing>,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl Bus {
+    async fn stop(self) {
+        drop(self.out);
+        for t in self.tasks {
+            let _ = tokio::time::timeout(std::time::Duration::from_secs(2), t).await;
+        }
+    }
+}
+
+/// Connect to the bus and start the ownership and publishing tasks.
+async fn join_bus(b: &crate::bus::BusOptions, stop: watch::Receiver<bool>) -> anyhow::Result<Bus> {
+    let client = crate::bus::connect(&b.url, &b.site).await?;
+    let shared = crate::bus::shared::Shared::default();
+    let (out, rx) = tokio::sync::mpsc::channel(crate::bus::sink::QUEUE);
+    let owner = tokio::spawn(crate::bus::owner::run(client.clone(), b.bucket.clone(), b.site.clone(), b.handover, shared.clone(), stop));
+    let publish = tokio::spawn(crate::bus::sink::run(client, rx, shared.clone()));
+    tracing::info!(site = %b.site, url = %b.url, bucket = %b.bucket, "on the bus: sharing tracks with other sites");
+    Ok(Bus { site: b.site.clone(), shared, out, tasks: vec![owner, publish] })
 }
 
 /// The link task on every link: the caller's socket serves the first
@@ -113,6 +156,9 @@ async fn spawn_links(
     use crate::link::Endpoint;
     let mut links: Vec<(Endpoint, link_task::Role)> = opts.links.iter().map(|e| (e.clone(), link_task::Role::Vehicles)).collect();
     links.extend(opts.forward.iter().map(|e| (e.clone(), link_task::Role::Gcs)));
+    if let Some(b) = &opts.bus {
+        links.push((Endpoint::Bus { url: b.url.clone(), site: b.site.clone() }, link_task::Role::Bus));
+    }
     let first = opts.links.iter().position(|e| matches!(e, Endpoint::UdpIn(_)));
     let socket = match first {
         Some(i) => {

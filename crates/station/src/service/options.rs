@@ -44,6 +44,8 @@ pub struct ServiceOptions {
     pub workers: usize,
     /// Admission control and the slot reserve of the workers.
     pub admission: Admission,
+    /// Share tracks with other sites (`--bus`); `None`: a single site.
+    pub bus: Option<crate::bus::BusOptions>,
 }
 
 /// The sockets the service runs on (bound by the caller, so tests can use
@@ -97,6 +99,7 @@ impl ServiceOptions {
             status_period: cfg.publish.status_period,
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
             admission: Admission { utilisation: cfg.tracker.max_worker_load, ..Admission::default() },
+            bus: crate::bus::BusOptions::from_config(&cfg.bus),
         })
     }
 }

@@ -60,6 +60,8 @@ pub(super) struct Station {
     /// (blocks, misses) totals at the last status line.
     at_last_status: (u64, u64),
     miss_warned: Option<Instant>,
+    /// With a bus: who serves what (`None`: a single site, every block served).
+    sites: Option<super::sites::Sites>,
 }
 
 /// Whether a warning last logged at `at` may be logged again.
@@ -68,7 +70,15 @@ fn due(at: Option<Instant>) -> bool {
 }
 
 impl Station {
-    pub(super) fn new(opts: &ServiceOptions, site: LocalFrame, epoch: Instant, epoch_unix_us: u64, workers: WorkerPool, publisher: Publisher) -> Self {
+    pub(super) fn new(
+        opts: &ServiceOptions,
+        site: LocalFrame,
+        epoch: Instant,
+        epoch_unix_us: u64,
+        workers: WorkerPool,
+        publisher: Publisher,
+        sites: Option<super::sites::Sites>,
+    ) -> Self {
         Station {
             site,
             epoch,
@@ -93,6 +103,7 @@ impl Station {
             shed_warned: None,
             at_last_status: (0, 0),
             miss_warned: None,
+            sites,
         }
     }
 
@@ -109,6 +120,21 @@ impl Station {
                     }
                     // Time to offer it again: this message goes to a worker.
                     self.refused.remove(&vehicle);
+                }
+                let new = !self.stats.contains_key(&vehicle);
+                let mut warm = None;
+                if let Some(sites) = self.sites.as_mut() {
+                    if let TelemetryData::Position(p) = &data {
+                        sites.on_position(vehicle, p);
+                    }
+                    // New here: start from the owner's estimate, if it has one.
+                    if new {
+                        warm = sites.warm_fix(&self.site, vehicle, unix_time_us(), self.epoch_unix_us);
+                    }
+                }
+                if let Some(fix) = warm {
+                    tracing::info!(%vehicle, "warm start from the owner's track record");
+                    self.dispatch(WorkerMsg::Event(vehicle, TrackerEvent::Fix(fix)))?;
                 }
                 let st = self.stats.entry(vehicle).or_default();
                 st.msgs_in += 1;
@@ -180,6 +206,9 @@ impl Station {
     /// The vehicle is gone: its clock goes, its statistics become a finished summary.
     fn forget(&mut self, key: VehicleKey) {
         self.clocks.remove(&key);
+        if let Some(s) = self.sites.as_mut() {
+            s.forget(key);
+        }
         if let Some(st) = self.stats.remove(&key) {
             self.finished.push(st.summary(key, &self.scheme));
         }
@@ -216,8 +245,13 @@ impl Station {
                         s.se_eff.push(uavbeam_core::airtime::effective_se(se, report.overhead));
                     }
                 }
-                let cmd = beam_command(&self.site, key, &report, self.epoch_unix_us, Some(compute));
-                self.publisher.beam(cmd);
+                let mut cmd = beam_command(&self.site, key, &report, self.epoch_unix_us, Some(compute));
+                // With a bus only the site serving the vehicle publishes (the
+                // others keep tracking it, warm for a handover).
+                let serves = self.sites.as_mut().is_none_or(|s| s.on_block(key, &report, &mut cmd));
+                if serves {
+                    self.publisher.beam(cmd);
+                }
             }
             WorkerReport::Missed { key, slots } => {
                 self.stats.entry(key).or_default().misses += slots;
@@ -363,6 +397,9 @@ impl Station {
         line.links = self.status.links(&snap.links);
         line.vehicles_refused = self.refused_ever.len() as u64 + snap.counters.vehicles_refused;
         line.vehicles_waiting = self.refused.len() as u64;
+        if let Some(s) = &self.sites {
+            line.bus = Some(s.status(&mut line.vehicles, unix_time_us()));
+        }
         self.warn_misses();
         self.publisher.status(line);
     }

@@ -1,0 +1,68 @@
+//! What the station and the ownership task share: this site's candidates (the vehicles it tracks, with score and estimate), the records it saw, its serve windows, and the bus counters.
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, MutexGuard};
+use uavbeam_core::handover::{Candidate, TrackRecord};
+use uavbeam_core::vehicle::VehicleKey;
+
+/// A vehicle's latest candidate, with when the station wrote it (µs).
+#[derive(Debug, Clone, Copy)]
+pub struct Fresh {
+    pub candidate: Candidate,
+    pub at_us: u64,
+}
+
+/// Counters of the bus, for the status line.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct BusCounters {
+    /// Records this site created (first claim of a vehicle).
+    pub created: u64,
+    pub renewals: u64,
+    /// Vehicles this site took from a live owner, and lost to another site.
+    pub handovers_in: u64,
+    pub handovers_out: u64,
+    /// Vehicles this site took after the owner's lease lapsed.
+    pub takeovers: u64,
+    /// Writes refused because the record had changed (a race lost: counted, no harm).
+    pub cas_conflicts: u64,
+    /// Writes that failed (bus down, timeouts).
+    pub write_errors: u64,
+    /// Frames relayed to other sites, and taken from them.
+    pub relayed_out: u64,
+    pub relayed_in: u64,
+    /// Relayed frames dropped because this site already had them.
+    pub relay_duplicates: u64,
+    /// Bus messages that could not be sent (queue full, bus down).
+    pub publish_dropped: u64,
+    /// Blocks this site ran but did not serve (another site serves the vehicle).
+    pub standby_blocks: u64,
+}
+
+/// The shared state (behind one mutex: written at the block rate, read at 20 Hz).
+#[derive(Debug, Default)]
+pub struct State {
+    pub connected: bool,
+    pub candidates: HashMap<VehicleKey, Fresh>,
+    /// The latest record of every vehicle on the bus, with its revision.
+    pub records: HashMap<VehicleKey, (TrackRecord, u64)>,
+    /// Where this site may serve each vehicle: [from, until) µs of Unix time.
+    pub windows: HashMap<VehicleKey, (u64, u64)>,
+    pub counters: BusCounters,
+}
+
+/// A handle on the shared state.
+#[derive(Debug, Clone, Default)]
+pub struct Shared(Arc<Mutex<State>>);
+
+impl Shared {
+    pub fn lock(&self) -> MutexGuard<'_, State> {
+        // A panic elsewhere leaves plain data: keep using it.
+        self.0.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Whether this site serves `key`'s block `[t_us, t_us + len_us)`.
+    pub fn serves(&self, key: VehicleKey, t_us: u64, len_us: u64) -> bool {
+        uavbeam_core::handover::serves(self.lock().windows.get(&key).copied(), t_us, len_us)
+    }
+}
