@@ -7,6 +7,7 @@
 //! - [`links`]: the ground station on several MAVLink links with pymavlink
 //!   vehicles and GCSs on any connection string (tests/link_*.rs);
 //! - [`operator`]: a ground station and `uavbeam-sim` vehicle for the operator-tool tests;
+//! - [`sites`]: several `uavbeam gs` sites on a real `nats-server` (tests/bus_*);
 //! - [`faults`]: a fault-injecting UDP proxy and bad-frame builders (tests/rel_*);
 //! - [`synth`]: synthetic beam-space GP data (a Dirichlet main lobe plus noise);
 //! - [`argmin_reference`]: argmin's L-BFGS as the independent reference optimiser.
@@ -17,5 +18,6 @@ pub mod faults;
 pub mod links;
 pub mod operator;
 pub mod prerequisites;
+pub mod sites;
 pub mod station;
 pub mod synth;

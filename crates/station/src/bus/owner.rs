@@ -50,14 +50,17 @@ pub async fn bucket(js: &async_nats::jetstream::Context, name: &str) -> anyhow::
 }
 
 /// The outcome of one write.
-enum Written {
+#[derive(Debug)]
+pub enum Written {
     Ok(u64),
     /// The record changed (or exists) since we read it: a race lost.
     Conflict,
     Failed(String),
 }
 
-async fn write(store: &Store, key: &str, action: &Action) -> Written {
+/// Write `action`'s record by compare-and-swap: create only if absent,
+/// update only at the revision it was decided on.
+pub async fn write(store: &Store, key: &str, action: &Action) -> Written {
     let (rec, revision) = match action {
         Action::Create(r) => (r, None),
         Action::Update { record, revision, .. } => (record, Some(*revision)),
