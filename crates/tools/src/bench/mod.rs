@@ -1,4 +1,5 @@
-//! `uavbeam bench`: the benchmarks run from the command line — the tracker's per-block compute ([`tracker`]) and the running service's MAVLink ingest ([`ingest`]).
+//! `uavbeam bench`: the benchmarks run from the command line — the tracker's per-block compute ([`tracker`]), the running service's MAVLink ingest ([`ingest`]) and the multi-site bus on a `nats-server` ([`bus`]).
+pub mod bus;
 pub mod ingest;
 pub mod tracker;
 
@@ -18,6 +19,29 @@ pub enum BenchWhat {
     Tracker(TrackerBenchArgs),
     /// Sustained MAVLink ingest of the running service with no loss.
     Ingest(IngestBenchArgs),
+    /// The multi-site bus: track-record renewals and beam-command latency on a nats-server.
+    Bus(BusBenchArgs),
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct BusBenchArgs {
+    /// The server (started with `nats-server -js`).
+    #[arg(long, default_value = "nats://127.0.0.1:4222")]
+    pub url: String,
+    /// Vehicles whose records are renewed.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(1..=65_536), allow_hyphen_values = true)]
+    pub vehicles: u32,
+    /// Renewals per vehicle per second.
+    #[arg(long, default_value_t = 10.0, value_parser = flags::positive, allow_hyphen_values = true)]
+    pub rate: f64,
+    /// Seconds per measurement.
+    #[arg(long, default_value_t = 10.0, value_parser = flags::positive, allow_hyphen_values = true)]
+    pub seconds: f64,
+    /// Beam-command lines per second for the latency (40 vehicles at 100 Hz).
+    #[arg(long, default_value_t = 4000.0, value_parser = flags::positive, allow_hyphen_values = true)]
+    pub lines: f64,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -56,6 +80,16 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                     a.vehicles,
                     r.pymavlink_parse_per_s.map_or("not measured (no .venv)".into(), |p| format!("{p:.0} msgs/s (ratio {:.1}×)", r.max_lossless_per_s / p))
                 );
+            }
+            Ok(())
+        }
+        BenchWhat::Bus(a) => {
+            uavbeam_station::config::bus_url("--url", &a.url).map_err(anyhow::Error::msg)?;
+            let r = bus::run(&a.url, a.vehicles, a.rate, a.seconds, a.lines)?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                print!("{}", r.table());
             }
             Ok(())
         }
