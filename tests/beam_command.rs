@@ -69,7 +69,7 @@ fn tilted_ninety_degrees_the_frames_differ_and_each_is_right() {
 fn the_documented_examples_parse_with_the_documented_angles() {
     let doc = include_str!("../docs/beam-command.md");
     let blocks: Vec<&str> = doc.split("```json").skip(1).filter_map(|b| b.split("```").next()).collect();
-    assert_eq!(blocks.len(), 2, "a beam and a status example");
+    assert_eq!(blocks.len(), 3, "a beam, a status and a block example");
     for b in &blocks {
         match Line::parse(b.trim()).unwrap_or_else(|e| panic!("example does not parse: {e}\n{b}")) {
             Line::Beam(c) => {
@@ -87,6 +87,10 @@ fn the_documented_examples_parse_with_the_documented_angles() {
             Line::Status(s) => {
                 assert_eq!(s.schema, SCHEMA_VERSION);
                 assert_eq!(s.vehicles[0].clock, "ok");
+            }
+            Line::Block(d) => {
+                assert_eq!(d.schema, SCHEMA_VERSION);
+                assert_eq!(d.beams.len(), d.magnitudes.len());
             }
         }
     }

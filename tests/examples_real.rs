@@ -185,6 +185,7 @@ fn example_vehicles_are_tracked_by_the_real_binary() {
                             s.streams_confirmed = s.streams_confirmed.max(v.streams_confirmed);
                         }
                     }
+                    Ok(Line::Block(_)) => {}
                     Err(e) => panic!("unparsable published line ({e}): {line}"),
                 }
             }

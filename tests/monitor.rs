@@ -47,6 +47,7 @@ fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
         gain_achieved: Some(gain),
         se_achieved: Some(11.0),
         compute_us: None,
+        pred_enu_m: None,
     }
 }
 

@@ -60,7 +60,7 @@ pub async fn start(more: Vec<Endpoint>, forward: Vec<Endpoint>) -> LinkGs {
                 match Line::parse(line) {
                     Ok(Line::Beam(b)) => b2.lock().unwrap().push(b),
                     Ok(Line::Status(s)) => s2.lock().unwrap().push(s),
-                    Err(_) => {}
+                    Ok(Line::Block(_)) | Err(_) => {}
                 }
             }
         }

@@ -9,10 +9,12 @@
 //! - [`operator`]: a ground station and `uavbeam-sim` vehicle for the operator-tool tests;
 //! - [`faults`]: a fault-injecting UDP proxy and bad-frame builders (tests/rel_*);
 //! - [`synth`]: synthetic beam-space GP data (a Dirichlet main lobe plus noise);
-//! - [`argmin_reference`]: argmin's L-BFGS as the independent reference optimiser.
+//! - [`argmin_reference`]: argmin's L-BFGS as the independent reference optimiser;
+//! - [`browser`]: headless Chromium over WebDriver (chromedriver) and `uavbeam monitor --web` as a process.
 #![allow(dead_code)]
 
 pub mod argmin_reference;
+pub mod browser;
 pub mod faults;
 pub mod links;
 pub mod operator;

@@ -72,3 +72,16 @@ pub fn socat() -> Option<PathBuf> {
         None => missing("socat is not installed (apt-get install socat; .ci/run does)"),
     }
 }
+
+/// An executable from a Debian package (e.g. `chromium`, `chromium-driver`,
+/// installed by `.ci/run`): the first of `paths` that exists, else on PATH;
+/// `None` after [`missing`] when it is nowhere.
+pub fn binary(name: &str, package: &str, paths: &[&str]) -> Option<PathBuf> {
+    let found = paths.iter().map(PathBuf::from).find(|p| p.is_file()).or_else(|| {
+        std::env::var_os("PATH").and_then(|p| std::env::split_paths(&p).map(|d| d.join(name)).find(|c| c.is_file()))
+    });
+    match found {
+        Some(p) => Some(p),
+        None => missing(&format!("{name} is not installed (apt-get install {package}; .ci/run does)")),
+    }
+}

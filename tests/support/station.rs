@@ -75,7 +75,7 @@ pub async fn start_with(mut opts: ServiceOptions, external_truth: Option<SocketA
                 match Line::parse(line) {
                     Ok(Line::Beam(b)) => b2.lock().unwrap().push(b),
                     Ok(Line::Status(s)) => s2.lock().unwrap().push(s),
-                    Err(_) => {}
+                    Ok(Line::Block(_)) | Err(_) => {}
                 }
             }
         }

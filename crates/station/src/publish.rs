@@ -18,7 +18,7 @@ use crate::link::{LinkCounters, RejectReason, VehicleStatus};
 use std::collections::HashMap;
 
 /// Version of the line schema; bumped on any incompatible change.
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 /// Largest line we send in one datagram.
 pub const MAX_DATAGRAM: usize = 65_000;
 
@@ -92,6 +92,10 @@ pub struct BeamCommand {
     pub se_eff_pred: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub se_eff_achieved: Option<f64>,
+    /// The predicted position (ENU m from the site) the block started from:
+    /// GPS/INS extrapolated to the block time (schema 4; absent before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pred_enu_m: Option<[f64; 3]>,
 }
 
 /// Per-second rates over the last status period.
@@ -230,6 +234,41 @@ pub struct StatusLine {
     /// Ground-control stations heard so far (never vehicles).
     #[serde(default)]
     pub gcs_peers: u64,
+    /// The array's geometry, for plan views (schema 4; absent before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub array: Option<ArrayLine>,
+}
+
+/// The array in a status line: elements, orientation (`[array]` yaw of the
+/// x-axis from east, counter-clockwise, and boresight tilt from zenith) and
+/// field of view (largest angle off boresight), degrees.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ArrayLine {
+    pub nx: usize,
+    pub ny: usize,
+    pub yaw_deg: f64,
+    pub tilt_deg: f64,
+    pub fov_deg: f64,
+}
+
+/// A block's pilots, for operator views (schema 4; at most
+/// `[publish] block_detail_hz` per vehicle, off by default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockDetail {
+    pub schema: u32,
+    /// Block time, µs since the Unix epoch (as its beam line's).
+    pub t_us: u64,
+    pub sysid: u8,
+    pub compid: u8,
+    pub k: u64,
+    /// The pilot beams (u, v) in the array frame and their magnitudes, in
+    /// measurement order.
+    pub beams: Vec<[f64; 2]>,
+    pub magnitudes: Vec<f64>,
+    /// The estimated peak (the data beam's direction) and the prediction.
+    pub peak_uv: [f64; 2],
+    pub pred_uv: [f64; 2],
+    pub estimate: String,
 }
 
 /// A published line.
@@ -238,6 +277,7 @@ pub struct StatusLine {
 pub enum Line {
     Beam(BeamCommand),
     Status(StatusLine),
+    Block(BlockDetail),
 }
 
 impl Line {
@@ -374,6 +414,7 @@ impl StatusBuilder {
             frontend: FrontendStatus::default(),
             links: Vec::new(),
             gcs_peers: link.gcs_peers,
+            array: None,
         }
     }
 
@@ -623,6 +664,10 @@ impl Publisher {
         self.publish(&Line::Beam(cmd))
     }
 
+    pub fn block(&mut self, detail: BlockDetail) -> usize {
+        self.publish(&Line::Block(detail))
+    }
+
     pub fn status(&mut self, status: StatusLine) -> usize {
         self.publish(&Line::Status(status))
     }
@@ -666,6 +711,7 @@ mod tests {
             overhead: Some(0.26),
             se_eff_pred: Some(8.29),
             se_eff_achieved: None,
+            pred_enu_m: None,
             gps_age_ms: Some(20.0),
             enu_m: [10.0, 20.0, 175.0],
             lat_deg: -35.36,

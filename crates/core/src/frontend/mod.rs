@@ -64,11 +64,13 @@ pub struct CountingFrontEnd<'a> {
     pub last_t: Option<f64>,
     /// What the pilots showed (for the tracker's integrity checks).
     pub evidence: crate::tracker::integrity::PilotEvidence,
+    /// Every pilot: its beam (u, v) and magnitude, in measurement order.
+    pub measured: Vec<([f64; 2], f64)>,
 }
 
 impl<'a> CountingFrontEnd<'a> {
     pub fn new(inner: &'a mut dyn FrontEnd) -> Self {
-        CountingFrontEnd { inner, pilots: 0, batches: 0, noise_var: None, last_t: None, evidence: Default::default() }
+        CountingFrontEnd { inner, pilots: 0, batches: 0, noise_var: None, last_t: None, evidence: Default::default(), measured: Vec::new() }
     }
 }
 
@@ -88,6 +90,7 @@ impl FrontEnd for CountingFrontEnd<'_> {
         self.pilots += beams.len();
         self.batches += 1;
         self.evidence.observe(beams.iter().map(|b| [b.u, b.v]), &m.magnitudes, m.noise_var);
+        self.measured.extend(beams.iter().zip(&m.magnitudes).map(|(b, y)| ([b.u, b.v], *y)));
         if m.noise_var.is_some() {
             self.noise_var = m.noise_var;
         }

@@ -173,6 +173,8 @@ pub struct BlockReport {
     pub widen: f64,
     /// What the front end reported for the steer (achieved gain/SE in simulation).
     pub ack: Option<SteerAck>,
+    /// The block's pilots: beam (u, v) and magnitude, in measurement order.
+    pub measured: Vec<([f64; 2], f64)>,
 }
 
 /// Per-vehicle tracker state.
@@ -317,6 +319,7 @@ impl Tracker {
         };
         let (pilots, rounds, noise_var) = (counting.pilots, counting.batches, counting.noise_var);
         let evidence = counting.evidence;
+        let measured = std::mem::take(&mut counting.measured);
         let cost = p.airtime.cost(pilots, rounds, p.pilot_period_s);
         // Pilots that carry no signal, or an estimate the flight data rules
         // out, fall back to the prediction (for every scheme, here).
@@ -370,12 +373,12 @@ impl Tracker {
         // elevation too) cannot be located from angles; that says nothing
         // about the beam, so it neither widens the search nor moves the beam.
         let geometric = rejection == Some(Rejection::BelowHorizon) && prediction.pos.z <= min_el.sin() * prediction.pos.norm();
-        let measured = if rejection.is_none() && fallback.is_none() && pilots > 0 {
+        let beam_fix = if rejection.is_none() && fallback.is_none() && pilots > 0 {
             Some(BeamPosition { t, pos, cov: out.angle_std.map(|s| angle_to_position_cov(&self.frame, &pos, s)) })
         } else {
             None
         };
-        self.predictor.update(t, measured.as_ref());
+        self.predictor.update(t, beam_fix.as_ref());
         match rejection {
             Some(r) => {
                 if !geometric {
@@ -475,6 +478,7 @@ impl Tracker {
             gps_age: Some(t - fix.t),
             widen,
             ack,
+            measured,
         })
     }
 }

@@ -39,6 +39,9 @@ pub struct GsArgs {
     /// Also print beam commands and status lines on stdout.
     #[arg(long)]
     pub stdout: bool,
+    /// Publish "block" detail lines (pilots per block) at most this often per vehicle (Hz; 0 = off).
+    #[arg(long = "block-detail-hz", value_name = "HZ")]
+    pub block_detail_hz: Option<f64>,
     /// `--frontend sim`: where the simulator's SIM_STATE truth arrives.
     #[arg(long, value_name = "udpin:HOST:PORT")]
     pub truth: Option<String>,

@@ -197,6 +197,9 @@ impl Config {
         if args.stdout {
             self.publish.stdout = true;
         }
+        if let Some(hz) = args.block_detail_hz {
+            self.publish.block_detail_hz = parse::float_in("--block-detail-hz", hz, 0.0, 100.0)?;
+        }
         if let Some(s) = &args.truth {
             self.frontend.truth = parse::udp_endpoint("--truth", Direction::In, s)?;
         }

@@ -109,6 +109,7 @@ fn to_raw(c: &Config) -> Result<RawConfig> {
             allow_broadcast: c.publish.allow_broadcast,
             stdout: c.publish.stdout,
             status_period_ms: ms(c.publish.status_period),
+            block_detail_hz: c.publish.block_detail_hz,
         },
     })
 }

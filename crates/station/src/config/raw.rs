@@ -122,6 +122,9 @@ pub(super) struct RawPublish {
     pub(super) allow_broadcast: bool,
     pub(super) stdout: bool,
     pub(super) status_period_ms: i64,
+    /// Block detail lines per second per vehicle (0 = off).
+    #[serde(default)]
+    pub(super) block_detail_hz: f64,
 }
 
 /// A string or a list of strings.

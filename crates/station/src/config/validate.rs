@@ -215,5 +215,6 @@ fn publish(p: &RawPublish) -> Result<PublishConfig> {
         allow_broadcast: p.allow_broadcast,
         stdout: p.stdout,
         status_period: millis("publish.status_period_ms", p.status_period_ms, 100, 3_600_000)?,
+        block_detail_hz: float_in("publish.block_detail_hz", p.block_detail_hz, 0.0, 100.0)?,
     })
 }

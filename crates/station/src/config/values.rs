@@ -293,6 +293,8 @@ pub struct PublishConfig {
     pub allow_broadcast: bool,
     pub stdout: bool,
     pub status_period: Duration,
+    /// Block detail lines per second per vehicle (0 = off).
+    pub block_detail_hz: f64,
 }
 
 /// The validated configuration.

@@ -6,9 +6,13 @@
 //! (a restart shows as uptime going backwards and is counted); a vehicle
 //! without a beam line for `--stale-after` seconds shows "no data" instead
 //! of its last numbers, and so does the GS header without a status line.
+//! With `--web HOST:PORT` the monitor serves the operator dashboard
+//! ([`web`], docs/dashboard.md) instead of the terminal view.
 pub mod plain;
+pub mod source;
 pub mod state;
 pub mod tui;
+pub mod web;
 
 use anyhow::Context;
 use state::{MonitorConfig, MonitorState};
@@ -40,6 +44,10 @@ pub struct MonitorArgs {
     /// Stop after this many seconds (default: until interrupted / q).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Serve the web dashboard here (HOST:PORT; port 0 picks one, printed
+    /// on stderr) instead of the terminal view.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub web: Option<String>,
 }
 
 /// `udpin:HOST:PORT` (`udp:` as pymavlink; a bare `HOST:PORT` with a
@@ -145,6 +153,15 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
     let sock = UdpSocket::bind(addr).with_context(|| format!("cannot listen on udpin:{addr}"))?;
     let duration = args.duration.map(Duration::from_secs_f64);
     let listen = format!("udpin:{}", sock.local_addr().unwrap_or(addr));
+    if let Some(web) = &args.web {
+        use std::net::ToSocketAddrs;
+        let web_addr = web
+            .to_socket_addrs()
+            .ok()
+            .and_then(|mut a| a.next())
+            .ok_or_else(|| anyhow::anyhow!("--web {web:?}: expected HOST:PORT, e.g. 127.0.0.1:8080"))?;
+        return web::run(sock, listen, web_addr, args.config(), web::WebOptions::default(), duration);
+    }
     if args.plain {
         eprintln!("monitor: listening on {listen}");
         let stop = AtomicBool::new(false);

@@ -1,6 +1,7 @@
-//! The monitor's state: parsed lines in (with their receive time), a view model out.
+//! The monitor's state: parsed lines in (with their receive time), a view model and alerts out.
 //! Pure: time is passed in (seconds on any monotonic clock).
-use crate::publish::{BeamCommand, Line, LinkLine, Rates, StatusLine, VehicleLine};
+use crate::publish::{ArrayLine, BeamCommand, BlockDetail, Line, LinkLine, Rates, StatusLine, VehicleLine};
+use serde::Serialize;
 use std::collections::{BTreeMap, VecDeque};
 
 /// Tunables.
@@ -17,11 +18,33 @@ pub struct MonitorConfig {
     pub rate_window: f64,
     /// Rows of vehicles silent for this long are removed (s).
     pub forget_after: f64,
+    /// Per-vehicle history for the dashboard's plots: one sample per
+    /// `history_period` (s) kept for `history_window` (s).
+    pub history_period: f64,
+    pub history_window: f64,
+    /// Alert thresholds: GPS fix older than this (ms); a beam flag on at
+    /// least this share of the blocks over the rate window.
+    pub gps_stale_ms: f64,
+    pub flag_share: f64,
+    /// A raised alert clears only after its condition has been off this long
+    /// (s), so a flickering condition is one alert, not many.
+    pub alert_hold: f64,
 }
 
 impl Default for MonitorConfig {
     fn default() -> Self {
-        MonitorConfig { stale_after: 2.0, status_stale_after: 3.0, window: 10.0, rate_window: 1.0, forget_after: 300.0 }
+        MonitorConfig {
+            stale_after: 2.0,
+            status_stale_after: 3.0,
+            window: 10.0,
+            rate_window: 1.0,
+            forget_after: 300.0,
+            history_period: 0.1,
+            history_window: 60.0,
+            gps_stale_ms: 1000.0,
+            flag_share: 0.5,
+            alert_hold: 2.0,
+        }
     }
 }
 
@@ -35,6 +58,16 @@ struct VehicleState {
     link: Option<(f64, VehicleLine)>,
     /// Times the vehicle's block index went backwards (a GS restart).
     track_restarts: u64,
+    /// Estimate flags other than "measured" within the rate window.
+    flags: VecDeque<(f64, String)>,
+    /// Plot samples (newest last).
+    history: VecDeque<Sample>,
+    /// The site that serves it, when the source says (a fleet bus).
+    site: Option<String>,
+    /// Its previous site and when it changed (a handover).
+    handover: Option<(f64, String, String)>,
+    /// Its latest block detail line.
+    block: Option<(f64, BlockDetail)>,
 }
 
 impl VehicleState {
@@ -45,12 +78,53 @@ impl VehicleState {
     }
 }
 
+/// One plot sample of a vehicle: its latest beam command at time `t`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sample {
+    /// Receive time (monitor clock, s).
+    pub t: f64,
+    pub k: u64,
+    pub gain_achieved: Option<f64>,
+    pub gain_pred: Option<f64>,
+    pub se: Option<f64>,
+    pub se_eff: Option<f64>,
+    pub pilots: u32,
+    pub gps_age_ms: Option<f64>,
+    pub enu_m: [f64; 3],
+}
+
+/// Something an operator should look at, about one vehicle or the GS.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Alert {
+    /// "link-lost", "no-beam", "gps-stale", "beam-lost", "beam-blocked",
+    /// "outside-fov", "deadline-miss", "gs-no-data", "handover".
+    pub kind: &'static str,
+    /// "critical" | "warning" | "info".
+    pub severity: &'static str,
+    /// The vehicle, or `None` for the GS.
+    pub sysid: Option<u8>,
+    pub compid: Option<u8>,
+    pub detail: String,
+    /// Monitor time it was raised and cleared (s).
+    pub raised: f64,
+    pub cleared: Option<f64>,
+}
+
+/// Cleared alerts kept for the log.
+const ALERT_LOG: usize = 200;
+
 /// Everything the monitor has seen.
 #[derive(Debug, Clone, Default)]
 pub struct MonitorState {
     pub cfg: MonitorConfig,
     vehicles: BTreeMap<(u8, u8), VehicleState>,
     status: Option<(f64, StatusLine)>,
+    /// Raised alerts by (kind, vehicle), with when their condition was last on.
+    active: BTreeMap<(&'static str, Option<(u8, u8)>), (Alert, f64)>,
+    /// Cleared alerts, newest last.
+    alert_log: VecDeque<Alert>,
+    /// Deadline misses at the latest status line and when they last grew.
+    misses_grew: Option<f64>,
     /// GS restarts seen (status uptime went backwards).
     pub restarts: u64,
     pub lines: u64,
@@ -58,7 +132,7 @@ pub struct MonitorState {
 }
 
 /// One vehicle's row.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct VehicleView {
     pub sysid: u8,
     pub compid: u8,
@@ -78,16 +152,30 @@ pub struct VehicleView {
     pub beam_age_s: Option<f64>,
     /// The numbers, or `None` for "no data" (no beam line for `stale_after`).
     pub data: Option<BeamView>,
-    /// Gain history for the plot: (seconds before now, ≤ 0; gain).
+    /// Gain history for the plot: (seconds before now, ≤ 0; gain). Not in
+    /// the dashboard's JSON (its plots use `history`).
+    #[serde(skip)]
     pub gain_history: Vec<(f64, f64)>,
     pub track_restarts: u64,
+    /// The serving site, when the source says (omitted otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub site: Option<String>,
+    /// Estimated positions (ENU m), one a second over the last 20 s, oldest first.
+    pub trail: Vec<[f64; 3]>,
+    /// The predicted position of the latest block (ENU m), if published.
+    pub pred_enu_m: Option<[f64; 3]>,
+    /// Its latest block detail line, if the GS publishes them and one came
+    /// within `stale_after`.
+    pub block: Option<BlockDetail>,
 }
 
 /// The latest beam command of a live vehicle, and short-term rates.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BeamView {
     pub scheme: String,
     pub k: u64,
+    /// Block time (µs since the Unix epoch, the GS's clock).
+    pub t_us: u64,
     pub u: f64,
     pub v: f64,
     /// Steered direction in the array frame, and the estimated position's
@@ -129,7 +217,7 @@ pub struct BeamView {
 }
 
 /// The GS header.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GsView {
     /// `None` = "no data" (no status line for `status_stale_after`).
     pub status: Option<GsStatus>,
@@ -138,9 +226,11 @@ pub struct GsView {
     pub restarts: u64,
     pub lines: u64,
     pub bad_lines: u64,
+    /// The array's geometry from the latest status line that had it.
+    pub array: Option<ArrayLine>,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GsStatus {
     pub uptime_s: f64,
     pub rates: Rates,
@@ -153,11 +243,14 @@ pub struct GsStatus {
 }
 
 /// What a renderer draws.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MonitorView {
     pub now: f64,
     pub gs: GsView,
     pub vehicles: Vec<VehicleView>,
+    /// Raised alerts (oldest first), then the latest cleared ones (newest first).
+    pub alerts: Vec<Alert>,
+    pub alerts_cleared: Vec<Alert>,
 }
 
 impl MonitorState {
@@ -167,12 +260,21 @@ impl MonitorState {
 
     /// Ingest one received text line (one datagram may hold several).
     pub fn ingest_text(&mut self, now: f64, text: &str) {
+        self.ingest_text_from(now, text, None);
+    }
+
+    /// Ingest received text from `site` (a fleet source's; else a line's
+    /// own `"site"` field, if any).
+    pub fn ingest_text_from(&mut self, now: f64, text: &str, from: Option<&str>) {
         for line in text.lines().filter(|l| !l.trim().is_empty()) {
             match Line::parse(line) {
                 Ok(parsed) => {
-                    // Optional fields newer than schema 1's struct.
-                    let compute = serde_json::from_str::<serde_json::Value>(line).ok().and_then(|v| v.get("compute_us").and_then(|c| c.as_f64()));
-                    self.ingest_with(now, parsed, compute);
+                    // Optional fields newer than schema 1's struct, and the
+                    // serving site a fleet source may add.
+                    let raw = serde_json::from_str::<serde_json::Value>(line).ok();
+                    let compute = raw.as_ref().and_then(|v| v.get("compute_us").and_then(|c| c.as_f64()));
+                    let site = from.map(str::to_string).or_else(|| raw.as_ref().and_then(|v| v.get("site").and_then(|c| c.as_str()).map(str::to_string)));
+                    self.ingest_full(now, parsed, compute, site);
                 }
                 Err(_) => {
                     self.lines += 1;
@@ -184,11 +286,15 @@ impl MonitorState {
 
     /// Ingest one parsed line received at `now`.
     pub fn ingest(&mut self, now: f64, line: Line) {
-        self.ingest_with(now, line, None);
+        self.ingest_full(now, line, None, None);
     }
 
-    fn ingest_with(&mut self, now: f64, line: Line, compute_us: Option<f64>) {
+    /// Ingest one parsed line received at `now`, with its optional compute
+    /// time and the site that published it (a fleet source says; a change
+    /// of a vehicle's site is a handover).
+    pub fn ingest_full(&mut self, now: f64, line: Line, compute_us: Option<f64>, site: Option<String>) {
         self.lines += 1;
+        let period = self.cfg.history_period;
         match line {
             Line::Beam(b) => {
                 let v = self.vehicles.entry((b.sysid, b.compid)).or_default();
@@ -197,17 +303,47 @@ impl MonitorState {
                     v.track_restarts += 1;
                     v.gains.clear();
                     v.commands.clear();
+                    v.flags.clear();
                 }
                 if let Some(g) = b.gain_achieved.or(b.gain_pred).filter(|g| g.is_finite()) {
                     v.gains.push_back((now, g));
                 }
                 v.commands.push_back(now);
+                if let Some(e) = b.estimate.as_deref().filter(|e| *e != "measured") {
+                    v.flags.push_back((now, e.to_string()));
+                }
+                if v.history.back().is_none_or(|h| now - h.t >= period) {
+                    v.history.push_back(Sample {
+                        t: now,
+                        k: b.k,
+                        gain_achieved: b.gain_achieved,
+                        gain_pred: b.gain_pred,
+                        se: b.se_achieved.or(b.se_pred),
+                        se_eff: b.se_eff_achieved.or(b.se_eff_pred),
+                        pilots: b.pilots,
+                        gps_age_ms: b.gps_age_ms,
+                        enu_m: b.enu_m,
+                    });
+                }
+                if let Some(site) = site {
+                    match v.site.take() {
+                        Some(old) if old != site => v.handover = Some((now, old, site.clone())),
+                        _ => {}
+                    }
+                    v.site = Some(site);
+                }
                 v.last = Some((now, b, compute_us));
+            }
+            Line::Block(d) => {
+                let key = (d.sysid, d.compid);
+                self.vehicles.entry(key).or_default().block = Some((now, d));
             }
             Line::Status(s) => {
                 if let Some((_, prev)) = &self.status {
                     if s.uptime_s + 0.5 < prev.uptime_s {
                         self.restarts += 1;
+                    } else if s.deadline_misses > prev.deadline_misses {
+                        self.misses_grew = Some(now);
                     }
                 }
                 for vl in &s.vehicles {
@@ -227,6 +363,12 @@ impl MonitorState {
             }
             while v.commands.front().is_some_and(|t| *t < now - rw) {
                 v.commands.pop_front();
+            }
+            while v.flags.front().is_some_and(|(t, _)| *t < now - rw) {
+                v.flags.pop_front();
+            }
+            while v.history.front().is_some_and(|h| h.t < now - self.cfg.history_window) {
+                v.history.pop_front();
             }
         }
         self.vehicles.retain(|_, v| now - v.last_heard() <= forget);
@@ -256,6 +398,7 @@ impl MonitorState {
                     BeamView {
                         scheme: b.scheme.clone(),
                         k: b.k,
+                        t_us: b.t_us,
                         u: b.u,
                         v: b.v,
                         az_array_deg: b.az_array_deg,
@@ -299,13 +442,119 @@ impl MonitorState {
                     data,
                     gain_history: v.gains.iter().map(|(t, g)| (t - now, *g)).collect(),
                     track_restarts: v.track_restarts,
+                    site: v.site.clone(),
+                    trail: trail(&v.history, now),
+                    pred_enu_m: v.last.as_ref().and_then(|(_, b, _)| b.pred_enu_m),
+                    block: v.block.as_ref().filter(|(t, _)| now - t <= cfg.stale_after).map(|(_, d)| d.clone()),
                 }
             })
-            .collect();
+            .collect::<Vec<_>>();
+        let gs = GsView { status, status_age_s: status_age, restarts: self.restarts, lines: self.lines, bad_lines: self.bad_lines, array: self.status.as_ref().and_then(|(_, s)| s.array) };
+        self.update_alerts(now, &gs, &vehicles);
+        let mut alerts: Vec<Alert> = self.active.values().map(|(a, _)| a.clone()).collect();
+        alerts.sort_by(|a, b| a.raised.total_cmp(&b.raised));
         MonitorView {
             now,
-            gs: GsView { status, status_age_s: status_age, restarts: self.restarts, lines: self.lines, bad_lines: self.bad_lines },
+            gs,
             vehicles,
+            alerts,
+            alerts_cleared: self.alert_log.iter().rev().take(50).cloned().collect(),
         }
     }
+
+    /// A vehicle's plot samples (oldest first), `None` if unknown.
+    pub fn history(&self, sysid: u8, compid: u8) -> Option<Vec<Sample>> {
+        self.vehicles.get(&(sysid, compid)).map(|v| v.history.iter().copied().collect())
+    }
+
+    /// Raise what is on, clear what has been off for `alert_hold`.
+    fn update_alerts(&mut self, now: f64, gs: &GsView, vehicles: &[VehicleView]) {
+        let cfg = self.cfg;
+        let mut on: Vec<(&'static str, &'static str, Option<(u8, u8)>, String)> = Vec::new();
+        if gs.status.is_none() && gs.status_age_s.is_some() {
+            on.push(("gs-no-data", "critical", None, format!("no status line for {:.0} s", gs.status_age_s.unwrap_or(0.0))));
+        }
+        if let (Some(t), Some(st)) = (self.misses_grew, &gs.status) {
+            if now - t <= 5.0 {
+                on.push(("deadline-miss", "warning", None, format!("{} pilot blocks missed their deadline (total)", st.deadline_misses)));
+            }
+        }
+        for v in vehicles {
+            let key = Some((v.sysid, v.compid));
+            let state = &self.vehicles[&(v.sysid, v.compid)];
+            if v.link.as_deref() == Some("lost") {
+                on.push(("link-lost", "critical", key, format!("no telemetry for {:.1} s", v.silent_ms.unwrap_or(0) as f64 / 1e3)));
+            }
+            match &v.data {
+                None => {
+                    if let Some(age) = v.beam_age_s {
+                        on.push(("no-beam", "critical", key, format!("no beam command for {age:.1} s")));
+                    }
+                }
+                Some(d) => {
+                    if let Some(age) = d.gps_age_ms.filter(|a| *a > cfg.gps_stale_ms) {
+                        on.push(("gps-stale", "warning", key, format!("newest GPS fix {:.1} s old", age / 1e3)));
+                    }
+                    let blocks = state.commands.len().max(1) as f64;
+                    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+                    for (_, f) in &state.flags {
+                        *counts.entry(f.as_str()).or_default() += 1;
+                    }
+                    for (flag, n) in counts {
+                        let share = n as f64 / blocks;
+                        if share < cfg.flag_share {
+                            continue;
+                        }
+                        let kind = match flag {
+                            "blockage" => "beam-blocked",
+                            "outside-fov" => "outside-fov",
+                            "out-of-time" => "deadline-miss",
+                            "fit-failed" | "at-edge" | "inconsistent" | "low-snr" => "beam-lost",
+                            _ => continue,
+                        };
+                        on.push((kind, if kind == "outside-fov" { "warning" } else { "critical" }, key, format!("{flag} on {:.0}% of blocks", share * 100.0)));
+                    }
+                }
+            }
+            if let Some((t, from, to)) = &state.handover {
+                if now - t <= 10.0 {
+                    on.push(("handover", "info", key, format!("{from} → {to}")));
+                }
+            }
+        }
+        for (kind, severity, key, detail) in on {
+            let entry = self.active.entry((kind, key)).or_insert_with(|| {
+                (Alert { kind, severity, sysid: key.map(|k| k.0), compid: key.map(|k| k.1), detail: String::new(), raised: now, cleared: None }, now)
+            });
+            entry.0.detail = detail;
+            entry.1 = now;
+        }
+        let hold = cfg.alert_hold;
+        let cleared: Vec<_> = self.active.iter().filter(|(_, (_, last_on))| now - last_on > hold).map(|(k, _)| *k).collect();
+        for k in cleared {
+            if let Some((mut a, _)) = self.active.remove(&k) {
+                a.cleared = Some(now);
+                self.alert_log.push_back(a);
+                if self.alert_log.len() > ALERT_LOG {
+                    self.alert_log.pop_front();
+                }
+            }
+        }
+    }
+}
+
+/// One estimated position a second over the last 20 s, oldest first.
+fn trail(history: &VecDeque<Sample>, now: f64) -> Vec<[f64; 3]> {
+    let mut out: Vec<[f64; 3]> = Vec::new();
+    let mut last_t = f64::NEG_INFINITY;
+    for h in history.iter().filter(|h| h.t >= now - 20.0) {
+        if h.t - last_t >= 1.0 {
+            out.push(h.enu_m);
+            last_t = h.t;
+        }
+    }
+    if let Some(h) = history.back().filter(|h| h.t >= now - 20.0 && h.t > last_t) {
+        out.push(h.enu_m);
+    }
+    out
 }

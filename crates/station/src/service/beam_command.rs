@@ -26,6 +26,22 @@ pub fn beam_angles(uv: [f64; 2], pos_enu: [f64; 3]) -> BeamAngles {
     BeamAngles { az_array_deg, el_array_deg, bearing_deg, elevation_deg }
 }
 
+/// A block report's pilots as the published block detail line.
+pub fn block_detail(key: VehicleKey, r: &BlockReport, t_us: u64) -> crate::publish::BlockDetail {
+    crate::publish::BlockDetail {
+        schema: SCHEMA_VERSION,
+        t_us,
+        sysid: key.sysid,
+        compid: key.compid,
+        k: r.k,
+        beams: r.measured.iter().map(|(b, _)| *b).collect(),
+        magnitudes: r.measured.iter().map(|(_, m)| *m).collect(),
+        peak_uv: r.uv,
+        pred_uv: r.pred_uv,
+        estimate: r.estimate.as_str().to_string(),
+    }
+}
+
 /// A block report as the published beam command.
 pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &BlockReport, epoch_unix_us: u64, compute: Option<Duration>) -> BeamCommand {
     let pos = Vector3::new(r.pos_enu[0], r.pos_enu[1], r.pos_enu[2]);
@@ -62,6 +78,7 @@ pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &BlockReport, epoch_u
         overhead: Some(r.overhead),
         se_eff_pred: Some(r.se_eff_pred),
         se_eff_achieved: r.ack.and_then(|a| a.se_achieved).map(|se| uavbeam_core::airtime::effective_se(se, r.overhead)),
+        pred_enu_m: Some(r.pred_enu),
     }
 }
 

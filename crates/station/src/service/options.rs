@@ -40,6 +40,8 @@ pub struct ServiceOptions {
     pub publish_allow_broadcast: bool,
     pub stdout: bool,
     pub status_period: Duration,
+    /// Block detail lines per second per vehicle (0 = off).
+    pub block_detail_hz: f64,
     /// Tracker worker threads (default: the machine's cores).
     pub workers: usize,
     /// Admission control and the slot reserve of the workers.
@@ -95,6 +97,7 @@ impl ServiceOptions {
             publish_allow_broadcast: cfg.publish.allow_broadcast,
             stdout: cfg.publish.stdout,
             status_period: cfg.publish.status_period,
+            block_detail_hz: cfg.publish.block_detail_hz,
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
             admission: Admission { utilisation: cfg.tracker.max_worker_load, ..Admission::default() },
         })

@@ -60,6 +60,11 @@ pub(super) struct Station {
     /// (blocks, misses) totals at the last status line.
     at_last_status: (u64, u64),
     miss_warned: Option<Instant>,
+    /// The array's geometry, in every status line.
+    array: crate::publish::ArrayLine,
+    /// Block detail: the least interval per vehicle (None = off) and when each last had one.
+    block_detail_every: Option<Duration>,
+    block_detail_last: HashMap<VehicleKey, Instant>,
 }
 
 /// Whether a warning last logged at `at` may be logged again.
@@ -74,6 +79,15 @@ impl Station {
             epoch,
             epoch_unix_us,
             scheme: opts.scheme.clone(),
+            array: crate::publish::ArrayLine {
+                nx: opts.tracker.upa.nx,
+                ny: opts.tracker.upa.ny,
+                yaw_deg: opts.tracker.mount.yaw_deg,
+                tilt_deg: opts.tracker.mount.tilt_deg,
+                fov_deg: opts.tracker.fov.max_off_boresight_deg,
+            },
+            block_detail_every: (opts.block_detail_hz > 0.0).then(|| Duration::from_secs_f64(1.0 / opts.block_detail_hz)),
+            block_detail_last: HashMap::new(),
             clocks: HashMap::new(),
             stats: BTreeMap::new(),
             finished: Finished::default(),
@@ -217,7 +231,16 @@ impl Station {
                     }
                 }
                 let cmd = beam_command(&self.site, key, &report, self.epoch_unix_us, Some(compute));
+                let t_us = cmd.t_us;
                 self.publisher.beam(cmd);
+                // A block without pilots (carried, outside the FOV) has no detail to show.
+                if let Some(every) = self.block_detail_every.filter(|_| !report.measured.is_empty()) {
+                    let now = Instant::now();
+                    if self.block_detail_last.get(&key).is_none_or(|t| now.duration_since(*t) >= every) {
+                        self.block_detail_last.insert(key, now);
+                        self.publisher.block(crate::service::beam_command::block_detail(key, &report, t_us));
+                    }
+                }
             }
             WorkerReport::Missed { key, slots } => {
                 self.stats.entry(key).or_default().misses += slots;
@@ -363,6 +386,7 @@ impl Station {
         line.links = self.status.links(&snap.links);
         line.vehicles_refused = self.refused_ever.len() as u64 + snap.counters.vehicles_refused;
         line.vehicles_waiting = self.refused.len() as u64;
+        line.array = Some(self.array);
         self.warn_misses();
         self.publisher.status(line);
     }

@@ -1,0 +1,169 @@
+//! `uavbeam monitor --web HOST:PORT`: the operator dashboard — an HTTP server (axum) with the embedded page, a JSON API and a WebSocket of the latest snapshot, fed by the monitor's line sources.
+//!
+//! One task owns [`MonitorState`] behind a mutex held only to ingest a line
+//! or build a view: the sources feed it through a channel, and every
+//! `snapshot_period` it builds the view, serialises it once and puts it in a
+//! `watch` — the latest snapshot, which each WebSocket client takes at its own
+//! pace ([`ws`]). No client can slow the state task.
+pub mod api;
+pub mod ws;
+
+use super::source::{self, Received};
+use super::state::{MonitorConfig, MonitorState, MonitorView};
+use anyhow::Context;
+use axum::extract::ws::Utf8Bytes;
+use axum::http::header;
+use axum::response::IntoResponse;
+use axum::routing::get;
+use axum::Router;
+use std::net::SocketAddr;
+use std::sync::atomic::AtomicU64;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tokio::sync::{mpsc, watch};
+
+/// Dashboard tunables.
+#[derive(Debug, Clone, Copy)]
+pub struct WebOptions {
+    /// How often a snapshot is built and offered to the clients.
+    pub snapshot_period: Duration,
+    /// A client that has not taken a snapshot for this long is disconnected.
+    pub stall_timeout: Duration,
+}
+
+impl Default for WebOptions {
+    fn default() -> Self {
+        WebOptions { snapshot_period: Duration::from_millis(50), stall_timeout: Duration::from_secs(5) }
+    }
+}
+
+/// One snapshot: the view and its JSON, serialised once for every client.
+#[derive(Debug)]
+pub struct Snapshot {
+    pub seq: u64,
+    pub view: MonitorView,
+    pub json: Utf8Bytes,
+}
+
+/// Dashboard counters (in `/api/health`).
+#[derive(Debug, Default)]
+pub struct WebCounters {
+    pub clients: AtomicU64,
+    pub clients_total: AtomicU64,
+    pub snapshots_sent: AtomicU64,
+    /// Snapshots a client never saw because a newer one replaced them first.
+    pub snapshots_superseded: AtomicU64,
+    /// Clients disconnected for not keeping up within `stall_timeout`.
+    pub stalled_disconnects: AtomicU64,
+}
+
+/// What the handlers share.
+#[derive(Clone)]
+pub struct App {
+    pub state: Arc<Mutex<MonitorState>>,
+    pub latest: watch::Receiver<Arc<Snapshot>>,
+    pub counters: Arc<WebCounters>,
+    pub opts: WebOptions,
+    pub epoch: Instant,
+    pub listen: String,
+}
+
+/// Wall-clock ms now (the page turns monitor times into wall times with it).
+fn wall_ms() -> f64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64() * 1e3)
+}
+
+/// The snapshot message: `{"type":"snapshot","seq":…,"wall_ms":…,"view":{…}}`.
+fn snapshot(seq: u64, view: MonitorView) -> Snapshot {
+    let msg = serde_json::json!({ "type": "snapshot", "seq": seq, "wall_ms": wall_ms(), "view": &view });
+    Snapshot { seq, view, json: Utf8Bytes::from(msg.to_string()) }
+}
+
+macro_rules! asset {
+    ($name:literal, $mime:literal) => {
+        get(|| async { ([(header::CONTENT_TYPE, $mime), (header::CACHE_CONTROL, "no-cache")], include_bytes!(concat!("assets/", $name)).as_slice()).into_response() })
+    };
+}
+
+/// The routes: the page and its files, the API, the WebSocket.
+pub fn router(app: App) -> Router {
+    Router::new()
+        .route("/", asset!("index.html", "text/html; charset=utf-8"))
+        .route("/app.js", asset!("app.js", "text/javascript; charset=utf-8"))
+        .route("/style.css", asset!("style.css", "text/css; charset=utf-8"))
+        .route("/vendor/uPlot.iife.min.js", asset!("vendor/uPlot.iife.min.js", "text/javascript; charset=utf-8"))
+        .route("/vendor/uPlot.min.css", asset!("vendor/uPlot.min.css", "text/css; charset=utf-8"))
+        .route("/vendor/uPlot.LICENSE", asset!("vendor/uPlot.LICENSE", "text/plain; charset=utf-8"))
+        .route("/api/health", get(api::health))
+        .route("/api/vehicles", get(api::vehicles))
+        .route("/api/vehicles/{sysid}/{compid}", get(api::vehicle))
+        .route("/api/alerts", get(api::alerts))
+        .route("/ws", get(ws::upgrade))
+        .with_state(app)
+}
+
+/// Serve the dashboard on `web` from the UDP socket until `duration` or Ctrl-C.
+pub fn run(sock: std::net::UdpSocket, listen: String, web: SocketAddr, cfg: MonitorConfig, opts: WebOptions, duration: Option<Duration>) -> anyhow::Result<()> {
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().context("cannot start the runtime")?;
+    rt.block_on(async move {
+        sock.set_nonblocking(true)?;
+        let udp = tokio::net::UdpSocket::from_std(sock)?;
+        let listener = tokio::net::TcpListener::bind(web).await.with_context(|| format!("cannot serve the dashboard on {web}"))?;
+        let bound = listener.local_addr()?;
+        eprintln!("monitor: listening on {listen}");
+        eprintln!("monitor: dashboard on http://{bound}/");
+        let (tx, rx) = mpsc::channel::<Received>(4096);
+        let epoch = Instant::now();
+        let state = Arc::new(Mutex::new(MonitorState::new(cfg)));
+        let first = { state.lock().map_err(|_| anyhow::anyhow!("monitor state poisoned"))?.view(0.0) };
+        let (latest_tx, latest) = watch::channel(Arc::new(snapshot(0, first)));
+        let app = App { state: state.clone(), latest, counters: Arc::default(), opts, epoch, listen };
+        tokio::spawn(async move {
+            if let Err(e) = source::udp_lines(udp, tx).await {
+                tracing::error!("monitor: the UDP source stopped: {e}");
+            }
+        });
+        tokio::spawn(state_task(state, rx, latest_tx, epoch, opts.snapshot_period));
+        let server = axum::serve(listener, router(app).into_make_service_with_connect_info::<SocketAddr>());
+        let stop = async move {
+            match duration {
+                Some(d) => tokio::time::sleep(d).await,
+                None => {
+                    let _ = tokio::signal::ctrl_c().await;
+                }
+            }
+        };
+        // Not a graceful shutdown: open WebSockets would hold it forever.
+        tokio::select! {
+            r = std::future::IntoFuture::into_future(server) => r.context("dashboard server"),
+            _ = stop => Ok(()),
+        }
+    })
+}
+
+/// Ingest lines as they come; every `period` build and publish a snapshot.
+async fn state_task(state: Arc<Mutex<MonitorState>>, mut rx: mpsc::Receiver<Received>, latest: watch::Sender<Arc<Snapshot>>, epoch: Instant, period: Duration) {
+    let mut tick = tokio::time::interval(period);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut seq = 0u64;
+    loop {
+        tokio::select! {
+            r = rx.recv() => {
+                let Some(r) = r else { return };
+                let t = r.at.saturating_duration_since(epoch).as_secs_f64();
+                if let Ok(mut s) = state.lock() {
+                    s.ingest_text_from(t, &r.text, r.site.as_deref());
+                }
+            }
+            _ = tick.tick() => {
+                let view = match state.lock() {
+                    Ok(mut s) => s.view(epoch.elapsed().as_secs_f64()),
+                    Err(_) => return,
+                };
+                seq += 1;
+                // Serialised outside the lock, once for every client.
+                latest.send_replace(Arc::new(snapshot(seq, view)));
+            }
+        }
+    }
+}
