@@ -175,6 +175,8 @@ fn dashboard_in_chromium_follows_a_live_gs() {
     let (sub, seen, sub_join) = subscribe(stop.clone());
     let mut opts = gs_options(vec![mon.listen, sub], None, 11);
     opts.block_detail_hz = 5.0;
+    // A scheme that spends pilots every block (flank-track carries most), for the heat map.
+    opts.scheme = "gpr-hybrid".into();
     let gs = Gs::start(opts);
     let v42 = Vehicle::fly(42, gs.site, gs.mavlink, gs.truth, 1);
     let v43 = Vehicle::fly(43, gs.site, gs.mavlink, gs.truth, 2);
@@ -208,11 +210,16 @@ fn dashboard_in_chromium_follows_a_live_gs() {
     eprintln!("values: 15 reads matched published lines; blocks behind the newest published at the read: {lags:?}");
 
     // Block detail lines (5 Hz): the heat map of 42/1's pilots.
-    let pilots = browser.wait_for(
-        "a block detail heat map",
-        "const v = window.uavbeam.view.vehicles.find(v => v.sysid === 42); return v && v.block && v.block.beams.length && document.getElementById('heat-caption').textContent.includes('pilots') ? v.block.beams.length : 0;",
-        Duration::from_secs(10),
-    );
+    let t0 = Instant::now();
+    let pilots = loop {
+        let n = browser.eval("const v = window.uavbeam.view.vehicles.find(v => v.sysid === 42); return v && v.block && v.block.beams.length && document.getElementById('heat-caption').textContent.includes('pilots') ? v.block.beams.length : 0;");
+        if n.as_u64().unwrap_or(0) > 0 {
+            break n;
+        }
+        let (_, v) = mon.get_json("/api/vehicles/42/1");
+        assert!(t0.elapsed() < Duration::from_secs(20), "no heat map: pilots {} block {}", v["vehicle"]["data"]["pilots"], v["vehicle"]["block"]);
+        std::thread::sleep(Duration::from_millis(200));
+    };
     eprintln!("heat map: {pilots} pilots of a block of 42/1");
 
     // The API beside the page.

@@ -261,7 +261,8 @@ fn the_documented_lines_are_shown_with_position_loss_and_rates() {
     // The examples of docs/beam-command.md, as a GS would send them.
     let doc = include_str!("../docs/beam-command.md");
     let blocks: Vec<&str> = doc.split("```json").skip(1).filter_map(|b| b.split("```").next()).map(str::trim).collect();
-    assert_eq!(blocks.len(), 2);
+    // A beam, a status and (schema 4) a block detail example.
+    assert_eq!(blocks.len(), 3);
     let mut st = MonitorState::new(MonitorConfig::default());
     for i in 0..10 {
         st.ingest_text(0.1 * f64::from(i), &format!("{}\n{}\n", blocks[0], blocks[1]));
@@ -304,7 +305,7 @@ fn the_documented_lines_are_shown_with_position_loss_and_rates() {
         assert!(words(row).iter().any(|w| w == cell), "{cell:?} not in {row}");
     }
     // A schema-2 GS's `beams_per_s` was pilots per second: shown as pilots.
-    let old = blocks[1].replace("\"schema\":3", "\"schema\":2").replace("pilots_per_s\":100.0", "beams_per_s\":37.0");
+    let old = blocks[1].replace(&format!("\"schema\":{SCHEMA_VERSION}"), "\"schema\":2").replace("pilots_per_s\":100.0", "beams_per_s\":37.0");
     st.ingest_text(1.0, &old);
     let gs = fields(plain::render(&st.view(1.0)).lines().next().unwrap());
     assert_eq!(gs["pilots_per_s"], "37.0");
