@@ -85,7 +85,7 @@ fn alerts_raise_hold_and_clear_with_timestamps() {
         while t < to {
             k += 1;
             st.ingest(t, Line::Beam(beam(1, k, 0, estimate, gps)));
-            if k % 100 == 0 {
+            if k.is_multiple_of(100) {
                 st.ingest(t, Line::Status(status(t, &[(1, link)], misses)));
             }
             t += 0.01;
@@ -314,7 +314,7 @@ fn dashboard_keeps_up_with_40_vehicles_at_10_hz() {
                     tx.send_to(format!("{line}\n").as_bytes(), target).unwrap();
                     sent += 1;
                 }
-                if k % 10 == 0 {
+                if k.is_multiple_of(10) {
                     let line = serde_json::to_string(&Line::Status(status(start.elapsed().as_secs_f64(), &ids, 0))).unwrap();
                     tx.send_to(format!("{line}\n").as_bytes(), target).unwrap();
                 }

@@ -110,6 +110,12 @@ pub struct Alert {
     pub cleared: Option<f64>,
 }
 
+/// An alert's identity: its kind and vehicle (`None`: the GS).
+type AlertKey = (&'static str, Option<(u8, u8)>);
+
+/// A condition on now: (kind, severity, vehicle, detail).
+type Condition = (&'static str, &'static str, Option<(u8, u8)>, String);
+
 /// Cleared alerts kept for the log.
 const ALERT_LOG: usize = 200;
 
@@ -120,7 +126,7 @@ pub struct MonitorState {
     vehicles: BTreeMap<(u8, u8), VehicleState>,
     status: Option<(f64, StatusLine)>,
     /// Raised alerts by (kind, vehicle), with when their condition was last on.
-    active: BTreeMap<(&'static str, Option<(u8, u8)>), (Alert, f64)>,
+    active: BTreeMap<AlertKey, (Alert, f64)>,
     /// Cleared alerts, newest last.
     alert_log: VecDeque<Alert>,
     /// Deadline misses at the latest status line and when they last grew.
@@ -470,7 +476,7 @@ impl MonitorState {
     /// Raise what is on, clear what has been off for `alert_hold`.
     fn update_alerts(&mut self, now: f64, gs: &GsView, vehicles: &[VehicleView]) {
         let cfg = self.cfg;
-        let mut on: Vec<(&'static str, &'static str, Option<(u8, u8)>, String)> = Vec::new();
+        let mut on: Vec<Condition> = Vec::new();
         if gs.status.is_none() && gs.status_age_s.is_some() {
             on.push(("gs-no-data", "critical", None, format!("no status line for {:.0} s", gs.status_age_s.unwrap_or(0.0))));
         }
