@@ -18,7 +18,7 @@ use crate::link::{LinkCounters, RejectReason, VehicleStatus};
 use std::collections::HashMap;
 
 /// Version of the line schema; bumped on any incompatible change.
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 /// Largest line we send in one datagram.
 pub const MAX_DATAGRAM: usize = 65_000;
 
@@ -95,6 +95,10 @@ pub struct BeamCommand {
     /// The site that serves this block (with a bus, docs/bus.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub site: Option<String>,
+    /// The predicted position (ENU m from the site) the block started from:
+    /// GPS/INS extrapolated to the block time (schema 4; absent before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pred_enu_m: Option<[f64; 3]>,
 }
 
 /// Per-second rates over the last status period.
@@ -251,6 +255,9 @@ pub struct StatusLine {
     /// With a bus: this site, the bus state and its counters (docs/bus.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bus: Option<BusLine>,
+    /// The array's geometry, for plan views (schema 4; absent before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub array: Option<ArrayLine>,
 }
 
 /// The bus part of a status line.
@@ -266,12 +273,45 @@ pub struct BusLine {
     pub counters: crate::bus::shared::BusCounters,
 }
 
+/// The array in a status line: elements, orientation (`[array]` yaw of the
+/// x-axis from east, counter-clockwise, and boresight tilt from zenith) and
+/// field of view (largest angle off boresight), degrees.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ArrayLine {
+    pub nx: usize,
+    pub ny: usize,
+    pub yaw_deg: f64,
+    pub tilt_deg: f64,
+    pub fov_deg: f64,
+}
+
+/// A block's pilots, for operator views (schema 4; at most
+/// `[publish] block_detail_hz` per vehicle, off by default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BlockDetail {
+    pub schema: u32,
+    /// Block time, µs since the Unix epoch (as its beam line's).
+    pub t_us: u64,
+    pub sysid: u8,
+    pub compid: u8,
+    pub k: u64,
+    /// The pilot beams (u, v) in the array frame and their magnitudes, in
+    /// measurement order.
+    pub beams: Vec<[f64; 2]>,
+    pub magnitudes: Vec<f64>,
+    /// The estimated peak (the data beam's direction) and the prediction.
+    pub peak_uv: [f64; 2],
+    pub pred_uv: [f64; 2],
+    pub estimate: String,
+}
+
 /// A published line.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "lowercase")]
 pub enum Line {
     Beam(BeamCommand),
     Status(StatusLine),
+    Block(BlockDetail),
 }
 
 impl Line {
@@ -409,6 +449,7 @@ impl StatusBuilder {
             links: Vec::new(),
             gcs_peers: link.gcs_peers,
             bus: None,
+            array: None,
         }
     }
 
@@ -665,6 +706,10 @@ impl Publisher {
         self.publish(&Line::Beam(cmd))
     }
 
+    pub fn block(&mut self, detail: BlockDetail) -> usize {
+        self.publish(&Line::Block(detail))
+    }
+
     pub fn status(&mut self, status: StatusLine) -> usize {
         self.publish(&Line::Status(status))
     }
@@ -708,6 +753,7 @@ mod tests {
             overhead: Some(0.26),
             se_eff_pred: Some(8.29),
             se_eff_achieved: None,
+            pred_enu_m: None,
             gps_age_ms: Some(20.0),
             enu_m: [10.0, 20.0, 175.0],
             lat_deg: -35.36,

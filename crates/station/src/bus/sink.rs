@@ -38,6 +38,7 @@ impl Sink for BusSink {
         let subject = match line {
             Line::Beam(b) => subjects::beam(&self.site, VehicleKey { sysid: b.sysid, compid: b.compid }),
             Line::Status(_) => subjects::status(&self.site),
+            Line::Block(b) => subjects::line(&self.site, &format!("block.{}.{}", b.sysid, b.compid)),
         };
         self.push(subject, text)
     }

@@ -62,6 +62,11 @@ pub(super) struct Station {
     miss_warned: Option<Instant>,
     /// With a bus: who serves what (`None`: a single site, every block served).
     sites: Option<super::sites::Sites>,
+    /// The array's geometry, in every status line.
+    array: crate::publish::ArrayLine,
+    /// Block detail: the least interval per vehicle (None = off) and when each last had one.
+    block_detail_every: Option<Duration>,
+    block_detail_last: HashMap<VehicleKey, Instant>,
 }
 
 /// Whether a warning last logged at `at` may be logged again.
@@ -84,6 +89,15 @@ impl Station {
             epoch,
             epoch_unix_us,
             scheme: opts.scheme.clone(),
+            array: crate::publish::ArrayLine {
+                nx: opts.tracker.upa.nx,
+                ny: opts.tracker.upa.ny,
+                yaw_deg: opts.tracker.mount.yaw_deg,
+                tilt_deg: opts.tracker.mount.tilt_deg,
+                fov_deg: opts.tracker.fov.max_off_boresight_deg,
+            },
+            block_detail_every: (opts.block_detail_hz > 0.0).then(|| Duration::from_secs_f64(1.0 / opts.block_detail_hz)),
+            block_detail_last: HashMap::new(),
             clocks: HashMap::new(),
             stats: BTreeMap::new(),
             finished: Finished::default(),
@@ -246,11 +260,20 @@ impl Station {
                     }
                 }
                 let mut cmd = beam_command(&self.site, key, &report, self.epoch_unix_us, Some(compute));
+                let t_us = cmd.t_us;
                 // With a bus only the site serving the vehicle publishes (the
                 // others keep tracking it, warm for a handover).
                 let serves = self.sites.as_mut().is_none_or(|s| s.on_block(key, &report, &mut cmd));
                 if serves {
                     self.publisher.beam(cmd);
+                }
+                // A block without pilots (carried, outside the FOV) has no detail to show.
+                if let Some(every) = self.block_detail_every.filter(|_| serves && !report.measured.is_empty()) {
+                    let now = Instant::now();
+                    if self.block_detail_last.get(&key).is_none_or(|t| now.duration_since(*t) >= every) {
+                        self.block_detail_last.insert(key, now);
+                        self.publisher.block(crate::service::beam_command::block_detail(key, &report, t_us));
+                    }
                 }
             }
             WorkerReport::Missed { key, slots } => {
@@ -400,6 +423,7 @@ impl Station {
         if let Some(s) = &self.sites {
             line.bus = Some(s.status(&mut line.vehicles, unix_time_us()));
         }
+        line.array = Some(self.array);
         self.warn_misses();
         self.publisher.status(line);
     }
