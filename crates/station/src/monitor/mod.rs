@@ -48,6 +48,10 @@ pub struct MonitorArgs {
     /// on stderr) instead of the terminal view.
     #[arg(long, value_name = "HOST:PORT")]
     pub web: Option<String>,
+    /// The fleet across sites from the bus (nats://HOST:PORT) instead of --listen:
+    /// every site's beam commands and status lines (docs/bus.md).
+    #[arg(long, value_name = "nats://HOST:PORT")]
+    pub bus: Option<String>,
 }
 
 /// `udpin:HOST:PORT` (`udp:` as pymavlink; a bare `HOST:PORT` with a
@@ -63,8 +67,35 @@ impl MonitorArgs {
     }
 }
 
-/// Read every datagram waiting (or until `deadline`), feeding the state.
-fn pump(sock: &UdpSocket, state: &mut MonitorState, epoch: Instant, deadline: Instant, buf: &mut [u8]) -> io::Result<()> {
+/// Where the terminal views read lines: the bound UDP socket, or the
+/// lines a source task delivers (the bus).
+#[derive(Clone, Copy)]
+pub enum Input<'a> {
+    Udp(&'a UdpSocket),
+    Lines(&'a std::sync::mpsc::Receiver<source::Received>),
+}
+
+/// Read every line waiting (or until `deadline`), feeding the state.
+fn pump(input: Input<'_>, state: &mut MonitorState, epoch: Instant, deadline: Instant, buf: &mut [u8]) -> io::Result<()> {
+    let sock = match input {
+        Input::Udp(s) => s,
+        Input::Lines(rx) => {
+            loop {
+                let now = Instant::now();
+                if now >= deadline {
+                    return Ok(());
+                }
+                match rx.recv_timeout(deadline - now) {
+                    Ok(r) => {
+                        let t = r.at.saturating_duration_since(epoch).as_secs_f64();
+                        state.ingest_text_from(t, &r.text, r.site.as_deref());
+                    }
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => return Ok(()),
+                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return Err(io::Error::other("the bus source stopped")),
+                }
+            }
+        }
+    };
     loop {
         let now = Instant::now();
         if now >= deadline {
@@ -87,6 +118,11 @@ fn pump(sock: &UdpSocket, state: &mut MonitorState, epoch: Instant, deadline: In
 /// Plain mode on a bound socket: a block of lines every `interval` to `out`
 /// until `stop` is set or `duration` has passed.
 pub fn run_plain(sock: &UdpSocket, out: &mut dyn Write, cfg: MonitorConfig, interval: Duration, duration: Option<Duration>, stop: &AtomicBool) -> io::Result<()> {
+    run_plain_from(Input::Udp(sock), out, cfg, interval, duration, stop)
+}
+
+/// [`run_plain`] on any [`Input`].
+pub fn run_plain_from(input: Input<'_>, out: &mut dyn Write, cfg: MonitorConfig, interval: Duration, duration: Option<Duration>, stop: &AtomicBool) -> io::Result<()> {
     let epoch = Instant::now();
     let mut state = MonitorState::new(cfg);
     let mut buf = vec![0u8; 65_536];
@@ -98,7 +134,7 @@ pub fn run_plain(sock: &UdpSocket, out: &mut dyn Write, cfg: MonitorConfig, inte
             None => next,
         };
         // Wake at least every 200 ms to look at `stop`.
-        pump(sock, &mut state, epoch, deadline.min(Instant::now() + Duration::from_millis(200)), &mut buf)?;
+        pump(input, &mut state, epoch, deadline.min(Instant::now() + Duration::from_millis(200)), &mut buf)?;
         let now = Instant::now();
         if now >= next {
             let view = state.view(epoch.elapsed().as_secs_f64());
@@ -116,7 +152,7 @@ pub fn run_plain(sock: &UdpSocket, out: &mut dyn Write, cfg: MonitorConfig, inte
 }
 
 /// The terminal view on a bound socket, until q/Esc/Ctrl-C or `duration`.
-pub fn run_tui(sock: &UdpSocket, listen: &str, cfg: MonitorConfig, duration: Option<Duration>) -> anyhow::Result<()> {
+pub fn run_tui(input: Input<'_>, listen: &str, cfg: MonitorConfig, duration: Option<Duration>) -> anyhow::Result<()> {
     use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
     let mut terminal = ratatui::try_init().context("cannot start the terminal view (try --plain)")?;
     let epoch = Instant::now();
@@ -124,7 +160,7 @@ pub fn run_tui(sock: &UdpSocket, listen: &str, cfg: MonitorConfig, duration: Opt
     let mut buf = vec![0u8; 65_536];
     let result = (|| -> anyhow::Result<()> {
         loop {
-            pump(sock, &mut state, epoch, Instant::now() + Duration::from_millis(100), &mut buf)?;
+            pump(input, &mut state, epoch, Instant::now() + Duration::from_millis(100), &mut buf)?;
             let view = state.view(epoch.elapsed().as_secs_f64());
             terminal.draw(|f| tui::draw(f, &view, listen))?;
             while event::poll(Duration::ZERO)? {
@@ -149,9 +185,13 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
     if !(args.interval > 0.0 && args.stale_after > 0.0 && args.window > 0.0) {
         anyhow::bail!("--interval, --stale-after and --window must be positive");
     }
+    let duration = args.duration.map(Duration::from_secs_f64);
+    if let Some(url) = &args.bus {
+        let url = crate::config::bus_url("--bus", url).map_err(anyhow::Error::msg)?;
+        return run_bus(&args, url, duration);
+    }
     let addr = parse_listen(&args.listen).map_err(anyhow::Error::msg)?;
     let sock = UdpSocket::bind(addr).with_context(|| format!("cannot listen on udpin:{addr}"))?;
-    let duration = args.duration.map(Duration::from_secs_f64);
     let listen = format!("udpin:{}", sock.local_addr().unwrap_or(addr));
     if let Some(web) = &args.web {
         use std::net::ToSocketAddrs;
@@ -160,7 +200,7 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
             .ok()
             .and_then(|mut a| a.next())
             .ok_or_else(|| anyhow::anyhow!("--web {web:?}: expected HOST:PORT, e.g. 127.0.0.1:8080"))?;
-        return web::run(sock, listen, web_addr, args.config(), web::WebOptions::default(), duration);
+        return web::run(web::Source::Udp(sock), listen, web_addr, args.config(), web::WebOptions::default(), duration);
     }
     if args.plain {
         eprintln!("monitor: listening on {listen}");
@@ -169,6 +209,53 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
         run_plain(&sock, &mut out, args.config(), Duration::from_secs_f64(args.interval), duration, &stop)?;
         Ok(())
     } else {
-        run_tui(&sock, &listen, args.config(), duration)
+        run_tui(Input::Udp(&sock), &listen, args.config(), duration)
+    }
+}
+
+/// `monitor --bus`: the fleet from the bus, in any of the views.
+fn run_bus(args: &MonitorArgs, url: String, duration: Option<Duration>) -> anyhow::Result<()> {
+    let what = format!("bus {url}");
+    if let Some(web) = &args.web {
+        use std::net::ToSocketAddrs;
+        let web_addr = web.to_socket_addrs().ok().and_then(|mut a| a.next()).ok_or_else(|| anyhow::anyhow!("--web {web:?}: expected HOST:PORT, e.g. 127.0.0.1:8080"))?;
+        return web::run(web::Source::Bus(url), what, web_addr, args.config(), web::WebOptions::default(), duration);
+    }
+    // The terminal views are synchronous: the bus is read on a runtime of its own.
+    let (tx, rx) = std::sync::mpsc::sync_channel::<source::Received>(4096);
+    let (atx, mut arx) = tokio::sync::mpsc::channel::<source::Received>(4096);
+    let (ok_tx, ok_rx) = std::sync::mpsc::channel::<Result<(), String>>();
+    std::thread::spawn(move || {
+        let rt = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+            Ok(rt) => rt,
+            Err(e) => {
+                let _ = ok_tx.send(Err(e.to_string()));
+                return;
+            }
+        };
+        rt.block_on(async move {
+            let fwd = tokio::spawn(async move {
+                while let Some(r) = arx.recv().await {
+                    if tx.send(r).is_err() {
+                        break;
+                    }
+                }
+            });
+            let _ = ok_tx.send(Ok(()));
+            if let Err(e) = source::bus_lines(url, atx).await {
+                tracing::error!("monitor: the bus source stopped: {e:#}");
+            }
+            let _ = fwd.await;
+        });
+    });
+    ok_rx.recv().map_err(|_| anyhow::anyhow!("bus reader did not start"))?.map_err(anyhow::Error::msg)?;
+    if args.plain {
+        eprintln!("monitor: reading the fleet from {what}");
+        let stop = AtomicBool::new(false);
+        let mut out = io::stdout().lock();
+        run_plain_from(Input::Lines(&rx), &mut out, args.config(), Duration::from_secs_f64(args.interval), duration, &stop)?;
+        Ok(())
+    } else {
+        run_tui(Input::Lines(&rx), &what, args.config(), duration)
     }
 }

@@ -49,12 +49,23 @@ pub fn render(view: &MonitorView) -> String {
         }
     }
     let _ = writeln!(o, " restarts={} vehicles={} live={} lines={} bad_lines={}", g.restarts, view.vehicles.len(), view.vehicles.iter().filter(|v| v.data.is_some()).count(), g.lines, g.bad_lines);
+    for s in &g.sites {
+        let _ = writeln!(
+            o,
+            "site={} live={} status_age_s={:.1} uptime_s={:.1} bus={} serving={} standby={} handovers_in={} handovers_out={} takeovers={} deadline_misses={}",
+            word(&s.site), s.live, s.status_age_s, s.uptime_s, if s.connected { "connected" } else { "disconnected" }, s.serving, s.standby, s.handovers_in, s.handovers_out, s.takeovers, s.deadline_misses
+        );
+    }
     for v in &view.vehicles {
         let _ = write!(
             o,
-            "vehicle={}/{} link={} silent_ms={} via={} seq_lost={} loss={} position_per_s={} attitude_per_s={}",
+            "vehicle={}/{}{} link={} silent_ms={} via={} seq_lost={} loss={} position_per_s={} attitude_per_s={}",
             v.sysid,
             v.compid,
+            match (&v.site, &v.owner) {
+                (None, None) => String::new(),
+                (site, owner) => format!(" site={} owner={} lease_age_ms={}", word(site.as_deref().unwrap_or("-")), word(owner.as_deref().unwrap_or("-")), v.lease_age_ms.map_or("-".into(), |a| a.to_string())),
+            },
             v.link.as_deref().unwrap_or("-"),
             v.silent_ms.map_or("-".into(), |s| s.to_string()),
             word(v.via.as_deref().unwrap_or("")),

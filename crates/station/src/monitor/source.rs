@@ -35,3 +35,25 @@ pub async fn udp_lines(sock: tokio::net::UdpSocket, tx: LineTx) -> io::Result<()
         }
     }
 }
+
+/// The fleet on the bus: every site's beam commands, block details and
+/// status lines (`uavbeam.<site>.…`, docs/bus.md), each with its site.
+/// Reconnects by itself; ends when the receiver is gone.
+pub async fn bus_lines(url: String, tx: LineTx) -> anyhow::Result<()> {
+    use futures_util::StreamExt;
+    use crate::bus::subjects;
+    let client = crate::bus::connect(&url, "monitor").await?;
+    let mut subs = futures_util::stream::select_all([
+        client.subscribe(subjects::ALL_BEAMS).await?,
+        client.subscribe(subjects::ALL_STATUS).await?,
+        client.subscribe("uavbeam.*.block.>").await?,
+    ]);
+    while let Some(m) = subs.next().await {
+        let site = subjects::site_of(m.subject.as_str()).map(str::to_string);
+        let r = Received { at: Instant::now(), text: String::from_utf8_lossy(&m.payload).into_owned(), site };
+        if tx.send(r).await.is_err() {
+            return Ok(());
+        }
+    }
+    Ok(())
+}

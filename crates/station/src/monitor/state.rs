@@ -125,6 +125,8 @@ pub struct MonitorState {
     pub cfg: MonitorConfig,
     vehicles: BTreeMap<(u8, u8), VehicleState>,
     status: Option<(f64, StatusLine)>,
+    /// With a bus: every site's latest status line, by site (the fleet view).
+    site_status: BTreeMap<String, (f64, StatusLine)>,
     /// Raised alerts by (kind, vehicle), with when their condition was last on.
     active: BTreeMap<AlertKey, (Alert, f64)>,
     /// Cleared alerts, newest last.
@@ -166,6 +168,11 @@ pub struct VehicleView {
     /// The serving site, when the source says (omitted otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub site: Option<String>,
+    /// With a bus: the owner in the track record and how long ago it renewed (ms).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub owner: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lease_age_ms: Option<u64>,
     /// Estimated positions (ENU m), one a second over the last 20 s, oldest first.
     pub trail: Vec<[f64; 3]>,
     /// The predicted position of the latest block (ENU m), if published.
@@ -234,6 +241,25 @@ pub struct GsView {
     pub bad_lines: u64,
     /// The array's geometry from the latest status line that had it.
     pub array: Option<ArrayLine>,
+    /// With a bus: every site heard, its status age and bus counters.
+    pub sites: Vec<SiteView>,
+}
+
+/// One site of the fleet (from its status line's `bus`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SiteView {
+    pub site: String,
+    /// Seconds since its last status line; `live` if within the stale time.
+    pub status_age_s: f64,
+    pub live: bool,
+    pub uptime_s: f64,
+    pub connected: bool,
+    pub serving: u64,
+    pub standby: u64,
+    pub handovers_in: u64,
+    pub handovers_out: u64,
+    pub takeovers: u64,
+    pub deadline_misses: u64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -304,7 +330,8 @@ impl MonitorState {
         match line {
             Line::Beam(b) => {
                 let v = self.vehicles.entry((b.sysid, b.compid)).or_default();
-                if v.last.as_ref().is_some_and(|(_, l, _)| b.k < l.k) {
+                // (Sites number their blocks apart: a handover is not a restart.)
+                if v.last.as_ref().is_some_and(|(_, l, _)| b.k < l.k && l.site == b.site) {
                     // Block index went back: a new GS (or tracker) run.
                     v.track_restarts += 1;
                     v.gains.clear();
@@ -345,7 +372,13 @@ impl MonitorState {
                 self.vehicles.entry(key).or_default().block = Some((now, d));
             }
             Line::Status(s) => {
-                if let Some((_, prev)) = &self.status {
+                // Each site's uptime is its own: a restart is one going back.
+                let site_key = s.bus.as_ref().map(|b| b.site.clone()).or(site);
+                let prev = match &site_key {
+                    Some(k) => self.site_status.get(k).map(|(_, p)| p),
+                    None => self.status.as_ref().map(|(_, p)| p),
+                };
+                if let Some(prev) = prev {
                     if s.uptime_s + 0.5 < prev.uptime_s {
                         self.restarts += 1;
                     } else if s.deadline_misses > prev.deadline_misses {
@@ -354,6 +387,11 @@ impl MonitorState {
                 }
                 for vl in &s.vehicles {
                     self.vehicles.entry((vl.sysid, vl.compid)).or_default().link = Some((now, vl.clone()));
+                }
+                if let Some(k) = site_key {
+                    if self.site_status.len() < 256 || self.site_status.contains_key(&k) {
+                        self.site_status.insert(k, (now, s.clone()));
+                    }
                 }
                 self.status = Some((now, s));
             }
@@ -449,13 +487,35 @@ impl MonitorState {
                     gain_history: v.gains.iter().map(|(t, g)| (t - now, *g)).collect(),
                     track_restarts: v.track_restarts,
                     site: v.site.clone(),
+                    owner: link.and_then(|(_, l)| l.owner.clone()),
+                    lease_age_ms: link.and_then(|(_, l)| l.lease_age_ms),
                     trail: trail(&v.history, now),
                     pred_enu_m: v.last.as_ref().and_then(|(_, b, _)| b.pred_enu_m),
                     block: v.block.as_ref().filter(|(t, _)| now - t <= cfg.stale_after).map(|(_, d)| d.clone()),
                 }
             })
             .collect::<Vec<_>>();
-        let gs = GsView { status, status_age_s: status_age, restarts: self.restarts, lines: self.lines, bad_lines: self.bad_lines, array: self.status.as_ref().and_then(|(_, s)| s.array) };
+        let sites = self
+            .site_status
+            .iter()
+            .filter_map(|(name, (t, s))| {
+                let b = s.bus.as_ref()?;
+                Some(SiteView {
+                    site: name.clone(),
+                    status_age_s: now - t,
+                    live: now - t <= cfg.status_stale_after,
+                    uptime_s: s.uptime_s,
+                    connected: b.connected,
+                    serving: b.serving,
+                    standby: b.standby,
+                    handovers_in: b.counters.handovers_in,
+                    handovers_out: b.counters.handovers_out,
+                    takeovers: b.counters.takeovers,
+                    deadline_misses: s.deadline_misses,
+                })
+            })
+            .collect();
+        let gs = GsView { status, status_age_s: status_age, restarts: self.restarts, lines: self.lines, bad_lines: self.bad_lines, array: self.status.as_ref().and_then(|(_, s)| s.array), sites };
         self.update_alerts(now, &gs, &vehicles);
         let mut alerts: Vec<Alert> = self.active.values().map(|(a, _)| a.clone()).collect();
         alerts.sort_by(|a, b| a.raised.total_cmp(&b.raised));

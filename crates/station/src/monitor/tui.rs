@@ -155,6 +155,9 @@ pub fn vehicle_columns() -> Vec<Column<VehicleView>> {
         col("comp µs", 26, true, |v| beam(v, |b| f(b.compute_us, 0))),
         col("gps ms", 21, true, |v| beam(v, |b| f(b.gps_age_ms, 0))),
         col("cmd/s", 20, true, |v| beam(v, |b| format!("{:.0}", b.beam_commands_per_s))),
+        // The fleet view (`--bus`): the serving site and its lease.
+        col("site", 30, false, |v| Some(v.site.clone().unwrap_or_else(|| "-".into()))),
+        col("lease ms", 31, true, |v| Some(v.lease_age_ms.map_or("-".into(), |a| a.to_string()))),
     ]
 }
 

@@ -102,12 +102,18 @@ pub fn router(app: App) -> Router {
         .with_state(app)
 }
 
-/// Serve the dashboard on `web` from the UDP socket until `duration` or Ctrl-C.
-pub fn run(sock: std::net::UdpSocket, listen: String, web: SocketAddr, cfg: MonitorConfig, opts: WebOptions, duration: Option<Duration>) -> anyhow::Result<()> {
+/// Where the dashboard's lines come from.
+pub enum Source {
+    /// The published UDP stream, on this bound socket.
+    Udp(std::net::UdpSocket),
+    /// The fleet on the bus at this url.
+    Bus(String),
+}
+
+/// Serve the dashboard on `web` from `source` until `duration` or Ctrl-C.
+pub fn run(source: Source, listen: String, web: SocketAddr, cfg: MonitorConfig, opts: WebOptions, duration: Option<Duration>) -> anyhow::Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().context("cannot start the runtime")?;
     rt.block_on(async move {
-        sock.set_nonblocking(true)?;
-        let udp = tokio::net::UdpSocket::from_std(sock)?;
         let listener = tokio::net::TcpListener::bind(web).await.with_context(|| format!("cannot serve the dashboard on {web}"))?;
         let bound = listener.local_addr()?;
         eprintln!("monitor: listening on {listen}");
@@ -118,11 +124,24 @@ pub fn run(sock: std::net::UdpSocket, listen: String, web: SocketAddr, cfg: Moni
         let first = { state.lock().map_err(|_| anyhow::anyhow!("monitor state poisoned"))?.view(0.0) };
         let (latest_tx, latest) = watch::channel(Arc::new(snapshot(0, first)));
         let app = App { state: state.clone(), latest, counters: Arc::default(), opts, epoch, listen };
-        tokio::spawn(async move {
-            if let Err(e) = source::udp_lines(udp, tx).await {
-                tracing::error!("monitor: the UDP source stopped: {e}");
+        match source {
+            Source::Udp(sock) => {
+                sock.set_nonblocking(true)?;
+                let udp = tokio::net::UdpSocket::from_std(sock)?;
+                tokio::spawn(async move {
+                    if let Err(e) = source::udp_lines(udp, tx).await {
+                        tracing::error!("monitor: the UDP source stopped: {e}");
+                    }
+                });
             }
-        });
+            Source::Bus(url) => {
+                tokio::spawn(async move {
+                    if let Err(e) = source::bus_lines(url, tx).await {
+                        tracing::error!("monitor: the bus source stopped: {e:#}");
+                    }
+                });
+            }
+        }
         tokio::spawn(state_task(state, rx, latest_tx, epoch, opts.snapshot_period));
         let server = axum::serve(listener, router(app).into_make_service_with_connect_info::<SocketAddr>());
         let stop = async move {
