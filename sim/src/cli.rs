@@ -9,6 +9,7 @@ use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::time::Duration;
+use uavbeam_core::mission::PatternKind;
 use uavbeam_station::config::{flags, parse_site, udp_endpoint, Config, Direction};
 
 #[derive(Debug, Parser)]
@@ -35,6 +36,59 @@ pub enum Command {
     Demo(DemoArgs),
     /// Benchmark: vehicles one ground station keeps at T_p with zero deadline misses.
     Capacity(CapacityArgs),
+    /// Long run: `uavbeam gs` as its own process against a fleet, sampled every
+    /// 10 s (memory, fds, tlog, misses, pilots, gain); JSON and an SVG plot.
+    Soak(SoakArgs),
+}
+
+/// `uavbeam-sim soak` flags.
+#[derive(Debug, Clone, Args)]
+pub struct SoakArgs {
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u8).range(1..), allow_hyphen_values = true)]
+    pub vehicles: u8,
+    #[arg(long, default_value_t = 60.0, value_parser = flags::positive, allow_hyphen_values = true)]
+    pub minutes: f64,
+    /// Seconds between samples.
+    #[arg(long, default_value_t = 10.0, value_parser = flags::positive, allow_hyphen_values = true)]
+    pub sample_every: f64,
+    #[arg(long, default_value = "flank-track", value_parser = flags::scheme)]
+    pub scheme: String,
+    /// What the vehicles fly.
+    #[arg(long, default_value = "loiter", value_parser = pattern)]
+    pub pattern: PatternKind,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The GS's config, tlog, log, soak.json and soak.svg go here (default: a
+    /// new directory under the system's temporary directory).
+    #[arg(long, value_name = "DIR")]
+    pub dir: Option<PathBuf>,
+    /// Rotate the GS's tlog (`--tlog-rotate` of `uavbeam gs`: 100MB, 1h, …).
+    #[arg(long, value_name = "SIZE|TIME")]
+    pub tlog_rotate: Option<String>,
+    /// The `uavbeam` binary (default: beside this one).
+    #[arg(long)]
+    pub gs_bin: Option<PathBuf>,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl SoakArgs {
+    pub fn options(&self) -> anyhow::Result<crate::soak::SoakOptions> {
+        let gs = match &self.gs_bin {
+            Some(p) => p.clone(),
+            None => std::env::current_exe()?.with_file_name("uavbeam"),
+        };
+        let dir = self.dir.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("uavbeam-soak-{}", std::process::id())));
+        let duration = Duration::try_from_secs_f64(self.minutes * 60.0).map_err(|_| anyhow::anyhow!("--minutes: expected a positive number, found {}", self.minutes))?;
+        let mut o = crate::soak::SoakOptions::new(gs, dir, self.vehicles, duration);
+        o.sample_every = Duration::try_from_secs_f64(self.sample_every).map_err(|_| anyhow::anyhow!("--sample-every: expected a positive number, found {}", self.sample_every))?;
+        o.scheme = self.scheme.clone();
+        o.pattern = self.pattern;
+        o.seed = self.seed;
+        o.tlog_rotate = self.tlog_rotate.clone();
+        Ok(o)
+    }
 }
 
 /// `uavbeam-sim capacity` flags.
@@ -91,6 +145,13 @@ pub struct DemoArgs {
     /// No live view (`-q` also turns it off, with the info log).
     #[arg(long = "no-live")]
     pub no_live: bool,
+    /// What the vehicles fly: loiter | survey | patrol | corridor | free (the paper's).
+    #[arg(long, default_value = "loiter", value_parser = pattern)]
+    pub pattern: PatternKind,
+}
+
+fn pattern(s: &str) -> Result<PatternKind, String> {
+    PatternKind::parse(s)
 }
 
 impl DemoArgs {
@@ -118,6 +179,7 @@ impl DemoArgs {
             snr_db: self.snr,
             live: !self.no_live && !self.json,
             publish,
+            pattern: self.pattern,
             ..crate::demo::DemoOptions::default()
         })
     }
@@ -177,6 +239,10 @@ pub struct VehicleArgs {
     /// Stop after this many seconds (default: run until interrupted).
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub duration: Option<f64>,
+    /// What to fly: loiter | survey | patrol | corridor | free (the paper's
+    /// free Gauss–Markov flight). Default: the world file's [mission], else loiter.
+    #[arg(long, value_parser = pattern)]
+    pub pattern: Option<PatternKind>,
 }
 
 /// `uavbeam-sim frontend` flags.
@@ -246,6 +312,9 @@ impl VehicleArgs {
         if let Some(t) = &self.mav_type {
             params.vehicle_type =
                 VehicleType::parse(t).map_err(|e| anyhow::anyhow!("--mav-type: {e}"))?;
+        }
+        if let Some(p) = self.pattern {
+            params.mission.pattern = p;
         }
         params.validate()?;
         anyhow::ensure!(
@@ -359,6 +428,8 @@ mod tests {
             "5",
             "--duration",
             "12",
+            "--pattern",
+            "survey",
         ])
         .expect("valid");
         assert_eq!(o.gcs.port, 14550);
@@ -384,6 +455,7 @@ mod tests {
         assert_eq!(o.faults.loss, 0.1);
         assert_eq!(o.faults.reboot_at, vec![5.0]);
         assert_eq!(o.duration, Some(Duration::from_secs(12)));
+        assert_eq!(o.params.mission.pattern, PatternKind::Survey);
     }
 
     #[test]
@@ -413,6 +485,10 @@ mod tests {
             (
                 vec!["--gcs", "udpout:127.0.0.1:1", "--duration", "-3"],
                 "--duration",
+            ),
+            (
+                vec!["--gcs", "udpout:127.0.0.1:1", "--pattern", "zigzag"],
+                "--pattern",
             ),
         ] {
             let e = vehicle(&args).expect_err("invalid");

@@ -31,6 +31,8 @@ pub struct DemoOptions {
     pub live: bool,
     /// Also publish beam commands here (e.g. to `uavbeam monitor`).
     pub publish: Vec<std::net::SocketAddr>,
+    /// What the vehicles fly (default: the loiter inside coverage).
+    pub pattern: uavbeam_core::mission::PatternKind,
 }
 
 impl Default for DemoOptions {
@@ -46,6 +48,7 @@ impl Default for DemoOptions {
             snr_db: 10.0,
             live: true,
             publish: Vec::new(),
+            pattern: uavbeam_core::mission::PatternKind::default(),
         }
     }
 }
@@ -114,6 +117,7 @@ pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
     v.params.gps.sigma_h_m = o.gps_sigma;
     v.params.egi.sigma_pos_h_m = o.egi_sigma;
     v.params.egi.sigma_att_deg = o.att_sigma_deg;
+    v.params.mission.pattern = o.pattern;
     let fleet = spawn_vehicles(v).await?;
 
     // Live view: one line per vehicle per second from the published stream.

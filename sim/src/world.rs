@@ -6,6 +6,10 @@
 //! ```toml
 //! [site]      # lat, lon, alt_m — the GS array reference element (as in the GS file)
 //! [motion]    # uavbeam_core::motion::MotionParams fields (uav_height_m, rho, mean_speed_kmh, …)
+//! [mission]   # uavbeam_core::mission::MissionParams: pattern = "loiter" (default) |
+//!             # "survey" | "patrol" | "corridor" | "free" (the paper's), and its keys
+//!             # (radius_m, center_m, area_m, spacing_m, waypoints_m, start_m, end_m,
+//!             # turn_back, altitude_m, speed_kmh, lookahead_m, …)
 //! [gps]       # uavbeam_core::sensors::GpsParams fields (sigma_h_m, period_s, …)
 //! [egi]       # uavbeam_core::sensors::EgiParams fields (sigma_pos_h_m, sigma_att_deg, period_s, …)
 //! [vehicle]   # mav_type = "fixed-wing" | "quadrotor", compid, heartbeat_period_ms,
@@ -22,6 +26,7 @@ use serde::Deserialize;
 use std::path::Path;
 use std::time::Duration;
 use uavbeam_station::config::Site;
+use uavbeam_core::mission::MissionParams;
 use uavbeam_core::motion::MotionParams;
 use uavbeam_core::sensors::{EgiParams, GpsParams};
 
@@ -65,6 +70,9 @@ impl VehicleType {
 pub struct VehicleParams {
     /// Truth motion (SPEC §3), relative to the site (ENU origin = array element).
     pub motion: MotionParams,
+    /// What the vehicle flies: a pattern steered on top of `motion`, or the
+    /// paper's free flight.
+    pub mission: MissionParams,
     /// The GPS behind GLOBAL_POSITION_INT; `period_s` is the default stream
     /// interval (T_GPS).
     pub gps: GpsParams,
@@ -89,6 +97,7 @@ impl Default for VehicleParams {
     fn default() -> Self {
         Self {
             motion: MotionParams::default(),
+            mission: MissionParams::default(),
             gps: GpsParams::default(),
             egi: EgiParams::default(),
             vehicle_type: VehicleType::FixedWing,
@@ -215,6 +224,10 @@ impl WorldFile {
                     )?;
                     out.params.motion = section(origin, "motion", value)?;
                 }
+                "mission" => {
+                    check_keys::<MissionParams>(origin, "mission", &sub()?, &["altitude_m", "speed_kmh"])?;
+                    out.params.mission = section(origin, "mission", value)?;
+                }
                 "gps" => {
                     check_keys::<GpsParams>(origin, "gps", &sub()?, &[])?;
                     out.params.gps = section(origin, "gps", value)?;
@@ -229,7 +242,7 @@ impl WorldFile {
                     return Err(WorldError::Parse {
                         origin: origin.to_string(),
                         message: format!(
-                            "unknown section [{other}] (known: site, motion, gps, egi, vehicle)"
+                            "unknown section [{other}] (known: site, motion, mission, gps, egi, vehicle)"
                         ),
                     })
                 }
@@ -285,6 +298,9 @@ impl VehicleParams {
         self.motion
             .validate()
             .map_err(|e| WorldError::Invalid(format!("motion: {e}")))?;
+        self.mission
+            .validate(&self.motion)
+            .map_err(|e| WorldError::Invalid(e.to_string()))?;
         uavbeam_core::sensors::GpsSensor::new(self.gps)
             .map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
         uavbeam_core::sensors::EgiSensor::new(self.egi)
@@ -362,6 +378,20 @@ mod tests {
         let e =
             WorldFile::parse("t", "[site]\nlat = 91.0\nlon = 0.0\nalt_m = 0.0\n").expect_err("lat");
         assert!(e.to_string().contains("lat"), "{e}");
+    }
+
+    #[test]
+    fn mission_section() {
+        let w = WorldFile::parse("t", "[mission]\npattern = \"patrol\"\nwaypoints_m = [[0.0, 500.0], [500.0, 0.0], [0.0, -500.0]]\nspeed_kmh = 80.0\n").expect("parse");
+        assert_eq!(w.params.mission.pattern, uavbeam_core::mission::PatternKind::Patrol);
+        assert_eq!(w.params.mission.waypoints_m.len(), 3);
+        assert_eq!(w.params.mission.speed_kmh, Some(80.0));
+        let e = WorldFile::parse("t", "[mission]\npattern = \"zigzag\"\n").expect_err("pattern");
+        assert!(e.to_string().contains("zigzag"), "{e}");
+        let e = WorldFile::parse("t", "[mission]\nradius = 3.0\n").expect_err("key");
+        assert!(e.to_string().contains("mission.radius"), "{e}");
+        let e = WorldFile::parse("t", "[mission]\nradius_m = -3.0\n").expect_err("range");
+        assert!(e.to_string().contains("radius_m"), "{e}");
     }
 
     #[test]

@@ -24,6 +24,7 @@ pub mod gpr;
 pub mod legend;
 pub mod metrics;
 pub mod ml_fit;
+pub mod mission;
 pub mod motion;
 pub mod scenario;
 pub mod schemes;

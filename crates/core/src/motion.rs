@@ -326,24 +326,35 @@ impl TruthMotion {
 
     /// Advance by `dt` seconds. A non-positive or non-finite `dt` is ignored.
     pub fn step<R: Rng + ?Sized>(&mut self, dt: f64, rng: &mut R) {
+        let vbar = self.params.mean_speed_kmh * KMH;
+        self.step_steered(dt, 0.0, vbar, rng);
+    }
+
+    /// One step of the same Gauss–Markov law with a commanded heading change
+    /// `turn_rad` added to the random-walk increment and the speed reverting to
+    /// `mean_speed_mps` (clamped into the speed range) instead of v̄: how a
+    /// mission steers (`crate::mission`). `step` is this with no turn at v̄, so
+    /// the free flight and a mission share one rule and the same random draws.
+    pub fn step_steered<R: Rng + ?Sized>(&mut self, dt: f64, turn_rad: f64, mean_speed_mps: f64, rng: &mut R) {
         if !(dt.is_finite() && dt > 0.0) {
             return;
         }
+        let turn_rad = if turn_rad.is_finite() { turn_rad } else { 0.0 };
         let p = &self.params;
         let s = &self.cur;
         let ratio = dt / p.ref_step_s;
         let rho_dt = p.rho.powf(ratio);
         let e_v: f64 = StandardNormal.sample(rng);
         let e_h: f64 = StandardNormal.sample(rng);
-        let vbar = p.mean_speed_kmh * KMH;
+        let vbar = p.clamp_speed(mean_speed_mps);
         let sigma_v = p.sigma_speed_kmh * KMH;
         let speed = p.clamp_speed(
             rho_dt * s.speed
                 + (1.0 - rho_dt) * vbar
                 + sigma_v * (1.0 - rho_dt * rho_dt).sqrt() * e_v,
         );
-        let dphi =
-            p.sigma_heading_deg.to_radians() * (1.0 - p.rho * p.rho).sqrt() * ratio.sqrt() * e_h;
+        let dphi = turn_rad
+            + p.sigma_heading_deg.to_radians() * (1.0 - p.rho * p.rho).sqrt() * ratio.sqrt() * e_h;
         let heading = s.heading + dphi;
         let heading_rate = dphi / dt;
         let next = TruthState {

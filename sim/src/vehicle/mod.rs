@@ -1,6 +1,7 @@
 //! The simulated vehicle as a sans-I/O state machine.
 //!
-//! [`SimVehicle`] owns the truth motion, the GPS and the EGI of one UAV
+//! [`SimVehicle`] owns the truth motion (its mission's flight,
+//! `uavbeam_core::mission`), the GPS and the EGI of one UAV
 //! (SPEC §3, models from the `uavbeam` library) and produces MAVLink 2 frames:
 //!
 //! - to the ground station (the *telemetry link*): HEARTBEAT, GLOBAL_POSITION_INT
@@ -42,7 +43,8 @@ use std::time::Duration;
 use uavbeam_core::frames::{departure_cosine_enu, wrap_360};
 use uavbeam_core::geodesy::{Geodetic, LocalFrame};
 use uavbeam_station::link::codec::{self, Scanned};
-use uavbeam_core::motion::{TruthMotion, TruthState};
+use uavbeam_core::mission::Flight;
+use uavbeam_core::motion::TruthState;
 use uavbeam_core::sensors::{EgiSample, EgiSensor, GpsSensor};
 
 /// HEARTBEAT message id.
@@ -66,7 +68,7 @@ pub struct SimVehicle {
     frame: LocalFrame,
     /// Altitude of "home" (the ground under the array), m MSL.
     home_alt_m: f64,
-    motion: TruthMotion,
+    motion: Flight,
     gps: GpsSensor,
     egi: EgiSensor,
     rng_motion: ChaCha8Rng,
@@ -127,7 +129,7 @@ impl SimVehicle {
         }
         let frame = LocalFrame::new(site).map_err(|e| WorldError::Invalid(format!("site: {e}")))?;
         let mut rng_motion = rng(seed, 0);
-        let motion = TruthMotion::new(params.motion, &mut rng_motion)
+        let motion = Flight::new(params.motion, &params.mission, &mut rng_motion)
             .map_err(|e| WorldError::Invalid(e.to_string()))?;
         let gps =
             GpsSensor::new(params.gps).map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
