@@ -81,6 +81,7 @@ fn status(uptime: f64, vehicles: &[(u8, &str)]) -> StatusLine {
                 loss: 0.125 * f64::from(*s),
                 position_per_s: 19.5,
                 attitude_per_s: 48.3,
+                flight_time_s: None,
             })
             .collect(),
         publish_errors: 0,

@@ -124,7 +124,7 @@ fn print_row(row: &CapacityRow) {
 }
 
 /// A free loopback UDP port (bound and released: the GS binds it next).
-fn free_port() -> anyhow::Result<u16> {
+pub(crate) fn free_port() -> anyhow::Result<u16> {
     Ok(std::net::UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 

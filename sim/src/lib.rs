@@ -32,3 +32,4 @@ pub use vehicle::{Dest, Faults, OutKind, Outage, Outgoing, SimVehicle, VehicleSt
 pub use world::{VehicleParams, VehicleType, WorldFile};
 pub mod demo;
 pub mod capacity;
+pub mod soak;

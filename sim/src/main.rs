@@ -51,6 +51,18 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("max vehicles with zero deadline misses: {} ({} workers, {})", r.max_vehicles_zero_misses, r.workers, r.scheme);
             }
         }
+        Command::Soak(a) => {
+            let r = uavbeam_sim::soak::run(&a.options()?).await?;
+            if a.json {
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
+                println!(
+                    "soak: {} vehicles, {:.1} min: frames sent {} / in tlog {} (lost {}), RSS {} → {} KiB ({:+.1} % after the first minute), fds ≤ {}, deadline misses {} of {} blocks ({:.4} %), pilots/block {:.3}, gain {:.5}; {}/soak.json, soak.svg",
+                    r.vehicles, r.minutes, r.frames_sent, r.frames_in_tlog, r.frames_lost, r.rss_base_kib, r.rss_max_kib, r.rss_growth * 100.0, r.fds_max,
+                    r.deadline_misses, r.blocks, r.miss_fraction * 100.0, r.pilots_per_block, r.gain_mean, r.dir
+                );
+            }
+        }
         Command::Demo(args) => {
             let mut o = args.options()?;
             // -q: quieter everywhere, the live view too.

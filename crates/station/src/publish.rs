@@ -154,6 +154,9 @@ pub struct VehicleLine {
     pub position_per_s: f64,
     #[serde(default)]
     pub attitude_per_s: f64,
+    /// Seconds since the GS first heard this vehicle (absent from older senders).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flight_time_s: Option<f64>,
 }
 
 /// One MAVLink link in a status line (`links`).
@@ -408,6 +411,7 @@ impl StatusBuilder {
                     loss,
                     position_per_s,
                     attitude_per_s,
+                    flight_time_s: Some(v.flight_time_s),
                 }
             })
             .collect();

@@ -223,6 +223,7 @@ impl LinkState {
                 seq_lost: v.seq_lost,
                 position_accepted: v.position_accepted,
                 attitude_accepted: v.attitude_accepted,
+                flight_time_s: now.saturating_sub(v.first_seen).as_secs_f64(),
                 ..clock_status(v, now, &self.cfg.clock)
             })
             .collect()

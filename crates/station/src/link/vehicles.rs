@@ -467,6 +467,8 @@ pub struct VehicleStatus {
     pub seq_lost: u64,
     pub position_accepted: u64,
     pub attitude_accepted: u64,
+    /// Time since the GS first heard it (this entry of the table), s.
+    pub flight_time_s: f64,
 }
 
 /// Bounded table of vehicles.
