@@ -305,3 +305,84 @@ fn real_arducopter_log_counts() {
     let total = st.messages + st.parse_errors + st.corrupt_frames + st.unknown_frames;
     assert_eq!(total, 76_791, "every complete record accounted for");
 }
+
+/// Every frame of a rotated recording, in order, file after file; each file
+/// must be a valid tlog by itself (no corrupt record, no torn tail).
+fn read_recording(path: &std::path::Path) -> (Vec<Vec<u8>>, usize) {
+    let files = uavbeam_station::link::tlog::recording_files(path);
+    let mut frames = Vec::new();
+    for f in &files {
+        let mut r = TlogReader::open(f).expect("each rotated file is a tlog");
+        frames.extend(r.by_ref().map(|rec| rec.expect("record").raw));
+        let s = r.stats();
+        assert_eq!((s.corrupt_frames, s.truncated_tail_bytes, s.skipped_bytes), (0, 0, 0), "{}", f.display());
+    }
+    (frames, files.len())
+}
+
+#[test]
+fn rotation_by_size_loses_no_frame_and_every_file_is_a_tlog() {
+    use uavbeam_station::link::tlog::{Rotate, TlogRecorder};
+    let dir = std::env::temp_dir().join(format!("uavbeam-rotate-size-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("gs.tlog");
+    let limit = 10_000u64;
+    let mut rec = TlogRecorder::create(&path, Some(Rotate::parse("10kB").unwrap())).unwrap();
+    let sent: Vec<Vec<u8>> = (0..2000).map(frame).collect();
+    for (i, f) in sent.iter().enumerate() {
+        rec.write_frame(T0 + i as u64 * 1000, f).unwrap();
+    }
+    let rotations = rec.rotations();
+    rec.finish().unwrap();
+    let (got, files) = read_recording(&path);
+    assert_eq!(got, sent, "every frame, in order, across {files} files");
+    let bytes: u64 = sent.iter().map(|f| 8 + f.len() as u64).sum();
+    assert!(files as u64 >= bytes / limit && files as u64 == rotations + 1, "{files} files, {rotations} rotations for {bytes} bytes");
+    for f in uavbeam_station::link::tlog::recording_files(&path) {
+        assert!(std::fs::metadata(&f).unwrap().len() <= limit, "{} over the limit", f.display());
+    }
+    // A restarted recorder appends to gs.tlog and numbers on after the last.
+    let mut rec = TlogRecorder::create(&path, Some(Rotate::Size(limit))).unwrap();
+    for (i, f) in sent.iter().enumerate() {
+        rec.write_frame(T0 + i as u64 * 1000, f).unwrap();
+    }
+    rec.finish().unwrap();
+    let (got2, files2) = read_recording(&path);
+    assert_eq!(got2.len(), 2 * sent.len());
+    assert!(files2 > files);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn rotation_by_time_follows_the_record_clock() {
+    use uavbeam_station::link::tlog::{Rotate, TlogRecorder};
+    let dir = std::env::temp_dir().join(format!("uavbeam-rotate-time-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("gs.tlog");
+    let mut rec = TlogRecorder::create(&path, Some(Rotate::parse("1min").unwrap())).unwrap();
+    // One frame a second for 10 minutes: a new file every 60 s of records.
+    let sent: Vec<Vec<u8>> = (0..600).map(frame).collect();
+    for (i, f) in sent.iter().enumerate() {
+        rec.write_frame(T0 + i as u64 * 1_000_000, f).unwrap();
+    }
+    rec.finish().unwrap();
+    let (got, files) = read_recording(&path);
+    assert_eq!(got, sent);
+    assert_eq!(files, 10);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn rotate_spellings() {
+    use uavbeam_station::link::tlog::Rotate;
+    assert_eq!(Rotate::parse("100MB"), Ok(Rotate::Size(100_000_000)));
+    assert_eq!(Rotate::parse("512KiB"), Ok(Rotate::Size(524_288)));
+    assert_eq!(Rotate::parse("1h"), Ok(Rotate::Time(Duration::from_secs(3600))));
+    assert_eq!(Rotate::parse("30min"), Ok(Rotate::Time(Duration::from_secs(1800))));
+    assert_eq!(Rotate::parse("2d"), Ok(Rotate::Time(Duration::from_secs(172_800))));
+    for bad in ["", "100", "1x", "10B", "0.5s", "MB", "-1h"] {
+        assert!(Rotate::parse(bad).is_err(), "{bad:?} accepted");
+    }
+}

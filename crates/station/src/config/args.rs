@@ -32,6 +32,10 @@ pub struct GsArgs {
     /// Record every received MAVLink frame to this tlog (appended).
     #[arg(long, value_name = "FILE")]
     pub tlog: Option<PathBuf>,
+    /// Start a new tlog file by size or time (100MB, 1h, …): the full one
+    /// becomes gs.1.tlog, gs.2.tlog, … (config `[mavlink] tlog_rotate`).
+    #[arg(long, value_name = "SIZE|TIME")]
+    pub tlog_rotate: Option<String>,
     /// Tracking scheme: a name from the scheme registry (an unknown name is
     /// refused with the list).
     #[arg(long, value_name = "NAME")]

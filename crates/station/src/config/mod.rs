@@ -191,6 +191,12 @@ impl Config {
         if let Some(p) = &args.tlog {
             self.mavlink.tlog = Some(p.clone());
         }
+        if let Some(s) = &args.tlog_rotate {
+            self.mavlink.tlog_rotate = Some(
+                crate::link::tlog::Rotate::parse(s)
+                    .map_err(|_| ConfigError::invalid("--tlog-rotate", crate::link::tlog::Rotate::EXPECTED, format!("{s:?}")))?,
+            );
+        }
         if let Some(s) = &args.scheme {
             self.tracker.scheme = parse::parse_scheme("--scheme", s)?;
         }

@@ -93,6 +93,7 @@ fn to_raw(c: &Config) -> Result<RawConfig> {
             signing_key_file: c.mavlink.signing_key_file.clone(),
             require_signed: l.require_signed,
             tlog: c.mavlink.tlog.clone(),
+            tlog_rotate: c.mavlink.tlog_rotate.map(|r| r.to_string()),
         },
         frontend: RawFrontend {
             kind: match &c.frontend.kind {

@@ -103,6 +103,8 @@ pub(super) struct RawMavlink {
     pub(super) require_signed: bool,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) tlog: Option<PathBuf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) tlog_rotate: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize, Serialize)]

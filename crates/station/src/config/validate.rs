@@ -191,6 +191,11 @@ fn mavlink(m: &RawMavlink) -> Result<MavlinkConfig> {
         link,
         signing_key_file: m.signing_key_file.clone(),
         tlog: m.tlog.clone(),
+        tlog_rotate: m
+            .tlog_rotate
+            .as_deref()
+            .map(|s| crate::link::tlog::Rotate::parse(s).map_err(|_| ConfigError::invalid("mavlink.tlog_rotate", crate::link::tlog::Rotate::EXPECTED, format!("{s:?}"))))
+            .transpose()?,
     })
 }
 

@@ -255,6 +255,8 @@ pub struct MavlinkConfig {
     pub link: LinkConfig,
     pub signing_key_file: Option<PathBuf>,
     pub tlog: Option<PathBuf>,
+    /// Start a new tlog file by size or time (`tlog_rotate`, `--tlog-rotate`).
+    pub tlog_rotate: Option<crate::link::tlog::Rotate>,
 }
 
 impl MavlinkConfig {

@@ -18,7 +18,7 @@ use super::routing::{self, SeqTracker};
 use super::transport::{self, Inbound, LinkUp, Outbound};
 use super::{LinkConfig, LinkCounters, LinkEvent, LinkState, VehicleStatus};
 use crate::config::HostPort;
-use crate::link::tlog::{unix_time_us, TlogWriter};
+use crate::link::tlog::{unix_time_us, Rotate, TlogRecorder};
 
 /// Receive buffer requested for the MAVLink socket.
 pub const RECV_BUFFER_BYTES: usize = 4 << 20;
@@ -28,6 +28,8 @@ pub const RECV_BUFFER_BYTES: usize = 4 << 20;
 pub struct LinkTaskOptions {
     /// Record every received frame here (appended).
     pub tlog: Option<PathBuf>,
+    /// Start a new tlog file by size or time (`--tlog-rotate`).
+    pub tlog_rotate: Option<Rotate>,
     /// Period of `tick`/`poll`.
     pub tick: Duration,
     /// Capacity of the event channel; when full, events are dropped and counted.
@@ -38,6 +40,7 @@ impl Default for LinkTaskOptions {
     fn default() -> Self {
         Self {
             tlog: None,
+            tlog_rotate: None,
             tick: Duration::from_millis(10),
             event_capacity: 4096,
         }
@@ -213,7 +216,7 @@ fn spawn_task(
         tracing::debug!(bytes = sock.recv_buffer_size().ok(), "MAVLink receive buffer");
     }
     let recorder = match &opts.tlog {
-        Some(p) => Some(TlogWriter::create(p).with_context(|| format!("tlog {}", p.display()))?),
+        Some(p) => Some(TlogRecorder::create(p, opts.tlog_rotate).with_context(|| format!("tlog {}", p.display()))?),
         None => None,
     };
     let (tx, rx) = mpsc::channel(opts.event_capacity.max(1));
@@ -404,7 +407,7 @@ async fn recv_inbound(t: &mut Option<Transports>) -> Option<Inbound> {
 struct Core {
     io: Io,
     state: LinkState,
-    recorder: Option<TlogWriter<std::io::BufWriter<std::fs::File>>>,
+    recorder: Option<TlogRecorder>,
     snap: LinkSnapshot,
     last_tlog_log: Option<Instant>,
     gcs_in: Vec<GcsIn>,
@@ -572,7 +575,7 @@ impl Core {
 async fn run(
     io: Io,
     state: LinkState,
-    recorder: Option<TlogWriter<std::io::BufWriter<std::fs::File>>>,
+    recorder: Option<TlogRecorder>,
     tx: mpsc::Sender<LinkEvent>,
     mut stop: watch::Receiver<bool>,
     shared: Arc<Mutex<LinkSnapshot>>,

@@ -138,6 +138,217 @@ impl<W: Write> TlogWriter<W> {
     }
 }
 
+// -------------------------------------------------------------- rotation --
+
+/// When a recording starts a new file (`--tlog-rotate`, `[mavlink] tlog_rotate`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rotate {
+    /// Before a record would take the file past this many bytes.
+    Size(u64),
+    /// Before a record stamped this long after the file's first record.
+    Time(Duration),
+}
+
+impl Rotate {
+    /// What [`Rotate::parse`] accepts.
+    pub const EXPECTED: &'static str = "a size of at least 288 B (100MB, 512KiB, 2GB) or a time of at least 1 s (90s, 30min, 1h, 1d)";
+
+    /// `100MB`, `512KiB`, `2GB` (B, kB, MB, GB decimal; KiB, MiB, GiB binary)
+    /// or `90s`, `30min`, `1h`, `1d` (s, m/min, h, d). The error is
+    /// "expected [`Rotate::EXPECTED`], found …".
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let t = s.trim();
+        let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
+        let (num, unit) = t.split_at(split);
+        let bad = || format!("expected {}, found {s:?}", Self::EXPECTED);
+        let n: f64 = num.parse().map_err(|_| bad())?;
+        let size = |m: f64| Rotate::Size((n * m) as u64);
+        let time = |m: f64| Rotate::Time(Duration::from_secs_f64(n * m));
+        let r = match unit.trim().to_ascii_lowercase().as_str() {
+            "b" => size(1.0),
+            "kb" => size(1e3),
+            "mb" => size(1e6),
+            "gb" => size(1e9),
+            "kib" => size(1024.0),
+            "mib" => size(1024.0 * 1024.0),
+            "gib" => size(1024.0 * 1024.0 * 1024.0),
+            "s" => time(1.0),
+            "m" | "min" => time(60.0),
+            "h" => time(3600.0),
+            "d" => time(86_400.0),
+            _ => return Err(bad()),
+        };
+        match r {
+            // A file must hold at least one record of any size.
+            // A file must hold at least one record of any size.
+            Rotate::Size(b) if b < 8 + MAX_FRAME_LEN as u64 => Err(bad()),
+            Rotate::Time(d) if d < Duration::from_secs(1) => Err(bad()),
+            r => Ok(r),
+        }
+    }
+}
+
+impl std::fmt::Display for Rotate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Rotate::Size(b) => write!(f, "{b}B"),
+            Rotate::Time(d) => write!(f, "{}s", d.as_secs()),
+        }
+    }
+}
+
+/// The name a rotated file gets: `gs.tlog` → `gs.N.tlog` (`gs` → `gs.N`).
+pub fn rotated_name(path: &Path, n: u64) -> std::path::PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}.{n}.{}", ext.to_string_lossy()),
+        None => format!("{stem}.{n}"),
+    };
+    path.with_file_name(name)
+}
+
+/// The files of a recording at `path`, oldest first: the rotated ones
+/// (`gs.1.tlog`, `gs.2.tlog`, …) by number, then `path` itself if it exists.
+pub fn recording_files(path: &Path) -> Vec<std::path::PathBuf> {
+    let mut rotated: Vec<(u64, std::path::PathBuf)> = Vec::new();
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    if let Ok(entries) = std::fs::read_dir(&dir) {
+        for e in entries.flatten() {
+            let p = e.path();
+            let Some(name) = p.file_name().map(|n| n.to_string_lossy().into_owned()) else { continue };
+            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let ext = path.extension().map(|x| format!(".{}", x.to_string_lossy())).unwrap_or_default();
+            let n = name
+                .strip_prefix(&format!("{stem}."))
+                .and_then(|r| r.strip_suffix(ext.as_str()))
+                .and_then(|n| n.parse::<u64>().ok());
+            if let Some(n) = n {
+                rotated.push((n, p));
+            }
+        }
+    }
+    rotated.sort();
+    let mut out: Vec<_> = rotated.into_iter().map(|(_, p)| p).collect();
+    if path.exists() {
+        out.push(path.to_path_buf());
+    }
+    out
+}
+
+/// The GS's recorder: a [`TlogWriter`] on `path` that, with a [`Rotate`],
+/// renames the file to the next `gs.N.tlog` and starts a new `path` between
+/// two records — never inside one, so every file is a valid tlog and no
+/// frame is lost (the rename and the reopen happen before the next record is
+/// written; if either fails, recording goes on in the current file).
+#[derive(Debug)]
+pub struct TlogRecorder {
+    path: std::path::PathBuf,
+    w: TlogWriter<BufWriter<File>>,
+    rotate: Option<Rotate>,
+    /// Bytes in the current file and its first record's time.
+    file_bytes: u64,
+    file_t0_us: Option<u64>,
+    next_n: u64,
+    frames: u64,
+    rotations: u64,
+}
+
+impl TlogRecorder {
+    /// Open (append to) `path`; rotated files continue after the highest
+    /// `gs.N.tlog` already there.
+    pub fn create(path: &Path, rotate: Option<Rotate>) -> io::Result<Self> {
+        let w = TlogWriter::create(path)?;
+        let file_bytes = std::fs::metadata(path).map_or(0, |m| m.len());
+        let next_n = recording_files(path)
+            .iter()
+            .filter(|p| p.as_path() != path)
+            .count() as u64
+            + 1;
+        let mut next_n = next_n;
+        while rotated_name(path, next_n).exists() {
+            next_n += 1;
+        }
+        Ok(TlogRecorder { path: path.to_path_buf(), w, rotate, file_bytes, file_t0_us: None, next_n, frames: 0, rotations: 0 })
+    }
+
+    fn due(&self, t_unix_us: u64, len: u64) -> bool {
+        match self.rotate {
+            None => false,
+            Some(Rotate::Size(max)) => self.file_bytes > 0 && self.file_bytes + len > max,
+            Some(Rotate::Time(d)) => self.file_t0_us.is_some_and(|t0| t_unix_us.saturating_sub(t0) >= d.as_micros() as u64),
+        }
+    }
+
+    fn rotate_now(&mut self) -> io::Result<()> {
+        self.w.flush()?;
+        let to = rotated_name(&self.path, self.next_n);
+        std::fs::rename(&self.path, &to).map_err(|e| io::Error::new(e.kind(), format!("cannot rotate tlog {} to {}: {e}", self.path.display(), to.display())))?;
+        // Renamed: from here a failure to reopen would lose frames, so fall
+        // back to appending to the renamed file.
+        match TlogWriter::create(&self.path) {
+            Ok(w) => {
+                let old = std::mem::replace(&mut self.w, w);
+                drop(old.finish());
+            }
+            Err(e) => {
+                if let Ok(back) = TlogWriter::create(&to) {
+                    self.w = back;
+                }
+                return Err(e);
+            }
+        }
+        tracing::info!(closed = %to.display(), frames = self.frames, "tlog rotated");
+        self.next_n += 1;
+        self.rotations += 1;
+        self.file_bytes = 0;
+        self.file_t0_us = None;
+        Ok(())
+    }
+
+    /// Append one record (rotating first when due). A failed rotation is
+    /// returned after the record was written to the current file.
+    pub fn write_frame(&mut self, t_unix_us: u64, frame: &[u8]) -> io::Result<()> {
+        let len = 8 + frame.len() as u64;
+        let rotated = if self.due(t_unix_us, len) { self.rotate_now() } else { Ok(()) };
+        if let Err(e) = rotated {
+            // Keep recording; try again at the next record only after the
+            // current file has grown (size) or another period (time).
+            self.file_t0_us = Some(t_unix_us);
+            self.file_bytes = 0;
+            self.w.write_frame(t_unix_us, frame)?;
+            self.frames += 1;
+            self.file_bytes += len;
+            return Err(e);
+        }
+        self.w.write_frame(t_unix_us, frame)?;
+        self.frames += 1;
+        self.file_bytes += len;
+        self.file_t0_us.get_or_insert(t_unix_us);
+        Ok(())
+    }
+
+    pub fn flush_if_due(&mut self, now: Duration) -> io::Result<bool> {
+        self.w.flush_if_due(now)
+    }
+
+    /// Frames recorded, all files together.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Files closed by rotation.
+    pub fn rotations(&self) -> u64 {
+        self.rotations
+    }
+
+    pub fn finish(self) -> io::Result<()> {
+        self.w.finish().map(|_| ())
+    }
+}
+
 // ---------------------------------------------------------------- reader --
 
 /// One message read from a tlog.

@@ -55,7 +55,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
     let (stop_tx, stop_rx) = watch::channel(false);
 
     let (factory, truth_task) = front_ends(&opts, sockets.truth, epoch, epoch_unix_us, stop_rx)?;
-    let link_opts = LinkTaskOptions { tlog: opts.tlog.clone(), ..LinkTaskOptions::default() };
+    let link_opts = LinkTaskOptions { tlog: opts.tlog.clone(), tlog_rotate: opts.tlog_rotate, ..LinkTaskOptions::default() };
     let (link, mut events) = spawn_links(&opts, sockets.mavlink, link_opts).await?;
     let (report_tx, mut reports) = tokio::sync::mpsc::channel(REPORT_QUEUE);
     let workers = WorkerPool::start(&opts, epoch, factory, ReportSink::new(report_tx))?;

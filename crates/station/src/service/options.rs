@@ -34,6 +34,8 @@ pub struct ServiceOptions {
     /// Ground-control stations to forward to (opened by the service).
     pub forward: Vec<Endpoint>,
     pub tlog: Option<PathBuf>,
+    /// Rotate the tlog by size or time.
+    pub tlog_rotate: Option<crate::link::tlog::Rotate>,
     pub frontend: FrontEndSpec,
     pub publish_targets: Vec<SocketAddr>,
     /// Publish targets may be broadcast addresses (`publish.allow_broadcast`).
@@ -90,6 +92,7 @@ impl ServiceOptions {
             links: cfg.mavlink.links.clone(),
             forward: cfg.mavlink.forward.clone(),
             tlog: cfg.mavlink.tlog.clone(),
+            tlog_rotate: cfg.mavlink.tlog_rotate,
             frontend,
             publish_targets,
             publish_allow_broadcast: cfg.publish.allow_broadcast,
