@@ -3,7 +3,11 @@
 your own vehicle or simulator with the uavbeam ground station.
 
 It flies a circle (or, with --pattern eight, a figure-eight) at constant
-altitude above the ground station and sends
+altitude above the ground station — or, with --pattern loiter|survey|patrol|
+corridor|free, the very mission a `uavbeam-sim vehicle` flies (the same
+trajectory for the same --seed and --sysid, Gauss–Markov noise included): its
+true states come from `uavbeam-sim mission` (--sim-bin, default $UAVBEAM_SIM
+or uavbeam-sim on PATH), so there is one definition of every mission — and sends
   * to the GS (--gcs):   HEARTBEAT 1 Hz, GLOBAL_POSITION_INT (noisy GPS, 20 Hz),
                          ATTITUDE (50 Hz); it honours MAV_CMD_SET_MESSAGE_INTERVAL
                          with a COMMAND_ACK and changes its rates;
@@ -21,6 +25,7 @@ import math
 import os
 import random
 import socket
+import subprocess
 import sys
 import time
 
@@ -84,6 +89,39 @@ def flight(t, pattern, radius, speed, centre=(50.0, 50.0)):
     return e, n, vn, ve, math.atan2(ve, vn), roll, yaw_rate
 
 
+MISSIONS = ["loiter", "survey", "patrol", "corridor", "free"]
+
+
+class MissionTable:
+    """The true flight of `uavbeam-sim mission`, sampled at 100 Hz and
+    interpolated linearly in between (as the Rust vehicle samples its own)."""
+
+    def __init__(self, sim_bin, pattern, seconds, seed, sysid, config=None):
+        cmd = [sim_bin, "mission", "--pattern", pattern, "--seconds", str(seconds), "--rate", "100",
+               "--seed", str(seed), "--sysid", str(sysid)]
+        if config:
+            cmd += ["--config", config]
+        try:
+            out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        except FileNotFoundError:
+            sys.exit(f"error: --pattern {pattern} needs uavbeam-sim: {sim_bin} not found (give --sim-bin)")
+        except subprocess.CalledProcessError as e:
+            sys.exit(f"error: {' '.join(cmd)}: {e.stderr.strip()}")
+        self.rows = [[float(x) for x in line.split(",")] for line in out.splitlines()[1:] if line]
+        self.rate = 100.0
+
+    def at(self, t):
+        """(e, n, up, vn, ve, yaw, roll, yaw_rate) at t."""
+        x = min(max(t * self.rate, 0.0), len(self.rows) - 1.0)
+        i = min(int(x), len(self.rows) - 2)
+        s = x - i
+        a, b = self.rows[i], self.rows[i + 1]
+        out = [a[k] + s * (b[k] - a[k]) for k in range(1, 9)]
+        dyaw = (b[6] - a[6] + math.pi) % (2 * math.pi) - math.pi  # yaw along the shorter arc
+        out[5] = a[6] + s * dyaw
+        return out
+
+
 def udpout(s):
     """`udpout:HOST:PORT` (or `HOST:PORT`) -> (host, port)."""
     host, port = s.removeprefix("udpout:").rsplit(":", 1)
@@ -107,13 +145,17 @@ def main():
     ap.add_argument("--height", type=float, default=175.0, help="above the array (m)")
     ap.add_argument("--radius", type=float, default=60.0)
     ap.add_argument("--speed", type=float, default=25.0, help="m/s")
-    ap.add_argument("--pattern", choices=["circle", "eight"], default="circle")
+    ap.add_argument("--pattern", choices=["circle", "eight"] + MISSIONS, default="circle")
+    ap.add_argument("--sim-bin", default=os.environ.get("UAVBEAM_SIM", "uavbeam-sim"),
+                    help="uavbeam-sim, for the mission patterns")
+    ap.add_argument("--world", help="world file for the mission patterns ([mission], [motion])")
     ap.add_argument("--seed", type=int, default=1)
     a = ap.parse_args()
 
     site = tuple(float(x) for x in a.site.split(","))
     gcs, truth = udpout(a.gcs), udpout(a.truth)
     rng = random.Random(a.seed)
+    table = MissionTable(a.sim_bin, a.pattern, a.duration + 1, a.seed, a.sysid, a.world) if a.pattern in MISSIONS else None
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setblocking(False)
 
@@ -134,15 +176,19 @@ def main():
         t = time.monotonic() - t0
         if t > a.duration:
             break
-        e, n, vn, ve, yaw, roll, omega = flight(t, a.pattern, a.radius, a.speed)
+        if table:
+            e, n, up, vn, ve, yaw, roll, omega = table.at(t)
+        else:
+            e, n, vn, ve, yaw, roll, omega = flight(t, a.pattern, a.radius, a.speed)
+            up = a.height
         boot_ms = int(t * 1000)
         if t >= due["hb"]:
             mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_GENERIC, 0, 0, mavlink2.MAV_STATE_ACTIVE)
             due["hb"] = t + 1.0
         if intervals[33] > 0 and t >= due[33]:
-            gn = enu_to_geodetic(site, e + rng.gauss(0, a.gps_sigma), n + rng.gauss(0, a.gps_sigma), a.height)
+            gn = enu_to_geodetic(site, e + rng.gauss(0, a.gps_sigma), n + rng.gauss(0, a.gps_sigma), up)
             mav.global_position_int_send(boot_ms, int(round(gn[0] * 1e7)), int(round(gn[1] * 1e7)),
-                                         int(round(gn[2] * 1000)), int(round(a.height * 1000)),
+                                         int(round(gn[2] * 1000)), int(round(up * 1000)),
                                          int(round(vn * 100)), int(round(ve * 100)), 0,
                                          heading_cdeg(yaw))
             due[33] = t + intervals[33]
@@ -150,7 +196,7 @@ def main():
             mav.attitude_send(boot_ms, roll, 0.0, yaw, 0.0, 0.0, omega)
             due[30] = t + intervals[30]
         if t >= due["truth"]:
-            g = enu_to_geodetic(site, e, n, a.height)
+            g = enu_to_geodetic(site, e, n, up)
             cy, sy, cr, sr = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(roll / 2), math.sin(roll / 2)
             mav_truth.sim_state_send(cr * cy, sr * cy, sr * sy, cr * sy, roll, 0.0, yaw, 0, 0, -9.81, 0, 0, omega,
                                      g[0], g[1], g[2], 0, 0, vn, ve, 0.0,

@@ -39,6 +39,58 @@ pub enum Command {
     /// Long run: `uavbeam gs` as its own process against a fleet, sampled every
     /// 10 s (memory, fds, tlog, misses, pilots, gain); JSON and an SVG plot.
     Soak(SoakArgs),
+    /// Print a vehicle's true flight as a CSV table (t_s, east_m, north_m,
+    /// up_m, vn, ve, yaw, roll, yaw_rate): the same trajectory as
+    /// `uavbeam-sim vehicle` with this seed and sysid (examples/pymavlink_vehicle.py flies it).
+    Mission(MissionArgs),
+}
+
+/// `uavbeam-sim mission` flags.
+#[derive(Debug, Clone, Args)]
+pub struct MissionArgs {
+    #[arg(long, value_parser = pattern)]
+    pub pattern: Option<PatternKind>,
+    /// World file ([motion], [mission]).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    #[arg(long, default_value_t = 60.0, value_parser = flags::positive, allow_hyphen_values = true)]
+    pub seconds: f64,
+    /// Rows per second.
+    #[arg(long, default_value_t = 100.0, value_parser = flags::positive, allow_hyphen_values = true)]
+    pub rate: f64,
+    /// Run seed and system id, as for `uavbeam-sim vehicle`.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
+    pub sysid: u8,
+}
+
+impl MissionArgs {
+    /// The table, one row per 1/rate s from t = 0.
+    pub fn table(&self) -> anyhow::Result<String> {
+        use std::fmt::Write;
+        let world = match &self.config {
+            Some(p) => WorldFile::from_file(p).with_context(|| format!("--config {}", p.display()))?,
+            None => WorldFile::default(),
+        };
+        let mut params = world.params;
+        if let Some(p) = self.pattern {
+            params.mission.pattern = p;
+        }
+        params.validate()?;
+        let mut rng = crate::vehicle::flight_rng(crate::vehicle::vehicle_seed(self.seed, self.sysid));
+        let mut f = uavbeam_core::mission::Flight::new(params.motion, &params.mission, &mut rng)?;
+        let mut out = String::from("t_s,east_m,north_m,up_m,vn_mps,ve_mps,yaw_rad,roll_rad,yaw_rate_rad_s\n");
+        let rows = (self.seconds * self.rate).floor() as u64;
+        for i in 0..=rows {
+            let t = i as f64 / self.rate;
+            f.advance_to(t, &mut rng);
+            let s = f.sample_at(t).unwrap_or(*f.state());
+            // NED velocity and yaw rate (ENU heading rate is counter-clockwise).
+            let _ = writeln!(out, "{t:.4},{:.3},{:.3},{:.3},{:.4},{:.4},{:.6},{:.6},{:.6}", s.pos_enu.x, s.pos_enu.y, s.pos_enu.z, s.vel_enu.y, s.vel_enu.x, s.yaw, s.roll, -s.heading_rate);
+        }
+        Ok(out)
+    }
 }
 
 /// `uavbeam-sim soak` flags.

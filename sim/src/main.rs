@@ -51,6 +51,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("max vehicles with zero deadline misses: {} ({} workers, {})", r.max_vehicles_zero_misses, r.workers, r.scheme);
             }
         }
+        Command::Mission(a) => print!("{}", a.table()?),
         Command::Soak(a) => {
             let r = uavbeam_sim::soak::run(&a.options()?).await?;
             if a.json {

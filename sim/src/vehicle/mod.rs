@@ -27,7 +27,7 @@ pub use encoding::{body_rates, quaternion, sim_state};
 use encoding::{e7, local_ned};
 pub use faults::{Faults, Outage};
 pub use output::{Dest, OutKind, Outgoing, VehicleStats};
-pub use schedule::vehicle_seed;
+pub use schedule::{flight_rng, vehicle_seed};
 use schedule::{dur, rng, secs, Event, Stream, StreamId};
 
 use crate::world::{VehicleParams, WorldError};
@@ -128,7 +128,7 @@ impl SimVehicle {
             )));
         }
         let frame = LocalFrame::new(site).map_err(|e| WorldError::Invalid(format!("site: {e}")))?;
-        let mut rng_motion = rng(seed, 0);
+        let mut rng_motion = flight_rng(seed);
         let motion = Flight::new(params.motion, &params.mission, &mut rng_motion)
             .map_err(|e| WorldError::Invalid(e.to_string()))?;
         let gps =

@@ -11,6 +11,13 @@ pub(super) enum StreamId {
     Attitude,
 }
 
+/// The random stream a vehicle's flight draws from (its mission's
+/// Gauss–Markov noise): `uavbeam-sim mission` tables use it to give the same
+/// trajectory as the vehicle with this seed.
+pub fn flight_rng(vehicle_seed: u64) -> ChaCha8Rng {
+    rng(vehicle_seed, 0)
+}
+
 impl StreamId {
     pub(super) fn from_msg_id(id: u32) -> Option<Self> {
         match id {
