@@ -207,9 +207,10 @@ impl SimVehicle {
         StreamId::from_msg_id(msg_id).and_then(|s| self.streams[s as usize].interval)
     }
 
-    /// time_boot_ms at `t`.
+    /// time_boot_ms at `t`: wraps to 0 after 2^32 ms (49.7 days) as an
+    /// autopilot's millisecond counter does (it used to stick at u32::MAX).
     pub fn time_boot_ms(&self, t: Duration) -> u32 {
-        u32::try_from(t.saturating_sub(self.boot_epoch).as_millis()).unwrap_or(u32::MAX)
+        (t.saturating_sub(self.boot_epoch).as_millis() % (1u128 << 32)) as u32
     }
 
     /// Is the telemetry link down for a reboot at `t`?

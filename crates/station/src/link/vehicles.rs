@@ -585,6 +585,25 @@ mod tests {
         );
     }
 
+    /// time_boot_ms is a u32 of milliseconds: after 49.7 days of uptime it
+    /// wraps to 0. The wrap reads as a reboot (a new time base, the frame
+    /// accepted), and the stream goes on being accepted after it.
+    #[test]
+    fn time_boot_ms_wrap_after_49_days_is_a_new_time_base() {
+        let r = ClockRules::default();
+        let mut c = MessageClock::default();
+        let t0 = ms(4_294_000_000);
+        let mut t_ms = u32::MAX - 1000;
+        assert_eq!(c.check(Stream::Attitude, t_ms, t0, &r), TimeVerdict::Accept);
+        let mut verdicts = Vec::new();
+        for i in 1..=100u64 {
+            t_ms = t_ms.wrapping_add(20);
+            verdicts.push(c.check(Stream::Attitude, t_ms, t0 + ms(20 * i), &r));
+        }
+        assert_eq!(verdicts.iter().filter(|v| **v == TimeVerdict::Rebooted).count(), 1, "{verdicts:?}");
+        assert!(verdicts.iter().all(|v| matches!(v, TimeVerdict::Accept | TimeVerdict::Rebooted)), "{verdicts:?}");
+    }
+
     #[test]
     fn stuck_attitude_clock_is_duplicates_not_reboots() {
         let r = ClockRules::default();
