@@ -14,6 +14,7 @@ async fn three_minute_soak_with_8_vehicles() {
         r.frames_sent, r.frames_in_tlog, r.tlog_files.len(), r.rss_base_kib, r.rss_max_kib, r.rss_growth * 100.0, r.fds_first, r.fds_max,
         r.deadline_misses, r.blocks, r.miss_fraction * 100.0, r.gain_mean, r.pilots_per_block
     );
+    assert_eq!(r.gs_exit, None, "the GS stopped early");
     // ≈ 71 frames/s per vehicle for 180 s.
     assert!(r.frames_sent > 8 * 60 * 180, "only {} frames sent", r.frames_sent);
     assert_eq!(r.frames_lost, 0, "sent {} but the tlog files hold {}", r.frames_sent, r.frames_in_tlog);

@@ -109,6 +109,9 @@ pub struct SoakReport {
     pub gain_mean: f64,
     pub pilots_per_block: f64,
     pub dir: String,
+    /// Set when the GS stopped before the end (signalled by someone else,
+    /// crashed): the samples up to then, frames sent after it count as lost.
+    pub gs_exit: Option<String>,
 }
 
 #[derive(Debug, Default)]
@@ -250,11 +253,15 @@ pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
     let t0 = Instant::now();
     let mut samples = Vec::new();
     let mut next = t0 + o.sample_every;
+    let mut gs_exit: Option<String> = None;
     loop {
         let end = t0 + o.duration;
         tokio::time::sleep_until(next.min(end).into()).await;
         if let Some(st) = child.try_wait()? {
-            anyhow::bail!("the GS exited during the soak ({st}): see {}", o.dir.join("gs.log").display());
+            // Keep what was measured: the report says how it ended.
+            gs_exit = Some(format!("the GS exited after {:.0} s ({st}): see {}", t0.elapsed().as_secs_f64(), o.dir.join("gs.log").display()));
+            eprintln!("soak: {}", gs_exit.as_deref().unwrap_or(""));
+            break;
         }
         let files = tlog_files(&o.dir);
         let tlog_bytes = files.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
@@ -292,9 +299,11 @@ pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
     let reports = fleet.stop().await?;
     // The last telemetry still in flight reaches the GS before it stops.
     tokio::time::sleep(Duration::from_millis(500)).await;
-    // SAFETY: signalling our own child by its pid.
-    unsafe {
-        libc::kill(pid as libc::pid_t, libc::SIGTERM);
+    if gs_exit.is_none() {
+        // SAFETY: signalling our own child by its pid.
+        unsafe {
+            libc::kill(pid as libc::pid_t, libc::SIGTERM);
+        }
     }
     let status = tokio::time::timeout(Duration::from_secs(30), child.wait()).await.context("GS did not stop within 30 s of SIGTERM")??;
     reader.abort();
@@ -317,7 +326,7 @@ pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
     let w = window.lock().map_err(|_| anyhow::anyhow!("publish reader panicked"))?;
     let report = SoakReport {
         vehicles: o.vehicles,
-        minutes: o.duration.as_secs_f64() / 60.0,
+        minutes: samples.last().map_or(0.0, |s| s.t_s / 60.0),
         scheme: o.scheme.clone(),
         pattern: o.pattern.name().to_string(),
         frames_sent: sent,
@@ -336,6 +345,7 @@ pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
         pilots_per_block: w.pilots_total as f64 / w.beams_total.max(1) as f64,
         dir: o.dir.display().to_string(),
         samples,
+        gs_exit,
     };
     drop(w);
     std::fs::write(o.dir.join("soak.json"), serde_json::to_string_pretty(&report)?)?;
