@@ -18,8 +18,16 @@ fn site() -> Geodetic {
     Geodetic::new(-35.363261, 149.165230, 609.0).expect("site")
 }
 
+/// The paper's free flight from the SPEC §3 start box, which these tests'
+/// geometry (start 10–100 m from the site) is written for.
+fn paper() -> VehicleParams {
+    let mut p = VehicleParams::default();
+    p.mission.pattern = uavbeam_core::mission::PatternKind::Free;
+    p
+}
+
 fn vehicle(faults: Faults, seed: u64) -> SimVehicle {
-    SimVehicle::new(site(), 1, VehicleParams::default(), faults, seed).expect("vehicle")
+    SimVehicle::new(site(), 1, paper(), faults, seed).expect("vehicle")
 }
 
 /// Poll every `step` until `until` (inclusive).
@@ -579,7 +587,7 @@ fn vehicles_of_a_fleet_fly_their_own_trajectories() {
         let mut v = SimVehicle::new(
             site(),
             1 + i as u8,
-            VehicleParams::default(),
+            paper(),
             Faults::default(),
             seed,
         )

@@ -120,6 +120,10 @@ impl Gs {
         v.vehicles = n;
         v.seed = seed;
         v.bind_ip = Some("127.0.0.1".parse().unwrap());
+        // These tests' geometry (a start 10–100 m from the site, motion
+        // parameters such as a UAV below the array) is the paper's free
+        // flight's, not the default mission's.
+        v.params.mission.pattern = uavbeam_core::mission::PatternKind::Free;
         v
     }
 
