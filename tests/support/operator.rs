@@ -78,6 +78,9 @@ impl Vehicle {
         o.sysid = sysid;
         o.seed = seed;
         o.bind_ip = Some("127.0.0.1".parse().expect("ip"));
+        // The paper's free flight near the site, which these tests (and the
+        // replay of their recordings) are written for.
+        o.params.mission.pattern = uavbeam_core::mission::PatternKind::Free;
         o.params.gps.sigma_h_m = 0.0;
         o.params.gps.vel_sigma_h_mps = 0.0;
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
