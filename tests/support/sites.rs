@@ -294,8 +294,8 @@ impl Drop for Tee {
     }
 }
 
-/// A simulated vehicle (its own runtime thread) flying east from near
-/// [`SITE0`] at `speed_kmh`, 200 m up: telemetry to `gcs`, truth to every
+/// A simulated vehicle (its own runtime thread) flying the corridor mission
+/// east from near [`SITE0`] at `speed_kmh`, 200 m up: telemetry to `gcs`, truth to every
 /// site's front end (`truth[0]` gets UA_HAT too).
 pub struct Flight {
     stop: Option<tokio::sync::oneshot::Sender<()>>,
@@ -318,6 +318,14 @@ impl Flight {
         m.max_speed_kmh = speed_kmh + 5.0;
         m.start_xy_min_m = 10.0;
         m.start_xy_max_m = 20.0;
+        // The corridor mission: a straight leg east along the sites (with
+        // SPEC §3's speed and heading noise on top).
+        let ms = &mut o.params.mission;
+        ms.pattern = uavbeam_core::mission::PatternKind::Corridor;
+        ms.start_m = [0.0, 30.0];
+        ms.end_m = [5_000.0, 30.0];
+        ms.turn_back = false;
+        ms.speed_kmh = Some(speed_kmh);
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
         let join = std::thread::spawn(move || {
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("vehicle runtime");

@@ -25,6 +25,7 @@ pub mod handover;
 pub mod legend;
 pub mod metrics;
 pub mod ml_fit;
+pub mod mission;
 pub mod motion;
 pub mod scenario;
 pub mod schemes;

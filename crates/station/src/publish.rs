@@ -169,6 +169,9 @@ pub struct VehicleLine {
     pub serving: Option<bool>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lease_age_ms: Option<u64>,
+    /// Seconds since the GS first heard this vehicle (absent from older senders).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flight_time_s: Option<f64>,
 }
 
 /// One MAVLink link in a status line (`links`).
@@ -484,6 +487,7 @@ impl StatusBuilder {
                     loss,
                     position_per_s,
                     attitude_per_s,
+                    flight_time_s: Some(v.flight_time_s),
                     ..VehicleLine::default()
                 }
             })

@@ -1,6 +1,7 @@
 //! The simulated vehicle as a sans-I/O state machine.
 //!
-//! [`SimVehicle`] owns the truth motion, the GPS and the EGI of one UAV
+//! [`SimVehicle`] owns the truth motion (its mission's flight,
+//! `uavbeam_core::mission`), the GPS and the EGI of one UAV
 //! (SPEC §3, models from the `uavbeam` library) and produces MAVLink 2 frames:
 //!
 //! - to the ground station (the *telemetry link*): HEARTBEAT, GLOBAL_POSITION_INT
@@ -26,7 +27,7 @@ pub use encoding::{body_rates, quaternion, sim_state};
 use encoding::{e7, local_ned};
 pub use faults::{Faults, Outage};
 pub use output::{Dest, OutKind, Outgoing, VehicleStats};
-pub use schedule::vehicle_seed;
+pub use schedule::{flight_rng, vehicle_seed};
 use schedule::{dur, rng, secs, Event, Stream, StreamId};
 
 use crate::world::{VehicleParams, WorldError};
@@ -42,7 +43,8 @@ use std::time::Duration;
 use uavbeam_core::frames::{departure_cosine_enu, wrap_360};
 use uavbeam_core::geodesy::{Geodetic, LocalFrame};
 use uavbeam_station::link::codec::{self, Scanned};
-use uavbeam_core::motion::{TruthMotion, TruthState};
+use uavbeam_core::mission::Flight;
+use uavbeam_core::motion::TruthState;
 use uavbeam_core::sensors::{EgiSample, EgiSensor, GpsSensor};
 
 /// HEARTBEAT message id.
@@ -66,7 +68,7 @@ pub struct SimVehicle {
     frame: LocalFrame,
     /// Altitude of "home" (the ground under the array), m MSL.
     home_alt_m: f64,
-    motion: TruthMotion,
+    motion: Flight,
     gps: GpsSensor,
     egi: EgiSensor,
     rng_motion: ChaCha8Rng,
@@ -126,8 +128,8 @@ impl SimVehicle {
             )));
         }
         let frame = LocalFrame::new(site).map_err(|e| WorldError::Invalid(format!("site: {e}")))?;
-        let mut rng_motion = rng(seed, 0);
-        let motion = TruthMotion::new(params.motion, &mut rng_motion)
+        let mut rng_motion = flight_rng(seed);
+        let motion = Flight::new(params.motion, &params.mission, &mut rng_motion)
             .map_err(|e| WorldError::Invalid(e.to_string()))?;
         let gps =
             GpsSensor::new(params.gps).map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
@@ -205,9 +207,10 @@ impl SimVehicle {
         StreamId::from_msg_id(msg_id).and_then(|s| self.streams[s as usize].interval)
     }
 
-    /// time_boot_ms at `t`.
+    /// time_boot_ms at `t`: wraps to 0 after 2^32 ms (49.7 days) as an
+    /// autopilot's millisecond counter does (it used to stick at u32::MAX).
     pub fn time_boot_ms(&self, t: Duration) -> u32 {
-        u32::try_from(t.saturating_sub(self.boot_epoch).as_millis()).unwrap_or(u32::MAX)
+        (t.saturating_sub(self.boot_epoch).as_millis() % (1u128 << 32)) as u32
     }
 
     /// Is the telemetry link down for a reboot at `t`?
