@@ -227,3 +227,54 @@ fn two_sites_claiming_the_same_record_at_once_exactly_one_wins() {
         println!("CAS races: 40 creates won {first_claims:?} (site 0, site 1), 40 takeovers won {takeovers:?}; exactly one winner every time");
     });
 }
+
+#[test]
+fn monitor_on_the_bus_shows_the_fleet_across_sites() {
+    let _g = serial();
+    let Some(nats) = Nats::start("monitor") else { return };
+    let lines = Lines::start();
+    let sites: Vec<SiteGs> = ["gs-a", "gs-b"].iter().enumerate().map(|(i, id)| SiteGs::start(id, site_east(600.0 * i as f64), lines.addr, &nats.url(), "monitor")).collect();
+    let truth: Vec<u16> = sites.iter().map(|s| s.truth).collect();
+    let flight = Flight::east(sites[0].mavlink, &truth, 150.0, 3);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_uavbeam"))
+        .args(["monitor", "--bus", &nats.url(), "--plain", "--duration", "6"])
+        .env("NO_COLOR", "1")
+        .output()
+        .expect("monitor");
+    flight.land();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "monitor failed: {}", String::from_utf8_lossy(&out.stderr));
+    let last_block: Vec<&str> = text.split("\nt=").last().unwrap_or("").lines().collect();
+    println!("monitor --bus, last block:\n{}", last_block.join("\n"));
+    // Both sites listed from their own status lines, the vehicle with its serving site, owner and lease age.
+    for s in ["site=gs-a", "site=gs-b"] {
+        assert!(last_block.iter().any(|l| l.starts_with(s) && l.contains("live=true") && l.contains("bus=connected")), "{s} missing");
+    }
+    let v = last_block.iter().find(|l| l.starts_with("vehicle=1/1")).expect("vehicle row");
+    let beams = lines.beams();
+    let serving = beams.last().map(|b| b.site.clone()).expect("served");
+    assert!(v.contains(&format!("site={serving}")) && v.contains(&format!("owner={serving}")), "{v} (serving {serving})");
+    let lease: u64 = v.split("lease_age_ms=").nth(1).and_then(|x| x.split_whitespace().next()).and_then(|x| x.parse().ok()).expect("lease age");
+    assert!(lease < 500, "lease age {lease} ms");
+}
+
+#[test]
+fn demo_with_sites_flies_the_corridor_and_refuses_without_a_server() {
+    let _g = serial();
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
+    // No server on this port: a clear refusal, before anything starts.
+    let dead = format!("nats://127.0.0.1:{}", support::sites::free_port());
+    let o = uavbeam_sim::demo::DemoOptions { live: false, seconds: 5.0, ..Default::default() };
+    let err = rt.block_on(uavbeam_sim::sites::run_sites(o, 2, &dead)).expect_err("no server");
+    let msg = format!("{err:#}");
+    println!("refusal: {msg}");
+    assert!(msg.contains("no NATS server answers") && msg.contains("nats-server -js"), "{msg}");
+    let Some(nats) = Nats::start("demo") else { return };
+    let o = uavbeam_sim::demo::DemoOptions { live: false, seconds: 25.0, gps_sigma: 2.0, ..Default::default() };
+    let s = rt.block_on(uavbeam_sim::sites::run_sites(o, 2, &nats.url())).expect("demo");
+    print!("{}", uavbeam_sim::sites::summary_table(&s));
+    let v = &s.vehicles[0];
+    assert!(v.handovers >= 1 && v.double_served == 0 && v.max_handover_gap_blocks <= 2, "{v:?}");
+    assert!(s.sites.iter().all(|r| r.blocks_served > 100), "{:?}", s.sites);
+    assert!(v.gain_mean >= 0.999, "{v:?}");
+}

@@ -48,6 +48,7 @@ fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
         se_achieved: Some(11.0),
         compute_us: None,
         pred_enu_m: None,
+        site: None,
     }
 }
 
@@ -83,6 +84,7 @@ fn status(uptime: f64, vehicles: &[(u8, &str)]) -> StatusLine {
                 position_per_s: 19.5,
                 attitude_per_s: 48.3,
                 flight_time_s: None,
+                ..Default::default()
             })
             .collect(),
         publish_errors: 0,

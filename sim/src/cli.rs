@@ -197,6 +197,12 @@ pub struct DemoArgs {
     /// No live view (`-q` also turns it off, with the info log).
     #[arg(long = "no-live")]
     pub no_live: bool,
+    /// A corridor of this many sites sharing tracks over --bus (1: the single site).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=26), allow_hyphen_values = true)]
+    pub sites: u8,
+    /// The NATS server the sites share (started with `nats-server -js`).
+    #[arg(long, value_name = "nats://HOST:PORT")]
+    pub bus: Option<String>,
     /// What the vehicles fly: loiter | survey | patrol | corridor | free (the paper's).
     #[arg(long, default_value = "loiter", value_parser = pattern)]
     pub pattern: PatternKind,

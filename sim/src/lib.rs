@@ -31,5 +31,6 @@ pub use frontend::{
 pub use vehicle::{Dest, Faults, OutKind, Outage, Outgoing, SimVehicle, VehicleStats};
 pub use world::{VehicleParams, VehicleType, WorldFile};
 pub mod demo;
+pub mod sites;
 pub mod capacity;
 pub mod soak;

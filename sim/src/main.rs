@@ -64,6 +64,24 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
         }
+        Command::Demo(args) if args.sites > 1 => {
+            let Some(bus) = &args.bus else {
+                anyhow::bail!("--sites {} needs --bus nats://HOST:PORT (start a server with `nats-server -js`)", args.sites);
+            };
+            let bus = uavbeam_station::config::bus_url("--bus", bus).map_err(anyhow::Error::msg)?;
+            let mut o = args.options()?;
+            o.live &= cli.log.quiet == 0;
+            // Long enough to fly past every site (≈ 15 s each at 150 km/h).
+            if (o.seconds - 20.0).abs() < 1e-9 {
+                o.seconds = 15.0 * f64::from(args.sites) + 10.0;
+            }
+            let summary = uavbeam_sim::sites::run_sites(o, usize::from(args.sites), &bus).await?;
+            if args.json {
+                println!("{}", serde_json::to_string(&summary)?);
+            } else {
+                print!("{}", uavbeam_sim::sites::summary_table(&summary));
+            }
+        }
         Command::Demo(args) => {
             let mut o = args.options()?;
             // -q: quieter everywhere, the live view too.

@@ -758,6 +758,7 @@ mod tests {
             se_eff_pred: Some(8.29),
             se_eff_achieved: None,
             pred_enu_m: None,
+            site: None,
             gps_age_ms: Some(20.0),
             enu_m: [10.0, 20.0, 175.0],
             lat_deg: -35.36,
