@@ -274,7 +274,6 @@ pub async fn run_vehicles(
 fn sim_state_only(bytes: &[u8]) -> Vec<u8> {
     use uavbeam_station::link::codec::{scan, Scanned};
     scan(bytes)
-        .into_iter()
         .filter_map(|i| match i {
             Scanned::Frame(f) if f.msg_id == crate::vehicle::MSG_SIM_STATE => Some(f.bytes.to_vec()),
             _ => None,

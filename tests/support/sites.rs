@@ -381,7 +381,9 @@ impl Lines {
         let addr = sock.local_addr().expect("addr");
         sock.set_read_timeout(Some(Duration::from_millis(50))).expect("timeout");
         let epoch = Instant::now();
-        let (beams, status, stop): (Arc<Mutex<Vec<Served>>>, Arc<Mutex<Vec<Value>>>, Arc<AtomicBool>) = Default::default();
+        let beams: Arc<Mutex<Vec<Served>>> = Arc::default();
+        let status: Arc<Mutex<Vec<Value>>> = Arc::default();
+        let stop: Arc<AtomicBool> = Arc::default();
         let (b2, s2, k2) = (beams.clone(), status.clone(), stop.clone());
         std::thread::spawn(move || {
             let mut buf = vec![0u8; 65536];

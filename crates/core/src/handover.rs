@@ -120,7 +120,9 @@ pub struct TrackRecord {
 /// and beam error included) over free-space loss. `None` when the site
 /// cannot serve it (outside its field of view, no gain).
 pub fn score_db(range_m: f64, gain_pred: f64, in_view: bool) -> Option<f64> {
-    if !in_view || !(gain_pred > 0.0) || !(range_m > 0.0) || !range_m.is_finite() {
+    // NaN fails both `> 0` tests: no score.
+    let positive = |x: f64| x > 0.0 && x.is_finite();
+    if !in_view || !positive(gain_pred) || !positive(range_m) {
         return None;
     }
     Some(10.0 * gain_pred.log10() - 20.0 * (range_m / 1000.0).log10())
@@ -369,8 +371,7 @@ mod tests {
         let Action::Create(ra) = decide("a", 0, &cand(0.0), None, &mut a, &p) else { panic!() };
         let wa = serve_window("a", &ra, None);
         assert_eq!(wa, Some((0, p.lease_us)));
-        let mut b = Candidacy::default();
-        b.better_since_us = Some(0);
+        let mut b = Candidacy { better_since_us: Some(0), ..Default::default() };
         let Action::Update { record: rb, kind: Claim::Handover, .. } = decide("b", 300_000, &cand(9.0), Some((&ra, 1)), &mut b, &p) else { panic!() };
         let wa2 = serve_window("a", &rb, wa).unwrap();
         let wb = serve_window("b", &rb, None).unwrap();

@@ -774,7 +774,7 @@ mod tests {
     fn beam_line_has_type_schema_and_round_trips() {
         let line = Line::Beam(sample());
         let s = serde_json::to_string(&line).expect("json");
-        assert!(s.starts_with("{\"type\":\"beam\",\"schema\":3,"), "{s}");
+        assert!(s.starts_with(&format!("{{\"type\":\"beam\",\"schema\":{SCHEMA_VERSION},")), "{s}");
         assert!(
             !s.contains("gain_achieved"),
             "absent optional fields are omitted"
@@ -825,7 +825,7 @@ mod tests {
         assert_eq!(s1.rejections["bad_crc"], 2);
         assert_eq!(s1.rejections.len(), RejectReason::ALL.len());
         let text = serde_json::to_string(&Line::Status(s1.clone())).expect("json");
-        assert!(text.starts_with("{\"type\":\"status\",\"schema\":3,"));
+        assert!(text.starts_with(&format!("{{\"type\":\"status\",\"schema\":{SCHEMA_VERSION},")), "{text}");
         assert_eq!(Line::parse(&text).expect("parse"), Line::Status(s1));
     }
 
