@@ -1,105 +1,18 @@
 //! Every scheme through the tracker against a fake front end: pilots are counted right (what the front end saw, and the SPEC §5 formula), and a failing or lying front end gives an error, never a panic, and never a poisoned tracker.
 use nalgebra::Vector3;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use uavbeam_core::array::{Beam, Upa};
+use uavbeam_core::array::Upa;
 use uavbeam_core::frontend::sim::SimFrontEnd;
-use uavbeam_core::frontend::{FrontEnd, FrontEndError, Measurement, SteerAck};
+use uavbeam_core::frontend::fake::{Fault, Recorder};
 use uavbeam_core::schemes;
 use uavbeam_core::tracker::{BlockReport, PositionFix, Tracker, TrackerError, TrackerParams};
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Fault {
-    Error,
-    Nan,
-    Short,
-    Long,
-    Empty,
-    Negative,
-    Infinite,
-    // Valid but degenerate: must not panic; an estimate or an error are both fine.
-    Zeros,
-    Huge,
-    Tiny,
-    NoiseNan,
-    NoiseNegative,
-    NoiseInfinite,
-}
-
-impl Fault {
-    fn invalid(self) -> bool {
-        matches!(self, Fault::Error | Fault::Nan | Fault::Short | Fault::Long | Fault::Empty | Fault::Negative | Fault::Infinite)
-    }
-}
-
-const ALL: [Fault; 13] = [
-    Fault::Error,
-    Fault::Nan,
-    Fault::Short,
-    Fault::Long,
-    Fault::Empty,
-    Fault::Negative,
-    Fault::Infinite,
-    Fault::Zeros,
-    Fault::Huge,
-    Fault::Tiny,
-    Fault::NoiseNan,
-    Fault::NoiseNegative,
-    Fault::NoiseInfinite,
-];
-
 /// The simulator, with independent pilot counting and an optional fault
 /// injected into the n-th measurement call of the armed block.
-struct Fake {
-    sim: SimFrontEnd,
-    seen: usize,
-    calls: usize,
-    fault: Option<(usize, Fault)>,
-    fired: bool,
-}
+type Fake = Recorder<SimFrontEnd>;
 
-impl Fake {
-    fn new(snr_db: f64, seed: u64) -> Self {
-        Fake { sim: SimFrontEnd::new(Upa::default(), 8, snr_db, seed), seen: 0, calls: 0, fault: None, fired: false }
-    }
-}
-
-impl FrontEnd for Fake {
-    fn measure(&mut self, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
-        let call = self.calls;
-        self.calls += 1;
-        self.seen += beams.len();
-        let mut m = self.sim.measure(beams)?;
-        let Some((n, f)) = self.fault else { return Ok(m) };
-        if call != n {
-            return Ok(m);
-        }
-        self.fired = true;
-        let y = &mut m.magnitudes;
-        match f {
-            Fault::Error => return Err(FrontEndError::Timeout(20)),
-            Fault::Nan => {
-                let mid = y.len() / 2;
-                y[mid] = f64::NAN;
-            }
-            Fault::Short => {
-                y.pop();
-            }
-            Fault::Long => y.push(1.0),
-            Fault::Empty => y.clear(),
-            Fault::Negative => y[0] = -1.0,
-            Fault::Infinite => y[0] = f64::INFINITY,
-            Fault::Zeros => y.iter_mut().for_each(|v| *v = 0.0),
-            Fault::Huge => y.iter_mut().for_each(|v| *v *= 1e300),
-            Fault::Tiny => y.iter_mut().for_each(|v| *v *= 1e-310),
-            Fault::NoiseNan => m.noise_var = Some(f64::NAN),
-            Fault::NoiseNegative => m.noise_var = Some(-1.0),
-            Fault::NoiseInfinite => m.noise_var = Some(f64::INFINITY),
-        }
-        Ok(m)
-    }
-    fn steer(&mut self, beam: &Beam) -> Result<SteerAck, FrontEndError> {
-        self.sim.steer(beam)
-    }
+fn fake(snr_db: f64, seed: u64) -> Fake {
+    Recorder::new(SimFrontEnd::new(Upa::default(), 8, snr_db, seed))
 }
 
 /// A straight, level pass at 175 m over the array; fixes every 5 blocks.
@@ -111,7 +24,7 @@ struct Pass {
 
 impl Pass {
     fn new(scheme: &str, snr_db: f64) -> Self {
-        Pass { tracker: Tracker::new(TrackerParams::default(), scheme).unwrap(), fe: Fake::new(snr_db, 77), k: 0 }
+        Pass { tracker: Tracker::new(TrackerParams::default(), scheme).unwrap(), fe: fake(snr_db, 77), k: 0 }
     }
 
     fn truth(&self, t: f64) -> Vector3<f64> {
@@ -128,8 +41,7 @@ impl Pass {
         }
         self.k += 1;
         let r = p.norm();
-        self.fe.sim.begin_block(t, p.x / r, p.y / r, 0.4, 0.4);
-        self.fe.calls = 0;
+        self.fe.begin_block(t, p.x / r, p.y / r, 0.4, 0.4);
         self.tracker.run_block(t, &mut self.fe)
     }
 }
@@ -140,9 +52,9 @@ fn every_scheme_counts_its_pilots() {
         let mut pass = Pass::new(name, 10.0);
         let mut total = 0;
         for k in 0..25 {
-            let before = pass.fe.seen;
+            let before = pass.fe.pilots();
             let r = pass.block().unwrap();
-            let seen = pass.fe.seen - before;
+            let seen = pass.fe.pilots() - before;
             total += r.pilots;
             assert_eq!(r.pilots, seen, "{name} block {k}: report says {}, front end saw {seen}", r.pilots);
             let want = match name {
@@ -190,7 +102,7 @@ fn every_scheme_counts_its_pilots() {
                 assert!(r.iterations >= 1, "{name} block {k}: the GP fit fell back");
             }
         }
-        assert_eq!(pass.fe.sim.pilots_total as usize, total, "{name}");
+        assert_eq!(pass.fe.pilots_total as usize, total, "{name}");
     }
 }
 
@@ -198,7 +110,7 @@ fn every_scheme_counts_its_pilots() {
 fn a_failing_or_lying_front_end_is_an_error_not_a_panic() {
     let mut failures = Vec::new();
     for name in schemes::names() {
-        for fault in ALL {
+        for fault in Fault::ALL {
             // Fault each of the first measurement calls of a block in turn
             // (the grid, the first iterates / probe batches), on a warm tracker.
             for call in [0usize, 1, 2, 3, 7] {
@@ -207,10 +119,10 @@ fn a_failing_or_lying_front_end_is_an_error_not_a_panic() {
                     for _ in 0..3 {
                         pass.block().expect("clean blocks");
                     }
-                    pass.fe.fault = Some((call, fault));
+                    pass.fe.arm(call, fault);
                     let faulted = pass.block();
                     let fired = pass.fe.fired;
-                    pass.fe.fault = None;
+                    pass.fe.disarm();
                     // The tracker must stay usable after whatever happened.
                     let after: Vec<_> = (0..3).map(|_| pass.block()).collect();
                     (faulted, fired, after)
@@ -254,10 +166,10 @@ fn a_failing_or_lying_front_end_is_an_error_not_a_panic() {
 fn no_fix_yet_is_an_error() {
     for name in schemes::names() {
         let mut tr = Tracker::new(TrackerParams::default(), name).unwrap();
-        let mut fe = Fake::new(10.0, 1);
-        fe.sim.begin_block(0.0, 0.1, 0.1, 0.0, 0.0);
+        let mut fe = fake(10.0, 1);
+        fe.begin_block(0.0, 0.1, 0.1, 0.0, 0.0);
         assert!(matches!(tr.run_block(0.0, &mut fe), Err(TrackerError::NoFix)), "{name}");
-        assert_eq!(fe.seen, 0);
+        assert_eq!(fe.pilots(), 0);
     }
     assert!(Tracker::new(TrackerParams::default(), "no-such-scheme").is_err());
 }

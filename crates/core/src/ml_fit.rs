@@ -287,16 +287,8 @@ pub struct MlFit {
 /// Uses the per-axis cache (see the module's fast path); [`fit_pattern_reference`]
 /// is the same algorithm evaluating every beam on its own, and gives the same
 /// result (tests compare them).
-pub fn fit_pattern(
-    upa: &Upa,
-    beams: &[Beam],
-    y: &[f64],
-    noise_var: f64,
-    start: [f64; 2],
-    span: [[f64; 2]; 2],
-    max_iterations: usize,
-) -> Option<MlFit> {
-    if beams.len() != y.len() || beams.len() < 3 || noise_var.is_nan() || noise_var <= 0.0 {
+pub fn fit_pattern(upa: &Upa, beams: &[Beam], y: &[f64], noise_var: f64, start: [f64; 2], span: [[f64; 2]; 2], max_iterations: usize) -> Option<MlFit> {
+    if !fit_inputs_valid(beams, y, noise_var) {
         return None;
     }
     fit_with(&mut AxisCached::new(upa, beams), y, noise_var, start, span, max_iterations)
@@ -304,29 +296,20 @@ pub fn fit_pattern(
 
 /// [`fit_pattern`] with every beam's coupling evaluated on its own (slow
 /// reference path).
-pub fn fit_pattern_reference(
-    upa: &Upa,
-    beams: &[Beam],
-    y: &[f64],
-    noise_var: f64,
-    start: [f64; 2],
-    span: [[f64; 2]; 2],
-    max_iterations: usize,
-) -> Option<MlFit> {
-    if beams.len() != y.len() || beams.len() < 3 || noise_var.is_nan() || noise_var <= 0.0 {
+pub fn fit_pattern_reference(upa: &Upa, beams: &[Beam], y: &[f64], noise_var: f64, start: [f64; 2], span: [[f64; 2]; 2], max_iterations: usize) -> Option<MlFit> {
+    if !fit_inputs_valid(beams, y, noise_var) {
         return None;
     }
     fit_with(&mut PerBeam { upa, beams }, y, noise_var, start, span, max_iterations)
 }
 
-fn fit_with(
-    pat: &mut dyn PatternEval,
-    y: &[f64],
-    noise_var: f64,
-    start: [f64; 2],
-    span: [[f64; 2]; 2],
-    max_iterations: usize,
-) -> Option<MlFit> {
+/// A magnitude per beam, at least three (u, v and A are unknown), and a
+/// positive noise variance: what both evaluation paths need to start.
+fn fit_inputs_valid(beams: &[Beam], y: &[f64], noise_var: f64) -> bool {
+    beams.len() == y.len() && beams.len() >= 3 && !noise_var.is_nan() && noise_var > 0.0
+}
+
+fn fit_with(pat: &mut dyn PatternEval, y: &[f64], noise_var: f64, start: [f64; 2], span: [[f64; 2]; 2], max_iterations: usize) -> Option<MlFit> {
     if !(start[0].is_finite() && start[1].is_finite()) || y.iter().any(|v| !v.is_finite()) {
         return None;
     }

@@ -109,6 +109,67 @@ fn normal<R: Rng + ?Sized>(rng: &mut R, sigma: f64) -> f64 {
     sigma * e
 }
 
+/// What a sensor's parameters define: their validity, the sampling
+/// schedule's period and phase, and one noisy sample of the truth.
+pub trait SensorModel {
+    /// What one sample reports.
+    type Sample;
+    /// Refuse noise parameters that are not finite and ≥ 0.
+    fn validate(&self) -> Result<(), SensorError>;
+    /// Period and phase of the schedule \[s\].
+    fn timing(&self) -> (f64, f64);
+    /// A noisy sample of `truth` (time stamped `truth.t`).
+    fn sample<R: Rng + ?Sized>(&self, truth: &TruthState, rng: &mut R) -> Self::Sample;
+}
+
+/// A periodic sensor ([`GpsSensor`], [`EgiSensor`]): validated parameters
+/// and the schedule they define.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensor<P> {
+    params: P,
+    schedule: Schedule,
+}
+
+impl<P: SensorModel> Sensor<P> {
+    /// A sensor with validated parameters.
+    pub fn new(params: P) -> Result<Self, SensorError> {
+        params.validate()?;
+        let (period_s, phase_s) = params.timing();
+        let schedule = Schedule::new(period_s, phase_s)?;
+        Ok(Sensor { params, schedule })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &P {
+        &self.params
+    }
+
+    /// When samples are due.
+    pub fn schedule(&self) -> &Schedule {
+        &self.schedule
+    }
+
+    /// A noisy sample of `truth` (time stamped `truth.t`).
+    pub fn measure<R: Rng + ?Sized>(&self, truth: &TruthState, rng: &mut R) -> P::Sample {
+        self.params.sample(truth, rng)
+    }
+
+    /// Samples for every due instant in (t0, t1], using `truth_at` (e.g.
+    /// `|t| motion.sample_at(t)`); instants where `truth_at` returns `None` are skipped.
+    pub fn measure_between<R: Rng + ?Sized>(
+        &self,
+        t0: f64,
+        t1: f64,
+        truth_at: impl Fn(f64) -> Option<TruthState>,
+        rng: &mut R,
+    ) -> Vec<P::Sample> {
+        self.schedule
+            .due_in(t0, t1)
+            .filter_map(|t| truth_at(t).map(|s| self.measure(&TruthState { t, ..s }, rng)))
+            .collect()
+    }
+}
+
 // ---------------------------------------------------------------------------
 // GPS
 // ---------------------------------------------------------------------------
@@ -158,36 +219,24 @@ pub struct GpsFix {
 }
 
 /// The GPS sensor model.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GpsSensor {
-    params: GpsParams,
-    schedule: Schedule,
-}
+pub type GpsSensor = Sensor<GpsParams>;
 
-impl GpsSensor {
-    /// A GPS with validated parameters.
-    pub fn new(params: GpsParams) -> Result<Self, SensorError> {
-        check_sigma("sigma_h_m", params.sigma_h_m)?;
-        check_sigma("sigma_vert_m", params.sigma_vert_m)?;
-        check_sigma("vel_sigma_h_mps", params.vel_sigma_h_mps)?;
-        check_sigma("vel_sigma_vert_mps", params.vel_sigma_vert_mps)?;
-        let schedule = Schedule::new(params.period_s, params.phase_s)?;
-        Ok(GpsSensor { params, schedule })
+impl SensorModel for GpsParams {
+    type Sample = GpsFix;
+
+    fn validate(&self) -> Result<(), SensorError> {
+        check_sigma("sigma_h_m", self.sigma_h_m)?;
+        check_sigma("sigma_vert_m", self.sigma_vert_m)?;
+        check_sigma("vel_sigma_h_mps", self.vel_sigma_h_mps)?;
+        check_sigma("vel_sigma_vert_mps", self.vel_sigma_vert_mps)
     }
 
-    /// The parameters.
-    pub fn params(&self) -> &GpsParams {
-        &self.params
+    fn timing(&self) -> (f64, f64) {
+        (self.period_s, self.phase_s)
     }
 
-    /// When fixes are due.
-    pub fn schedule(&self) -> &Schedule {
-        &self.schedule
-    }
-
-    /// A noisy fix of `truth` (time stamped `truth.t`).
-    pub fn measure<R: Rng + ?Sized>(&self, truth: &TruthState, rng: &mut R) -> GpsFix {
-        let p = &self.params;
+    fn sample<R: Rng + ?Sized>(&self, truth: &TruthState, rng: &mut R) -> GpsFix {
+        let p = self;
         let dp = Vector3::new(
             normal(rng, p.sigma_h_m),
             normal(rng, p.sigma_h_m),
@@ -203,21 +252,6 @@ impl GpsSensor {
             pos_enu: truth.pos_enu + dp,
             vel_enu: truth.vel_enu + dv,
         }
-    }
-
-    /// Fixes for every due instant in (t0, t1], using `truth_at` (e.g.
-    /// `|t| motion.sample_at(t)`); instants where `truth_at` returns `None` are skipped.
-    pub fn measure_between<R: Rng + ?Sized>(
-        &self,
-        t0: f64,
-        t1: f64,
-        truth_at: impl Fn(f64) -> Option<TruthState>,
-        rng: &mut R,
-    ) -> Vec<GpsFix> {
-        self.schedule
-            .due_in(t0, t1)
-            .filter_map(|t| truth_at(t).map(|s| self.measure(&TruthState { t, ..s }, rng)))
-            .collect()
     }
 }
 
@@ -278,35 +312,23 @@ impl EgiSample {
 }
 
 /// The on-board EGI model.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EgiSensor {
-    params: EgiParams,
-    schedule: Schedule,
-}
+pub type EgiSensor = Sensor<EgiParams>;
 
-impl EgiSensor {
-    /// An EGI with validated parameters.
-    pub fn new(params: EgiParams) -> Result<Self, SensorError> {
-        check_sigma("sigma_pos_h_m", params.sigma_pos_h_m)?;
-        check_sigma("sigma_pos_vert_m", params.sigma_pos_vert_m)?;
-        check_sigma("sigma_att_deg", params.sigma_att_deg)?;
-        let schedule = Schedule::new(params.period_s, params.phase_s)?;
-        Ok(EgiSensor { params, schedule })
+impl SensorModel for EgiParams {
+    type Sample = EgiSample;
+
+    fn validate(&self) -> Result<(), SensorError> {
+        check_sigma("sigma_pos_h_m", self.sigma_pos_h_m)?;
+        check_sigma("sigma_pos_vert_m", self.sigma_pos_vert_m)?;
+        check_sigma("sigma_att_deg", self.sigma_att_deg)
     }
 
-    /// The parameters.
-    pub fn params(&self) -> &EgiParams {
-        &self.params
+    fn timing(&self) -> (f64, f64) {
+        (self.period_s, self.phase_s)
     }
 
-    /// When samples are due.
-    pub fn schedule(&self) -> &Schedule {
-        &self.schedule
-    }
-
-    /// A noisy sample of `truth` (time stamped `truth.t`).
-    pub fn measure<R: Rng + ?Sized>(&self, truth: &TruthState, rng: &mut R) -> EgiSample {
-        let p = &self.params;
+    fn sample<R: Rng + ?Sized>(&self, truth: &TruthState, rng: &mut R) -> EgiSample {
+        let p = self;
         let dp = Vector3::new(
             normal(rng, p.sigma_pos_h_m),
             normal(rng, p.sigma_pos_h_m),
@@ -320,20 +342,5 @@ impl EgiSensor {
             pitch: truth.pitch + normal(rng, sa),
             yaw: wrap_pi(truth.yaw + normal(rng, sa)),
         }
-    }
-
-    /// Samples for every due instant in (t0, t1], using `truth_at`; instants where
-    /// `truth_at` returns `None` are skipped.
-    pub fn measure_between<R: Rng + ?Sized>(
-        &self,
-        t0: f64,
-        t1: f64,
-        truth_at: impl Fn(f64) -> Option<TruthState>,
-        rng: &mut R,
-    ) -> Vec<EgiSample> {
-        self.schedule
-            .due_in(t0, t1)
-            .filter_map(|t| truth_at(t).map(|s| self.measure(&TruthState { t, ..s }, rng)))
-            .collect()
     }
 }

@@ -4,8 +4,11 @@
 //! [`emulator::Emulator`] implement it here; the station crate adapts it to a
 //! front-end process (UDP client — the bundled emulator, or hardware).
 use crate::array::Beam;
+use evidence::PilotEvidence;
 
 pub mod emulator;
+pub mod evidence;
+pub mod fake;
 pub mod geometry;
 pub mod sim;
 
@@ -63,7 +66,7 @@ pub struct CountingFrontEnd<'a> {
     pub noise_var: Option<f64>,
     pub last_t: Option<f64>,
     /// What the pilots showed (for the tracker's integrity checks).
-    pub evidence: crate::tracker::integrity::PilotEvidence,
+    pub evidence: PilotEvidence,
     /// Every pilot: its beam (u, v) and magnitude, in measurement order.
     pub measured: Vec<([f64; 2], f64)>,
 }

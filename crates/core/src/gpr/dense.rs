@@ -199,14 +199,7 @@ impl DenseGp {
     }
 
     /// Maximum-likelihood fit: projected L-BFGS on θ_log from `start` within `bounds`.
-    pub fn optimise(
-        x: &[[f64; 2]],
-        y: &[f64],
-        mean_mode: MeanMode,
-        start: Hyper,
-        bounds: &Bounds,
-        opts: &OptimOptions,
-    ) -> Result<(Self, FitReport), GprError> {
+    pub fn optimise(x: &[[f64; 2]], y: &[f64], mean_mode: MeanMode, start: Hyper, bounds: &Bounds, opts: &OptimOptions) -> Result<(Self, FitReport), GprError> {
         let (lo, hi) = bounds.to_log()?;
         start.validate()?;
         let start = bounds.clamp(&start);

@@ -197,7 +197,7 @@ where
 
 /// [`minimise_box`] starting from (and updating) the curvature memory `memory`.
 pub fn minimise_box_warm<const N: usize, F>(
-    mut f: F,
+    f: F,
     x0: [f64; N],
     lo: [f64; N],
     hi: [f64; N],
@@ -215,187 +215,50 @@ where
             return Err(GprError::NonFinite("optimiser start"));
         }
     }
-    let proj = |x: &mut [f64; N]| {
-        for i in 0..N {
-            x[i] = x[i].clamp(lo[i], hi[i]);
-        }
-    };
     let mem = opts.memory.clamp(1, MAX_MEM);
     memory.len = memory.len.min(mem);
+    let mut pb = Problem { f, lo, hi, opts, evals: 0, xt: [0.0; N], gt: [0.0; N] };
 
     let mut x = x0;
-    proj(&mut x);
+    pb.proj(&mut x);
     let mut g = [0.0; N];
     let mut fx =
-        f(&x, &mut g).ok_or(GprError::NotPsd("objective not finite at the start point"))?;
+        (pb.f)(&x, &mut g).ok_or(GprError::NotPsd("objective not finite at the start point"))?;
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
         return Err(GprError::NotPsd("objective not finite at the start point"));
     }
-    let mut evals = 1usize;
+    pb.evals = 1;
     let mut iters = 0usize;
-    let mut xt = [0.0; N];
-    let mut gt = [0.0; N];
 
     let reason = loop {
-        // Projected gradient test.
-        let mut pg = 0.0f64;
-        for i in 0..N {
-            pg = pg.max(((x[i] - g[i]).clamp(lo[i], hi[i]) - x[i]).abs());
-        }
-        if pg <= opts.pgtol {
+        // 5. Stop tests (the projected gradient, then the limits).
+        if pb.projected_gradient(&x, &g) <= opts.pgtol {
             break StopReason::ProjectedGradient;
         }
         if iters >= opts.max_iter {
             break StopReason::MaxIterations;
         }
-        if evals >= opts.max_evals {
+        if pb.evals >= opts.max_evals {
             break StopReason::MaxEvaluations;
         }
-        let mut free = [true; N];
-        let mut q = g;
-        for i in 0..N {
-            if (x[i] <= lo[i] && g[i] > 0.0) || (x[i] >= hi[i] && g[i] < 0.0) {
-                free[i] = false;
-                q[i] = 0.0;
-            }
-        }
-        let qmask = q;
-        let mut accepted = false;
-        let mut tried_sd = false;
-        let mut f_new = f64::NAN;
-        let mut tiny = false;
-        while !accepted {
-            let mut d = [0.0; N];
-            let mut steepest = memory.len == 0 || tried_sd;
-            if !steepest {
-                let mut r = qmask;
-                let mut a = [0.0; MAX_MEM];
-                for k in 0..memory.len {
-                    let slot = (memory.head + MAX_MEM - 1 - k) % MAX_MEM;
-                    a[k] = memory.rho[slot] * dot(&memory.s[slot], &r);
-                    for i in 0..N {
-                        r[i] -= a[k] * memory.y[slot][i];
-                    }
-                }
-                for ri in r.iter_mut() {
-                    *ri *= memory.gamma;
-                }
-                for k in (0..memory.len).rev() {
-                    let slot = (memory.head + MAX_MEM - 1 - k) % MAX_MEM;
-                    let b = memory.rho[slot] * dot(&memory.y[slot], &r);
-                    for i in 0..N {
-                        r[i] += memory.s[slot][i] * (a[k] - b);
-                    }
-                }
-                for i in 0..N {
-                    d[i] = if free[i] { -r[i] } else { 0.0 };
-                }
-                if dot(&g, &d) >= -1e-300 || d.iter().any(|v| !v.is_finite()) {
-                    steepest = true;
-                }
-            }
-            let mut t;
-            if steepest {
-                for i in 0..N {
-                    d[i] = -qmask[i];
-                }
-                let dn = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                t = (opts.max_first_step / dn).min(1.0);
-            } else {
-                let dn = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                t = (opts.max_step / dn).min(1.0);
-            }
-            let dg = dot(&g, &d);
-            // Backtracking Armijo along the projected path.
-            let mut ls_ok = false;
-            let f_tol_abs = opts.ftol * fx.abs().max(1.0);
-            for _ in 0..40 {
-                if evals >= opts.max_evals {
-                    break;
-                }
-                if t * dg.abs() <= f_tol_abs {
-                    // The first-order decrease at this step is below the relative-decrease
-                    // tolerance (and at the rounding level of f): the step cannot make the
-                    // progress the `ftol` test asks for.
-                    tiny = true;
-                    break;
-                }
-                for i in 0..N {
-                    xt[i] = x[i] + t * d[i];
-                }
-                proj(&mut xt);
-                if xt == x {
-                    break;
-                }
-                let ft = match f(&xt, &mut gt) {
-                    Some(v) if v.is_finite() && gt.iter().all(|z| z.is_finite()) => v,
-                    _ => f64::INFINITY,
-                };
-                evals += 1;
-                let mut step_dot = 0.0;
-                for i in 0..N {
-                    step_dot += g[i] * (xt[i] - x[i]);
-                }
-                let reference = if step_dot < 0.0 { step_dot } else { t * dg };
-                if ft <= fx + opts.c1 * reference {
-                    f_new = ft;
-                    ls_ok = true;
-                    break;
-                }
-                let t_new = if ft.is_finite() {
-                    let denom = 2.0 * (ft - fx - dg * t);
-                    if denom > 0.0 {
-                        -dg * t * t / denom
-                    } else {
-                        0.5 * t
-                    }
-                } else {
-                    0.2 * t
-                };
-                t = t_new.clamp(0.1 * t, 0.5 * t);
-            }
-            if ls_ok {
-                accepted = true;
-            } else if tiny {
-                break;
-            } else if !steepest {
-                // Memory misled us: clear it and retry with steepest descent.
-                memory.len = 0;
-                memory.head = 0;
-                tried_sd = true;
-            } else {
-                break;
-            }
-        }
-        if !accepted {
-            break if tiny {
-                StopReason::RelativeDecrease
-            } else if evals >= opts.max_evals {
-                StopReason::MaxEvaluations
-            } else {
-                StopReason::LineSearchFailed
-            };
-        }
+        // 1.–3. Fix the bound variables, choose a direction, search along it.
+        let (free, qmask) = pb.free_variables(&x, &g);
+        let f_new = match pb.step(&x, fx, &g, &free, &qmask, memory) {
+            Ok(f_new) => f_new,
+            Err(reason) => break reason,
+        };
         iters += 1;
+        // 4. The curvature pair of the accepted step.
         let mut s = [0.0; N];
         let mut yv = [0.0; N];
         for i in 0..N {
-            s[i] = xt[i] - x[i];
-            yv[i] = gt[i] - g[i];
+            s[i] = pb.xt[i] - x[i];
+            yv[i] = pb.gt[i] - g[i];
         }
-        let sy = dot(&s, &yv);
-        let yy = dot(&yv, &yv);
-        if sy > 1e-10 * yy && sy > 0.0 {
-            memory.s[memory.head] = s;
-            memory.y[memory.head] = yv;
-            memory.rho[memory.head] = 1.0 / sy;
-            memory.head = (memory.head + 1) % MAX_MEM;
-            memory.len = (memory.len + 1).min(mem);
-            memory.gamma = sy / yy;
-        }
+        memory.record(&s, &yv, mem);
         let rel = (fx - f_new) / fx.abs().max(f_new.abs()).max(1.0);
-        x = xt;
-        g = gt;
+        x = pb.xt;
+        g = pb.gt;
         fx = f_new;
         if rel <= opts.ftol {
             break StopReason::RelativeDecrease;
@@ -405,8 +268,208 @@ where
         x,
         f: fx,
         g,
-        evaluations: evals,
+        evaluations: pb.evals,
         iterations: iters,
         reason,
     })
+}
+
+impl<const N: usize> LbfgsMemory<N> {
+    /// Step 2: the direction −H·q on the free variables by the L-BFGS
+    /// two-loop recursion; `None` when it is no descent direction for `g`
+    /// (or not finite).
+    fn direction(&self, qmask: &[f64; N], free: &[bool; N], g: &[f64; N]) -> Option<[f64; N]> {
+        let mut r = *qmask;
+        let mut a = [0.0; MAX_MEM];
+        for k in 0..self.len {
+            let slot = (self.head + MAX_MEM - 1 - k) % MAX_MEM;
+            a[k] = self.rho[slot] * dot(&self.s[slot], &r);
+            for i in 0..N {
+                r[i] -= a[k] * self.y[slot][i];
+            }
+        }
+        for ri in r.iter_mut() {
+            *ri *= self.gamma;
+        }
+        for k in (0..self.len).rev() {
+            let slot = (self.head + MAX_MEM - 1 - k) % MAX_MEM;
+            let b = self.rho[slot] * dot(&self.y[slot], &r);
+            for i in 0..N {
+                r[i] += self.s[slot][i] * (a[k] - b);
+            }
+        }
+        let mut d = [0.0; N];
+        for i in 0..N {
+            d[i] = if free[i] { -r[i] } else { 0.0 };
+        }
+        if dot(g, &d) >= -1e-300 || d.iter().any(|v| !v.is_finite()) {
+            None
+        } else {
+            Some(d)
+        }
+    }
+
+    /// Step 4: keep the pair (s, y) unless its curvature `sᵀy` is too small
+    /// (≤ 1e-10·yᵀy), in a memory of `mem` pairs.
+    fn record(&mut self, s: &[f64; N], yv: &[f64; N], mem: usize) {
+        let sy = dot(s, yv);
+        let yy = dot(yv, yv);
+        if sy > 1e-10 * yy && sy > 0.0 {
+            self.s[self.head] = *s;
+            self.y[self.head] = *yv;
+            self.rho[self.head] = 1.0 / sy;
+            self.head = (self.head + 1) % MAX_MEM;
+            self.len = (self.len + 1).min(mem);
+            self.gamma = sy / yy;
+        }
+    }
+}
+
+/// How a line search ended.
+enum Search {
+    /// Armijo holds at the trial point (its f; x and g in `Problem::xt`, `gt`).
+    Accepted(f64),
+    /// No step it could still take promises the decrease the `ftol` test asks for.
+    Tiny,
+    /// No acceptable point (or the evaluation budget ran out).
+    Failed,
+}
+
+/// The objective, its box and the optimiser's settings, with the evaluation
+/// count and the trial point of the current line search.
+struct Problem<'a, const N: usize, F> {
+    f: F,
+    lo: [f64; N],
+    hi: [f64; N],
+    opts: &'a OptimOptions,
+    evals: usize,
+    xt: [f64; N],
+    gt: [f64; N],
+}
+
+impl<const N: usize, F> Problem<'_, N, F>
+where
+    F: FnMut(&[f64; N], &mut [f64; N]) -> Option<f64>,
+{
+    fn proj(&self, x: &mut [f64; N]) {
+        for i in 0..N {
+            x[i] = x[i].clamp(self.lo[i], self.hi[i]);
+        }
+    }
+
+    /// ‖P(x − g) − x‖∞.
+    fn projected_gradient(&self, x: &[f64; N], g: &[f64; N]) -> f64 {
+        let mut pg = 0.0f64;
+        for i in 0..N {
+            pg = pg.max(((x[i] - g[i]).clamp(self.lo[i], self.hi[i]) - x[i]).abs());
+        }
+        pg
+    }
+
+    /// Step 1: variables at a bound whose gradient points out of the box are
+    /// fixed this iteration; the gradient with those entries zeroed.
+    fn free_variables(&self, x: &[f64; N], g: &[f64; N]) -> ([bool; N], [f64; N]) {
+        let mut free = [true; N];
+        let mut q = *g;
+        for i in 0..N {
+            if (x[i] <= self.lo[i] && g[i] > 0.0) || (x[i] >= self.hi[i] && g[i] < 0.0) {
+                free[i] = false;
+                q[i] = 0.0;
+            }
+        }
+        (free, q)
+    }
+
+    /// Steps 2–3: the quasi-Newton direction, or steepest descent when the
+    /// memory is empty, gives no descent direction, or misled the search
+    /// (then the memory is cleared); the line search along it. `Ok`: f at
+    /// the accepted point (in `xt`, `gt`); `Err`: why no step was taken.
+    fn step(&mut self, x: &[f64; N], fx: f64, g: &[f64; N], free: &[bool; N], qmask: &[f64; N], memory: &mut LbfgsMemory<N>) -> Result<f64, StopReason> {
+        let mut tried_sd = false;
+        loop {
+            let mut d = [0.0; N];
+            let mut steepest = memory.len == 0 || tried_sd;
+            if !steepest {
+                match memory.direction(qmask, free, g) {
+                    Some(dq) => d = dq,
+                    None => steepest = true,
+                }
+            }
+            let t;
+            if steepest {
+                for i in 0..N {
+                    d[i] = -qmask[i];
+                }
+                let dn = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                t = (self.opts.max_first_step / dn).min(1.0);
+            } else {
+                let dn = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                t = (self.opts.max_step / dn).min(1.0);
+            }
+            match self.line_search(x, fx, g, &d, t) {
+                Search::Accepted(f_new) => return Ok(f_new),
+                Search::Tiny => return Err(StopReason::RelativeDecrease),
+                Search::Failed if !steepest => {
+                    // Memory misled us: clear it and retry with steepest descent.
+                    memory.len = 0;
+                    memory.head = 0;
+                    tried_sd = true;
+                }
+                Search::Failed if self.evals >= self.opts.max_evals => return Err(StopReason::MaxEvaluations),
+                Search::Failed => return Err(StopReason::LineSearchFailed),
+            }
+        }
+    }
+
+    /// Step 3: backtracking Armijo along the projected path `P(x + t d)`
+    /// from `t`, with safeguarded quadratic interpolation.
+    fn line_search(&mut self, x: &[f64; N], fx: f64, g: &[f64; N], d: &[f64; N], mut t: f64) -> Search {
+        let dg = dot(g, d);
+        let f_tol_abs = self.opts.ftol * fx.abs().max(1.0);
+        for _ in 0..40 {
+            if self.evals >= self.opts.max_evals {
+                return Search::Failed;
+            }
+            if t * dg.abs() <= f_tol_abs {
+                // The first-order decrease at this step is below the relative-decrease
+                // tolerance (and at the rounding level of f): the step cannot make the
+                // progress the `ftol` test asks for.
+                return Search::Tiny;
+            }
+            for i in 0..N {
+                self.xt[i] = x[i] + t * d[i];
+            }
+            let mut xt = self.xt;
+            self.proj(&mut xt);
+            self.xt = xt;
+            if self.xt == *x {
+                return Search::Failed;
+            }
+            let ft = match (self.f)(&self.xt, &mut self.gt) {
+                Some(v) if v.is_finite() && self.gt.iter().all(|z| z.is_finite()) => v,
+                _ => f64::INFINITY,
+            };
+            self.evals += 1;
+            let mut step_dot = 0.0;
+            for i in 0..N {
+                step_dot += g[i] * (self.xt[i] - x[i]);
+            }
+            let reference = if step_dot < 0.0 { step_dot } else { t * dg };
+            if ft <= fx + self.opts.c1 * reference {
+                return Search::Accepted(ft);
+            }
+            let t_new = if ft.is_finite() {
+                let denom = 2.0 * (ft - fx - dg * t);
+                if denom > 0.0 {
+                    -dg * t * t / denom
+                } else {
+                    0.5 * t
+                }
+            } else {
+                0.2 * t
+            };
+            t = t_new.clamp(0.1 * t, 0.5 * t);
+        }
+        Search::Failed
+    }
 }

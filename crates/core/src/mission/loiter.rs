@@ -1,5 +1,5 @@
 //! The loiter pattern: a circle flown by a vector field that turns the course towards the circle's tangent.
-use super::MissionParams;
+use super::params::MissionParams;
 use nalgebra::Vector2;
 use std::f64::consts::{PI, TAU};
 

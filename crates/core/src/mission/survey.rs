@@ -1,6 +1,6 @@
 //! The survey pattern: a lawnmower of north–south lines over a rectangle, then back to the first line's start.
 use super::path::PathFollower;
-use super::MissionParams;
+use super::params::MissionParams;
 
 /// Lines at east_min, east_min + spacing, … (the last at east_max), flown
 /// alternately north and south; the path closes back to the start.

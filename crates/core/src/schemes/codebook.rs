@@ -1,5 +1,6 @@
 //! `codebook`: analog beam sweep of D_s, pick the strongest beam.
-use super::{argmax, BlockContext, Scheme, SchemeOutput};
+use super::context::BlockContext;
+use super::scheme::{argmax, Scheme, SchemeOutput};
 use crate::frontend::{FrontEnd, FrontEndError};
 
 pub struct Codebook;

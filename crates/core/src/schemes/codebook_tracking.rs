@@ -18,7 +18,8 @@
 //!   it), or when the estimate is not a direction even in the principal
 //!   branch. The reference is the acquisition's peak, then an exponential
 //!   average of the tracked peaks (the level drifts with range and attitude).
-use super::{argmax, BlockContext, Scheme, SchemeOutput};
+use super::context::BlockContext;
+use super::scheme::{argmax, Scheme, SchemeOutput};
 use crate::array::Beam;
 use crate::frontend::{FrontEnd, FrontEndError};
 
@@ -125,25 +126,12 @@ impl CodebookTracking {
 mod tests {
     use super::*;
     use crate::array::Upa;
-    use crate::frontend::{Measurement, SteerAck};
+    use crate::frontend::fake::{PatternFrontEnd, Recorder};
     use crate::schemes::SchemeParams;
 
     /// Noise-free pilots of a UAV at `truth`: |c(beam, truth)|.
-    struct Fake {
-        upa: Upa,
-        truth: [f64; 2],
-        calls: Vec<usize>,
-    }
-
-    impl FrontEnd for Fake {
-        fn measure(&mut self, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
-            self.calls.push(beams.len());
-            let magnitudes = beams.iter().map(|b| self.upa.coupling(b, self.truth[0], self.truth[1]).norm()).collect();
-            Ok(Measurement { t: 0.0, magnitudes, noise_var: None })
-        }
-        fn steer(&mut self, _beam: &Beam) -> Result<SteerAck, FrontEndError> {
-            Ok(SteerAck::default())
-        }
+    fn fake(truth: [f64; 2]) -> Recorder<PatternFrontEnd> {
+        Recorder::new(PatternFrontEnd::new(Upa::new(8, 8), truth))
     }
 
     fn ctx(t: f64, pred: [f64; 2], p: &SchemeParams) -> BlockContext<'_> {
@@ -157,7 +145,7 @@ mod tests {
     #[test]
     fn follows_a_slow_uav_on_25_pilots_and_re_acquires_after_a_gap() {
         let p = SchemeParams::default();
-        let mut fe = Fake { upa: Upa::new(8, 8), truth: [0.05, -0.1], calls: Vec::new() };
+        let mut fe = fake([0.05, -0.1]);
         let mut s = CodebookTracking::default();
         let step = ctx(0.0, [0.0, 0.0], &p).grid_step();
         let mut t = 0.0;
@@ -187,7 +175,7 @@ mod tests {
         // direction, not as û = 1.02 (û² + v̂² > 1).
         let p = SchemeParams::default();
         let truth = [-0.97, 0.0];
-        let mut fe = Fake { upa: Upa::new(8, 8), truth, calls: Vec::new() };
+        let mut fe = fake(truth);
         let mut s = CodebookTracking { last: Some(([0.99, 0.0], 0.0)), rate: [3.0, 0.0], reference: 1.0 };
         let out = s.estimate(&ctx(0.01, truth, &p), &mut fe).expect("block");
         assert_eq!(fe.calls, vec![25]);
@@ -204,7 +192,7 @@ mod tests {
     #[test]
     fn a_uav_that_left_the_window_is_re_acquired_on_the_next_block() {
         let p = SchemeParams::default();
-        let mut fe = Fake { upa: Upa::new(8, 8), truth: [0.0, 0.0], calls: Vec::new() };
+        let mut fe = fake([0.0, 0.0]);
         let mut s = CodebookTracking::default();
         for k in 0..5 {
             s.estimate(&ctx(0.01 * k as f64, [0.0, 0.0], &p), &mut fe).expect("block");

@@ -4,7 +4,7 @@
 //! predictor's output, so a scheme that fuses it into its own filter does not
 //! count its own beam estimates twice (the predictors feed them back).
 use crate::frames::ArrayFrame;
-use crate::tracker::PositionFix;
+use crate::sensors::GpsFix as PositionFix;
 use nalgebra::Matrix3;
 
 /// How much the tracker trusts the flight data (per horizontal axis, ENU).

@@ -1,6 +1,8 @@
 //! `gpr-analog`: paper Algorithm 2. Sweep D_s with the analog codebook, fit the GP, climb its posterior mean from the strongest beam without new pilots; the estimate can fall between lattice points.
 use super::gp::{ascend, fallback, output, GpState};
-use super::{BlockContext, Scheme, SchemeOutput, SchemeParams};
+use super::context::BlockContext;
+use super::params::SchemeParams;
+use super::scheme::{Scheme, SchemeOutput};
 use crate::frontend::{FrontEnd, FrontEndError};
 
 pub struct GprAnalog {

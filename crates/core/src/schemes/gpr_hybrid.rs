@@ -1,6 +1,8 @@
 //! `gpr-hybrid`: paper Algorithm 1. As `gpr-analog`, but every ascent iterate is measured with an exact (off-grid) beam and added to the training set before the next gradient: G_s + iterations pilots.
 use super::gp::{ascend, fallback, measure_exact, output, GpState, GridData};
-use super::{BlockContext, Scheme, SchemeOutput, SchemeParams};
+use super::context::BlockContext;
+use super::params::SchemeParams;
+use super::scheme::{Scheme, SchemeOutput};
 use crate::frontend::{FrontEnd, FrontEndError};
 
 /// A measured ascent iterate: beam direction and absolute magnitude.

@@ -2,7 +2,9 @@
 //! Falls back to the GP estimate if the fit degenerates or leaves the candidate span.
 use super::gp::profile;
 use super::gpr_hybrid::GprHybrid;
-use super::{BlockContext, Scheme, SchemeOutput, SchemeParams};
+use super::context::BlockContext;
+use super::params::SchemeParams;
+use super::scheme::{Scheme, SchemeOutput};
 use crate::array::Beam;
 use crate::frontend::{FrontEnd, FrontEndError};
 use crate::ml_fit::fit_pattern;

@@ -1,5 +1,6 @@
 //! `gps-only`: steer toward the prediction from flight data; no pilots.
-use super::{BlockContext, Scheme, SchemeOutput};
+use super::context::BlockContext;
+use super::scheme::{Scheme, SchemeOutput};
 use crate::frontend::{FrontEnd, FrontEndError};
 
 pub struct GpsOnly;

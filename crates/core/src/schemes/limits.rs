@@ -1,5 +1,7 @@
 //! Which scheme settings can work on a given array, from the beam pattern's closed forms, and the refusal (naming the setting) when one cannot.
-use super::{SchemeParams, REFERENCE_ELEMENTS};
+use super::context::REFERENCE_ELEMENTS;
+use super::gp::settings::GpTarget;
+use super::params::SchemeParams;
 use crate::array::Upa;
 use std::f64::consts::PI;
 
@@ -83,7 +85,7 @@ impl SchemeParams {
             ));
         }
         let n = upa.nx.max(upa.ny);
-        let power = matches!(self.gp_target, super::GpTarget::Power);
+        let power = matches!(self.gp_target, GpTarget::Power);
         let eta_max = max_step(n, power);
         if !(self.eta.is_finite() && self.eta > 0.0 && self.eta < eta_max) {
             return Err(refuse(
@@ -144,7 +146,7 @@ impl SchemeParams {
     /// half-width of each other, a failure threshold below the reference.
     /// The beam counts are in beamwidths, so they are the same on every array.
     fn check_nr(&self) -> Result<(), SettingError> {
-        use super::nr_beam_mgmt::{MAX_HALF_POINTS, MAX_SWEEP_BEAMS};
+        use super::nr_beam_mgmt::params::{MAX_HALF_POINTS, MAX_SWEEP_BEAMS};
         let nr = &self.nr;
         let p1 = nr.p1_points_per_beamwidth;
         // Fewer than one beam per 2/N leaves gaps between the P1 beams below

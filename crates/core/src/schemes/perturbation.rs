@@ -5,17 +5,16 @@
 //! that measures markedly worse is not taken (the best probe is, if it gained; else
 //! δ halves).
 //! Perturbed beams are off-grid, so this is a hybrid (exact-beam) scheme.
-use super::{BlockContext, Scheme, SchemeOutput};
+use super::context::BlockContext;
+use super::scheme::{argmax, Scheme, SchemeOutput};
 use crate::array::Beam;
 use crate::frontend::{FrontEnd, FrontEndError};
 
 pub struct Perturbation;
 
-/// The default perturbation size δ and gradient step η (`SchemeParams`),
-/// tuned by `experiment hybrid --sweep-perturbation` over 0–30 dB with the
-/// GP schemes' ε and t_max (docs/RESULTS.md §3.1); the paper gives none.
-pub const TUNED_DELTA: f64 = 0.125;
-pub const TUNED_ETA: f64 = 0.02;
+/// The default perturbation size δ and gradient step η, tuned by
+/// `experiment hybrid --sweep-perturbation` (defined with the settings).
+pub use super::params::{TUNED_DELTA, TUNED_ETA};
 
 /// A step whose magnitude falls by more than this fraction (2.5 dB) is not
 /// taken: well beyond the pilot noise at any SNR the schemes work at (≈ 10 %
@@ -75,7 +74,7 @@ impl Scheme for Perturbation {
             // extrapolates it past where it was measured.
             let step = |a: usize| (eta[a] * g[a]).clamp(-d[a], d[a]);
             let x_new = cs.clamp(x[0] + step(0), x[1] + step(1));
-            let (best, y_best) = super::argmax(&m);
+            let (best, y_best) = argmax(&m);
             let y = match fe.measure(&[Beam::exact(x_new[0], x_new[1])]) {
                 Ok(m) => m.magnitudes[0],
                 Err(FrontEndError::OutOfTime) => {

@@ -130,15 +130,7 @@ impl LatticeGp {
     }
 
     /// Maximum-likelihood fit from `start` within `bounds` (new model).
-    pub fn optimise(
-        us: &[f64],
-        vs: &[f64],
-        y: &[f64],
-        mean_mode: MeanMode,
-        start: Hyper,
-        bounds: &Bounds,
-        opts: &OptimOptions,
-    ) -> Result<(Self, FitReport), GprError> {
+    pub fn optimise(us: &[f64], vs: &[f64], y: &[f64], mean_mode: MeanMode, start: Hyper, bounds: &Bounds, opts: &OptimOptions) -> Result<(Self, FitReport), GprError> {
         let mut gp = LatticeGp::empty(mean_mode, start);
         let rep = gp.reoptimise(us, vs, y, start, bounds, opts)?;
         Ok((gp, rep))

@@ -24,59 +24,24 @@
 //! below the noise) nothing is fused and the beam follows the flight data;
 //! after two such blocks the filter restarts from the flight data and
 //! re-measures with a growing back-off, so a blockage costs few pilots.
-use super::{BlockContext, Scheme, SchemeOutput};
+use super::context::BlockContext;
+use super::flight::FlightPrior;
+use super::limits::peak_curvature;
+use super::scheme::{argmax, Scheme, SchemeOutput};
 use crate::frontend::{FrontEnd, FrontEndError};
-use crate::ml_fit::{coupling_mag_grad, fit_pattern};
-use crate::schemes::flight::FlightPrior;
-use crate::schemes::limits::peak_curvature;
-use serde::{Deserialize, Serialize};
+use crate::array::Beam;
+use crate::ml_fit::{coupling_mag_grad, fit_pattern, MlFit};
 
 pub mod budget;
 pub mod design;
 pub mod filter;
+pub mod params;
+
+pub use params::FlankParams;
 
 use budget::{BudgetInputs, Decision, FixSchedule};
 use design::{flank_offset, Design};
 use filter::AxisFilter;
-
-/// `flank-track`'s settings (`SchemeParams::flank`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct FlankParams {
-    /// The expected gain loss 1 − E[G] the beam may reach before a
-    /// measurement is forced, whatever the air-time rule says (1e-4: gain
-    /// 0.9999, 0.0004 dB).
-    pub max_loss: f64,
-    /// Most crosses (of four pilots) in one block.
-    pub max_crosses: usize,
-    /// The longest measurement cycle the budget looks at (blocks).
-    pub horizon_blocks: usize,
-    /// The cross is used while 3σ of the direction is within this fraction
-    /// of the flank offset; beyond, an acquisition grid.
-    pub capture: f64,
-    /// The acquisition grid's largest half-width (grid points per side).
-    pub max_grid_half: usize,
-    /// Gate (σ) of a fit against the prediction.
-    pub gate_sigma: f64,
-    /// Aligned receive SNR below which a fit is not a detection (dB):
-    /// noise alone fits a cross at ≈ 6.4 dB (Rayleigh magnitudes read as
-    /// the flanks of a weak beam), so the threshold sits well above it.
-    pub detect_snr_db: f64,
-}
-
-impl Default for FlankParams {
-    fn default() -> Self {
-        FlankParams {
-            max_loss: 1e-4,
-            max_crosses: 4,
-            horizon_blocks: 200,
-            capture: 0.6,
-            max_grid_half: 8,
-            gate_sigma: 5.0,
-            detect_snr_db: 12.0,
-        }
-    }
-}
 
 /// What the scheme did in its last block (for tests and diagnostics).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -162,37 +127,56 @@ fn prior_at_prediction(ctx: &BlockContext) -> FlightPrior {
     }
 }
 
-impl Scheme for FlankTrack {
-    fn name(&self) -> &'static str {
-        "flank-track"
+/// A filter started from the flight data at block time `t`.
+fn new_track(fl: &FlightPrior, t: f64) -> Track {
+    Track {
+        axes: [0, 1].map(|a| AxisFilter::new(fl.uv[a], fl.std[a].powi(2), fl.rate_std[a].powi(2) + fl.wander_std[a].powi(2))),
+        t,
+        fix_t: fl.fix_t,
+        rate: fl.rate,
     }
-    fn analog(&self) -> bool {
-        false
-    }
+}
 
-    fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError> {
-        let p = &ctx.params.flank;
-        let fl = ctx.flight.unwrap_or_else(|| prior_at_prediction(ctx));
-        let ns = [ctx.upa.nx, ctx.upa.ny];
-        let offset = self.flank_offsets(ns);
-        let kappa = ns.map(|n| peak_curvature(n, true) / 2.0);
-        let new_track = |fl: &FlightPrior| Track {
-            axes: [0, 1].map(|a| AxisFilter::new(fl.uv[a], fl.std[a].powi(2), fl.rate_std[a].powi(2) + fl.wander_std[a].powi(2))),
-            t: ctx.t,
-            fix_t: fl.fix_t,
-            rate: fl.rate,
-        };
+/// The aligned SNR a fit must show to count as a detection (linear).
+fn detection(p: &FlankParams) -> f64 {
+    10f64.powf(p.detect_snr_db / 10.0)
+}
 
-        // 1. Carry the filter to this block; fuse a new fix.
+/// What the scheme believes of the signal before measuring: path
+/// amplitude A, noise variance σ² and the aligned SNR ρ they give.
+#[derive(Debug, Clone, Copy)]
+struct Signal {
+    amp: f64,
+    nv: f64,
+    rho: f64,
+}
+
+/// What a block's measurement gave (stage 3).
+#[derive(Debug, Clone, Copy, Default)]
+struct Measured {
+    /// Aligned magnitude A·√(NxNy) of a fused fit.
+    peak: Option<f64>,
+    iterations: usize,
+    fused: bool,
+    /// A strong signal neither the filter nor the flight data expected:
+    /// the beam goes there meanwhile.
+    toward: Option<[f64; 2]>,
+}
+
+impl FlankTrack {
+    /// 1. Carry the filter to block time `t`; fuse a new fix. After
+    /// repeated misses the filter's own history is suspect: start again
+    /// from the flight data.
+    fn carry(&mut self, t: f64, fl: &FlightPrior) -> Track {
         let mut track = match self.track {
-            None => new_track(&fl),
+            None => new_track(fl, t),
             Some(mut tr) => {
-                let dt = ctx.t - tr.t;
+                let dt = t - tr.t;
                 for a in 0..2 {
                     tr.axes[a].propagate(dt, tr.rate[a], fl.wander_std[a], fl.wander_tau_s);
                     tr.axes[a].rebase_rate(tr.rate[a], fl.rate[a]);
                 }
-                tr.t = ctx.t;
+                tr.t = t;
                 tr.rate = fl.rate;
                 if fl.fix_t > tr.fix_t {
                     if tr.fix_t.is_finite() {
@@ -208,30 +192,37 @@ impl Scheme for FlankTrack {
                 tr
             }
         };
-        // After repeated misses the filter's own history is suspect: start
-        // again from the flight data.
         if self.misses >= 2 && self.misses.is_power_of_two() {
-            track = new_track(&fl);
+            track = new_track(fl, t);
         }
+        track
+    }
 
-        // 2. Choose the design.
-        let sigma = [track.axes[0].pxx.sqrt(), track.axes[1].pxx.sqrt()];
-        let needs_grid = (0..2).any(|a| 3.0 * sigma[a] > p.capture * offset[a]);
-        let centre = [track.axes[0].x, track.axes[1].x];
+    /// The signal as last measured; before any fit, the tracker's nominal
+    /// SNR stands in for it (σ² = 1: A² = ρ/(NxNy)).
+    fn signal(&self, ctx: &BlockContext) -> Signal {
         let n_tot = ctx.upa.len() as f64;
-        let detect = 10f64.powf(p.detect_snr_db / 10.0);
-        // Before any fit, the tracker's nominal SNR stands in for the
-        // measured one (σ² = 1: A² = ρ/(NxNy)).
         let (amp, nv) = match self.amplitude {
             Some(a) => (a, self.noise_var(a * n_tot.sqrt())),
             None => ((ctx.nominal_rho / n_tot).sqrt(), 1.0),
         };
-        let rho = aligned_snr(amp, n_tot, nv);
+        Signal { amp, nv, rho: aligned_snr(amp, n_tot, nv) }
+    }
+
+    /// 2. Choose the design: an acquisition grid while the direction is too
+    /// uncertain for the flanks to straddle it; nothing but a rare probe
+    /// while the signal is too weak to detect; otherwise what the budget
+    /// buys. Held back after misses ([`FlankTrack::backs_off`]).
+    fn decide(&self, ctx: &BlockContext, fl: &FlightPrior, track: &Track, offset: [f64; 2], kappa: [f64; 2]) -> (Design, Option<Decision>) {
+        let p = &ctx.params.flank;
+        let sigma = [track.axes[0].pxx.sqrt(), track.axes[1].pxx.sqrt()];
+        let needs_grid = (0..2).any(|a| 3.0 * sigma[a] > p.capture * offset[a]);
+        let sig = self.signal(ctx);
         let mut decision = None;
         let candidate = if needs_grid {
             let half = [0, 1].map(|a| ((3.0 * sigma[a] / offset[a]).ceil() as usize).clamp(1, p.max_grid_half));
             Design::Grid { half }
-        } else if rho < detect {
+        } else if sig.rho < detection(p) {
             // Pilots too weak to be detected buy nothing: probe with one
             // cross every 32 blocks to see whether the link came back.
             if self.since_attempt + 1 >= 32 {
@@ -240,33 +231,7 @@ impl Scheme for FlankTrack {
                 Design::None
             }
         } else {
-            let probe = Design::Cross { repeats: 1 }.beams(centre, offset);
-            let mut info = [0.0; 2];
-            for b in &probe {
-                let (_, g) = coupling_mag_grad(&ctx.upa, b, centre[0], centre[1]);
-                for a in 0..2 {
-                    info[a] += (amp * g[a]).powi(2) / (nv / 2.0);
-                }
-            }
-            let fixes = self.fix_period.filter(|_| fl.fix_t.is_finite()).map(|period| FixSchedule {
-                period,
-                next_in: (fl.fix_t + period - ctx.t).max(0.0),
-                vel_var: [fl.rate_std[0].powi(2), fl.rate_std[1].powi(2)],
-            });
-            let d = budget::decide(&BudgetInputs {
-                axes: track.axes,
-                dt: ctx.period_s,
-                wander: fl.wander_std,
-                tau: fl.wander_tau_s,
-                fixes,
-                kappa,
-                rho: rho.max(1e-6),
-                info_per_cross: info,
-                pilot_cost: ctx.pilot_cost,
-                max_loss: p.max_loss,
-                max_crosses: p.max_crosses,
-                horizon: p.horizon_blocks,
-            });
+            let d = self.budget(ctx, fl, track, offset, kappa, sig);
             decision = Some(d);
             if d.crosses == 0 {
                 Design::None
@@ -274,116 +239,195 @@ impl Scheme for FlankTrack {
                 Design::Cross { repeats: d.crosses }
             }
         };
-        // After failed measurements, retry with a back-off that doubles per
-        // miss (up to 32 blocks), but never waits longer than the beam loss
-        // being suffered takes to outweigh one attempt's air time: a narrow
-        // beam on the flight data alone loses far more than a grid costs.
-        let backoff = self.misses >= 2 && candidate != Design::None && {
+        let design = if self.backs_off(ctx, candidate, sig.rho, kappa, track) { Design::None } else { candidate };
+        (design, decision)
+    }
+
+    /// The air-time rule ([`budget::decide`]) for a cross at the filter's
+    /// direction: the information one cross carries, the fix schedule and
+    /// the loss bound.
+    fn budget(&self, ctx: &BlockContext, fl: &FlightPrior, track: &Track, offset: [f64; 2], kappa: [f64; 2], sig: Signal) -> Decision {
+        let p = &ctx.params.flank;
+        let centre = [track.axes[0].x, track.axes[1].x];
+        let probe = Design::Cross { repeats: 1 }.beams(centre, offset);
+        let mut info = [0.0; 2];
+        for b in &probe {
+            let (_, g) = coupling_mag_grad(&ctx.upa, b, centre[0], centre[1]);
+            for a in 0..2 {
+                info[a] += (sig.amp * g[a]).powi(2) / (sig.nv / 2.0);
+            }
+        }
+        let fixes = self.fix_period.filter(|_| fl.fix_t.is_finite()).map(|period| FixSchedule {
+            period,
+            next_in: (fl.fix_t + period - ctx.t).max(0.0),
+            vel_var: [fl.rate_std[0].powi(2), fl.rate_std[1].powi(2)],
+        });
+        budget::decide(&BudgetInputs {
+            axes: track.axes,
+            dt: ctx.period_s,
+            wander: fl.wander_std,
+            tau: fl.wander_tau_s,
+            fixes,
+            kappa,
+            rho: sig.rho.max(1e-6),
+            info_per_cross: info,
+            pilot_cost: ctx.pilot_cost,
+            max_loss: p.max_loss,
+            max_crosses: p.max_crosses,
+            horizon: p.horizon_blocks,
+        })
+    }
+
+    /// After failed measurements, retry with a back-off that doubles per
+    /// miss (up to 32 blocks), but never waits longer than the beam loss
+    /// being suffered takes to outweigh one attempt's air time: a narrow
+    /// beam on the flight data alone loses far more than a grid costs.
+    fn backs_off(&self, ctx: &BlockContext, candidate: Design, rho: f64, kappa: [f64; 2], track: &Track) -> bool {
+        self.misses >= 2 && candidate != Design::None && {
             let loss = budget::se_loss(rho, budget::gain_loss(kappa, [track.axes[0].pxx, track.axes[1].pxx]));
             let attempt = candidate.pilots() as f64 * ctx.pilot_cost * (1.0 + rho).log2();
             let by_loss = if loss > 0.0 { (attempt / loss).ceil().min(32.0) as u32 } else { 32 };
             let interval = (1u32 << (self.misses - 1).min(5)).min(by_loss.max(1));
             self.since_attempt + 1 < interval
-        };
-        let design = if backoff { Design::None } else { candidate };
+        }
+    }
 
-        // 3. Measure and fuse.
-        let mut out_peak = None;
-        let mut iterations = 0;
-        let mut fused = false;
-        let mut failed = false;
-        let mut toward = None;
-        if design != Design::None {
-            self.since_attempt = 0;
-            let beams = design.beams(centre, offset);
-            let m = fe.measure(&beams)?;
-            if let Some(nv) = m.noise_var.filter(|v| *v > 0.0 && v.is_finite()) {
-                self.noise_reported = Some(nv);
-            }
-            let y = &m.magnitudes;
-            let (imax, ymax) = super::argmax(y);
-            // The grid's strongest beam is inside the main lobe of the
-            // truth: the fit starts there; a cross starts at its centre.
-            let start = match design {
-                Design::Grid { .. } => [beams[imax].u, beams[imax].v],
-                _ => centre,
-            };
-            // ymax is ≥ 42 % of the aligned magnitude for a cross, more for a grid.
-            let nv = self.noise_var(ymax / 0.42);
-            let span = design.span(centre, offset);
-            let fit = if ymax > 0.0 { fit_pattern(&ctx.upa, &beams, y, nv, start, span, 20) } else { None };
-            match fit {
-                Some(fit) if aligned_snr(fit.amplitude, n_tot, nv) >= detect => {
-                    iterations = fit.iterations;
-                    // Residual degrees of freedom feed the noise estimate.
-                    let dof = beams.len().saturating_sub(3) as f64;
-                    if dof > 0.0 {
-                        let rss: f64 = beams
-                            .iter()
-                            .zip(y)
-                            .map(|(b, yi)| (yi - fit.amplitude * coupling_mag_grad(&ctx.upa, b, fit.uv[0], fit.uv[1]).0).powi(2))
-                            .sum();
-                        self.resid = (0.98 * self.resid.0 + 2.0 * rss, 0.98 * self.resid.1 + dof);
-                    }
-                    let r = [fit.cov_uv[0][0], fit.cov_uv[1][1]];
-                    let gate = p.gate_sigma * p.gate_sigma;
-                    let nis = |a: usize, tr: &Track| (fit.uv[a] - tr.axes[a].x).powi(2) / (tr.axes[a].pxx + r[a]);
-                    let consistent = |tr: &Track| (0..2).all(|a| nis(a, tr) <= gate);
-                    let mut usable = r.iter().all(|v| v.is_finite() && *v > 0.0);
-                    if !consistent(&track) {
-                        // The filter and the pilots disagree: if the flight
-                        // data sides with the pilots the filter was wrong.
-                        let fresh = new_track(&fl);
-                        if consistent(&fresh) {
-                            track = fresh;
-                        } else if usable && aligned_snr(fit.amplitude, n_tot, nv) >= 10.0 * detect {
-                            // A strong signal where neither expects the UAV
-                            // (a GPS glitch, a wrong fix). A fit of flank
-                            // beams is not to be trusted far outside them:
-                            // widen the uncertainty about the flight data to
-                            // reach it, so that the next block sweeps a grid
-                            // over both and the fit starts at its strongest.
-                            let mut t = new_track(&fl);
-                            for a in 0..2 {
-                                let reach = 0.5 * (fit.uv[a] - fl.uv[a]).abs();
-                                t.axes[a].pxx = t.axes[a].pxx.max(reach * reach);
-                            }
-                            track = t;
-                            usable = false;
-                            // Meanwhile the beam goes where the signal was.
-                            toward = Some(fit.uv);
-                        }
-                    }
-                    if consistent(&track) && usable {
-                        for a in 0..2 {
-                            track.axes[a].update_x(fit.uv[a], r[a]);
-                        }
-                        fused = true;
-                        self.amplitude = Some(fit.amplitude);
-                        out_peak = Some(fit.amplitude * n_tot.sqrt());
-                    }
+    /// 3. Measure one round with `design` and fuse the pattern fit into the
+    /// filter (a fit without a detectable signal is not used).
+    fn measure_and_fuse(
+        &mut self,
+        ctx: &BlockContext,
+        fe: &mut dyn FrontEnd,
+        fl: &FlightPrior,
+        track: &mut Track,
+        design: Design,
+        offset: [f64; 2],
+    ) -> Result<Measured, FrontEndError> {
+        self.since_attempt = 0;
+        let centre = [track.axes[0].x, track.axes[1].x];
+        let beams = design.beams(centre, offset);
+        let m = fe.measure(&beams)?;
+        if let Some(nv) = m.noise_var.filter(|v| *v > 0.0 && v.is_finite()) {
+            self.noise_reported = Some(nv);
+        }
+        let y = &m.magnitudes;
+        let (imax, ymax) = argmax(y);
+        // The grid's strongest beam is inside the main lobe of the
+        // truth: the fit starts there; a cross starts at its centre.
+        let start = match design {
+            Design::Grid { .. } => [beams[imax].u, beams[imax].v],
+            _ => centre,
+        };
+        // ymax is ≥ 42 % of the aligned magnitude for a cross, more for a grid.
+        let nv = self.noise_var(ymax / 0.42);
+        let span = design.span(centre, offset);
+        let fit = if ymax > 0.0 { fit_pattern(&ctx.upa, &beams, y, nv, start, span, 20) } else { None };
+        let n_tot = ctx.upa.len() as f64;
+        let mut out = Measured::default();
+        if let Some(fit) = fit.filter(|fit| aligned_snr(fit.amplitude, n_tot, nv) >= detection(&ctx.params.flank)) {
+            out.iterations = fit.iterations;
+            self.learn_noise(ctx, &fit, &beams, y);
+            self.fuse(ctx, fl, track, &fit, nv, &mut out);
+        }
+        if out.fused {
+            self.misses = 0;
+        } else {
+            self.misses += 1;
+        }
+        Ok(out)
+    }
+
+    /// The fit's residuals (their degrees of freedom beyond u, v and A)
+    /// feed the running noise estimate.
+    fn learn_noise(&mut self, ctx: &BlockContext, fit: &MlFit, beams: &[Beam], y: &[f64]) {
+        let dof = beams.len().saturating_sub(3) as f64;
+        if dof > 0.0 {
+            let rss: f64 = beams
+                .iter()
+                .zip(y)
+                .map(|(b, yi)| (yi - fit.amplitude * coupling_mag_grad(&ctx.upa, b, fit.uv[0], fit.uv[1]).0).powi(2))
+                .sum();
+            self.resid = (0.98 * self.resid.0 + 2.0 * rss, 0.98 * self.resid.1 + dof);
+        }
+    }
+
+    /// Fuse a detected fit into the filter, gated against its prediction;
+    /// when they disagree, the flight data decides which was wrong.
+    fn fuse(&mut self, ctx: &BlockContext, fl: &FlightPrior, track: &mut Track, fit: &MlFit, nv: f64, out: &mut Measured) {
+        let p = &ctx.params.flank;
+        let n_tot = ctx.upa.len() as f64;
+        let r = [fit.cov_uv[0][0], fit.cov_uv[1][1]];
+        let gate = p.gate_sigma * p.gate_sigma;
+        let nis = |a: usize, tr: &Track| (fit.uv[a] - tr.axes[a].x).powi(2) / (tr.axes[a].pxx + r[a]);
+        let consistent = |tr: &Track| (0..2).all(|a| nis(a, tr) <= gate);
+        let mut usable = r.iter().all(|v| v.is_finite() && *v > 0.0);
+        if !consistent(track) {
+            // The filter and the pilots disagree: if the flight
+            // data sides with the pilots the filter was wrong.
+            let fresh = new_track(fl, ctx.t);
+            if consistent(&fresh) {
+                *track = fresh;
+            } else if usable && aligned_snr(fit.amplitude, n_tot, nv) >= 10.0 * detection(p) {
+                // A strong signal where neither expects the UAV
+                // (a GPS glitch, a wrong fix). A fit of flank
+                // beams is not to be trusted far outside them:
+                // widen the uncertainty about the flight data to
+                // reach it, so that the next block sweeps a grid
+                // over both and the fit starts at its strongest.
+                let mut t = new_track(fl, ctx.t);
+                for a in 0..2 {
+                    let reach = 0.5 * (fit.uv[a] - fl.uv[a]).abs();
+                    t.axes[a].pxx = t.axes[a].pxx.max(reach * reach);
                 }
-                _ => {}
+                *track = t;
+                usable = false;
+                // Meanwhile the beam goes where the signal was.
+                out.toward = Some(fit.uv);
             }
-            if fused {
-                self.misses = 0;
-            } else {
-                self.misses += 1;
-                failed = true;
+        }
+        if consistent(track) && usable {
+            for a in 0..2 {
+                track.axes[a].update_x(fit.uv[a], r[a]);
             }
+            out.fused = true;
+            self.amplitude = Some(fit.amplitude);
+            out.peak = Some(fit.amplitude * n_tot.sqrt());
+        }
+    }
+}
+
+impl Scheme for FlankTrack {
+    fn name(&self) -> &'static str {
+        "flank-track"
+    }
+    fn analog(&self) -> bool {
+        false
+    }
+
+    fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError> {
+        let fl = ctx.flight.unwrap_or_else(|| prior_at_prediction(ctx));
+        let ns = [ctx.upa.nx, ctx.upa.ny];
+        let offset = self.flank_offsets(ns);
+        let kappa = ns.map(|n| peak_curvature(n, true) / 2.0);
+        let mut track = self.carry(ctx.t, &fl);
+        let (design, decision) = self.decide(ctx, &fl, &track, offset, kappa);
+        let measured = if design != Design::None {
+            self.measure_and_fuse(ctx, fe, &fl, &mut track, design, offset)?
         } else {
             self.since_attempt += 1;
-        }
+            Measured::default()
+        };
         self.track = Some(track);
-        self.last = Some(LastBlock { design, decision, fused });
+        self.last = Some(LastBlock { design, decision, fused: measured.fused });
         let sd = [track.axes[0].pxx.max(0.0).sqrt(), track.axes[1].pxx.max(0.0).sqrt()];
         Ok(SchemeOutput {
-            uv: toward.unwrap_or([track.axes[0].x, track.axes[1].x]),
-            iterations,
+            uv: measured.toward.unwrap_or([track.axes[0].x, track.axes[1].x]),
+            iterations: measured.iterations,
             span: None,
-            peak_magnitude: out_peak,
+            peak_magnitude: measured.peak,
             angle_std: Some(sd),
-            fit_failed: failed,
+            // A measurement that found no usable signal.
+            fit_failed: design != Design::None && !measured.fused,
         })
     }
 

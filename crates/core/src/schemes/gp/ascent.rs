@@ -1,7 +1,7 @@
 //! The ascent on the GP posterior mean (paper Algorithms 1 and 2 with SPEC's errata) and its conversion to a scheme output.
 use super::profile;
 use super::state::{AscentGp, GridData};
-use crate::schemes::SchemeOutput;
+use crate::schemes::scheme::SchemeOutput;
 use crate::array::{Beam, CandidateSet};
 use crate::frontend::{FrontEnd, FrontEndError};
 

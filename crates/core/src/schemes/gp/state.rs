@@ -1,7 +1,8 @@
 //! The GP schemes' cross-block state: the fitted model (buffers reused), warm-start hyperparameters, and the per-block fit on the measured grid.
 use super::profile;
 use super::settings::{GpBackend, GpFit, GpTarget};
-use crate::schemes::{argmax, BlockContext};
+use crate::schemes::context::BlockContext;
+use crate::schemes::scheme::argmax;
 use crate::array::CandidateSet;
 use crate::frontend::{FrontEnd, FrontEndError};
 use crate::gpr::{DenseGp, FitReport, GprError, Hyper, LatticeGp, MeanMode, Posterior};

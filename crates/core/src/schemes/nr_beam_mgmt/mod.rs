@@ -35,60 +35,19 @@
 //!   prediction; so does a block whose serving beam has drifted outside ±B_s
 //!   of the prediction (the UAV is clearly elsewhere, or the beam is on a
 //!   sidelobe).
-use super::{BlockContext, Scheme, SchemeOutput};
+use super::context::BlockContext;
+use super::scheme::{Scheme, SchemeOutput};
 use crate::array::CandidateSet;
 use crate::frontend::{FrontEnd, FrontEndError};
-use serde::{Deserialize, Serialize};
 
-/// Most beams of one sweep (P1 or P3): NR's FR2 SSB burst holds at most 64.
-pub const MAX_SWEEP_BEAMS: usize = 64;
+pub mod params;
 
-/// Most grid points either side of the centre of a sweep, per axis: the
-/// largest m with (2m + 1)² ≤ [`MAX_SWEEP_BEAMS`] (7 × 7 = 49; 9 × 9 = 81).
-pub const MAX_HALF_POINTS: usize = 3;
+pub use params::{NrParams, MAX_HALF_POINTS, MAX_SWEEP_BEAMS};
 
 /// Gain of the reference magnitude's exponential average per non-failing
 /// block: a memory of ≈ 8 blocks (80 ms at T_p = 10 ms), long against a
 /// block's noise, short against the level's drift with range.
 pub const REFERENCE_GAIN: f64 = 0.125;
-
-/// The settings of `nr-beam-mgmt` ([`super::SchemeParams::nr`]; config
-/// `tracker.nr_*`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct NrParams {
-    /// P1 codebook points per main-lobe half-width 2/N, per axis: spacing
-    /// (2/N)/this (2: 1/N, a 5 × 5 sweep over B_s = 2/N).
-    pub p1_points_per_beamwidth: f64,
-    /// P3 neighbourhood: fine-grid steps either side of the serving beam
-    /// (1: 3 × 3 beams).
-    pub p3_half_points: usize,
-    /// A failure instance: the serving magnitude this far below the
-    /// reference (dB, < 0; −6 dB is half the amplitude).
-    pub failure_threshold_db: f64,
-    /// Consecutive failure instances that start recovery (NR's
-    /// beamFailureInstanceMaxCount).
-    pub failure_count: u32,
-}
-
-impl Default for NrParams {
-    fn default() -> Self {
-        NrParams { p1_points_per_beamwidth: 2.0, p3_half_points: 1, failure_threshold_db: -6.0, failure_count: 4 }
-    }
-}
-
-impl NrParams {
-    /// P1 grid points either side of the centre, per axis, for a search
-    /// half-width of `half_width` × 2/N, before the [`MAX_HALF_POINTS`] cap.
-    pub fn p1_half_points(&self, half_width: f64) -> usize {
-        (half_width * self.p1_points_per_beamwidth).round().max(0.0) as usize
-    }
-
-    /// The failure threshold as an amplitude ratio.
-    pub fn failure_ratio(&self) -> f64 {
-        10f64.powf(self.failure_threshold_db / 20.0)
-    }
-}
 
 /// What the scheme keeps between blocks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -257,61 +216,14 @@ fn strongest(y: &[f64], centre: usize) -> (usize, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::array::{Beam, Upa};
-    use crate::frontend::{Measurement, SteerAck};
+    use crate::array::Upa;
+    use crate::frontend::fake::{PatternFrontEnd, Recorder};
     use crate::schemes::SchemeParams;
-    use rand::SeedableRng;
-    use rand_chacha::ChaCha8Rng;
-    use rand_distr::{Distribution, StandardNormal};
 
     /// A front end whose pilots see a UAV at `truth`: |c(beam, truth)| ·
     /// `amp` plus, if `noise` > 0, complex Gaussian noise of that std.
-    struct Fake {
-        upa: Upa,
-        truth: [f64; 2],
-        amp: f64,
-        noise: f64,
-        blank: bool,
-        rng: ChaCha8Rng,
-        /// Beams per `measure` call, in order.
-        calls: Vec<usize>,
-    }
-
-    impl Fake {
-        fn new(upa: Upa, truth: [f64; 2], noise: f64, seed: u64) -> Self {
-            Fake { upa, truth, amp: 1.0, noise, blank: false, rng: ChaCha8Rng::seed_from_u64(seed), calls: Vec::new() }
-        }
-        /// Pilots of the calls since `from`.
-        fn pilots_since(&self, from: usize) -> Vec<usize> {
-            self.calls[from..].to_vec()
-        }
-    }
-
-    impl FrontEnd for Fake {
-        fn measure(&mut self, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
-            self.calls.push(beams.len());
-            let magnitudes = beams
-                .iter()
-                .map(|b| {
-                    if self.blank {
-                        return 0.0;
-                    }
-                    let c = self.upa.coupling(b, self.truth[0], self.truth[1]) * self.amp;
-                    let n = if self.noise > 0.0 {
-                        let re: f64 = StandardNormal.sample(&mut self.rng);
-                        let im: f64 = StandardNormal.sample(&mut self.rng);
-                        num_complex::Complex64::new(re, im) * (self.noise / 2f64.sqrt())
-                    } else {
-                        num_complex::Complex64::new(0.0, 0.0)
-                    };
-                    (c + n).norm()
-                })
-                .collect();
-            Ok(Measurement { t: 0.0, magnitudes, noise_var: None })
-        }
-        fn steer(&mut self, _beam: &Beam) -> Result<SteerAck, FrontEndError> {
-            Ok(SteerAck::default())
-        }
+    fn fake(upa: Upa, truth: [f64; 2], noise: f64, seed: u64) -> Recorder<PatternFrontEnd> {
+        Recorder::new(PatternFrontEnd::noisy(upa, truth, noise, seed))
     }
 
     fn ctx<'a>(k: u64, pred: [f64; 2], upa: Upa, params: &'a SchemeParams) -> BlockContext<'a> {
@@ -355,7 +267,7 @@ mod tests {
         // P1 picks (0.219, −0.031), the coarse beam nearest; P3 then (0.1875, 0),
         // the fine-grid point nearest.
         let truth = [0.2, 0.005];
-        let mut fe = Fake::new(upa, truth, 0.0, 1);
+        let mut fe = fake(upa, truth, 0.0, 1);
         let mut s = NrBeamMgmt::default();
         let c = ctx(1, [0.1, 0.1], upa, &p);
         let out = s.estimate(&c, &mut fe).expect("block");
@@ -375,7 +287,7 @@ mod tests {
         let upa = Upa::new(8, 8);
         let mut truth = [0.05, -0.1];
         // 20 dB per element before the array gain: σ = 0.1 per pilot.
-        let mut fe = Fake::new(upa, truth, 0.1, 7);
+        let mut fe = fake(upa, truth, 0.1, 7);
         let mut s = NrBeamMgmt::default();
         let step = ctx(0, truth, upa, &p).grid_step();
         for k in 1..=200u64 {
@@ -403,7 +315,7 @@ mod tests {
         let p = SchemeParams::default();
         let upa = Upa::new(8, 8);
         let start = [0.0, 0.0];
-        let mut fe = Fake::new(upa, start, 0.0, 3);
+        let mut fe = fake(upa, start, 0.0, 3);
         let mut s = NrBeamMgmt::default();
         for k in 1..=5u64 {
             s.estimate(&ctx(k, start, upa, &p), &mut fe).expect("block");
@@ -445,7 +357,7 @@ mod tests {
     fn a_serving_beam_outside_the_search_region_re_runs_p1_at_once() {
         let p = SchemeParams::default();
         let upa = Upa::new(8, 8);
-        let mut fe = Fake::new(upa, [0.0, 0.0], 0.0, 3);
+        let mut fe = fake(upa, [0.0, 0.0], 0.0, 3);
         let mut s = NrBeamMgmt::default();
         s.estimate(&ctx(1, [0.0, 0.0], upa, &p), &mut fe).expect("block");
         // The flight data says the UAV is 0.4 away (B_s = 0.25 on 8×8).
@@ -462,7 +374,7 @@ mod tests {
         let p = SchemeParams::default();
         for n in [8usize, 16] {
             let upa = Upa::new(n, n);
-            let mut fe = Fake::new(upa, [0.3, 0.3], 0.0, 1);
+            let mut fe = fake(upa, [0.3, 0.3], 0.0, 1);
             fe.blank = true;
             let mut s = NrBeamMgmt::default();
             let pred = [0.1, 0.1];
@@ -490,7 +402,7 @@ mod tests {
     fn reset_forgets_the_serving_beam() {
         let p = SchemeParams::default();
         let upa = Upa::new(8, 8);
-        let mut fe = Fake::new(upa, [0.0, 0.0], 0.0, 1);
+        let mut fe = fake(upa, [0.0, 0.0], 0.0, 1);
         let mut s = NrBeamMgmt::default();
         s.estimate(&ctx(1, [0.0, 0.0], upa, &p), &mut fe).expect("block");
         s.estimate(&ctx(2, [0.0, 0.0], upa, &p), &mut fe).expect("block");

@@ -1,0 +1,54 @@
+//! The [`Scheme`] trait every beam-estimation scheme implements, and what it returns for a block ([`SchemeOutput`]).
+use super::context::BlockContext;
+use crate::array::CandidateSet;
+use crate::frontend::{FrontEnd, FrontEndError};
+
+/// A scheme's estimate for one block.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SchemeOutput {
+    /// Estimated direction (û, v̂).
+    pub uv: [f64; 2],
+    /// Ascent / search iterations spent.
+    pub iterations: usize,
+    /// The span the estimate must lie in (the candidate set's bounding box),
+    /// for the position update's rejection check; `None` = no constraint.
+    pub span: Option<[[f64; 2]; 2]>,
+    /// Estimated received magnitude at the estimate (absolute units), if the
+    /// scheme measured pilots: used for predicted SE.
+    pub peak_magnitude: Option<f64>,
+    /// Per-axis error standard deviation the scheme expects (spatial units),
+    /// if it can say: feeds the Kalman predictor and the predicted gain.
+    pub angle_std: Option<[f64; 2]>,
+    /// The scheme's model of the pilots failed (the GP fit) and it fell back
+    /// to a cruder estimate: the tracker flags the block and does not trust
+    /// `angle_std` for the predicted gain.
+    pub fit_failed: bool,
+}
+
+impl SchemeOutput {
+    pub fn span_of(cs: &CandidateSet) -> Option<[[f64; 2]; 2]> {
+        Some([[cs.us[0], cs.vs[0]], [cs.us[cs.us.len() - 1], cs.vs[cs.vs.len() - 1]]])
+    }
+}
+
+/// A beam-estimation scheme. Implementations keep their own state across
+/// blocks (warm starts, rate estimates) and must not assume anything about
+/// the front end beyond the trait.
+pub trait Scheme: Send {
+    /// The CLI/config name.
+    fn name(&self) -> &'static str;
+    /// Whether the data beam is formed by l-bit analog phase shifters
+    /// (quantised) rather than exactly (hybrid/digital baseband).
+    fn analog(&self) -> bool;
+    /// Estimate the direction for this block.
+    fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError>;
+    /// Forget cross-block state (e.g. after a long telemetry loss).
+    fn reset(&mut self) {}
+}
+
+/// Index and value of the largest element (first on ties; NaN-safe since
+/// the front end guarantees finite magnitudes).
+pub(crate) fn argmax(y: &[f64]) -> (usize, f64) {
+    y.iter().copied().enumerate().fold((0, f64::NEG_INFINITY), |best, (i, v)| if v > best.1 { (i, v) } else { best })
+}
+
