@@ -75,7 +75,7 @@ async fn pymavlink_vehicle_is_tracked_and_tlog_reads_back() {
     assert!(mean > 0.99, "mean achieved gain {mean}");
     // Real-time slack on a shared 2-core machine (the vehicle is a Python
     // busy loop here): misses must stay rare; capacity is measured by the bench.
-    let blocks: u64 = summary.vehicles.iter().map(|v| v.blocks).sum();
+    let blocks: u64 = summary.vehicles.iter().map(|v| v.block.blocks).sum();
     eprintln!("blocks {blocks}, deadline misses {}", summary.deadline_misses);
     assert!(summary.deadline_misses * 100 <= blocks, "{} misses in {blocks} blocks", summary.deadline_misses);
 

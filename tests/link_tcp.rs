@@ -59,6 +59,6 @@ async fn pymavlink_vehicles_over_tcp_tracked_like_over_udp() {
         assert_eq!((v.seq_lost, v.loss), (0, 0.0), "{v:?}");
         assert!((10.0..=30.0).contains(&v.position_per_s) && (25.0..=75.0).contains(&v.attitude_per_s), "rates {v:?}");
     }
-    let blocks: u64 = summary.vehicles.iter().map(|v| v.blocks).sum();
+    let blocks: u64 = summary.vehicles.iter().map(|v| v.block.blocks).sum();
     assert!(summary.deadline_misses * 100 <= blocks, "{} misses in {blocks} blocks", summary.deadline_misses);
 }

@@ -356,7 +356,7 @@ fn plain_monitor_follows_a_live_gs_through_a_restart() {
     stop.store(true, Ordering::Relaxed);
     monitor.join().unwrap().expect("monitor ran");
     let published = collected.join().unwrap();
-    eprintln!("GS runs: {} and {} blocks", s1.vehicles.iter().map(|v| v.blocks).sum::<u64>(), s2.vehicles.iter().map(|v| v.blocks).sum::<u64>());
+    eprintln!("GS runs: {} and {} blocks", s1.vehicles.iter().map(|v| v.block.blocks).sum::<u64>(), s2.vehicles.iter().map(|v| v.block.blocks).sum::<u64>());
 
     // What the GS published: gain_achieved per block index.
     let mut gains: BTreeMap<u64, Vec<f64>> = BTreeMap::new();

@@ -345,8 +345,8 @@ async fn bad_input_matrix() {
         "all 15 phases",
         &format!("{:.0} s", sa.uptime_s),
         &format!("{} frames rejected; honest msgs_rejected {}", sa.frames_rejected, ha.msgs_rejected),
-        &format!("gain {:.5} vs clean {:.5}; misses {} vs clean {} ({} vs {} blocks)", ha.gain_mean, hc.gain_mean, ha.deadline_misses, hc.deadline_misses, ha.blocks, hc.blocks),
+        &format!("gain {:.5} vs clean {:.5}; misses {} vs clean {} ({} vs {} blocks)", ha.block.gain_mean, hc.block.gain_mean, ha.deadline_misses, hc.deadline_misses, ha.block.blocks, hc.block.blocks),
     );
-    check(ha.gain_mean >= 0.99 * hc.gain_mean, format!("overall gain {} vs {}", ha.gain_mean, hc.gain_mean));
+    check(ha.block.gain_mean >= 0.99 * hc.block.gain_mean, format!("overall gain {} vs {}", ha.block.gain_mean, hc.block.gain_mean));
     assert!(failures.is_empty(), "failures:\n{}", failures.join("\n"));
 }

@@ -64,8 +64,8 @@ async fn frontend_lost_replies_cost_blocks_not_the_track() {
         "rel_faults: front end, whole run",
         "as above",
         "8 s",
-        &format!("{} blocks skipped (counted), {} completed", v.blocks_skipped, v.blocks),
-        &format!("deadline misses {}; gain {:.5}", v.deadline_misses, v.gain_mean),
+        &format!("{} blocks skipped (counted), {} completed", v.blocks_skipped, v.block.blocks),
+        &format!("deadline misses {}; gain {:.5}", v.deadline_misses, v.block.gain_mean),
     );
     assert!(v.blocks_skipped > 0, "lost replies were not counted as skipped blocks");
     // One lost reply costs its block (≈11 requests each): at 10 % loss about a
@@ -141,7 +141,7 @@ async fn telemetry_loss_and_a_10_s_blackout() {
         "sim Faults.loss = 0.5 (each direction)",
         &format!("{lost} vehicle datagrams lost over {:.0} s", sa.uptime_s),
         &format!("msgs used {} vs clean {}", h2a.msgs_in, h2c.msgs_in),
-        &format!("gain {:.5} vs clean {:.5}; misses {} vs {}", h2a.gain_mean, h2c.gain_mean, h2a.deadline_misses, h2c.deadline_misses),
+        &format!("gain {:.5} vs clean {:.5}; misses {} vs {}", h2a.block.gain_mean, h2c.block.gain_mean, h2a.deadline_misses, h2c.deadline_misses),
     );
     assert!(lost_at.is_some_and(|t| (4.5..7.0).contains(&t)), "link lost after 5 heartbeats: {lost_at:?}");
     assert_eq!(link_at(b1 - 500_000).as_deref(), Some("lost"));
@@ -150,7 +150,7 @@ async fn telemetry_loss_and_a_10_s_blackout() {
     assert!(g_re >= 0.99 * g_re_c && n_re > 50, "reacquired within 1 s: {g_re} vs {g_re_c}");
     assert!(err_after < 0.01 && err_1s < 0.01, "on the truth after the blackout: {err_1s} {err_after}");
     assert!(g_af >= 0.99 * g_af_c);
-    assert!(h2a.gain_mean >= 0.99 * h2c.gain_mean, "50 % loss: {} vs {}", h2a.gain_mean, h2c.gain_mean);
+    assert!(h2a.block.gain_mean >= 0.99 * h2c.block.gain_mean, "50 % loss: {} vs {}", h2a.block.gain_mean, h2c.block.gain_mean);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -184,12 +184,12 @@ async fn gs_restart_mid_flight_resumes_from_telemetry() {
         "GS stopped after 2.5 s, a fresh GS on the same address",
         "1 restart",
         &format!("first beam {:.0} ms after the restart; stream requests re-sent ({} → {})", first.unwrap_or(f64::NAN), cmds_before, cmds_after),
-        &format!("gain {g:.5}, |uv err| ≤ {err:.4} over {n} beams from 1 s after; before restart gain {:.5}", s1.vehicles[0].gain_mean),
+        &format!("gain {g:.5}, |uv err| ≤ {err:.4} over {n} beams from 1 s after; before restart gain {:.5}", s1.vehicles[0].block.gain_mean),
     );
     assert!(first.is_some_and(|ms| ms < 1000.0), "tracking resumed: {first:?}");
     assert!(cmds_after >= cmds_before + 2, "the new GS asked for the streams");
     assert!(n > 100 && err < 0.01, "{err} over {n}");
-    assert!(s2.vehicles[0].gain_mean > 0.99);
+    assert!(s2.vehicles[0].block.gain_mean > 0.99);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -209,10 +209,10 @@ async fn full_disk_under_the_tlog_is_reported_and_tracking_goes_on() {
         "tlog = /dev/full (every write fails with ENOSPC)",
         &format!("{} frames received", s.frames_in),
         &format!("{} tlog errors reported (summary, log rate-limited), service went on", s.tlog_errors),
-        &format!("gain {:.5}, |uv err| ≤ {err:.4} over {n} beams", v.gain_mean),
+        &format!("gain {:.5}, |uv err| ≤ {err:.4} over {n} beams", v.block.gain_mean),
     );
     assert!(s.tlog_errors > 0, "tlog failure reported");
-    assert!(n > 100 && err < 0.01 && v.gain_mean > 0.99);
+    assert!(n > 100 && err < 0.01 && v.block.gain_mean > 0.99);
 }
 
 /// A device that takes `room` bytes, then fails every write with ENOSPC

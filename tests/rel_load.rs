@@ -82,12 +82,12 @@ async fn junk_flood_of_100k_datagrams_per_s_does_not_hurt_tracking() {
         "random datagrams (20–120 B, half behind a 0xFD marker) from another local port",
         &format!("{sent} in {secs:.1} s = {:.0}/s", sent as f64 / secs),
         &format!("{junk_seen} junk regions rejected ({:.0} % of sent; GS read {mean_rate:.0} datagrams/s); honest msgs used {} vs clean {}", 100.0 * junk_seen as f64 / sent as f64, ha.msgs_in, hc.msgs_in),
-        &format!("gain {ga:.5} ({na} beams) vs clean {gc:.5}; |uv err| ≤ {err:.4}; misses {} vs clean {} ({} vs {} blocks)", ha.deadline_misses, hc.deadline_misses, ha.blocks, hc.blocks),
+        &format!("gain {ga:.5} ({na} beams) vs clean {gc:.5}; |uv err| ≤ {err:.4}; misses {} vs clean {} ({} vs {} blocks)", ha.deadline_misses, hc.deadline_misses, ha.block.blocks, hc.block.blocks),
     );
     assert!(sent as f64 / secs > 80_000.0, "flood rate {}", sent as f64 / secs);
     assert!(ga >= 0.99 * gc, "gain {ga} vs {gc}");
     assert!(n > 300 && err < 0.01, "{err} over {n}");
     assert!(ha.msgs_in as f64 >= 0.9 * hc.msgs_in as f64, "honest telemetry lost under the flood: {} vs {}", ha.msgs_in, hc.msgs_in);
-    let tol = (hc.blocks / 50).max(5);
+    let tol = (hc.block.blocks / 50).max(5);
     assert!(ha.deadline_misses <= hc.deadline_misses + tol, "misses {} vs clean {}", ha.deadline_misses, hc.deadline_misses);
 }

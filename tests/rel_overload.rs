@@ -47,9 +47,9 @@ async fn fleet_of_255(scheme: &str, admission: bool) -> Outcome {
     for b in &beams {
         first.entry(b.sysid).or_insert(b.t_us);
     }
-    let tracked_distinct = summary.vehicles.iter().filter(|v| v.blocks > 0).map(|v| v.sysid).collect::<std::collections::BTreeSet<_>>().len();
+    let tracked_distinct = summary.vehicles.iter().filter(|v| v.block.blocks > 0).map(|v| v.sysid).collect::<std::collections::BTreeSet<_>>().len();
     let first_wave: Vec<u8> = first.iter().filter(|(_, t)| **t < t0 + 1_000_000).map(|(s, _)| *s).collect();
-    let tracked = summary.vehicles.iter().filter(|v| v.blocks > 0).map(|v| (v.sysid, v.blocks, v.deadline_misses, v.compute_us_median)).collect::<Vec<_>>();
+    let tracked = summary.vehicles.iter().filter(|v| v.block.blocks > 0).map(|v| (v.sysid, v.block.blocks, v.deadline_misses, v.block.compute_us_median)).collect::<Vec<_>>();
     let mut med: Vec<f64> = tracked.iter().map(|t| t.3).collect();
     med.sort_by(f64::total_cmp);
     let compute_median = med.get(med.len() / 2).copied().unwrap_or(f64::NAN);

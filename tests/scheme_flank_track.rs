@@ -85,7 +85,7 @@ fn the_first_block_reaches_the_crb_of_its_beams() {
     let n = opts.trials;
     for i in 0..n {
         let b = run_one_block(&sensing, &opts, &v, 1000 + i as u64).expect("block");
-        assert_eq!(b.pilots, 4, "trial {i}");
+        assert_eq!(b.block.pilots, 4, "trial {i}");
         let c = b.crb.expect("crb of the beams measured");
         for a in 0..2 {
             mse[a] += b.err[a] * b.err[a] / n as f64;

@@ -28,11 +28,12 @@ fn bench_world_is_the_scenario() {
 }
 
 #[test]
-fn stats_are_nearest_rank() {
+fn stats_interpolate_as_the_core_percentile() {
     let ns: Vec<u64> = (1..=200).map(|i| i * 1000).collect();
     let s = Stats::of(&ns);
-    assert_eq!(s.median_us, 100.0);
-    assert_eq!(s.p99_us, 198.0);
+    // Rank (n − 1)·p: 99.5 and 197.01 (uavbeam_core::stats::percentile).
+    assert_eq!(s.median_us, 100.5);
+    assert!((s.p99_us - 198.01).abs() < 1e-9, "{}", s.p99_us);
     assert_eq!(s.max_us, 200.0);
     assert!((s.mean_us - 100.5).abs() < 1e-12);
     assert_eq!(Stats::of(&[7000]).p99_us, 7.0);

@@ -79,11 +79,11 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
         fly(gs_addr, truth_addr, site, n, seconds).await?;
         let _ = stop_tx.send(());
         let s = gs.await??;
-        let blocks: u64 = s.vehicles.iter().map(|v| v.blocks).sum();
-        let median = median_of(s.vehicles.iter().map(|v| v.compute_us_median));
-        let p99 = s.vehicles.iter().map(|v| v.compute_us_p99).fold(0.0, f64::max);
-        let gain_mean = s.vehicles.iter().map(|v| v.gain_mean).sum::<f64>() / s.vehicles.len().max(1) as f64;
-        let gain_min_vehicle = s.vehicles.iter().map(|v| v.gain_mean).fold(f64::INFINITY, f64::min);
+        let blocks: u64 = s.vehicles.iter().map(|v| v.block.blocks).sum();
+        let median = median_of(s.vehicles.iter().map(|v| v.block.compute_us_median));
+        let p99 = s.vehicles.iter().map(|v| v.block.compute_us_p99).fold(0.0, f64::max);
+        let gain_mean = s.vehicles.iter().map(|v| v.block.gain_mean).sum::<f64>() / s.vehicles.len().max(1) as f64;
+        let gain_min_vehicle = s.vehicles.iter().map(|v| v.block.gain_mean).fold(f64::INFINITY, f64::min);
         let row = CapacityRow {
             vehicles: n,
             seconds,
@@ -121,6 +121,21 @@ fn print_row(row: &CapacityRow) {
         "{:>3} vehicles  {:>4.0} s  blocks {:>8} (≈{:>8} expected)  misses {:>5}  compute median {:>6.0} µs  p99 {:>6.0} µs  gain {:.4} (worst vehicle {:.4})",
         row.vehicles, row.seconds, row.blocks, row.blocks_expected, row.deadline_misses, row.compute_us_median, row.compute_us_p99, row.gain_mean, row.gain_min_vehicle
     );
+}
+
+/// Ask our own child process `pid` (a `uavbeam gs`) to stop, as an operator's SIGTERM.
+pub(crate) fn sigterm(pid: u32) {
+    // SAFETY: signalling our own child by its pid.
+    unsafe {
+        libc::kill(pid as libc::pid_t, libc::SIGTERM);
+    }
+}
+
+/// The summary a stopped `uavbeam gs` printed: the pretty-printed JSON
+/// object that ends its stderr.
+pub(crate) fn gs_summary(stderr: &str) -> anyhow::Result<serde_json::Value> {
+    let start = stderr.rfind("\n{\n").map(|i| i + 1).or_else(|| stderr.starts_with('{').then_some(0)).context("no summary on the GS's stderr")?;
+    serde_json::from_str(&stderr[start..]).context("parsing the GS summary")
 }
 
 /// A free loopback UDP port (bound and released: the GS binds it next).
@@ -165,11 +180,7 @@ async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config
     tokio::time::sleep(Duration::from_millis(500)).await;
     let local = |port: u16| std::net::SocketAddr::from(([127, 0, 0, 1], port));
     fly(local(mav), local(truth), cfg.site, n, seconds).await?;
-    let pid = child.id().context("GS exited early")?;
-    // SAFETY: signalling our own child by its pid.
-    unsafe {
-        libc::kill(pid as libc::pid_t, libc::SIGTERM);
-    }
+    sigterm(child.id().context("GS exited early")?);
     let status = tokio::time::timeout(Duration::from_secs(30), child.wait()).await.context("GS did not stop within 30 s of SIGTERM")??;
     let err = reader.await?;
     let _ = std::fs::remove_dir_all(&dir);
@@ -178,9 +189,7 @@ async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config
         eprintln!("gs: {l}");
     }
     anyhow::ensure!(status.success(), "GS exited with {status}: {}", err.lines().last().unwrap_or(""));
-    // The summary is the pretty-printed JSON object that ends stderr.
-    let start = err.rfind("\n{\n").map(|i| i + 1).or_else(|| err.starts_with('{').then_some(0)).context("no summary on the GS's stderr")?;
-    let s: serde_json::Value = serde_json::from_str(&err[start..]).context("parsing the GS summary")?;
+    let s = gs_summary(&err)?;
     let vehicles = s["vehicles"].as_array().cloned().unwrap_or_default();
     let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     let tp = cfg.tracker.pilot_period.as_secs_f64();
@@ -197,11 +206,8 @@ async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config
     })
 }
 
+/// The median of the finite values (the core's one percentile definition).
 fn median_of(it: impl Iterator<Item = f64>) -> f64 {
-    let mut v: Vec<f64> = it.filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
+    let v: Vec<f64> = it.filter(|x| x.is_finite()).collect();
+    uavbeam_core::stats::percentile(&v, 50.0).unwrap_or(f64::NAN)
 }

@@ -8,11 +8,13 @@ use crate::fleet::{spawn_vehicles, VehicleOptions};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
+use std::net::{Ipv4Addr, SocketAddr};
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
+use uavbeam_core::geodesy::Geodetic;
 use uavbeam_station::config::{Config, HostPort, Site};
-use uavbeam_station::publish::Line;
-use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets};
+use uavbeam_station::publish::{BeamCommand, Line};
+use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets, VehicleSummary};
 
 /// Options of the demo (the paper's poor-accuracy case by default).
 #[derive(Debug, Clone)]
@@ -53,143 +55,141 @@ impl Default for DemoOptions {
     }
 }
 
-/// One vehicle's results (the `--json` object's rows).
-#[derive(Debug, Clone, Serialize)]
-pub struct DemoVehicle {
-    pub sysid: u8,
-    pub scheme: String,
-    pub gain_mean: f64,
-    pub gain_p5: f64,
-    pub se_mean: f64,
-    /// (1 − pilot overhead)·SE, mean over blocks.
-    pub se_eff_mean: f64,
-    pub pilots_mean: f64,
-    pub rounds_mean: f64,
-    pub overhead_mean: f64,
-    pub iterations_mean: f64,
-    pub deadline_misses: u64,
-    pub msgs_in: u64,
-    pub msgs_rejected: u64,
-    pub blocks: u64,
-    pub compute_us_median: f64,
-    pub compute_us_p99: f64,
-}
-
 #[derive(Debug, Clone, Serialize)]
 pub struct DemoSummary {
-    pub vehicles: Vec<DemoVehicle>,
+    /// The service's own per-vehicle summaries (the `--json` object's rows).
+    pub vehicles: Vec<VehicleSummary>,
     pub seconds: f64,
     pub gps_sigma_m: f64,
     pub snr_db: f64,
 }
 
-/// Run the demo and return its summary.
-pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
-    let cfg = Config::from_sources(None)?;
-    let mut opts = ServiceOptions::from_config(&cfg)?;
-    if uavbeam_core::schemes::build(&o.scheme, &opts.tracker.scheme).is_err() {
-        anyhow::bail!("unknown scheme {:?} (expected one of: {})", o.scheme, uavbeam_core::schemes::names().collect::<Vec<_>>().join(", "));
+impl DemoOptions {
+    /// One site's service: `base` (the built-in config's) with the demo's
+    /// scheme, a simulated front end seeded `fe_seed`, the tracker told the
+    /// demo's SNR and GPS σ, nothing on stdout, beam commands to `view` and
+    /// every `--publish` target.
+    pub fn service(&self, base: &ServiceOptions, fe_seed: u64, view: SocketAddr) -> ServiceOptions {
+        let mut opts = base.clone();
+        opts.scheme = self.scheme.clone();
+        opts.frontend = FrontEndSpec::Sim { snr_db: self.snr_db, seed: fe_seed };
+        opts.tracker.nominal_snr_db = self.snr_db;
+        opts.tracker.gps_sigma_h = self.gps_sigma;
+        opts.stdout = false;
+        opts.publish_targets = vec![view];
+        opts.publish_targets.extend(self.publish.iter().copied());
+        opts
     }
-    opts.scheme = o.scheme.clone();
-    opts.frontend = FrontEndSpec::Sim { snr_db: o.snr_db, seed: o.seed };
-    opts.tracker.nominal_snr_db = o.snr_db;
-    opts.tracker.gps_sigma_h = o.gps_sigma;
-    opts.stdout = false;
-    let mavlink = UdpSocket::bind("127.0.0.1:0").await?;
-    let truth = UdpSocket::bind("127.0.0.1:0").await?;
-    let view = UdpSocket::bind("127.0.0.1:0").await?;
-    let (gs_addr, truth_addr) = (mavlink.local_addr()?, truth.local_addr()?);
-    opts.publish_targets = vec![view.local_addr()?];
-    opts.publish_targets.extend(o.publish.iter().copied());
-    let site = Site { lat_deg: opts.site.lat_deg, lon_deg: opts.site.lon_deg, alt_m: opts.site.alt_m };
 
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
-        let _ = stop_rx.await;
-    }));
+    /// The demo's vehicles on loopback: telemetry to `gcs`, truth to
+    /// `truth`, flying near `site` with the demo's count, seed, sensor
+    /// errors and mission pattern.
+    pub fn vehicles(&self, gcs: SocketAddr, truth: SocketAddr, site: Geodetic) -> anyhow::Result<VehicleOptions> {
+        let mut v = VehicleOptions::new(host_port(gcs)?, Site { lat_deg: site.lat_deg, lon_deg: site.lon_deg, alt_m: site.alt_m });
+        v.truth = Some(host_port(truth)?);
+        v.vehicles = self.vehicles.max(1);
+        v.seed = self.seed;
+        v.bind_ip = Some(Ipv4Addr::LOCALHOST.into());
+        v.params.gps.sigma_h_m = self.gps_sigma;
+        v.params.egi.sigma_pos_h_m = self.egi_sigma;
+        v.params.egi.sigma_att_deg = self.att_sigma_deg;
+        v.params.mission.pattern = self.pattern;
+        Ok(v)
+    }
+}
 
-    let hp = |a: std::net::SocketAddr| HostPort::parse(&a.to_string());
-    let mut v = VehicleOptions::new(hp(gs_addr).map_err(anyhow::Error::msg)?, site);
-    v.truth = Some(hp(truth_addr).map_err(anyhow::Error::msg)?);
-    v.vehicles = o.vehicles.max(1);
-    v.seed = o.seed;
-    v.bind_ip = Some("127.0.0.1".parse()?);
-    v.params.gps.sigma_h_m = o.gps_sigma;
-    v.params.egi.sigma_pos_h_m = o.egi_sigma;
-    v.params.egi.sigma_att_deg = o.att_sigma_deg;
-    v.params.mission.pattern = o.pattern;
-    let fleet = spawn_vehicles(v).await?;
+/// A bound socket's address as the vehicles' option type.
+pub fn host_port(a: SocketAddr) -> anyhow::Result<HostPort> {
+    HostPort::parse(&a.to_string()).map_err(anyhow::Error::msg)
+}
 
-    // Live view: one line per vehicle per second from the published stream.
+/// Read the beam commands published to `view` for `seconds`: `on_beam` for
+/// each, `each_second` once a second (with the seconds since the start),
+/// both on the caller's `state`.
+pub async fn watch_beams<S>(view: &UdpSocket, seconds: f64, state: &mut S, on_beam: impl Fn(&mut S, BeamCommand), each_second: impl Fn(&mut S, f64)) {
     let t0 = Instant::now();
-    let end = t0 + Duration::from_secs_f64(o.seconds);
+    let end = t0 + Duration::from_secs_f64(seconds);
     let mut buf = vec![0u8; 65536];
-    let mut window: BTreeMap<u8, (f64, u64, u64, u64, f64)> = BTreeMap::new(); // gain sum, n, pilots, iterations, last k
     let mut next_print = t0 + Duration::from_secs(1);
-    if o.live {
-        eprintln!("demo: {} vehicle(s), scheme {}, σ_G = {} m, SNR {} dB, {} s (GS on {gs_addr}, truth on {truth_addr})", o.vehicles.max(1), o.scheme, o.gps_sigma, o.snr_db, o.seconds);
-    }
-    loop {
-        let now = Instant::now();
-        if now >= end {
-            break;
-        }
-        let wait = next_print.min(end).saturating_duration_since(now);
+    while Instant::now() < end {
+        let wait = next_print.min(end).saturating_duration_since(Instant::now());
         if let Ok(Ok(n)) = tokio::time::timeout(wait, view.recv(&mut buf)).await {
             for line in String::from_utf8_lossy(&buf[..n]).lines() {
                 if let Ok(Line::Beam(b)) = Line::parse(line) {
-                    let e = window.entry(b.sysid).or_default();
-                    if let Some(g) = b.gain_achieved {
-                        e.0 += g;
-                        e.1 += 1;
-                    }
-                    e.2 += b.pilots as u64;
-                    e.3 += b.iterations as u64;
-                    e.4 = b.k as f64;
+                    on_beam(state, b);
                 }
             }
         }
         if Instant::now() >= next_print {
-            if o.live {
-                let mut err = std::io::stderr().lock();
-                for (sysid, (g, n, p, it, k)) in &window {
-                    let n1 = (*n).max(1) as f64;
-                    let _ = writeln!(err, "  t={:>5.1}s  vehicle {sysid:>3}  block {:>6}  gain {:.4}  pilots/block {:>6.1}  iterations {:>5.1}  ({} blocks/s)", t0.elapsed().as_secs_f64(), *k as u64, g / n1, *p as f64 / n1, *it as f64 / n1, n);
-                }
-                if window.is_empty() {
-                    let _ = writeln!(err, "  t={:>5.1}s  waiting for telemetry…", t0.elapsed().as_secs_f64());
-                }
-            }
-            window.clear();
+            each_second(state, t0.elapsed().as_secs_f64());
             next_print += Duration::from_secs(1);
         }
     }
+}
+
+/// One vehicle's beam commands over the last second, for the live view.
+#[derive(Debug, Default)]
+struct Window {
+    gain_sum: f64,
+    gains: u64,
+    pilots: u64,
+    iterations: u64,
+    last_k: u64,
+}
+
+/// The live view: one line per vehicle per second from the published stream.
+async fn live_view(o: &DemoOptions, view: &UdpSocket) {
+    let on_beam = |window: &mut BTreeMap<u8, Window>, b: BeamCommand| {
+        let e = window.entry(b.sysid).or_default();
+        if let Some(g) = b.gain_achieved {
+            e.gain_sum += g;
+            e.gains += 1;
+        }
+        e.pilots += b.pilots as u64;
+        e.iterations += b.iterations as u64;
+        e.last_k = b.k;
+    };
+    let each_second = |window: &mut BTreeMap<u8, Window>, t: f64| {
+        if o.live {
+            let mut err = std::io::stderr().lock();
+            for (sysid, w) in window.iter() {
+                let n1 = w.gains.max(1) as f64;
+                let _ = writeln!(err, "  t={t:>5.1}s  vehicle {sysid:>3}  block {:>6}  gain {:.4}  pilots/block {:>6.1}  iterations {:>5.1}  ({} blocks/s)", w.last_k, w.gain_sum / n1, w.pilots as f64 / n1, w.iterations as f64 / n1, w.gains);
+            }
+            if window.is_empty() {
+                let _ = writeln!(err, "  t={t:>5.1}s  waiting for telemetry…");
+            }
+        }
+        window.clear();
+    };
+    watch_beams(view, o.seconds, &mut BTreeMap::new(), on_beam, each_second).await;
+}
+
+/// Run the demo and return its summary.
+pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
+    let cfg = Config::from_sources(None)?;
+    let base = ServiceOptions::from_config(&cfg)?;
+    if uavbeam_core::schemes::build(&o.scheme, &base.tracker.scheme).is_err() {
+        anyhow::bail!("unknown scheme {:?} (expected one of: {})", o.scheme, uavbeam_core::schemes::names().collect::<Vec<_>>().join(", "));
+    }
+    let mavlink = UdpSocket::bind("127.0.0.1:0").await?;
+    let truth = UdpSocket::bind("127.0.0.1:0").await?;
+    let view = UdpSocket::bind("127.0.0.1:0").await?;
+    let (gs_addr, truth_addr) = (mavlink.local_addr()?, truth.local_addr()?);
+    let opts = o.service(&base, o.seed, view.local_addr()?);
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+        let _ = stop_rx.await;
+    }));
+    let fleet = spawn_vehicles(o.vehicles(gs_addr, truth_addr, base.site)?).await?;
+    if o.live {
+        eprintln!("demo: {} vehicle(s), scheme {}, σ_G = {} m, SNR {} dB, {} s (GS on {gs_addr}, truth on {truth_addr})", o.vehicles.max(1), o.scheme, o.gps_sigma, o.snr_db, o.seconds);
+    }
+    live_view(&o, &view).await;
     fleet.stop().await?;
     let _ = stop_tx.send(());
     let summary = gs.await??;
-    let vehicles = summary
-        .vehicles
-        .into_iter()
-        .map(|s| DemoVehicle {
-            sysid: s.sysid,
-            scheme: s.scheme,
-            gain_mean: s.gain_mean,
-            gain_p5: s.gain_p5,
-            se_mean: s.se_mean,
-            se_eff_mean: s.se_eff_mean,
-            pilots_mean: s.pilots_mean,
-            rounds_mean: s.rounds_mean,
-            overhead_mean: s.overhead_mean,
-            iterations_mean: s.iterations_mean,
-            deadline_misses: s.deadline_misses,
-            msgs_in: s.msgs_in,
-            msgs_rejected: s.msgs_rejected,
-            blocks: s.blocks,
-            compute_us_median: s.compute_us_median,
-            compute_us_p99: s.compute_us_p99,
-        })
-        .collect();
-    Ok(DemoSummary { vehicles, seconds: o.seconds, gps_sigma_m: o.gps_sigma, snr_db: o.snr_db })
+    Ok(DemoSummary { vehicles: summary.vehicles, seconds: o.seconds, gps_sigma_m: o.gps_sigma, snr_db: o.snr_db })
 }
 
 /// The summary table's columns (their meanings: `uavbeam_core::legend`, as replay's).
@@ -207,13 +207,13 @@ pub fn summary_table(s: &DemoSummary) -> String {
             "{:>5}  {:<18} {:>9.4} {:>9.4} {:>8.3} {:>8.3} {:>12.1} {:>12.2} {:>9.1}% {:>7} {:>8} {:>8}\n",
             v.sysid,
             v.scheme,
-            v.gain_mean,
-            v.gain_p5,
-            v.se_mean,
-            v.se_eff_mean,
-            v.pilots_mean,
-            v.rounds_mean,
-            100.0 * v.overhead_mean,
+            v.block.gain_mean,
+            v.block.gain_p5,
+            v.block.se_mean,
+            v.block.se_eff_mean,
+            v.block.pilots_mean,
+            v.block.rounds_mean,
+            100.0 * v.block.overhead_mean,
             v.deadline_misses,
             v.msgs_in,
             v.msgs_rejected

@@ -149,8 +149,15 @@ fn unspecified_for(addr: &SocketAddr) -> IpAddr {
     }
 }
 
-/// Build the vehicles, bind their sockets and start them.
-pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle> {
+/// Where the vehicles send: the GS, the first site's truth channel, the other sites'.
+struct Targets {
+    gcs: SocketAddr,
+    truth: Option<SocketAddr>,
+    truth_also: Vec<SocketAddr>,
+}
+
+/// Sysids `sysid ..= sysid + vehicles − 1` must fit in 1..=255.
+fn check_sysids(opts: &VehicleOptions) -> anyhow::Result<()> {
     anyhow::ensure!(opts.vehicles >= 1, "--vehicles must be at least 1");
     anyhow::ensure!(opts.sysid >= 1, "--sysid must be 1..=255");
     let last = u16::from(opts.sysid) + u16::from(opts.vehicles) - 1;
@@ -160,8 +167,10 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
         opts.sysid,
         opts.vehicles
     );
-    let site = Geodetic::new(opts.site.lat_deg, opts.site.lon_deg, opts.site.alt_m)
-        .map_err(|e| anyhow::anyhow!("--site: {e}"))?;
+    Ok(())
+}
+
+async fn resolve_targets(opts: &VehicleOptions) -> anyhow::Result<Targets> {
     let gcs = resolve(&opts.gcs, "--gcs").await?;
     let truth = match &opts.truth {
         Some(hp) => Some(resolve(hp, "--truth").await?),
@@ -172,72 +181,75 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
         truth_also.push(resolve(hp, "--truth-also").await?);
     }
     anyhow::ensure!(truth_also.is_empty() || truth.is_some(), "--truth-also needs --truth");
+    Ok(Targets { gcs, truth, truth_also })
+}
+
+/// One vehicle, built with its sockets bound: not started yet.
+struct Bound {
+    v: SimVehicle,
+    gcs_sock: UdpSocket,
+    truth: Option<(UdpSocket, SocketAddr)>,
+    info: VehicleInfo,
+}
+
+async fn bind_vehicle(opts: &VehicleOptions, site: Geodetic, sysid: u8, t: &Targets) -> anyhow::Result<Bound> {
+    let v = SimVehicle::new(site, sysid, opts.params.clone(), opts.faults.clone(), vehicle_seed(opts.seed, sysid))
+        .map_err(|e| anyhow::anyhow!("vehicle {sysid}: {e}"))?;
+    let ip = opts.bind_ip.unwrap_or_else(|| unspecified_for(&t.gcs));
+    let gcs_sock = UdpSocket::bind(SocketAddr::new(ip, 0))
+        .await
+        .with_context(|| format!("vehicle {sysid}: cannot bind a UDP socket on {ip}"))?;
+    let truth = match t.truth {
+        Some(addr) => {
+            let ip = opts.bind_ip.unwrap_or_else(|| unspecified_for(&addr));
+            let s = UdpSocket::bind(SocketAddr::new(ip, 0))
+                .await
+                .with_context(|| format!("vehicle {sysid}: cannot bind the truth socket"))?;
+            Some((s, addr))
+        }
+        None => None,
+    };
+    let info = VehicleInfo {
+        sysid,
+        gcs_local: gcs_sock.local_addr()?,
+        truth_local: truth.as_ref().map(|(s, _)| s.local_addr()).transpose()?,
+    };
+    tracing::info!(sysid, local = %info.gcs_local, gcs = %t.gcs, truth = t.truth.map(tracing::field::display), "vehicle up");
+    Ok(Bound { v, gcs_sock, truth, info })
+}
+
+/// Build the vehicles, bind their sockets and start them.
+pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle> {
+    check_sysids(&opts)?;
+    let site = Geodetic::new(opts.site.lat_deg, opts.site.lon_deg, opts.site.alt_m)
+        .map_err(|e| anyhow::anyhow!("--site: {e}"))?;
+    let targets = resolve_targets(&opts).await?;
     let (stop, stop_rx) = watch::channel(false);
     let start = Instant::now();
-    let end = opts.duration;
-    let mut vehicles = Vec::new();
-    let mut tasks = Vec::new();
+    let mut bound = Vec::new();
     for i in 0..opts.vehicles {
-        let sysid = opts.sysid + i;
-        let v = SimVehicle::new(
-            site,
-            sysid,
-            opts.params.clone(),
-            opts.faults.clone(),
-            vehicle_seed(opts.seed, sysid),
-        )
-        .map_err(|e| anyhow::anyhow!("vehicle {sysid}: {e}"))?;
-        let ip = opts.bind_ip.unwrap_or_else(|| unspecified_for(&gcs));
-        let gcs_sock = UdpSocket::bind(SocketAddr::new(ip, 0))
-            .await
-            .with_context(|| format!("vehicle {sysid}: cannot bind a UDP socket on {ip}"))?;
-        let truth_sock = match truth {
-            Some(addr) => {
-                let ip = opts.bind_ip.unwrap_or_else(|| unspecified_for(&addr));
-                let s = UdpSocket::bind(SocketAddr::new(ip, 0))
-                    .await
-                    .with_context(|| format!("vehicle {sysid}: cannot bind the truth socket"))?;
-                Some((s, addr))
-            }
-            None => None,
-        };
-        let info = VehicleInfo {
-            sysid,
-            gcs_local: gcs_sock.local_addr()?,
-            truth_local: truth_sock
-                .as_ref()
-                .map(|(s, _)| s.local_addr())
-                .transpose()?,
-        };
-        tracing::info!(sysid, local = %info.gcs_local, %gcs, truth = truth.map(tracing::field::display), "vehicle up");
-        vehicles.push(info);
-        tasks.push((v, gcs_sock, truth_sock, info));
+        bound.push(bind_vehicle(&opts, site, opts.sysid + i, &targets).await?);
     }
+    let vehicles: Vec<VehicleInfo> = bound.iter().map(|b| b.info).collect();
     let live = Arc::new(Mutex::new(
         vehicles
             .iter()
-            .map(|&info| VehicleReport {
-                info,
-                stats: VehicleStats::default(),
-                send_errors: 0,
-                recv_errors: 0,
-                elapsed_s: 0.0,
-            })
+            .map(|&info| VehicleReport { info, stats: VehicleStats::default(), send_errors: 0, recv_errors: 0, elapsed_s: 0.0 })
             .collect::<Vec<_>>(),
     ));
-    let joins = tasks
+    let joins = bound
         .into_iter()
         .enumerate()
-        .map(|(idx, (v, gs, ts, info))| {
+        .map(|(idx, b)| {
             let task = VehicleTask {
-                v,
-                gcs_sock: gs,
-                gcs,
-                truth: ts,
-                truth_also: truth_also.clone(),
-                info,
+                v: b.v,
+                gcs_sock: b.gcs_sock,
+                gcs: targets.gcs,
+                truth: b.truth,
+                truth_also: targets.truth_also.clone(),
+                info: b.info,
                 start,
-                end,
+                end: opts.duration,
                 live: live.clone(),
                 idx,
                 send_errors: 0,
@@ -246,12 +258,7 @@ pub async fn spawn_vehicles(opts: VehicleOptions) -> anyhow::Result<FleetHandle>
             tokio::spawn(task.run(stop_rx.clone()))
         })
         .collect();
-    Ok(FleetHandle {
-        vehicles,
-        live,
-        stop,
-        joins,
-    })
+    Ok(FleetHandle { vehicles, live, stop, joins })
 }
 
 /// Run the vehicles until `shutdown` resolves or `opts.duration` has passed.

@@ -13,7 +13,9 @@ use serde::Serialize;
 use std::future::Future;
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
+// The station's wall clock: one helper for every Unix timestamp.
+use uavbeam_station::link::tlog::unix_time_us;
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
@@ -554,12 +556,6 @@ async fn bind(hp: &HostPort, what: &str) -> anyhow::Result<UdpSocket> {
         .with_context(|| format!("cannot bind {what} {addr}"))
 }
 
-fn unix_us() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_micros()).unwrap_or(u64::MAX))
-}
-
 /// Bind both sockets and start serving.
 pub async fn spawn_frontend(opts: FrontendOptions) -> anyhow::Result<FrontendHandle> {
     let server = FrontendServer::new(opts.params)?;
@@ -622,7 +618,7 @@ async fn serve(
             r = req.recv_from(&mut rbuf) => match r {
                 Ok((n, src)) => {
                     let t = start.elapsed().as_secs_f64();
-                    if let Some(reply) = server.on_request(t, unix_us(), &rbuf[..n]) {
+                    if let Some(reply) = server.on_request(t, unix_time_us(), &rbuf[..n]) {
                         if let Err(e) = req.send_to(&reply, src).await {
                             send_errors += 1;
                             tracing::debug!(%src, error = %e, "reply not sent");

@@ -1,16 +1,17 @@
 //! `uavbeam-sim demo --sites N --bus nats://…`: a corridor of N ground-station sites in one process, each its own `uavbeam gs` service with its own front-end emulator, sharing tracks over a real NATS server, and vehicles flying the corridor mission past them — who serves each vehicle, the handovers and the gain, live and in a summary.
-use crate::demo::DemoOptions;
-use crate::fleet::{spawn_vehicles, VehicleOptions};
+use crate::demo::{host_port, watch_beams, DemoOptions};
+use crate::fleet::spawn_vehicles;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::time::{Duration, Instant};
+use std::net::SocketAddr;
 use tokio::net::UdpSocket;
 use uavbeam_core::geodesy::LocalFrame;
+use uavbeam_core::handover::HandoverParams;
 use uavbeam_station::bus::BusOptions;
-use uavbeam_station::config::{Config, HostPort, Site};
-use uavbeam_station::publish::Line;
-use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets};
+use uavbeam_station::config::Config;
+use uavbeam_station::publish::BeamCommand;
+use uavbeam_station::service::{self, ServiceOptions, Sockets};
 
 /// Distance between neighbouring sites along the corridor (m).
 pub const SPACING_M: f64 = 600.0;
@@ -46,107 +47,71 @@ pub struct SitesSummary {
     pub seconds: f64,
 }
 
-/// Run the corridor; `bus` must answer (a clear error otherwise).
-pub async fn run_sites(o: DemoOptions, n: usize, bus: &str) -> anyhow::Result<SitesSummary> {
-    anyhow::ensure!((2..=26).contains(&n), "--sites {n}: expected 2..=26");
-    // Refuse before anything starts when no server answers.
-    let probe = uavbeam_station::bus::connect(bus, "demo").await?;
-    drop(probe);
-    let cfg = Config::from_sources(None)?;
-    let base = ServiceOptions::from_config(&cfg)?;
+/// A site's service task and the sender that stops it.
+type SiteTask = (tokio::sync::oneshot::Sender<()>, tokio::task::JoinHandle<anyhow::Result<service::Summary>>);
+
+/// The corridor's sites, started: their services, radio and truth addresses, and summary rows.
+struct Corridor {
+    gss: Vec<SiteTask>,
+    radios: Vec<SocketAddr>,
+    truths: Vec<SocketAddr>,
+    rows: Vec<SiteRow>,
+}
+
+/// Start `n` sites [`SPACING_M`] apart east of the configured site, each
+/// its own service on the bus with its own front end, all publishing to `view`.
+async fn start_sites(o: &DemoOptions, n: usize, bus: &str, base: &ServiceOptions, handover: HandoverParams, view: SocketAddr) -> anyhow::Result<Corridor> {
     let frame = LocalFrame::new(base.site).map_err(|e| anyhow::anyhow!("site: {e}"))?;
-    let view = UdpSocket::bind("127.0.0.1:0").await?;
     let bucket = "uavbeam_demo".to_string();
-    let mut gss = Vec::new();
-    let (mut radios, mut truths) = (Vec::new(), Vec::new());
-    let mut rows = Vec::new();
+    let mut c = Corridor { gss: Vec::new(), radios: Vec::new(), truths: Vec::new(), rows: Vec::new() };
     for i in 0..n {
-        let mut opts = base.clone();
+        let mut opts = o.service(base, o.seed + i as u64, view);
         let east = SPACING_M * i as f64;
         opts.site = frame.to_geodetic(&nalgebra::Vector3::new(east, 0.0, 0.0));
-        opts.scheme = o.scheme.clone();
-        opts.frontend = FrontEndSpec::Sim { snr_db: o.snr_db, seed: o.seed + i as u64 };
-        opts.tracker.nominal_snr_db = o.snr_db;
-        opts.tracker.gps_sigma_h = o.gps_sigma;
-        opts.stdout = false;
         // Two cores for every site: one worker each.
         opts.workers = 1;
-        opts.publish_targets = vec![view.local_addr()?];
-        opts.publish_targets.extend(o.publish.iter().copied());
         let id = format!("site-{}", (b'a' + i as u8) as char);
-        opts.bus = Some(BusOptions { url: bus.to_string(), site: id.clone(), bucket: bucket.clone(), handover: cfg.bus.handover });
+        opts.bus = Some(BusOptions { url: bus.to_string(), site: id.clone(), bucket: bucket.clone(), handover });
         let mavlink = UdpSocket::bind("127.0.0.1:0").await?;
         let truth = UdpSocket::bind("127.0.0.1:0").await?;
-        radios.push(mavlink.local_addr()?);
-        truths.push(truth.local_addr()?);
+        c.radios.push(mavlink.local_addr()?);
+        c.truths.push(truth.local_addr()?);
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
             let _ = stop_rx.await;
         }));
-        gss.push((stop_tx, gs));
-        rows.push(SiteRow { site: id, east_m: east, blocks_served: 0, gain_mean: 0.0 });
+        c.gss.push((stop_tx, gs));
+        c.rows.push(SiteRow { site: id, east_m: east, blocks_served: 0, gain_mean: 0.0 });
     }
-    let hp = |a: std::net::SocketAddr| HostPort::parse(&a.to_string()).map_err(anyhow::Error::msg);
-    // One radio, at the first site: the others track from its relay.
-    let site0 = Site { lat_deg: base.site.lat_deg, lon_deg: base.site.lon_deg, alt_m: base.site.alt_m };
-    let mut v = VehicleOptions::new(hp(radios[0])?, site0);
-    v.truth = Some(hp(truths[0])?);
-    v.truth_also = truths[1..].iter().map(|a| hp(*a)).collect::<anyhow::Result<_>>()?;
-    v.vehicles = o.vehicles.max(1);
-    v.seed = o.seed;
-    v.bind_ip = Some("127.0.0.1".parse()?);
-    v.params.gps.sigma_h_m = o.gps_sigma;
-    v.params.egi.sigma_pos_h_m = o.egi_sigma;
-    v.params.egi.sigma_att_deg = o.att_sigma_deg;
-    let m = &mut v.params.mission;
-    m.pattern = uavbeam_core::mission::PatternKind::Corridor;
-    m.start_m = [0.0, 30.0];
-    m.end_m = [SPACING_M * n as f64 + 2_000.0, 30.0];
-    m.turn_back = false;
-    m.speed_kmh = Some(SPEED_KMH);
-    v.params.motion.initial_heading_deg = Some(0.0);
-    v.params.motion.start_xy_min_m = 10.0;
-    v.params.motion.start_xy_max_m = 20.0;
-    let fleet = spawn_vehicles(v).await?;
+    Ok(c)
+}
 
-    let t0 = Instant::now();
-    let end = t0 + Duration::from_secs_f64(o.seconds);
-    let mut buf = vec![0u8; 65536];
-    // Per vehicle: (t_us, site, gain) of every served block.
-    let mut served: BTreeMap<u8, Vec<(u64, String, Option<f64>)>> = BTreeMap::new();
-    let mut next_print = t0 + Duration::from_secs(1);
-    if o.live {
-        eprintln!("demo: {n} sites {SPACING_M} m apart on {bus}, {} vehicle(s) flying the corridor east at {SPEED_KMH} km/h, scheme {}, {} s", o.vehicles.max(1), o.scheme, o.seconds);
-    }
-    while Instant::now() < end {
-        let wait = next_print.min(end).saturating_duration_since(Instant::now());
-        if let Ok(Ok(k)) = tokio::time::timeout(wait, view.recv(&mut buf)).await {
-            for line in String::from_utf8_lossy(&buf[..k]).lines() {
-                if let Ok(Line::Beam(b)) = Line::parse(line) {
-                    served.entry(b.sysid).or_default().push((b.t_us, b.site.unwrap_or_default(), b.gain_achieved));
-                }
-            }
+/// Per vehicle: (t_us, site, gain) of every served block.
+type Served = BTreeMap<u8, Vec<(u64, String, Option<f64>)>>;
+
+/// Collect the served blocks for `o.seconds`, with a line per vehicle per second when live.
+async fn watch_served(o: &DemoOptions, view: &UdpSocket) -> Served {
+    let on_beam = |served: &mut Served, b: BeamCommand| served.entry(b.sysid).or_default().push((b.t_us, b.site.unwrap_or_default(), b.gain_achieved));
+    let each_second = |served: &mut Served, t: f64| {
+        if !o.live {
+            return;
         }
-        if Instant::now() >= next_print {
-            if o.live {
-                let mut err = std::io::stderr().lock();
-                let since = uavbeam_station::link::tlog::unix_time_us().saturating_sub(1_000_000);
-                for (sysid, s) in &served {
-                    let last: Vec<_> = s.iter().filter(|x| x.0 >= since).collect();
-                    let g: Vec<f64> = last.iter().filter_map(|x| x.2).collect();
-                    let site = last.last().map_or("-", |x| x.1.as_str());
-                    let _ = writeln!(err, "  t={:>5.1}s  vehicle {sysid:>3}  served by {site:<7} gain {:.4}  ({} blocks/s)", t0.elapsed().as_secs_f64(), g.iter().sum::<f64>() / g.len().max(1) as f64, last.len());
-                }
-            }
-            next_print += Duration::from_secs(1);
+        let mut err = std::io::stderr().lock();
+        let since = uavbeam_station::link::tlog::unix_time_us().saturating_sub(1_000_000);
+        for (sysid, s) in served.iter() {
+            let last: Vec<_> = s.iter().filter(|x| x.0 >= since).collect();
+            let g: Vec<f64> = last.iter().filter_map(|x| x.2).collect();
+            let site = last.last().map_or("-", |x| x.1.as_str());
+            let _ = writeln!(err, "  t={t:>5.1}s  vehicle {sysid:>3}  served by {site:<7} gain {:.4}  ({} blocks/s)", g.iter().sum::<f64>() / g.len().max(1) as f64, last.len());
         }
-    }
-    fleet.stop().await?;
-    for (stop, gs) in gss {
-        let _ = stop.send(());
-        gs.await??;
-    }
-    let tp = base.pilot_period.as_micros() as u64;
+    };
+    let mut served = Served::new();
+    watch_beams(view, o.seconds, &mut served, on_beam, each_second).await;
+    served
+}
+
+/// Who served each vehicle: handovers, gaps, double serves (blocks of `tp_us`), and each site's share.
+fn fleet_rows(served: Served, rows: &mut [SiteRow], tp: u64) -> Vec<FleetRow> {
     let mut vehicles = Vec::new();
     for (sysid, mut s) in served {
         s.sort_by_key(|x| x.0);
@@ -168,7 +133,35 @@ pub async fn run_sites(o: DemoOptions, n: usize, bus: &str) -> anyhow::Result<Si
         }
         vehicles.push(FleetRow { sysid, blocks: s.len() as u64, gain_mean: g.iter().sum::<f64>() / g.len().max(1) as f64, handovers, max_handover_gap_blocks: max_gap, double_served: double });
     }
-    Ok(SitesSummary { sites: rows, vehicles, seconds: o.seconds })
+    vehicles
+}
+
+/// Run the corridor; `bus` must answer (a clear error otherwise).
+pub async fn run_sites(o: DemoOptions, n: usize, bus: &str) -> anyhow::Result<SitesSummary> {
+    anyhow::ensure!((2..=26).contains(&n), "--sites {n}: expected 2..=26");
+    // Refuse before anything starts when no server answers.
+    let probe = uavbeam_station::bus::connect(bus, "demo").await?;
+    drop(probe);
+    let cfg = Config::from_sources(None)?;
+    let base = ServiceOptions::from_config(&cfg)?;
+    let view = UdpSocket::bind("127.0.0.1:0").await?;
+    let mut c = start_sites(&o, n, bus, &base, cfg.bus.handover, view.local_addr()?).await?;
+    // One radio, at the first site: the others track from its relay.
+    let mut v = o.vehicles(c.radios[0], c.truths[0], base.site)?;
+    v.truth_also = c.truths[1..].iter().map(|a| host_port(*a)).collect::<anyhow::Result<_>>()?;
+    v.params.fly_corridor(SPACING_M * n as f64 + 2_000.0, SPEED_KMH);
+    let fleet = spawn_vehicles(v).await?;
+    if o.live {
+        eprintln!("demo: {n} sites {SPACING_M} m apart on {bus}, {} vehicle(s) flying the corridor east at {SPEED_KMH} km/h, scheme {}, {} s", o.vehicles.max(1), o.scheme, o.seconds);
+    }
+    let served = watch_served(&o, &view).await;
+    fleet.stop().await?;
+    for (stop, gs) in c.gss.drain(..) {
+        let _ = stop.send(());
+        gs.await??;
+    }
+    let vehicles = fleet_rows(served, &mut c.rows, base.pilot_period.as_micros() as u64);
+    Ok(SitesSummary { sites: c.rows, vehicles, seconds: o.seconds })
 }
 
 /// The summary as text.

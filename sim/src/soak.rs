@@ -170,14 +170,13 @@ fn frames_sent(reports: &[VehicleReport]) -> u64 {
         - reports.iter().map(|r| r.send_errors).sum::<u64>()
 }
 
-pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
+/// A fresh soak directory (old tlogs removed) with the GS's config: its
+/// MAVLink and truth ports, the tlog, and publishing to `pub_port`.
+fn prepare(o: &SoakOptions, cfg: &Config, pub_port: u16) -> anyhow::Result<(PathBuf, u16, u16)> {
     std::fs::create_dir_all(&o.dir).with_context(|| format!("creating {}", o.dir.display()))?;
     for old in tlog_files(&o.dir) {
         std::fs::remove_file(&old).with_context(|| format!("removing the old {}", old.display()))?;
     }
-    let cfg = Config::from_sources(None)?;
-    let publish = UdpSocket::bind("127.0.0.1:0").await?;
-    let pub_port = publish.local_addr()?.port();
     let (mav, truth) = (crate::capacity::free_port()?, crate::capacity::free_port()?);
     let tlog = o.dir.join("gs.tlog");
     let config = o.dir.join("gs.toml");
@@ -190,55 +189,140 @@ pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
         tlog.display().to_string(),
     );
     std::fs::write(&config, toml).with_context(|| format!("writing {}", config.display()))?;
+    Ok((config, mav, truth))
+}
+
+/// Start `uavbeam gs --config <config>` (stderr to gs.log in the soak directory).
+fn start_gs(o: &SoakOptions, config: &Path) -> anyhow::Result<tokio::process::Child> {
     let mut cmd = tokio::process::Command::new(&o.gs_bin);
-    cmd.arg("gs").arg("--config").arg(&config);
+    cmd.arg("gs").arg("--config").arg(config);
     if let Some(r) = &o.tlog_rotate {
         cmd.arg("--tlog-rotate").arg(r);
     }
     let log = std::fs::File::create(o.dir.join("gs.log"))?;
-    let mut child = cmd
-        .env("RUST_LOG", std::env::var("UAVBEAM_GS_LOG").unwrap_or_else(|_| "warn".into()))
+    cmd.env("RUST_LOG", std::env::var("UAVBEAM_GS_LOG").unwrap_or_else(|_| "warn".into()))
         .stdin(std::process::Stdio::null())
         .stdout(std::process::Stdio::null())
         .stderr(log)
         .kill_on_drop(true)
         .spawn()
-        .with_context(|| format!("starting {}", o.gs_bin.display()))?;
-    let pid = child.id().context("GS exited at once")?;
+        .with_context(|| format!("starting {}", o.gs_bin.display()))
+}
 
-    let window = Arc::new(Mutex::new(Window { gain_min: f64::INFINITY, ..Window::default() }));
-    let w2 = window.clone();
-    let reader = tokio::spawn(async move {
+/// Fold the lines the GS publishes into the window, until the socket fails.
+fn read_lines(publish: UdpSocket, window: Arc<Mutex<Window>>) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
         let mut buf = vec![0u8; 70_000];
         while let Ok(n) = publish.recv(&mut buf).await {
             let Ok(text) = std::str::from_utf8(&buf[..n]) else { continue };
             for l in text.lines() {
                 let Ok(line) = Line::parse(l) else { continue };
-                let Ok(mut w) = w2.lock() else { return };
-                match line {
-                    Line::Beam(b) => {
-                        w.beams += 1;
-                        w.beams_total += 1;
-                        w.pilots += u64::from(b.pilots);
-                        w.pilots_total += u64::from(b.pilots);
-                        if let Some(g) = b.gain_achieved.or(b.gain_pred) {
-                            w.gain_sum += g;
-                            w.gain_n += 1;
-                            w.gain_min = w.gain_min.min(g);
-                            w.gain_sum_total += g;
-                            w.gain_n_total += 1;
-                        }
-                    }
-                    Line::Status(s) => {
-                        w.misses = s.deadline_misses;
-                        w.uptime_s = s.uptime_s;
-                        w.flight_time_max = s.vehicles.iter().filter_map(|v| v.flight_time_s).fold(0.0, f64::max);
-                    }
-                    Line::Block(_) => {}
-                }
+                let Ok(mut w) = window.lock() else { return };
+                w.fold(line);
             }
         }
-    });
+    })
+}
+
+impl Window {
+    fn fold(&mut self, line: Line) {
+        match line {
+            Line::Beam(b) => {
+                self.beams += 1;
+                self.beams_total += 1;
+                self.pilots += u64::from(b.pilots);
+                self.pilots_total += u64::from(b.pilots);
+                if let Some(g) = b.gain_achieved.or(b.gain_pred) {
+                    self.gain_sum += g;
+                    self.gain_n += 1;
+                    self.gain_min = self.gain_min.min(g);
+                    self.gain_sum_total += g;
+                    self.gain_n_total += 1;
+                }
+            }
+            Line::Status(s) => {
+                self.misses = s.deadline_misses;
+                self.uptime_s = s.uptime_s;
+                self.flight_time_max = s.vehicles.iter().filter_map(|v| v.flight_time_s).fold(0.0, f64::max);
+            }
+            Line::Block(_) => {}
+        }
+    }
+
+    /// The sample of the period now ending (the window starts the next).
+    fn take_sample(&mut self, t_s: f64, pid: u32, dir: &Path) -> Sample {
+        let files = tlog_files(dir);
+        let tlog_bytes = files.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
+        let s = Sample {
+            t_s,
+            gs_uptime_s: self.uptime_s,
+            rss_kib: vm_rss_kib(pid),
+            fds: open_fds(pid),
+            tlog_bytes,
+            tlog_files: files.len(),
+            deadline_misses: self.misses,
+            blocks: self.beams_total,
+            pilots_per_block: if self.beams > 0 { self.pilots as f64 / self.beams as f64 } else { f64::NAN },
+            gain_mean: if self.gain_n > 0 { self.gain_sum / self.gain_n as f64 } else { f64::NAN },
+            gain_min: if self.gain_n > 0 { self.gain_min } else { f64::NAN },
+            flight_time_s_max: self.flight_time_max,
+        };
+        (self.beams, self.pilots, self.gain_sum, self.gain_n, self.gain_min) = (0, 0, 0.0, 0, f64::INFINITY);
+        s
+    }
+}
+
+/// Sample every `o.sample_every` until `o.duration` has passed or the GS
+/// exits; the samples, and how the GS ended if it did.
+async fn sample(o: &SoakOptions, child: &mut tokio::process::Child, pid: u32, window: &Mutex<Window>) -> anyhow::Result<(Vec<Sample>, Option<String>)> {
+    let t0 = Instant::now();
+    let end = t0 + o.duration;
+    let mut samples = Vec::new();
+    let mut next = t0 + o.sample_every;
+    loop {
+        tokio::time::sleep_until(next.min(end).into()).await;
+        if let Some(st) = child.try_wait()? {
+            // Keep what was measured: the report says how it ended.
+            let exit = format!("the GS exited after {:.0} s ({st}): see {}", t0.elapsed().as_secs_f64(), o.dir.join("gs.log").display());
+            eprintln!("soak: {exit}");
+            return Ok((samples, Some(exit)));
+        }
+        let s = window.lock().map_err(|_| anyhow::anyhow!("publish reader panicked"))?.take_sample(t0.elapsed().as_secs_f64(), pid, &o.dir);
+        if o.progress {
+            eprintln!(
+                "soak {:>6.0}/{:.0} s  rss {:>6} KiB  fds {:>3}  tlog {:>6.1} MB in {}  misses {:>5}  blocks {:>9}  pilots/block {:>6.3}  gain {:.4} (min {:.4})",
+                s.t_s, o.duration.as_secs_f64(), s.rss_kib, s.fds, s.tlog_bytes as f64 / 1e6, s.tlog_files, s.deadline_misses, s.blocks, s.pilots_per_block, s.gain_mean, s.gain_min
+            );
+        }
+        samples.push(s);
+        if Instant::now() >= end {
+            return Ok((samples, None));
+        }
+        next += o.sample_every;
+    }
+}
+
+/// Stop the GS (SIGTERM unless it already exited) and read its summary: blocks and deadline misses.
+async fn stop_gs(o: &SoakOptions, mut child: tokio::process::Child, pid: u32, exited: bool) -> anyhow::Result<(u64, u64)> {
+    if !exited {
+        crate::capacity::sigterm(pid);
+    }
+    let status = tokio::time::timeout(Duration::from_secs(30), child.wait()).await.context("GS did not stop within 30 s of SIGTERM")??;
+    let err = std::fs::read_to_string(o.dir.join("gs.log")).unwrap_or_default();
+    anyhow::ensure!(status.success(), "GS exited with {status}: {}", err.lines().last().unwrap_or(""));
+    let summary = crate::capacity::gs_summary(&err)?;
+    let blocks: u64 = summary["vehicles"].as_array().map_or(0, |v| v.iter().map(|v| v["blocks"].as_u64().unwrap_or(0)).sum());
+    Ok((blocks, summary["deadline_misses"].as_u64().unwrap_or(u64::MAX)))
+}
+
+pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
+    let cfg = Config::from_sources(None)?;
+    let publish = UdpSocket::bind("127.0.0.1:0").await?;
+    let (config, mav, truth) = prepare(o, &cfg, publish.local_addr()?.port())?;
+    let mut child = start_gs(o, &config)?;
+    let pid = child.id().context("GS exited at once")?;
+    let window = Arc::new(Mutex::new(Window { gain_min: f64::INFINITY, ..Window::default() }));
+    let reader = read_lines(publish, window.clone());
 
     // Let it bind before the vehicles talk to it.
     tokio::time::sleep(Duration::from_millis(1000)).await;
@@ -251,81 +335,33 @@ pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
     v.params.mission.pattern = o.pattern;
     v.bind_ip = Some("127.0.0.1".parse()?);
     let fleet = spawn_vehicles(v).await?;
-    let t0 = Instant::now();
-    let mut samples = Vec::new();
-    let mut next = t0 + o.sample_every;
-    let mut gs_exit: Option<String> = None;
-    loop {
-        let end = t0 + o.duration;
-        tokio::time::sleep_until(next.min(end).into()).await;
-        if let Some(st) = child.try_wait()? {
-            // Keep what was measured: the report says how it ended.
-            gs_exit = Some(format!("the GS exited after {:.0} s ({st}): see {}", t0.elapsed().as_secs_f64(), o.dir.join("gs.log").display()));
-            eprintln!("soak: {}", gs_exit.as_deref().unwrap_or(""));
-            break;
-        }
-        let files = tlog_files(&o.dir);
-        let tlog_bytes = files.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
-        let s = {
-            let mut w = window.lock().map_err(|_| anyhow::anyhow!("publish reader panicked"))?;
-            let s = Sample {
-                t_s: t0.elapsed().as_secs_f64(),
-                gs_uptime_s: w.uptime_s,
-                rss_kib: vm_rss_kib(pid),
-                fds: open_fds(pid),
-                tlog_bytes,
-                tlog_files: files.len(),
-                deadline_misses: w.misses,
-                blocks: w.beams_total,
-                pilots_per_block: if w.beams > 0 { w.pilots as f64 / w.beams as f64 } else { f64::NAN },
-                gain_mean: if w.gain_n > 0 { w.gain_sum / w.gain_n as f64 } else { f64::NAN },
-                gain_min: if w.gain_n > 0 { w.gain_min } else { f64::NAN },
-                flight_time_s_max: w.flight_time_max,
-            };
-            (w.beams, w.pilots, w.gain_sum, w.gain_n, w.gain_min) = (0, 0, 0.0, 0, f64::INFINITY);
-            s
-        };
-        if o.progress {
-            eprintln!(
-                "soak {:>6.0}/{:.0} s  rss {:>6} KiB  fds {:>3}  tlog {:>6.1} MB in {}  misses {:>5}  blocks {:>9}  pilots/block {:>6.3}  gain {:.4} (min {:.4})",
-                s.t_s, o.duration.as_secs_f64(), s.rss_kib, s.fds, s.tlog_bytes as f64 / 1e6, s.tlog_files, s.deadline_misses, s.blocks, s.pilots_per_block, s.gain_mean, s.gain_min
-            );
-        }
-        samples.push(s);
-        if Instant::now() >= end {
-            break;
-        }
-        next += o.sample_every;
-    }
+    let (samples, gs_exit) = sample(o, &mut child, pid, &window).await?;
     let reports = fleet.stop().await?;
     // The last telemetry still in flight reaches the GS before it stops.
     tokio::time::sleep(Duration::from_millis(500)).await;
-    if gs_exit.is_none() {
-        // SAFETY: signalling our own child by its pid.
-        unsafe {
-            libc::kill(pid as libc::pid_t, libc::SIGTERM);
-        }
-    }
-    let status = tokio::time::timeout(Duration::from_secs(30), child.wait()).await.context("GS did not stop within 30 s of SIGTERM")??;
+    let (blocks, deadline_misses) = stop_gs(o, child, pid, gs_exit.is_some()).await?;
     reader.abort();
-    let err = std::fs::read_to_string(o.dir.join("gs.log")).unwrap_or_default();
-    anyhow::ensure!(status.success(), "GS exited with {status}: {}", err.lines().last().unwrap_or(""));
-    let start = err.rfind("\n{\n").map(|i| i + 1).or_else(|| err.starts_with('{').then_some(0)).context("no summary on the GS's stderr")?;
-    let summary: serde_json::Value = serde_json::from_str(&err[start..]).context("parsing the GS summary")?;
-    let blocks: u64 = summary["vehicles"].as_array().map_or(0, |v| v.iter().map(|v| v["blocks"].as_u64().unwrap_or(0)).sum());
-    let deadline_misses = summary["deadline_misses"].as_u64().unwrap_or(u64::MAX);
+    let w = window.lock().map_err(|_| anyhow::anyhow!("publish reader panicked"))?;
+    let report = report(o, samples, &reports, &w, (blocks, deadline_misses), gs_exit)?;
+    drop(w);
+    std::fs::write(o.dir.join("soak.json"), serde_json::to_string_pretty(&report)?)?;
+    plot(&report, &o.dir.join("soak.svg"))?;
+    Ok(report)
+}
 
+/// The report from the samples, the vehicles' reports, the whole run's
+/// window, the GS's (blocks, deadline misses) and the tlog files.
+fn report(o: &SoakOptions, samples: Vec<Sample>, reports: &[VehicleReport], w: &Window, (blocks, deadline_misses): (u64, u64), gs_exit: Option<String>) -> anyhow::Result<SoakReport> {
     let files = tlog_files(&o.dir);
     let mut frames_in_tlog = 0;
     for f in &files {
         frames_in_tlog += tlog_frames(f).with_context(|| format!("reading {}", f.display()))?;
     }
-    let sent = frames_sent(&reports);
+    let sent = frames_sent(reports);
     let base = samples.iter().find(|s| s.t_s >= 60.0).or(samples.last());
     let rss_base_kib = base.map_or(0, |s| s.rss_kib);
     let rss_max_kib = samples.iter().filter(|s| s.t_s >= 60.0).map(|s| s.rss_kib).max().unwrap_or(rss_base_kib);
-    let w = window.lock().map_err(|_| anyhow::anyhow!("publish reader panicked"))?;
-    let report = SoakReport {
+    Ok(SoakReport {
         vehicles: o.vehicles,
         minutes: samples.last().map_or(0.0, |s| s.t_s / 60.0),
         scheme: o.scheme.clone(),
@@ -347,11 +383,7 @@ pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
         dir: o.dir.display().to_string(),
         samples,
         gs_exit,
-    };
-    drop(w);
-    std::fs::write(o.dir.join("soak.json"), serde_json::to_string_pretty(&report)?)?;
-    plot(&report, &o.dir.join("soak.svg"))?;
-    Ok(report)
+    })
 }
 
 /// Memory (MiB) and cumulative deadline misses over time, one panel each.

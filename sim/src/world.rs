@@ -293,6 +293,22 @@ impl WorldFile {
 }
 
 impl VehicleParams {
+    /// Fly the corridor mission: a straight leg east along a row of sites,
+    /// 30 m north of them, from x = 0 to `end_east_m` at `speed_kmh`, no
+    /// turn back, starting heading east 10–20 m from the first site (SPEC
+    /// §3's speed and heading noise on top). The multi-site demo and tests fly it.
+    pub fn fly_corridor(&mut self, end_east_m: f64, speed_kmh: f64) {
+        let m = &mut self.mission;
+        m.pattern = uavbeam_core::mission::PatternKind::Corridor;
+        m.start_m = [0.0, 30.0];
+        m.end_m = [end_east_m, 30.0];
+        m.turn_back = false;
+        m.speed_kmh = Some(speed_kmh);
+        self.motion.initial_heading_deg = Some(0.0);
+        self.motion.start_xy_min_m = 10.0;
+        self.motion.start_xy_max_m = 20.0;
+    }
+
     /// Check every parameter (motion, sensors, periods).
     pub fn validate(&self) -> Result<(), WorldError> {
         self.motion

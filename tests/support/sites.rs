@@ -310,22 +310,14 @@ impl Flight {
         o.truth_also = truth[1..].iter().map(|&p| hp(a(p))).collect();
         o.seed = seed;
         o.bind_ip = Some("127.0.0.1".parse().expect("ip"));
+        // The corridor mission (the sim's, as `demo --sites` flies it), at
+        // `speed_kmh` from the start.
+        o.params.fly_corridor(5_000.0, speed_kmh);
         let m = &mut o.params.motion;
-        m.initial_heading_deg = Some(0.0);
         m.initial_speed_kmh = Some(speed_kmh);
         m.mean_speed_kmh = speed_kmh;
         m.min_speed_kmh = speed_kmh - 5.0;
         m.max_speed_kmh = speed_kmh + 5.0;
-        m.start_xy_min_m = 10.0;
-        m.start_xy_max_m = 20.0;
-        // The corridor mission: a straight leg east along the sites (with
-        // SPEC §3's speed and heading noise on top).
-        let ms = &mut o.params.mission;
-        ms.pattern = uavbeam_core::mission::PatternKind::Corridor;
-        ms.start_m = [0.0, 30.0];
-        ms.end_m = [5_000.0, 30.0];
-        ms.turn_back = false;
-        ms.speed_kmh = Some(speed_kmh);
         let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
         let join = std::thread::spawn(move || {
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("vehicle runtime");

@@ -30,6 +30,7 @@ pub mod motion;
 pub mod scenario;
 pub mod schemes;
 pub mod sensors;
+pub mod stats;
 pub mod telemetry;
 pub mod tracker;
 pub mod vehicle;

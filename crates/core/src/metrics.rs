@@ -4,8 +4,8 @@
 //!   against the truth; G_a = |a_uᴴ f|²/N_u on the UAV side.
 //! * SE = log2(1 + SNR · NxNy · N_u · G · G_a), SNR = E_s/σ² per element.
 //! * The paper's closed form p̂(δ) and the SE it predicts from the MAE.
-//! * [`ErrorStats`]: running count / mean / MSE / MAE (and optional
-//!   percentiles) of a scalar; [`AngleErrors`] per axis.
+//! * [`AngleErrors`]: per-axis angle-error statistics ([`ErrorStats`],
+//!   defined with the percentile in [`crate::stats`]).
 //!
 //! # SNR mapping of the paper's (eq:se)
 //! The paper writes SNR_o ≃ E_s p̂(δ)²/(σ_n² ‖w‖²), with p̂ the magnitude of
@@ -31,6 +31,8 @@
 //! beam has missed: predicted SE = 0). A NaN δ gives NaN. p̂ is even in δ.
 use crate::array::{dirichlet_real, Beam, Upa};
 use crate::channel::{db_to_linear, LosChannel};
+/// The scalar accumulator lives with the rest of the statistics path.
+pub use crate::stats::ErrorStats;
 
 /// Normalised gain G = |wᴴ a_g(u, v)|²/(NxNy) of a data beam against the
 /// true direction (u, v).
@@ -110,184 +112,6 @@ pub fn predicted_gain(delta_u: f64, delta_v: f64, nx: usize, ny: usize) -> f64 {
 pub fn se_from_mae(mae_u: f64, mae_v: f64, snr_db: f64, nx: usize, ny: usize, nu: usize) -> f64 {
     let p = p_hat_axes(mae_u, mae_v, nx, ny, nu);
     (1.0 + db_to_linear(snr_db) * p * p).log2()
-}
-
-/// Running statistics of a scalar (an angle error, or a gain).
-///
-/// Moments are kept as plain sums (O(1) memory); samples are stored only if
-/// constructed with [`ErrorStats::with_samples`], for percentiles.
-/// Non-finite samples are not folded into the moments: they are counted in
-/// [`ErrorStats::nonfinite`] so a failing estimator stays visible. Empty
-/// statistics report NaN. Results are deterministic for a given push order;
-/// [`ErrorStats::merge`] combines per-thread accumulators (merge in a fixed
-/// order for bit-identical results).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ErrorStats {
-    count: u64,
-    nonfinite: u64,
-    sum: f64,
-    sum_abs: f64,
-    sum_sq: f64,
-    min: f64,
-    max: f64,
-    samples: Option<Vec<f64>>,
-    /// With [`ErrorStats::bounded`]: the most samples kept (reservoir
-    /// sampling beyond that) and the reservoir's deterministic RNG state.
-    cap: Option<usize>,
-    rng: u64,
-}
-
-impl ErrorStats {
-    /// Moments only.
-    pub fn new() -> Self {
-        ErrorStats {
-            count: 0,
-            nonfinite: 0,
-            sum: 0.0,
-            sum_abs: 0.0,
-            sum_sq: 0.0,
-            min: f64::INFINITY,
-            max: f64::NEG_INFINITY,
-            samples: None,
-            cap: None,
-            rng: 0,
-        }
-    }
-
-    /// Moments plus the samples (for percentiles); `capacity` preallocates.
-    pub fn with_samples(capacity: usize) -> Self {
-        ErrorStats { samples: Some(Vec::with_capacity(capacity)), ..Self::new() }
-    }
-
-    /// Keeps at most `cap` samples for percentiles — a uniform reservoir
-    /// sample of all pushed values once more arrive (Vitter's algorithm R,
-    /// deterministic) — so a long-running service's memory stays bounded.
-    /// Moments stay exact; percentiles become estimates past `cap` samples.
-    pub fn bounded(cap: usize) -> Self {
-        ErrorStats { samples: Some(Vec::with_capacity(cap.min(4096))), cap: Some(cap.max(1)), rng: 0x9E37_79B9_7F4A_7C15, ..Self::new() }
-    }
-
-    fn next_rand(&mut self) -> u64 {
-        // splitmix64: a tiny, well-mixed deterministic generator.
-        self.rng = self.rng.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.rng;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    pub fn push(&mut self, x: f64) {
-        if !x.is_finite() {
-            self.nonfinite += 1;
-            return;
-        }
-        self.count += 1;
-        self.sum += x;
-        self.sum_abs += x.abs();
-        self.sum_sq += x * x;
-        self.min = self.min.min(x);
-        self.max = self.max.max(x);
-        match self.cap {
-            Some(cap) if self.samples.as_ref().is_some_and(|s| s.len() >= cap) => {
-                let j = (self.next_rand() % self.count) as usize;
-                if let Some(s) = &mut self.samples {
-                    if j < cap {
-                        s[j] = x;
-                    }
-                }
-            }
-            _ => {
-                if let Some(s) = &mut self.samples {
-                    s.push(x);
-                }
-            }
-        }
-    }
-
-    /// Fold another accumulator in (samples are appended if both keep them;
-    /// if only one does, the merged result keeps none).
-    pub fn merge(&mut self, other: &ErrorStats) {
-        self.count += other.count;
-        self.nonfinite += other.nonfinite;
-        self.sum += other.sum;
-        self.sum_abs += other.sum_abs;
-        self.sum_sq += other.sum_sq;
-        self.min = self.min.min(other.min);
-        self.max = self.max.max(other.max);
-        match (&mut self.samples, &other.samples) {
-            (Some(s), Some(o)) => s.extend_from_slice(o),
-            (s, _) => *s = None,
-        }
-    }
-
-    /// Number of finite samples.
-    pub fn count(&self) -> u64 {
-        self.count
-    }
-    /// Number of rejected non-finite samples.
-    pub fn nonfinite(&self) -> u64 {
-        self.nonfinite
-    }
-    fn per(&self, s: f64) -> f64 {
-        if self.count == 0 {
-            f64::NAN
-        } else {
-            s / self.count as f64
-        }
-    }
-    /// Mean (the bias, for errors).
-    pub fn mean(&self) -> f64 {
-        self.per(self.sum)
-    }
-    /// Mean squared value E(x²) (the MSE, for errors).
-    pub fn mse(&self) -> f64 {
-        self.per(self.sum_sq)
-    }
-    /// Mean absolute value E|x| (the MAE δ, for errors).
-    pub fn mae(&self) -> f64 {
-        self.per(self.sum_abs)
-    }
-    pub fn rmse(&self) -> f64 {
-        self.mse().sqrt()
-    }
-    /// Population variance E(x²) − E(x)² (clamped at 0).
-    pub fn variance(&self) -> f64 {
-        let m = self.mean();
-        (self.mse() - m * m).max(0.0)
-    }
-    pub fn min(&self) -> f64 {
-        if self.count == 0 { f64::NAN } else { self.min }
-    }
-    pub fn max(&self) -> f64 {
-        if self.count == 0 { f64::NAN } else { self.max }
-    }
-    /// The stored samples, if kept.
-    pub fn samples(&self) -> Option<&[f64]> {
-        self.samples.as_deref()
-    }
-
-    /// p-th percentile (p ∈ [0, 100]) with linear interpolation between
-    /// order statistics at rank (n − 1)·p/100 (NumPy's default, Hyndman–Fan
-    /// type 7). `None` if samples are not kept, there are none, or p is out
-    /// of range. Sorts a copy (one allocation per call).
-    pub fn percentile(&self, p: f64) -> Option<f64> {
-        let s = self.samples.as_ref()?;
-        if s.is_empty() || !(0.0..=100.0).contains(&p) {
-            return None;
-        }
-        let mut v = s.clone();
-        v.sort_by(f64::total_cmp);
-        let h = (v.len() - 1) as f64 * p / 100.0;
-        let lo = h.floor() as usize;
-        let hi = (lo + 1).min(v.len() - 1);
-        Some(v[lo] + (h - lo as f64) * (v[hi] - v[lo]))
-    }
-}
-
-impl Default for ErrorStats {
-    fn default() -> Self {
-        Self::new()
-    }
 }
 
 /// Per-axis angle-error statistics: e_u = û − u, e_v = v̂ − v (spatial

@@ -1,11 +1,13 @@
-//! Legend colours, marker shapes and line styles: one per scheme in the scheme registry's order, so every figure of the experiments and the replay draws a scheme alike, and curves of close colours (or on top of each other) stay apart by shape.
+//! Legend colours, marker shapes and line styles: derived from a scheme's position in the scheme registry (any number of schemes), so every figure of the experiments and the replay draws a scheme alike, and curves of close colours (or on top of each other) stay apart by shape.
 use plotters::element::{Drawable, PointCollection};
 use plotters::prelude::DrawingBackend;
 use plotters::style::{Color, RGBColor, ShapeStyle};
 use plotters_backend::{BackendCoord, DrawingErrorKind};
 
-/// The colours of the registered schemes, in `uavbeam_core::schemes::REGISTRY` order.
-const SCHEMES: [RGBColor; 9] = [
+/// The colours of the first registered schemes, in
+/// `uavbeam_core::schemes::REGISTRY` order (the figures' colours since the
+/// first plots); later schemes get [`generated`] ones.
+const FIRST: [RGBColor; 9] = [
     RGBColor(100, 100, 100),
     RGBColor(31, 119, 180),
     RGBColor(23, 190, 207),
@@ -85,9 +87,40 @@ fn position(name: &str) -> Option<usize> {
     uavbeam_core::schemes::names().position(|n| n == name)
 }
 
+/// The colour of registry position `i`: the fixed table, then generated.
+fn colour_at(i: usize) -> RGBColor {
+    FIRST.get(i).copied().unwrap_or_else(|| generated(i - FIRST.len()))
+}
+
+/// The `j`-th colour past the fixed table: hues a golden angle apart (no two
+/// alike however many), alternately darker so neighbours differ in lightness too.
+fn generated(j: usize) -> RGBColor {
+    let hue = (15.0 + j as f64 * 137.507_764) % 360.0;
+    let value = if j.is_multiple_of(2) { 0.78 } else { 0.55 };
+    let chroma = 0.7 * value;
+    let x = chroma * (1.0 - ((hue / 60.0) % 2.0 - 1.0).abs());
+    let (r, g, b) = match (hue / 60.0) as u32 {
+        0 => (chroma, x, 0.0),
+        1 => (x, chroma, 0.0),
+        2 => (0.0, chroma, x),
+        3 => (0.0, x, chroma),
+        4 => (x, 0.0, chroma),
+        _ => (chroma, 0.0, x),
+    };
+    let m = value - chroma;
+    let c = |f: f64| ((f + m) * 255.0).round() as u8;
+    RGBColor(c(r), c(g), c(b))
+}
+
+/// The marker of registry position `i`: every shape once, then again in
+/// order (the colour still tells two schemes of one shape apart).
+fn marker_at(i: usize) -> Marker {
+    MARKERS[i % MARKERS.len()]
+}
+
 /// The marker of a registered scheme, `None` for another name.
 pub fn marker(name: &str) -> Option<Marker> {
-    position(name).map(|i| MARKERS[i % MARKERS.len()])
+    position(name).map(marker_at)
 }
 
 /// The line style of a registered scheme, `None` for another name.
@@ -145,11 +178,9 @@ impl<C, DB: DrawingBackend> Drawable<DB> for MarkerAt<C> {
     }
 }
 
-/// The colour of a registered scheme (its registry position), `None` for another name.
+/// The colour of a registered scheme (by its registry position), `None` for another name.
 pub fn scheme(name: &str) -> Option<RGBColor> {
-    let i = position(name)?;
-    // More schemes than colours: cycle (a new scheme still gets one).
-    Some(SCHEMES[i % SCHEMES.len()])
+    position(name).map(colour_at)
 }
 
 /// The colour of any label: a scheme's, or one derived from the label.
@@ -165,28 +196,33 @@ pub fn label(label: &str) -> RGBColor {
 
 #[cfg(test)]
 mod tests {
-    /// Every registered scheme has its own colour.
+    /// Every registered scheme has its own colour, and so would many more
+    /// (the generated ones differ from each other and from the fixed table).
     #[test]
-    fn registered_schemes_have_distinct_colours() {
+    fn scheme_colours_are_distinct_for_any_count() {
         let c: Vec<_> = uavbeam_core::schemes::names().map(|n| super::scheme(n).expect("registered")).collect();
-        for i in 0..c.len() {
+        let many: Vec<_> = (0..c.len().max(100)).map(super::colour_at).collect();
+        assert_eq!(c[..], many[..c.len()]);
+        for i in 0..many.len() {
             for j in 0..i {
-                assert_ne!(c[i], c[j]);
+                assert_ne!(many[i], many[j], "{i} and {j}");
             }
         }
         assert_eq!(super::scheme("not-a-scheme"), None);
     }
 
-    /// …and its own marker shape, so that two schemes on top of each other
-    /// (or of close colours) still show as two.
+    /// …and its own marker shape while shapes last, so that two schemes on
+    /// top of each other (or of close colours) still show as two.
     #[test]
-    fn registered_schemes_have_distinct_markers() {
-        let m: Vec<_> = uavbeam_core::schemes::names().map(|n| super::marker(n).expect("registered")).collect();
+    fn scheme_markers_are_distinct_while_shapes_last() {
+        let m: Vec<_> = (0..super::ALL_MARKERS.len()).map(super::marker_at).collect();
         for i in 0..m.len() {
             for j in 0..i {
                 assert_ne!(m[i], m[j], "{} and {}", i, j);
             }
         }
+        let registered = uavbeam_core::schemes::names().map(|n| super::marker(n).expect("registered"));
+        assert!(registered.enumerate().all(|(i, m)| m == super::marker_at(i)));
         assert_eq!(super::marker("not-a-scheme"), None);
     }
 }

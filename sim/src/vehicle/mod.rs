@@ -27,7 +27,7 @@ pub use encoding::{body_rates, quaternion, sim_state};
 use encoding::{e7, local_ned};
 pub use faults::{Faults, Outage};
 pub use output::{Dest, OutKind, Outgoing, VehicleStats};
-pub use schedule::{flight_rng, vehicle_seed};
+pub use schedule::{flight_rng, vehicle_seed, MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT, MSG_HEARTBEAT, MSG_NAMED_VALUE_FLOAT, MSG_SIM_STATE};
 use schedule::{dur, rng, secs, Event, Stream, StreamId};
 
 use crate::world::{VehicleParams, WorldError};
@@ -47,16 +47,6 @@ use uavbeam_core::mission::Flight;
 use uavbeam_core::motion::TruthState;
 use uavbeam_core::sensors::{EgiSample, EgiSensor, GpsSensor};
 
-/// HEARTBEAT message id.
-pub const MSG_HEARTBEAT: u32 = 0;
-/// ATTITUDE message id.
-pub const MSG_ATTITUDE: u32 = 30;
-/// GLOBAL_POSITION_INT message id.
-pub const MSG_GLOBAL_POSITION_INT: u32 = 33;
-/// SIM_STATE message id.
-pub const MSG_SIM_STATE: u32 = 108;
-/// NAMED_VALUE_FLOAT message id.
-pub const MSG_NAMED_VALUE_FLOAT: u32 = 251;
 /// Name of the precoder-direction NAMED_VALUE_FLOAT on the truth channel.
 pub use uavbeam_station::frontend::truth_channel::UA_HAT_NAME;
 

@@ -1,8 +1,20 @@
 //! The simulated vehicle's schedule: its telemetry streams and their intervals, the events due, and the seeds and time conversions they use.
-use super::{MSG_ATTITUDE, MSG_GLOBAL_POSITION_INT, MSG_HEARTBEAT};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Duration;
+
+// The message ids of the vehicle's streams and events (here, below the
+// vehicle that sends them, so the schedule needs nothing from it).
+/// HEARTBEAT message id.
+pub const MSG_HEARTBEAT: u32 = 0;
+/// ATTITUDE message id.
+pub const MSG_ATTITUDE: u32 = 30;
+/// GLOBAL_POSITION_INT message id.
+pub const MSG_GLOBAL_POSITION_INT: u32 = 33;
+/// SIM_STATE message id.
+pub const MSG_SIM_STATE: u32 = 108;
+/// NAMED_VALUE_FLOAT message id.
+pub const MSG_NAMED_VALUE_FLOAT: u32 = 251;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum StreamId {

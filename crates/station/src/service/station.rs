@@ -236,29 +236,8 @@ impl Station {
                 self.pilots_total += report.pilots as u64;
                 let s = self.stats.entry(key).or_default();
                 s.count_frontend(&fe.counts, fe.last_error);
-                if s.period.compute_us.len() < 1024 {
-                    s.period.compute_us.push(compute.as_secs_f64() * 1e6);
-                }
-                s.scheme = report.scheme.to_string();
-                s.blocks += 1;
-                if missed {
-                    s.misses += 1;
-                    self.misses_total += 1;
-                }
-                s.pilots.push(report.pilots as f64);
-                s.rounds.push(report.rounds as f64);
-                s.overhead.push(report.overhead);
-                s.iterations.push(report.iterations as f64);
-                s.compute_us.push(compute.as_secs_f64() * 1e6);
-                if let Some(ack) = report.ack {
-                    if let Some(g) = ack.gain_achieved {
-                        s.gain.push(g);
-                    }
-                    if let Some(se) = ack.se_achieved {
-                        s.se.push(se);
-                        s.se_eff.push(uavbeam_core::airtime::effective_se(se, report.overhead));
-                    }
-                }
+                s.record(&report, compute, missed);
+                self.misses_total += u64::from(missed);
                 let mut cmd = beam_command(&self.site, key, &report, self.epoch_unix_us, Some(compute));
                 let t_us = cmd.t_us;
                 // With a bus only the site serving the vehicle publishes (the
@@ -297,7 +276,7 @@ impl Station {
     /// no clock, and its telemetry is dropped until the next retry.
     fn on_refused(&mut self, key: VehicleKey, worker: usize, vehicles: usize, load: f64, shed: bool) {
         self.router.release(key);
-        if self.stats.get(&key).is_some_and(|s| s.blocks == 0) {
+        if self.stats.get(&key).is_some_and(|s| s.block.blocks() == 0) {
             self.stats.remove(&key);
             self.clocks.remove(&key);
         }

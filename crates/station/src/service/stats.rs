@@ -1,8 +1,9 @@
 //! The service's statistics: per-vehicle accumulators, their summaries, the bounded list of finished vehicles and the run's summary.
 use serde::Serialize;
 use std::collections::VecDeque;
-use std::time::Instant;
-use uavbeam_core::metrics::ErrorStats;
+use std::time::{Duration, Instant};
+use uavbeam_core::stats::{BlockSample, BlockStats, BlockSummary};
+use uavbeam_core::tracker::BlockReport;
 use uavbeam_core::vehicle::VehicleKey;
 
 /// Per-vehicle results, for the operator summary at the end.
@@ -11,19 +12,11 @@ pub struct VehicleSummary {
     pub sysid: u8,
     pub compid: u8,
     pub scheme: String,
-    pub blocks: u64,
-    pub gain_mean: f64,
-    pub gain_p5: f64,
-    pub se_mean: f64,
-    /// Mean achieved SE on the air time the pilots leave, (1 − overhead)·SE.
-    pub se_eff_mean: f64,
-    pub pilots_mean: f64,
-    /// Mean measurement rounds and pilot air-time overhead per block.
-    pub rounds_mean: f64,
-    pub overhead_mean: f64,
-    pub iterations_mean: f64,
-    pub compute_us_median: f64,
-    pub compute_us_p99: f64,
+    /// Blocks, mean gain and SE (achieved, as acknowledged), pilots, rounds,
+    /// overhead, iterations, compute time: the core's block summary, its
+    /// fields inline in the JSON summary.
+    #[serde(flatten)]
+    pub block: BlockSummary,
     pub deadline_misses: u64,
     pub blocks_skipped: u64,
     pub msgs_in: u64,
@@ -66,15 +59,8 @@ pub struct Summary {
 
 pub(crate) struct VehicleStats {
     pub(crate) scheme: String,
-    pub(crate) gain: ErrorStats,
-    pub(crate) se: ErrorStats,
-    pub(crate) se_eff: ErrorStats,
-    pub(crate) pilots: ErrorStats,
-    pub(crate) rounds: ErrorStats,
-    pub(crate) overhead: ErrorStats,
-    pub(crate) iterations: ErrorStats,
-    pub(crate) compute_us: ErrorStats,
-    pub(crate) blocks: u64,
+    /// Every block's figures (the core's one block-summary accumulator).
+    pub(crate) block: BlockStats,
     pub(crate) misses: u64,
     pub(crate) skipped: u64,
     pub(crate) msgs_in: u64,
@@ -144,17 +130,7 @@ impl VehicleStats {
             sysid: key.sysid,
             compid: key.compid,
             scheme: if self.scheme.is_empty() { default_scheme.to_string() } else { self.scheme },
-            blocks: self.blocks,
-            gain_mean: self.gain.mean(),
-            gain_p5: self.gain.percentile(5.0).unwrap_or(f64::NAN),
-            se_mean: self.se.mean(),
-            se_eff_mean: self.se_eff.mean(),
-            pilots_mean: self.pilots.mean(),
-            rounds_mean: self.rounds.mean(),
-            overhead_mean: self.overhead.mean(),
-            iterations_mean: self.iterations.mean(),
-            compute_us_median: self.compute_us.percentile(50.0).unwrap_or(f64::NAN),
-            compute_us_p99: self.compute_us.percentile(99.0).unwrap_or(f64::NAN),
+            block: self.block.summary(),
             deadline_misses: self.misses,
             blocks_skipped: self.skipped,
             msgs_in: self.msgs_in,
@@ -162,6 +138,21 @@ impl VehicleStats {
             frontend_errors: self.fe_errors,
             rounds_out_of_time: self.fe_out_of_time,
         }
+    }
+
+    /// A tracked block into the run's statistics (the gain and SE as the
+    /// UAV acknowledged them, if it did).
+    pub(crate) fn record(&mut self, r: &BlockReport, compute: Duration, missed: bool) {
+        let ack = r.ack.as_ref();
+        self.scheme = r.scheme.to_string();
+        self.misses += u64::from(missed);
+        let compute_us = compute.as_secs_f64() * 1e6;
+        if self.period.compute_us.len() < 1024 {
+            self.period.compute_us.push(compute_us);
+        }
+        let gain = ack.and_then(|a| a.gain_achieved);
+        let se = ack.and_then(|a| a.se_achieved);
+        self.block.push(&BlockSample { gain, se, pilots: r.pilots, rounds: r.rounds, overhead: r.overhead, iterations: r.iterations, compute_us: Some(compute_us), fallback: r.rejection.is_some() });
     }
 }
 
@@ -186,15 +177,7 @@ impl Default for VehicleStats {
     fn default() -> Self {
         VehicleStats {
             scheme: String::new(),
-            gain: ErrorStats::bounded(SUMMARY_SAMPLES),
-            se: ErrorStats::new(),
-            se_eff: ErrorStats::new(),
-            pilots: ErrorStats::new(),
-            rounds: ErrorStats::new(),
-            overhead: ErrorStats::new(),
-            iterations: ErrorStats::new(),
-            compute_us: ErrorStats::bounded(SUMMARY_SAMPLES),
-            blocks: 0,
+            block: BlockStats::bounded(SUMMARY_SAMPLES),
             misses: 0,
             skipped: 0,
             msgs_in: 0,

@@ -1,6 +1,7 @@
 //! `uavbeam bench bus`: what one `nats-server` sustains for the multi-site bus — track-record renewals by compare-and-swap (1,000 vehicles × 10 Hz by default) against plain puts, and the latency of a beam command from publish to subscriber against loopback UDP, measured in the same run.
 use serde::Serialize;
 use std::time::{Duration, Instant};
+use uavbeam_core::stats::percentile_sorted;
 use uavbeam_core::handover::{decide, Action, Candidacy, Candidate, HandoverParams, SharedEstimate};
 use uavbeam_station::bus::{owner, subjects};
 use uavbeam_station::link::tlog::unix_time_us;
@@ -14,13 +15,13 @@ pub struct Spread {
     pub max_us: f64,
 }
 
+/// Percentiles by the core's one definition ([`percentile_sorted`]).
 fn spread(mut v: Vec<f64>) -> Spread {
-    if v.is_empty() {
-        return Spread::default();
-    }
     v.sort_by(f64::total_cmp);
-    let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-    Spread { n: v.len(), median_us: q(0.5), p99_us: q(0.99), max_us: v[v.len() - 1] }
+    let (Some(median_us), Some(p99_us), Some(&max_us)) = (percentile_sorted(&v, 50.0), percentile_sorted(&v, 99.0), v.last()) else {
+        return Spread::default();
+    };
+    Spread { n: v.len(), median_us, p99_us, max_us }
 }
 
 #[derive(Debug, Clone, Serialize)]

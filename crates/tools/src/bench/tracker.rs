@@ -17,6 +17,8 @@ use uavbeam_core::motion::TruthState;
 use uavbeam_core::scenario::{BlockRecord, ScenarioError, WorldParams};
 use uavbeam_core::schemes::gp::profile::{self, GpProfile};
 use uavbeam_core::schemes::GpBackend;
+use crate::experiments::runners::block_figures;
+use uavbeam_core::stats::{percentile_sorted, BlockStats};
 use uavbeam_core::tracker::TrackerParams;
 use uavbeam_core::array::Beam;
 use serde::Serialize;
@@ -169,19 +171,17 @@ pub struct Stats {
 }
 
 impl Stats {
-    /// Nearest-rank percentiles of `ns`.
+    /// Percentiles of `ns` by the core's one definition
+    /// ([`percentile_sorted`]); NaN when empty.
     pub fn of(ns: &[u64]) -> Stats {
-        if ns.is_empty() {
-            return Stats { median_us: f64::NAN, p99_us: f64::NAN, mean_us: f64::NAN, max_us: f64::NAN };
-        }
         let mut v: Vec<f64> = ns.iter().map(|&x| x as f64 / 1e3).collect();
         v.sort_by(f64::total_cmp);
-        let rank = |p: f64| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        let q = |p: f64| percentile_sorted(&v, p).unwrap_or(f64::NAN);
         Stats {
-            median_us: rank(0.5),
-            p99_us: rank(0.99),
+            median_us: q(50.0),
+            p99_us: q(99.0),
             mean_us: v.iter().sum::<f64>() / v.len() as f64,
-            max_us: v[v.len() - 1],
+            max_us: v.last().copied().unwrap_or(f64::NAN),
         }
     }
 }
@@ -288,8 +288,8 @@ pub fn bench_scheme(
     let (mut compute, mut cpu, mut fe) = (Vec::with_capacity(blocks), Vec::with_capacity(blocks), 0u64);
     // Per-block phase times: fit, ascent, append, ml-fit, other.
     let mut phase: [Vec<u64>; 5] = Default::default();
-    let (mut pilots, mut iters, mut e2, mut gain) = (0.0, 0.0, 0.0, 0.0);
-    let (mut rounds, mut overhead, mut se_eff) = (0.0, 0.0, 0.0);
+    let mut e2 = 0.0;
+    let mut figures = BlockStats::new();
     profile::start(monotonic_ns);
     let mut prev = profile::snapshot();
     for _ in 0..blocks {
@@ -325,14 +325,9 @@ pub fn bench_scheme(
             )?;
         }
         prev = now;
-        pilots += r.report.pilots as f64;
-        rounds += r.report.rounds as f64;
-        overhead += r.report.overhead;
-        se_eff += r.se_eff;
-        iters += r.report.iterations as f64;
+        figures.push(&block_figures(r));
         let e = r.err();
         e2 += e[0] * e[0] + e[1] * e[1];
-        gain += r.gain;
     }
     let prof: GpProfile = profile::stop();
     let n = blocks.max(1) as f64;
@@ -360,13 +355,13 @@ pub fn bench_scheme(
         vs_hybrid_median: None,
         vs_hybrid_p99: None,
         breakdown,
-        pilots_mean: pilots / n,
-        rounds_mean: rounds / n,
-        overhead_mean: overhead / n,
-        se_eff_mean: se_eff / n,
-        iterations_mean: iters / n,
+        pilots_mean: figures.pilots().mean(),
+        rounds_mean: figures.rounds().mean(),
+        overhead_mean: figures.overhead().mean(),
+        se_eff_mean: figures.se_eff().mean(),
+        iterations_mean: figures.iterations().mean(),
         rmse: (e2 / n / 2.0).sqrt(),
-        gain_mean: gain / n,
+        gain_mean: figures.gain().mean(),
     })
 }
 

@@ -1,67 +1,53 @@
-//! The accumulators that turn trials into rows (always reduced in trial order).
-use super::runners::{BlockSample, OneBlock};
+//! The accumulators that turn trials into rows (always reduced in trial order): the core's block summary plus the experiments' own error statistics.
+use super::runners::{OneBlock, TrajectoryBlock};
 use super::setup::{Sensing, Variant};
 use super::rows::Row;
 use uavbeam_core::metrics::{se_from_mae, AngleErrors, ErrorStats};
+use uavbeam_core::stats::BlockStats;
 
-/// Means of block samples (one scheme, one k or all k), pushed in trial order.
+/// The per-axis error fields of a row.
+fn fill_errors(errs: &AngleErrors, row: &mut Row) {
+    row.trials = Some(errs.u.count() as usize);
+    row.mse_u = Some(errs.u.mse());
+    row.mse_v = Some(errs.v.mse());
+    row.mae_u = Some(errs.u.mae());
+    row.mae_v = Some(errs.v.mae());
+    row.mae = Some(0.5 * (errs.u.mae() + errs.v.mae()));
+}
+
+/// The per-block means of a row (gain, SE, pilots, …, rejected share).
+fn fill_blocks(b: &BlockStats, row: &mut Row) {
+    row.gain = Some(b.gain().mean());
+    row.se = Some(b.se().mean());
+    row.se_eff = Some(b.se_eff().mean());
+    row.pilots = Some(b.pilots().mean());
+    row.rounds = Some(b.rounds().mean());
+    row.overhead = Some(b.overhead().mean());
+    row.iterations = Some(b.iterations().mean());
+    row.rejected = Some(b.fallback_share());
+}
+
+/// Means of trajectory blocks (one scheme, one k or all k), pushed in trial order.
 #[derive(Debug, Clone, Default)]
 pub struct SeriesAcc {
     pub errs: AngleErrors,
     pub pos_err2: f64,
-    pub gain: f64,
-    pub se: f64,
-    pub se_eff: f64,
-    pub pilots: f64,
-    pub rounds: f64,
-    pub overhead: f64,
-    pub iterations: f64,
-    pub rejected: f64,
-    pub n: f64,
+    pub block: BlockStats,
 }
 
 impl SeriesAcc {
-    pub fn push(&mut self, s: &BlockSample) {
+    pub fn push(&mut self, s: &TrajectoryBlock) {
         self.errs.u.push(s.err[0]);
         self.errs.v.push(s.err[1]);
         self.pos_err2 += s.pos_err2;
-        self.gain += s.gain;
-        self.se += s.se;
-        self.se_eff += s.se_eff;
-        self.pilots += s.pilots as f64;
-        self.rounds += s.rounds as f64;
-        self.overhead += s.overhead;
-        self.iterations += s.iterations as f64;
-        self.rejected += s.rejected as u8 as f64;
-        self.n += 1.0;
-    }
-
-    pub fn mean_gain(&self) -> f64 {
-        self.gain / self.n
-    }
-
-    pub fn mean_se(&self) -> f64 {
-        self.se / self.n
+        self.block.push(&s.block);
     }
 
     /// Fill the statistics fields of a row.
     pub fn fill(&self, row: &mut Row) {
-        let n = self.n;
-        row.trials = Some(self.errs.u.count() as usize);
-        row.mse_u = Some(self.errs.u.mse());
-        row.mse_v = Some(self.errs.v.mse());
-        row.mae_u = Some(self.errs.u.mae());
-        row.mae_v = Some(self.errs.v.mae());
-        row.mae = Some(0.5 * (self.errs.u.mae() + self.errs.v.mae()));
-        row.pos_rmse_m = Some((self.pos_err2 / n).sqrt());
-        row.gain = Some(self.gain / n);
-        row.se = Some(self.se / n);
-        row.se_eff = Some(self.se_eff / n);
-        row.pilots = Some(self.pilots / n);
-        row.rounds = Some(self.rounds / n);
-        row.overhead = Some(self.overhead / n);
-        row.iterations = Some(self.iterations / n);
-        row.rejected = Some(self.rejected / n);
+        fill_errors(&self.errs, row);
+        row.pos_rmse_m = Some((self.pos_err2 / self.block.blocks() as f64).sqrt());
+        fill_blocks(&self.block, row);
     }
 }
 
@@ -73,16 +59,8 @@ pub struct PointAcc {
     pub crb_v: ErrorStats,
     pub crb_ds_u: ErrorStats,
     pub crb_ds_v: ErrorStats,
-    pub iterations: f64,
-    pub pilots: f64,
-    pub rounds: f64,
-    pub overhead: f64,
-    pub gain: f64,
-    pub se: f64,
-    pub se_eff: f64,
-    pub rejected: f64,
+    pub block: BlockStats,
     pub g_s: usize,
-    pub n: f64,
     pub has_crb: bool,
 }
 
@@ -97,45 +75,23 @@ impl PointAcc {
         }
         self.crb_ds_u.push(b.crb_ds[0]);
         self.crb_ds_v.push(b.crb_ds[1]);
-        self.iterations += b.iterations as f64;
-        self.pilots += b.pilots as f64;
-        self.rounds += b.rounds as f64;
-        self.overhead += b.overhead;
-        self.gain += b.gain;
-        self.se += b.se;
-        self.se_eff += b.se_eff;
-        self.rejected += b.rejected as u8 as f64;
+        self.block.push(&b.block);
         self.g_s = b.g_s;
-        self.n += 1.0;
     }
 
     pub fn fill(&self, row: &mut Row, snr_db: f64) {
-        let n = self.n;
-        let (mse_u, mse_v) = (self.errs.u.mse(), self.errs.v.mse());
-        row.trials = Some(self.errs.u.count() as usize);
-        row.mse_u = Some(mse_u);
-        row.mse_v = Some(mse_v);
+        fill_errors(&self.errs, row);
         if self.has_crb {
             let (cu, cv) = (self.crb_u.mean(), self.crb_v.mean());
             row.crb_u = Some(cu);
             row.crb_v = Some(cv);
-            row.mse_crb_u = Some(mse_u / cu);
-            row.mse_crb_v = Some(mse_v / cv);
+            row.mse_crb_u = Some(self.errs.u.mse() / cu);
+            row.mse_crb_v = Some(self.errs.v.mse() / cv);
         }
         row.crb_ds_u = Some(self.crb_ds_u.mean());
         row.crb_ds_v = Some(self.crb_ds_v.mean());
-        row.mae_u = Some(self.errs.u.mae());
-        row.mae_v = Some(self.errs.v.mae());
-        row.mae = Some(0.5 * (self.errs.u.mae() + self.errs.v.mae()));
-        row.iterations = Some(self.iterations / n);
-        row.pilots = Some(self.pilots / n);
-        row.rounds = Some(self.rounds / n);
-        row.overhead = Some(self.overhead / n);
-        row.gain = Some(self.gain / n);
-        row.se = Some(self.se / n);
-        row.se_eff = Some(self.se_eff / n);
+        fill_blocks(&self.block, row);
         row.se_predicted = Some(se_from_mae(self.errs.u.mae(), self.errs.v.mae(), snr_db, 8, 8, 8));
-        row.rejected = Some(self.rejected / n);
         row.g_s = Some(self.g_s);
     }
 }

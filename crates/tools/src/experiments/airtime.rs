@@ -7,13 +7,14 @@
 //! D_s at the truth (the accuracy gpr-hybrid's 289 pilots could buy in one
 //! block). The notes say, per point, whether flank-track's effective SE is
 //! ahead of every other scheme's and, where not, by how much it is behind.
-use super::runners::{run_one_block, run_time_series, BlockSample};
+use super::accumulators::SeriesAcc;
+use super::runners::{run_one_block, run_time_series, TrajectoryBlock};
 use super::setup::{all_schemes, Sensing, Variant};
 use super::rows::{ExperimentOutput, Row};
 use super::plot::{self, Legend, Panel, Series};
-use super::Options;
+use super::options::Options;
 use uavbeam_core::array::Upa;
-use uavbeam_core::metrics::ErrorStats;
+use uavbeam_core::stats::BlockStats;
 use rayon::prelude::*;
 use std::path::Path;
 
@@ -38,8 +39,9 @@ fn case_id(n: usize, acc: &str) -> String {
     format!("{n}x{n}-{acc}")
 }
 
-fn point_row(v: &Variant, id: &str, s: &Sensing, samples: &[&BlockSample], crb: [f64; 2]) -> Row {
-    let mut acc = super::accumulators::SeriesAcc::default();
+fn point_row(v: &Variant, id: &str, s: &Sensing, samples: &[&TrajectoryBlock], crb: [f64; 2]) -> Row {
+    // Every gain kept, for its 5th percentile.
+    let mut acc = SeriesAcc { block: BlockStats::with_samples(samples.len()), ..SeriesAcc::default() };
     for b in samples {
         acc.push(b);
     }
@@ -48,11 +50,7 @@ fn point_row(v: &Variant, id: &str, s: &Sensing, samples: &[&BlockSample], crb: 
     row.kind = Some("point".into());
     s.tag(&mut row);
     acc.fill(&mut row);
-    let mut gains = ErrorStats::with_samples(samples.len());
-    for b in samples {
-        gains.push(b.gain);
-    }
-    row.gain_p5 = gains.percentile(5.0);
+    row.gain_p5 = acc.block.gain().percentile(5.0);
     row.crb_ds_u = Some(crb[0]);
     row.crb_ds_v = Some(crb[1]);
     row
@@ -92,7 +90,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
                 let per: Vec<[f64; 2]> = (0..trials)
                     .into_par_iter()
                     .map(|i| {
-                        let seed = super::trial_seed(o.seed, "airtime", c as u64, i as u64);
+                        let seed = super::options::trial_seed(o.seed, "airtime", c as u64, i as u64);
                         run_one_block(&sensing[c], &o, &reference, seed).map(|b| b.crb_ds)
                     })
                     .collect::<anyhow::Result<_>>()?;
@@ -102,7 +100,7 @@ pub fn run(opts: &Options) -> anyhow::Result<ExperimentOutput> {
             .collect::<anyhow::Result<_>>()?;
         for (c, ((id, s), trials)) in cases.iter().zip(&res).enumerate() {
             for (j, v) in variants.iter().enumerate() {
-                let samples: Vec<&BlockSample> = trials.iter().flat_map(|t| t[j].iter()).collect();
+                let samples: Vec<&TrajectoryBlock> = trials.iter().flat_map(|t| t[j].iter()).collect();
                 rows.push(point_row(v, id, s, &samples, crbs[c]));
             }
         }

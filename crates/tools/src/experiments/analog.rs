@@ -9,7 +9,7 @@ use super::setup::Variant;
 use super::hybrid::{self, sweep, sweep_panels};
 use super::rows::{db_list, Check, CheckKind, ExperimentOutput, Row};
 use super::plot;
-use super::Options;
+use super::options::Options;
 use std::path::Path;
 
 pub fn variants(opts: &Options) -> Vec<Variant> {

@@ -11,7 +11,7 @@ use super::setup::Variant;
 use super::hybrid::sensing;
 use super::rows::{ExperimentOutput, Row};
 use super::plot::{self, Legend, Panel, Series};
-use super::Options;
+use super::options::Options;
 use std::path::Path;
 
 /// Bits swept by default (five points, as the paper's five G_s values;

@@ -12,7 +12,8 @@ use super::setup::{all_schemes, Sensing};
 use super::rows::{Check, CheckKind, ExperimentOutput, Row};
 use super::plot::{Legend, Panel, Series};
 use super::tracking::series_rows;
-use super::{plot, Options};
+use super::options::Options;
+use super::plot;
 use std::path::Path;
 
 pub fn cases() -> Vec<(&'static str, Sensing)> {

@@ -16,7 +16,7 @@ use super::runners::run_points;
 use super::setup::{Sensing, Variant, PERTURBATION_DELTA, PERTURBATION_ETA};
 use super::rows::{db_list, Check, CheckKind, ExperimentOutput, Row};
 use super::plot::{self, Panel, Series};
-use super::Options;
+use super::options::Options;
 use std::path::Path;
 
 /// The accuracy case of the SNR sweeps (SPEC §7 items 3–4).

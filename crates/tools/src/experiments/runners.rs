@@ -1,52 +1,41 @@
 //! The experiments' runners: seeded trajectories and single blocks of the in-process scenario, over trials in parallel (results in trial order).
 use super::setup::{Sensing, Variant};
-use super::Options;
+use super::options::Options;
 use uavbeam_core::array::{Beam, CandidateSet};
 use uavbeam_core::channel::{db_to_linear, LosChannel};
 use uavbeam_core::crb::MagnitudeModel;
-use uavbeam_core::scenario::Scenario;
+use uavbeam_core::scenario::{BlockRecord, Scenario};
+use uavbeam_core::stats::BlockSample;
 use rayon::prelude::*;
 
 /// One block of a trajectory, reduced to what the experiments use.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BlockSample {
+pub struct TrajectoryBlock {
     pub err: [f64; 2],
     /// Squared horizontal position error of the tracker's estimate (m²).
     pub pos_err2: f64,
     pub true_xy: [f64; 2],
     pub est_xy: [f64; 2],
-    pub gain: f64,
-    pub se: f64,
-    pub se_eff: f64,
-    pub pilots: usize,
-    pub rounds: usize,
-    pub overhead: f64,
-    pub iterations: usize,
-    pub rejected: bool,
+    /// Gain, SE, pilots, rounds, overhead, iterations and fallback.
+    pub block: BlockSample,
+}
+
+/// A scenario block's figures for the block summaries (untimed: the
+/// experiments measure outcomes, not compute; the bench times apart).
+pub fn block_figures(r: &BlockRecord) -> BlockSample {
+    let p = &r.report;
+    BlockSample { gain: Some(r.gain), se: Some(r.se), pilots: p.pilots, rounds: p.rounds, overhead: p.overhead, iterations: p.iterations, compute_us: None, fallback: p.rejection.is_some() }
 }
 
 /// Run one seeded trajectory of `blocks` blocks.
-pub fn run_trajectory(sensing: &Sensing, opts: &Options, v: &Variant, seed: u64, blocks: usize) -> anyhow::Result<Vec<BlockSample>> {
+pub fn run_trajectory(sensing: &Sensing, opts: &Options, v: &Variant, seed: u64, blocks: usize) -> anyhow::Result<Vec<TrajectoryBlock>> {
     let mut sc = Scenario::new(sensing.world(), sensing.tracker(opts, &v.params), v.scheme, seed)?;
     (0..blocks)
         .map(|_| {
             let r = sc.step()?;
             let (p, t) = (r.report.pos_enu, r.truth.pos_enu);
             let (dx, dy) = (p[0] - t.x, p[1] - t.y);
-            Ok(BlockSample {
-                err: r.err(),
-                pos_err2: dx * dx + dy * dy,
-                true_xy: [t.x, t.y],
-                est_xy: [p[0], p[1]],
-                gain: r.gain,
-                se: r.se,
-                se_eff: r.se_eff,
-                pilots: r.report.pilots,
-                rounds: r.report.rounds,
-                overhead: r.report.overhead,
-                iterations: r.report.iterations,
-                rejected: r.report.rejection.is_some(),
-            })
+            Ok(TrajectoryBlock { err: r.err(), pos_err2: dx * dx + dy * dy, true_xy: [t.x, t.y], est_xy: [p[0], p[1]], block: block_figures(&r) })
         })
         .collect()
 }
@@ -58,7 +47,7 @@ pub fn run_time_series(
     cases: &[Sensing],
     variants: &[Variant],
     opts: &Options,
-) -> anyhow::Result<Vec<Vec<Vec<Vec<BlockSample>>>>> {
+) -> anyhow::Result<Vec<Vec<Vec<Vec<TrajectoryBlock>>>>> {
     let n = opts.trials;
     let pb = opts.progress_bar(experiment, (cases.len() * n) as u64);
     // Trial-major order: every stretch of the run mixes all cases, whose
@@ -66,11 +55,11 @@ pub fn run_time_series(
     // is the whole run's from the start (case-major, the cheap cases ran
     // first and the ETA sat at a few seconds while the dear ones ran on).
     let nc = cases.len().max(1);
-    let flat: Vec<Vec<Vec<BlockSample>>> = (0..cases.len() * n)
+    let flat: Vec<Vec<Vec<TrajectoryBlock>>> = (0..cases.len() * n)
         .into_par_iter()
         .map(|idx| {
             let (c, i) = (idx % nc, idx / nc);
-            let seed = super::trial_seed(opts.seed, experiment, c as u64, i as u64);
+            let seed = super::options::trial_seed(opts.seed, experiment, c as u64, i as u64);
             let r = variants.iter().map(|v| run_trajectory(&cases[c], opts, v, seed, opts.blocks)).collect();
             pb.inc(1);
             r
@@ -78,7 +67,7 @@ pub fn run_time_series(
         .collect::<anyhow::Result<_>>()?;
     pb.finish_and_clear();
     // Back to [case][trial] (trial order within a case, as before).
-    let mut out: Vec<Vec<Vec<Vec<BlockSample>>>> = (0..cases.len()).map(|_| Vec::with_capacity(n)).collect();
+    let mut out: Vec<Vec<Vec<Vec<TrajectoryBlock>>>> = (0..cases.len()).map(|_| Vec::with_capacity(n)).collect();
     for (idx, r) in flat.into_iter().enumerate() {
         out[idx % nc].push(r);
     }
@@ -89,14 +78,8 @@ pub fn run_time_series(
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OneBlock {
     pub err: [f64; 2],
-    pub iterations: usize,
-    pub pilots: usize,
-    pub rounds: usize,
-    pub overhead: f64,
-    pub gain: f64,
-    pub se: f64,
-    pub se_eff: f64,
-    pub rejected: bool,
+    /// Gain, SE, pilots, rounds, overhead, iterations and fallback.
+    pub block: BlockSample,
     /// CRB [u, v] of the beams this scheme measured (None without pilots;
     /// +∞ if singular).
     pub crb: Option<[f64; 2]>,
@@ -126,14 +109,7 @@ pub fn run_one_block(sensing: &Sensing, opts: &Options, v: &Variant, seed: u64) 
     let crb_ds = model.crb_per_axis(&ds.beams(), u, v_true, noise_var);
     Ok(OneBlock {
         err: r.err(),
-        iterations: r.report.iterations,
-        pilots: r.report.pilots,
-        rounds: r.report.rounds,
-        overhead: r.report.overhead,
-        gain: r.gain,
-        se: r.se,
-        se_eff: r.se_eff,
-        rejected: r.report.rejection.is_some(),
+        block: block_figures(&r),
         crb,
         crb_ds,
         g_s: ds.len(),
@@ -157,7 +133,7 @@ pub fn run_points<P: Sync>(
         .into_par_iter()
         .map(|idx| {
             let (p, i) = (idx % np, idx / np);
-            let seed = super::trial_seed(opts.seed, experiment, 0, i as u64);
+            let seed = super::options::trial_seed(opts.seed, experiment, 0, i as u64);
             let (sensing, variants) = variants_at(&points[p]);
             let r = variants.iter().map(|v| run_one_block(&sensing, opts, v, seed)).collect();
             pb.inc(1);

@@ -1,6 +1,6 @@
 //! The experiments' setup: the base tracker (the built-in config through the one mapping), the paper's sensing cases and the scheme variants.
+use super::options::{base_tracker, Options};
 use super::rows::Row;
-use super::Options;
 use uavbeam_core::scenario::WorldParams;
 use uavbeam_core::schemes::SchemeParams;
 use uavbeam_core::tracker::TrackerParams;
@@ -8,13 +8,6 @@ use uavbeam_core::tracker::TrackerParams;
 /// The perturbation baseline's δ and η in every experiment: the library
 /// defaults, tuned by the sweep `experiment hybrid --sweep-perturbation`.
 pub use uavbeam_core::schemes::perturbation::{TUNED_DELTA as PERTURBATION_DELTA, TUNED_ETA as PERTURBATION_ETA};
-
-/// The tracker the experiments start from: the built-in configuration
-/// (the paper's settings) through the one config → tracker mapping, as the
-/// service and the replay use it; each experiment then varies what it studies.
-pub fn base_tracker() -> TrackerParams {
-    uavbeam_station::config::Config::default().tracker_params()
-}
 
 /// Sensor accuracy and pilot SNR of one experiment case (SPEC §7).
 #[derive(Debug, Clone, Copy, PartialEq)]

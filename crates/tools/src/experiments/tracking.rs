@@ -6,11 +6,11 @@
 //! CSV has both (`per_k` rows: RMSE over trials plus the representative trial's
 //! true/estimated position; `mean` rows: over k).
 use super::accumulators::SeriesAcc;
-use super::runners::{run_time_series, BlockSample};
+use super::runners::{run_time_series, TrajectoryBlock};
 use super::setup::{all_schemes, Sensing, Variant};
 use super::rows::{ExperimentOutput, Row};
 use super::plot::{self, Legend, Panel, Series};
-use super::Options;
+use super::options::Options;
 use std::path::Path;
 
 /// (case id, sensing).
@@ -23,7 +23,7 @@ pub fn cases() -> Vec<(&'static str, Sensing)> {
 
 /// Reduce `[case][trial][variant][k]` into `per_k` and `mean` rows. With
 /// `track`, per-k rows also carry trial 0's true and estimated positions.
-pub fn series_rows(cases: &[(&str, Sensing)], variants: &[Variant], res: &[Vec<Vec<Vec<BlockSample>>>], blocks: usize, track: bool) -> Vec<Row> {
+pub fn series_rows(cases: &[(&str, Sensing)], variants: &[Variant], res: &[Vec<Vec<Vec<TrajectoryBlock>>>], blocks: usize, track: bool) -> Vec<Row> {
     let mut rows = Vec::new();
     for ((id, sensing), trials) in cases.iter().zip(res) {
         for (j, v) in variants.iter().enumerate() {
