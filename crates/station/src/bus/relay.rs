@@ -1,13 +1,20 @@
 //! The MAVLink relay, a link transport: the vehicle frames this site hears go out raw on `uavbeam.<site>.mavlink.<sysid>.<compid>`, and other sites' come in as frames of a `bus` link — so a site that does not hear a vehicle's radio still tracks it, through the same link state as a radio's frames.
 use super::subjects;
 use crate::link::peer::{Peer, PeerAddr};
-use crate::link::transport::{Inbound, LinkUp, Outbound};
+use crate::link::transport::{Inbound, Injected, LinkUp, Outbound, TransportIo};
 use futures_util::StreamExt;
 use std::collections::HashMap;
 use tokio::sync::{mpsc, watch};
 
 /// The peer the link task addresses relay copies to: "publish on the bus".
-pub const PUBLISH: u32 = u32::MAX;
+pub use crate::link::transport::PUBLISH;
+
+/// The relay as the bus link's transport, for the link task to start.
+pub fn transport(url: String, site: String) -> Injected {
+    Box::new(move |io: TransportIo| {
+        tokio::spawn(run(io.link, url, site, io.inbound, io.outbound, io.stop));
+    })
+}
 
 /// (sysid, compid) of a whole MAVLink frame.
 fn sender(frame: &[u8]) -> Option<(u8, u8)> {

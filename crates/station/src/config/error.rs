@@ -31,4 +31,14 @@ impl ConfigError {
     }
 }
 
+impl ConfigError {
+    /// The same error with its key renamed (a flag checked by a file key's rule).
+    pub(crate) fn renamed(self, rename: impl Fn(&str) -> String) -> Self {
+        match self {
+            Self::Invalid { key, expected, found } => Self::Invalid { key: rename(&key), expected, found },
+            other => other,
+        }
+    }
+}
+
 pub(crate) type Result<T> = std::result::Result<T, ConfigError>;

@@ -1,14 +1,16 @@
 //! Configuration: `config/default.toml`, an optional user file merged over it (`--config`, `$UAVBEAM_CONFIG` or `/etc/uavbeam/uavbeam.toml`), and command-line overrides.
 //!
 //! Layers are kept apart, ripgrep style: [`GsArgs`] holds the raw flags as
-//! typed by the user (`args.rs`), `raw.rs` mirrors the TOML (strict:
-//! `deny_unknown_fields`), `validate.rs` turns it into the [`Config`] the
-//! rest of the program uses (`values.rs`), and `tracker_params.rs` is the one
-//! mapping from a config to the core's tracker parameters — used by the
-//! service, the replay and the experiments alike; `print.rs` writes a
-//! config back as TOML (`uavbeam config --print`) and `flags.rs` holds the
-//! value checks of the other commands' flags. Every error names the key
-//! (`array.phase_bits`) or flag (`--site`) and says what was expected.
+//! typed by the user (`args.rs`); `table.rs` declares every key once — its
+//! TOML type, its rule (`rules.rs`), where it lives in the [`Config`] the
+//! rest of the program uses (`values.rs`) and, for a tracker setting, its
+//! core parameter — and from it come the strict mirror of the TOML
+//! (`deny_unknown_fields`), the validation (`validate.rs` adds the checks
+//! across sections and the core's), `config --print` (`print.rs`) and the
+//! one mapping to the core's tracker parameters (`tracker_params.rs`, used
+//! by the service, the replay and the experiments alike); `flags.rs` holds
+//! the value checks of the other commands' flags. Every error names the
+//! key (`array.phase_bits`) or flag (`--site`) and says what was expected.
 mod args;
 mod bus;
 mod error;
@@ -16,6 +18,8 @@ pub mod flags;
 mod parse;
 mod print;
 mod raw;
+mod rules;
+mod table;
 mod tracker_params;
 mod validate;
 mod values;
@@ -29,7 +33,7 @@ pub use values::*;
 use error::Result;
 use std::path::{Path, PathBuf};
 
-/// The sections of a ground-station config file, as [`RawConfig`](raw)
+/// The sections of a ground-station config file, as the table (`table.rs`)
 /// has them (a test checks the two agree). The simulated vehicle reads a GS
 /// file's `[site]` and ignores the others.
 pub const SECTIONS: [&str; 10] = ["site", "array", "uav", "tracker", "airtime", "gpr", "mavlink", "frontend", "publish", "bus"];
@@ -104,15 +108,15 @@ impl Default for Config {
 impl Config {
     /// Defaults merged with an optional `(origin, toml_text)` user layer.
     pub fn from_sources(user: Option<(&str, &str)>) -> Result<Self> {
-        let mut table = raw::parse_table("built-in config/default.toml", DEFAULT_TOML)?;
+        let mut doc = raw::parse_table("built-in config/default.toml", DEFAULT_TOML)?;
         let origin = match user {
             Some((origin, text)) => {
-                raw::merge(&mut table, raw::parse_table(origin, text)?);
+                raw::merge(&mut doc, raw::parse_table(origin, text)?);
                 origin
             }
             None => "built-in config/default.toml",
         };
-        let raw: raw::RawConfig = table
+        let raw: table::RawConfig = doc
             .try_into()
             .map_err(|e: toml::de::Error| ConfigError::Parse {
                 origin: origin.to_string(),

@@ -94,22 +94,16 @@ pub fn parse_site(key: &str, s: &str) -> Result<Site> {
         return Err(bad());
     };
     let num = |v: &str| v.parse::<f64>().map_err(|_| bad());
-    validate_site(key, num(lat)?, num(lon)?, num(alt)?)
-}
-
-pub(super) fn validate_site(prefix: &str, lat: f64, lon: f64, alt: f64) -> Result<Site> {
-    let k = |f: &str| {
-        if prefix.starts_with("--") {
-            prefix.to_string()
-        } else {
-            format!("{prefix}.{f}")
-        }
-    };
-    Ok(Site {
-        lat_deg: float_in(&k("lat"), lat, -90.0, 90.0)?,
-        lon_deg: float_in(&k("lon"), lon, -180.0, 180.0)?,
-        alt_m: float_in(&k("alt_m"), alt, -1_000.0, 30_000.0)?,
-    })
+    // The file's rules for `[site]`, the error naming the flag (or `key.lat`…).
+    let raw = super::table::RawSite { lat: num(lat)?, lon: num(lon)?, alt_m: num(alt)? };
+    let mut c = super::values::Config::blank();
+    raw.check_into(&mut c).map_err(|e| {
+        e.renamed(|field| match field.strip_prefix("site.") {
+            Some(f) if !key.starts_with("--") => format!("{key}.{f}"),
+            _ => key.to_string(),
+        })
+    })?;
+    Ok(c.site)
 }
 
 pub(super) fn float_in(key: &str, v: f64, lo: f64, hi: f64) -> Result<f64> {

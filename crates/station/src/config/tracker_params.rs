@@ -1,10 +1,11 @@
 //! The one mapping from a validated [`Config`] to the core's tracker parameters (service, replay and experiments all use it).
+use super::table::RawConfig;
 use super::values::{Config, Interval};
 use uavbeam_core::array::Upa;
 use uavbeam_core::fov::FieldOfView;
 use uavbeam_core::frames::ArrayMount;
 use uavbeam_core::gpr::Bounds as HyperBounds;
-use uavbeam_core::schemes::{NrParams, SchemeParams};
+use uavbeam_core::schemes::SchemeParams;
 use uavbeam_core::tracker::TrackerParams;
 
 impl Config {
@@ -19,28 +20,17 @@ impl Config {
         let g = &self.gpr;
         // The config writes σ bounds; the GP takes variances.
         let sq = |b: Interval| (b.lo * b.lo, b.hi * b.hi);
+        // The scalar scheme settings come from the table (`RawConfig::to_core`).
         let scheme = SchemeParams {
-            bits: self.array.phase_bits,
-            eta: self.tracker.eta,
-            epsilon: self.tracker.epsilon,
-            max_iterations: self.tracker.max_iterations as usize,
-            points_per_beamwidth: self.tracker.points_per_beamwidth,
-            half_width_factor: self.tracker.search_half_width,
             gp_bounds: HyperBounds {
                 signal_var: sq(g.sigma_s),
                 length: [(g.length_u.lo, g.length_u.hi), (g.length_v.lo, g.length_v.hi)],
                 noise_var: sq(g.sigma_n),
             },
             gp_target: g.target,
-            nr: NrParams {
-                p1_points_per_beamwidth: self.tracker.nr_p1_points_per_beamwidth,
-                p3_half_points: self.tracker.nr_p3_half_points as usize,
-                failure_threshold_db: self.tracker.nr_failure_threshold_db,
-                failure_count: self.tracker.nr_failure_count,
-            },
             ..SchemeParams::default()
         };
-        TrackerParams {
+        let mut tp = TrackerParams {
             upa: Upa::new(self.array.nx, self.array.ny),
             nu: self.uav.nu,
             mount: ArrayMount { yaw_deg: self.array.yaw_deg, tilt_deg: self.array.tilt_deg },
@@ -51,6 +41,8 @@ impl Config {
             pilot_period_s: self.tracker.pilot_period.as_secs_f64(),
             airtime: self.airtime,
             ..TrackerParams::default()
-        }
+        };
+        RawConfig::to_core(self, &mut tp);
+        tp
     }
 }

@@ -512,8 +512,28 @@ fn phase_from(
     }
 }
 
-/// Decode one datagram.
+/// Decode one datagram: the header, then the body of its kind.
 pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
+    let (kind, request_id) = decode_header(d)?;
+    let mut r = Reader {
+        b: &d[HEADER_LEN..],
+        pos: 0,
+    };
+    let body = match kind {
+        KIND_MEASURE => decode_measure(&mut r)?,
+        KIND_MEASURE_REPLY => decode_measure_reply(&mut r)?,
+        KIND_STEER => decode_steer(&mut r)?,
+        KIND_STEER_ACK => decode_steer_ack(&mut r)?,
+        _ => decode_error(&mut r)?,
+    };
+    r.finish()?;
+    check_body(&body)?;
+    Ok(Packet { request_id, body })
+}
+
+/// The header's checks: length, magic, version, a known kind, zero flags and
+/// the declared body length; its kind and request id.
+fn decode_header(d: &[u8]) -> Result<(u8, u32), DecodeError> {
     if d.len() < HEADER_LEN {
         return Err(DecodeError::TooShort {
             len: d.len(),
@@ -542,114 +562,107 @@ pub fn decode(d: &[u8]) -> Result<Packet, DecodeError> {
     if declared != actual {
         return Err(DecodeError::LengthMismatch { declared, actual });
     }
-    let mut r = Reader {
-        b: &d[HEADER_LEN..],
-        pos: 0,
-    };
-    let body = match kind {
-        KIND_MEASURE => {
-            let vehicle = r.vehicle()?;
-            let (mode, bits) = (r.u8("phase_mode")?, r.u8("phase_bits")?);
-            let n_beams = usize::from(r.u16("n_beams")?);
-            let n_el = r.u16("n_elements")?;
-            let k = r.u64("k")?;
-            if n_beams == 0 || n_beams > MAX_BEAMS {
-                return Err(invalid(
-                    "n_beams",
-                    format!("{n_beams} not in 1..={MAX_BEAMS}"),
-                ));
-            }
-            let mut beams = Vec::with_capacity(n_beams);
-            for _ in 0..n_beams {
-                beams.push(Direction {
-                    u: r.f64("beam")?,
-                    v: r.f64("beam")?,
-                });
-            }
-            let phase = phase_from(mode, bits, n_el, n_beams, &mut r)?;
-            Body::Measure(MeasureRequest {
-                vehicle,
-                k,
-                phase,
-                beams,
-            })
-        }
-        KIND_MEASURE_REPLY => {
-            let vehicle = r.vehicle()?;
-            let n = usize::from(r.u16("n_beams")?);
-            let duration_us = r.u32("duration_us")?;
-            let t_meas_us = r.u64("t_meas_us")?;
-            if n == 0 || n > MAX_BEAMS {
-                return Err(invalid("n_beams", format!("{n} not in 1..={MAX_BEAMS}")));
-            }
-            let mut magnitudes = Vec::with_capacity(n);
-            for _ in 0..n {
-                magnitudes.push(r.f64("magnitude")?);
-            }
-            Body::MeasureReply(MeasureReply {
-                vehicle,
-                t_meas_us,
-                duration_us,
-                magnitudes,
-            })
-        }
-        KIND_STEER => {
-            let vehicle = r.vehicle()?;
-            let (mode, bits) = (r.u8("phase_mode")?, r.u8("phase_bits")?);
-            let n_el = r.u16("n_elements")?;
-            r.zero::<2>("reserved")?;
-            let k = r.u64("k")?;
-            let beam = Direction {
-                u: r.f64("beam")?,
-                v: r.f64("beam")?,
-            };
-            let phase = phase_from(mode, bits, n_el, 1, &mut r)?;
-            Body::Steer(SteerRequest {
-                vehicle,
-                k,
-                phase,
-                beam,
-            })
-        }
-        KIND_STEER_ACK => {
-            let vehicle = r.vehicle()?;
-            let flags = r.u8("ack_flags")?;
-            if flags & !(ACK_HAS_GAIN | ACK_HAS_SE) != 0 {
-                return Err(invalid("ack_flags", format!("unknown bits {flags:#04x}")));
-            }
-            r.zero::<1>("reserved")?;
-            r.zero::<4>("reserved")?;
-            let t_us = r.u64("t_us")?;
-            let (gain, se) = (r.f64("gain")?, r.f64("se")?);
-            // Absent values are sent as +0.0 (one encoding per message).
-            if (flags & ACK_HAS_GAIN == 0 && gain.to_bits() != 0)
-                || (flags & ACK_HAS_SE == 0 && se.to_bits() != 0)
-            {
-                return Err(invalid(
-                    "ack_flags",
-                    "a value marked absent must be sent as 0.0",
-                ));
-            }
-            Body::SteerAck(SteerAck {
-                vehicle,
-                t_us,
-                gain: (flags & ACK_HAS_GAIN != 0).then_some(gain),
-                se: (flags & ACK_HAS_SE != 0).then_some(se),
-            })
-        }
-        _ => {
-            let code = ErrorCode::from_u16(r.u16("error_code")?);
-            let len = usize::from(r.u16("message_len")?);
-            let bytes = r.take(len, "message")?;
-            let message = std::str::from_utf8(bytes)
-                .map_err(|_| invalid("message", "not UTF-8"))?
-                .to_string();
-            Body::Error(ErrorReply { code, message })
-        }
-    };
-    r.finish()?;
-    check_body(&body)?;
-    Ok(Packet { request_id, body })
+    Ok((kind, request_id))
+}
+
+/// A beam count of a measure request or reply: 1..=MAX_BEAMS.
+fn beam_count(n: usize) -> Result<usize, DecodeError> {
+    if n == 0 || n > MAX_BEAMS {
+        return Err(invalid("n_beams", format!("{n} not in 1..={MAX_BEAMS}")));
+    }
+    Ok(n)
+}
+
+fn decode_direction(r: &mut Reader<'_>) -> Result<Direction, DecodeError> {
+    Ok(Direction {
+        u: r.f64("beam")?,
+        v: r.f64("beam")?,
+    })
+}
+
+fn decode_measure(r: &mut Reader<'_>) -> Result<Body, DecodeError> {
+    let vehicle = r.vehicle()?;
+    let (mode, bits) = (r.u8("phase_mode")?, r.u8("phase_bits")?);
+    let n_beams = usize::from(r.u16("n_beams")?);
+    let n_el = r.u16("n_elements")?;
+    let k = r.u64("k")?;
+    let n_beams = beam_count(n_beams)?;
+    let beams = (0..n_beams).map(|_| decode_direction(r)).collect::<Result<Vec<_>, _>>()?;
+    let phase = phase_from(mode, bits, n_el, n_beams, r)?;
+    Ok(Body::Measure(MeasureRequest {
+        vehicle,
+        k,
+        phase,
+        beams,
+    }))
+}
+
+fn decode_measure_reply(r: &mut Reader<'_>) -> Result<Body, DecodeError> {
+    let vehicle = r.vehicle()?;
+    let n = usize::from(r.u16("n_beams")?);
+    let duration_us = r.u32("duration_us")?;
+    let t_meas_us = r.u64("t_meas_us")?;
+    let n = beam_count(n)?;
+    let magnitudes = (0..n).map(|_| r.f64("magnitude")).collect::<Result<Vec<_>, _>>()?;
+    Ok(Body::MeasureReply(MeasureReply {
+        vehicle,
+        t_meas_us,
+        duration_us,
+        magnitudes,
+    }))
+}
+
+fn decode_steer(r: &mut Reader<'_>) -> Result<Body, DecodeError> {
+    let vehicle = r.vehicle()?;
+    let (mode, bits) = (r.u8("phase_mode")?, r.u8("phase_bits")?);
+    let n_el = r.u16("n_elements")?;
+    r.zero::<2>("reserved")?;
+    let k = r.u64("k")?;
+    let beam = decode_direction(r)?;
+    let phase = phase_from(mode, bits, n_el, 1, r)?;
+    Ok(Body::Steer(SteerRequest {
+        vehicle,
+        k,
+        phase,
+        beam,
+    }))
+}
+
+fn decode_steer_ack(r: &mut Reader<'_>) -> Result<Body, DecodeError> {
+    let vehicle = r.vehicle()?;
+    let flags = r.u8("ack_flags")?;
+    if flags & !(ACK_HAS_GAIN | ACK_HAS_SE) != 0 {
+        return Err(invalid("ack_flags", format!("unknown bits {flags:#04x}")));
+    }
+    r.zero::<1>("reserved")?;
+    r.zero::<4>("reserved")?;
+    let t_us = r.u64("t_us")?;
+    let (gain, se) = (r.f64("gain")?, r.f64("se")?);
+    // Absent values are sent as +0.0 (one encoding per message).
+    if (flags & ACK_HAS_GAIN == 0 && gain.to_bits() != 0)
+        || (flags & ACK_HAS_SE == 0 && se.to_bits() != 0)
+    {
+        return Err(invalid(
+            "ack_flags",
+            "a value marked absent must be sent as 0.0",
+        ));
+    }
+    Ok(Body::SteerAck(SteerAck {
+        vehicle,
+        t_us,
+        gain: (flags & ACK_HAS_GAIN != 0).then_some(gain),
+        se: (flags & ACK_HAS_SE != 0).then_some(se),
+    }))
+}
+
+fn decode_error(r: &mut Reader<'_>) -> Result<Body, DecodeError> {
+    let code = ErrorCode::from_u16(r.u16("error_code")?);
+    let len = usize::from(r.u16("message_len")?);
+    let bytes = r.take(len, "message")?;
+    let message = std::str::from_utf8(bytes)
+        .map_err(|_| invalid("message", "not UTF-8"))?
+        .to_string();
+    Ok(Body::Error(ErrorReply { code, message }))
 }
 
 #[cfg(test)]

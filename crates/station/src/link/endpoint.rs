@@ -1,5 +1,5 @@
 //! MAVLink connection strings as pymavlink and MAVProxy write them (`udpin:`, `udp:`, `udpout:`, `tcp:`, `tcpin:`, serial `DEV,BAUD` / `serial:DEV:BAUD`): parsed with one-line errors.
-use crate::config::HostPort;
+use super::address::{Direction, HostPort, UdpPrefix};
 use std::fmt;
 
 /// Baud rate of a serial endpoint given without one (a SiK radio's default).
@@ -42,10 +42,15 @@ impl Endpoint {
         const KINDS: &str = "udpin:HOST:PORT, udp:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, DEVICE,BAUD or serial:DEVICE:BAUD";
         let s = s.trim();
         let host_port = |rest: &str, kind: &str| HostPort::parse(rest).map_err(|why| format!("\"{kind}:HOST:PORT\" with {why}"));
+        if let Some((prefix, rest)) = UdpPrefix::split(s) {
+            let hp = host_port(rest, prefix.as_str())?;
+            return Ok(match prefix.direction() {
+                Direction::In => Self::UdpIn(hp),
+                Direction::Out => Self::UdpOut(hp),
+            });
+        }
         if let Some((kind, rest)) = s.split_once(':') {
             match kind {
-                "udpin" | "udp" => return host_port(rest, kind).map(Self::UdpIn),
-                "udpout" => return host_port(rest, kind).map(Self::UdpOut),
                 "tcp" => return host_port(rest, kind).map(Self::TcpClient),
                 "tcpin" => return host_port(rest, kind).map(Self::TcpServer),
                 "serial" => {

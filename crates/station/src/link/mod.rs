@@ -15,6 +15,7 @@
 //!
 //! See `docs/mavlink.md` for the behaviour in protocol terms.
 
+pub mod address;
 pub mod codec;
 pub mod config;
 pub mod counters;
@@ -27,10 +28,12 @@ pub mod signing;
 pub mod state;
 pub mod task;
 pub mod tlog;
+pub mod to_tracker;
 pub mod transport;
 pub mod validate;
 pub mod vehicles;
 
+pub use address::HostPort;
 pub use codec::{FrameError, RawFrame, Scanned};
 pub use config::{GsType, LinkConfig};
 pub use counters::LinkCounters;
@@ -39,6 +42,7 @@ pub use peer::{Peer, PeerAddr};
 pub use events::{LinkEvent, Outgoing, OutgoingKind, TelemetryData};
 pub use signing::SigningKey;
 pub use state::{LinkInStats, LinkState};
+pub use to_tracker::{Heard, ToTracker};
 pub use validate::{Attitude, Position, RejectReason};
 pub use vehicles::{ClockRules, GatePoint, GateVerdict, JumpGate, Rejecting, Stream, TimeVerdict, Vehicle, VehicleKey, VehicleStatus};
 

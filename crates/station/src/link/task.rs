@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use serde::Serialize;
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashMap};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -17,7 +17,7 @@ use super::peer::{Peer, PeerAddr};
 use super::routing::{self, SeqTracker};
 use super::transport::{self, Inbound, LinkUp, Outbound};
 use super::{LinkConfig, LinkCounters, LinkEvent, LinkState, VehicleStatus};
-use crate::config::HostPort;
+use super::address::HostPort;
 use crate::link::tlog::{unix_time_us, Rotate, TlogRecorder};
 
 /// Receive buffer requested for the MAVLink socket.
@@ -170,10 +170,12 @@ pub fn spawn_on(
 /// Spawn the link task on several links: `socket`, if given, serves link
 /// `index` of `links` (a `udpin` or `udpout` endpoint, bound by the caller);
 /// every other link gets its transport task (started here: a `udpin` or
-/// `tcpin` that cannot bind is an error).
+/// `tcpin` that cannot bind is an error), the one in `injected` under its
+/// index if there is one (the bus relay).
 pub async fn spawn_links(
     socket: Option<(u16, UdpSocket)>,
     links: Vec<(Endpoint, Role)>,
+    mut injected: HashMap<usize, transport::Injected>,
     cfg: LinkConfig,
     opts: LinkTaskOptions,
 ) -> anyhow::Result<(LinkHandle, mpsc::Receiver<LinkEvent>)> {
@@ -186,7 +188,8 @@ pub async fn spawn_links(
             queues.push(None);
             continue;
         }
-        queues.push(Some(transport::start(i, ep, in_tx.clone(), stop_rx.clone()).await?));
+        let own = injected.remove(&usize::from(i));
+        queues.push(Some(transport::start(i, ep, own, in_tx.clone(), stop_rx.clone()).await?));
     }
     let transports = Transports { queues, inbound: in_rx, stop: stop_tx, _keep: in_tx };
     spawn_task(socket, links, Some(transports), cfg, opts)
@@ -535,7 +538,7 @@ impl Core {
             }
         });
         if let Some(bus) = relay {
-            let to = Peer::conn(bus, crate::bus::relay::PUBLISH);
+            let to = Peer::conn(bus, transport::PUBLISH);
             for f in relayed {
                 self.io.send(to, f, &mut self.snap);
             }
@@ -664,6 +667,87 @@ impl Core {
     }
 }
 
+/// Hand `events` to the consumer; a full channel drops (counted), a closed
+/// one means the consumer is gone.
+fn forward(tx: &mpsc::Sender<LinkEvent>, events: Vec<LinkEvent>, snap: &mut LinkSnapshot, gone: &mut bool) {
+    for ev in events {
+        if *gone {
+            return;
+        }
+        match tx.try_send(ev) {
+            Ok(()) => {}
+            Err(mpsc::error::TrySendError::Full(_)) => snap.events_dropped += 1,
+            Err(mpsc::error::TrySendError::Closed(_)) => *gone = true,
+        }
+    }
+}
+
+impl Core {
+    /// The tick: time-driven events, what to send, the tlog's flush and a
+    /// fresh snapshot.
+    fn on_tick(&mut self, tx: &mpsc::Sender<LinkEvent>, shared: &Mutex<LinkSnapshot>, gone: &mut bool) {
+        let now = self.t0.elapsed();
+        let events = self.state.tick(now);
+        forward(tx, events, &mut self.snap, gone);
+        for out in self.state.poll(now) {
+            self.io.send(out.addr, out.bytes, &mut self.snap);
+        }
+        if let Some(w) = self.recorder.as_mut() {
+            if let Err(e) = w.flush_if_due(now) {
+                self.snap.tlog_errors += 1;
+                tlog_error(&mut self.last_tlog_log, self.snap.tlog_errors, &e, "tlog flush failed");
+            }
+        }
+        self.refresh(now);
+        if let Ok(mut s) = shared.lock() {
+            *s = self.snap.clone();
+        }
+    }
+
+    /// A datagram of `n` bytes in `buf` from `src` on the link task's own socket.
+    fn on_first(&mut self, src: SocketAddr, buf: &[u8], tx: &mpsc::Sender<LinkEvent>, gone: &mut bool) {
+        let link = self.io.first.as_ref().map_or(0, |(i, _)| *i);
+        let events = self.on_data(Peer::udp(link, src), buf);
+        forward(tx, events, &mut self.snap, gone);
+    }
+
+    /// Clean stop: what already sits in the socket buffer was received too.
+    /// (`try_recv_from` would only see readiness the reactor has observed, so
+    /// wait briefly instead: until 20 ms of quiet, at most 1 s.)
+    async fn drain_first(&mut self, buf: &mut [u8], tx: &mpsc::Sender<LinkEvent>, gone: &mut bool) {
+        let drain_until = tokio::time::Instant::now() + Duration::from_secs(1);
+        while self.io.first.is_some() && tokio::time::Instant::now() < drain_until {
+            let Ok(Ok((n, src))) = tokio::time::timeout(Duration::from_millis(20), recv_first(&self.io.first, buf)).await else {
+                break;
+            };
+            self.on_first(src, &buf[..n], tx, gone);
+        }
+    }
+
+    /// Stop the transports, finish the tlog and take the final snapshot.
+    fn finish(mut self, shared: &Mutex<LinkSnapshot>) -> LinkSnapshot {
+        if let Some(t) = self.io.transports.take() {
+            let _ = t.stop.send(true);
+        }
+        if let Some(w) = self.recorder.take() {
+            self.snap.tlog_frames = w.frames();
+            // Reported, not fatal: the caller still gets its final snapshot.
+            if let Err(e) = w.finish() {
+                self.snap.tlog_errors += 1;
+                tracing::error!(error = %e, tlog_errors = self.snap.tlog_errors, "flushing the tlog on shutdown failed: frames lost");
+            }
+        }
+        let now = self.t0.elapsed();
+        let frames = self.snap.tlog_frames;
+        self.refresh(now);
+        self.snap.tlog_frames = frames;
+        if let Ok(mut s) = shared.lock() {
+            *s = self.snap.clone();
+        }
+        self.snap
+    }
+}
+
 async fn run(
     io: Io,
     state: LinkState,
@@ -688,20 +772,6 @@ async fn run(
     let mut timer = tokio::time::interval(tick);
     timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut consumer_gone = false;
-
-    let forward = |events: Vec<LinkEvent>, snap: &mut LinkSnapshot, gone: &mut bool| {
-        for ev in events {
-            if *gone {
-                return;
-            }
-            match tx.try_send(ev) {
-                Ok(()) => {}
-                Err(mpsc::error::TrySendError::Full(_)) => snap.events_dropped += 1,
-                Err(mpsc::error::TrySendError::Closed(_)) => *gone = true,
-            }
-        }
-    };
-
     loop {
         tokio::select! {
             biased;
@@ -713,38 +783,17 @@ async fn run(
             // The tick before the sockets: a socket that is always readable
             // (hundreds of vehicles, a flood) must not starve heartbeats,
             // stream requests, link-loss detection and the snapshot.
-            _ = timer.tick() => {
-                let now = core.t0.elapsed();
-                let events = core.state.tick(now);
-                forward(events, &mut core.snap, &mut consumer_gone);
-                for out in core.state.poll(now) {
-                    core.io.send(out.addr, out.bytes, &mut core.snap);
-                }
-                if let Some(w) = core.recorder.as_mut() {
-                    if let Err(e) = w.flush_if_due(now) {
-                        core.snap.tlog_errors += 1;
-                        tlog_error(&mut core.last_tlog_log, core.snap.tlog_errors, &e, "tlog flush failed");
-                    }
-                }
-                core.refresh(now);
-                if let Ok(mut s) = shared.lock() {
-                    *s = core.snap.clone();
-                }
-            }
+            _ = timer.tick() => core.on_tick(&tx, &shared, &mut consumer_gone),
             // The transports before the first socket: their queue is bounded
             // by their own sockets, while a flooded UDP socket is always ready.
             msg = recv_inbound(&mut core.io.transports) => {
                 if let Some(msg) = msg {
                     let events = core.on_inbound(msg);
-                    forward(events, &mut core.snap, &mut consumer_gone);
+                    forward(&tx, events, &mut core.snap, &mut consumer_gone);
                 }
             }
             r = recv_first(&core.io.first, &mut buf) => match r {
-                Ok((n, src)) => {
-                    let link = core.io.first.as_ref().map_or(0, |(i, _)| *i);
-                    let events = core.on_data(Peer::udp(link, src), &buf[..n]);
-                    forward(events, &mut core.snap, &mut consumer_gone);
-                }
+                Ok((n, src)) => core.on_first(src, &buf[..n], &tx, &mut consumer_gone),
                 Err(e) => {
                     // E.g. ICMP port unreachable reported on some platforms.
                     core.snap.recv_errors += 1;
@@ -757,38 +806,6 @@ async fn run(
             break;
         }
     }
-
-    // Clean stop: what already sits in the socket buffer was received too.
-    // (`try_recv_from` would only see readiness the reactor has observed, so
-    // wait briefly instead: until 20 ms of quiet, at most 1 s.)
-    let drain_until = tokio::time::Instant::now() + Duration::from_secs(1);
-    while core.io.first.is_some() && tokio::time::Instant::now() < drain_until {
-        let Ok(Ok((n, src))) =
-            tokio::time::timeout(Duration::from_millis(20), recv_first(&core.io.first, &mut buf)).await
-        else {
-            break;
-        };
-        let link = core.io.first.as_ref().map_or(0, |(i, _)| *i);
-        let events = core.on_data(Peer::udp(link, src), &buf[..n]);
-        forward(events, &mut core.snap, &mut consumer_gone);
-    }
-    if let Some(t) = core.io.transports.take() {
-        let _ = t.stop.send(true);
-    }
-    if let Some(w) = core.recorder.take() {
-        core.snap.tlog_frames = w.frames();
-        // Reported, not fatal: the caller still gets its final snapshot.
-        if let Err(e) = w.finish() {
-            core.snap.tlog_errors += 1;
-            tracing::error!(error = %e, tlog_errors = core.snap.tlog_errors, "flushing the tlog on shutdown failed: frames lost");
-        }
-    }
-    let now = core.t0.elapsed();
-    let frames = core.snap.tlog_frames;
-    core.refresh(now);
-    core.snap.tlog_frames = frames;
-    if let Ok(mut s) = shared.lock() {
-        *s = core.snap.clone();
-    }
-    Ok(core.snap)
+    core.drain_first(&mut buf, &tx, &mut consumer_gone).await;
+    Ok(core.finish(&shared))
 }

@@ -73,17 +73,40 @@ pub struct Outbound {
     pub bytes: Vec<u8>,
 }
 
-/// Start the transport of link `link` on `endpoint`; frames to send go to
-/// the returned queue. Binding failures of listening links are returned
-/// (the service refuses to start); clients and serial ports retry.
+/// The peer address the link task sends relay copies to on a bus link:
+/// "publish on the bus" (the relay transport knows it).
+pub const PUBLISH: u32 = u32::MAX;
+
+/// One transport's channels to the link task.
+pub struct TransportIo {
+    pub link: u16,
+    pub inbound: mpsc::Sender<Inbound>,
+    pub outbound: mpsc::Receiver<Outbound>,
+    pub stop: watch::Receiver<bool>,
+}
+
+/// A transport made outside the link layer and handed in by the caller
+/// (the bus relay, for an [`Endpoint::Bus`] link): spawned on its channels,
+/// it runs until `stop`.
+pub type Injected = Box<dyn FnOnce(TransportIo) + Send>;
+
+/// Start the transport of link `link` on `endpoint` (or the `injected`
+/// one); frames to send go to the returned queue. Binding failures of
+/// listening links are returned (the service refuses to start); clients and
+/// serial ports retry.
 pub async fn start(
     link: u16,
     endpoint: &Endpoint,
+    injected: Option<Injected>,
     inbound: mpsc::Sender<Inbound>,
     stop: watch::Receiver<bool>,
 ) -> anyhow::Result<mpsc::Sender<Outbound>> {
     use anyhow::Context;
     let (tx, rx) = mpsc::channel(OUT_QUEUE);
+    if let Some(spawn) = injected {
+        spawn(TransportIo { link, inbound, outbound: rx, stop });
+        return Ok(tx);
+    }
     match endpoint {
         Endpoint::UdpIn(hp) => {
             let a = hp.resolve().with_context(|| format!("udpin:{hp}"))?;
@@ -107,9 +130,7 @@ pub async fn start(
         Endpoint::Serial { path, baud } => {
             tokio::spawn(serial(link, path.clone(), *baud, inbound, rx, stop));
         }
-        Endpoint::Bus { url, site } => {
-            tokio::spawn(crate::bus::relay::run(link, url.clone(), site.clone(), inbound, rx, stop));
-        }
+        Endpoint::Bus { .. } => anyhow::bail!("{endpoint}: a bus link needs its relay transport handed in"),
     }
     Ok(tx)
 }

@@ -156,19 +156,22 @@ async fn spawn_links(
     use crate::link::Endpoint;
     let mut links: Vec<(Endpoint, link_task::Role)> = opts.links.iter().map(|e| (e.clone(), link_task::Role::Vehicles)).collect();
     links.extend(opts.forward.iter().map(|e| (e.clone(), link_task::Role::Gcs)));
+    // The bus link's transport is the relay, handed to the link task.
+    let mut injected = std::collections::HashMap::new();
     if let Some(b) = &opts.bus {
+        injected.insert(links.len(), crate::bus::relay::transport(b.url.clone(), b.site.clone()));
         links.push((Endpoint::Bus { url: b.url.clone(), site: b.site.clone() }, link_task::Role::Bus));
     }
     let first = opts.links.iter().position(|e| matches!(e, Endpoint::UdpIn(_)));
     let socket = match first {
         Some(i) => {
             let a = socket.local_addr().context("MAVLink socket has no local address")?;
-            links[i].0 = Endpoint::UdpIn(crate::config::HostPort { host: a.ip().to_string(), port: a.port() });
+            links[i].0 = Endpoint::UdpIn(crate::link::HostPort { host: a.ip().to_string(), port: a.port() });
             Some((u16::try_from(i).context("too many MAVLink links")?, socket))
         }
         None => None,
     };
-    link_task::spawn_links(socket, links, opts.link.clone(), link_opts).await
+    link_task::spawn_links(socket, links, injected, opts.link.clone(), link_opts).await
 }
 
 /// The publisher of the configured targets (and stdout).

@@ -1,6 +1,5 @@
 //! What the service runs with: its validated options (from the config), the front-end choice, and the sockets the caller binds.
 use crate::config::{Config, FrontendKind};
-use super::worker::Admission;
 use crate::link::{Endpoint, LinkConfig};
 use anyhow::Context;
 use std::net::SocketAddr;
@@ -126,3 +125,49 @@ pub async fn bind_sockets(cfg: &Config) -> anyhow::Result<Sockets> {
     Ok(Sockets { mavlink, truth })
 }
 
+/// Admission control: a worker admits a new vehicle while its vehicles'
+/// recent block times, with the newcomer's estimated one, stay within
+/// `utilisation` of T_p — vehicles already tracked keep their deadlines when
+/// more arrive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Admission {
+    /// Share of T_p a worker may fill with blocks (0..1]; infinite: no
+    /// admission control (every vehicle in the link's table is tracked).
+    pub utilisation: f64,
+    /// What a vehicle's block is assumed to cost before any block on the
+    /// worker was timed (a fleet powering up all at once).
+    pub prior_block: Duration,
+    /// What each vehicle costs the process per T_p besides its block
+    /// (telemetry ingest, the beam line, the emulator's truth), charged to
+    /// its worker: with cheap blocks this is what limits the fleet.
+    pub per_vehicle: Duration,
+    /// After a deadline miss on a worker, it admits nobody for this long:
+    /// the machine is already short (other processes, a slow front end).
+    pub hold_after_miss: Duration,
+    /// Time kept back in each slot after the last measurement round
+    /// (compute after it; the data-beam steer is measured and added).
+    pub slot_reserve: Duration,
+    /// Whether rounds are bounded by the slot at all (`false` only to
+    /// measure what the bound buys).
+    pub slot_bound: bool,
+}
+
+impl Default for Admission {
+    /// 50 % of T_p per worker: the workers share the cores with the link,
+    /// the publisher and (in tests and `capacity`) the simulated fleet. The
+    /// per-vehicle charge of 50 µs is the measured capacity's: 120
+    /// flank-track vehicles (2 µs blocks) on 2 cores with the GS as its own
+    /// process (docs/BENCHMARKS.md). The prior is a cold GP block (0.4–1 ms
+    /// measured), so a burst of new vehicles is admitted at the rate their
+    /// blocks are timed rather than all at once.
+    fn default() -> Self {
+        Admission {
+            utilisation: 0.5,
+            prior_block: Duration::from_micros(800),
+            per_vehicle: Duration::from_micros(50),
+            hold_after_miss: Duration::from_secs(2),
+            slot_reserve: Duration::from_micros(500),
+            slot_bound: true,
+        }
+    }
+}

@@ -5,16 +5,15 @@ use super::router::Router;
 use super::stats::{Finished, Health, Summary, VehicleStats};
 use super::worker::{WorkerMsg, WorkerPool, WorkerReport, WorkerStopped};
 use crate::link::task::LinkSnapshot;
-use crate::link::{LinkEvent, TelemetryData};
+use crate::link::{LinkEvent, TelemetryData, ToTracker};
 use crate::frontend::slot::FrontEndCounts;
 use crate::publish::{FrontendStatus, Publisher, StatusBuilder, Totals};
 use crate::link::tlog::unix_time_us;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::time::{Duration, Instant};
 use uavbeam_core::geodesy::LocalFrame;
-use uavbeam_core::telemetry::position_fix;
 use uavbeam_core::tracker::TrackerEvent;
-use uavbeam_core::vehicle::{VehicleClock, VehicleKey};
+use uavbeam_core::vehicle::VehicleKey;
 
 /// A vehicle missing from the link's table and silent for this long is
 /// treated as evicted even if its eviction event was lost.
@@ -38,7 +37,8 @@ pub(super) struct Station {
     epoch_unix_us: u64,
     /// The configured scheme (named in summaries of vehicles without a block).
     scheme: String,
-    clocks: HashMap<VehicleKey, VehicleClock>,
+    /// Every vehicle's clock (LinkEvent → TrackerEvent).
+    to_tracker: ToTracker,
     stats: BTreeMap<VehicleKey, VehicleStats>,
     finished: Finished,
     router: Router,
@@ -98,7 +98,7 @@ impl Station {
             },
             block_detail_every: (opts.block_detail_hz > 0.0).then(|| Duration::from_secs_f64(1.0 / opts.block_detail_hz)),
             block_detail_last: HashMap::new(),
-            clocks: HashMap::new(),
+            to_tracker: ToTracker::default(),
             stats: BTreeMap::new(),
             finished: Finished::default(),
             router: Router::new(workers.len()),
@@ -122,85 +122,83 @@ impl Station {
     }
 
     /// A link event: telemetry is re-timed onto the service clock and
-    /// converted to the site frame, then handed to the vehicle's worker.
+    /// converted to the site frame ([`ToTracker`], the replay's path too),
+    /// then handed to the vehicle's worker.
     pub(super) fn on_link_event(&mut self, ev: LinkEvent) -> Result<(), WorkerStopped> {
         let rx = self.epoch.elapsed().as_secs_f64();
-        let msg = match ev {
+        match &ev {
             LinkEvent::Telemetry { vehicle, data, .. } => {
-                if let Some(at) = self.refused.get(&vehicle) {
-                    if at.elapsed() < RETRY_REFUSED {
-                        self.telemetry_dropped_refused += 1;
-                        return Ok(());
-                    }
-                    // Time to offer it again: this message goes to a worker.
-                    self.refused.remove(&vehicle);
-                }
-                let new = !self.stats.contains_key(&vehicle);
-                let mut warm = None;
-                if let Some(sites) = self.sites.as_mut() {
-                    if let TelemetryData::Position(p) = &data {
-                        sites.on_position(vehicle, p);
-                    }
-                    // New here: start from the owner's estimate, if it has one.
-                    if new {
-                        warm = sites.warm_fix(&self.site, vehicle, unix_time_us(), self.epoch_unix_us);
-                    }
-                }
-                if let Some(fix) = warm {
-                    tracing::info!(%vehicle, "warm start from the owner's track record");
-                    self.dispatch(WorkerMsg::Event(vehicle, TrackerEvent::Fix(fix)))?;
-                }
-                let st = self.stats.entry(vehicle).or_default();
-                st.msgs_in += 1;
-                st.touched = Instant::now();
-                let t = self.clocks.entry(vehicle).or_default().map(data.time_boot_ms(), rx);
-                match data {
-                    TelemetryData::Position(p) => match position_fix(&self.site, &p, t) {
-                        Some(fix) => Some(WorkerMsg::Event(vehicle, TrackerEvent::Fix(fix))),
-                        None => {
-                            st.rejected += 1;
-                            None
-                        }
-                    },
-                    TelemetryData::Attitude(a) => {
-                        Some(WorkerMsg::Event(vehicle, TrackerEvent::Attitude { t, rpy: [a.roll_rad, a.pitch_rad, a.yaw_rad] }))
-                    }
+                if !self.admit_telemetry(*vehicle, data)? {
+                    return Ok(());
                 }
             }
             LinkEvent::VehicleNew { vehicle, addr } => {
                 tracing::info!(%vehicle, %addr, "new vehicle");
-                None
+                return Ok(());
             }
-            LinkEvent::VehicleRebooted { vehicle } => {
-                tracing::warn!(%vehicle, "vehicle rebooted: new time base, track kept");
-                self.clocks.entry(vehicle).or_default().reset();
-                Some(WorkerMsg::Event(vehicle, TrackerEvent::Rebooted))
-            }
+            LinkEvent::VehicleRebooted { vehicle } => tracing::warn!(%vehicle, "vehicle rebooted: new time base, track kept"),
             LinkEvent::LinkLost { vehicle, silent_for } => {
                 tracing::warn!(%vehicle, silent_ms = silent_for.as_millis() as u64, "telemetry link lost: track coasting, search widened");
-                Some(WorkerMsg::Event(vehicle, TrackerEvent::LinkLost))
             }
             LinkEvent::LinkRestored { vehicle, silent_for } => {
                 tracing::info!(%vehicle, silent_ms = silent_for.as_millis() as u64, "telemetry link restored");
-                Some(WorkerMsg::Event(vehicle, TrackerEvent::LinkRestored))
             }
             LinkEvent::VehicleEvicted { vehicle } => {
-                self.refused.remove(&vehicle);
-                self.forget(vehicle);
-                Some(WorkerMsg::Evicted(vehicle))
+                self.refused.remove(vehicle);
+                self.forget(*vehicle);
+                return self.dispatch(WorkerMsg::Evicted(*vehicle));
             }
             LinkEvent::Rejected { vehicle: Some(v), .. } => {
-                let st = self.stats.entry(v).or_default();
+                let st = self.stats.entry(*v).or_default();
                 st.rejected += 1;
                 st.touched = Instant::now();
-                None
+                return Ok(());
             }
-            _ => None,
-        };
-        match msg {
-            Some(msg) => self.dispatch(msg),
-            None => Ok(()),
+            _ => return Ok(()),
         }
+        let Some((vehicle, heard)) = self.to_tracker.on_event(&ev, rx) else { return Ok(()) };
+        match heard.to_tracker(&self.site) {
+            Some(event) => self.dispatch(WorkerMsg::Event(vehicle, event)),
+            None => {
+                // A position the site frame refuses.
+                self.stats.entry(vehicle).or_default().rejected += 1;
+                Ok(())
+            }
+        }
+    }
+
+    /// Telemetry of `vehicle` before it goes to the tracker: dropped
+    /// (`false`) while the vehicle waits after a refusal; otherwise counted,
+    /// shared with the bus, and a new vehicle warm-started from the owner's
+    /// estimate when another site has one.
+    fn admit_telemetry(&mut self, vehicle: VehicleKey, data: &TelemetryData) -> Result<bool, WorkerStopped> {
+        if let Some(at) = self.refused.get(&vehicle) {
+            if at.elapsed() < RETRY_REFUSED {
+                self.telemetry_dropped_refused += 1;
+                return Ok(false);
+            }
+            // Time to offer it again: this message goes to a worker.
+            self.refused.remove(&vehicle);
+        }
+        let new = !self.stats.contains_key(&vehicle);
+        let mut warm = None;
+        if let Some(sites) = self.sites.as_mut() {
+            if let TelemetryData::Position(p) = data {
+                sites.on_position(vehicle, p);
+            }
+            // New here: start from the owner's estimate, if it has one.
+            if new {
+                warm = sites.warm_fix(&self.site, vehicle, unix_time_us(), self.epoch_unix_us);
+            }
+        }
+        if let Some(fix) = warm {
+            tracing::info!(%vehicle, "warm start from the owner's track record");
+            self.dispatch(WorkerMsg::Event(vehicle, TrackerEvent::Fix(fix)))?;
+        }
+        let st = self.stats.entry(vehicle).or_default();
+        st.msgs_in += 1;
+        st.touched = Instant::now();
+        Ok(true)
     }
 
     /// Send `msg` to the worker owning its vehicle; an eviction goes to the
@@ -219,7 +217,7 @@ impl Station {
 
     /// The vehicle is gone: its clock goes, its statistics become a finished summary.
     fn forget(&mut self, key: VehicleKey) {
-        self.clocks.remove(&key);
+        self.to_tracker.forget(key);
         if let Some(s) = self.sites.as_mut() {
             s.forget(key);
         }
@@ -299,7 +297,7 @@ impl Station {
         self.router.release(key);
         if self.stats.get(&key).is_some_and(|s| s.blocks == 0) {
             self.stats.remove(&key);
-            self.clocks.remove(&key);
+            self.to_tracker.forget(key);
         }
         self.refused.insert(key, Instant::now());
         let first = self.refused_ever.insert(key);

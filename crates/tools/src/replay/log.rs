@@ -1,20 +1,19 @@
 //! Reading a flight log for replay: every record of the tlog goes through the ground station's own link state machine ([`LinkState`]) with its tlog timestamp as receive time, exactly as the live service would have seen it arrive.
 //! So the replay validates telemetry (no fix, out of range, stale, duplicates), detects
 //! reboots and link loss, and maps vehicle clocks to the receive clock
-//! ([`VehicleClock`]) with the very code the live run uses.
+//! ([`ToTracker`]) with the very code the live run uses.
 //!
 //! What comes out is, for one vehicle, the time-ordered list of what the GS
 //! learnt and when: fixes and attitude samples (each with its receive time
 //! `rx` and its own timestamp `t` on the receive clock), reboots and link
 //! loss. Times are seconds since the first record of the log.
-use uavbeam_station::link::{LinkConfig, LinkEvent, LinkState, Position, RejectReason, TelemetryData, VehicleKey};
-use uavbeam_core::vehicle::clock::VehicleClock;
-use uavbeam_station::link::tlog::{TlogError, TlogReader, TlogStats};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::Path;
 use std::time::Duration;
+use uavbeam_station::link::tlog::{TlogError, TlogReader, TlogRecord, TlogStats};
+use uavbeam_station::link::{Heard, LinkConfig, LinkEvent, LinkState, Position, RejectReason, ToTracker, VehicleKey};
 
 /// A validated position fix as the GS received it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,15 +34,9 @@ pub struct LoggedAttitude {
     pub rpy: [f64; 3],
 }
 
-/// What the GS learnt from the log, in receive order.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum LogEvent {
-    Fix(LoggedFix),
-    Attitude(LoggedAttitude),
-    Rebooted,
-    LinkLost,
-    LinkRestored,
-}
+/// What the GS learnt from the log, in receive order: what the live
+/// service's trackers hear ([`Heard`]), times on the log's receive clock.
+pub type LogEvent = Heard;
 
 /// One vehicle's telemetry from a log.
 #[derive(Debug, Clone)]
@@ -95,17 +88,17 @@ impl From<TlogError> for LogError {
 
 impl FlightLog {
     /// The fixes, in receive order.
-    pub fn fixes(&self) -> impl Iterator<Item = &LoggedFix> + '_ {
-        self.events.iter().filter_map(|(_, e)| match e {
-            LogEvent::Fix(f) => Some(f),
+    pub fn fixes(&self) -> impl Iterator<Item = LoggedFix> + '_ {
+        self.events.iter().filter_map(|(rx, e)| match *e {
+            Heard::Fix { t, pos } => Some(LoggedFix { rx: *rx, t, pos }),
             _ => None,
         })
     }
 
     /// The attitude samples, in receive order.
-    pub fn attitudes(&self) -> impl Iterator<Item = &LoggedAttitude> + '_ {
-        self.events.iter().filter_map(|(_, e)| match e {
-            LogEvent::Attitude(a) => Some(a),
+    pub fn attitudes(&self) -> impl Iterator<Item = LoggedAttitude> + '_ {
+        self.events.iter().filter_map(|(rx, e)| match *e {
+            Heard::Attitude { t, rpy } => Some(LoggedAttitude { rx: *rx, t, rpy }),
             _ => None,
         })
     }
@@ -119,99 +112,15 @@ impl FlightLog {
 
     /// As [`Self::read`], from any tlog reader (`name` is for messages).
     pub fn from_reader<R: std::io::Read>(mut reader: TlogReader<R>, sysid: Option<u8>, name: &str) -> Result<Self, LogError> {
-        let mut link = LinkState::new(LinkConfig::default());
-        // The replay's stand-in for the vehicle's address.
-        let src: SocketAddr = ([127, 0, 0, 1], 14_550).into();
-        let mut t0: Option<u64> = None;
-        let mut last_us = 0u64;
-        let mut backwards = 0u64;
-        let mut per: BTreeMap<VehicleKey, PerVehicle> = BTreeMap::new();
-        let mut last_rx = 0.0;
-        // Order by the tlog timestamps (a stable sort: file order among
-        // equal stamps), not by the vehicles' own clocks, which restart at
-        // a reboot. Appended recordings can leave a file out of order.
-        let mut records = Vec::new();
-        for rec in reader.by_ref() {
-            let rec = rec?;
-            if rec.t_us < last_us {
-                backwards += 1;
-            }
-            last_us = last_us.max(rec.t_us);
-            records.push(rec);
-        }
+        let (records, backwards) = sorted_records(&mut reader)?;
         if records.is_empty() && reader.stats() == &TlogStats::default() {
             // Not a byte read: "no valid fix" would send the user looking for a GPS problem.
             return Err(LogError::Empty { path: name.to_string() });
         }
-        records.sort_by_key(|r| r.t_us);
-        for rec in records {
-            let t0 = *t0.get_or_insert(rec.t_us);
-            let now = Duration::from_micros(rec.t_us.saturating_sub(t0));
-            let rx = now.as_secs_f64();
-            last_rx = rx;
-            let key = VehicleKey { sysid: rec.header.system_id as u8, compid: rec.header.component_id };
-            match rec.msg {
-                mavlink::dialects::common::MavMessage::GLOBAL_POSITION_INT(_) => per.entry(key).or_default().position_msgs += 1,
-                mavlink::dialects::common::MavMessage::ATTITUDE(_) => per.entry(key).or_default().attitude_msgs += 1,
-                _ => {}
-            }
-            let mut events = link.on_datagram(now, src, &rec.raw);
-            events.extend(link.tick(now));
-            let _ = link.poll(now);
-            for ev in events {
-                match ev {
-                    LinkEvent::Telemetry { vehicle, data, .. } => {
-                        let v = per.entry(vehicle).or_default();
-                        let t = v.clock.map(data.time_boot_ms(), rx);
-                        match data {
-                            TelemetryData::Position(pos) => {
-                                v.fixes += 1;
-                                v.events.push((rx, LogEvent::Fix(LoggedFix { rx, t, pos })));
-                            }
-                            TelemetryData::Attitude(a) => v.events.push((
-                                rx,
-                                LogEvent::Attitude(LoggedAttitude { rx, t, rpy: [a.roll_rad, a.pitch_rad, a.yaw_rad] }),
-                            )),
-                        }
-                    }
-                    LinkEvent::VehicleRebooted { vehicle } => {
-                        let v = per.entry(vehicle).or_default();
-                        v.clock.reset();
-                        v.reboots.push(rx);
-                        v.events.push((rx, LogEvent::Rebooted));
-                    }
-                    LinkEvent::LinkLost { vehicle, .. } => {
-                        let v = per.entry(vehicle).or_default();
-                        v.losses.push((rx, None));
-                        v.events.push((rx, LogEvent::LinkLost));
-                    }
-                    LinkEvent::LinkRestored { vehicle, .. } => {
-                        let v = per.entry(vehicle).or_default();
-                        if let Some(l) = v.losses.last_mut() {
-                            l.1 = Some(rx);
-                        }
-                        v.events.push((rx, LogEvent::LinkRestored));
-                    }
-                    LinkEvent::Rejected { vehicle: Some(vehicle), reason, .. } if is_telemetry_reason(reason) => {
-                        *per.entry(vehicle).or_default().rejected.entry(reason.as_str().to_string()).or_default() += 1;
-                    }
-                    _ => {}
-                }
-            }
-        }
-        let tlog = reader.stats().clone();
+        let t0 = records.first().map(|r| r.t_us);
+        let (mut per, last_rx) = through_link(records);
         let with_fix: Vec<(VehicleKey, u64)> = per.iter().filter(|(_, v)| v.fixes > 0).map(|(k, v)| (*k, v.fixes)).collect();
-        let chosen = match sysid {
-            Some(s) => with_fix.iter().filter(|(k, _)| k.sysid == s).max_by_key(|(_, n)| *n).map(|(k, _)| *k).ok_or_else(|| {
-                LogError::NoSuchVehicle {
-                    path: name.to_string(),
-                    want: format!("sysid {s}"),
-                    have: if with_fix.is_empty() { "none".into() } else { with_fix.iter().map(|(k, _)| k.to_string()).collect::<Vec<_>>().join(", ") },
-                }
-            })?,
-            // Most fixes; ties to the lowest key (BTreeMap order, max_by_key keeps the last max: reverse).
-            None => with_fix.iter().rev().max_by_key(|(_, n)| *n).map(|(k, _)| *k).ok_or_else(|| LogError::NoFix { path: name.to_string() })?,
-        };
+        let chosen = choose_vehicle(&with_fix, sysid, name)?;
         let other_vehicles = with_fix.iter().filter(|(k, _)| *k != chosen).map(|(k, n)| (k.to_string(), *n)).collect();
         let v = per.remove(&chosen).unwrap_or_default();
         Ok(FlightLog {
@@ -221,13 +130,85 @@ impl FlightLog {
             events: v.events,
             reboots: v.reboots,
             link_losses: v.losses,
-            tlog,
+            tlog: reader.stats().clone(),
             backwards_records: backwards,
             position_msgs: v.position_msgs,
             attitude_msgs: v.attitude_msgs,
             rejected: v.rejected,
             other_vehicles,
         })
+    }
+}
+
+/// Every record, ordered by the tlog timestamps (a stable sort: file order
+/// among equal stamps), not by the vehicles' own clocks, which restart at a
+/// reboot — appended recordings can leave a file out of order; and how many
+/// records were stamped earlier than their predecessor.
+fn sorted_records<R: std::io::Read>(reader: &mut TlogReader<R>) -> Result<(Vec<TlogRecord>, u64), LogError> {
+    let mut last_us = 0u64;
+    let mut backwards = 0u64;
+    let mut records = Vec::new();
+    for rec in reader.by_ref() {
+        let rec = rec?;
+        if rec.t_us < last_us {
+            backwards += 1;
+        }
+        last_us = last_us.max(rec.t_us);
+        records.push(rec);
+    }
+    records.sort_by_key(|r| r.t_us);
+    Ok((records, backwards))
+}
+
+/// The records through the GS's link state machine and clock mapping, each
+/// at its tlog time since the first: per vehicle what its tracker would
+/// have heard, and the last record's time (s).
+fn through_link(records: Vec<TlogRecord>) -> (BTreeMap<VehicleKey, PerVehicle>, f64) {
+    let mut link = LinkState::new(LinkConfig::default());
+    let mut to_tracker = ToTracker::default();
+    // The replay's stand-in for the vehicle's address.
+    let src: SocketAddr = ([127, 0, 0, 1], 14_550).into();
+    let mut per: BTreeMap<VehicleKey, PerVehicle> = BTreeMap::new();
+    let t0 = records.first().map_or(0, |r| r.t_us);
+    let mut last_rx = 0.0;
+    for rec in records {
+        let now = Duration::from_micros(rec.t_us.saturating_sub(t0));
+        let rx = now.as_secs_f64();
+        last_rx = rx;
+        let key = VehicleKey { sysid: rec.header.system_id as u8, compid: rec.header.component_id };
+        match rec.msg {
+            mavlink::dialects::common::MavMessage::GLOBAL_POSITION_INT(_) => per.entry(key).or_default().position_msgs += 1,
+            mavlink::dialects::common::MavMessage::ATTITUDE(_) => per.entry(key).or_default().attitude_msgs += 1,
+            _ => {}
+        }
+        let mut events = link.on_datagram(now, src, &rec.raw);
+        events.extend(link.tick(now));
+        let _ = link.poll(now);
+        for ev in events {
+            if let LinkEvent::Rejected { vehicle: Some(vehicle), reason, .. } = &ev {
+                if is_telemetry_reason(*reason) {
+                    *per.entry(*vehicle).or_default().rejected.entry(reason.as_str().to_string()).or_default() += 1;
+                }
+            }
+            if let Some((vehicle, heard)) = to_tracker.on_event(&ev, rx) {
+                per.entry(vehicle).or_default().heard(rx, heard);
+            }
+        }
+    }
+    (per, last_rx)
+}
+
+/// The vehicle to replay: `sysid`'s (its component with the most fixes), or
+/// the one with the most fixes.
+fn choose_vehicle(with_fix: &[(VehicleKey, u64)], sysid: Option<u8>, name: &str) -> Result<VehicleKey, LogError> {
+    match sysid {
+        Some(s) => with_fix.iter().filter(|(k, _)| k.sysid == s).max_by_key(|(_, n)| *n).map(|(k, _)| *k).ok_or_else(|| LogError::NoSuchVehicle {
+            path: name.to_string(),
+            want: format!("sysid {s}"),
+            have: if with_fix.is_empty() { "none".into() } else { with_fix.iter().map(|(k, _)| k.to_string()).collect::<Vec<_>>().join(", ") },
+        }),
+        // Most fixes; ties to the lowest key (BTreeMap order, max_by_key keeps the last max: reverse).
+        None => with_fix.iter().rev().max_by_key(|(_, n)| *n).map(|(k, _)| *k).ok_or_else(|| LogError::NoFix { path: name.to_string() }),
     }
 }
 
@@ -240,7 +221,6 @@ fn is_telemetry_reason(r: RejectReason) -> bool {
 
 #[derive(Default)]
 struct PerVehicle {
-    clock: VehicleClock,
     events: Vec<(f64, LogEvent)>,
     fixes: u64,
     position_msgs: u64,
@@ -248,6 +228,25 @@ struct PerVehicle {
     reboots: Vec<f64>,
     losses: Vec<(f64, Option<f64>)>,
     rejected: BTreeMap<String, u64>,
+}
+
+impl PerVehicle {
+    /// What the vehicle's tracker hears at `rx`, with the fixes, reboots and
+    /// link losses counted.
+    fn heard(&mut self, rx: f64, heard: Heard) {
+        match heard {
+            Heard::Fix { .. } => self.fixes += 1,
+            Heard::Rebooted => self.reboots.push(rx),
+            Heard::LinkLost => self.losses.push((rx, None)),
+            Heard::LinkRestored => {
+                if let Some(l) = self.losses.last_mut() {
+                    l.1 = Some(rx);
+                }
+            }
+            Heard::Attitude { .. } => {}
+        }
+        self.events.push((rx, heard));
+    }
 }
 
 /// A short, serialisable account of what the log held.

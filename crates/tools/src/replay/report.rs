@@ -1,6 +1,7 @@
 //! The replay's report: what was read and chosen, the per-scheme table, CSV files and SVG plots.
 use super::run::{BlockOut, Prepared, SchemeRun};
-use super::{Loaded, ReplayArgs, ReplayResult};
+use super::args::ReplayArgs;
+use super::result::{Loaded, ReplayResult};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -339,8 +340,21 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
     let (upper, rest) = body.split_vertically(350);
     let (middle, lower) = rest.split_vertically(390);
     let ts = span(series.iter().flat_map(|(_, v)| v.iter().map(|x| x.0)));
+    gain_panel(&upper, series, ts)?;
+    loss_panel(&middle, series, ts)?;
+    zoom_panel(&lower, p, runs, series)?;
+    legend(&strip, series, w)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// A drawing area of the SVG figure.
+type Area<'a> = DrawingArea<SVGBackend<'a>, plotters::coord::Shift>;
+
+/// (a): the mean gain per second of every scheme.
+fn gain_panel(area: &Area<'_>, series: &[(String, Vec<(f64, f64)>)], ts: (f64, f64)) -> anyhow::Result<()> {
     let gmin = series.iter().flat_map(|(_, v)| v.iter().map(|x| x.1)).fold(1.0f64, f64::min).max(0.0);
-    let mut chart = ChartBuilder::on(&upper)
+    let mut chart = ChartBuilder::on(area)
         .caption("(a) mean gain per second (blocks that ran)", ("sans-serif", 14))
         .margin(10)
         .x_label_area_size(36)
@@ -353,11 +367,14 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
         let (c, m, _) = scheme_style(name);
         chart.draw_series(pts.iter().map(|&(t, g)| crate::palette::marker_element(m, (t, g), 2, c))).map_err(err)?;
     }
+    Ok(())
+}
 
-    // The same seconds as loss 1 − G, log scale.
+/// (b): the same seconds as loss 1 − G, log scale.
+fn loss_panel(area: &Area<'_>, series: &[(String, Vec<(f64, f64)>)], ts: (f64, f64)) -> anyhow::Result<()> {
     let loss = |g: f64| (1.0 - g).max(LOSS_FLOOR);
     let lmax = series.iter().flat_map(|(_, v)| v.iter().map(|x| loss(x.1))).fold(LOSS_FLOOR * 10.0, f64::max).min(1.0);
-    let mut chart = ChartBuilder::on(&middle)
+    let mut chart = ChartBuilder::on(area)
         .caption(format!("(b) gain loss 1 − G per second, log scale (where the schemes near G = 1 separate; floor {LOSS_FLOOR:.0e})"), ("sans-serif", 14))
         .margin(10)
         .x_label_area_size(36)
@@ -383,8 +400,12 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
         }
         chart.draw_series(pts.iter().map(|&(t, g)| crate::palette::marker_element(m, (t, loss(g)), 2, c))).map_err(err)?;
     }
+    Ok(())
+}
 
-    // Zoom: the 20 s window with gps-only's lowest mean.
+/// The 20 s window with gps-only's lowest mean gain per second (the
+/// replay's start when it has none that long).
+fn worst_window(series: &[(String, Vec<(f64, f64)>)], t_start: f64) -> std::ops::Range<f64> {
     let gps = series.iter().find(|(n, _)| n == "gps-only").map(|(_, v)| v.clone()).unwrap_or_default();
     let start = (0..gps.len())
         .filter_map(|i| {
@@ -393,14 +414,20 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
         })
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|x| x.0)
-        .unwrap_or(p.t_start);
-    let window = start..start + 20.0;
+        .unwrap_or(t_start);
+    start..start + 20.0
+}
+
+/// (c): every block of gps-only and gpr-hybrid in [`worst_window`], with
+/// ticks at the fixes received.
+fn zoom_panel(area: &Area<'_>, p: &Prepared, runs: &[SchemeRun], series: &[(String, Vec<(f64, f64)>)]) -> anyhow::Result<()> {
+    let window = worst_window(series, p.t_start);
     let shown: Vec<&SchemeRun> = runs.iter().filter(|r| r.row.scheme == "gps-only" || r.row.scheme == "gpr-hybrid").collect();
     let pts: Vec<(String, Vec<(f64, f64)>)> = shown.iter().map(|r| (r.row.scheme.clone(), r.blocks.iter().filter(|b| window.contains(&b.t) && b.gain.is_finite()).map(|b| (b.t, b.gain)).collect())).collect();
     let zmin = pts.iter().flat_map(|(_, v)| v.iter().map(|x| x.1)).fold(1.0f64, f64::min).max(0.0);
     let fixes: Vec<f64> = p.events.iter().filter_map(|(rx, e)| matches!(e, uavbeam_core::tracker::TrackerEvent::Fix(_)).then_some(*rx)).filter(|t| window.contains(t)).collect();
     let names: Vec<&str> = pts.iter().map(|(n, _)| n.as_str()).collect();
-    let mut chart = ChartBuilder::on(&lower)
+    let mut chart = ChartBuilder::on(area)
         .caption(format!("(c) every block of {}, {:.0}–{:.0} s (ticks: fixes received)", names.join(" and "), window.start, window.end), ("sans-serif", 14))
         .margin(10)
         .x_label_area_size(36)
@@ -422,8 +449,11 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
             };
         }
     }
+    Ok(())
+}
 
-    // One legend for the three panels: colour, marker and line style.
+/// One legend for the three panels: colour, marker and line style.
+fn legend(strip: &Area<'_>, series: &[(String, Vec<(f64, f64)>)], w: u32) -> anyhow::Result<()> {
     let col_w = (w as i32 - 40) / 5;
     for (i, (name, _)) in series.iter().enumerate() {
         let (c, m, line) = scheme_style(name);
@@ -443,7 +473,6 @@ fn plot_gain(path: &Path, r: &ReplayResult, p: &Prepared, runs: &[SchemeRun], se
         strip.draw(&crate::palette::marker_element(m, (x + 15, y), 4, c)).map_err(err)?;
         strip.draw_text(name, &("sans-serif", 13).into_font().color(&BLACK), (x + 40, y - 7)).map_err(err)?;
     }
-    root.present().map_err(err)?;
     Ok(())
 }
 

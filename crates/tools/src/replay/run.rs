@@ -6,7 +6,7 @@
 //! does — then the simulated front end is given the truth at t_k (the
 //! interpolated trajectory) and the tracker runs the block.
 use super::geometry::Installation;
-use super::log::{FlightLog, LogEvent};
+use super::log::{FlightLog, LogEvent, LoggedFix};
 use super::truth::{Knot, NoTruth, Trajectory};
 use uavbeam_core::array::Beam;
 use uavbeam_core::frames::{array_dir_from_uv, Attitude};
@@ -16,7 +16,6 @@ use uavbeam_core::frontend::FrontEnd;
 use uavbeam_core::geodesy::LocalFrame;
 use uavbeam_core::telemetry::Position;
 use uavbeam_core::metrics::ErrorStats;
-use uavbeam_core::telemetry::position_fix;
 use uavbeam_core::tracker::{Tracker, TrackerError, TrackerEvent, TrackerParams};
 use nalgebra::Vector3;
 use rand::SeedableRng;
@@ -165,7 +164,7 @@ pub struct Prepared {
 pub const ALT_DATUM_TOLERANCE_M: f64 = 50.0;
 
 /// Fixes with an established altitude datum, and how many were dropped.
-pub fn fixes_with_altitude(log: &FlightLog) -> (Vec<super::log::LoggedFix>, u64) {
+pub fn fixes_with_altitude(log: &FlightLog) -> (Vec<LoggedFix>, u64) {
     let mut homes: Vec<f64> = log.fixes().map(|f| f.pos.alt_msl_m - f.pos.rel_alt_m).collect();
     if homes.is_empty() {
         return (Vec::new(), 0);
@@ -173,7 +172,7 @@ pub fn fixes_with_altitude(log: &FlightLog) -> (Vec<super::log::LoggedFix>, u64)
     homes.sort_by(f64::total_cmp);
     let median = homes[homes.len() / 2];
     let (keep, drop): (Vec<_>, Vec<_>) = log.fixes().partition(|f| (f.pos.alt_msl_m - f.pos.rel_alt_m - median).abs() <= ALT_DATUM_TOLERANCE_M);
-    (keep.into_iter().copied().collect(), drop.len() as u64)
+    (keep, drop.len() as u64)
 }
 
 /// Positions of the valid fixes, for choosing the installation.
@@ -190,16 +189,18 @@ pub fn prepare(log: &FlightLog, installation: Installation, s: &RunSettings) -> 
     let noise = Normal::new(0.0, s.gps_noise_m.max(0.0)).map_err(|e| e.to_string())?;
     let mut events: Vec<(f64, TrackerEvent)> = Vec::with_capacity(log.events.len());
     let mut fi = fixes.iter().peekable();
-    for (rx, ev) in &log.events {
-        let gs = match ev {
-            LogEvent::Fix(f) => {
-                // Only the fixes with an altitude datum (same order as the log).
-                if fi.peek().is_some_and(|k| *k == f) {
-                    fi.next();
-                } else {
-                    continue;
-                }
-                let Some(fix) = position_fix(&frame, &f.pos, f.t) else { continue };
+    for (rx, heard) in &log.events {
+        if let LogEvent::Fix { t, pos } = *heard {
+            // Only the fixes with an altitude datum (same order as the log).
+            if fi.peek().is_some_and(|k| **k == LoggedFix { rx: *rx, t, pos }) {
+                fi.next();
+            } else {
+                continue;
+            }
+        }
+        // The live service's conversion (`Heard::to_tracker`).
+        let gs = match heard.to_tracker(&frame) {
+            Some(TrackerEvent::Fix(fix)) => {
                 knots.push(Knot { t: fix.t, pos: fix.pos_enu, vel: fix.vel_enu });
                 let mut seen = fix;
                 if s.gps_noise_m > 0.0 {
@@ -207,10 +208,8 @@ pub fn prepare(log: &FlightLog, installation: Installation, s: &RunSettings) -> 
                 }
                 TrackerEvent::Fix(seen)
             }
-            LogEvent::Attitude(a) => TrackerEvent::Attitude { t: a.t, rpy: a.rpy },
-            LogEvent::LinkLost => TrackerEvent::LinkLost,
-            LogEvent::LinkRestored => TrackerEvent::LinkRestored,
-            LogEvent::Rebooted => TrackerEvent::Rebooted,
+            Some(e) => e,
+            None => continue,
         };
         events.push((*rx, gs));
     }
@@ -322,6 +321,122 @@ pub fn scored_blocks(p: &Prepared, s: &RunSettings) -> u64 {
     (0..p.blocks).filter(|&k| scored_truth(p, s, &view, p.t_start + k as f64 * s.pilot_period_s).is_ok()).count() as u64
 }
 
+/// The UAV's own EGI (T_INS, σ_I), which feeds its precoder: a noisy
+/// attitude sample every T_INS.
+struct Egi {
+    rng: ChaCha8Rng,
+    noise: Normal<f64>,
+    period_s: f64,
+    last: Option<(f64, Attitude)>,
+}
+
+impl Egi {
+    fn new(s: &RunSettings) -> Result<Self, String> {
+        Ok(Egi {
+            rng: ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x0065_6769)),
+            noise: Normal::new(0.0, s.egi_sigma_deg.max(0.0).to_radians()).map_err(|e| e.to_string())?,
+            period_s: s.egi_period_s,
+            last: None,
+        })
+    }
+
+    /// The precoder at block time `t` for the true position `d` and attitude
+    /// `att`. The replay's EGI errs in attitude only (the position is the
+    /// truth's).
+    fn precoder(&mut self, t: f64, d: Vector3<f64>, att: &Attitude) -> Precoder {
+        if self.last.is_none_or(|(te, _)| t - te >= self.period_s - 1e-9) {
+            let (noise, rng) = (&self.noise, &mut self.rng);
+            let mut n = || noise.sample(rng);
+            self.last = Some((t, Attitude::new(att.roll + n(), att.pitch + n(), att.yaw + n())));
+        }
+        match self.last {
+            Some((_, attitude)) => Precoder::Egi { pos_enu: d, attitude },
+            None => Precoder::Aligned,
+        }
+    }
+}
+
+/// One scheme's running scores over its blocks.
+struct Scores {
+    gain: ErrorStats,
+    se: ErrorStats,
+    se_eff: ErrorStats,
+    err: ErrorStats,
+    pilots: ErrorStats,
+    rounds: ErrorStats,
+    overhead: ErrorStats,
+    iters: ErrorStats,
+    compute: ErrorStats,
+    fallbacks: u64,
+    reasons: std::collections::BTreeMap<String, u64>,
+    estimates: std::collections::BTreeMap<String, u64>,
+}
+
+impl Scores {
+    fn new(blocks: usize) -> Self {
+        Scores {
+            gain: ErrorStats::with_samples(blocks),
+            se: ErrorStats::new(),
+            se_eff: ErrorStats::new(),
+            err: ErrorStats::new(),
+            pilots: ErrorStats::new(),
+            rounds: ErrorStats::new(),
+            overhead: ErrorStats::new(),
+            iters: ErrorStats::new(),
+            compute: ErrorStats::with_samples(blocks),
+            fallbacks: 0,
+            reasons: Default::default(),
+            estimates: Default::default(),
+        }
+    }
+
+    fn push(&mut self, report: &uavbeam_core::tracker::BlockReport, gain: f64, se: f64, err_deg: f64, compute_us: f64) {
+        self.gain.push(gain);
+        self.se.push(se);
+        self.se_eff.push(uavbeam_core::airtime::effective_se(se, report.overhead));
+        self.err.push(err_deg);
+        self.pilots.push(report.pilots as f64);
+        self.rounds.push(report.rounds as f64);
+        self.overhead.push(report.overhead);
+        self.iters.push(report.iterations as f64);
+        self.compute.push(compute_us);
+        if let Some(r) = report.rejection {
+            *self.reasons.entry(r.as_str().to_string()).or_default() += 1;
+        }
+        self.fallbacks += u64::from(report.rejection.is_some());
+        *self.estimates.entry(report.estimate.as_str().to_string()).or_default() += 1;
+    }
+
+    fn row(self, scheme: &str) -> SchemeRow {
+        SchemeRow {
+            scheme: scheme.to_string(),
+            gain_mean: self.gain.mean(),
+            gain_p5: self.gain.percentile(5.0).unwrap_or(f64::NAN),
+            se_mean: self.se.mean(),
+            se_eff_mean: self.se_eff.mean(),
+            err_deg_mean: self.err.mean(),
+            pilots_mean: self.pilots.mean(),
+            rounds_mean: self.rounds.mean(),
+            overhead_mean: self.overhead.mean(),
+            iterations_mean: self.iters.mean(),
+            blocks: self.gain.count() + self.gain.nonfinite(),
+            fallbacks: self.fallbacks,
+            fallback_reasons: self.reasons,
+            estimates: self.estimates,
+            compute_us_median: self.compute.percentile(50.0).unwrap_or(f64::NAN),
+        }
+    }
+}
+
+/// Angle between the steered and the true direction (deg; NaN outside the
+/// visible region).
+fn pointing_error_deg(uv: [f64; 2], u: f64, v: f64) -> f64 {
+    match (array_dir_from_uv(uv[0], uv[1]), array_dir_from_uv(u, v)) {
+        (Some(a), Some(b)) => a.dot(&b).clamp(-1.0, 1.0).acos().to_degrees(),
+        _ => f64::NAN,
+    }
+}
+
 /// Run one scheme against a given front end. `progress` is told how many
 /// scored blocks (those [`scored_blocks`] counts) passed, now and then.
 pub fn run_scheme_with(
@@ -337,22 +452,15 @@ pub fn run_scheme_with(
     let mut tracker = Tracker::new(params.clone(), scheme).map_err(|e| e.to_string())?;
     let array = params.mount.frame();
     let view = View::new(p, s);
-    let mut egi_rng = ChaCha8Rng::seed_from_u64(sub_seed(s.seed, 0x0065_6769));
-    let egi_noise = Normal::new(0.0, s.egi_sigma_deg.max(0.0).to_radians()).map_err(|e| e.to_string())?;
-    let mut egi: Option<(f64, Attitude)> = None;
-
+    let mut egi = Egi::new(s)?;
     let mut skips = Skips::default();
-    let (mut gain, mut se, mut err, mut pilots, mut iters, mut compute) =
-        (ErrorStats::with_samples(p.blocks as usize), ErrorStats::new(), ErrorStats::new(), ErrorStats::new(), ErrorStats::new(), ErrorStats::with_samples(p.blocks as usize));
-    let (mut se_eff, mut rounds, mut overhead) = (ErrorStats::new(), ErrorStats::new(), ErrorStats::new());
-    let mut fallbacks = 0u64;
-    let mut reasons: std::collections::BTreeMap<String, u64> = Default::default();
-    let mut estimates: std::collections::BTreeMap<String, u64> = Default::default();
+    let mut scores = Scores::new(p.blocks as usize);
     let mut blocks = Vec::new();
     let mut ev = 0usize;
     let (mut scored, mut reported) = (0u64, 0u64);
     for k in 0..p.blocks {
         let t = p.t_start + k as f64 * s.pilot_period_s;
+        // Everything the GS had received by t, first.
         while let Some((rx, e)) = p.events.get(ev) {
             if *rx > t {
                 break;
@@ -374,16 +482,7 @@ pub fn run_scheme_with(
         }
         let d = truth.pos;
         let att = p.truth.attitude(t).unwrap_or_else(|| level_attitude(&truth.vel));
-        // The UAV's own EGI (T_INS, σ_I) feeds its precoder.
-        if egi.is_none_or(|(te, _)| t - te >= s.egi_period_s - 1e-9) {
-            let mut n = || egi_noise.sample(&mut egi_rng);
-            egi = Some((t, Attitude::new(att.roll + n(), att.pitch + n(), att.yaw + n())));
-        }
-        // The replay's EGI errs in attitude only (the position is the truth's).
-        let precoder = match egi {
-            Some((_, attitude)) => Precoder::Egi { pos_enu: d, attitude },
-            None => Precoder::Aligned,
-        };
+        let precoder = egi.precoder(t, d, &att);
         let Some(LinkGeometry { u, v, u_a, u_a_hat }) = LinkGeometry::from_truth(&array, &d, &att, precoder) else {
             skips.too_close += 1;
             continue;
@@ -403,25 +502,8 @@ pub fn run_scheme_with(
         };
         let us = t0.elapsed().as_secs_f64() * 1e6;
         let (g, e_se) = fe.evaluate(&report.data_beam).unwrap_or((f64::NAN, f64::NAN));
-        let err_deg = match (array_dir_from_uv(report.uv[0], report.uv[1]), array_dir_from_uv(u, v)) {
-            (Some(a), Some(b)) => a.dot(&b).clamp(-1.0, 1.0).acos().to_degrees(),
-            _ => f64::NAN,
-        };
-        gain.push(g);
-        se.push(e_se);
-        se_eff.push(uavbeam_core::airtime::effective_se(e_se, report.overhead));
-        err.push(err_deg);
-        pilots.push(report.pilots as f64);
-        rounds.push(report.rounds as f64);
-        overhead.push(report.overhead);
-        iters.push(report.iterations as f64);
-        compute.push(us);
-        let fallback = report.rejection.is_some();
-        if let Some(r) = report.rejection {
-            *reasons.entry(r.as_str().to_string()).or_default() += 1;
-        }
-        fallbacks += u64::from(fallback);
-        *estimates.entry(report.estimate.as_str().to_string()).or_default() += 1;
+        let err_deg = pointing_error_deg(report.uv, u, v);
+        scores.push(&report, g, e_se, err_deg, us);
         if keep_blocks {
             blocks.push(BlockOut {
                 k,
@@ -435,34 +517,14 @@ pub fn run_scheme_with(
                 err_deg,
                 pilots: report.pilots,
                 iterations: report.iterations,
-                fallback,
+                fallback: report.rejection.is_some(),
                 estimate: report.estimate.as_str(),
                 compute_us: us,
             });
         }
     }
     progress(scored - reported);
-    Ok(SchemeRun {
-        row: SchemeRow {
-            scheme: scheme.to_string(),
-            gain_mean: gain.mean(),
-            gain_p5: gain.percentile(5.0).unwrap_or(f64::NAN),
-            se_mean: se.mean(),
-            se_eff_mean: se_eff.mean(),
-            err_deg_mean: err.mean(),
-            pilots_mean: pilots.mean(),
-            rounds_mean: rounds.mean(),
-            overhead_mean: overhead.mean(),
-            iterations_mean: iters.mean(),
-            blocks: gain.count() + gain.nonfinite(),
-            fallbacks,
-            fallback_reasons: reasons,
-            estimates,
-            compute_us_median: compute.percentile(50.0).unwrap_or(f64::NAN),
-        },
-        skips,
-        blocks,
-    })
+    Ok(SchemeRun { row: scores.row(scheme), skips, blocks })
 }
 
 /// Attitude when the log has none near: level, nose along the velocity.
