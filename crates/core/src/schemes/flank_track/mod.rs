@@ -164,7 +164,7 @@ struct Measured {
 }
 
 impl FlankTrack {
-    /// 1. Carry the filter to block time `t`; fuse a new fix. After
+    /// Stage 1, carry: the filter to block time `t`; fuse a new fix. After
     /// repeated misses the filter's own history is suspect: start again
     /// from the flight data.
     fn carry(&mut self, t: f64, fl: &FlightPrior) -> Track {
@@ -209,8 +209,8 @@ impl FlankTrack {
         Signal { amp, nv, rho: aligned_snr(amp, n_tot, nv) }
     }
 
-    /// 2. Choose the design: an acquisition grid while the direction is too
-    /// uncertain for the flanks to straddle it; nothing but a rare probe
+    /// Stage 2, decide the design: an acquisition grid while the direction
+    /// is too uncertain for the flanks to straddle it; nothing but a rare probe
     /// while the signal is too weak to detect; otherwise what the budget
     /// buys. Held back after misses ([`FlankTrack::backs_off`]).
     fn decide(&self, ctx: &BlockContext, fl: &FlightPrior, track: &Track, offset: [f64; 2], kappa: [f64; 2]) -> (Design, Option<Decision>) {
@@ -292,8 +292,9 @@ impl FlankTrack {
         }
     }
 
-    /// 3. Measure one round with `design` and fuse the pattern fit into the
-    /// filter (a fit without a detectable signal is not used).
+    /// Stage 3, measure and fuse: measure one round with `design` and fuse
+    /// the pattern fit into the filter (a fit without a detectable signal
+    /// is not used).
     fn measure_and_fuse(
         &mut self,
         ctx: &BlockContext,
