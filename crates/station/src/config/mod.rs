@@ -27,7 +27,8 @@ mod values;
 pub use args::{ConfigArgs, GsArgs};
 pub use bus::{bus_url, site_id, BusConfig};
 pub use error::ConfigError;
-pub use parse::{check_publish_addr, parse_endpoint, parse_link, parse_site, udp_endpoint};
+pub use parse::{check_publish_addr, parse_endpoint, parse_link, udp_endpoint};
+pub use table::parse_site;
 pub use values::*;
 
 use error::Result;
@@ -175,7 +176,7 @@ impl Config {
     /// Apply command-line overrides (validated; errors name the flag).
     pub fn apply_args(&mut self, args: &GsArgs) -> Result<()> {
         if let Some(s) = &args.site {
-            self.site = parse::parse_site("--site", s)?;
+            self.site = table::parse_site("--site", s)?;
         }
         if !args.mavlink.is_empty() {
             self.mavlink.links = args.mavlink.iter().map(|s| parse::parse_link("--mavlink", s)).collect::<Result<_>>()?;

@@ -1,6 +1,6 @@
 //! Value parsers and range checks shared by the file and the flags; every error names its key.
 use super::error::{ConfigError, Result};
-use super::values::{Direction, Interval, FrontendKind, HostPort, Scheme, Site};
+use super::values::{Direction, Interval, FrontendKind, HostPort, Scheme};
 use std::time::Duration;
 
 /// Parse `udp:HOST:PORT`-style endpoints.
@@ -78,32 +78,6 @@ fn check_target(_key: &str, ip: Option<std::net::IpAddr>, port: u16, allow_broad
         }
         _ => Ok(()),
     }
-}
-
-/// Parse `LAT,LON,ALT_M`.
-pub fn parse_site(key: &str, s: &str) -> Result<Site> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    let bad = || {
-        ConfigError::invalid(
-            key,
-            "LAT,LON,ALT_M (three numbers: degrees, degrees, metres MSL)",
-            format!("{s:?}"),
-        )
-    };
-    let [lat, lon, alt] = parts.as_slice() else {
-        return Err(bad());
-    };
-    let num = |v: &str| v.parse::<f64>().map_err(|_| bad());
-    // The file's rules for `[site]`, the error naming the flag (or `key.lat`…).
-    let raw = super::table::RawSite { lat: num(lat)?, lon: num(lon)?, alt_m: num(alt)? };
-    let mut c = super::values::Config::blank();
-    raw.check_into(&mut c).map_err(|e| {
-        e.renamed(|field| match field.strip_prefix("site.") {
-            Some(f) if !key.starts_with("--") => format!("{key}.{f}"),
-            _ => key.to_string(),
-        })
-    })?;
-    Ok(c.site)
 }
 
 pub(super) fn float_in(key: &str, v: f64, lo: f64, hi: f64) -> Result<f64> {

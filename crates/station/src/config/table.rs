@@ -9,7 +9,7 @@
 use super::error::{ConfigError, Result};
 use super::raw::OneOrMany;
 use super::rules::*;
-use super::values::{Config, Direction, Predictor};
+use super::values::{Config, Direction, Predictor, Site};
 use crate::link::GsType;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -319,4 +319,30 @@ impl RawConfig {
             to_core(c, tp);
         }
     }
+}
+
+/// Parse `LAT,LON,ALT_M`.
+pub fn parse_site(key: &str, s: &str) -> Result<Site> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let bad = || {
+        ConfigError::invalid(
+            key,
+            "LAT,LON,ALT_M (three numbers: degrees, degrees, metres MSL)",
+            format!("{s:?}"),
+        )
+    };
+    let [lat, lon, alt] = parts.as_slice() else {
+        return Err(bad());
+    };
+    let num = |v: &str| v.parse::<f64>().map_err(|_| bad());
+    // The file's rules for `[site]`, the error naming the flag (or `key.lat`…).
+    let raw = RawSite { lat: num(lat)?, lon: num(lon)?, alt_m: num(alt)? };
+    let mut c = Config::blank();
+    raw.check_into(&mut c).map_err(|e| {
+        e.renamed(|field| match field.strip_prefix("site.") {
+            Some(f) if !key.starts_with("--") => format!("{key}.{f}"),
+            _ => key.to_string(),
+        })
+    })?;
+    Ok(c.site)
 }
