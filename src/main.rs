@@ -26,7 +26,7 @@ enum Command {
     /// Reproduce the paper's figures (SPEC §7): CSV, SVG, table, optional JSON.
     Experiment(uavbeam_tools::experiments::ExperimentArgs),
     /// Live view of a ground station's published beam commands and status.
-    Monitor(uavbeam_station::monitor::MonitorArgs),
+    Monitor(uavbeam_monitor::MonitorArgs),
     /// Run the tracker offline over a recorded flight (.tlog).
     Replay(uavbeam_tools::replay::ReplayArgs),
 }
@@ -42,7 +42,7 @@ fn main() -> ExitCode {
         Command::Config(args) => config(args),
         Command::Bench(a) => uavbeam_tools::bench::run(&a),
         Command::Experiment(args) => uavbeam_tools::experiments::run(args),
-        Command::Monitor(args) => uavbeam_station::monitor::run(args),
+        Command::Monitor(args) => uavbeam_monitor::run(args),
         Command::Replay(args) => uavbeam_tools::replay::run(args),
     };
     match result {

@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use support::browser::{chromium, Browser, WebMonitor};
 use support::operator::{gs_options, Gs, Vehicle};
-use uavbeam_station::monitor::state::{MonitorConfig, MonitorState};
+use uavbeam_monitor::state::{MonitorConfig, MonitorState};
 use uavbeam_station::publish::{BeamCommand, Line, Rates, StatusLine, VehicleLine, SCHEMA_VERSION};
 
 fn unix_us() -> u64 {

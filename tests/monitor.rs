@@ -10,9 +10,9 @@ use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use uavbeam_station::monitor::plain::{self, fields};
-use uavbeam_station::monitor::state::{MonitorConfig, MonitorState};
-use uavbeam_station::monitor::{run_plain, tui};
+use uavbeam_monitor::plain::{self, fields};
+use uavbeam_monitor::state::{MonitorConfig, MonitorState};
+use uavbeam_monitor::{run_plain, tui};
 use uavbeam_station::publish::{BeamCommand, Line, LinkLine, Rates, StatusLine, VehicleLine, SCHEMA_VERSION};
 
 fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
@@ -118,10 +118,10 @@ fn state_rates_staleness_and_restarts() {
     let v = st.view(3.0);
     assert_eq!(v.vehicles.len(), 2);
     let a = v.vehicles[0].data.as_ref().expect("vehicle 1 live");
-    assert_eq!((a.k, a.scheme.as_str(), a.gain_achieved), (300, "gpr-hybrid", Some(0.95)));
+    assert_eq!((a.command.k, a.command.scheme.as_str(), a.command.gain_achieved), (300, "gpr-hybrid", Some(0.95)));
     assert!((a.beam_commands_per_s - 100.0).abs() <= 1.0, "{}", a.beam_commands_per_s);
     // Position from the beam command: range is |enu_m| = √(10² + 20² + 175²).
-    assert!((a.range_m - 31_125f64.sqrt()).abs() < 1e-9 && a.alt_m == 784.0 && a.lat_deg == -35.36);
+    assert!((a.range_m - 31_125f64.sqrt()).abs() < 1e-9 && a.command.alt_m == 784.0 && a.command.lat_deg == -35.36);
     // Link numbers from the status line.
     let v1 = &v.vehicles[0];
     assert_eq!((v1.via.as_deref(), v1.seq_lost, v1.loss, v1.position_per_s, v1.attitude_per_s), (Some(LINK), Some(38), Some(0.125), Some(19.5), Some(48.3)));
@@ -150,13 +150,13 @@ fn state_rates_staleness_and_restarts() {
     st.ingest_text(7.1, &with_compute.to_string());
     let v = st.view(7.1);
     assert_eq!(v.gs.bad_lines, 1);
-    assert_eq!(v.vehicles[0].data.as_ref().unwrap().compute_us, Some(1234.0));
+    assert_eq!(v.vehicles[0].data.as_ref().unwrap().command.compute_us, Some(1234.0));
     let text = plain::render(&v);
     assert!(text.contains("compute_us=1234") && text.contains("restarts=1"), "{text}");
 }
 
 /// The screen of `view` drawn at `w`×`h`, one string per row.
-fn screen(view: &uavbeam_station::monitor::state::MonitorView, w: u16, h: u16) -> Vec<String> {
+fn screen(view: &uavbeam_monitor::state::MonitorView, w: u16, h: u16) -> Vec<String> {
     let mut term = Terminal::new(TestBackend::new(w, h)).unwrap();
     term.draw(|f| tui::draw(f, view, "udp:127.0.0.1:9000")).unwrap();
     let buf = term.backend().buffer();

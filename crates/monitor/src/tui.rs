@@ -3,8 +3,8 @@
 //! `TestBackend`). Every line is composed to fit the frame: tables keep their
 //! columns by rank until the width is used up, so an 80×24 terminal shows the
 //! essentials and a wider one the rest; header segments drop the same way.
-use super::state::{MonitorView, VehicleView};
-use crate::publish::LinkLine;
+use crate::state::{MonitorView, VehicleView};
+use uavbeam_station::publish::LinkLine;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::symbols::Marker;
@@ -111,7 +111,7 @@ fn layout<T>(cols: &[Column<T>], rows: &[T], width: usize, blank_from: usize, no
 /// says (link, loss, message rates), then what the beam commands say
 /// ([`VEHICLE_BEAM_FROM`] on).
 pub fn vehicle_columns() -> Vec<Column<VehicleView>> {
-    fn beam(v: &VehicleView, g: impl Fn(&super::state::BeamView) -> String) -> Option<String> {
+    fn beam(v: &VehicleView, g: impl Fn(&crate::state::BeamView) -> String) -> Option<String> {
         v.data.as_ref().map(g)
     }
     vec![
@@ -123,37 +123,37 @@ pub fn vehicle_columns() -> Vec<Column<VehicleView>> {
         col("att/s", 10, true, |v| Some(f(v.attitude_per_s, 1))),
         // From here on: the beam commands.
         col("range m", 3, true, |v| beam(v, |b| f(Some(b.range_m), 0))),
-        col("alt m", 4, true, |v| beam(v, |b| f(Some(b.alt_m), 0))),
+        col("alt m", 4, true, |v| beam(v, |b| f(Some(b.command.alt_m), 0))),
         // The estimate seen from the site (compass frame); the steered
         // direction in the array frame is az°/el° arr further right.
-        col("brg°", 5, true, |v| beam(v, |b| f(Some(b.bearing_deg), 1))),
-        col("elev°", 6, true, |v| beam(v, |b| f(Some(b.elevation_deg), 1))),
+        col("brg°", 5, true, |v| beam(v, |b| f(Some(b.command.bearing_deg), 1))),
+        col("elev°", 6, true, |v| beam(v, |b| f(Some(b.command.elevation_deg), 1))),
         // A failed estimate's (fit-failed, at-edge) prediction is the
         // flight data's, not the scheme's: marked with `!`.
         col("G pred", 7, true, |v| {
-            beam(v, |b| match b.estimate.as_deref() {
-                Some("fit-failed" | "at-edge") => format!("{}!", f(b.gain_pred, 4)),
-                _ => f(b.gain_pred, 4),
+            beam(v, |b| match b.command.estimate.as_deref() {
+                Some("fit-failed" | "at-edge") => format!("{}!", f(b.command.gain_pred, 4)),
+                _ => f(b.command.gain_pred, 4),
             })
         }),
-        col("G ach", 2, true, |v| beam(v, |b| f(b.gain_achieved, 4))),
-        col("scheme", 11, false, |v| beam(v, |b| b.scheme.clone())),
-        col("pilots", 12, true, |v| beam(v, |b| b.pilots.to_string())),
-        col("air %", 22, true, |v| beam(v, |b| f(b.overhead.map(|o| 100.0 * o), 1))),
-        col("SE pred", 19, true, |v| beam(v, |b| f(b.se_pred, 2))),
-        col("SE ach", 18, true, |v| beam(v, |b| f(b.se_achieved, 2))),
+        col("G ach", 2, true, |v| beam(v, |b| f(b.command.gain_achieved, 4))),
+        col("scheme", 11, false, |v| beam(v, |b| b.command.scheme.clone())),
+        col("pilots", 12, true, |v| beam(v, |b| b.command.pilots.to_string())),
+        col("air %", 22, true, |v| beam(v, |b| f(b.command.overhead.map(|o| 100.0 * o), 1))),
+        col("SE pred", 19, true, |v| beam(v, |b| f(b.command.se_pred, 2))),
+        col("SE ach", 18, true, |v| beam(v, |b| f(b.command.se_achieved, 2))),
         col("SE eff", 23, true, |v| beam(v, |b| f(b.se_eff, 2))),
-        col("lat°", 13, true, |v| beam(v, |b| f(Some(b.lat_deg), 6))),
-        col("lon°", 14, true, |v| beam(v, |b| f(Some(b.lon_deg), 6))),
-        col("up m", 25, true, |v| beam(v, |b| f(Some(b.enu_m[2]), 0))),
-        col("az° arr", 16, true, |v| beam(v, |b| f(Some(b.az_array_deg), 1))),
-        col("el° arr", 17, true, |v| beam(v, |b| f(Some(b.el_array_deg), 1))),
-        col("u", 28, true, |v| beam(v, |b| format!("{:+.4}", b.u))),
-        col("v", 29, true, |v| beam(v, |b| format!("{:+.4}", b.v))),
-        col("estimate", 24, false, |v| beam(v, |b| b.estimate.clone().unwrap_or_else(|| "-".into()))),
-        col("iter", 27, true, |v| beam(v, |b| b.iterations.to_string())),
-        col("comp µs", 26, true, |v| beam(v, |b| f(b.compute_us, 0))),
-        col("gps ms", 21, true, |v| beam(v, |b| f(b.gps_age_ms, 0))),
+        col("lat°", 13, true, |v| beam(v, |b| f(Some(b.command.lat_deg), 6))),
+        col("lon°", 14, true, |v| beam(v, |b| f(Some(b.command.lon_deg), 6))),
+        col("up m", 25, true, |v| beam(v, |b| f(Some(b.command.enu_m[2]), 0))),
+        col("az° arr", 16, true, |v| beam(v, |b| f(Some(b.command.az_array_deg), 1))),
+        col("el° arr", 17, true, |v| beam(v, |b| f(Some(b.command.el_array_deg), 1))),
+        col("u", 28, true, |v| beam(v, |b| format!("{:+.4}", b.command.u))),
+        col("v", 29, true, |v| beam(v, |b| format!("{:+.4}", b.command.v))),
+        col("estimate", 24, false, |v| beam(v, |b| b.command.estimate.clone().unwrap_or_else(|| "-".into()))),
+        col("iter", 27, true, |v| beam(v, |b| b.command.iterations.to_string())),
+        col("comp µs", 26, true, |v| beam(v, |b| f(b.command.compute_us, 0))),
+        col("gps ms", 21, true, |v| beam(v, |b| f(b.command.gps_age_ms, 0))),
         col("cmd/s", 20, true, |v| beam(v, |b| format!("{:.0}", b.beam_commands_per_s))),
         // The fleet view (`--bus`): the serving site and its lease.
         col("site", 30, false, |v| Some(v.site.clone().unwrap_or_else(|| "-".into()))),

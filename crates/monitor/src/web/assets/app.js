@@ -139,7 +139,7 @@ function renderTable(view) {
     const cls = vehicleClass(v, view);
     tr.className = (d ? "" : "stale") + (dash.selected === key ? " sel" : "");
     tr.dataset.k = d ? d.k : "";
-    tr.dataset.gain = d && d.gain_achieved !== null ? d.gain_achieved : "";
+    tr.dataset.gain = d && d.gain_achieved != null ? d.gain_achieved : "";
     tr.dataset.pilots = d ? d.pilots : "";
     const html = `<td><span class="tag t-${cls === "ok" ? "ok" : cls}">●</span> ${key}</td><td class="site-col">${v.site || ""}</td><td>${link}</td><td>${est}</td>` +
       (d ? `<td class="n" data-f="gain">${fmt(d.gain_achieved, 4)}</td><td class="n">${fmt(d.gain_pred, 4)}</td><td class="n">${fmt(d.se_achieved ?? d.se_pred, 1)}</td>` +

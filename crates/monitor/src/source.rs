@@ -41,8 +41,8 @@ pub async fn udp_lines(sock: tokio::net::UdpSocket, tx: LineTx) -> io::Result<()
 /// Reconnects by itself; ends when the receiver is gone.
 pub async fn bus_lines(url: String, tx: LineTx) -> anyhow::Result<()> {
     use futures_util::StreamExt;
-    use crate::bus::subjects;
-    let client = crate::bus::connect(&url, "monitor").await?;
+    use uavbeam_station::bus::subjects;
+    let client = uavbeam_station::bus::connect(&url, "monitor").await?;
     let mut subs = futures_util::stream::select_all([
         client.subscribe(subjects::ALL_BEAMS).await?,
         client.subscribe(subjects::ALL_STATUS).await?,

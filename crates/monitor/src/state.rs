@@ -1,8 +1,8 @@
 //! The monitor's state: parsed lines in (with their receive time), a view model and alerts out.
 //! Pure: time is passed in (seconds on any monotonic clock).
-use crate::publish::{ArrayLine, BeamCommand, BlockDetail, Line, LinkLine, Rates, StatusLine, VehicleLine};
 use serde::Serialize;
 use std::collections::{BTreeMap, VecDeque};
+use uavbeam_station::publish::{ArrayLine, BeamCommand, BlockDetail, Line, LinkLine, Rates, StatusLine, VehicleLine};
 
 /// Tunables.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,7 +50,7 @@ impl Default for MonitorConfig {
 
 #[derive(Debug, Clone, Default)]
 struct VehicleState {
-    last: Option<(f64, BeamCommand, Option<f64>)>,
+    last: Option<(f64, BeamCommand)>,
     /// (receive time, gain shown: achieved if reported, else predicted).
     gains: VecDeque<(f64, f64)>,
     /// Receive times of beam commands within the rate window.
@@ -91,6 +91,23 @@ pub struct Sample {
     pub pilots: u32,
     pub gps_age_ms: Option<f64>,
     pub enu_m: [f64; 3],
+}
+
+impl Sample {
+    /// The sample of beam command `b` received at `t`.
+    fn of(t: f64, b: &BeamCommand) -> Self {
+        Sample {
+            t,
+            k: b.k,
+            gain_achieved: b.gain_achieved,
+            gain_pred: b.gain_pred,
+            se: b.se_achieved.or(b.se_pred),
+            se_eff: b.se_eff_achieved.or(b.se_eff_pred),
+            pilots: b.pilots,
+            gps_age_ms: b.gps_age_ms,
+            enu_m: b.enu_m,
+        }
+    }
 }
 
 /// Something an operator should look at, about one vehicle or the GS.
@@ -182,46 +199,16 @@ pub struct VehicleView {
     pub block: Option<BlockDetail>,
 }
 
-/// The latest beam command of a live vehicle, and short-term rates.
+/// The latest beam command of a live vehicle as published (its fields
+/// flattened into the view's JSON), and what the monitor derives from it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BeamView {
-    pub scheme: String,
-    pub k: u64,
-    /// Block time (µs since the Unix epoch, the GS's clock).
-    pub t_us: u64,
-    pub u: f64,
-    pub v: f64,
-    /// Steered direction in the array frame, and the estimated position's
-    /// compass bearing and elevation (degrees; see `BeamCommand`).
-    pub az_array_deg: f64,
-    pub el_array_deg: f64,
-    pub bearing_deg: f64,
-    pub elevation_deg: f64,
-    pub gain_pred: Option<f64>,
-    /// What the direction rests on (`measured`, `prediction`, `carried`, `fit-failed`,
-    /// `at-edge`), if the GS says.
-    pub estimate: Option<String>,
-    pub gain_achieved: Option<f64>,
-    pub se_pred: Option<f64>,
-    pub se_achieved: Option<f64>,
-    pub pilots: u32,
-    /// Measurement rounds, pilot air-time overhead and effective SE
-    /// (achieved if known, else predicted), if the GS publishes them.
-    pub rounds: Option<u32>,
-    pub overhead: Option<f64>,
+    #[serde(flatten)]
+    pub command: BeamCommand,
+    /// Effective SE: achieved if known, else predicted (bit/s/Hz).
     pub se_eff: Option<f64>,
-    pub iterations: u32,
-    pub gps_age_ms: Option<f64>,
-    /// Compute time per block, if the GS publishes it (optional field
-    /// `compute_us`, not in schema 1's required set).
-    pub compute_us: Option<f64>,
-    /// The estimated position: ENU metres from the site, its distance from
-    /// the site (slant range, m), and WGS84 (altitude m above mean sea level).
-    pub enu_m: [f64; 3],
+    /// The estimated position's distance from the site (slant range, m).
     pub range_m: f64,
-    pub lat_deg: f64,
-    pub lon_deg: f64,
-    pub alt_m: f64,
     /// Beam commands received per second over the rate window (one per
     /// pilot block the GS ran for this vehicle).
     pub beam_commands_per_s: f64,
@@ -301,12 +288,8 @@ impl MonitorState {
         for line in text.lines().filter(|l| !l.trim().is_empty()) {
             match Line::parse(line) {
                 Ok(parsed) => {
-                    // Optional fields newer than schema 1's struct, and the
-                    // serving site a fleet source may add.
-                    let raw = serde_json::from_str::<serde_json::Value>(line).ok();
-                    let compute = raw.as_ref().and_then(|v| v.get("compute_us").and_then(|c| c.as_f64()));
-                    let site = from.map(str::to_string).or_else(|| raw.as_ref().and_then(|v| v.get("site").and_then(|c| c.as_str()).map(str::to_string)));
-                    self.ingest_full(now, parsed, compute, site);
+                    let site = from.map(str::to_string).or_else(|| own_site(&parsed, line));
+                    self.ingest_full(now, parsed, site);
                 }
                 Err(_) => {
                     self.lines += 1;
@@ -318,85 +301,79 @@ impl MonitorState {
 
     /// Ingest one parsed line received at `now`.
     pub fn ingest(&mut self, now: f64, line: Line) {
-        self.ingest_full(now, line, None, None);
+        self.ingest_full(now, line, None);
     }
 
-    /// Ingest one parsed line received at `now`, with its optional compute
-    /// time and the site that published it (a fleet source says; a change
-    /// of a vehicle's site is a handover).
-    pub fn ingest_full(&mut self, now: f64, line: Line, compute_us: Option<f64>, site: Option<String>) {
+    /// Ingest one parsed line received at `now` from the site that
+    /// published it (a fleet source says; a change of a vehicle's site is a
+    /// handover).
+    pub fn ingest_full(&mut self, now: f64, line: Line, site: Option<String>) {
         self.lines += 1;
-        let period = self.cfg.history_period;
         match line {
-            Line::Beam(b) => {
-                let v = self.vehicles.entry((b.sysid, b.compid)).or_default();
-                // (Sites number their blocks apart: a handover is not a restart.)
-                if v.last.as_ref().is_some_and(|(_, l, _)| b.k < l.k && l.site == b.site) {
-                    // Block index went back: a new GS (or tracker) run.
-                    v.track_restarts += 1;
-                    v.gains.clear();
-                    v.commands.clear();
-                    v.flags.clear();
-                }
-                if let Some(g) = b.gain_achieved.or(b.gain_pred).filter(|g| g.is_finite()) {
-                    v.gains.push_back((now, g));
-                }
-                v.commands.push_back(now);
-                if let Some(e) = b.estimate.as_deref().filter(|e| *e != "measured") {
-                    v.flags.push_back((now, e.to_string()));
-                }
-                if v.history.back().is_none_or(|h| now - h.t >= period) {
-                    v.history.push_back(Sample {
-                        t: now,
-                        k: b.k,
-                        gain_achieved: b.gain_achieved,
-                        gain_pred: b.gain_pred,
-                        se: b.se_achieved.or(b.se_pred),
-                        se_eff: b.se_eff_achieved.or(b.se_eff_pred),
-                        pilots: b.pilots,
-                        gps_age_ms: b.gps_age_ms,
-                        enu_m: b.enu_m,
-                    });
-                }
-                if let Some(site) = site {
-                    match v.site.take() {
-                        Some(old) if old != site => v.handover = Some((now, old, site.clone())),
-                        _ => {}
-                    }
-                    v.site = Some(site);
-                }
-                v.last = Some((now, b, compute_us));
-            }
+            Line::Beam(b) => self.ingest_beam(now, b, site),
             Line::Block(d) => {
                 let key = (d.sysid, d.compid);
                 self.vehicles.entry(key).or_default().block = Some((now, d));
             }
-            Line::Status(s) => {
-                // Each site's uptime is its own: a restart is one going back.
-                let site_key = s.bus.as_ref().map(|b| b.site.clone()).or(site);
-                let prev = match &site_key {
-                    Some(k) => self.site_status.get(k).map(|(_, p)| p),
-                    None => self.status.as_ref().map(|(_, p)| p),
-                };
-                if let Some(prev) = prev {
-                    if s.uptime_s + 0.5 < prev.uptime_s {
-                        self.restarts += 1;
-                    } else if s.deadline_misses > prev.deadline_misses {
-                        self.misses_grew = Some(now);
-                    }
-                }
-                for vl in &s.vehicles {
-                    self.vehicles.entry((vl.sysid, vl.compid)).or_default().link = Some((now, vl.clone()));
-                }
-                if let Some(k) = site_key {
-                    if self.site_status.len() < 256 || self.site_status.contains_key(&k) {
-                        self.site_status.insert(k, (now, s.clone()));
-                    }
-                }
-                self.status = Some((now, s));
-            }
+            Line::Status(s) => self.ingest_status(now, s, site),
         }
         self.prune(now);
+    }
+
+    fn ingest_beam(&mut self, now: f64, b: BeamCommand, site: Option<String>) {
+        let period = self.cfg.history_period;
+        let v = self.vehicles.entry((b.sysid, b.compid)).or_default();
+        // (Sites number their blocks apart: a handover is not a restart.)
+        if v.last.as_ref().is_some_and(|(_, l)| b.k < l.k && l.site == b.site) {
+            // Block index went back: a new GS (or tracker) run.
+            v.track_restarts += 1;
+            v.gains.clear();
+            v.commands.clear();
+            v.flags.clear();
+        }
+        if let Some(g) = b.gain_achieved.or(b.gain_pred).filter(|g| g.is_finite()) {
+            v.gains.push_back((now, g));
+        }
+        v.commands.push_back(now);
+        if let Some(e) = b.estimate.as_deref().filter(|e| *e != "measured") {
+            v.flags.push_back((now, e.to_string()));
+        }
+        if v.history.back().is_none_or(|h| now - h.t >= period) {
+            v.history.push_back(Sample::of(now, &b));
+        }
+        if let Some(site) = site {
+            match v.site.take() {
+                Some(old) if old != site => v.handover = Some((now, old, site.clone())),
+                _ => {}
+            }
+            v.site = Some(site);
+        }
+        v.last = Some((now, b));
+    }
+
+    fn ingest_status(&mut self, now: f64, s: StatusLine, site: Option<String>) {
+        // Each site's uptime is its own: a restart is one going back.
+        let site_key = s.bus.as_ref().map(|b| b.site.clone()).or(site);
+        let prev = match &site_key {
+            Some(k) => self.site_status.get(k).map(|(_, p)| p),
+            None => self.status.as_ref().map(|(_, p)| p),
+        };
+        if let Some(prev) = prev {
+            if s.uptime_s + 0.5 < prev.uptime_s {
+                self.restarts += 1;
+            } else if s.deadline_misses > prev.deadline_misses {
+                self.misses_grew = Some(now);
+            }
+        }
+        for vl in &s.vehicles {
+            self.vehicles.entry((vl.sysid, vl.compid)).or_default().link = Some((now, vl.clone()));
+        }
+        if let Some(k) = site_key {
+            if self.site_status.len() < 256 || self.site_status.contains_key(&k) {
+                self.site_status.insert(k, (now, s.clone()));
+            }
+        }
+        self.status = Some((now, s));
     }
 
     fn prune(&mut self, now: f64) {
@@ -421,101 +398,18 @@ impl MonitorState {
     /// The view at `now`.
     pub fn view(&mut self, now: f64) -> MonitorView {
         self.prune(now);
-        let cfg = self.cfg;
-        let status_age = self.status.as_ref().map(|(t, _)| now - t);
-        let status = self.status.as_ref().filter(|(t, _)| now - t <= cfg.status_stale_after).map(|(_, s)| GsStatus {
-            uptime_s: s.uptime_s,
-            rates: s.rates,
-            deadline_misses: s.deadline_misses,
-            publish_errors: s.publish_errors,
-            rejections: s.rejections.iter().filter(|(_, n)| **n > 0).map(|(k, n)| (k.clone(), *n)).collect(),
-            links: s.links.clone(),
-        });
+        let status = self.gs_status(now);
         let live_status = status.is_some();
-        let vehicles = self
-            .vehicles
-            .iter()
-            .map(|(&(sysid, compid), v)| {
-                let beam_age_s = v.last.as_ref().map(|(t, _, _)| now - t);
-                let data = v.last.as_ref().filter(|(t, _, _)| now - t <= cfg.stale_after).map(|(_, b, compute)| {
-                    let recent: Vec<f64> = v.gains.iter().filter(|(t, _)| *t >= now - cfg.rate_window).map(|(_, g)| *g).collect();
-                    BeamView {
-                        scheme: b.scheme.clone(),
-                        k: b.k,
-                        t_us: b.t_us,
-                        u: b.u,
-                        v: b.v,
-                        az_array_deg: b.az_array_deg,
-                        el_array_deg: b.el_array_deg,
-                        bearing_deg: b.bearing_deg,
-                        elevation_deg: b.elevation_deg,
-                        gain_pred: b.gain_pred,
-                        estimate: b.estimate.clone(),
-                        gain_achieved: b.gain_achieved,
-                        se_pred: b.se_pred,
-                        se_achieved: b.se_achieved,
-                        pilots: b.pilots,
-                        rounds: b.rounds,
-                        overhead: b.overhead,
-                        se_eff: b.se_eff_achieved.or(b.se_eff_pred),
-                        iterations: b.iterations,
-                        gps_age_ms: b.gps_age_ms,
-                        compute_us: *compute,
-                        enu_m: b.enu_m,
-                        range_m: (b.enu_m[0].powi(2) + b.enu_m[1].powi(2) + b.enu_m[2].powi(2)).sqrt(),
-                        lat_deg: b.lat_deg,
-                        lon_deg: b.lon_deg,
-                        alt_m: b.alt_m,
-                        beam_commands_per_s: v.commands.iter().filter(|t| **t >= now - cfg.rate_window).count() as f64 / cfg.rate_window,
-                        gain_mean_1s: (!recent.is_empty()).then(|| recent.iter().sum::<f64>() / recent.len() as f64),
-                    }
-                });
-                // Link state only from a live status line.
-                let link = v.link.as_ref().filter(|_| live_status).filter(|(t, _)| now - t <= cfg.status_stale_after);
-                VehicleView {
-                    sysid,
-                    compid,
-                    link: link.map(|(_, l)| l.link.clone()),
-                    silent_ms: link.map(|(_, l)| l.silent_ms),
-                    via: link.map(|(_, l)| l.via.clone()).filter(|s| !s.is_empty()),
-                    seq_lost: link.map(|(_, l)| l.seq_lost),
-                    loss: link.map(|(_, l)| l.loss),
-                    position_per_s: link.map(|(_, l)| l.position_per_s),
-                    attitude_per_s: link.map(|(_, l)| l.attitude_per_s),
-                    beam_age_s,
-                    data,
-                    gain_history: v.gains.iter().map(|(t, g)| (t - now, *g)).collect(),
-                    track_restarts: v.track_restarts,
-                    site: v.site.clone(),
-                    owner: link.and_then(|(_, l)| l.owner.clone()),
-                    lease_age_ms: link.and_then(|(_, l)| l.lease_age_ms),
-                    trail: trail(&v.history, now),
-                    pred_enu_m: v.last.as_ref().and_then(|(_, b, _)| b.pred_enu_m),
-                    block: v.block.as_ref().filter(|(t, _)| now - t <= cfg.stale_after).map(|(_, d)| d.clone()),
-                }
-            })
-            .collect::<Vec<_>>();
-        let sites = self
-            .site_status
-            .iter()
-            .filter_map(|(name, (t, s))| {
-                let b = s.bus.as_ref()?;
-                Some(SiteView {
-                    site: name.clone(),
-                    status_age_s: now - t,
-                    live: now - t <= cfg.status_stale_after,
-                    uptime_s: s.uptime_s,
-                    connected: b.connected,
-                    serving: b.serving,
-                    standby: b.standby,
-                    handovers_in: b.counters.handovers_in,
-                    handovers_out: b.counters.handovers_out,
-                    takeovers: b.counters.takeovers,
-                    deadline_misses: s.deadline_misses,
-                })
-            })
-            .collect();
-        let gs = GsView { status, status_age_s: status_age, restarts: self.restarts, lines: self.lines, bad_lines: self.bad_lines, array: self.status.as_ref().and_then(|(_, s)| s.array), sites };
+        let vehicles = self.vehicles.iter().map(|(&key, v)| self.vehicle_view(key, v, now, live_status)).collect::<Vec<_>>();
+        let gs = GsView {
+            status,
+            status_age_s: self.status.as_ref().map(|(t, _)| now - t),
+            restarts: self.restarts,
+            lines: self.lines,
+            bad_lines: self.bad_lines,
+            array: self.status.as_ref().and_then(|(_, s)| s.array),
+            sites: self.site_views(now),
+        };
         self.update_alerts(now, &gs, &vehicles);
         let mut alerts: Vec<Alert> = self.active.values().map(|(a, _)| a.clone()).collect();
         alerts.sort_by(|a, b| a.raised.total_cmp(&b.raised));
@@ -526,6 +420,68 @@ impl MonitorState {
             alerts,
             alerts_cleared: self.alert_log.iter().rev().take(50).cloned().collect(),
         }
+    }
+
+    /// The GS header's numbers, if the latest status line is live.
+    fn gs_status(&self, now: f64) -> Option<GsStatus> {
+        self.status.as_ref().filter(|(t, _)| now - t <= self.cfg.status_stale_after).map(|(_, s)| GsStatus {
+            uptime_s: s.uptime_s,
+            rates: s.rates,
+            deadline_misses: s.deadline_misses,
+            publish_errors: s.publish_errors,
+            rejections: s.rejections.iter().filter(|(_, n)| **n > 0).map(|(k, n)| (k.clone(), *n)).collect(),
+            links: s.links.clone(),
+        })
+    }
+
+    /// One vehicle's row; its link state only from a live status line.
+    fn vehicle_view(&self, (sysid, compid): (u8, u8), v: &VehicleState, now: f64, live_status: bool) -> VehicleView {
+        let cfg = &self.cfg;
+        let link = v.link.as_ref().filter(|_| live_status).filter(|(t, _)| now - t <= cfg.status_stale_after).map(|(_, l)| l);
+        VehicleView {
+            sysid,
+            compid,
+            link: link.map(|l| l.link.clone()),
+            silent_ms: link.map(|l| l.silent_ms),
+            via: link.map(|l| l.via.clone()).filter(|s| !s.is_empty()),
+            seq_lost: link.map(|l| l.seq_lost),
+            loss: link.map(|l| l.loss),
+            position_per_s: link.map(|l| l.position_per_s),
+            attitude_per_s: link.map(|l| l.attitude_per_s),
+            beam_age_s: v.last.as_ref().map(|(t, _)| now - t),
+            data: v.last.as_ref().filter(|(t, _)| now - t <= cfg.stale_after).map(|(_, b)| beam_view(cfg, v, b, now)),
+            gain_history: v.gains.iter().map(|(t, g)| (t - now, *g)).collect(),
+            track_restarts: v.track_restarts,
+            site: v.site.clone(),
+            owner: link.and_then(|l| l.owner.clone()),
+            lease_age_ms: link.and_then(|l| l.lease_age_ms),
+            trail: trail(&v.history, now),
+            pred_enu_m: v.last.as_ref().and_then(|(_, b)| b.pred_enu_m),
+            block: v.block.as_ref().filter(|(t, _)| now - t <= cfg.stale_after).map(|(_, d)| d.clone()),
+        }
+    }
+
+    /// Every site heard with a bus part in its status line.
+    fn site_views(&self, now: f64) -> Vec<SiteView> {
+        self.site_status
+            .iter()
+            .filter_map(|(name, (t, s))| {
+                let b = s.bus.as_ref()?;
+                Some(SiteView {
+                    site: name.clone(),
+                    status_age_s: now - t,
+                    live: now - t <= self.cfg.status_stale_after,
+                    uptime_s: s.uptime_s,
+                    connected: b.connected,
+                    serving: b.serving,
+                    standby: b.standby,
+                    handovers_in: b.counters.handovers_in,
+                    handovers_out: b.counters.handovers_out,
+                    takeovers: b.counters.takeovers,
+                    deadline_misses: s.deadline_misses,
+                })
+            })
+            .collect()
     }
 
     /// A vehicle's plot samples (oldest first), `None` if unknown.
@@ -558,7 +514,7 @@ impl MonitorState {
                     }
                 }
                 Some(d) => {
-                    if let Some(age) = d.gps_age_ms.filter(|a| *a > cfg.gps_stale_ms) {
+                    if let Some(age) = d.command.gps_age_ms.filter(|a| *a > cfg.gps_stale_ms) {
                         on.push(("gps-stale", "warning", key, format!("newest GPS fix {:.1} s old", age / 1e3)));
                     }
                     let blocks = state.commands.len().max(1) as f64;
@@ -623,4 +579,26 @@ fn trail(history: &VecDeque<Sample>, now: f64) -> Vec<[f64; 3]> {
         out.push(h.enu_m);
     }
     out
+}
+
+/// A live vehicle's latest beam command `b` and its short-term rates.
+fn beam_view(cfg: &MonitorConfig, v: &VehicleState, b: &BeamCommand, now: f64) -> BeamView {
+    let recent: Vec<f64> = v.gains.iter().filter(|(t, _)| *t >= now - cfg.rate_window).map(|(_, g)| *g).collect();
+    BeamView {
+        command: b.clone(),
+        se_eff: b.se_eff_achieved.or(b.se_eff_pred),
+        range_m: (b.enu_m[0].powi(2) + b.enu_m[1].powi(2) + b.enu_m[2].powi(2)).sqrt(),
+        beam_commands_per_s: v.commands.iter().filter(|t| **t >= now - cfg.rate_window).count() as f64 / cfg.rate_window,
+        gain_mean_1s: (!recent.is_empty()).then(|| recent.iter().sum::<f64>() / recent.len() as f64),
+    }
+}
+
+/// The serving site a line names itself when no source says: a beam
+/// command's `site`, or a status line's `"site"` field (a block line's is never used).
+fn own_site(parsed: &Line, text: &str) -> Option<String> {
+    match parsed {
+        Line::Beam(b) => b.site.clone(),
+        Line::Status(_) => serde_json::from_str::<serde_json::Value>(text).ok()?.get("site")?.as_str().map(str::to_string),
+        Line::Block(_) => None,
+    }
 }

@@ -1,5 +1,5 @@
 //! The dashboard's WebSocket (`/ws`): each client gets the latest snapshot at its own pace — it sends `next` when it has taken one, snapshots it is too slow for are skipped (counted), and a client that takes none for the stall timeout is disconnected with a log line.
-use super::App;
+use super::app::App;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{ConnectInfo, State};
 use axum::response::Response;

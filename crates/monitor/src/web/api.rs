@@ -1,5 +1,5 @@
 //! The dashboard's JSON API: `/api/health`, `/api/vehicles`, `/api/vehicles/{sysid}/{compid}` (with its plot history), `/api/alerts` — views of the latest snapshot (docs/dashboard.md).
-use super::App;
+use super::app::App;
 use axum::extract::{Path, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
