@@ -1,5 +1,4 @@
 //! What the station and the ownership task share: this site's candidates (the vehicles it tracks, with score and estimate), the records it saw, its serve windows, and the bus counters.
-use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 use uavbeam_core::handover::{Candidate, TrackRecord};
@@ -12,32 +11,8 @@ pub struct Fresh {
     pub at_us: u64,
 }
 
-/// Counters of the bus, for the status line.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct BusCounters {
-    /// Records this site created (first claim of a vehicle).
-    pub created: u64,
-    pub renewals: u64,
-    /// Vehicles this site took from a live owner, and lost to another site.
-    pub handovers_in: u64,
-    pub handovers_out: u64,
-    /// Vehicles this site took after the owner's lease lapsed.
-    pub takeovers: u64,
-    /// Writes refused because the record had changed (a race lost: counted, no harm).
-    pub cas_conflicts: u64,
-    /// Writes that failed (bus down, timeouts).
-    pub write_errors: u64,
-    /// Frames relayed to other sites, and taken from them.
-    pub relayed_out: u64,
-    pub relayed_in: u64,
-    /// Relayed frames dropped because this site already had them.
-    pub relay_duplicates: u64,
-    /// Bus messages that could not be sent (queue full, bus down).
-    pub publish_dropped: u64,
-    /// Blocks this site ran but did not serve (another site serves the vehicle).
-    pub standby_blocks: u64,
-}
+/// Counters of the bus, for the status line: the line schema's type.
+pub use crate::publish::BusCounters;
 
 /// The shared state (behind one mutex: written at the block rate, read at 20 Hz).
 #[derive(Debug, Default)]
