@@ -4,7 +4,7 @@ mod support;
 use support::station::*;
 use uavbeam_core::array::{Beam, Upa};
 use uavbeam_station::config::Config;
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 use uavbeam_station::service::{FrontEndSpec, ServiceOptions};
 
 /// Mean achieved gain and, at each beam's time, the mean gain of the rounded
@@ -14,7 +14,7 @@ async fn live(n: usize, bits: u8, scheme: &str, sigma_g: f64, secs: f64) -> (f64
     let toml = format!("[array]\nnx = {n}\nny = {n}\nphase_bits = {bits}\n[tracker]\nscheme = \"{scheme}\"\n");
     let cfg = Config::from_sources(Some(("test", &toml))).expect("config");
     let mut o = ServiceOptions::from_config(&cfg).expect("options");
-    o.frontend = FrontEndSpec::Sim { snr_db: 10.0, seed: 11 };
+    o.frontend = FrontEndSpec::sim(10.0, 11);
     o.publish_targets.clear();
     o.stdout = false;
     let gs = start(o).await;

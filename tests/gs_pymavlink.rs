@@ -12,7 +12,7 @@ use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets};
 fn options(publish: std::net::SocketAddr, tlog: std::path::PathBuf) -> ServiceOptions {
     let cfg = uavbeam_station::config::Config::from_sources(None).expect("default config");
     let mut o = ServiceOptions::from_config(&cfg).expect("options");
-    o.frontend = FrontEndSpec::Sim { snr_db: 10.0, seed: 7 };
+    o.frontend = FrontEndSpec::sim(10.0, 7);
     o.publish_targets = vec![publish];
     o.tlog = Some(tlog);
     o

@@ -6,7 +6,7 @@ use mavlink::dialects::common::{ATTITUDE_DATA, GLOBAL_POSITION_INT_DATA, MavMess
 use mavlink::MavHeader;
 use std::time::Duration;
 use uavbeam_station::link::codec::encode_v2;
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn one_vehicle_tracked_within_0_01_of_truth_for_5_s() {

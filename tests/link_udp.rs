@@ -176,7 +176,7 @@ async fn loopback_vehicle_and_ground_station() {
     assert_eq!(recs.len(), 54);
     assert_eq!(recs[0].raw, dgram[..recs[0].raw.len()]);
     assert!(matches!(recs[3].msg, MavMessage::COMMAND_ACK(_)));
-    let now_us = uavbeam_station::link::tlog::unix_time_us();
+    let now_us = uavbeam_station::clock::unix_time_us();
     assert!(recs
         .iter()
         .all(|r| r.t_us <= now_us && now_us - r.t_us < 60_000_000));

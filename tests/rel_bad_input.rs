@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 use support::faults::*;
 use std::collections::BTreeMap;
 use std::time::Duration;
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 
 const HONEST: u8 = 1;
 

@@ -14,7 +14,7 @@ use support::faults::{row, Mode, Proxy};
 use support::station::*;
 use uavbeam_station::link::codec::encode_v2;
 use uavbeam_station::link::{LinkConfig, LinkEvent, LinkState};
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 
 const HONEST: &str = "10.0.0.1:14550";
 const OTHER: &str = "10.0.0.9:14550";

@@ -9,7 +9,7 @@ use support::faults::*;
 use std::time::Duration;
 use uavbeam_station::config::{Config, HostPort};
 use uavbeam_station::service::FrontEndSpec;
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 use uavbeam_sim::{FrontendOptions, FrontendParams};
 
 fn hp0() -> HostPort {
@@ -24,7 +24,7 @@ async fn frontend_lost_replies_cost_blocks_not_the_track() {
     let fe = uavbeam_sim::spawn_frontend(FrontendOptions::new(hp0(), hp0(), params)).await.unwrap();
     let proxy = Proxy::start(fe.listen_addr).await;
     let mut o = options();
-    o.frontend = FrontEndSpec::Udp { addr: proxy.vehicle_side, timeout: Duration::from_millis(5) };
+    o.frontend = FrontEndSpec::udp(proxy.vehicle_side, Duration::from_millis(5));
     // A scheme that measures every block, ≈ 11 requests each (the default
     // flank-track measures rarely: few requests to lose).
     o.scheme = "gpr-hybrid".into();

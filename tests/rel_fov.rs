@@ -4,7 +4,7 @@ mod support;
 use support::faults::row;
 use support::station::*;
 use uavbeam_core::frames::ArrayMount;
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 use uavbeam_station::service::Summary;
 
 /// The tests run one at a time: deadlines are what they measure.

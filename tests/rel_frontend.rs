@@ -11,7 +11,7 @@ use support::faults::*;
 use support::station::*;
 use uavbeam_sim::{FrontendOptions, FrontendParams};
 use uavbeam_station::config::{Config, HostPort};
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 use uavbeam_station::publish::{BeamCommand, StatusLine};
 use uavbeam_station::service::FrontEndSpec;
 
@@ -77,7 +77,7 @@ async fn a_front_end_answering_in_1_to_2_ms_leaves_blocks_in_their_slot() {
         let proxy = Proxy::start(fe.listen_addr).await;
         proxy.set_mode(Mode::DelayReplies(1000, 2000));
         let mut o = options();
-        o.frontend = FrontEndSpec::Udp { addr: proxy.vehicle_side, timeout: Duration::from_millis(5) };
+        o.frontend = FrontEndSpec::udp(proxy.vehicle_side, Duration::from_millis(5));
         // ≈ 10 sequential requests a block (the grid, then one per ascent step).
         o.scheme = "gpr-hybrid".into();
         o.admission.slot_bound = bound;
@@ -147,7 +147,7 @@ async fn wrong_request_ids_or_nan_replies_say_failing_then_ok() {
     let mut o = options();
     let period = Duration::from_millis(200);
     o.status_period = period;
-    o.frontend = FrontEndSpec::Udp { addr: proxy.vehicle_side, timeout: Duration::from_millis(5) };
+    o.frontend = FrontEndSpec::udp(proxy.vehicle_side, Duration::from_millis(5));
     o.scheme = "gpr-hybrid".into();
     let gs = start(o).await;
     let mut v = gs.vehicle_options(7, 1, 5);

@@ -10,7 +10,7 @@ use support::faults::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 
 /// Send junk to `to` at `rate` datagrams/s from another local port until `stop`.
 fn flood(to: std::net::SocketAddr, rate: u64, stop: Arc<AtomicBool>, sent: Arc<AtomicU64>) -> std::thread::JoinHandle<()> {

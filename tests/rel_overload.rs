@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 use support::faults::row;
 use support::station::*;
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 
 const SECONDS: f64 = 12.0;
 

@@ -7,7 +7,7 @@ mod support;
 use support::station::*;
 use std::time::Duration;
 use uavbeam_station::service::FrontEndSpec;
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 use uavbeam_sim::{spawn_frontend, FrontendOptions, FrontendParams, Outage};
 
 fn mean(v: &[f64]) -> f64 {
@@ -23,7 +23,7 @@ async fn three_vehicles_with_outage_reboot_and_loss_are_tracked() {
         .await
         .expect("front-end emulator");
     let mut o = options();
-    o.frontend = FrontEndSpec::Udp { addr: fe.listen_addr, timeout: Duration::from_millis(5) };
+    o.frontend = FrontEndSpec::udp(fe.listen_addr, Duration::from_millis(5));
     let gs = start_with(o, Some(fe.truth_addr)).await;
 
     let mut outage = gs.vehicle_options(1, 1, 21);

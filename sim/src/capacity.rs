@@ -59,7 +59,7 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
         }
         let mut opts = ServiceOptions::from_config(&cfg)?;
         opts.scheme = scheme.to_string();
-        opts.frontend = FrontEndSpec::Sim { snr_db: 10.0, seed: 1 };
+        opts.frontend = FrontEndSpec::sim(10.0, 1);
         if let Some(w) = workers {
             opts.workers = w;
         }

@@ -72,7 +72,7 @@ impl DemoOptions {
     pub fn service(&self, base: &ServiceOptions, fe_seed: u64, view: SocketAddr) -> ServiceOptions {
         let mut opts = base.clone();
         opts.scheme = self.scheme.clone();
-        opts.frontend = FrontEndSpec::Sim { snr_db: self.snr_db, seed: fe_seed };
+        opts.frontend = FrontEndSpec::sim(self.snr_db, fe_seed);
         opts.tracker.nominal_snr_db = self.snr_db;
         opts.tracker.gps_sigma_h = self.gps_sigma;
         opts.stdout = false;

@@ -15,7 +15,7 @@ use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 // The station's wall clock: one helper for every Unix timestamp.
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;

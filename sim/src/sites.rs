@@ -97,7 +97,7 @@ async fn watch_served(o: &DemoOptions, view: &UdpSocket) -> Served {
             return;
         }
         let mut err = std::io::stderr().lock();
-        let since = uavbeam_station::link::tlog::unix_time_us().saturating_sub(1_000_000);
+        let since = uavbeam_station::clock::unix_time_us().saturating_sub(1_000_000);
         for (sysid, s) in served.iter() {
             let last: Vec<_> = s.iter().filter(|x| x.0 >= since).collect();
             let g: Vec<f64> = last.iter().filter_map(|x| x.2).collect();

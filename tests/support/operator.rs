@@ -18,7 +18,7 @@ use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets, Summ
 pub fn gs_options(publish: Vec<SocketAddr>, tlog: Option<PathBuf>, seed: u64) -> ServiceOptions {
     let cfg = uavbeam_station::config::Config::from_sources(None).expect("default config");
     let mut o = ServiceOptions::from_config(&cfg).expect("options");
-    o.frontend = FrontEndSpec::Sim { snr_db: 10.0, seed };
+    o.frontend = FrontEndSpec::sim(10.0, seed);
     o.publish_targets = publish;
     o.tlog = tlog;
     o.workers = 1;

@@ -12,7 +12,7 @@ use uavbeam_core::geodesy::{Geodetic, LocalFrame};
 use uavbeam_station::link::codec::{scan, Scanned};
 use uavbeam_station::publish::{BeamCommand, Line, StatusLine};
 use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets, Summary};
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 use uavbeam_sim::{FleetHandle, VehicleOptions};
 
 /// A true direction sample: unix µs, (u, v).
@@ -34,7 +34,7 @@ pub struct Gs {
 pub fn options() -> ServiceOptions {
     let cfg = Config::from_sources(None).expect("default config");
     let mut o = ServiceOptions::from_config(&cfg).expect("options");
-    o.frontend = FrontEndSpec::Sim { snr_db: 10.0, seed: 11 };
+    o.frontend = FrontEndSpec::sim(10.0, 11);
     o.publish_targets.clear();
     o.stdout = false;
     o

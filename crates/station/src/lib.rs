@@ -10,6 +10,7 @@
 //! is its own crate (`uavbeam-monitor`).
 
 pub mod bus;
+pub mod clock;
 pub mod config;
 pub mod frontend;
 pub mod link;

@@ -3,7 +3,7 @@ use crate::state::{MonitorState, MonitorView};
 use axum::extract::ws::Utf8Bytes;
 use std::sync::atomic::AtomicU64;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 use tokio::sync::watch;
 
 /// Dashboard tunables.
@@ -54,7 +54,7 @@ pub struct App {
 
 /// Wall-clock ms now (the page turns monitor times into wall times with it).
 fn wall_ms() -> f64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64() * 1e3)
+    uavbeam_station::clock::unix_time_ms()
 }
 
 /// The snapshot message: `{"type":"snapshot","seq":…,"wall_ms":…,"view":{…}}`.

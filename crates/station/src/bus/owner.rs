@@ -1,7 +1,7 @@
 //! The ownership task: keeps the JetStream key-value bucket of track records in view (a watch), and every tick applies the core's handover rule to each vehicle this site tracks — create, renew, hand over or take over, always by compare-and-swap on the key's revision — and sets the site's serve windows from what it holds.
 use super::shared::{Shared, State};
 use super::subjects;
-use crate::link::tlog::unix_time_us;
+use crate::clock::unix_time_us;
 use async_nats::jetstream::kv::{self, Store};
 use futures_util::StreamExt;
 use std::collections::HashMap;

@@ -138,14 +138,16 @@ impl MavlinkConfig {
     }
 }
 
-/// Which front end drives the array.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub enum FrontendKind {
+/// Which front end drives the array: one enum for the config (`A` = the
+/// address as written, [`HostPort`]) and the service (`A` = the resolved
+/// `SocketAddr`, `service::FrontEndSpec`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum FrontendKind<A = HostPort> {
     /// The in-process simulator.
     #[default]
     Sim,
     /// A front-end process speaking `docs/frontend-protocol.md`.
-    Udp(HostPort),
+    Udp(A),
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]

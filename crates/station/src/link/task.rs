@@ -1,7 +1,6 @@
 //! The thin tokio shell around [`LinkState`]: owns the first UDP socket (so every datagram's source address is known and replies go to each vehicle's own address), the other links through their transport tasks, forwarding to GCS links, the tlog and the snapshot; forwards [`LinkEvent`]s.
 
 use anyhow::Context;
-use serde::Serialize;
 use std::collections::{BTreeSet, HashMap};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -18,7 +17,9 @@ use super::routing::{self, SeqTracker};
 use super::transport::{self, Inbound, LinkUp, Outbound};
 use super::{LinkConfig, LinkCounters, LinkEvent, LinkState, VehicleStatus};
 use super::address::HostPort;
-use crate::link::tlog::{unix_time_us, Rotate, TlogRecorder};
+use super::line::LinkLine;
+use crate::clock::unix_time_us;
+use crate::link::tlog::{Rotate, TlogRecorder};
 
 /// Receive buffer requested for the MAVLink socket.
 pub const RECV_BUFFER_BYTES: usize = 4 << 20;
@@ -72,43 +73,13 @@ impl Role {
     }
 }
 
-/// One link's line in the snapshot (and the status line's `links`).
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
-pub struct LinkStatus {
-    /// The connection string (a port 0 shown as bound).
-    pub name: String,
-    /// "udpin" | "udpout" | "tcp" | "tcpin" | "serial".
-    pub kind: &'static str,
-    /// "vehicles" | "gcs".
-    pub role: &'static str,
-    /// "up" | "connecting" | "down" | "listening".
-    pub state: &'static str,
-    /// Peers now: UDP sources heard (vehicles, or GCSs on a forward link),
-    /// connections, the `udpout` target, an open serial port.
-    pub peers: u64,
-    pub frames_in: u64,
-    /// Frames sent: heartbeats, stream requests, forwarded frames.
-    pub frames_out: u64,
-    pub bytes_in: u64,
-    /// Framing errors in, send failures, full queues, failed connects.
-    pub errors: u64,
-    /// Frames missing from the senders' MAVLink sequence numbers, cumulative.
-    pub seq_lost: u64,
-    /// Of `frames_out`, frames forwarded (vehicle → GCS, or GCS → vehicle).
-    pub forwarded: u64,
-    /// GCS frames whose target no vehicle link has heard of (dropped).
-    pub unroutable: u64,
-    /// Bus link: relayed frames this site already had (dropped).
-    pub duplicates: u64,
-}
-
 /// Shared, periodically refreshed view of the link for status reporting.
 #[derive(Debug, Clone, Default)]
 pub struct LinkSnapshot {
     pub counters: LinkCounters,
     pub vehicles: Vec<VehicleStatus>,
     /// Every link, in configuration order (vehicle links, then forward links).
-    pub links: Vec<LinkStatus>,
+    pub links: Vec<LinkLine>,
     /// Events dropped because the consumer was too slow.
     pub events_dropped: u64,
     pub send_errors: u64,
@@ -236,12 +207,12 @@ fn spawn_task(
     let mut table: Vec<LinkEntry> = links
         .iter()
         .map(|(ep, role)| LinkEntry {
-            status: LinkStatus {
+            status: LinkLine {
                 name: ep.to_string(),
-                kind: ep.kind(),
-                role: role.as_str(),
-                state: LinkUp::Connecting.as_str(),
-                ..LinkStatus::default()
+                kind: ep.kind().to_string(),
+                role: role.as_str().to_string(),
+                state: LinkUp::Connecting.as_str().to_string(),
+                ..LinkLine::default()
             },
             role: *role,
             endpoint: ep.clone(),
@@ -252,7 +223,7 @@ fn spawn_task(
     if let Some((i, s)) = socket {
         if let Some(e) = table.get_mut(usize::from(i)) {
             e.bound(local_addr);
-            e.status.state = LinkUp::Up.as_str();
+            e.status.state = LinkUp::Up.as_str().to_string();
         }
         first = Some((i, s));
     }
@@ -281,7 +252,7 @@ fn spawn_task(
 
 /// A link as the link task keeps it.
 struct LinkEntry {
-    status: LinkStatus,
+    status: LinkLine,
     role: Role,
     endpoint: Endpoint,
     /// Its peers now (for forwarding to a GCS link, and `peers`).
@@ -359,7 +330,7 @@ impl Io {
 
 /// What the service knows of every link, merged from the link state's
 /// counts and the transports' (the `via` of each vehicle filled in).
-fn link_status(io: &Io, state: &LinkState, gcs_in: &[GcsIn]) -> Vec<LinkStatus> {
+fn link_status(io: &Io, state: &LinkState, gcs_in: &[GcsIn]) -> Vec<LinkLine> {
     let stats = state.link_stats();
     io.table
         .iter()
@@ -634,9 +605,9 @@ impl Core {
             Inbound::State { link, state } => {
                 if let Some(e) = self.io.table.get_mut(usize::from(link)) {
                     if e.status.state != state.as_str() {
-                        tracing::debug!(link = %e.status.name, from = e.status.state, to = state.as_str(), "link state");
+                        tracing::debug!(link = %e.status.name, from = %e.status.state, to = state.as_str(), "link state");
                     }
-                    e.status.state = state.as_str();
+                    e.status.state = state.as_str().to_string();
                 }
             }
             Inbound::Error { link } => {

@@ -1,7 +1,6 @@
 //! Status lines from cumulative counts: [`StatusBuilder`] turns the link's and the service's totals into the per-second rates and per-period losses of each status line.
 
 use super::schema::{FrontendStatus, LinkLine, Rates, StatusLine, VehicleLine, SCHEMA_VERSION};
-use crate::link::task::LinkStatus;
 use crate::link::{LinkCounters, RejectReason, VehicleStatus};
 use std::collections::HashMap;
 use std::time::Duration;
@@ -181,7 +180,7 @@ impl StatusBuilder {
 
     /// The status line's `links`, with each link's loss over the period
     /// since the last call.
-    pub fn links(&mut self, links: &[LinkStatus]) -> Vec<LinkLine> {
+    pub fn links(&mut self, links: &[LinkLine]) -> Vec<LinkLine> {
         let mut seen = HashMap::with_capacity(links.len());
         let lines = links
             .iter()
@@ -189,22 +188,7 @@ impl StatusBuilder {
                 let cur = Seen { frames: l.frames_in, lost: l.seq_lost, ..Seen::default() };
                 let before = self.links_seen.get(&l.name).copied();
                 seen.insert(l.name.clone(), cur);
-                LinkLine {
-                    name: l.name.clone(),
-                    kind: l.kind.to_string(),
-                    role: l.role.to_string(),
-                    state: l.state.to_string(),
-                    peers: l.peers,
-                    frames_in: l.frames_in,
-                    frames_out: l.frames_out,
-                    bytes_in: l.bytes_in,
-                    errors: l.errors,
-                    seq_lost: l.seq_lost,
-                    loss: before.map_or(0.0, |b| loss(cur, b)),
-                    forwarded: l.forwarded,
-                    unroutable: l.unroutable,
-                    duplicates: l.duplicates,
-                }
+                LinkLine { loss: before.map_or(0.0, |b| loss(cur, b)), ..l.clone() }
             })
             .collect();
         self.links_seen = seen;

@@ -32,7 +32,8 @@ use crate::frontend::emulated::{truth_listener, EmulatorFrontEnd};
 use crate::frontend::udp::UdpFrontEnd;
 use crate::link::task::{self as link_task, LinkTaskOptions};
 use crate::publish::Publisher;
-use crate::link::tlog::unix_time_us;
+use crate::clock::unix_time_us;
+use crate::config::FrontendKind;
 use anyhow::Context;
 use station::Station;
 use std::future::Future;
@@ -196,8 +197,9 @@ fn front_ends(
     epoch_unix_us: u64,
     mut stop: watch::Receiver<bool>,
 ) -> anyhow::Result<(FrontEndFactory, Option<JoinHandle<()>>)> {
-    Ok(match opts.frontend.clone() {
-        FrontEndSpec::Sim { snr_db, seed } => {
+    let FrontEndSpec { kind, timeout, snr_db, seed } = opts.frontend.clone();
+    Ok(match kind {
+        FrontendKind::Sim => {
             let p = &opts.tracker;
             let mut emu = Emulator::new(opts.site, p.mount, p.upa, p.nu, snr_db, seed).map_err(|e| anyhow::anyhow!(e))?;
             // The in-process emulator is this array: its element pattern too.
@@ -214,7 +216,7 @@ fn front_ends(
             });
             (factory, Some(task))
         }
-        FrontEndSpec::Udp { addr, timeout } => {
+        FrontendKind::Udp(addr) => {
             let factory: FrontEndFactory = Arc::new(move |key: VehicleKey| {
                 let fe = UdpFrontEnd::connect(addr, key, timeout, epoch, epoch_unix_us).with_context(|| format!("front end {addr}"))?;
                 Ok(Box::new(fe) as Box<dyn FrontEnd + Send>)

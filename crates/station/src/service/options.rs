@@ -9,13 +9,30 @@ use tokio::net::UdpSocket;
 use uavbeam_core::geodesy::Geodetic;
 use uavbeam_core::tracker::TrackerParams;
 
-/// Which front end drives the array.
-#[derive(Debug, Clone)]
-pub enum FrontEndSpec {
-    /// The emulator in process, fed by SIM_STATE on the `truth` socket.
-    Sim { snr_db: f64, seed: u64 },
-    /// A front-end process at `addr`.
-    Udp { addr: SocketAddr, timeout: Duration },
+/// The front end the service drives: the config's `[frontend]` with its
+/// address resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrontEndSpec {
+    /// `Sim`: the emulator in process, fed by SIM_STATE on the `truth`
+    /// socket; `Udp`: a front-end process at that address.
+    pub kind: FrontendKind<SocketAddr>,
+    /// A `Udp` front end's reply deadline per request.
+    pub timeout: Duration,
+    /// The `Sim` emulator's per-element pilot SNR (dB) and noise seed.
+    pub snr_db: f64,
+    pub seed: u64,
+}
+
+impl FrontEndSpec {
+    /// The in-process emulator (the other fields at the config defaults).
+    pub fn sim(snr_db: f64, seed: u64) -> Self {
+        FrontEndSpec { kind: FrontendKind::Sim, timeout: Duration::from_millis(5), snr_db, seed }
+    }
+
+    /// A front-end process at `addr` (the other fields at the config defaults).
+    pub fn udp(addr: SocketAddr, timeout: Duration) -> Self {
+        FrontEndSpec { kind: FrontendKind::Udp(addr), timeout, snr_db: 10.0, seed: 1 }
+    }
 }
 
 /// Everything the service needs, validated (built from `config::Config`).
@@ -57,7 +74,7 @@ pub struct Sockets {
     /// The first `udpin` link of `ServiceOptions::links` (unused, and
     /// closed at start, when no link is `udpin`).
     pub mavlink: UdpSocket,
-    /// Truth channel for `FrontEndSpec::Sim`.
+    /// Truth channel for the `Sim` front end.
     pub truth: Option<UdpSocket>,
 }
 
@@ -67,13 +84,11 @@ impl ServiceOptions {
     pub fn from_config(cfg: &Config) -> anyhow::Result<Self> {
         let site = Geodetic::new(cfg.site.lat_deg, cfg.site.lon_deg, cfg.site.alt_m).map_err(|e| anyhow::anyhow!("site: {e}"))?;
         let tracker = cfg.tracker_params();
-        let frontend = match &cfg.frontend.kind {
-            FrontendKind::Sim => FrontEndSpec::Sim { snr_db: cfg.frontend.snr_db, seed: cfg.frontend.seed },
-            FrontendKind::Udp(hp) => FrontEndSpec::Udp {
-                addr: hp.resolve().with_context(|| format!("frontend address {hp}"))?,
-                timeout: cfg.frontend.timeout,
-            },
+        let kind = match &cfg.frontend.kind {
+            FrontendKind::Sim => FrontendKind::Sim,
+            FrontendKind::Udp(hp) => FrontendKind::Udp(hp.resolve().with_context(|| format!("frontend address {hp}"))?),
         };
+        let frontend = FrontEndSpec { kind, timeout: cfg.frontend.timeout, snr_db: cfg.frontend.snr_db, seed: cfg.frontend.seed };
         let publish_targets = cfg
             .publish
             .targets

@@ -8,7 +8,7 @@ use crate::link::task::LinkSnapshot;
 use crate::link::{LinkEvent, TelemetryData, ToTracker};
 use crate::frontend::slot::FrontEndCounts;
 use crate::publish::{FrontendStatus, Publisher, StatusBuilder, Totals};
-use crate::link::tlog::unix_time_us;
+use crate::clock::unix_time_us;
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::time::{Duration, Instant};
 use uavbeam_core::geodesy::LocalFrame;

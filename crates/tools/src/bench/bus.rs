@@ -4,7 +4,7 @@ use std::time::{Duration, Instant};
 use uavbeam_core::stats::percentile_sorted;
 use uavbeam_core::handover::{decide, Action, Candidacy, Candidate, HandoverParams, SharedEstimate};
 use uavbeam_station::bus::{owner, subjects};
-use uavbeam_station::link::tlog::unix_time_us;
+use uavbeam_station::clock::unix_time_us;
 
 /// Median, p99 and max of samples (µs).
 #[derive(Debug, Clone, Copy, Default, Serialize)]

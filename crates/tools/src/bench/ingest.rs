@@ -82,7 +82,7 @@ pub fn run(base: &ServiceOptions, rates: &[f64], seconds: f64, vehicles: u32, fr
             .collect();
         let mut opts = base.clone();
         opts.scheme = "gps-only".into();
-        opts.frontend = FrontEndSpec::Sim { snr_db: 10.0, seed: 1 };
+        opts.frontend = FrontEndSpec::sim(10.0, 1);
         opts.workers = 1;
         opts.publish_targets.clear();
         opts.stdout = false;

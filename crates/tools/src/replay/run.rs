@@ -15,7 +15,7 @@ use uavbeam_core::frontend::sim::SimFrontEnd;
 use uavbeam_core::frontend::FrontEnd;
 use uavbeam_core::geodesy::LocalFrame;
 use uavbeam_core::telemetry::Position;
-use uavbeam_core::metrics::ErrorStats;
+use uavbeam_core::stats::{BlockSample, BlockStats, ErrorStats};
 use uavbeam_core::tracker::{Tracker, TrackerError, TrackerEvent, TrackerParams};
 use nalgebra::Vector3;
 use rand::SeedableRng;
@@ -356,74 +356,57 @@ impl Egi {
     }
 }
 
-/// One scheme's running scores over its blocks.
+/// One scheme's running scores over its blocks: the core's block summary
+/// plus what only a replay knows (pointing error against the truth, the
+/// fallback reasons and estimate flags by name).
 struct Scores {
-    gain: ErrorStats,
-    se: ErrorStats,
-    se_eff: ErrorStats,
+    block: BlockStats,
     err: ErrorStats,
-    pilots: ErrorStats,
-    rounds: ErrorStats,
-    overhead: ErrorStats,
-    iters: ErrorStats,
-    compute: ErrorStats,
-    fallbacks: u64,
     reasons: std::collections::BTreeMap<String, u64>,
     estimates: std::collections::BTreeMap<String, u64>,
 }
 
 impl Scores {
     fn new(blocks: usize) -> Self {
-        Scores {
-            gain: ErrorStats::with_samples(blocks),
-            se: ErrorStats::new(),
-            se_eff: ErrorStats::new(),
-            err: ErrorStats::new(),
-            pilots: ErrorStats::new(),
-            rounds: ErrorStats::new(),
-            overhead: ErrorStats::new(),
-            iters: ErrorStats::new(),
-            compute: ErrorStats::with_samples(blocks),
-            fallbacks: 0,
-            reasons: Default::default(),
-            estimates: Default::default(),
-        }
+        Scores { block: BlockStats::with_samples(blocks), err: ErrorStats::new(), reasons: Default::default(), estimates: Default::default() }
     }
 
     fn push(&mut self, report: &uavbeam_core::tracker::BlockReport, gain: f64, se: f64, err_deg: f64, compute_us: f64) {
-        self.gain.push(gain);
-        self.se.push(se);
-        self.se_eff.push(uavbeam_core::airtime::effective_se(se, report.overhead));
+        self.block.push(&BlockSample {
+            gain: Some(gain),
+            se: Some(se),
+            pilots: report.pilots,
+            rounds: report.rounds,
+            overhead: report.overhead,
+            iterations: report.iterations,
+            compute_us: Some(compute_us),
+            fallback: report.rejection.is_some(),
+        });
         self.err.push(err_deg);
-        self.pilots.push(report.pilots as f64);
-        self.rounds.push(report.rounds as f64);
-        self.overhead.push(report.overhead);
-        self.iters.push(report.iterations as f64);
-        self.compute.push(compute_us);
         if let Some(r) = report.rejection {
             *self.reasons.entry(r.as_str().to_string()).or_default() += 1;
         }
-        self.fallbacks += u64::from(report.rejection.is_some());
         *self.estimates.entry(report.estimate.as_str().to_string()).or_default() += 1;
     }
 
     fn row(self, scheme: &str) -> SchemeRow {
+        let s = self.block.summary();
         SchemeRow {
             scheme: scheme.to_string(),
-            gain_mean: self.gain.mean(),
-            gain_p5: self.gain.percentile(5.0).unwrap_or(f64::NAN),
-            se_mean: self.se.mean(),
-            se_eff_mean: self.se_eff.mean(),
+            gain_mean: s.gain_mean,
+            gain_p5: s.gain_p5,
+            se_mean: s.se_mean,
+            se_eff_mean: s.se_eff_mean,
             err_deg_mean: self.err.mean(),
-            pilots_mean: self.pilots.mean(),
-            rounds_mean: self.rounds.mean(),
-            overhead_mean: self.overhead.mean(),
-            iterations_mean: self.iters.mean(),
-            blocks: self.gain.count() + self.gain.nonfinite(),
-            fallbacks: self.fallbacks,
+            pilots_mean: s.pilots_mean,
+            rounds_mean: s.rounds_mean,
+            overhead_mean: s.overhead_mean,
+            iterations_mean: s.iterations_mean,
+            blocks: s.blocks,
+            fallbacks: self.block.fallbacks(),
             fallback_reasons: self.reasons,
             estimates: self.estimates,
-            compute_us_median: self.compute.percentile(50.0).unwrap_or(f64::NAN),
+            compute_us_median: s.compute_us_median,
         }
     }
 }
