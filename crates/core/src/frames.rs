@@ -141,6 +141,13 @@ impl ArrayFrame {
         }
     }
 
+    /// This frame with the physical array rotated by `r` in its own axes
+    /// (array-frame components of the rotated array → this frame's): a
+    /// mount error (or its estimate) on top of the configured mount.
+    pub fn rotated(&self, r: &Matrix3<f64>) -> ArrayFrame {
+        ArrayFrame { mount: self.mount, r_a2e: self.r_a2e * r }
+    }
+
     /// The mount this frame was built from.
     pub fn mount(&self) -> ArrayMount {
         self.mount
@@ -329,6 +336,19 @@ pub fn departure_cosine_geo(
     let r_local_to_site = frame.local_to_site_rotation(uav_enu);
     let d_local_enu = r_local_to_site.transpose() * (gs_enu - uav_enu);
     departure_cosine(&att.dcm(), &enu_to_ned(&d_local_enu))
+}
+
+/// The rotation of the physical array against the configured one, in the
+/// array's own axes (array-frame components of the physical array → the
+/// configured array's): yaw about the boresight (z), then tilt about x
+/// (leaning the boresight toward +y, as `ArrayMount::tilt_deg`), then roll
+/// about y; radians. On the default mount (boresight up) a yaw/tilt error is
+/// exactly `ArrayMount { yaw_deg: +yaw, tilt_deg: +tilt }`.
+pub fn mount_rotation(ypr: [f64; 3]) -> Matrix3<f64> {
+    let z = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), ypr[0]);
+    let x = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), -ypr[1]);
+    let y = nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), ypr[2]);
+    (z * x * y).into_inner()
 }
 
 #[cfg(test)]

@@ -22,6 +22,7 @@ pub mod frontend;
 pub mod geodesy;
 pub mod gpr;
 pub mod handover;
+pub mod impairments;
 pub mod legend;
 pub mod metrics;
 pub mod ml_fit;

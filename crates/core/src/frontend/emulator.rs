@@ -21,6 +21,7 @@ use super::geometry::{LinkGeometry, Precoder};
 use crate::fov::FieldOfView;
 use crate::frames::{ArrayFrame, ArrayMount, Attitude};
 use crate::geodesy::{Geodetic, LocalFrame};
+use crate::impairments::{ImpairedBlock, ImpairmentError, Impairments, RfChannel, RfWorld};
 use crate::metrics::spectral_efficiency;
 use nalgebra::Vector3;
 use rand::SeedableRng;
@@ -70,6 +71,34 @@ pub struct Emulator {
     /// The array's element pattern (cosᵠθ, nothing behind the plane): it
     /// scales the pilots' signal and the achieved gain.
     pub fov: FieldOfView,
+    /// The world's RF impairments ([`Emulator::set_impairments`]), when any
+    /// touch the RF path.
+    world: Option<RfWorld>,
+}
+
+/// One vehicle's pilot block: the ideal LoS block, or the impaired one.
+#[derive(Debug, Clone)]
+pub enum EmulatorBlock {
+    Ideal(PilotBlock),
+    Impaired(ImpairedBlock),
+}
+
+impl EmulatorBlock {
+    /// The magnitudes of a batch, fresh noise per pilot from `rng`.
+    pub fn measure<R: rand::Rng + ?Sized>(&self, beams: &[Beam], rng: &mut R) -> Vec<f64> {
+        match self {
+            EmulatorBlock::Ideal(b) => b.measure(beams, rng),
+            EmulatorBlock::Impaired(b) => b.measure(beams, rng),
+        }
+    }
+
+    /// The noise variance the receiver reports (the true one when ideal).
+    pub fn noise_var_reported(&self) -> f64 {
+        match self {
+            EmulatorBlock::Ideal(b) => b.noise_var,
+            EmulatorBlock::Impaired(b) => b.noise_var_reported,
+        }
+    }
 }
 
 const HISTORY: usize = 64;
@@ -89,7 +118,22 @@ impl Emulator {
             max_vehicles: 256,
             rejected: 0,
             fov: FieldOfView::default(),
+            world: None,
         })
+    }
+
+    /// Apply the world's RF impairments to every vehicle's pilots and steers
+    /// (the configured mount the emulator was built with, its element
+    /// `gs_array_height_m` above the ground); impairments that do not touch
+    /// the RF path keep the ideal model.
+    pub fn set_impairments(&mut self, imp: &Impairments, gs_array_height_m: f64) -> Result<(), ImpairmentError> {
+        self.world = if imp.touches_rf() { Some(RfWorld::new(self.upa, imp, self.frame.mount(), gs_array_height_m)?) } else { None };
+        Ok(())
+    }
+
+    /// The RF world, if impaired.
+    pub fn world(&self) -> Option<&RfWorld> {
+        self.world.as_ref()
     }
 
     /// The site the truth is expressed relative to (truth decoders need it).
@@ -164,50 +208,78 @@ impl Emulator {
     }
 
     /// The true link geometry of vehicle `sysid` at `t`: û_a as the UAV
-    /// reported it, else aligned.
+    /// reported it, else aligned; (u, v) in the physical array frame when
+    /// the world has a site or mount error.
     pub fn geometry(&self, sysid: u8, t: f64) -> Option<LinkGeometry> {
         let truth = self.truth_at(sysid, t)?;
-        let precoder = match self.vehicles.get(&sysid).and_then(|v| v.ua_hat) {
+        let precoder = self.precoder(sysid);
+        match &self.world {
+            Some(w) => w.geometry(&truth.pos_enu, &truth.attitude, precoder),
+            None => LinkGeometry::from_truth(&self.frame, &truth.pos_enu, &truth.attitude, precoder),
+        }
+    }
+
+    fn precoder(&self, sysid: u8) -> Precoder {
+        match self.vehicles.get(&sysid).and_then(|v| v.ua_hat) {
             Some(x) => Precoder::Reported(x),
             None => Precoder::Aligned,
-        };
-        LinkGeometry::from_truth(&self.frame, &truth.pos_enu, &truth.attitude, precoder)
+        }
+    }
+
+    /// The impaired channel of vehicle `sysid` at `t` (`Ok(None)` in an
+    /// ideal world): for front ends that form their own weights.
+    pub fn rf_channel(&self, sysid: u8, t: f64) -> Result<Option<RfChannel>, FrontEndError> {
+        let Some(w) = &self.world else { return Ok(None) };
+        let truth = self.truth_at(sysid, t).ok_or_else(|| no_truth(sysid))?;
+        w.channel(t, &truth.pos_enu, &truth.attitude, self.precoder(sysid), self.nu, &self.fov).map(Some).ok_or_else(|| no_truth(sysid))
     }
 
     /// The true channel of vehicle `sysid` at `t`, its precoder direction
     /// û_a and the element power gain toward it (0 behind the array plane).
     fn channel(&self, sysid: u8, t: f64) -> Result<(LosChannel, f64, f64), FrontEndError> {
-        let none = || FrontEndError::Refused(format!("no current truth for vehicle {sysid}"));
+        let none = || no_truth(sysid);
         let g = self.geometry(sysid, t).ok_or_else(none)?;
         let truth = self.truth_at(sysid, t).ok_or_else(none)?;
         let element = self.fov.element_gain(&self.frame.enu_to_array(&truth.pos_enu));
         Ok((LosChannel { upa: self.upa, nu: self.nu, u: g.u, v: g.v, u_a: g.u_a }, g.u_a_hat, element))
     }
 
-    /// A pilot block whose signal carries the element gain (amplitude √e).
-    fn block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<PilotBlock, FrontEndError> {
+    /// A pilot block whose signal carries the element gain (amplitude √e);
+    /// impaired when the world is.
+    fn block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<EmulatorBlock, FrontEndError> {
+        Ok(self.recipe(sysid, t)?.draw(self.snr_db, rng))
+    }
+
+    /// What a block of vehicle `sysid` at `t` is made of, before its draws.
+    fn recipe(&self, sysid: u8, t: f64) -> Result<Recipe, FrontEndError> {
+        if let (Some(w), Some(ch)) = (&self.world, self.rf_channel(sysid, t)?) {
+            return Ok(Recipe::Impaired(ch, w.noise_report_factor));
+        }
         let (channel, ua_hat, element) = self.channel(sysid, t)?;
-        Ok(element_block(channel, ua_hat, element, self.snr_db, rng))
+        Ok(Recipe::Ideal(channel, ua_hat, element))
     }
 
     /// The pilot block of vehicle `sysid` at `t` (truth geometry, a fresh
     /// phase from `rng`). Read-only on the emulator, so a caller holding a
     /// shared lock can take it and draw the pilots after releasing the lock
     /// ([`measurement`]).
-    pub fn pilot_block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<PilotBlock, FrontEndError> {
+    pub fn pilot_block<R: rand::Rng + ?Sized>(&self, sysid: u8, t: f64, rng: &mut R) -> Result<EmulatorBlock, FrontEndError> {
         self.block(sysid, t, rng)
     }
 
     /// Measure beams for vehicle `sysid` at time `t` (the emulator's own noise stream).
     pub fn measure(&mut self, sysid: u8, t: f64, beams: &[Beam]) -> Result<Measurement, FrontEndError> {
-        let (channel, ua_hat, element) = self.channel(sysid, t)?;
-        let block = element_block(channel, ua_hat, element, self.snr_db, &mut self.rng);
+        let block = self.recipe(sysid, t)?.draw(self.snr_db, &mut self.rng);
         Ok(measurement(&block, t, beams, &mut self.rng))
     }
 
     /// Steer the data beam; acknowledged with the achieved gain (the
     /// array's normalised gain times the element gain) and SE.
     pub fn steer(&self, sysid: u8, t: f64, beam: &Beam) -> Result<SteerAck, FrontEndError> {
+        if let Some(ch) = self.rf_channel(sysid, t)? {
+            let (g, se) = ch.evaluate(beam, self.snr_db);
+            return Ok(SteerAck { t, gain_achieved: Some(g), se_achieved: Some(se) });
+        }
         let (channel, ua_hat, element) = self.channel(sysid, t)?;
         let (u, v) = (channel.u, channel.v);
         let g = self.upa.normalised_gain(beam, u, v) * element;
@@ -222,6 +294,24 @@ impl Emulator {
     }
 }
 
+/// A block before its random draws: the ideal LoS channel with the UAV's
+/// û_a and the element power gain, or the impaired channel.
+enum Recipe {
+    Ideal(LosChannel, f64, f64),
+    /// The channel and the receiver's noise report factor.
+    Impaired(RfChannel, f64),
+}
+
+impl Recipe {
+    /// The block, its phase μ from `rng`.
+    fn draw<R: rand::Rng + ?Sized>(self, snr_db: f64, rng: &mut R) -> EmulatorBlock {
+        match self {
+            Recipe::Impaired(ch, report) => EmulatorBlock::Impaired(ImpairedBlock::draw(ch, snr_db, report, rng)),
+            Recipe::Ideal(channel, ua_hat, element) => EmulatorBlock::Ideal(element_block(channel, ua_hat, element, snr_db, rng)),
+        }
+    }
+}
+
 /// A pilot block (fresh phase from `rng`) whose signal is scaled by the
 /// element power gain `element` (amplitude √e).
 fn element_block<R: rand::Rng + ?Sized>(channel: LosChannel, ua_hat: f64, element: f64, snr_db: f64, rng: &mut R) -> PilotBlock {
@@ -230,7 +320,12 @@ fn element_block<R: rand::Rng + ?Sized>(channel: LosChannel, ua_hat: f64, elemen
     block
 }
 
-/// The measurement of `beams` in `block`, noise from `rng`.
-pub fn measurement<R: rand::Rng + ?Sized>(block: &PilotBlock, t: f64, beams: &[Beam], rng: &mut R) -> Measurement {
-    Measurement { t, magnitudes: block.measure(beams, rng), noise_var: Some(block.noise_var) }
+/// The measurement of `beams` in `block`, noise from `rng`; the noise
+/// variance as the receiver reports it.
+pub fn measurement<R: rand::Rng + ?Sized>(block: &EmulatorBlock, t: f64, beams: &[Beam], rng: &mut R) -> Measurement {
+    Measurement { t, magnitudes: block.measure(beams, rng), noise_var: Some(block.noise_var_reported()) }
+}
+
+fn no_truth(sysid: u8) -> FrontEndError {
+    FrontEndError::Refused(format!("no current truth for vehicle {sysid}"))
 }

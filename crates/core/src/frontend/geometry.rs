@@ -31,11 +31,18 @@ impl LinkGeometry {
     /// estimate that yields no direction counts as aligned. `None` when the
     /// UAV is at the array (no direction exists).
     pub fn from_truth(array: &ArrayFrame, pos_enu: &Vector3<f64>, attitude: &Attitude, precoder: Precoder) -> Option<Self> {
-        let gs = Vector3::zeros();
         let (u, v) = array.uv(pos_enu)?;
-        let u_a = departure_cosine_enu(&gs, pos_enu, attitude)?;
+        Self::with_arrival(u, v, &Vector3::zeros(), pos_enu, attitude, precoder)
+    }
+
+    /// The geometry for a known arrival direction (u, v) with the true GS
+    /// array at `gs_enu` (site ENU): u_a is the departure toward the true
+    /// array, while an EGI precoder aims at the configured site (the
+    /// origin), which is all the UAV knows of the GS.
+    pub fn with_arrival(u: f64, v: f64, gs_enu: &Vector3<f64>, pos_enu: &Vector3<f64>, attitude: &Attitude, precoder: Precoder) -> Option<Self> {
+        let u_a = departure_cosine_enu(gs_enu, pos_enu, attitude)?;
         let u_a_hat = match precoder {
-            Precoder::Egi { pos_enu, attitude } => departure_cosine_enu(&gs, &pos_enu, &attitude).unwrap_or(u_a),
+            Precoder::Egi { pos_enu, attitude } => departure_cosine_enu(&Vector3::zeros(), &pos_enu, &attitude).unwrap_or(u_a),
             Precoder::Reported(x) => x,
             Precoder::Aligned => u_a,
         };

@@ -77,6 +77,8 @@ pub struct Flight {
     speed_mps: f64,
     turn_gain: f64,
     max_turn_rad_s: f64,
+    /// The world's manoeuvres on top (SPEC §9), if any.
+    manoeuvres: Option<crate::impairments::Manoeuvres>,
 }
 
 impl Flight {
@@ -104,7 +106,14 @@ impl Flight {
             speed_mps,
             turn_gain: mission.turn_gain,
             max_turn_rad_s: mission.max_turn_deg_s.to_radians(),
+            manoeuvres: None,
         })
+    }
+
+    /// Fly the world's manoeuvres on top of the mission (or the free flight).
+    pub fn with_manoeuvres(mut self, m: Option<crate::impairments::Manoeuvres>) -> Self {
+        self.manoeuvres = m;
+        self
     }
 
     pub fn params(&self) -> &MotionParams {
@@ -128,17 +137,25 @@ impl Flight {
     /// Advance by `dt` seconds: the guidance's turn (proportional to the
     /// course error, rate-limited) on top of the Gauss–Markov step.
     pub fn step<R: Rng + ?Sized>(&mut self, dt: f64, rng: &mut R) {
-        let Some(g) = &mut self.guide else {
+        if self.guide.is_none() && self.manoeuvres.is_none() {
             self.motion.step(dt, rng);
             return;
-        };
+        }
         if !(dt.is_finite() && dt > 0.0) {
             return;
         }
-        let s = self.motion.state();
-        let course = g.course(Vector2::new(s.pos_enu.x, s.pos_enu.y));
-        let rate = (self.turn_gain * wrap_pi(course - s.heading)).clamp(-self.max_turn_rad_s, self.max_turn_rad_s);
-        self.motion.step_steered(dt, rate * dt, self.speed_mps, rng);
+        let s = *self.motion.state();
+        let (mut rate, mut speed) = (0.0, self.motion.params().mean_speed_kmh * KMH);
+        if let Some(g) = &mut self.guide {
+            let course = g.course(Vector2::new(s.pos_enu.x, s.pos_enu.y));
+            rate = (self.turn_gain * wrap_pi(course - s.heading)).clamp(-self.max_turn_rad_s, self.max_turn_rad_s);
+            speed = self.speed_mps;
+        }
+        if let Some(m) = &mut self.manoeuvres {
+            let p = *self.motion.params();
+            (rate, speed) = m.steer(s.t, rate, self.max_turn_rad_s, speed, &p);
+        }
+        self.motion.step_steered(dt, rate * dt, speed, rng);
     }
 
     /// As [`TruthMotion::advance_to`].
