@@ -26,6 +26,10 @@ pub struct BlockContext<'a> {
     /// The aligned receive SNR the tracker assumes before any pilot tells
     /// better (linear: per-element SNR · NxNy · Nu).
     pub nominal_rho: f64,
+    /// The tracker's calibration asks for a pattern fit this block (its
+    /// model check has had none for its probe interval): a scheme that
+    /// would spend no pilot measures its cheapest fit instead.
+    pub probe: bool,
 }
 
 /// Elements per axis of the array the beamwidth-dependent settings are
@@ -42,7 +46,7 @@ impl<'a> BlockContext<'a> {
         let period_s = 0.010;
         let pilot_cost = crate::airtime::Airtime::default().cost(1, 0, period_s).overhead;
         let nominal_rho = 10.0 * (upa.len() * 8) as f64;
-        BlockContext { k, t, pred, upa, params, widen, flight: None, period_s, pilot_cost, nominal_rho }
+        BlockContext { k, t, pred, upa, params, widen, flight: None, period_s, pilot_cost, nominal_rho, probe: false }
     }
 
     /// Per axis, the beamwidth relative to the reference array's

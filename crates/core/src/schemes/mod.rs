@@ -34,4 +34,4 @@ pub use limits::SettingError;
 pub use nr_beam_mgmt::NrParams;
 pub use params::SchemeParams;
 pub use registry::{build, names, UnknownScheme, REGISTRY};
-pub use scheme::{Scheme, SchemeOutput};
+pub use scheme::{PilotFit, Scheme, SchemeOutput};

@@ -31,6 +31,27 @@ impl SchemeOutput {
     }
 }
 
+/// A pattern fit a scheme made from this block's pilots, for the tracker's
+/// calibration: the direction the pilots say (array frame, as the array
+/// itself measures it), its covariance, and how well the residuals fit the
+/// pattern against the reported noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PilotFit {
+    pub uv: [f64; 2],
+    /// The fit's covariance (the CRB), already inflated by the residual
+    /// ratio when the residuals say the pattern is not the ideal one.
+    pub cov_uv: [[f64; 2]; 2],
+    /// Running residual noise variance over the reported one (1 = the
+    /// reported noise floor explains the residuals), with its effective
+    /// degrees of freedom; `None` without a reported noise.
+    pub resid_ratio: Option<(f64, f64)>,
+    /// The fit's normalised innovation squared (two degrees of freedom)
+    /// against the scheme's own prediction from the flight data, before
+    /// fusing it: the model check's evidence; `None` if the scheme has no
+    /// prediction with a covariance.
+    pub nis: Option<f64>,
+}
+
 /// A beam-estimation scheme. Implementations keep their own state across
 /// blocks (warm starts, rate estimates) and must not assume anything about
 /// the front end beyond the trait.
@@ -44,6 +65,11 @@ pub trait Scheme: Send {
     fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError>;
     /// Forget cross-block state (e.g. after a long telemetry loss).
     fn reset(&mut self) {}
+    /// The detected pattern fit of the last block, if the scheme made one
+    /// (fused or not): the calibration's measurement.
+    fn pilot_fit(&self) -> Option<PilotFit> {
+        None
+    }
 }
 
 /// Index and value of the largest element (first on ties; NaN-safe since

@@ -18,13 +18,15 @@ use crate::schemes::{BlockContext, FlightNoise, FlightPrior, Scheme, SchemeOutpu
 pub type Outcome = Result<Option<SchemeOutput>, Estimate>;
 
 /// Context: what the scheme is told for block `k` at `t`: the prediction,
-/// the widening, the raw flight data from the newest fix, the pilots' air
-/// time and the nominal aligned SNR.
-pub fn context<'a>(p: &'a TrackerParams, frame: &ArrayFrame, fix: &PositionFix, k: u64, t: f64, pred_uv: [f64; 2], widen: f64) -> BlockContext<'a> {
+/// the widening, the flight data from the newest fix (as calibrated, its
+/// declared noise scaled by `scale`, what the model check found the pilots
+/// to need), the pilots' air time and the nominal aligned SNR.
+#[allow(clippy::too_many_arguments)]
+pub fn context<'a>(p: &'a TrackerParams, frame: &ArrayFrame, fix: &PositionFix, scale: f64, k: u64, t: f64, pred_uv: [f64; 2], widen: f64) -> BlockContext<'a> {
     let noise = FlightNoise {
-        pos_m: p.gps_sigma_h,
+        pos_m: p.gps_sigma_h * scale,
         vel_mps: p.gps_vel_sigma,
-        wander_mps: p.wander_mps,
+        wander_mps: p.wander_mps * scale.sqrt(),
         wander_tau_s: p.wander_tau_s,
     };
     let flight = FlightPrior::from_fix(frame, fix, t, noise);
@@ -41,6 +43,7 @@ pub fn context<'a>(p: &'a TrackerParams, frame: &ArrayFrame, fix: &PositionFix, 
         period_s: p.pilot_period_s,
         pilot_cost,
         nominal_rho,
+        probe: false,
     }
 }
 

@@ -10,11 +10,13 @@ use crate::array::Beam;
 use crate::fov::Coverage;
 use crate::frames::ArrayFrame;
 use crate::frontend::{CountingFrontEnd, FrontEnd, FrontEndError, SteerAck};
-use crate::schemes::{self, Scheme, SchemeOutput, UnknownScheme};
+use crate::schemes::{self, BlockContext, Scheme, SchemeOutput, UnknownScheme};
+use calibration::{Correction, FitObservation};
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
 pub mod block;
+pub mod calibration;
 pub mod estimate;
 pub mod event;
 pub mod integrity;
@@ -23,6 +25,7 @@ pub mod params;
 pub mod position_update;
 pub mod predictor;
 
+pub use calibration::{Calibration, CalibrationParams, CalibrationReport};
 pub use estimate::Estimate;
 pub use integrity::IntegrityParams;
 pub use event::TrackerEvent;
@@ -82,6 +85,9 @@ pub struct BlockReport {
     pub ack: Option<SteerAck>,
     /// The block's pilots: beam (u, v) and magnitude, in measurement order.
     pub measured: Vec<([f64; 2], f64)>,
+    /// The calibration's estimates, the GPS σ in use and the model check
+    /// after this block (`None` with `calibration.enabled = false`).
+    pub calibration: Option<CalibrationReport>,
 }
 
 /// Per-vehicle tracker state.
@@ -99,6 +105,8 @@ pub struct Tracker {
     link_lost: bool,
     /// Rejections by reason since creation.
     pub rejections: std::collections::BTreeMap<&'static str, u64>,
+    /// Systematic errors learnt from the pilots (`None`: disabled).
+    calibration: Option<Calibration>,
 }
 
 impl Tracker {
@@ -108,8 +116,10 @@ impl Tracker {
             PredictorKind::Paper => Box::new(PaperPredictor::default()),
             PredictorKind::Kalman => Box::new(KalmanPredictor::new(params.kalman.clone())),
         };
+        let calibration = params.calibration.enabled.then(|| Calibration::new(&params.calibration));
         Ok(Tracker {
             frame: params.mount.frame(),
+            calibration,
             params,
             scheme,
             predictor,
@@ -139,10 +149,21 @@ impl Tracker {
         self.last_fix.as_ref()
     }
 
-    /// A validated position fix.
+    /// A validated position fix (as received: the calibration's correction
+    /// is applied to what the predictor and the scheme see, never stored).
     pub fn on_fix(&mut self, fix: PositionFix) {
-        self.predictor.on_fix(&fix);
+        self.predictor.on_fix(&self.correction().fix(&fix));
         self.last_fix = Some(fix);
+    }
+
+    /// The calibration's current correction of the flight data.
+    pub fn correction(&self) -> Correction {
+        self.calibration.as_ref().map_or_else(Correction::default, Calibration::correction)
+    }
+
+    /// The calibration's state (`None` when disabled).
+    pub fn calibration(&self) -> Option<CalibrationReport> {
+        self.calibration.as_ref().map(|c| c.report(self.params.gps_sigma_h))
     }
 
     /// A validated attitude sample (roll, pitch, yaw in rad, NED).
@@ -164,6 +185,7 @@ impl Tracker {
         self.predictor.reset();
         self.scheme.reset();
         self.last_fix = None;
+        self.calibration = self.params.calibration.enabled.then(|| Calibration::new(&self.params.calibration));
         self.consecutive_rejections = 0;
     }
 
@@ -179,13 +201,19 @@ impl Tracker {
     /// the position update, the data beam and its expected gain.
     pub fn run_block(&mut self, t: f64, fe: &mut dyn FrontEnd) -> Result<BlockReport, TrackerError> {
         let prediction = self.predictor.predict(t).ok_or(TrackerError::NoFix)?;
-        let fix = self.last_fix.ok_or(TrackerError::NoFix)?;
-        let d_arr = self.frame.enu_to_array(&prediction.pos);
+        let raw_fix = self.last_fix.ok_or(TrackerError::NoFix)?;
+        // The flight data as calibrated: the fix corrected, the frame the
+        // physical array's as far as the pilots have shown it.
+        let correction = self.correction();
+        let (fix, frame) = (correction.fix(&raw_fix), correction.frame(&self.frame));
+        let scale = self.calibration.as_ref().map_or(1.0, Calibration::flight_scale);
+        let d_arr = frame.enu_to_array(&prediction.pos);
         let range = d_arr.norm();
         let pred_uv = if range > 0.0 { [d_arr.x / range, d_arr.y / range] } else { [0.0, 0.0] };
         self.k += 1;
         let widen = self.widen();
-        let ctx = block::context(&self.params, &self.frame, &fix, self.k, t, pred_uv, widen);
+        let probe = self.calibration.as_ref().is_some_and(|c| c.wants_fit(t));
+        let ctx = BlockContext { probe, ..block::context(&self.params, &frame, &fix, scale, self.k, t, pred_uv, widen) };
 
         // Outside the field of view the pilots cannot say anything (behind
         // the plane they would fit the mirror image): none are spent, and the
@@ -194,6 +222,7 @@ impl Tracker {
         let element = self.params.fov.element_gain(&d_arr);
         let mut counting = CountingFrontEnd::new(fe);
         let out = if coverage != Coverage::Inside { Ok(None) } else { block::run_scheme(self.scheme.as_mut(), &ctx, &mut counting)? };
+        let ran = matches!(out, Ok(Some(_)));
         let (pilots, rounds, noise_var) = (counting.pilots, counting.batches, counting.noise_var);
         let evidence = counting.evidence;
         let measured = std::mem::take(&mut counting.measured);
@@ -202,8 +231,11 @@ impl Tracker {
         let fallback = block::fallback(&out, &evidence, ctx.flight.as_ref(), t - fix.t, p);
         let contradicted = block::contradicted(&out, fallback, &evidence, ctx.nominal_rho, &p.upa, pred_uv);
         let out = block::resolve(out, fallback, coverage, pred_uv, &p.fov);
+        if ran {
+            self.calibrate(t, &raw_fix);
+        }
 
-        let (pos, rejection, geometric) = self.update_position(t, &prediction, fix.pos_enu.z, &out, fallback, pilots);
+        let (pos, rejection, geometric) = self.update_position(t, &frame, &prediction, fix.pos_enu.z, &out, fallback, pilots);
 
         // The data beam: toward the estimate, or the prediction if rejected.
         let p = &self.params;
@@ -245,7 +277,26 @@ impl Tracker {
             widen,
             ack,
             measured,
+            calibration: self.calibration(),
         })
+    }
+
+    /// Feed the block's pattern fit, if the scheme made one, to the
+    /// calibration against the raw fix carried to the block time.
+    fn calibrate(&mut self, t: f64, fix: &PositionFix) {
+        let (Some(cal), Some(fit)) = (self.calibration.as_mut(), self.scheme.pilot_fit()) else { return };
+        let s = self.params.gps_sigma_h;
+        let obs = FitObservation {
+            t,
+            pos: fix.pos_enu + fix.vel_enu * (t - fix.t),
+            vel: fix.vel_enu,
+            uv: fit.uv,
+            cov_uv: fit.cov_uv,
+            // SPEC §9: vertical GPS error ≈ 1.5 σ.
+            gps_sigma: [s, s, 1.5 * s],
+            scheme_nis: fit.nis,
+        };
+        cal.update(&obs, &self.frame, fit.resid_ratio);
     }
 
     /// Position: the update from the estimate (SPEC §5), falling back to the
@@ -254,9 +305,11 @@ impl Tracker {
     /// prediction below the minimum elevation too) cannot be located from
     /// angles; that says nothing about the beam, so it neither widens the
     /// search nor moves the beam.
+    #[allow(clippy::too_many_arguments)]
     fn update_position(
         &mut self,
         t: f64,
+        frame: &ArrayFrame,
         prediction: &Prediction,
         dh: f64,
         out: &SchemeOutput,
@@ -265,7 +318,7 @@ impl Tracker {
     ) -> (Vector3<f64>, Option<Rejection>, bool) {
         let min_el = self.params.min_elevation_deg.to_radians();
         let updated = match fallback {
-            None => position_update::update_position(out.uv, out.span, &self.frame, dh, min_el).map(Some),
+            None => position_update::update_position(out.uv, out.span, frame, dh, min_el).map(Some),
             Some(_) => Ok(None),
         };
         let (pos, rejection) = match updated {
@@ -275,7 +328,7 @@ impl Tracker {
         };
         let geometric = rejection == Some(Rejection::BelowHorizon) && prediction.pos.z <= min_el.sin() * prediction.pos.norm();
         let beam_fix = if rejection.is_none() && fallback.is_none() && pilots > 0 {
-            Some(BeamPosition { t, pos, cov: out.angle_std.map(|s| angle_to_position_cov(&self.frame, &pos, s)) })
+            Some(BeamPosition { t, pos, cov: out.angle_std.map(|s| angle_to_position_cov(frame, &pos, s)) })
         } else {
             None
         };

@@ -1,4 +1,5 @@
 //! What the tracker is configured with ([`TrackerParams`]): the installation, the scheme and predictor settings, and the margins of its checks.
+use super::calibration::CalibrationParams;
 use super::integrity::IntegrityParams;
 use super::kalman::KalmanParams;
 use crate::airtime::Airtime;
@@ -76,6 +77,9 @@ pub struct TrackerParams {
     pub pilot_period_s: f64,
     /// What a pilot and a measurement round cost on the air.
     pub airtime: Airtime,
+    /// The calibration from the pilots (GPS offset, latency, mount error,
+    /// noise floor) and the check of the declared GPS model.
+    pub calibration: CalibrationParams,
 }
 
 impl Default for TrackerParams {
@@ -100,6 +104,7 @@ impl Default for TrackerParams {
             widen_link_lost: 1.5,
             pilot_period_s: 0.010,
             airtime: Airtime::default(),
+            calibration: CalibrationParams::default(),
         }
     }
 }

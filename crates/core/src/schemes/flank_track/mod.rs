@@ -27,7 +27,7 @@
 use super::context::BlockContext;
 use super::flight::FlightPrior;
 use super::limits::peak_curvature;
-use super::scheme::{argmax, Scheme, SchemeOutput};
+use super::scheme::{argmax, PilotFit, Scheme, SchemeOutput};
 use crate::frontend::{FrontEnd, FrontEndError};
 use crate::array::Beam;
 use crate::ml_fit::{coupling_mag_grad, fit_pattern, MlFit};
@@ -80,6 +80,8 @@ pub struct FlankTrack {
     /// a golden-section search, done once, not every block.
     offsets: Option<([usize; 2], [f64; 2])>,
     pub last: Option<LastBlock>,
+    /// The detected fit of the last block (for the tracker's calibration).
+    last_fit: Option<PilotFit>,
 }
 
 /// The aligned receive SNR ρ = A²·NxNy/σ² of path amplitude A.
@@ -108,6 +110,24 @@ impl FlankTrack {
         // residuals quickly say so.
         let prior = aligned_guess * aligned_guess / 1000.0;
         (self.resid.0 + 2.0 * prior) / (self.resid.1 + 2.0)
+    }
+
+    /// The residuals' noise variance over the reported one, and the
+    /// residual degrees of freedom behind it; `None` without a report.
+    fn resid_ratio(&self) -> Option<(f64, f64)> {
+        let nr = self.noise_reported?;
+        (self.resid.1 > 0.0).then(|| (self.resid.0 / self.resid.1 / nr, self.resid.1))
+    }
+
+    /// Residuals well beyond the reported noise (element errors, multipath,
+    /// a wrong noise floor): the fits are down-weighted by that ratio, and a
+    /// measurement takes two crosses (more residual degrees of freedom).
+    /// Within its noise of 1 nothing changes.
+    fn pattern_inflation(&self) -> f64 {
+        match self.resid_ratio() {
+            Some((r, dof)) if dof >= 20.0 && r > 2.0 => r,
+            _ => 1.0,
+        }
     }
 }
 
@@ -233,13 +253,17 @@ impl FlankTrack {
         } else {
             let d = self.budget(ctx, fl, track, offset, kappa, sig);
             decision = Some(d);
-            if d.crosses == 0 {
+            if d.crosses == 0 && ctx.probe {
+                Design::Cross { repeats: 1 }
+            } else if d.crosses == 0 {
                 Design::None
+            } else if self.pattern_inflation() > 1.0 {
+                Design::Cross { repeats: d.crosses.max(2).min(p.max_crosses.max(2)) }
             } else {
                 Design::Cross { repeats: d.crosses }
             }
         };
-        let design = if self.backs_off(ctx, candidate, sig.rho, kappa, track) { Design::None } else { candidate };
+        let design = if !p.pilots || self.backs_off(ctx, candidate, sig.rho, kappa, track) { Design::None } else { candidate };
         (design, decision)
     }
 
@@ -325,9 +349,15 @@ impl FlankTrack {
         let fit = if ymax > 0.0 { fit_pattern(&ctx.upa, &beams, y, nv, start, span, 20) } else { None };
         let n_tot = ctx.upa.len() as f64;
         let mut out = Measured::default();
-        if let Some(fit) = fit.filter(|fit| aligned_snr(fit.amplitude, n_tot, nv) >= detection(&ctx.params.flank)) {
+        if let Some(mut fit) = fit.filter(|fit| aligned_snr(fit.amplitude, n_tot, nv) >= detection(&ctx.params.flank)) {
             out.iterations = fit.iterations;
             self.learn_noise(ctx, &fit, &beams, y);
+            let inflate = self.pattern_inflation();
+            if inflate > 1.0 {
+                fit.cov_uv = fit.cov_uv.map(|row| row.map(|c| c * inflate));
+            }
+            let nis = (0..2).map(|a| (fit.uv[a] - track.axes[a].x).powi(2) / (track.axes[a].pxx + fit.cov_uv[a][a]).max(f64::MIN_POSITIVE)).sum();
+            self.last_fit = Some(PilotFit { uv: fit.uv, cov_uv: fit.cov_uv, resid_ratio: self.resid_ratio(), nis: Some(nis) });
             self.fuse(ctx, fl, track, &fit, nv, &mut out);
         }
         if out.fused {
@@ -361,7 +391,10 @@ impl FlankTrack {
         let gate = p.gate_sigma * p.gate_sigma;
         let nis = |a: usize, tr: &Track| (fit.uv[a] - tr.axes[a].x).powi(2) / (tr.axes[a].pxx + r[a]);
         let consistent = |tr: &Track| (0..2).all(|a| nis(a, tr) <= gate);
-        let mut usable = r.iter().all(|v| v.is_finite() && *v > 0.0);
+        // A fit off the visible region (u² + v² ≥ 1) is no direction: a fit
+        // of a wide grid at the horizon can land there.
+        let physical = fit.uv[0] * fit.uv[0] + fit.uv[1] * fit.uv[1] < 1.0;
+        let mut usable = physical && r.iter().all(|v| v.is_finite() && *v > 0.0);
         if !consistent(track) {
             // The filter and the pilots disagree: if the flight
             // data sides with the pilots the filter was wrong.
@@ -406,6 +439,7 @@ impl Scheme for FlankTrack {
     }
 
     fn estimate(&mut self, ctx: &BlockContext, fe: &mut dyn FrontEnd) -> Result<SchemeOutput, FrontEndError> {
+        self.last_fit = None;
         let fl = ctx.flight.unwrap_or_else(|| prior_at_prediction(ctx));
         let ns = [ctx.upa.nx, ctx.upa.ny];
         let offset = self.flank_offsets(ns);
@@ -421,8 +455,16 @@ impl Scheme for FlankTrack {
         self.track = Some(track);
         self.last = Some(LastBlock { design, decision, fused: measured.fused });
         let sd = [track.axes[0].pxx.max(0.0).sqrt(), track.axes[1].pxx.max(0.0).sqrt()];
+        let mut uv = measured.toward.unwrap_or([track.axes[0].x, track.axes[1].x]);
+        let s = uv[0] * uv[0] + uv[1] * uv[1];
+        if s.is_nan() || s >= 1.0 {
+            // The filter carried off the visible region (a horizon pass with
+            // an inflated flight-data σ): restart it on the flight data.
+            uv = fl.uv;
+            self.track = Some(new_track(&fl, ctx.t));
+        }
         Ok(SchemeOutput {
-            uv: measured.toward.unwrap_or([track.axes[0].x, track.axes[1].x]),
+            uv,
             iterations: measured.iterations,
             span: None,
             peak_magnitude: measured.peak,
@@ -434,5 +476,9 @@ impl Scheme for FlankTrack {
 
     fn reset(&mut self) {
         *self = FlankTrack::default();
+    }
+
+    fn pilot_fit(&self) -> Option<PilotFit> {
+        self.last_fit
     }
 }

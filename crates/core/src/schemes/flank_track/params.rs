@@ -24,6 +24,9 @@ pub struct FlankParams {
     /// noise alone fits a cross at ≈ 6.4 dB (Rayleigh magnitudes read as
     /// the flanks of a weak beam), so the threshold sits well above it.
     pub detect_snr_db: f64,
+    /// Spend pilots at all (false: the same filter on the flight data
+    /// alone, never measuring — the ablation `experiment airtime` runs).
+    pub pilots: bool,
 }
 
 impl Default for FlankParams {
@@ -36,6 +39,7 @@ impl Default for FlankParams {
             max_grid_half: 8,
             gate_sigma: 5.0,
             detect_snr_db: 12.0,
+            pilots: true,
         }
     }
 }
