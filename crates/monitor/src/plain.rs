@@ -95,6 +95,17 @@ fn vehicle_line(o: &mut String, v: &VehicleView) {
         opt(v.position_per_s, 1),
         opt(v.attitude_per_s, 1),
     );
+    if !v.flags.is_empty() {
+        let _ = write!(o, " flags={}", v.flags.join(","));
+    }
+    if let Some(c) = v.calibration.as_ref().filter(|c| c.fits > 0) {
+        let _ = write!(
+            o,
+            " cal_offset_enu_m={:.2},{:.2},{:.2} cal_latency_ms={:.0} cal_mount_deg={:.2},{:.2},{:.2} cal_mount_sigma_deg={:.2},{:.2},{:.2} cal_nis={:.2} cal_fits={}",
+            c.offset_enu_m[0], c.offset_enu_m[1], c.offset_enu_m[2], c.latency_ms, c.mount_deg[0], c.mount_deg[1], c.mount_deg[2],
+            c.mount_sigma_deg[0], c.mount_sigma_deg[1], c.mount_sigma_deg[2], c.nis, c.fits
+        );
+    }
     match &v.data {
         Some(b) => beam_fields(o, v, b),
         None => {

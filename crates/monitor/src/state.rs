@@ -197,6 +197,10 @@ pub struct VehicleView {
     /// Its latest block detail line, if the GS publishes them and one came
     /// within `stale_after`.
     pub block: Option<BlockDetail>,
+    /// From a live status line: the tracker's calibration (estimates ± σ and
+    /// the model check) and the GS's flags for it ("model-mismatch").
+    pub calibration: Option<uavbeam_station::publish::CalibrationReport>,
+    pub flags: Vec<String>,
 }
 
 /// The latest beam command of a live vehicle as published (its fields
@@ -458,6 +462,8 @@ impl MonitorState {
             trail: trail(&v.history, now),
             pred_enu_m: v.last.as_ref().and_then(|(_, b)| b.pred_enu_m),
             block: v.block.as_ref().filter(|(t, _)| now - t <= cfg.stale_after).map(|(_, d)| d.clone()),
+            calibration: link.and_then(|l| l.calibration.clone()),
+            flags: link.map(|l| l.flags.clone()).unwrap_or_default(),
         }
     }
 

@@ -14,6 +14,7 @@
 mod args;
 mod bus;
 mod error;
+pub mod impairments;
 pub mod flags;
 mod parse;
 mod print;

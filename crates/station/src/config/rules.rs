@@ -191,6 +191,19 @@ impl Rule<String, FrontendKind> for Frontend {
     }
 }
 
+/// An impairments profile name or file (`--impairments` of the simulator).
+pub(super) struct ImpairmentsRule;
+
+impl Rule<String, super::values::ImpairmentsSpec> for ImpairmentsRule {
+    fn check(&self, key: &str, raw: &String) -> Result<super::values::ImpairmentsSpec> {
+        let value = super::impairments::impairments_arg(raw).map_err(|e| ConfigError::invalid(key, "a profile name or an impairments file", e))?;
+        Ok(super::values::ImpairmentsSpec { spec: raw.clone(), value })
+    }
+    fn print(&self, _: &str, value: &super::values::ImpairmentsSpec) -> Result<String> {
+        Ok(value.spec.clone())
+    }
+}
+
 /// One MAVLink connection string or a list of them (keys `key[i]` for a
 /// list), at least one.
 pub(super) struct Links;

@@ -205,6 +205,7 @@ section! {
         truth: String = Udp(Direction::In) => frontend.truth;
         snr_db: f64 = Float(-50.0, 100.0) => frontend.snr_db;
         seed: i64 = Int(0, i64::MAX) => frontend.seed;
+        impairments: String = ImpairmentsRule => frontend.impairments;
     }
 }
 

@@ -160,6 +160,23 @@ pub struct FrontendConfig {
     pub snr_db: f64,
     /// `sim` only: seed of the pilot noise.
     pub seed: u64,
+    /// `sim` only: how the emulated world departs from the tracker's model
+    /// (SPEC §9; a profile name or a file). The emulator applies it; the
+    /// tracker never sees it.
+    pub impairments: ImpairmentsSpec,
+}
+
+/// An impairments setting as written (profile name or file) and what it holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImpairmentsSpec {
+    pub spec: String,
+    pub value: uavbeam_core::impairments::Impairments,
+}
+
+impl Default for ImpairmentsSpec {
+    fn default() -> Self {
+        ImpairmentsSpec { spec: "ideal".into(), value: Default::default() }
+    }
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -158,9 +158,21 @@ pub struct VehicleLine {
     /// Seconds since the GS first heard this vehicle (absent from older senders).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flight_time_s: Option<f64>,
+    /// The tracker's calibration of this vehicle's world: GPS offset (with
+    /// the site-survey error), telemetry latency, the array's mount error and
+    /// the noise-floor error, each with its σ, and the model check (absent:
+    /// no calibration, or from older senders).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationReport>,
+    /// Conditions the operator should know: "model-mismatch" (the declared
+    /// sensor model disagrees with the pilots).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub flags: Vec<String>,
 }
 
 pub use crate::link::line::LinkLine;
+/// The tracker's calibration report, as the status line carries it.
+pub use uavbeam_core::tracker::calibration::CalibrationReport;
 
 
 /// Front-end health over the last status period, all vehicles together.

@@ -197,13 +197,14 @@ fn front_ends(
     epoch_unix_us: u64,
     mut stop: watch::Receiver<bool>,
 ) -> anyhow::Result<(FrontEndFactory, Option<JoinHandle<()>>)> {
-    let FrontEndSpec { kind, timeout, snr_db, seed } = opts.frontend.clone();
+    let FrontEndSpec { kind, timeout, snr_db, seed, impairments, gs_array_height_m } = opts.frontend.clone();
     Ok(match kind {
         FrontendKind::Sim => {
             let p = &opts.tracker;
             let mut emu = Emulator::new(opts.site, p.mount, p.upa, p.nu, snr_db, seed).map_err(|e| anyhow::anyhow!(e))?;
             // The in-process emulator is this array: its element pattern too.
             emu.fov = p.fov;
+            emu.set_impairments(&impairments, gs_array_height_m).map_err(|e| anyhow::anyhow!(e))?;
             let emu = Arc::new(RwLock::new(emu));
             let truth = truth.context("the sim front end needs a truth socket")?;
             tracing::info!(addr = truth.local_addr().ok().map(tracing::field::display), "in-process front-end emulator: truth channel listening");

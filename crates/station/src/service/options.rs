@@ -7,6 +7,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 use tokio::net::UdpSocket;
 use uavbeam_core::geodesy::Geodetic;
+use uavbeam_core::impairments::Impairments;
+use uavbeam_core::motion::MotionParams;
 use uavbeam_core::tracker::TrackerParams;
 
 /// The front end the service drives: the config's `[frontend]` with its
@@ -21,17 +23,35 @@ pub struct FrontEndSpec {
     /// The `Sim` emulator's per-element pilot SNR (dB) and noise seed.
     pub snr_db: f64,
     pub seed: u64,
+    /// The `Sim` emulator's world (SPEC §9; default `ideal`): its RF
+    /// impairments shape every pilot and steer. Never given to the tracker.
+    pub impairments: Impairments,
+    /// The `Sim` emulator's array element height above the ground (m),
+    /// where the ground bounce comes from.
+    pub gs_array_height_m: f64,
 }
 
 impl FrontEndSpec {
     /// The in-process emulator (the other fields at the config defaults).
     pub fn sim(snr_db: f64, seed: u64) -> Self {
-        FrontEndSpec { kind: FrontendKind::Sim, timeout: Duration::from_millis(5), snr_db, seed }
+        FrontEndSpec { kind: FrontendKind::Sim, timeout: Duration::from_millis(5), snr_db, seed, ..Self::ideal() }
     }
 
     /// A front-end process at `addr` (the other fields at the config defaults).
     pub fn udp(addr: SocketAddr, timeout: Duration) -> Self {
-        FrontEndSpec { kind: FrontendKind::Udp(addr), timeout, snr_db: 10.0, seed: 1 }
+        FrontEndSpec { kind: FrontendKind::Udp(addr), timeout, snr_db: 10.0, seed: 1, ..Self::ideal() }
+    }
+
+    /// The fields of an ideal world (the kind and noise to be set).
+    fn ideal() -> Self {
+        FrontEndSpec {
+            kind: FrontendKind::Sim,
+            timeout: Duration::from_millis(5),
+            snr_db: 10.0,
+            seed: 1,
+            impairments: Impairments::default(),
+            gs_array_height_m: MotionParams::default().gs_array_height_m,
+        }
     }
 }
 
@@ -88,7 +108,7 @@ impl ServiceOptions {
             FrontendKind::Sim => FrontendKind::Sim,
             FrontendKind::Udp(hp) => FrontendKind::Udp(hp.resolve().with_context(|| format!("frontend address {hp}"))?),
         };
-        let frontend = FrontEndSpec { kind, timeout: cfg.frontend.timeout, snr_db: cfg.frontend.snr_db, seed: cfg.frontend.seed };
+        let frontend = FrontEndSpec { kind, timeout: cfg.frontend.timeout, snr_db: cfg.frontend.snr_db, seed: cfg.frontend.seed, impairments: cfg.frontend.impairments.value.clone(), ..FrontEndSpec::ideal() };
         let publish_targets = cfg
             .publish
             .targets

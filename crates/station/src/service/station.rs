@@ -235,6 +235,19 @@ impl Station {
                 let s = self.stats.entry(key).or_default();
                 s.count_frontend(&fe.counts, fe.last_error);
                 s.record(&report, compute, missed);
+                if s.mismatch_news() {
+                    if let Some(c) = &s.calibration {
+                        tracing::warn!(
+                            vehicle = %key,
+                            nis = (c.nis * 100.0).round() / 100.0,
+                            gps_sigma_m = (c.gps_sigma_m * 100.0).round() / 100.0,
+                            offset_enu_m = ?c.offset_enu_m.map(|x| (x * 100.0).round() / 100.0),
+                            latency_ms = c.latency_ms.round(),
+                            mount_deg = ?c.mount_deg.map(|x| (x * 100.0).round() / 100.0),
+                            "model-mismatch: the pilots disagree with the declared sensor model ([tracker] gps_sigma_m, the site, the mount); the tracker now trusts its pilots and its own estimates (status line `calibration`)"
+                        );
+                    }
+                }
                 self.misses_total += u64::from(missed);
                 let mut cmd = beam_command(&self.site, key, &report, self.epoch_unix_us, Some(compute));
                 let t_us = cmd.t_us;
@@ -392,6 +405,10 @@ impl Station {
         for v in line.vehicles.iter_mut() {
             let key = VehicleKey { sysid: v.sysid, compid: v.compid };
             v.frontend = per.get(&key).map(|h| h.as_str().to_string());
+            v.calibration = self.stats.get(&key).and_then(|s| s.calibration.clone());
+            if v.calibration.as_ref().is_some_and(|c| c.model_mismatch) {
+                v.flags.push("model-mismatch".to_string());
+            }
         }
         line.frontend = frontend;
         line.links = self.status.links(&snap.links);

@@ -3,6 +3,7 @@ use serde::Serialize;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 use uavbeam_core::stats::{BlockSample, BlockStats, BlockSummary};
+use uavbeam_core::tracker::calibration::CalibrationReport;
 use uavbeam_core::tracker::BlockReport;
 use uavbeam_core::vehicle::VehicleKey;
 
@@ -26,6 +27,10 @@ pub struct VehicleSummary {
     /// would not have finished in the block's slot.
     pub frontend_errors: u64,
     pub rounds_out_of_time: u64,
+    /// The tracker's calibration at the end (estimates of GPS offset,
+    /// latency, mount and noise-floor error with σ; the model check).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationReport>,
 }
 
 /// What a run ends with.
@@ -76,6 +81,10 @@ pub(crate) struct VehicleStats {
     pub(crate) fe_warned: Option<Instant>,
     /// Whether "block time above T_p" was logged (re-armed when it drops below).
     pub(crate) slow_warned: bool,
+    /// The latest block's calibration report, and whether its model
+    /// mismatch was logged (once per vehicle).
+    pub(crate) calibration: Option<CalibrationReport>,
+    pub(crate) mismatch_warned: bool,
 }
 
 /// A vehicle's figures since the last status line.
@@ -137,6 +146,7 @@ impl VehicleStats {
             msgs_rejected: self.rejected,
             frontend_errors: self.fe_errors,
             rounds_out_of_time: self.fe_out_of_time,
+            calibration: self.calibration,
         }
     }
 
@@ -153,6 +163,18 @@ impl VehicleStats {
         let gain = ack.and_then(|a| a.gain_achieved);
         let se = ack.and_then(|a| a.se_achieved);
         self.block.push(&BlockSample { gain, se, pilots: r.pilots, rounds: r.rounds, overhead: r.overhead, iterations: r.iterations, compute_us: Some(compute_us), fallback: r.rejection.is_some() });
+        if r.calibration.is_some() {
+            self.calibration = r.calibration.clone();
+        }
+    }
+
+    /// True once, the first time the tracker says the declared sensor model
+    /// is wrong for this vehicle (the caller logs one WARN).
+    pub(crate) fn mismatch_news(&mut self) -> bool {
+        let now = self.calibration.as_ref().is_some_and(|c| c.model_mismatch);
+        let news = now && !self.mismatch_warned;
+        self.mismatch_warned |= now;
+        news
     }
 }
 
@@ -189,6 +211,8 @@ impl Default for VehicleStats {
             fe_health: Health::Ok,
             fe_warned: None,
             slow_warned: false,
+            calibration: None,
+            mismatch_warned: false,
         }
     }
 }

@@ -313,6 +313,14 @@ function renderDetail(view) {
     ["range", fmt(d.range_m, 0) + " m"], ["bearing / elev", `${fmt(d.bearing_deg, 1)}° / ${fmt(d.elevation_deg, 1)}°`], ["alt (MSL)", fmt(d.alt_m, 0) + " m"],
     ["GPS age", fmt(d.gps_age_ms, 0) + " ms"], ["blocks/s", fmt(d.beam_commands_per_s, 0)], ["link loss", v.loss === null ? "–" : fmt(v.loss * 100, 1) + " %"],
   ] : [["link", v.link || "?"], ["silent", v.silent_ms === null ? "–" : fmt(v.silent_ms / 1000, 1) + " s"]];
+  // The tracker's calibration (estimate ± σ) and its model check.
+  const c = v.calibration;
+  if (c && c.fits > 0) {
+    const tri = (a, s, n) => a.map((x, i) => `${fmt(x, n)}±${fmt(s[i], n)}`).join(", ");
+    kv.push(["model", (v.flags || []).includes("model-mismatch") ? "MISMATCH" : "ok"], ["NIS / GPS σ used", `${fmt(c.nis, 2)} / ${fmt(c.gps_sigma_m, 1)} m`],
+      ["GPS offset (E, N, U)", tri(c.offset_enu_m, c.offset_sigma_m, 1) + " m"], ["latency", `${fmt(c.latency_ms, 0)}±${fmt(c.latency_sigma_ms, 0)} ms`],
+      ["mount (yaw, tilt, roll)", tri(c.mount_deg, c.mount_sigma_deg, 2) + "°"], ["noise floor", c.noise_floor_db === null ? "–" : `${fmt(c.noise_floor_db, 1)}±${fmt(c.noise_floor_sigma_db, 1)} dB`]);
+  }
   const html = kv.map(([k, x]) => `<div><label>${k}</label><b>${x}</b></div>`).join("");
   if ($("d-kv").dataset.html !== html) { $("d-kv").innerHTML = html; $("d-kv").dataset.html = html; }
   if (d && d.k !== lastDetailK) {
