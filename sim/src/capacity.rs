@@ -18,7 +18,8 @@ use anyhow::Context;
 use std::path::Path;
 use std::time::Duration;
 use tokio::net::UdpSocket;
-use uavbeam_station::config::{Config, HostPort, Site};
+use uavbeam_core::impairments::Impairments;
+use uavbeam_station::config::{Config, HostPort, ImpairmentsSpec, Site};
 use uavbeam_station::service::{self, FrontEndSpec, ServiceOptions, Sockets};
 
 #[derive(Debug, Clone, Serialize)]
@@ -44,7 +45,8 @@ pub struct CapacityReport {
     pub max_vehicles_zero_misses: u8,
 }
 
-pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize>, gs_process: Option<&Path>) -> anyhow::Result<CapacityReport> {
+/// `imp`: the world's departures (SPEC §9) — the vehicles' and the emulator's.
+pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize>, gs_process: Option<&Path>, imp: &ImpairmentsSpec) -> anyhow::Result<CapacityReport> {
     let cfg = Config::from_sources(None)?;
     let mut rows = Vec::new();
     let mut used_workers = 0;
@@ -52,14 +54,14 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
         if let Some(bin) = gs_process {
             // The GS's own default: one tracker worker per core.
             used_workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-            let row = run_process(bin, n, seconds, scheme, &cfg).await?;
+            let row = run_process(bin, n, seconds, scheme, &cfg, imp).await?;
             print_row(&row);
             rows.push(row);
             continue;
         }
         let mut opts = ServiceOptions::from_config(&cfg)?;
         opts.scheme = scheme.to_string();
-        opts.frontend = FrontEndSpec::sim(10.0, 1);
+        opts.frontend = FrontEndSpec { impairments: imp.value.clone(), ..FrontEndSpec::sim(10.0, 1) };
         if let Some(w) = workers {
             opts.workers = w;
         }
@@ -76,7 +78,7 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
         let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
             let _ = stop_rx.await;
         }));
-        fly(gs_addr, truth_addr, site, n, seconds).await?;
+        fly(gs_addr, truth_addr, site, n, seconds, &imp.value).await?;
         let _ = stop_tx.send(());
         let s = gs.await??;
         let blocks: u64 = s.vehicles.iter().map(|v| v.block.blocks).sum();
@@ -104,12 +106,13 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
 
 /// Fly `n` simulated vehicles at the GS for `seconds` (seeded by the fleet
 /// size), with their truth to the front end, then stop them.
-async fn fly(gs: std::net::SocketAddr, truth: std::net::SocketAddr, site: Site, n: u8, seconds: f64) -> anyhow::Result<()> {
+async fn fly(gs: std::net::SocketAddr, truth: std::net::SocketAddr, site: Site, n: u8, seconds: f64, imp: &Impairments) -> anyhow::Result<()> {
     let hp = |a: std::net::SocketAddr| HostPort::parse(&a.to_string()).map_err(anyhow::Error::msg);
     let mut v = VehicleOptions::new(hp(gs)?, site);
     v.truth = Some(hp(truth)?);
     v.vehicles = n;
     v.seed = n as u64;
+    v.params.impairments = imp.clone();
     v.bind_ip = Some("127.0.0.1".parse()?);
     let fleet = spawn_vehicles(v).await?;
     tokio::time::sleep(Duration::from_secs_f64(seconds)).await;
@@ -144,15 +147,16 @@ pub(crate) fn free_port() -> anyhow::Result<u16> {
 }
 
 /// One fleet size against `uavbeam gs` as its own process.
-async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config) -> anyhow::Result<CapacityRow> {
+async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config, imp: &ImpairmentsSpec) -> anyhow::Result<CapacityRow> {
     let (mav, truth) = (free_port()?, free_port()?);
     let dir = std::env::temp_dir().join(format!("uavbeam-capacity-{}-{n}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let config = dir.join("gs.toml");
     let toml = format!(
         "[tracker]\nscheme = \"{scheme}\"\n[mavlink]\nlisten = \"udpin:127.0.0.1:{mav}\"\nmax_vehicles = {}\n\
-         [frontend]\nkind = \"sim\"\ntruth = \"udpin:127.0.0.1:{truth}\"\nsnr_db = 10.0\nseed = 1\n",
-        (n as usize + 4).max(cfg.mavlink.link.max_vehicles)
+         [frontend]\nkind = \"sim\"\ntruth = \"udpin:127.0.0.1:{truth}\"\nsnr_db = 10.0\nseed = 1\nimpairments = {:?}\n",
+        (n as usize + 4).max(cfg.mavlink.link.max_vehicles),
+        imp.spec
     );
     std::fs::write(&config, toml).with_context(|| format!("writing {}", config.display()))?;
     let mut child = tokio::process::Command::new(bin)
@@ -179,7 +183,7 @@ async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config
     // Let it bind before the vehicles talk to it.
     tokio::time::sleep(Duration::from_millis(500)).await;
     let local = |port: u16| std::net::SocketAddr::from(([127, 0, 0, 1], port));
-    fly(local(mav), local(truth), cfg.site, n, seconds).await?;
+    fly(local(mav), local(truth), cfg.site, n, seconds, &imp.value).await?;
     sigterm(child.id().context("GS exited early")?);
     let status = tokio::time::timeout(Duration::from_secs(30), child.wait()).await.context("GS did not stop within 30 s of SIGTERM")??;
     let err = reader.await?;

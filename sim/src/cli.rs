@@ -10,7 +10,7 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::time::Duration;
 use uavbeam_core::mission::PatternKind;
-use uavbeam_station::config::{flags, parse_site, udp_endpoint, Config, Direction};
+use uavbeam_station::config::{flags, parse_site, udp_endpoint, Config, Direction, ImpairmentsSpec};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -63,6 +63,9 @@ pub struct MissionArgs {
     pub seed: u64,
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
     pub sysid: u8,
+    /// Manoeuvres on top (SPEC §9 `max_turn_rate_dps`): turns up to this rate (deg/s).
+    #[arg(long, value_name = "DPS", value_parser = flags::non_negative, allow_hyphen_values = true)]
+    pub max_turn_rate: Option<f64>,
 }
 
 impl MissionArgs {
@@ -79,7 +82,13 @@ impl MissionArgs {
         }
         params.validate()?;
         let mut rng = crate::vehicle::flight_rng(crate::vehicle::vehicle_seed(self.seed, self.sysid));
-        let mut f = uavbeam_core::mission::Flight::new(params.motion, &params.mission, &mut rng)?;
+        if let Some(r) = self.max_turn_rate {
+            params.impairments.max_turn_rate_dps = Some(r);
+        }
+        params.validate()?;
+        let stream = u64::from(self.sysid);
+        let mut f = uavbeam_core::mission::Flight::new(params.motion, &params.mission, &mut rng)?
+            .with_manoeuvres(uavbeam_core::impairments::Manoeuvres::new(&params.impairments, stream));
         let mut out = String::from("t_s,east_m,north_m,up_m,vn_mps,ve_mps,yaw_rad,roll_rad,yaw_rate_rad_s\n");
         let rows = (self.seconds * self.rate).floor() as u64;
         for i in 0..=rows {
@@ -120,6 +129,11 @@ pub struct SoakArgs {
     /// The `uavbeam` binary (default: beside this one).
     #[arg(long)]
     pub gs_bin: Option<PathBuf>,
+    /// The world's departures from the GS's model (SPEC §9): a profile
+    /// (ideal, typical-site, gps-offset, latency, mount-error, …) or a file
+    /// with an [impairments] section.
+    #[arg(long, value_name = "NAME|FILE", value_parser = impairments)]
+    pub impairments: Option<ImpairmentsSpec>,
     /// Print the report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -139,6 +153,7 @@ impl SoakArgs {
         o.pattern = self.pattern;
         o.seed = self.seed;
         o.tlog_rotate = self.tlog_rotate.clone();
+        o.impairments = self.impairments.clone().unwrap_or_default();
         Ok(o)
     }
 }
@@ -166,6 +181,11 @@ pub struct CapacityArgs {
     /// The `uavbeam` binary for `--gs-process` (default: beside this one).
     #[arg(long, requires = "gs_process")]
     pub gs_bin: Option<std::path::PathBuf>,
+    /// The world's departures from the GS's model (SPEC §9): a profile
+    /// (ideal, typical-site, gps-offset, latency, mount-error, …) or a file
+    /// with an [impairments] section.
+    #[arg(long, value_name = "NAME|FILE", value_parser = impairments)]
+    pub impairments: Option<ImpairmentsSpec>,
 }
 
 /// `uavbeam-sim demo` flags (defaults: the paper's poor-accuracy case).
@@ -206,6 +226,17 @@ pub struct DemoArgs {
     /// What the vehicles fly: loiter | survey | patrol | corridor | free (the paper's).
     #[arg(long, default_value = "loiter", value_parser = pattern)]
     pub pattern: PatternKind,
+    /// The world's departures from the GS's model (SPEC §9): a profile
+    /// (ideal, typical-site, gps-offset, latency, mount-error, …) or a file
+    /// with an [impairments] section.
+    #[arg(long, value_name = "NAME|FILE", value_parser = impairments)]
+    pub impairments: Option<ImpairmentsSpec>,
+}
+
+/// `--impairments NAME|FILE`.
+fn impairments(s: &str) -> Result<ImpairmentsSpec, String> {
+    let value = uavbeam_station::config::impairments::impairments_arg(s)?;
+    Ok(ImpairmentsSpec { spec: s.to_string(), value })
 }
 
 fn pattern(s: &str) -> Result<PatternKind, String> {
@@ -238,6 +269,7 @@ impl DemoArgs {
             live: !self.no_live && !self.json,
             publish,
             pattern: self.pattern,
+            impairments: self.impairments.clone().unwrap_or_default().value,
             ..crate::demo::DemoOptions::default()
         })
     }
@@ -304,6 +336,11 @@ pub struct VehicleArgs {
     /// free Gauss–Markov flight). Default: the world file's [mission], else loiter.
     #[arg(long, value_parser = pattern)]
     pub pattern: Option<PatternKind>,
+    /// The world's departures from the GS's model (SPEC §9): a profile
+    /// (ideal, typical-site, gps-offset, latency, mount-error, …) or a file
+    /// with an [impairments] section (overrides the world file's).
+    #[arg(long, value_name = "NAME|FILE", value_parser = impairments)]
+    pub impairments: Option<ImpairmentsSpec>,
 }
 
 /// `uavbeam-sim frontend` flags.
@@ -331,6 +368,11 @@ pub struct FrontendArgs {
     /// Log the counters every this many seconds.
     #[arg(long, value_name = "S", value_parser = flags::non_negative, allow_hyphen_values = true)]
     pub stats_every: Option<f64>,
+    /// The world's departures from the GS's model (SPEC §9): a profile
+    /// (ideal, typical-site, gps-offset, latency, mount-error, …) or a file
+    /// with an [impairments] section (default: the config's [frontend] impairments).
+    #[arg(long, value_name = "NAME|FILE", value_parser = impairments)]
+    pub impairments: Option<ImpairmentsSpec>,
 }
 
 fn seconds(flag: &str, s: f64) -> anyhow::Result<Duration> {
@@ -376,6 +418,9 @@ impl VehicleArgs {
         }
         if let Some(p) = self.pattern {
             params.mission.pattern = p;
+        }
+        if let Some(i) = &self.impairments {
+            params.impairments = i.value.clone();
         }
         params.validate()?;
         anyhow::ensure!(
@@ -431,6 +476,9 @@ impl FrontendArgs {
         }
         if let Some(seed) = self.seed {
             params.seed = seed;
+        }
+        if let Some(imp) = &self.impairments {
+            params.impairments = imp.value.clone();
         }
         let truth = match &self.truth {
             Some(t) => udp_endpoint("--truth", Direction::In, t)?,

@@ -35,6 +35,9 @@ pub struct DemoOptions {
     pub publish: Vec<std::net::SocketAddr>,
     /// What the vehicles fly (default: the loiter inside coverage).
     pub pattern: uavbeam_core::mission::PatternKind,
+    /// The world's departures from the GS's model (SPEC §9): the vehicles
+    /// apply the GPS/latency/manoeuvre ones, the emulator the RF ones.
+    pub impairments: uavbeam_core::impairments::Impairments,
 }
 
 impl Default for DemoOptions {
@@ -51,6 +54,7 @@ impl Default for DemoOptions {
             live: true,
             publish: Vec::new(),
             pattern: uavbeam_core::mission::PatternKind::default(),
+            impairments: Default::default(),
         }
     }
 }
@@ -62,6 +66,9 @@ pub struct DemoSummary {
     pub seconds: f64,
     pub gps_sigma_m: f64,
     pub snr_db: f64,
+    /// The world the demo flew (its truth, for the calibration table).
+    #[serde(skip)]
+    pub impairments: uavbeam_core::impairments::Impairments,
 }
 
 impl DemoOptions {
@@ -72,7 +79,7 @@ impl DemoOptions {
     pub fn service(&self, base: &ServiceOptions, fe_seed: u64, view: SocketAddr) -> ServiceOptions {
         let mut opts = base.clone();
         opts.scheme = self.scheme.clone();
-        opts.frontend = FrontEndSpec::sim(self.snr_db, fe_seed);
+        opts.frontend = FrontEndSpec { impairments: self.impairments.clone(), ..FrontEndSpec::sim(self.snr_db, fe_seed) };
         opts.tracker.nominal_snr_db = self.snr_db;
         opts.tracker.gps_sigma_h = self.gps_sigma;
         opts.stdout = false;
@@ -94,6 +101,7 @@ impl DemoOptions {
         v.params.egi.sigma_pos_h_m = self.egi_sigma;
         v.params.egi.sigma_att_deg = self.att_sigma_deg;
         v.params.mission.pattern = self.pattern;
+        v.params.impairments = self.impairments.clone();
         Ok(v)
     }
 }
@@ -189,7 +197,7 @@ pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
     fleet.stop().await?;
     let _ = stop_tx.send(());
     let summary = gs.await??;
-    Ok(DemoSummary { vehicles: summary.vehicles, seconds: o.seconds, gps_sigma_m: o.gps_sigma, snr_db: o.snr_db })
+    Ok(DemoSummary { vehicles: summary.vehicles, seconds: o.seconds, gps_sigma_m: o.gps_sigma, snr_db: o.snr_db, impairments: o.impairments.clone() })
 }
 
 /// The summary table's columns (their meanings: `uavbeam_core::legend`, as replay's).
@@ -219,7 +227,49 @@ pub fn summary_table(s: &DemoSummary) -> String {
             v.msgs_rejected
         );
     }
+    // The calibration beside the world's truth, when the demo flew an
+    // impaired world; the legend stays last.
+    if !s.impairments.is_ideal() {
+        out += &calibration_table(s);
+    }
     out += &uavbeam_core::legend::legend(&COLUMNS);
     out.push('\n');
+    out
+}
+
+/// The tracker's calibration per vehicle, estimate ± σ, beside what the
+/// demo's world really had (the GS never sees the latter): the GPS offset
+/// with the site-survey error (only their sum is observable), the part of
+/// the latency the clock alignment cannot see (its minimum, L − J), the
+/// mount error (yaw, tilt, roll in the array's own axes).
+pub fn calibration_table(s: &DemoSummary) -> String {
+    let i = &s.impairments;
+    let mut out = String::new();
+    let f3 = |v: [f64; 3], d: usize| format!("({:.d$}, {:.d$}, {:.d$})", v[0], v[1], v[2]);
+    for v in &s.vehicles {
+        let Some(c) = v.calibration.as_ref().filter(|c| c.fits > 0) else { continue };
+        if out.is_empty() {
+            out += "calibration (estimate ± σ [the world's truth])\n";
+        }
+        let off = [0, 1, 2].map(|k| i.gps_offset_enu_m[k] + i.site_error_enu_m[k]);
+        out += &format!(
+            "{:>5}  offset_enu_m {} ± {} [{}]  latency_ms {:.0} ± {:.0} [{:.0}]  mount_deg {} ± {} [{}]  noise_floor_db {} [{:+.1}]  nis {:.2}  {}  fits {}\n",
+            v.sysid,
+            f3(c.offset_enu_m, 2),
+            f3(c.offset_sigma_m, 2),
+            f3(off, 2),
+            c.latency_ms,
+            c.latency_sigma_ms,
+            i.telemetry_latency_ms - i.telemetry_jitter_ms,
+            f3(c.mount_deg, 2),
+            f3(c.mount_sigma_deg, 2),
+            f3(i.mount_error_deg, 2),
+            c.noise_floor_db.map_or("–".to_string(), |x| format!("{x:+.1} ± {:.1}", c.noise_floor_sigma_db.unwrap_or(f64::NAN))),
+            i.noise_floor_error_db,
+            c.nis,
+            if c.model_mismatch { "model-mismatch" } else { "model-ok" },
+            c.fits
+        );
+    }
     out
 }

@@ -30,12 +30,14 @@ use uavbeam_station::frontend::protocol::{
     SteerAck, SteerRequest,
 };
 use uavbeam_core::geodesy::Geodetic;
+use uavbeam_core::impairments::{Impairments, RfChannel};
+use uavbeam_core::motion::MotionParams;
 use uavbeam_station::frontend::truth_channel::{self, TruthItem};
 use uavbeam_core::metrics::spectral_efficiency;
 
 /// What the emulated front end is: the array, where it stands, the UAV array
 /// size and the pilot SNR.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct FrontendParams {
     pub site: Site,
     pub mount: ArrayMount,
@@ -51,6 +53,12 @@ pub struct FrontendParams {
     /// The array's element pattern (`[array] element_exponent`; nothing
     /// behind the plane): it scales the pilots and the achieved gain.
     pub fov: uavbeam_core::fov::FieldOfView,
+    /// The world's departures from the GS's model (SPEC §9; default
+    /// `ideal`): the RF ones shape every pilot and steer.
+    pub impairments: Impairments,
+    /// Height of the array element above the ground (m): where the ground
+    /// bounce comes from (the vehicle simulator's `gs_array_height_m`).
+    pub gs_array_height_m: f64,
 }
 
 impl Default for FrontendParams {
@@ -61,7 +69,7 @@ impl Default for FrontendParams {
 
 impl FrontendParams {
     /// `[site]`, `[array]`, `[uav]` and the `[frontend]` emulator keys
-    /// (`snr_db`, `seed`) of a GS config: the process emulates exactly the
+    /// (`snr_db`, `seed`, `impairments`) of a GS config: the process emulates exactly the
     /// front end the GS's in-process simulator would.
     pub fn from_config(cfg: &Config) -> Self {
         Self {
@@ -76,6 +84,8 @@ impl FrontendParams {
             seed: cfg.frontend.seed,
             max_extrapolation_s: 0.5,
             fov: cfg.tracker_params().fov,
+            impairments: cfg.frontend.impairments.value.clone(),
+            gs_array_height_m: MotionParams::default().gs_array_height_m,
         }
     }
 }
@@ -166,13 +176,27 @@ fn request_id_of(d: &[u8]) -> u32 {
 /// wᴴ a_g(u, v) for a beam given by explicit l-bit phase codes
 /// (w_n = exp(j 2π c_n / 2^l)/√N, element order n = ix·ny + iy).
 pub fn codes_coupling(upa: &Upa, bits: u8, codes: &[u8], u: f64, v: f64) -> Complex64 {
-    let step = 2.0 * std::f64::consts::PI / f64::from(1u32 << bits);
-    let s = 1.0 / (upa.len() as f64).sqrt();
     upa.response(u, v)
         .iter()
-        .zip(codes)
-        .map(|(a, &c)| Complex64::from_polar(s, -f64::from(c) * step) * a)
+        .zip(codes_weights(upa, bits, codes))
+        .map(|(a, w)| w.conj() * a)
         .sum()
+}
+
+/// The unit-norm weights w_n = exp(j 2π c_n / 2^l)/√N of explicit codes.
+pub fn codes_weights(upa: &Upa, bits: u8, codes: &[u8]) -> Vec<Complex64> {
+    let step = 2.0 * std::f64::consts::PI / f64::from(1u32 << bits);
+    let s = 1.0 / (upa.len() as f64).sqrt();
+    codes.iter().map(|&c| Complex64::from_polar(s, f64::from(c) * step)).collect()
+}
+
+/// wᴴ(channel) of explicit codes: against the impaired response h when
+/// the world has RF impairments, else against a_g(u, v).
+fn codes_against(rf: Option<&RfChannel>, upa: &Upa, bits: u8, codes: &[u8], u: f64, v: f64) -> Complex64 {
+    match rf {
+        Some(ch) => ch.coupling_weights(&codes_weights(upa, bits, codes)),
+        None => codes_coupling(upa, bits, codes, u, v),
+    }
 }
 
 /// Why a request is refused: the error reply's code and message.
@@ -200,6 +224,8 @@ impl FrontendServer {
         .map_err(|e| anyhow::anyhow!(e))?;
         emu.max_extrapolation_s = params.max_extrapolation_s;
         emu.fov = params.fov;
+        emu.set_impairments(&params.impairments, params.gs_array_height_m)
+            .map_err(|e| anyhow::anyhow!(e))?;
         let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
         rng.set_stream(1);
         Ok(Self {
@@ -409,6 +435,7 @@ impl FrontendServer {
         codes: &[u8],
     ) -> Result<Vec<f64>, Refusal> {
         let (u, v, u_a, ua_hat) = self.geometry(sysid, t)?;
+        let rf = self.rf_channel(sysid, t)?;
         let ch = LosChannel {
             upa: self.params.upa,
             nu: self.params.nu,
@@ -416,14 +443,14 @@ impl FrontendServer {
             v,
             u_a,
         };
-        let uav = ch.uav_coupling(ua_hat);
+        let uav = rf.as_ref().map_or_else(|| ch.uav_coupling(ua_hat), |c| c.uav_coupling);
         let mu = Complex64::from_polar(1.0, self.rng.random::<f64>() * 2.0 * std::f64::consts::PI);
         let sigma = (1.0 / db_to_linear(self.params.snr_db) / 2.0).sqrt();
         let upa = self.params.upa;
         Ok(codes
             .chunks(n)
             .map(|c| {
-                let clean = mu * codes_coupling(&upa, bits, c, u, v) * uav;
+                let clean = mu * codes_against(rf.as_ref(), &upa, bits, c, u, v) * uav;
                 let noise = Complex64::new(self.gauss(), self.gauss()) * sigma;
                 (clean + noise).norm()
             })
@@ -435,6 +462,13 @@ impl FrontendServer {
         let u1: f64 = 1.0 - self.rng.random::<f64>(); // (0, 1]
         let u2: f64 = self.rng.random();
         (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
+    /// The impaired channel, when the world has RF impairments.
+    fn rf_channel(&self, sysid: u8, t: f64) -> Result<Option<RfChannel>, Refusal> {
+        self.emu
+            .rf_channel(sysid, t)
+            .map_err(|e| Refusal::Code(ErrorCode::Busy, e.to_string()))
     }
 
     fn geometry(&self, sysid: u8, t: f64) -> Result<(f64, f64, f64, f64), Refusal> {
@@ -454,6 +488,9 @@ impl FrontendServer {
             Phase::Codes { bits, codes, .. } => {
                 let (u, v, u_a, ua_hat) = self.geometry(sysid, t)?;
                 let p = &self.params;
+                if let Some(ch) = self.rf_channel(sysid, t)? {
+                    ch.evaluate_coupling(codes_against(Some(&ch), &p.upa, *bits, codes, u, v), p.snr_db)
+                } else {
                 let g = codes_coupling(&p.upa, *bits, codes, u, v).norm_sqr() / p.upa.len() as f64;
                 let ga = LosChannel {
                     upa: p.upa,
@@ -467,6 +504,7 @@ impl FrontendServer {
                     g,
                     spectral_efficiency(p.snr_db, p.upa.nx, p.upa.ny, p.nu, g, ga),
                 )
+                }
             }
             phase => {
                 let beam = Self::array_beam(phase, s.beam.u, s.beam.v);
@@ -558,7 +596,7 @@ async fn bind(hp: &HostPort, what: &str) -> anyhow::Result<UdpSocket> {
 
 /// Bind both sockets and start serving.
 pub async fn spawn_frontend(opts: FrontendOptions) -> anyhow::Result<FrontendHandle> {
-    let server = FrontendServer::new(opts.params)?;
+    let server = FrontendServer::new(opts.params.clone())?;
     let req = bind(&opts.listen, "--listen").await?;
     let truth = bind(&opts.truth, "--truth").await?;
     let listen_addr = req.local_addr()?;

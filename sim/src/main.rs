@@ -44,7 +44,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                 (true, Some(p)) => Some(p.clone()),
                 (true, None) => Some(std::env::current_exe()?.with_file_name("uavbeam")),
             };
-            let r = uavbeam_sim::capacity::run(&a.vehicles, a.seconds, &a.scheme, a.workers, gs.as_deref()).await?;
+            let r = uavbeam_sim::capacity::run(&a.vehicles, a.seconds, &a.scheme, a.workers, gs.as_deref(), &a.impairments.clone().unwrap_or_default()).await?;
             if a.json {
                 println!("{}", serde_json::to_string(&r)?);
             } else {

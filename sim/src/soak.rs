@@ -38,6 +38,9 @@ pub struct SoakOptions {
     pub tlog_rotate: Option<String>,
     /// Print a line per sample on stderr.
     pub progress: bool,
+    /// The world's departures (SPEC §9): the vehicles' and, through the
+    /// GS config's `[frontend] impairments`, its emulator's.
+    pub impairments: uavbeam_station::config::ImpairmentsSpec,
 }
 
 impl SoakOptions {
@@ -53,6 +56,7 @@ impl SoakOptions {
             seed: 1,
             tlog_rotate: None,
             progress: true,
+            impairments: Default::default(),
         }
     }
 }
@@ -182,11 +186,12 @@ fn prepare(o: &SoakOptions, cfg: &Config, pub_port: u16) -> anyhow::Result<(Path
     let config = o.dir.join("gs.toml");
     let toml = format!(
         "[tracker]\nscheme = \"{}\"\n[mavlink]\nlisten = \"udpin:127.0.0.1:{mav}\"\nmax_vehicles = {}\ntlog = {:?}\n\
-         [frontend]\nkind = \"sim\"\ntruth = \"udpin:127.0.0.1:{truth}\"\nsnr_db = 10.0\nseed = 1\n\
+         [frontend]\nkind = \"sim\"\ntruth = \"udpin:127.0.0.1:{truth}\"\nsnr_db = 10.0\nseed = 1\nimpairments = {:?}\n\
          [publish]\ntargets = [\"udpout:127.0.0.1:{pub_port}\"]\nstatus_period_ms = 1000\n",
         o.scheme,
         (o.vehicles as usize + 4).max(cfg.mavlink.link.max_vehicles),
         tlog.display().to_string(),
+        o.impairments.spec,
     );
     std::fs::write(&config, toml).with_context(|| format!("writing {}", config.display()))?;
     Ok((config, mav, truth))
@@ -333,6 +338,7 @@ pub async fn run(o: &SoakOptions) -> anyhow::Result<SoakReport> {
     v.vehicles = o.vehicles;
     v.seed = o.seed;
     v.params.mission.pattern = o.pattern;
+    v.params.impairments = o.impairments.value.clone();
     v.bind_ip = Some("127.0.0.1".parse()?);
     let fleet = spawn_vehicles(v).await?;
     let (samples, gs_exit) = sample(o, &mut child, pid, &window).await?;

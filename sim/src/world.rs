@@ -12,6 +12,7 @@
 //!             # turn_back, altitude_m, speed_kmh, lookahead_m, …)
 //! [gps]       # uavbeam_core::sensors::GpsParams fields (sigma_h_m, period_s, …)
 //! [egi]       # uavbeam_core::sensors::EgiParams fields (sigma_pos_h_m, sigma_att_deg, period_s, …)
+//! [impairments] # SPEC §9: profile = "typical-site" and/or its keys (uavbeam_core::impairments)
 //! [vehicle]   # mav_type = "fixed-wing" | "quadrotor", compid, heartbeat_period_ms,
 //!             # truth_period_ms, reboot_downtime_ms
 //! ```
@@ -26,6 +27,7 @@ use serde::Deserialize;
 use std::path::Path;
 use std::time::Duration;
 use uavbeam_station::config::Site;
+use uavbeam_core::impairments::Impairments;
 use uavbeam_core::mission::MissionParams;
 use uavbeam_core::motion::MotionParams;
 use uavbeam_core::sensors::{EgiParams, GpsParams};
@@ -91,6 +93,9 @@ pub struct VehicleParams {
     pub reboot_downtime: Duration,
     /// Shortest stream interval granted by SET_MESSAGE_INTERVAL.
     pub min_interval: Duration,
+    /// How the world departs from the GS's model (SPEC §9): the vehicle
+    /// applies the GPS error, the telemetry latency and the manoeuvres.
+    pub impairments: Impairments,
 }
 
 impl Default for VehicleParams {
@@ -106,6 +111,7 @@ impl Default for VehicleParams {
             truth_period: Duration::from_millis(10),
             reboot_downtime: Duration::ZERO,
             min_interval: Duration::from_millis(1),
+            impairments: Impairments::default(),
         }
     }
 }
@@ -237,12 +243,16 @@ impl WorldFile {
                     out.params.egi = section(origin, "egi", value)?;
                 }
                 "vehicle" => vehicle = section(origin, "vehicle", value)?,
+                "impairments" => {
+                    out.params.impairments = uavbeam_station::config::impairments::impairments_from_table(origin, sub()?)
+                        .map_err(WorldError::Invalid)?;
+                }
                 gs if gs_only_section(gs) => {}
                 other => {
                     return Err(WorldError::Parse {
                         origin: origin.to_string(),
                         message: format!(
-                            "unknown section [{other}] (known: site, motion, mission, gps, egi, vehicle)"
+                            "unknown section [{other}] (known: site, motion, mission, gps, egi, vehicle, impairments)"
                         ),
                     })
                 }
@@ -319,6 +329,7 @@ impl VehicleParams {
             .map_err(|e| WorldError::Invalid(e.to_string()))?;
         uavbeam_core::sensors::GpsSensor::new(self.gps)
             .map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
+        self.impairments.check().map_err(|e| WorldError::Invalid(e.to_string()))?;
         uavbeam_core::sensors::EgiSensor::new(self.egi)
             .map_err(|e| WorldError::Invalid(format!("egi: {e}")))?;
         let period = |name: &str, s: f64| {

@@ -615,3 +615,40 @@ fn vehicles_of_a_fleet_fly_their_own_trajectories() {
     }
     assert_eq!(vehicle_seed(42, 1), seeds[0], "deterministic");
 }
+
+/// The world's impairments on the wire (SPEC §9): with `gps-offset` and a
+/// 150 ms latency, each GLOBAL_POSITION_INT is sent 150 ms after the
+/// instant its `time_boot_ms` names, and its mean error against the truth
+/// of that instant is the offset.
+#[test]
+fn impaired_gps_is_late_and_offset_on_the_wire() {
+    let frame = LocalFrame::new(site()).expect("frame");
+    let mut p = paper();
+    p.impairments = uavbeam_core::impairments::Impairments {
+        telemetry_latency_ms: 150.0,
+        ..uavbeam_core::impairments::profile("gps-offset").expect("profile")
+    };
+    let mut v = SimVehicle::new(site(), 1, p, Faults::default(), 9).expect("vehicle");
+    let out = run(&mut v, Duration::ZERO, ms(20_000), ms(10));
+    let truth_at = |t: Duration| {
+        out.iter()
+            .find(|o| o.kind == OutKind::Truth && o.t == t)
+            .and_then(|o| o.truth)
+            .expect("truth at t")
+    };
+    let mut mean = Vector3::zeros();
+    let mut n = 0.0;
+    for o in out.iter().filter(|o| o.kind == OutKind::Position) {
+        let MavMessage::GLOBAL_POSITION_INT(m) = &frames(&o.bytes)[0].msg else { panic!("GPI") };
+        let sampled = ms(u64::from(m.time_boot_ms));
+        assert_eq!(o.t, sampled, "the datagram describes its sample instant");
+        mean += frame.to_enu(&Geodetic::from_mavlink(m.lat, m.lon, m.alt).expect("geodetic")) - truth_at(sampled).pos_enu;
+        n += 1.0;
+    }
+    // Released 150 ms late: the ones polled by 20 s were sampled by 19.85 s.
+    let last = out.iter().filter(|o| o.kind == OutKind::Position).map(|o| o.t).max().expect("fixes");
+    assert!(last <= ms(19_850) && last >= ms(19_800), "{last:?}");
+    let mean = mean / n;
+    // 400 fixes of 2 m white noise: ±0.1 m at 1σ per axis.
+    assert!((mean - Vector3::new(2.0, -3.0, 1.0)).norm() < 0.5, "mean error {mean:?}");
+}

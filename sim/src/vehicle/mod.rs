@@ -45,6 +45,7 @@ use uavbeam_core::geodesy::{Geodetic, LocalFrame};
 use uavbeam_station::link::codec::{self, Scanned};
 use uavbeam_core::mission::Flight;
 use uavbeam_core::motion::TruthState;
+use uavbeam_core::impairments::{ImpairedGps, Manoeuvres, TelemetryDelay};
 use uavbeam_core::sensors::{EgiSample, EgiSensor, GpsSensor};
 
 /// Name of the precoder-direction NAMED_VALUE_FLOAT on the truth channel.
@@ -60,6 +61,11 @@ pub struct SimVehicle {
     home_alt_m: f64,
     motion: Flight,
     gps: GpsSensor,
+    /// The world's GPS error and telemetry delay (SPEC §9); `None`: ideal.
+    gps_error: Option<ImpairedGps>,
+    delay: TelemetryDelay,
+    /// Telemetry sent but not yet arrived: (arrival, datagram), in order.
+    in_flight: std::collections::VecDeque<(Duration, Outgoing)>,
     egi: EgiSensor,
     rng_motion: ChaCha8Rng,
     rng_sensor: ChaCha8Rng,
@@ -119,8 +125,13 @@ impl SimVehicle {
         }
         let frame = LocalFrame::new(site).map_err(|e| WorldError::Invalid(format!("site: {e}")))?;
         let mut rng_motion = flight_rng(seed);
+        let imp = &params.impairments;
+        let stream = u64::from(sysid);
         let motion = Flight::new(params.motion, &params.mission, &mut rng_motion)
-            .map_err(|e| WorldError::Invalid(e.to_string()))?;
+            .map_err(|e| WorldError::Invalid(e.to_string()))?
+            .with_manoeuvres(Manoeuvres::new(imp, stream));
+        let gps_error = imp.touches_gps().then(|| ImpairedGps::new(params.gps, imp, stream));
+        let delay = TelemetryDelay::new(imp, stream);
         let gps =
             GpsSensor::new(params.gps).map_err(|e| WorldError::Invalid(format!("gps: {e}")))?;
         let egi =
@@ -143,6 +154,9 @@ impl SimVehicle {
             frame,
             motion,
             gps,
+            gps_error,
+            delay,
+            in_flight: Default::default(),
             egi,
             rng_motion,
             rng_sensor: rng(seed, 1),
@@ -219,6 +233,9 @@ impl SimVehicle {
             offer(r, Event::Reboot);
         }
         offer(self.next_egi, Event::Egi);
+        if let Some((t, _)) = self.in_flight.front() {
+            offer(*t, Event::Release);
+        }
         offer(self.next_truth, Event::Truth);
         for (i, s) in self.streams.iter().enumerate() {
             if s.interval.is_some() {
@@ -266,6 +283,11 @@ impl SimVehicle {
                 }
                 self.stats.reboots += 1;
                 tracing::info!(sysid = self.sysid, t = secs(t), "vehicle rebooting");
+            }
+            Event::Release => {
+                if let Some((_, o)) = self.in_flight.pop_front() {
+                    out.push(o);
+                }
             }
             Event::Egi => {
                 let truth = self.truth_at(t);
@@ -327,7 +349,10 @@ impl SimVehicle {
             return None;
         }
         let truth = self.truth_at(t);
-        let fix = self.gps.measure(&truth, &mut self.rng_sensor);
+        let fix = match &mut self.gps_error {
+            Some(g) => g.measure(&truth, &mut self.rng_sensor),
+            None => self.gps.measure(&truth, &mut self.rng_sensor),
+        };
         let g = self.frame.to_geodetic(&fix.pos_enu);
         let v = local_ned(&self.frame, &fix.pos_enu, &fix.vel_enu);
         let cms = |x: f64| {
@@ -432,13 +457,21 @@ impl SimVehicle {
             OutKind::CommandAck => self.stats.command_acks += 1,
             OutKind::Truth => {}
         }
-        out.push(Outgoing {
+        let o = Outgoing {
             dest: Dest::Gcs,
             kind,
             t,
             bytes,
             truth: None,
-        });
+        };
+        // Position and attitude keep their sample time and arrive late
+        // (SPEC §9); heartbeats and acks are not telemetry samples.
+        if matches!(kind, OutKind::Position | OutKind::Attitude) && !self.delay.is_zero() {
+            let arrival = dur(self.delay.arrival(secs(t)));
+            self.in_flight.push_back((arrival, o));
+        } else {
+            out.push(o);
+        }
     }
 
     /// Handle a datagram from the ground station received at `now` (call

@@ -68,6 +68,8 @@ pub(super) enum Event {
     Egi,
     Truth,
     Stream(u8),
+    /// A delayed telemetry message arrives (SPEC §9 latency).
+    Release,
 }
 
 /// Per-vehicle seed derived from the run seed and the sysid (SplitMix64), so
