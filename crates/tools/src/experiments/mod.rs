@@ -7,7 +7,8 @@
 //! | `hybrid` | Fig. hybridbf_mse | MSE(u), MSE(v) with CRB, iterations, pilots, simulated and MAE-predicted SE vs SNR |
 //! | `analog` | Fig. analobf_mse | the same for the analog beamformer (gpr-analog vs codebook) |
 //! | `bits` | Fig. cdb_sz | MSE vs phase-shifter bits l, with G_s |
-//! | `airtime` | beyond the paper | effective SE vs SNR on 8×8/16×16/32×32, high and poor accuracy; MSE vs pilots per block with the full-grid CRB |
+//! | `airtime` | beyond the paper | effective SE vs SNR on 8×8/16×16/32×32, high and poor accuracy, cold start and steady state, declared sensor model off the truth; MSE vs pilots per block with the full-grid CRB |
+//! | `realism` | beyond the paper | every impairment profile (SPEC §9) × every scheme × 8×8/16×16/32×32 × 0/10/20 dB in steady state; calibration convergence (not part of `all`: minutes of compute) |
 //!
 //! # Determinism
 //! Trial `i` of case `c` of experiment `e` runs with the seed
@@ -27,6 +28,8 @@ pub mod analog;
 pub mod bits;
 pub mod accumulators;
 pub mod airtime;
+pub mod flights;
+pub mod realism;
 pub mod options;
 pub mod runners;
 pub mod setup;
@@ -48,11 +51,13 @@ pub enum Which {
     Analog,
     Bits,
     Airtime,
+    Realism,
     All,
 }
 
 impl Which {
-    /// The single experiments, in the order `all` runs them.
+    /// The single experiments, in the order `all` runs them (`realism`,
+    /// minutes of compute at its smallest full size, runs only on its own).
     pub const EACH: [Which; 6] = [Which::Tracking, Which::Gain, Which::Hybrid, Which::Analog, Which::Bits, Which::Airtime];
 
     pub fn name(self) -> &'static str {
@@ -63,12 +68,13 @@ impl Which {
             Which::Analog => "analog",
             Which::Bits => "bits",
             Which::Airtime => "airtime",
+            Which::Realism => "realism",
             Which::All => "all",
         }
     }
 }
 
-/// `uavbeam experiment <tracking|gain|hybrid|analog|bits|all>`.
+/// `uavbeam experiment <tracking|gain|hybrid|analog|bits|airtime|realism|all>` (`all` runs every one but realism).
 #[derive(Debug, Clone, clap::Args)]
 pub struct ExperimentArgs {
     /// The experiment to run.
@@ -77,7 +83,8 @@ pub struct ExperimentArgs {
     /// Monte Carlo trials per point of hybrid/analog/bits (a trial is one
     /// block from a fresh start); tracking/gain run trials/5 trajectories of
     /// 20 blocks and airtime trials/10 (30 points × every scheme) unless
-    /// --trajectories is given.
+    /// --trajectories is given; airtime's steady state and realism fly
+    /// trials/200 flights per case (at least 1).
     #[arg(long, default_value_t = 200, value_parser = flags::count, allow_hyphen_values = true)]
     pub trials: usize,
     /// Base seed; the same seed gives the same numbers for any thread count.
@@ -99,9 +106,31 @@ pub struct ExperimentArgs {
     /// Only these schemes (comma-separated names; default: every scheme).
     #[arg(long, value_delimiter = ',', value_parser = flags::scheme)]
     pub schemes: Option<Vec<String>>,
-    /// SNR points in dB for hybrid/analog (comma-separated; default 0,5,…,30).
-    #[arg(long, value_delimiter = ',', value_parser = flags::snr_db, allow_hyphen_values = true)]
+    /// SNR points in dB for hybrid/analog/airtime/realism (comma-separated;
+    /// default 0,5,…,30; airtime −10,…,30; realism 0,10,20).
+    #[arg(long, alias = "snrs", value_delimiter = ',', value_parser = flags::snr_db, allow_hyphen_values = true)]
     pub snr: Option<Vec<f64>>,
+    /// realism: only these impairment profiles (comma-separated; default
+    /// every profile: ideal, typical-site, one per impairment).
+    #[arg(long, value_delimiter = ',', value_parser = parse_profile)]
+    pub profiles: Option<Vec<String>>,
+    /// The world every experiment flies (SPEC §9): a profile (typical-site,
+    /// gps-offset, mount-error, …) or a file with an [impairments] section
+    /// (default: ideal, the paper's world). realism: replaces its profile
+    /// sweep with this one world.
+    #[arg(long, value_name = "NAME|FILE", value_parser = uavbeam_station::config::impairments::impairments_arg)]
+    pub impairments: Option<uavbeam_core::impairments::Impairments>,
+    /// realism: only these arrays, elements per axis (comma-separated;
+    /// default 8,16,32).
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u16).range(1..=64))]
+    pub arrays: Option<Vec<u16>>,
+    /// Steady-state flight length (s) for airtime's steady regime and
+    /// realism (the heavy schemes fly a tenth of it, at least 6 s).
+    #[arg(long, default_value_t = 60.0, value_parser = parse_seconds)]
+    pub seconds: f64,
+    /// The start of each steady-state flight not scored (s).
+    #[arg(long, default_value_t = 10.0, value_parser = parse_seconds)]
+    pub warmup: f64,
     /// Phase-shifter bits for `bits` (comma-separated; default 3,4,5,6,7 —
     /// l = 8's paper lattice has G_s = 4225 and alone costs more than the
     /// rest of the sweep).
@@ -129,6 +158,24 @@ pub struct ExperimentArgs {
     pub no_progress: bool,
 }
 
+/// A profile name of [`uavbeam_core::impairments::PROFILES`].
+fn parse_profile(s: &str) -> Result<String, String> {
+    let names = uavbeam_core::impairments::PROFILES;
+    if names.contains(&s) {
+        Ok(s.to_string())
+    } else {
+        Err(format!("unknown impairment profile {s:?} (expected one of: {})", names.join(", ")))
+    }
+}
+
+/// A flight length in seconds, finite and ≥ 0.
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && (0.0..=86_400.0).contains(&x) => Ok(x),
+        _ => Err(format!("{s:?}: expected seconds in 0…86400")),
+    }
+}
+
 /// `NXxNY` (e.g. `16x16`) → the array, 1…64 elements per axis as the config allows.
 fn parse_array(s: &str) -> Result<Upa, String> {
     let (a, b) = s.split_once(['x', 'X', '×']).ok_or_else(|| format!("{s:?}: expected NXxNY, e.g. 16x16"))?;
@@ -154,6 +201,11 @@ impl Options {
             blocks: a.blocks,
             sweep_perturbation: a.sweep_perturbation,
             progress: !a.no_progress,
+            steady_seconds: a.seconds,
+            warmup_seconds: a.warmup.min(a.seconds),
+            profiles: a.profiles.clone(),
+            impairments: a.impairments.clone(),
+            arrays: a.arrays.as_ref().map(|v| v.iter().map(|&n| n as usize).collect()),
         }
     }
 }
@@ -167,6 +219,7 @@ pub fn run_experiment(which: Which, opts: &Options) -> anyhow::Result<Experiment
         Which::Analog => analog::run(opts),
         Which::Bits => bits::run(opts),
         Which::Airtime => airtime::run(opts),
+        Which::Realism => realism::run(opts),
         Which::All => anyhow::bail!("`all` is not a single experiment"),
     })?
 }
@@ -186,6 +239,7 @@ pub fn write_outputs(out: &ExperimentOutput, dir: &Path) -> anyhow::Result<()> {
         "analog" => analog::plot(out, &svg),
         "bits" => bits::plot(out, &svg),
         "airtime" => airtime::plot(out, &svg),
+        "realism" => realism::plot(out, &svg),
         other => anyhow::bail!("no plot for {other}"),
     }
 }
@@ -209,7 +263,13 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
                 Which::Airtime => out.rows.first().and_then(|r| r.trials).map_or(0, |t| t / opts.blocks.max(1)),
                 _ => opts.trajectories(),
             };
-            format!("{n} trajectories of {} blocks", opts.blocks)
+            let steady = match which {
+                Which::Airtime => format!(" (cold); {} flights of {:.0} s (steady)", opts.steady_flights(), opts.steady_seconds),
+                _ => String::new(),
+            };
+            format!("{n} trajectories of {} blocks{steady}", opts.blocks)
+        } else if which == Which::Realism {
+            format!("{} flights of {:.0} s per case", opts.steady_flights(), opts.steady_seconds)
         } else {
             format!("{} trials", opts.trials)
         };

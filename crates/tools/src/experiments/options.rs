@@ -33,7 +33,18 @@ pub struct Options {
     pub blocks: usize,
     pub sweep_perturbation: bool,
     pub progress: bool,
+    /// Steady-state flights (airtime, realism): length and the warm-up not
+    /// scored (s).
+    pub steady_seconds: f64,
+    pub warmup_seconds: f64,
+    /// realism: only these impairment profiles / arrays (elements per axis).
+    pub profiles: Option<Vec<String>>,
+    pub arrays: Option<Vec<usize>>,
+    /// The world of every experiment (`--impairments`; `None`: ideal, the
+    /// paper's world). Each trajectory draws the impairments from its seed.
+    pub impairments: Option<uavbeam_core::impairments::Impairments>,
 }
+
 
 impl Default for Options {
     fn default() -> Self {
@@ -50,6 +61,11 @@ impl Default for Options {
             blocks: 20,
             sweep_perturbation: false,
             progress: false,
+            steady_seconds: 60.0,
+            warmup_seconds: 10.0,
+            profiles: None,
+            impairments: None,
+            arrays: None,
         }
     }
 }
@@ -76,6 +92,13 @@ impl Options {
     /// trials/5 clamped to [min(20, trials), trials].
     pub fn trajectories(&self) -> usize {
         self.trajectories.unwrap_or_else(|| (self.trials / 5).clamp(self.trials.min(20), self.trials))
+    }
+
+    /// Steady-state flights per case (airtime, realism): as given by
+    /// `--trajectories`, else trials/200, at least 1 — a 60 s flight is
+    /// 300 cold-start trajectories' worth of blocks.
+    pub fn steady_flights(&self) -> usize {
+        self.trajectories.unwrap_or(self.trials / 200).max(1)
     }
 
     /// The SNR points of the sweeps.

@@ -127,6 +127,12 @@ pub fn color_for(label: &str) -> RGBColor {
     if label.contains("magnitude target") {
         return RGBColor(0, 150, 136);
     }
+    // The beyond-the-paper variants: the second predictor and the ablation
+    // a darker shade of their scheme's colour.
+    if label.ends_with("(kalman)") || label.ends_with("(no pilots)") {
+        let RGBColor(r, g, b) = color_for(base);
+        return RGBColor(r / 2, g / 2, b / 2);
+    }
     if label.contains("η=0.005") {
         let RGBColor(r, g, b) = color_for(base);
         return RGBColor(r / 2, g / 2, b / 2 + 60);

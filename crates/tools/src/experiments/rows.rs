@@ -15,6 +15,42 @@ pub struct Row {
     /// Accuracy case (tracking/gain).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub case: Option<String>,
+    /// airtime / realism: `cold` (trajectories from a fresh start) or
+    /// `steady` (long flights, the warm-up not scored).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub regime: Option<String>,
+    /// The operator's declared sensor model against the truth (`true`,
+    /// `sigma_g x0.5`, `snr x2`, …).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub declared: Option<String>,
+    /// realism: the world's impairment profile (SPEC §9).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub profile: Option<String>,
+    /// GS array elements per axis (realism).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub array: Option<usize>,
+    /// Flights (trajectories) behind the row, their length and the scored
+    /// part of each (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flights: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flight_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scored_s: Option<f64>,
+    /// Calibration rows: flight time (s) and the tracker's estimate minus
+    /// the truth, averaged over flights (mount: deg, norm of yaw/tilt/roll;
+    /// GPS offset: m, horizontal norm; latency: ms, absolute).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cal_mount_err_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cal_gps_offset_err_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cal_latency_err_ms: Option<f64>,
+    /// What a row could not measure yet, in words.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub todo: Option<String>,
     /// `per_k`, `mean` (over k), `improvement`, `track` (representative
     /// trajectory), `point` (one SNR / bits point).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -133,7 +169,8 @@ impl Row {
 
 /// CSV column order (the struct's field order).
 pub const COLUMNS: &[&str] = &[
-    "scheme", "variant", "case", "kind", "k", "snr_db", "sigma_g_m", "sigma_g_ins_m", "sigma_i_deg", "bits", "g_s", "eta",
+    "scheme", "variant", "case", "regime", "declared", "profile", "array", "flights", "flight_s", "scored_s", "t_s",
+    "cal_mount_err_deg", "cal_gps_offset_err_m", "cal_latency_err_ms", "todo", "kind", "k", "snr_db", "sigma_g_m", "sigma_g_ins_m", "sigma_i_deg", "bits", "g_s", "eta",
     "epsilon", "delta", "trials", "mse_u", "mse_v", "crb_u", "crb_v", "mse_crb_u", "mse_crb_v", "crb_ds_u", "crb_ds_v",
     "mae_u", "mae_v", "mae", "iterations", "pilots", "rounds", "overhead", "gain", "gain_p5", "se", "se_eff", "se_predicted", "rejected", "pos_rmse_m", "true_x",
     "true_y", "est_x", "est_y", "reference", "gain_improvement_pct", "se_improvement_pct",

@@ -1,5 +1,5 @@
 //! The experiments' runners: seeded trajectories and single blocks of the in-process scenario, over trials in parallel (results in trial order).
-use super::setup::{Sensing, Variant};
+use super::setup::{Declared, Sensing, Variant};
 use super::options::Options;
 use uavbeam_core::array::{Beam, CandidateSet};
 use uavbeam_core::channel::{db_to_linear, LosChannel};
@@ -27,17 +27,19 @@ pub fn block_figures(r: &BlockRecord) -> BlockSample {
     BlockSample { gain: Some(r.gain), se: Some(r.se), pilots: p.pilots, rounds: p.rounds, overhead: p.overhead, iterations: p.iterations, compute_us: None, fallback: p.rejection.is_some() }
 }
 
+impl TrajectoryBlock {
+    /// A scenario block reduced to what the experiments use.
+    pub fn of(r: &BlockRecord) -> Self {
+        let (p, t) = (r.report.pos_enu, r.truth.pos_enu);
+        let (dx, dy) = (p[0] - t.x, p[1] - t.y);
+        TrajectoryBlock { err: r.err(), pos_err2: dx * dx + dy * dy, true_xy: [t.x, t.y], est_xy: [p[0], p[1]], block: block_figures(r) }
+    }
+}
+
 /// Run one seeded trajectory of `blocks` blocks.
 pub fn run_trajectory(sensing: &Sensing, opts: &Options, v: &Variant, seed: u64, blocks: usize) -> anyhow::Result<Vec<TrajectoryBlock>> {
-    let mut sc = Scenario::new(sensing.world(), sensing.tracker(opts, &v.params), v.scheme, seed)?;
-    (0..blocks)
-        .map(|_| {
-            let r = sc.step()?;
-            let (p, t) = (r.report.pos_enu, r.truth.pos_enu);
-            let (dx, dy) = (p[0] - t.x, p[1] - t.y);
-            Ok(TrajectoryBlock { err: r.err(), pos_err2: dx * dx + dy * dy, true_xy: [t.x, t.y], est_xy: [p[0], p[1]], block: block_figures(&r) })
-        })
-        .collect()
+    let mut sc = Scenario::new(sensing.world_in(opts, seed), v.tracker(sensing, opts, Declared::TRUE), v.scheme, seed)?;
+    (0..blocks).map(|_| Ok(TrajectoryBlock::of(&sc.step()?))).collect()
 }
 
 /// All trajectories of a time-series experiment: `[case][trial][variant][k]`.
@@ -93,9 +95,9 @@ pub struct OneBlock {
 /// fix) and compute the CRBs at the block's true direction, noise σ² = 1/SNR
 /// and actual UAV-side coupling |a_uᴴ f|.
 pub fn run_one_block(sensing: &Sensing, opts: &Options, v: &Variant, seed: u64) -> anyhow::Result<OneBlock> {
-    let tp = sensing.tracker(opts, &v.params);
+    let tp = v.tracker(sensing, opts, Declared::TRUE);
     let upa = tp.upa;
-    let mut sc = Scenario::new(sensing.world(), tp, v.scheme, seed)?;
+    let mut sc = Scenario::new(sensing.world_in(opts, seed), tp, v.scheme, seed)?;
     sc.fe.beam_log = Some(Vec::new());
     let r = sc.step()?;
     let beams: Vec<Beam> = sc.fe.beam_log.take().unwrap_or_default();
