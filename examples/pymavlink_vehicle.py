@@ -96,11 +96,13 @@ class MissionTable:
     """The true flight of `uavbeam-sim mission`, sampled at 100 Hz and
     interpolated linearly in between (as the Rust vehicle samples its own)."""
 
-    def __init__(self, sim_bin, pattern, seconds, seed, sysid, config=None):
+    def __init__(self, sim_bin, pattern, seconds, seed, sysid, config=None, max_turn_rate=0.0):
         cmd = [sim_bin, "mission", "--pattern", pattern, "--seconds", str(seconds), "--rate", "100",
                "--seed", str(seed), "--sysid", str(sysid)]
         if config:
             cmd += ["--config", config]
+        if max_turn_rate > 0:
+            cmd += ["--max-turn-rate", str(max_turn_rate)]
         try:
             out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
         except FileNotFoundError:
@@ -120,6 +122,23 @@ class MissionTable:
         dyaw = (b[6] - a[6] + math.pi) % (2 * math.pi) - math.pi  # yaw along the shorter arc
         out[5] = a[6] + s * dyaw
         return out
+
+
+class GpsError:
+    """SPEC §9 GPS error per axis: e(k+1) = phi e(k) + sigma sqrt(1 - phi^2) eps, phi = exp(-dt/tau)
+    (white when tau = 0), plus a constant offset; the vertical axis has its own sigma."""
+
+    def __init__(self, rng, sigma, tau, sigma_z, offset):
+        self.rng, self.sigma, self.tau, self.offset = rng, [sigma, sigma, sigma_z], tau, offset
+        self.e, self.t = None, None
+
+    def at(self, t):
+        phi = math.exp(-(t - self.t) / self.tau) if (self.tau > 0 and self.e is not None) else 0.0
+        prev = self.e or [0.0, 0.0, 0.0]
+        q = math.sqrt(max(0.0, 1.0 - phi * phi))
+        self.e = [phi * prev[i] + self.rng.gauss(0, self.sigma[i] * q) for i in range(3)]
+        self.t = t
+        return [self.e[i] + self.offset[i] for i in range(3)]
 
 
 def udpout(s):
@@ -150,12 +169,38 @@ def main():
                     help="uavbeam-sim, for the mission patterns")
     ap.add_argument("--world", help="world file for the mission patterns ([mission], [motion])")
     ap.add_argument("--seed", type=int, default=1)
+    # The world as it is (SPEC §9): what a real GPS, radio and pilot do to the telemetry.
+    ap.add_argument("--gps-tau", type=float, default=0.0,
+                    help="GPS error correlation time (s, first-order Gauss-Markov); 0 = white")
+    ap.add_argument("--gps-offset", default="0,0,0", help="constant GPS offset E,N,U (m)")
+    ap.add_argument("--gps-vertical-sigma", type=float, default=0.0, help="GPS vertical error (m)")
+    ap.add_argument("--latency-ms", type=float, default=0.0,
+                    help="telemetry delay: fixes keep their sample time and arrive this much later")
+    ap.add_argument("--jitter-ms", type=float, default=0.0, help="uniform ± jitter on the delay (ms)")
+    ap.add_argument("--max-turn-rate", type=float, default=0.0,
+                    help="manoeuvres: turns up to this rate (deg/s) on the mission patterns")
     a = ap.parse_args()
+    for name, v in [("--gps-tau", a.gps_tau), ("--gps-vertical-sigma", a.gps_vertical_sigma),
+                    ("--latency-ms", a.latency_ms), ("--jitter-ms", a.jitter_ms), ("--max-turn-rate", a.max_turn_rate)]:
+        if not (v >= 0.0 and math.isfinite(v)):
+            sys.exit(f"error: {name}: expected a finite value >= 0, found {v}")
+    if a.jitter_ms > a.latency_ms:
+        sys.exit(f"error: --jitter-ms {a.jitter_ms} exceeds --latency-ms {a.latency_ms}")
+    try:
+        offset = [float(x) for x in a.gps_offset.split(",")]
+        assert len(offset) == 3
+    except (ValueError, AssertionError):
+        sys.exit(f"error: --gps-offset: expected E,N,U in metres, found {a.gps_offset!r}")
+    if a.max_turn_rate > 0 and a.pattern not in MISSIONS:
+        sys.exit(f"error: --max-turn-rate needs a mission pattern ({', '.join(MISSIONS)})")
 
     site = tuple(float(x) for x in a.site.split(","))
     gcs, truth = udpout(a.gcs), udpout(a.truth)
     rng = random.Random(a.seed)
-    table = MissionTable(a.sim_bin, a.pattern, a.duration + 1, a.seed, a.sysid, a.world) if a.pattern in MISSIONS else None
+    table = (MissionTable(a.sim_bin, a.pattern, a.duration + 1, a.seed, a.sysid, a.world, a.max_turn_rate)
+             if a.pattern in MISSIONS else None)
+    gps_err = GpsError(rng, a.gps_sigma, a.gps_tau, a.gps_vertical_sigma, offset)
+    delayed = []  # (arrival time, send function), in arrival order
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setblocking(False)
 
@@ -185,16 +230,26 @@ def main():
         if t >= due["hb"]:
             mav.heartbeat_send(mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_GENERIC, 0, 0, mavlink2.MAV_STATE_ACTIVE)
             due["hb"] = t + 1.0
+        def later(send):
+            # Telemetry keeps its sample time (boot_ms) and arrives L +- J later, in order.
+            d = a.latency_ms + (rng.uniform(-a.jitter_ms, a.jitter_ms) if a.jitter_ms > 0 else 0.0)
+            arrival = max(t + d / 1000.0, delayed[-1][0] if delayed else 0.0)
+            delayed.append((arrival, send))
+
         if intervals[33] > 0 and t >= due[33]:
-            gn = enu_to_geodetic(site, e + rng.gauss(0, a.gps_sigma), n + rng.gauss(0, a.gps_sigma), up)
-            mav.global_position_int_send(boot_ms, int(round(gn[0] * 1e7)), int(round(gn[1] * 1e7)),
-                                         int(round(gn[2] * 1000)), int(round(up * 1000)),
-                                         int(round(vn * 100)), int(round(ve * 100)), 0,
-                                         heading_cdeg(yaw))
+            de, dn, du = gps_err.at(t)
+            gn = enu_to_geodetic(site, e + de, n + dn, up + du)
+            vel = (vn, ve)
+            later(lambda gn=gn, boot_ms=boot_ms, up=up, vel=vel, yaw=yaw: mav.global_position_int_send(
+                boot_ms, int(round(gn[0] * 1e7)), int(round(gn[1] * 1e7)), int(round(gn[2] * 1000)),
+                int(round(up * 1000)), int(round(vel[0] * 100)), int(round(vel[1] * 100)), 0, heading_cdeg(yaw)))
             due[33] = t + intervals[33]
         if intervals[30] > 0 and t >= due[30]:
-            mav.attitude_send(boot_ms, roll, 0.0, yaw, 0.0, 0.0, omega)
+            later(lambda boot_ms=boot_ms, roll=roll, yaw=yaw, omega=omega:
+                  mav.attitude_send(boot_ms, roll, 0.0, yaw, 0.0, 0.0, omega))
             due[30] = t + intervals[30]
+        while delayed and delayed[0][0] <= t:
+            delayed.pop(0)[1]()
         if t >= due["truth"]:
             g = enu_to_geodetic(site, e, n, up)
             cy, sy, cr, sr = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(roll / 2), math.sin(roll / 2)

@@ -8,6 +8,9 @@ fn small() -> Options {
         trajectories: Some(2),
         blocks: 4,
         snrs: Some(vec![0.0, 20.0]),
+        // airtime's steady state: flights of 1 s, half of it scored.
+        steady_seconds: 1.0,
+        warmup_seconds: 0.5,
         ..Options::default()
     }
 }
@@ -40,7 +43,7 @@ fn every_experiment_is_deterministic_across_threads_and_well_formed() {
             }
             Which::Bits => &["bits", "g_s", "mse_u", "mse_v", "crb_u", "mae", "gain", "se"],
             Which::Airtime => &["case", "snr_db", "gain", "gain_p5", "se", "se_eff", "pilots", "rounds", "overhead", "mse_u", "crb_ds_u"],
-            Which::All => unreachable!(),
+            Which::Realism | Which::All => unreachable!(),
         };
         let sample = one
             .rows
@@ -234,4 +237,61 @@ fn required_checks_pass_at_the_reference_settings() {
     assert_eq!(failed.len(), 1);
     assert!(failed[0].enforced && !failed[0].pass && failed[0].kind == CheckKind::Requirement);
     assert!(!Check::at_least("nan", f64::NAN, 0.0, CheckKind::Requirement).pass);
+}
+
+/// `experiment airtime` no longer flatters: both regimes, gps-only with both
+/// predictors and the ablation in every case, the declarations off the
+/// truth at 10 dB. Behaviour: the declaration reaches the tracker, not the
+/// world (gps-only with the paper predictor, which reads no σ, is identical
+/// under every declaration; the Kalman predictor, whose settings derive
+/// from it, is not); the ablation spends no pilots where flank-track does;
+/// in steady state the Kalman predictor (averaging fixes over many seconds)
+/// points better than the paper's (the last fix) at poor accuracy.
+#[test]
+fn airtime_has_both_regimes_both_predictors_the_ablation_and_the_declarations() {
+    let opts = Options {
+        trials: 100,
+        seed: 3,
+        trajectories: Some(3),
+        array: Some(uavbeam_core::array::Upa::new(8, 8)),
+        snrs: Some(vec![10.0]),
+        schemes: Some(vec!["gps-only".into(), "flank-track".into()]),
+        steady_seconds: 4.0,
+        warmup_seconds: 1.0,
+        ..Options::default()
+    };
+    let out = run_experiment(Which::Airtime, &opts).unwrap();
+    let find = |case: &str, regime: &str, declared: &str, label: &str| -> &Row {
+        out.rows
+            .iter()
+            .find(|r| {
+                r.case.as_deref() == Some(case) && r.regime.as_deref() == Some(regime) && r.declared.as_deref() == Some(declared) && r.label() == label
+            })
+            .unwrap_or_else(|| panic!("no row {case} {regime} {declared} {label}"))
+    };
+    let labels = ["gps-only (paper)", "gps-only (kalman)", "flank-track", "flank-track (no pilots)"];
+    for case in ["8x8-high", "8x8-poor"] {
+        for regime in ["cold", "steady"] {
+            for declared in ["true", "sigma_g x0.5", "sigma_g x2", "snr x0.5", "snr x2"] {
+                for l in labels {
+                    let r = find(case, regime, declared, l);
+                    assert!(has(r, "se_eff") && has(r, "gain_p5") && has(r, "flights"), "{r:?}");
+                }
+                let (t, d) = (find(case, regime, "true", "gps-only (paper)"), find(case, regime, declared, "gps-only (paper)"));
+                assert_eq!((t.gain, t.se_eff), (d.gain, d.se_eff), "{case} {regime} {declared}: the paper predictor reads no declaration");
+            }
+            let (t, d) = (find(case, regime, "true", "gps-only (kalman)"), find(case, regime, "sigma_g x2", "gps-only (kalman)"));
+            assert_ne!(t.gain, d.gain, "{case} {regime}: the Kalman predictor's settings follow the declared sigma_G");
+            assert_eq!(find(case, regime, "true", "flank-track (no pilots)").pilots, Some(0.0));
+        }
+        let steady = |l: &str| find(case, "steady", "true", l).scored_s.unwrap();
+        assert!((steady("flank-track") - 3.0).abs() < 1e-9, "steady: 4 s flights, the first second not scored");
+        assert_eq!(find(case, "cold", "true", "flank-track").trials, Some(3 * 20));
+    }
+    assert!(find("8x8-high", "cold", "true", "flank-track").pilots.unwrap() > 0.0, "cold start: flank-track acquires with pilots");
+    let (paper, kalman) = (find("8x8-poor", "steady", "true", "gps-only (paper)"), find("8x8-poor", "steady", "true", "gps-only (kalman)"));
+    assert!(kalman.gain.unwrap() > paper.gain.unwrap(), "steady, 5 m GPS: Kalman {kalman:?} vs paper {paper:?}");
+    let verdicts: Vec<&String> = out.notes.iter().filter(|n| n.starts_with("flank-track [")).collect();
+    assert_eq!(verdicts.len(), 2 * 2 * 5, "one verdict per case, regime and declaration: {verdicts:#?}");
+    assert!(verdicts.iter().all(|n| n.contains("vs the best gps-only") && n.contains("(gps-only (")), "{verdicts:#?}");
 }

@@ -213,17 +213,21 @@ fn pilots_far_below_the_noise_do_not_mislead() {
 
 /// A strong signal far from where the flight data puts the UAV (0.31 off
 /// on 8×8, beyond the first null, 54 m at 175 m). With the GPS said to be
-/// good to 5 m that is 11σ: the pilots contradict the flight data, so the
-/// tracker flags the blocks and keeps the beam on the prediction (issue
-/// 13: pilots never override good GPS; `gain_pred` is then the GPS's, which
-/// the operator said to trust). Told that the GPS may be 25 m off, the same signal
-/// is within 2.2σ: a grid sweeps both and locks on.
+/// good to 5 m that is 11σ: without the calibration (issue 13's behaviour,
+/// `calibration.enabled = false`) the pilots contradict the flight data, so
+/// the tracker flags the blocks and keeps the beam on the prediction. Told
+/// that the GPS may be 25 m off, the same signal is within 2.2σ: a grid
+/// sweeps both and locks on. With the calibration (issue 26, the default)
+/// the consistent pilots win over the GPS at 5 m too: its model check finds
+/// the declared σ far too small.
 #[test]
 fn a_uav_far_from_its_fix_is_reacquired_only_when_the_gps_allows_it() {
     use nalgebra::Vector3;
     use uavbeam_core::tracker::{Estimate, PositionFix, Tracker};
-    let run = |gps_sigma_h: f64| {
-        let mut tr = Tracker::new(TrackerParams { gps_sigma_h, ..TrackerParams::default() }, "flank-track").expect("tracker");
+    let run_with = |gps_sigma_h: f64, calibrated: bool| {
+        let mut tp = TrackerParams { gps_sigma_h, ..TrackerParams::default() };
+        tp.calibration.enabled = calibrated;
+        let mut tr = Tracker::new(tp, "flank-track").expect("tracker");
         let pred = [0.1f64, 0.1];
         let w = (1.0 - pred[0] * pred[0] - pred[1] * pred[1]).sqrt();
         tr.on_fix(PositionFix { t: 0.0, pos_enu: Vector3::new(pred[0], pred[1], w) * (175.0 / w), vel_enu: Vector3::zeros() });
@@ -239,6 +243,7 @@ fn a_uav_far_from_its_fix_is_reacquired_only_when_the_gps_allows_it() {
         }
         seen
     };
+    let run = |gps_sigma_h: f64| run_with(gps_sigma_h, false);
     let trusted = run(5.0);
     assert!(trusted.iter().all(|b| !matches!(b.0, Estimate::Measured | Estimate::Carried)), "{trusted:?}");
     assert!(trusted.iter().any(|b| b.0 == Estimate::Inconsistent), "{trusted:?}");
@@ -246,4 +251,7 @@ fn a_uav_far_from_its_fix_is_reacquired_only_when_the_gps_allows_it() {
     assert!(loose[0].1 > 4, "a prior this wide is swept by a grid: {loose:?}");
     assert!(loose.iter().skip(1).all(|b| b.2 > 0.99), "{loose:?}");
     assert!(loose.iter().any(|b| b.0 == Estimate::Measured), "{loose:?}");
+    let calibrated = run_with(5.0, true);
+    assert!(calibrated.iter().skip(1).all(|b| b.2 > 0.99), "{calibrated:?}");
+    assert!(calibrated.iter().any(|b| b.0 == Estimate::Measured), "{calibrated:?}");
 }
