@@ -290,6 +290,7 @@ impl Tracker {
             t,
             pos: fix.pos_enu + fix.vel_enu * (t - fix.t),
             vel: fix.vel_enu,
+            fix_age_s: t - fix.t,
             uv: fit.uv,
             cov_uv: fit.cov_uv,
             // SPEC §9: vertical GPS error ≈ 1.5 σ.

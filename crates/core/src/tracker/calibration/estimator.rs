@@ -128,6 +128,11 @@ impl Calibration {
 
     /// One pilot fit. `resid`: the scheme's residual noise ratio.
     pub fn update(&mut self, obs: &FitObservation, frame: &ArrayFrame, resid: Option<(f64, f64)>) {
+        if obs.fix_age_s > self.params.max_fix_age_s {
+            // Time still passes (and the probe interval restarts).
+            self.propagate(obs.t);
+            return;
+        }
         if resid.is_some() {
             self.resid = resid;
         }
@@ -313,6 +318,11 @@ mod tests {
     /// and GPS noise σ 0.5 m, and pilots of σ 1e-3 through an array mounted
     /// off by `mount` (rad).
     fn observe(b: Vector3<f64>, lat: f64, mount: [f64; 3], n: usize, one_place: bool, seed: u64) -> Calibration {
+        observe_aged(b, lat, mount, n, one_place, seed, 0.0)
+    }
+
+    /// The same, each fix `age` s old at its fit.
+    fn observe_aged(b: Vector3<f64>, lat: f64, mount: [f64; 3], n: usize, one_place: bool, seed: u64, age: f64) -> Calibration {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut g = || -> f64 { StandardNormal.sample(&mut rng) };
         let configured = ArrayFrame::default();
@@ -323,7 +333,7 @@ mod tests {
             let (p, v) = diamond(t, one_place);
             let d = physical.enu_to_array(&p).normalize();
             let fix = p + b - v * lat + Vector3::new(g(), g(), 0.0) * 0.5;
-            let obs = FitObservation { t, pos: fix, vel: v, uv: [d.x + 1e-3 * g(), d.y + 1e-3 * g()], cov_uv: [[1e-6, 0.0], [0.0, 1e-6]], gps_sigma: [0.5, 0.5, 0.75], scheme_nis: None };
+            let obs = FitObservation { t, pos: fix, vel: v, fix_age_s: age, uv: [d.x + 1e-3 * g(), d.y + 1e-3 * g()], cov_uv: [[1e-6, 0.0], [0.0, 1e-6]], gps_sigma: [0.5, 0.5, 0.75], scheme_nis: None };
             cal.update(&obs, &configured, None);
         }
         cal
@@ -364,5 +374,19 @@ mod tests {
         let worst = r.mount_sigma_deg.iter().cloned().fold(0.0, f64::max);
         assert!(worst > 1.0, "one geometry cannot pin the mount: {r:?}");
         assert!((r.nis - 1.0).abs() < 0.5, "{r:?}");
+    }
+
+    /// Fits against fixes older than `max_fix_age_s` (a telemetry gap) are
+    /// not evidence of a systematic error: the same flight, every fix 1 s
+    /// old, leaves the filter at its prior with nothing applied.
+    #[test]
+    fn stale_fixes_are_not_compared() {
+        let mount = [2f64.to_radians(), 1f64.to_radians(), 0.0];
+        let cal = observe_aged(Vector3::new(2.0, -3.0, 1.0), 0.15, mount, 1200, false, 3, 1.0);
+        let r = cal.report(0.5);
+        assert_eq!((r.fits, r.gated, r.applied), (0, 0, false), "{r:?}");
+        assert_eq!(cal.correction(), Correction::default());
+        let fresh = observe_aged(Vector3::new(2.0, -3.0, 1.0), 0.15, mount, 1200, false, 3, 0.4);
+        assert!(fresh.report(0.5).fits > 1000, "a fix within the age limit is used");
     }
 }

@@ -42,6 +42,11 @@ pub struct CalibrationParams {
     pub probe_s: f64,
     pub verified_probe_s: f64,
     pub verify_fits: u64,
+    /// A fit is compared only with a fix at most this old (s): over a
+    /// telemetry gap the fix carried by its velocity errs by the vehicle's
+    /// manoeuvres, which no offset, latency or mount explains (a site whose
+    /// latency nears this needs it raised).
+    pub max_fix_age_s: f64,
 }
 
 impl Default for CalibrationParams {
@@ -63,6 +68,7 @@ impl Default for CalibrationParams {
             probe_s: 0.5,
             verified_probe_s: 10.0,
             verify_fits: 20,
+            max_fix_age_s: 0.5,
         }
     }
 }

@@ -14,6 +14,8 @@ pub struct FitObservation {
     /// velocity (m/s).
     pub pos: Vector3<f64>,
     pub vel: Vector3<f64>,
+    /// How old that fix is at `t` (s).
+    pub fix_age_s: f64,
     /// The pilots' direction (array frame) and its covariance.
     pub uv: [f64; 2],
     pub cov_uv: [[f64; 2]; 2],
