@@ -29,6 +29,8 @@ enum Command {
     Monitor(uavbeam_monitor::MonitorArgs),
     /// Run the tracker offline over a recorded flight (.tlog).
     Replay(uavbeam_tools::replay::ReplayArgs),
+    /// Replay recorded beam sweeps of any array and codebook (docs/sweeps.md): power loss per beam read.
+    Sweeps(uavbeam_tools::sweeps::SweepsArgs),
 }
 
 fn main() -> ExitCode {
@@ -44,6 +46,7 @@ fn main() -> ExitCode {
         Command::Experiment(args) => uavbeam_tools::experiments::run(args),
         Command::Monitor(args) => uavbeam_monitor::run(args),
         Command::Replay(args) => uavbeam_tools::replay::run(args),
+        Command::Sweeps(args) => uavbeam_tools::sweeps::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

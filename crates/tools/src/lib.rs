@@ -10,3 +10,4 @@ pub mod bench;
 pub mod experiments;
 pub mod palette;
 pub mod replay;
+pub mod sweeps;

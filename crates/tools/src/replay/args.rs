@@ -61,7 +61,7 @@ pub struct ReplayArgs {
     pub json: bool,
 }
 
-fn parse_site(s: &str) -> Result<Geodetic, String> {
+pub(crate) fn parse_site(s: &str) -> Result<Geodetic, String> {
     let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}"))).collect::<Result<_, _>>()?;
     match v[..] {
         [lat, lon, alt] => Geodetic::new(lat, lon, alt).map_err(|e| e.to_string()),

@@ -1,0 +1,239 @@
+//! `gps-track`, the default on a codebook: the fix's direction through the calibrated geometry plus a pointing bias learned from its own reads (a Kalman filter whose measurement noise is estimated from its innovations), a window of beams around that prediction sized by its uncertainty, a climb when the strongest read sits on the window's edge, and a full sweep when the level says the UAV is lost.
+//!
+//! Why a bias and not only the fix: a GPS without RTK errs by metres with
+//! correlation times of minutes, and the calibrated geometry is itself off
+//! by a fraction of a beam — at 30–100 m both are a beam step or more of an
+//! oversampled codebook, and both are slow, so the reads of the last samples
+//! predict the next sample's error.
+use super::neighbours::Neighbours;
+use super::{full_sweep, strongest, Step, SweepScheme};
+use crate::calibrate::{peak, refit_ula, Calibration, Peak};
+use crate::codebook::Codebook;
+use std::collections::VecDeque;
+use crate::frontend::DatasetFrontEnd;
+use uavbeam_core::frontend::FrontEndError;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackParams {
+    /// The window covers ± this many σ of the prediction.
+    pub z: f64,
+    /// Most beams either side in the window, and most climbed past it.
+    pub max_window: usize,
+    pub max_climb: usize,
+    /// The bias's drift (σ in u per √s).
+    pub drift_per_sqrt_s: f64,
+    /// The strongest read this far (dB) below the track's level: lost.
+    pub lost_db: f64,
+}
+
+impl Default for TrackParams {
+    fn default() -> Self {
+        TrackParams { z: 1.5, max_window: 4, max_climb: 8, drift_per_sqrt_s: 0.01, lost_db: 8.0 }
+    }
+}
+
+/// Consecutive gated measurements that agree before they re-seed the bias.
+const RESEED: usize = 3;
+/// The peaks kept for refitting the calibration (thinned by half, evenly
+/// over time, whenever full), and how many new ones between refits.
+const STORE: usize = 600;
+const REFIT_EVERY: usize = 100;
+/// The latest peaks the bias is re-seeded from after a refit.
+const RECENT: usize = 10;
+
+pub struct GpsTrack {
+    cb: Codebook,
+    cal: Calibration,
+    /// Measured peaks for the refits: every `keep`-th is stored.
+    store: Vec<Peak>,
+    keep: usize,
+    seen: usize,
+    since_refit: usize,
+    recent: VecDeque<Peak>,
+    refits: usize,
+    nb: Neighbours,
+    p: TrackParams,
+    bias: f64,
+    var: f64,
+    /// The innovations' mean square, and the measurement noise it implies.
+    nu2: f64,
+    meas_var: f64,
+    t: Option<f64>,
+    level_db: f64,
+    lost: bool,
+    last: usize,
+    pending: Vec<f64>,
+}
+
+impl GpsTrack {
+    /// `peaks`: the calibration sweeps' peaks, the refits' first data.
+    pub fn new(cb: &Codebook, cal: Calibration, peaks: Vec<Peak>, p: TrackParams) -> Self {
+        let nb = Neighbours::new(&cal.directions);
+        let s = nb.spacing();
+        GpsTrack { cb: cb.clone(), cal, store: peaks, keep: 1, seen: 0, since_refit: 0, recent: VecDeque::new(), refits: 0, nb, p, bias: 0.0, var: s * s, nu2: s * s, meas_var: (0.5 * s).powi(2), t: None, level_db: f64::NAN, lost: true, last: 0, pending: Vec::new() }
+    }
+
+    /// u where the reads peak — a parabola (in dB) through the strongest and
+    /// its neighbours along u when both were read — and that peak's
+    /// fractional beam index when the neighbours are index neighbours.
+    fn measured_u(&self, k: usize, read: &[(usize, f64)]) -> (f64, Option<f64>) {
+        let get = |b: Option<usize>| b.and_then(|b| read.iter().find(|(j, _)| *j == b).map(|(j, p)| (*j, *p)));
+        let (lo, hi) = (get(self.nb.step(k, false)), get(self.nb.step(k, true)));
+        let pk = read.iter().find(|(j, _)| *j == k).map_or(0.0, |(_, p)| *p);
+        let (Some((l, pl)), Some((h, ph))) = (lo, hi) else { return (self.nb.dir(k)[0], None) };
+        let (_, d) = peak(&[pl, pk, ph]);
+        let other = if d >= 0.0 { h } else { l };
+        let u = self.nb.dir(k)[0] + d.abs() * (self.nb.dir(other)[0] - self.nb.dir(k)[0]);
+        let step = other as f64 - k as f64;
+        (u, (step.abs() == 1.0).then(|| k as f64 + d.abs() * step))
+    }
+
+    /// Keep a measured peak; refit the calibration every so many.
+    fn learn(&mut self, dir: nalgebra::Vector3<f64>, kappa: f64) {
+        let p = Peak { dir, kappa };
+        self.recent.push_back(p);
+        if self.recent.len() > RECENT {
+            self.recent.pop_front();
+        }
+        self.seen += 1;
+        if self.seen.is_multiple_of(self.keep) {
+            self.store.push(p);
+            if self.store.len() >= STORE {
+                self.store = self.store.iter().copied().step_by(2).collect();
+                self.keep *= 2;
+            }
+        }
+        self.since_refit += 1;
+        if self.since_refit < REFIT_EVERY {
+            return;
+        }
+        self.since_refit = 0;
+        let Some(cal) = refit_ula(&self.cb, &self.cal, &self.store) else { return };
+        self.cal = cal;
+        self.nb = Neighbours::new(&self.cal.directions);
+        self.refits += 1;
+        // The bias now is what the latest peaks say against the new geometry.
+        let res: Vec<f64> = self
+            .recent
+            .iter()
+            .map(|p| {
+                let k = (p.kappa.floor().max(0.0) as usize).min(self.cal.directions.len() - 1);
+                let j = (k + 1).min(self.cal.directions.len() - 1);
+                let f = p.kappa - k as f64;
+                let u = self.cal.directions[k][0] + f * (self.cal.directions[j][0] - self.cal.directions[k][0]);
+                u - self.cal.geometry.ex.dot(&p.dir)
+            })
+            .collect();
+        if !res.is_empty() {
+            self.bias = res.iter().sum::<f64>() / res.len() as f64;
+        }
+    }
+
+    /// Refits of the calibration so far.
+    pub fn refits(&self) -> usize {
+        self.refits
+    }
+
+    /// Acquire: a full sweep, the bias from its peak.
+    fn acquire(&mut self, u_fix: f64, fe: &mut DatasetFrontEnd) -> Result<usize, FrontEndError> {
+        let (k, p) = full_sweep(fe)?;
+        let read: Vec<(usize, f64)> = p.iter().copied().enumerate().collect();
+        self.bias = self.measured_u(k, &read).0 - u_fix;
+        self.var = self.meas_var;
+        self.level_db = 10.0 * p[k].max(1e-300).log10();
+        self.lost = false;
+        self.pending.clear();
+        Ok(k)
+    }
+
+    /// Read the window and climb while the strongest is on its edge.
+    fn read_around(&mut self, centre: usize, w: usize, fe: &mut DatasetFrontEnd) -> Result<Vec<(usize, f64)>, FrontEndError> {
+        let beams = self.nb.window(centre, w);
+        let p = fe.read(&beams)?;
+        let mut read: Vec<(usize, f64)> = beams.into_iter().zip(p).collect();
+        if self.nb.is_planar() {
+            return Ok(read);
+        }
+        for _ in 0..self.p.max_climb {
+            let ks: Vec<usize> = read.iter().map(|r| r.0).collect();
+            let ps: Vec<f64> = read.iter().map(|r| r.1).collect();
+            let (k, _) = strongest(&ks, &ps);
+            let next = [true, false].into_iter().filter_map(|up| self.nb.step(k, up)).find(|n| !ks.contains(n));
+            let Some(n) = next else { break };
+            let p = fe.read(&[n])?;
+            read.push((n, p[0]));
+        }
+        Ok(read)
+    }
+
+    /// Fuse a measured u against the prediction.
+    fn update(&mut self, u_meas: f64, u_fix: f64) {
+        let nu = u_meas - (u_fix + self.bias);
+        let s = self.var + self.meas_var;
+        if nu * nu > 16.0 * s {
+            let implied = u_meas - u_fix;
+            let spacing = self.nb.spacing();
+            if self.pending.first().is_some_and(|f| (f - implied).abs() > 2.0 * spacing) {
+                self.pending.clear();
+            }
+            self.pending.push(implied);
+            if self.pending.len() >= RESEED {
+                self.bias = self.pending.iter().sum::<f64>() / self.pending.len() as f64;
+                self.var = self.meas_var;
+                self.pending.clear();
+            }
+            return;
+        }
+        self.pending.clear();
+        let k = self.var / s;
+        self.bias += k * nu;
+        self.var *= 1.0 - k;
+        // The measurement noise the innovations imply (never below a tenth
+        // of a beam step: the data's beams are not finer than that).
+        self.nu2 += 0.05 * (nu * nu - self.nu2);
+        let floor = (0.1 * self.nb.spacing()).powi(2);
+        self.meas_var = (self.nu2 - self.var).max(floor);
+    }
+}
+
+impl SweepScheme for GpsTrack {
+    fn name(&self) -> String {
+        "gps-track".into()
+    }
+    fn uses_fixes(&self) -> bool {
+        true
+    }
+    fn calibration(&self) -> Option<&Calibration> {
+        Some(&self.cal)
+    }
+    fn select(&mut self, s: &Step, fe: &mut DatasetFrontEnd) -> Result<usize, FrontEndError> {
+        let Some(uv) = self.cal.geometry.uv(&s.pos_enu) else { return Ok(self.last) };
+        let dt = self.t.map_or(0.0, |t0| (s.t - t0).max(0.0));
+        self.t = Some(s.t);
+        if self.lost {
+            self.last = self.acquire(uv[0], fe)?;
+            return Ok(self.last);
+        }
+        self.var += self.p.drift_per_sqrt_s.powi(2) * dt;
+        let centre = self.nb.nearest([uv[0] + self.bias, uv[1]]);
+        let sigma = (self.var + self.meas_var).sqrt();
+        let w = ((self.p.z * sigma / self.nb.spacing() - 0.5).ceil().max(1.0) as usize).min(self.p.max_window);
+        let read = self.read_around(centre, w, fe)?;
+        let ks: Vec<usize> = read.iter().map(|r| r.0).collect();
+        let ps: Vec<f64> = read.iter().map(|r| r.1).collect();
+        let (k, pk) = strongest(&ks, &ps);
+        let db = 10.0 * pk.max(1e-300).log10();
+        if db < self.level_db - self.p.lost_db {
+            self.lost = true;
+        } else {
+            let (u, kappa) = if self.nb.is_planar() { (self.nb.dir(k)[0], None) } else { self.measured_u(k, &read) };
+            self.update(u, uv[0]);
+            if let (Some(kappa), Some(n)) = (kappa, s.pos_enu.try_normalize(1e-6)) {
+                self.learn(n, kappa);
+            }
+            self.level_db += 0.1 * (db - self.level_db);
+        }
+        self.last = k;
+        Ok(k)
+    }
+}
