@@ -119,6 +119,8 @@ pub struct Run {
     pub calibration: Option<Calibration>,
     /// The calibration at the end (a scheme that refits from its reads).
     pub final_calibration: Option<Calibration>,
+    /// The core calibration filter's estimates at the end (known orientation).
+    pub mount_report: Option<uavbeam_core::tracker::calibration::CalibrationReport>,
     /// The beam selected at every sample.
     pub selected: Vec<usize>,
 }
@@ -129,6 +131,12 @@ fn order_dirs(cb: &Codebook) -> Vec<[f64; 2]> {
         Directions::Known(d) => d.clone(),
         Directions::Unknown => (0..cb.beams).map(|k| [k as f64 / cb.beams as f64, 0.0]).collect(),
     }
+}
+
+/// The fix's horizontal velocity from the file's speed and heading.
+fn velocity(s: &crate::format::Sample) -> Option<Vector3<f64>> {
+    let (v, h) = (s.speed_mps?, s.heading_deg?.to_radians());
+    Some(Vector3::new(v * h.sin(), v * h.cos(), 0.0))
 }
 
 /// Whether a scheme that uses fixes must calibrate first.
@@ -163,7 +171,7 @@ pub fn run(data: &Dataset, cb: &Codebook, spec: SchemeSpec, opts: &ReplayOptions
                 sweeps.push((pos, p));
                 k
             } else {
-                warmup.select(&Step { index: i, t: s.t, pos_enu: pos }, &mut fe)?
+                warmup.select(&Step { index: i, t: s.t, pos_enu: pos, vel_enu: None }, &mut fe)?
             };
             cal_reads += fe.reads() - before;
             k
@@ -188,7 +196,7 @@ pub fn run(data: &Dataset, cb: &Codebook, spec: SchemeSpec, opts: &ReplayOptions
                     scheme.insert(spec.build(cb, &order, cal, peaks))
                 }
             };
-            sch.select(&Step { index: i, t: s.t, pos_enu: pos }, &mut fe)?
+            sch.select(&Step { index: i, t: s.t, pos_enu: pos, vel_enu: velocity(s) }, &mut fe)?
         };
         sc.push(&s.power, sel, (fe.reads() - before) as usize);
         selected.push(sel);
@@ -198,7 +206,8 @@ pub fn run(data: &Dataset, cb: &Codebook, spec: SchemeSpec, opts: &ReplayOptions
     }
     let name = scheme.as_ref().map_or_else(|| spec.family().to_string(), |s| s.name());
     let final_calibration = scheme.as_ref().and_then(|s| s.calibration().cloned()).or_else(|| calibration.clone());
-    Ok(Run { spec, score: sc.finish(name, cal_reads), calibration, final_calibration, selected })
+    let mount_report = scheme.as_ref().and_then(|s| s.mount_report());
+    Ok(Run { spec, score: sc.finish(name, cal_reads), calibration, final_calibration, mount_report, selected })
 }
 
 impl CalibrationSummary {

@@ -8,6 +8,7 @@ use uavbeam_core::frames::ArrayMount;
 use uavbeam_sweeps::codebook::{ArraySpec, Codebook, Directions};
 use uavbeam_sweeps::format::{Dataset, Sample};
 use uavbeam_sweeps::replay::{self, ReplayOptions, SchemeSpec};
+use uavbeam_sweeps::schemes::gps_track::TrackParams;
 
 const N: usize = 16;
 const K: usize = 64;
@@ -24,12 +25,17 @@ fn mount() -> ArrayMount {
 /// noise) and every beam's power from the true position: an element phase
 /// error, a weak diffuse path and receiver noise 25 dB below the peak.
 fn campaign(samples: usize, seed: u64) -> Dataset {
+    campaign_with(samples, seed, mount().rot_array_to_enu(), 2.0)
+}
+
+/// The same with the physical array's rotation (array → ENU) and the GPS
+/// error's σ (m, correlation time 60 s) given.
+fn campaign_with(samples: usize, seed: u64, r: nalgebra::Matrix3<f64>, gps_sigma: f64) -> Dataset {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let r = mount().rot_array_to_enu();
     let phase: Vec<f64> = (0..N).map(|_| Normal::new(0.0, 0.15).unwrap().sample(&mut rng)).collect();
     let white = Normal::new(0.0, 0.3).unwrap();
     let unit = Normal::new(0.0, 1.0).unwrap();
-    let mut bias = Vector3::new(1.5, -1.0, 0.5);
+    let mut bias = Vector3::new(1.5, -1.0, 0.5) * (gps_sigma / 2.0);
     let dirs = truth_dirs();
     let mut out = Vec::with_capacity(samples);
     for i in 0..samples {
@@ -44,7 +50,7 @@ fn campaign(samples: usize, seed: u64) -> Dataset {
         let p = Vector3::new(el.cos() * c.sin(), el.cos() * c.cos(), el.sin()) * range;
         let u = (r.transpose() * p).x / range;
         let phi = (-0.1f64 / 60.0).exp();
-        bias = bias * phi + Vector3::from_fn(|_, _| unit.sample(&mut rng)) * (2.0 * (1.0 - phi * phi).sqrt());
+        bias = bias * phi + Vector3::from_fn(|_, _| unit.sample(&mut rng)) * (gps_sigma * (1.0 - phi * phi).sqrt());
         let fix = p + bias + Vector3::from_fn(|_, _| white.sample(&mut rng));
         let diffuse = Complex64::new(unit.sample(&mut rng), unit.sample(&mut rng)) * 0.1;
         let power: Vec<f64> = dirs
@@ -138,4 +144,30 @@ fn known_codebook_spends_no_calibration() {
     let run = replay::run(&data, &cb, SchemeSpec::by_name("gps-track").unwrap(), &ReplayOptions::default()).unwrap();
     assert_eq!(run.score.calibration_reads_per_sample, 0.0);
     assert!(run.score.mean_loss_db < 0.3, "{:?}", run.score);
+}
+
+/// A known codebook on an array mounted 2° off in yaw and 1° in roll (the
+/// two a ULA's axis shows): the calibration filter of the tracker (issue 26)
+/// finds them from the tracker's own reads — to a fraction of a degree with
+/// RTK-grade fixes; with a 2-m correlated GPS error, which a ULA's one
+/// angle cannot tell from a rotation, within its own stated uncertainty.
+#[test]
+fn known_codebook_estimates_the_mount_error() {
+    use uavbeam_core::frames::mount_rotation;
+    let truth = [2.0, 0.0, 1.0];
+    let r = mount().rot_array_to_enu() * mount_rotation(truth.map(f64::to_radians));
+    let cb = Codebook { mount: Some(mount()), directions: Directions::Known(truth_dirs()), ..unknown() };
+    for (gps, declared, tol) in [(0.2, 0.3, 0.3), (2.0, 2.0, f64::NAN)] {
+        let data = campaign_with(3000, 6, r, gps);
+        let spec = SchemeSpec::GpsTrack(TrackParams { gps_sigma_m: declared, ..TrackParams::default() });
+        let run = replay::run(&data, &cb, spec, &ReplayOptions::default()).unwrap();
+        let m = run.mount_report.expect("a mount estimate");
+        eprintln!("gps {gps} m: mount {:.2?} ± {:.2?}, offset {:.2?} ± {:.2?}, {:?}", m.mount_deg, m.mount_sigma_deg, m.offset_enu_m, m.offset_sigma_m, run.score);
+        for i in [0, 2] {
+            let err = (m.mount_deg[i] - truth[i]).abs();
+            let bound = if tol.is_nan() { 3.0 * m.mount_sigma_deg[i] } else { tol };
+            assert!(err < bound, "gps {gps}: axis {i} estimated {:.2}° ± {:.2}° against {}°", m.mount_deg[i], m.mount_sigma_deg[i], truth[i]);
+        }
+        assert!(run.score.mean_loss_db < 0.1, "{:?}", run.score);
+    }
 }

@@ -9,7 +9,10 @@ use super::neighbours::Neighbours;
 use super::{full_sweep, strongest, Step, SweepScheme};
 use crate::calibrate::{peak, refit_ula, Calibration, Peak};
 use crate::codebook::Codebook;
+use nalgebra::Vector3;
 use std::collections::VecDeque;
+use uavbeam_core::frames::ArrayFrame;
+use uavbeam_core::tracker::calibration::{Calibration as MountFilter, CalibrationParams, CalibrationReport, FitObservation};
 use crate::frontend::DatasetFrontEnd;
 use uavbeam_core::frontend::FrontEndError;
 
@@ -24,12 +27,24 @@ pub struct TrackParams {
     pub drift_per_sqrt_s: f64,
     /// The strongest read this far (dB) below the track's level: lost.
     pub lost_db: f64,
+    /// The operator's declared GPS σ per horizontal axis (m), for the
+    /// calibration filter.
+    pub gps_sigma_m: f64,
+    /// … and the correlation time of its error (s): the calibration
+    /// filter's offset wanders with it.
+    pub gps_tau_s: f64,
 }
 
 impl Default for TrackParams {
     fn default() -> Self {
-        TrackParams { z: 1.5, max_window: 4, max_climb: 8, drift_per_sqrt_s: 0.01, lost_db: 8.0 }
+        TrackParams { z: 1.5, max_window: 4, max_climb: 8, drift_per_sqrt_s: 0.01, lost_db: 8.0, gps_sigma_m: 2.0, gps_tau_s: 60.0 }
     }
+}
+
+/// The calibration filter's settings from the declared GPS model.
+fn mount_params(p: &TrackParams) -> CalibrationParams {
+    let g = p.gps_sigma_m;
+    CalibrationParams { offset_sigma_m: [g, g, 1.5 * g], offset_tau_s: p.gps_tau_s, ..CalibrationParams::default() }
 }
 
 /// Consecutive gated measurements that agree before they re-seed the bias.
@@ -63,6 +78,9 @@ pub struct GpsTrack {
     lost: bool,
     last: usize,
     pending: Vec<f64>,
+    /// With a known orientation: the tracker's calibration filter (issue
+    /// 26's, the same code) on the configured frame, fed every measured peak.
+    mount: Option<(MountFilter, ArrayFrame)>,
 }
 
 impl GpsTrack {
@@ -70,7 +88,7 @@ impl GpsTrack {
     pub fn new(cb: &Codebook, cal: Calibration, peaks: Vec<Peak>, p: TrackParams) -> Self {
         let nb = Neighbours::new(&cal.directions);
         let s = nb.spacing();
-        GpsTrack { cb: cb.clone(), cal, store: peaks, keep: 1, seen: 0, since_refit: 0, recent: VecDeque::new(), refits: 0, nb, p, bias: 0.0, var: s * s, nu2: s * s, meas_var: (0.5 * s).powi(2), t: None, level_db: f64::NAN, lost: true, last: 0, pending: Vec::new() }
+        GpsTrack { cb: cb.clone(), cal, store: peaks, keep: 1, seen: 0, since_refit: 0, recent: VecDeque::new(), refits: 0, mount: cb.mount.map(|m| (MountFilter::new(&mount_params(&p)), m.frame())), nb, p, bias: 0.0, var: s * s, nu2: s * s, meas_var: (0.5 * s).powi(2), t: None, level_db: f64::NAN, lost: true, last: 0, pending: Vec::new() }
     }
 
     /// u where the reads peak — a parabola (in dB) through the strongest and
@@ -127,6 +145,38 @@ impl GpsTrack {
         if !res.is_empty() {
             self.bias = res.iter().sum::<f64>() / res.len() as f64;
         }
+    }
+
+    /// The fix's direction: through the calibration filter's correction of
+    /// the fix and the frame when it runs, else the calibrated geometry.
+    fn predict(&self, s: &Step) -> Option<[f64; 2]> {
+        let Some((f, frame)) = &self.mount else { return self.cal.geometry.uv(&s.pos_enu) };
+        let c = f.correction();
+        let p = s.pos_enu - c.offset_enu + s.vel_enu.unwrap_or_default() * c.latency_s;
+        let d = c.frame(frame).enu_to_array(&p);
+        let n = d.norm();
+        (n > 1e-6).then(|| [d.x / n, d.y / n])
+    }
+
+    /// Feed a measured u to the calibration filter (v unmeasured on a ULA:
+    /// its variance spans the whole visible range).
+    fn observe(&mut self, s: &Step, u: f64, v_pred: f64) {
+        let var_u = self.meas_var;
+        let Some((f, frame)) = self.mount.as_mut() else { return };
+        let g = self.p.gps_sigma_m;
+        let var_v = if self.nb.is_planar() { var_u } else { 1.0 };
+        let v = if self.nb.is_planar() { v_pred } else { frame.enu_to_array(&s.pos_enu).normalize().y };
+        let obs = FitObservation {
+            t: s.t,
+            pos: s.pos_enu,
+            vel: s.vel_enu.unwrap_or_else(Vector3::zeros),
+            fix_age_s: 0.0,
+            uv: [u, v],
+            cov_uv: [[var_u, 0.0], [0.0, var_v]],
+            gps_sigma: [g, g, 1.5 * g],
+            scheme_nis: None,
+        };
+        f.update(&obs, frame, None);
     }
 
     /// Refits of the calibration so far.
@@ -206,8 +256,11 @@ impl SweepScheme for GpsTrack {
     fn calibration(&self) -> Option<&Calibration> {
         Some(&self.cal)
     }
+    fn mount_report(&self) -> Option<CalibrationReport> {
+        self.mount.as_ref().map(|(f, _)| f.report(self.p.gps_sigma_m))
+    }
     fn select(&mut self, s: &Step, fe: &mut DatasetFrontEnd) -> Result<usize, FrontEndError> {
-        let Some(uv) = self.cal.geometry.uv(&s.pos_enu) else { return Ok(self.last) };
+        let Some(uv) = self.predict(s) else { return Ok(self.last) };
         let dt = self.t.map_or(0.0, |t0| (s.t - t0).max(0.0));
         self.t = Some(s.t);
         if self.lost {
@@ -228,6 +281,7 @@ impl SweepScheme for GpsTrack {
         } else {
             let (u, kappa) = if self.nb.is_planar() { (self.nb.dir(k)[0], None) } else { self.measured_u(k, &read) };
             self.update(u, uv[0]);
+            self.observe(s, u, uv[1]);
             if let (Some(kappa), Some(n)) = (kappa, s.pos_enu.try_normalize(1e-6)) {
                 self.learn(n, kappa);
             }

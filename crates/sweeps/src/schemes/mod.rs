@@ -16,6 +16,8 @@ pub struct Step {
     pub index: usize,
     pub t: f64,
     pub pos_enu: Vector3<f64>,
+    /// The fix's velocity (ENU, m/s) when the file has speed and heading.
+    pub vel_enu: Option<Vector3<f64>>,
 }
 
 /// A scheme over a codebook front end.
@@ -27,6 +29,11 @@ pub trait SweepScheme {
     fn select(&mut self, s: &Step, fe: &mut DatasetFrontEnd) -> Result<usize, FrontEndError>;
     /// The calibration it holds now (refitted from its own reads, if it does).
     fn calibration(&self) -> Option<&crate::calibrate::Calibration> {
+        None
+    }
+    /// The core calibration filter's estimates (mount error, GPS offset,
+    /// latency), when it runs one.
+    fn mount_report(&self) -> Option<uavbeam_core::tracker::calibration::CalibrationReport> {
         None
     }
 }
