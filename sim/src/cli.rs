@@ -43,6 +43,10 @@ pub enum Command {
     /// up_m, vn, ve, yaw, roll, yaw_rate): the same trajectory as
     /// `uavbeam-sim vehicle` with this seed and sysid (examples/pymavlink_vehicle.py flies it).
     Mission(MissionArgs),
+    /// Write a synthetic measured-beam-sweep campaign (docs/sweeps.md):
+    /// DIR/sweeps.csv, DIR/codebook.toml (directions withheld) and
+    /// DIR/codebook.truth.toml; a one-line JSON summary of its statistics on stdout.
+    Sweeps(SweepsArgs),
 }
 
 /// `uavbeam-sim mission` flags.
@@ -237,6 +241,133 @@ pub struct DemoArgs {
 fn impairments(s: &str) -> Result<ImpairmentsSpec, String> {
     let value = uavbeam_station::config::impairments::impairments_arg(s)?;
     Ok(ImpairmentsSpec { spec: s.to_string(), value })
+}
+
+/// `uavbeam-sim sweeps` flags.
+#[derive(Debug, Clone, Args)]
+pub struct SweepsArgs {
+    /// Directory of sweeps.csv, codebook.toml and codebook.truth.toml (made if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Elements NXxNY (NY = 1: a ULA along the array's x-axis).
+    #[arg(long, value_name = "NXxNY", default_value = "16x1", value_parser = array_dims)]
+    pub array: [usize; 2],
+    /// Codebook beams: K for a ULA (default 64), KXxKY for a UPA (default
+    /// 2·NX × 2·NY), index ix·KY + iy.
+    #[arg(long, value_name = "K|KXxKY", value_parser = beam_counts)]
+    pub beams: Option<[usize; 2]>,
+    /// Rows (sweeps) to write, at most 1000000.
+    #[arg(long, default_value_t = 2000, value_parser = sweep_samples, allow_hyphen_values = true)]
+    pub samples: usize,
+    /// Samples per second.
+    #[arg(long, value_name = "HZ", default_value_t = 10.0, value_parser = sweep_rate, allow_hyphen_values = true)]
+    pub rate: f64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The world's departures from the ideal (SPEC §9): a profile or a file
+    /// with an [impairments] section.
+    #[arg(long, value_name = "NAME|FILE", default_value = "typical-site", value_parser = impairments)]
+    pub impairments: ImpairmentsSpec,
+    /// Position columns: enu (east_m, north_m, up_m) or geodetic (lat_deg,
+    /// lon_deg, alt_m; the summary names the --site to read them with).
+    #[arg(long, value_name = "enu|geodetic", default_value = "enu", value_parser = position_form)]
+    pub position: crate::sweeps::PositionForm,
+    /// Power columns: db (pdb_k) or linear (p_k).
+    #[arg(long, value_name = "linear|db", default_value = "db", value_parser = power_form)]
+    pub power: crate::sweeps::PowerForm,
+    /// Omit the t_s column (the reader then needs --rate).
+    #[arg(long)]
+    pub no_time: bool,
+    /// SNR of the strongest beam against the per-beam noise, at 50 m (free-space loss elsewhere).
+    #[arg(long, value_name = "DB", default_value_t = crate::sweeps::DEFAULT_SNR_DB, value_parser = flags::snr_db, allow_hyphen_values = true)]
+    pub snr_db: f64,
+}
+
+impl SweepsArgs {
+    pub fn options(&self) -> anyhow::Result<crate::sweeps::SweepsOptions> {
+        let [nx, ny] = self.array;
+        let beams = match self.beams {
+            None if ny == 1 => [64, 1],
+            None => [2 * nx, 2 * ny],
+            Some([k, 1]) if ny == 1 => [k, 1],
+            Some([k, ky]) if ny == 1 => anyhow::bail!("--beams {k}x{ky}: a ULA (--array {nx}x1) takes one count K"),
+            Some([k, 1]) => anyhow::bail!("--beams {k}: a UPA (--array {nx}x{ny}) needs KXxKY"),
+            Some(b) => b,
+        };
+        anyhow::ensure!(beams[0] * beams[1] >= 2, "--beams: at least 2 beams");
+        let mut imp = self.impairments.value.clone();
+        imp.seed = imp.seed.wrapping_add(self.seed);
+        imp.check_array(nx * ny).map_err(|e| anyhow::anyhow!("--impairments {}: {e}", self.impairments.spec))?;
+        Ok(crate::sweeps::SweepsOptions {
+            out: self.out.clone(),
+            nx,
+            ny,
+            beams,
+            samples: self.samples,
+            rate_hz: self.rate,
+            seed: self.seed,
+            impairments: imp,
+            position: self.position,
+            power: self.power,
+            time: !self.no_time,
+            snr_db: self.snr_db,
+            site: Config::default().site,
+        })
+    }
+}
+
+/// `AxB` of two whole numbers in [1, max] (or a single `A` when `single`).
+fn dims(s: &str, max: usize, single: bool) -> Result<[usize; 2], String> {
+    let parts: Vec<&str> = s.trim().split(['x', 'X', '×']).collect();
+    let num = |p: &str| p.trim().parse::<usize>().ok().filter(|n| (1..=max).contains(n));
+    match parts.as_slice() {
+        [a] if single => num(a).map(|a| [a, 1]),
+        [a, b] => num(a).zip(num(b)).map(|(a, b)| [a, b]),
+        _ => None,
+    }
+    .ok_or_else(|| format!("expected {} of whole numbers in [1, {max}]", if single { "K or KXxKY" } else { "NXxNY" }))
+}
+
+fn array_dims(s: &str) -> Result<[usize; 2], String> {
+    let d = dims(s, 256, false)?;
+    if d[0] < 2 {
+        return Err("expected NX ≥ 2 elements along the array's x-axis".into());
+    }
+    Ok(d)
+}
+
+fn beam_counts(s: &str) -> Result<[usize; 2], String> {
+    dims(s, 4096, true)
+}
+
+fn sweep_samples(s: &str) -> Result<usize, String> {
+    match flags::count(s)? {
+        n if n <= 1_000_000 => Ok(n),
+        _ => Err("expected a whole number in [1, 1000000]".into()),
+    }
+}
+
+fn sweep_rate(s: &str) -> Result<f64, String> {
+    match flags::positive(s)? {
+        v if v <= 1000.0 => Ok(v),
+        _ => Err("expected a rate in Hz within (0, 1000]".into()),
+    }
+}
+
+fn position_form(s: &str) -> Result<crate::sweeps::PositionForm, String> {
+    match s {
+        "enu" => Ok(crate::sweeps::PositionForm::Enu),
+        "geodetic" => Ok(crate::sweeps::PositionForm::Geodetic),
+        _ => Err("expected enu or geodetic".into()),
+    }
+}
+
+fn power_form(s: &str) -> Result<crate::sweeps::PowerForm, String> {
+    match s {
+        "db" => Ok(crate::sweeps::PowerForm::Db),
+        "linear" => Ok(crate::sweeps::PowerForm::Linear),
+        _ => Err("expected linear or db".into()),
+    }
 }
 
 fn pattern(s: &str) -> Result<PatternKind, String> {

@@ -10,6 +10,7 @@
 //!   protocol served from the library `Emulator` ([`run_frontend`],
 //!   [`spawn_frontend`], sans-I/O [`FrontendServer`]).
 //! - [`world`]: vehicle parameters and the `--config` world file.
+//! - [`sweeps`]: a synthetic measured-beam-sweep campaign (`uavbeam-sim sweeps`).
 //! - [`cli`]: the `uavbeam-sim` command line.
 //!
 //! The models themselves (motion, sensors, channel) live in the `uavbeam`
@@ -34,3 +35,4 @@ pub mod demo;
 pub mod sites;
 pub mod capacity;
 pub mod soak;
+pub mod sweeps;

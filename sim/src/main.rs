@@ -52,6 +52,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Mission(a) => print!("{}", a.table()?),
+        Command::Sweeps(a) => println!("{}", serde_json::to_string(&uavbeam_sim::sweeps::run(&a.options()?)?)?),
         Command::Soak(a) => {
             let r = uavbeam_sim::soak::run(&a.options()?).await?;
             if a.json {
