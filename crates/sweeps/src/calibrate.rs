@@ -72,6 +72,44 @@ pub fn peak(p: &[f64]) -> (usize, f64) {
     (k, d)
 }
 
+/// Robust line κ ≈ a + b·u: least squares, then again on the points within
+/// [`CLIP`] of the first line; the cost counts an outlier as CLIP².
+fn robust_line(u: &[f64], k: &[f64]) -> (f64, f64, f64) {
+    let fit = |keep: &dyn Fn(usize) -> bool| -> Option<(f64, f64)> {
+        let (mut n, mut su, mut sk, mut suu, mut suk) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for i in (0..u.len()).filter(|&i| keep(i)) {
+            n += 1.0;
+            su += u[i];
+            sk += k[i];
+            suu += u[i] * u[i];
+            suk += u[i] * k[i];
+        }
+        let det = n * suu - su * su;
+        (n >= 2.0 && det.abs() > 1e-12).then(|| {
+            let b = (n * suk - su * sk) / det;
+            ((sk - b * su) / n, b)
+        })
+    };
+    let Some((a, b)) = fit(&|_| true) else { return (0.0, 0.0, f64::INFINITY) };
+    let (a, b) = fit(&|i| (k[i] - a - b * u[i]).abs() < CLIP).unwrap_or((a, b));
+    let cost = (0..u.len()).map(|i| (k[i] - a - b * u[i]).powi(2).min(CLIP * CLIP)).sum();
+    (a, b, cost)
+}
+
+/// A ULA is mounted with its axis level unless its data say otherwise:
+/// the cost (beam indices², per peak) of an axis elevation, which breaks
+/// the tie a flight at one elevation leaves between a tilted axis with a
+/// shallower beam law and a level one with a steeper law.
+const LEVEL_PRIOR: f64 = 1.0;
+
+/// The line's cost plus the level prior, for an axis.
+fn line_cost(e: &Vector3<f64>, peaks: &[(Vector3<f64>, f64)]) -> (f64, f64, f64) {
+    let u: Vec<f64> = peaks.iter().map(|(d, _)| e.dot(d)).collect();
+    let k: Vec<f64> = peaks.iter().map(|(_, k)| *k).collect();
+    let (a, b, cost) = robust_line(&u, &k);
+    (a, b, cost + LEVEL_PRIOR * peaks.len() as f64 * e.z * e.z)
+}
+
 fn axis(az_deg: f64, el_deg: f64) -> Vector3<f64> {
     let (a, e) = (az_deg.to_radians(), el_deg.to_radians());
     Vector3::new(e.cos() * a.sin(), e.cos() * a.cos(), e.sin())
@@ -200,18 +238,14 @@ fn interp_u(dirs: &[[f64; 2]], k: usize, d: f64) -> f64 {
 /// An unknown ULA codebook: the axis (unless known) and a linear law
 /// κ = α + β·u by robust least squares, then each beam's u by its pattern.
 fn learn_ula(cb: &Codebook, sweeps: &[Sweep], usable: &[(Vector3<f64>, usize, f64)], mount: Option<ArrayMount>) -> Calibration {
-    let kap: Vec<f64> = usable.iter().map(|(_, k, d)| *k as f64 + d).collect();
-    let slope = slope_from_shape(cb, sweeps);
-    let cost_of = |e: &Vector3<f64>| {
-        let u: Vec<f64> = usable.iter().map(|(dv, _, _)| e.dot(dv)).collect();
-        signed_offset(&u, &kap, slope, cb.beams)
-    };
+    let peaks: Vec<(Vector3<f64>, f64)> = usable.iter().map(|(d, k, f)| (*d, *k as f64 + f)).collect();
     let geometry = match mount {
         Some(m) => Geometry::from_mount(&m),
-        None => Geometry::from_axis(search_axis(&|e| cost_of(e).2, None)),
+        None => Geometry::from_axis(search_axis(&|e| line_cost(e, &peaks).2, None)),
     };
-    let (a, b, cost) = cost_of(&geometry.ex);
+    let (a, b, cost) = line_cost(&geometry.ex, &peaks);
     let residual = (cost / usable.len() as f64).sqrt();
+    let b = if b.abs() < 1e-9 { 1e-9 } else { b };
     let mut dirs: Vec<[f64; 2]> = (0..cb.beams).map(|k| [((k as f64 - a) / b).clamp(-1.0, 1.0), 0.0]).collect();
     refine_beams(cb, sweeps, &geometry, &mut dirs);
     Calibration { geometry, directions: dirs, sweeps: sweeps.len(), residual, law: Some((a, b)) }
@@ -219,123 +253,6 @@ fn learn_ula(cb: &Codebook, sweeps: &[Sweep], usable: &[(Vector3<f64>, usize, f6
 
 /// Outliers beyond this (beam indices) count as this in the fits' costs.
 const CLIP: f64 = 1.5;
-
-/// κ ≈ a + b·u with |b| = `slope` given: the sign and the offset (a median,
-/// then a mean over the points within [`CLIP`] of it) that fit best, and the
-/// clipped cost. Every one of the `beams` must steer to a direction
-/// (|u| ≤ 1), so a ∈ [K − 1 − |b|, |b|]: a codebook that spans the whole
-/// visible range pins its offset, which the geometry alone cannot tell from
-/// the axis's tilt when the UAV flies at one elevation.
-fn signed_offset(u: &[f64], k: &[f64], slope: f64, beams: usize) -> (f64, f64, f64) {
-    let (lo, hi) = (beams as f64 - 1.0 - slope, slope);
-    let mut best = (0.0, slope, f64::INFINITY);
-    for b in [slope, -slope] {
-        let mut r: Vec<f64> = u.iter().zip(k).map(|(u, k)| k - b * u).collect();
-        r.sort_by(f64::total_cmp);
-        let med = r[r.len() / 2];
-        let near: Vec<f64> = r.iter().copied().filter(|x| (x - med).abs() < CLIP).collect();
-        let a = if near.is_empty() { med } else { near.iter().sum::<f64>() / near.len() as f64 };
-        let a = if lo <= hi { a.clamp(lo, hi) } else { a };
-        let cost = r.iter().map(|x| (x - a).powi(2).min(CLIP * CLIP)).sum();
-        if cost < best.2 {
-            best = (a, b, cost);
-        }
-    }
-    best
-}
-
-/// Beams per unit of u of an unknown codebook, from the shape of its
-/// sweeps' main lobes: the array's pattern (known: N elements at spacing
-/// s) is |D(2s·Δu)|², and a sweep samples it at Δu = (k − κ)/b, so the
-/// lobe's width in beam indices gives b — independently of the geometry,
-/// which alone cannot tell a steeper law from a tilted axis.
-fn slope_from_shape(cb: &Codebook, sweeps: &[Sweep]) -> f64 {
-    let obs: Vec<(f64, Vec<f64>)> = sweeps
-        .iter()
-        .filter_map(|s| {
-            let (k, d) = peak(s.power);
-            let top = s.power[k];
-            (top > 0.0).then(|| (k as f64 + d, s.power.iter().map(|p| p / top).collect()))
-        })
-        .collect();
-    let cost = |b: f64| -> f64 {
-        // The main lobe and its first sidelobes: ±1.5 lobe widths.
-        let reach = (1.5 * b * cb.array.lobe_u()).ceil().max(2.0);
-        obs.iter()
-            .map(|(kap, p)| {
-                let lo = (kap - reach).floor().max(0.0) as usize;
-                let hi = ((kap + reach).ceil() as usize).min(p.len() - 1);
-                (lo..=hi).map(|k| (p[k].min(1.5) - cb.array.gain([0.0, 0.0], [(k as f64 - kap) / b, 0.0])).powi(2)).sum::<f64>() / (hi - lo + 1) as f64
-            })
-            .sum()
-    };
-    let (mut best, mut bc) = (cb.beams as f64 / 2.0, f64::INFINITY);
-    let mut b = 0.5;
-    while b < 16.0 * cb.beams as f64 {
-        let c = cost(b);
-        if c < bc {
-            (best, bc) = (b, c);
-        }
-        b *= 1.03;
-    }
-    let centre = best;
-    for i in -30..=30 {
-        let b = centre * 1.001f64.powi(i);
-        let c = cost(b);
-        if c < bc {
-            (best, bc) = (b, c);
-        }
-    }
-    best
-}
-
-/// One peak a tracker measured: the fix's line of sight and the peak's
-/// fractional beam index (k plus the parabola's offset toward a neighbour).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Peak {
-    pub dir: Vector3<f64>,
-    pub kappa: f64,
-}
-
-/// A ULA's calibration refitted to the peaks a tracker measured since
-/// (every read counts): the axis searched near the current one, an unknown
-/// codebook's law refitted with each beam keeping its own refinement.
-/// `None` when the array is a UPA or its orientation was given.
-pub fn refit_ula(cb: &Codebook, prev: &Calibration, peaks: &[Peak]) -> Option<Calibration> {
-    if !cb.array.is_ula() || cb.mount.is_some() || peaks.len() < MIN_SWEEPS {
-        return None;
-    }
-    let start = Some(prev.geometry.ex);
-    match prev.law {
-        Some((a0, b0)) => {
-            let kap: Vec<f64> = peaks.iter().map(|p| p.kappa).collect();
-            // The slope stays the one the lobes' shape gave.
-            let line = |e: &Vector3<f64>| {
-                let u: Vec<f64> = peaks.iter().map(|p| e.dot(&p.dir)).collect();
-                signed_offset(&u, &kap, b0.abs(), cb.beams)
-            };
-            let e = search_axis(&|e| line(e).2, start);
-            let (a, b, cost) = line(&e);
-            let law = |k: usize, a: f64, b: f64| (k as f64 - a) / b;
-            let directions = (0..cb.beams).map(|k| [(law(k, a, b) + prev.directions[k][0] - law(k, a0, b0)).clamp(-1.0, 1.0), 0.0]).collect();
-            Some(Calibration { geometry: Geometry::from_axis(e), directions, sweeps: prev.sweeps, residual: (cost / peaks.len() as f64).sqrt(), law: Some((a, b)) })
-        }
-        None => {
-            let dirs = &prev.directions;
-            let meas: Vec<f64> = peaks
-                .iter()
-                .map(|p| {
-                    let k = (p.kappa.floor().max(0.0) as usize).min(dirs.len() - 1);
-                    interp_u(dirs, k, p.kappa - k as f64)
-                })
-                .collect();
-            let c = 2.0 * spacing_of(dirs);
-            let cost = |e: &Vector3<f64>| peaks.iter().zip(&meas).map(|(p, m)| (e.dot(&p.dir) - m).powi(2).min(c * c)).sum::<f64>();
-            let e = search_axis(&cost, start);
-            Some(Calibration { geometry: Geometry::from_axis(e), residual: (cost(&e) / peaks.len() as f64).sqrt(), ..prev.clone() })
-        }
-    }
-}
 
 /// Each beam's u: the value whose pattern best explains its powers
 /// (normalised by each sweep's peak) over the sweeps that lit its main lobe.

@@ -1,5 +1,5 @@
 //! Replaying a dataset through schemes, causally: each scheme drives its own dataset front end from the first sample; a scheme that uses the fixes first spends full sweeps on calibration (counted as reads, scored as the samples they are) and starts from the calibration of those samples only.
-use crate::calibrate::{calibrate, peak, Calibration, CalibrationError, Peak, Sweep};
+use crate::calibrate::{calibrate, Calibration, CalibrationError, Sweep};
 use crate::codebook::{Codebook, Directions};
 use crate::format::Dataset;
 use crate::frontend::DatasetFrontEnd;
@@ -54,10 +54,10 @@ impl SchemeSpec {
         matches!(self, SchemeSpec::PositionOnly | SchemeSpec::GpsTrack(_))
     }
 
-    fn build(&self, cb: &Codebook, order: &[[f64; 2]], cal: Option<Calibration>, peaks: Vec<Peak>) -> Box<dyn SweepScheme> {
+    fn build(&self, cb: &Codebook, order: &[[f64; 2]], cal: Option<Calibration>) -> Box<dyn SweepScheme> {
         match (*self, cal) {
             (SchemeSpec::PositionOnly, Some(c)) => Box::new(PositionOnly::new(c)),
-            (SchemeSpec::GpsTrack(p), Some(c)) => Box::new(GpsTrack::new(cb, c, peaks, p)),
+            (SchemeSpec::GpsTrack(p), Some(c)) => Box::new(GpsTrack::new(cb, c, p)),
             (SchemeSpec::LocalSearch { k }, _) => Box::new(LocalSearch::new(k, order)),
             (SchemeSpec::NrBeamMgmt { stride, p1_period }, _) => Box::new(NrBeamMgmt::new(stride, p1_period, order)),
             _ => Box::new(Exhaustive),
@@ -89,7 +89,7 @@ pub struct ReplayOptions {
 
 impl Default for ReplayOptions {
     fn default() -> Self {
-        ReplayOptions { calibration_sweeps: 20, calibration_stride: 10 }
+        ReplayOptions { calibration_sweeps: 40, calibration_stride: 25 }
     }
 }
 
@@ -186,14 +186,7 @@ pub fn run(data: &Dataset, cb: &Codebook, spec: SchemeSpec, opts: &ReplayOptions
                         None
                     };
                     calibration = cal.clone();
-                    let peaks = sweeps
-                        .iter()
-                        .filter_map(|(p, w)| {
-                            let (k, d) = peak(w);
-                            p.try_normalize(1e-6).map(|dir| Peak { dir, kappa: k as f64 + d })
-                        })
-                        .collect();
-                    scheme.insert(spec.build(cb, &order, cal, peaks))
+                    scheme.insert(spec.build(cb, &order, cal))
                 }
             };
             sch.select(&Step { index: i, t: s.t, pos_enu: pos, vel_enu: velocity(s) }, &mut fe)?
@@ -205,7 +198,7 @@ pub fn run(data: &Dataset, cb: &Codebook, spec: SchemeSpec, opts: &ReplayOptions
         }
     }
     let name = scheme.as_ref().map_or_else(|| spec.family().to_string(), |s| s.name());
-    let final_calibration = scheme.as_ref().and_then(|s| s.calibration().cloned()).or_else(|| calibration.clone());
+    let final_calibration = scheme.as_ref().and_then(|s| s.calibration()).or_else(|| calibration.clone());
     let mount_report = scheme.as_ref().and_then(|s| s.mount_report());
     Ok(Run { spec, score: sc.finish(name, cal_reads), calibration, final_calibration, mount_report, selected })
 }

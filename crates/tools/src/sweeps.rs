@@ -33,10 +33,10 @@ pub struct SweepsArgs {
     pub skip_bad_rows: bool,
     /// Full sweeps the schemes that use the fixes spend on calibration first
     /// (when the codebook's directions or the array's orientation are unknown).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 40)]
     pub calibration_sweeps: usize,
     /// One calibration sweep every this many samples (a local search of ±1 in between).
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, default_value_t = 25, value_parser = clap::value_parser!(u64).range(1..))]
     pub calibration_stride: u64,
     /// Print the report as JSON.
     #[arg(long)]

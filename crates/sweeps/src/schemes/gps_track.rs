@@ -7,11 +7,10 @@
 //! predict the next sample's error.
 use super::neighbours::Neighbours;
 use super::{full_sweep, strongest, Step, SweepScheme};
-use crate::calibrate::{peak, refit_ula, Calibration, Peak};
+use crate::calibrate::{peak, Calibration, Geometry};
 use crate::codebook::Codebook;
 use nalgebra::Vector3;
-use std::collections::VecDeque;
-use uavbeam_core::frames::ArrayFrame;
+use uavbeam_core::frames::{ArrayFrame, ArrayMount};
 use uavbeam_core::tracker::calibration::{Calibration as MountFilter, CalibrationParams, CalibrationReport, FitObservation};
 use crate::frontend::DatasetFrontEnd;
 use uavbeam_core::frontend::FrontEndError;
@@ -49,23 +48,10 @@ fn mount_params(p: &TrackParams) -> CalibrationParams {
 
 /// Consecutive gated measurements that agree before they re-seed the bias.
 const RESEED: usize = 3;
-/// The peaks kept for refitting the calibration (thinned by half, evenly
-/// over time, whenever full), and how many new ones between refits.
-const STORE: usize = 600;
-const REFIT_EVERY: usize = 100;
-/// The latest peaks the bias is re-seeded from after a refit.
-const RECENT: usize = 10;
 
 pub struct GpsTrack {
     cb: Codebook,
     cal: Calibration,
-    /// Measured peaks for the refits: every `keep`-th is stored.
-    store: Vec<Peak>,
-    keep: usize,
-    seen: usize,
-    since_refit: usize,
-    recent: VecDeque<Peak>,
-    refits: usize,
     nb: Neighbours,
     p: TrackParams,
     bias: f64,
@@ -84,67 +70,38 @@ pub struct GpsTrack {
 }
 
 impl GpsTrack {
-    /// `peaks`: the calibration sweeps' peaks, the refits' first data.
-    pub fn new(cb: &Codebook, cal: Calibration, peaks: Vec<Peak>, p: TrackParams) -> Self {
+    pub fn new(cb: &Codebook, cal: Calibration, p: TrackParams) -> Self {
         let nb = Neighbours::new(&cal.directions);
         let s = nb.spacing();
-        GpsTrack { cb: cb.clone(), cal, store: peaks, keep: 1, seen: 0, since_refit: 0, recent: VecDeque::new(), refits: 0, mount: cb.mount.map(|m| (MountFilter::new(&mount_params(&p)), m.frame())), nb, p, bias: 0.0, var: s * s, nu2: s * s, meas_var: (0.5 * s).powi(2), t: None, level_db: f64::NAN, lost: true, last: 0, pending: Vec::new() }
+        let mut t = GpsTrack { cb: cb.clone(), cal, mount: None, nb, p, bias: 0.0, var: s * s, nu2: s * s, meas_var: (0.5 * s).powi(2), t: None, level_db: f64::NAN, lost: true, last: 0, pending: Vec::new() };
+        t.restart_filter();
+        t
     }
 
-    /// u where the reads peak — a parabola (in dB) through the strongest and
-    /// its neighbours along u when both were read — and that peak's
-    /// fractional beam index when the neighbours are index neighbours.
-    fn measured_u(&self, k: usize, read: &[(usize, f64)]) -> (f64, Option<f64>) {
+    /// The calibration filter on the frame the fixes are pointed through:
+    /// the configured one, or the calibrated geometry's.
+    fn restart_filter(&mut self) {
+        let frame = match self.cb.mount {
+            Some(m) => m.frame(),
+            None => {
+                let g = &self.cal.geometry;
+                let r = nalgebra::Matrix3::from_columns(&[g.ex, g.ey, g.ex.cross(&g.ey)]);
+                ArrayMount::default().frame().rotated(&r)
+            }
+        };
+        self.mount = Some((MountFilter::new(&mount_params(&self.p)), frame));
+    }
+
+    /// u where the reads peak: a parabola (in dB) through the strongest and
+    /// its neighbours along u when both were read.
+    fn measured_u(&self, k: usize, read: &[(usize, f64)]) -> f64 {
         let get = |b: Option<usize>| b.and_then(|b| read.iter().find(|(j, _)| *j == b).map(|(j, p)| (*j, *p)));
         let (lo, hi) = (get(self.nb.step(k, false)), get(self.nb.step(k, true)));
         let pk = read.iter().find(|(j, _)| *j == k).map_or(0.0, |(_, p)| *p);
-        let (Some((l, pl)), Some((h, ph))) = (lo, hi) else { return (self.nb.dir(k)[0], None) };
+        let (Some((l, pl)), Some((h, ph))) = (lo, hi) else { return self.nb.dir(k)[0] };
         let (_, d) = peak(&[pl, pk, ph]);
         let other = if d >= 0.0 { h } else { l };
-        let u = self.nb.dir(k)[0] + d.abs() * (self.nb.dir(other)[0] - self.nb.dir(k)[0]);
-        let step = other as f64 - k as f64;
-        (u, (step.abs() == 1.0).then(|| k as f64 + d.abs() * step))
-    }
-
-    /// Keep a measured peak; refit the calibration every so many.
-    fn learn(&mut self, dir: nalgebra::Vector3<f64>, kappa: f64) {
-        let p = Peak { dir, kappa };
-        self.recent.push_back(p);
-        if self.recent.len() > RECENT {
-            self.recent.pop_front();
-        }
-        self.seen += 1;
-        if self.seen.is_multiple_of(self.keep) {
-            self.store.push(p);
-            if self.store.len() >= STORE {
-                self.store = self.store.iter().copied().step_by(2).collect();
-                self.keep *= 2;
-            }
-        }
-        self.since_refit += 1;
-        if self.since_refit < REFIT_EVERY {
-            return;
-        }
-        self.since_refit = 0;
-        let Some(cal) = refit_ula(&self.cb, &self.cal, &self.store) else { return };
-        self.cal = cal;
-        self.nb = Neighbours::new(&self.cal.directions);
-        self.refits += 1;
-        // The bias now is what the latest peaks say against the new geometry.
-        let res: Vec<f64> = self
-            .recent
-            .iter()
-            .map(|p| {
-                let k = (p.kappa.floor().max(0.0) as usize).min(self.cal.directions.len() - 1);
-                let j = (k + 1).min(self.cal.directions.len() - 1);
-                let f = p.kappa - k as f64;
-                let u = self.cal.directions[k][0] + f * (self.cal.directions[j][0] - self.cal.directions[k][0]);
-                u - self.cal.geometry.ex.dot(&p.dir)
-            })
-            .collect();
-        if !res.is_empty() {
-            self.bias = res.iter().sum::<f64>() / res.len() as f64;
-        }
+        self.nb.dir(k)[0] + d.abs() * (self.nb.dir(other)[0] - self.nb.dir(k)[0])
     }
 
     /// The fix's direction: through the calibration filter's correction of
@@ -179,16 +136,12 @@ impl GpsTrack {
         f.update(&obs, frame, None);
     }
 
-    /// Refits of the calibration so far.
-    pub fn refits(&self) -> usize {
-        self.refits
-    }
 
     /// Acquire: a full sweep, the bias from its peak.
     fn acquire(&mut self, u_fix: f64, fe: &mut DatasetFrontEnd) -> Result<usize, FrontEndError> {
         let (k, p) = full_sweep(fe)?;
         let read: Vec<(usize, f64)> = p.iter().copied().enumerate().collect();
-        self.bias = self.measured_u(k, &read).0 - u_fix;
+        self.bias = self.measured_u(k, &read) - u_fix;
         self.var = self.meas_var;
         self.level_db = 10.0 * p[k].max(1e-300).log10();
         self.lost = false;
@@ -253,8 +206,11 @@ impl SweepScheme for GpsTrack {
     fn uses_fixes(&self) -> bool {
         true
     }
-    fn calibration(&self) -> Option<&Calibration> {
-        Some(&self.cal)
+    fn calibration(&self) -> Option<Calibration> {
+        // The geometry the filter's mount estimate makes of the calibrated one.
+        let Some((f, frame)) = &self.mount else { return Some(self.cal.clone()) };
+        let r = f.correction().frame(frame).rot_array_to_enu();
+        Some(Calibration { geometry: Geometry { ex: r.column(0).into(), ey: r.column(1).into() }, ..self.cal.clone() })
     }
     fn mount_report(&self) -> Option<CalibrationReport> {
         self.mount.as_ref().map(|(f, _)| f.report(self.p.gps_sigma_m))
@@ -279,12 +235,9 @@ impl SweepScheme for GpsTrack {
         if db < self.level_db - self.p.lost_db {
             self.lost = true;
         } else {
-            let (u, kappa) = if self.nb.is_planar() { (self.nb.dir(k)[0], None) } else { self.measured_u(k, &read) };
+            let u = if self.nb.is_planar() { self.nb.dir(k)[0] } else { self.measured_u(k, &read) };
             self.update(u, uv[0]);
             self.observe(s, u, uv[1]);
-            if let (Some(kappa), Some(n)) = (kappa, s.pos_enu.try_normalize(1e-6)) {
-                self.learn(n, kappa);
-            }
             self.level_db += 0.1 * (db - self.level_db);
         }
         self.last = k;

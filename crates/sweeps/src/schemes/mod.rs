@@ -27,8 +27,8 @@ pub trait SweepScheme {
     fn uses_fixes(&self) -> bool;
     /// Read what it wants of the current sample and select a beam (0-based).
     fn select(&mut self, s: &Step, fe: &mut DatasetFrontEnd) -> Result<usize, FrontEndError>;
-    /// The calibration it holds now (refitted from its own reads, if it does).
-    fn calibration(&self) -> Option<&crate::calibrate::Calibration> {
+    /// The calibration it holds now (with what it learned from its reads).
+    fn calibration(&self) -> Option<crate::calibrate::Calibration> {
         None
     }
     /// The core calibration filter's estimates (mount error, GPS offset,
