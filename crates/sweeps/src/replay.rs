@@ -50,7 +50,7 @@ impl SchemeSpec {
         }
     }
 
-    fn uses_fixes(&self) -> bool {
+    pub fn uses_fixes(&self) -> bool {
         matches!(self, SchemeSpec::PositionOnly | SchemeSpec::GpsTrack(_))
     }
 

@@ -136,7 +136,8 @@ pub fn run(a: SweepsArgs) -> Result<()> {
     let (cb, data) = load(&a)?;
     let opts = ReplayOptions { calibration_sweeps: a.calibration_sweeps, calibration_stride: a.calibration_stride as usize };
     let span = a.calibration_sweeps * opts.calibration_stride;
-    if replay::needs_calibration(&cb) && data.samples.len() <= span {
+    let fixes = specs(&a.scheme)?.iter().any(|s| s.uses_fixes());
+    if fixes && replay::needs_calibration(&cb) && data.samples.len() <= span {
         bail!("{}: {} samples, but calibration alone takes {span} (--calibration-sweeps × --calibration-stride)", a.file.display(), data.samples.len());
     }
     let started = Instant::now();

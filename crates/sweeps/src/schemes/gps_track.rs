@@ -46,6 +46,9 @@ fn mount_params(p: &TrackParams) -> CalibrationParams {
     CalibrationParams { offset_sigma_m: [g, g, 1.5 * g], offset_tau_s: p.gps_tau_s, ..CalibrationParams::default() }
 }
 
+/// Consecutive samples below the level before a full sweep.
+const LOW_SAMPLES: u32 = 2;
+
 /// Consecutive gated measurements that agree before they re-seed the bias.
 const RESEED: usize = 3;
 
@@ -62,6 +65,7 @@ pub struct GpsTrack {
     t: Option<f64>,
     level_db: f64,
     lost: bool,
+    low_run: u32,
     last: usize,
     pending: Vec<f64>,
     /// With a known orientation: the tracker's calibration filter (issue
@@ -73,7 +77,7 @@ impl GpsTrack {
     pub fn new(cb: &Codebook, cal: Calibration, p: TrackParams) -> Self {
         let nb = Neighbours::new(&cal.directions);
         let s = nb.spacing();
-        let mut t = GpsTrack { cb: cb.clone(), cal, mount: None, nb, p, bias: 0.0, var: s * s, nu2: s * s, meas_var: (0.5 * s).powi(2), t: None, level_db: f64::NAN, lost: true, last: 0, pending: Vec::new() };
+        let mut t = GpsTrack { cb: cb.clone(), cal, mount: None, nb, p, bias: 0.0, var: s * s, nu2: s * s, meas_var: (0.5 * s).powi(2), t: None, level_db: f64::NAN, lost: true, low_run: 0, last: 0, pending: Vec::new() };
         t.restart_filter();
         t
     }
@@ -140,11 +144,20 @@ impl GpsTrack {
     /// Acquire: a full sweep, the bias from its peak.
     fn acquire(&mut self, u_fix: f64, fe: &mut DatasetFrontEnd) -> Result<usize, FrontEndError> {
         let (k, p) = full_sweep(fe)?;
+        self.lost = false;
+        self.low_run = 0;
+        let db = 10.0 * p[k].max(1e-300).log10();
+        if db < self.level_db - self.p.lost_db {
+            // Still nothing near the track's level: a blockage, not a UAV
+            // elsewhere. Keep the track; the level gives way a little, so a
+            // lasting drop is accepted in the end.
+            self.level_db -= 3.0;
+            return Ok(k);
+        }
         let read: Vec<(usize, f64)> = p.iter().copied().enumerate().collect();
         self.bias = self.measured_u(k, &read) - u_fix;
         self.var = self.meas_var;
-        self.level_db = 10.0 * p[k].max(1e-300).log10();
-        self.lost = false;
+        self.level_db = db;
         self.pending.clear();
         Ok(k)
     }
@@ -169,8 +182,8 @@ impl GpsTrack {
         Ok(read)
     }
 
-    /// Fuse a measured u against the prediction.
-    fn update(&mut self, u_meas: f64, u_fix: f64) {
+    /// Fuse a measured u against the prediction; `false` if it was gated.
+    fn update(&mut self, u_meas: f64, u_fix: f64) -> bool {
         let nu = u_meas - (u_fix + self.bias);
         let s = self.var + self.meas_var;
         if nu * nu > 16.0 * s {
@@ -185,7 +198,7 @@ impl GpsTrack {
                 self.var = self.meas_var;
                 self.pending.clear();
             }
-            return;
+            return false;
         }
         self.pending.clear();
         let k = self.var / s;
@@ -196,6 +209,7 @@ impl GpsTrack {
         self.nu2 += 0.05 * (nu * nu - self.nu2);
         let floor = (0.1 * self.nb.spacing()).powi(2);
         self.meas_var = (self.nu2 - self.var).max(floor);
+        true
     }
 }
 
@@ -233,11 +247,17 @@ impl SweepScheme for GpsTrack {
         let (k, pk) = strongest(&ks, &ps);
         let db = 10.0 * pk.max(1e-300).log10();
         if db < self.level_db - self.p.lost_db {
-            self.lost = true;
+            // A sidelobe, or a blockage (SPEC §9: 300 ms): nothing is learned
+            // from it; a full sweep once it lasts.
+            self.low_run += 1;
+            self.lost = self.low_run >= LOW_SAMPLES;
         } else {
+            self.low_run = 0;
             let u = if self.nb.is_planar() { self.nb.dir(k)[0] } else { self.measured_u(k, &read) };
-            self.update(u, uv[0]);
-            self.observe(s, u, uv[1]);
+            // The calibration filter gets only what the track accepted.
+            if self.update(u, uv[0]) {
+                self.observe(s, u, uv[1]);
+            }
             self.level_db += 0.1 * (db - self.level_db);
         }
         self.last = k;
