@@ -69,7 +69,7 @@ impl SchemeSpec {
         match self {
             SchemeSpec::LocalSearch { .. } => (1..=4).map(|k| SchemeSpec::LocalSearch { k }).collect(),
             SchemeSpec::NrBeamMgmt { stride, .. } => [5, 10, 20, 40].map(|p| SchemeSpec::NrBeamMgmt { stride: *stride, p1_period: p }).to_vec(),
-            SchemeSpec::GpsTrack(p) => [0.5, 1.0, 1.5, 2.5, 4.0].map(|z| SchemeSpec::GpsTrack(TrackParams { z, ..*p })).to_vec(),
+            SchemeSpec::GpsTrack(p) => [1, 2, 3, 5, 10].map(|read_every| SchemeSpec::GpsTrack(TrackParams { read_every, ..*p })).to_vec(),
             s => vec![*s],
         }
     }

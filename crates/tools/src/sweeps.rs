@@ -56,6 +56,9 @@ pub struct Report {
     pub ignored_columns: Vec<String>,
     pub skipped_rows: std::collections::BTreeMap<String, usize>,
     pub calibration: Option<CalibrationSummary>,
+    /// gps-track's calibration filter at the end: mount error, GPS offset,
+    /// latency, each with its σ.
+    pub mount_estimate: Option<uavbeam_core::tracker::calibration::CalibrationReport>,
     pub scores: Vec<Score>,
     /// Loss against reads of every variant (with --out).
     pub curve: Vec<CurvePoint>,
@@ -103,6 +106,12 @@ fn print_table(r: &Report) {
     if let Some(c) = &r.calibration {
         println!("calibration: {} full sweeps, array axis az {:.1}° el {:.1}°, residual {:.3}", c.sweeps, c.axis_deg[0], c.axis_deg[1], c.residual);
     }
+    if let Some(m) = &r.mount_estimate {
+        println!(
+            "gps-track's calibration filter: mount yaw {:.2}±{:.2}° roll {:.2}±{:.2}°, offset E {:.1}±{:.1} N {:.1}±{:.1} U {:.1}±{:.1} m, latency {:.0}±{:.0} ms ({} fits)",
+            m.mount_deg[0], m.mount_sigma_deg[0], m.mount_deg[2], m.mount_sigma_deg[2], m.offset_enu_m[0], m.offset_sigma_m[0], m.offset_enu_m[1], m.offset_sigma_m[1], m.offset_enu_m[2], m.offset_sigma_m[2], m.latency_ms, m.latency_sigma_ms, m.fits
+        );
+    }
     println!("{:<24} {:>10} {:>10} {:>7} {:>7} {:>12} {:>10}", "scheme", "loss dB", "p95 dB", "top-1", "top-3", "reads/sample", "of which cal");
     for s in &r.scores {
         println!(
@@ -122,14 +131,17 @@ fn write_out(dir: &std::path::Path, r: &Report) -> Result<()> {
     }
     std::fs::write(dir.join("scores.csv"), csv).with_context(|| format!("writing {}/scores.csv", dir.display()))?;
     let mut panel = Panel::new("power loss against beams read", "beams read per sample (calibration included)", "mean power loss vs the strongest beam (dB)").legend(Legend::UpperRight);
-    let mut families: Vec<&str> = r.curve.iter().map(|c| c.family.as_str()).collect();
+    // The reference (K reads, 0 dB by definition) would squeeze the rest
+    // into the left edge: it is named in the title instead.
+    let mut families: Vec<&str> = r.curve.iter().map(|c| c.family.as_str()).filter(|f| *f != "exhaustive").collect();
     families.dedup();
     for f in families {
         let mut pts: Vec<(f64, f64)> = r.curve.iter().filter(|c| c.family == f).map(|c| (c.reads_per_sample, c.mean_loss_db)).collect();
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
         panel.push(Series::new(f, pts));
     }
-    plot::draw(&dir.join("loss_vs_reads.svg"), &r.file, &[panel], 1, (900, 600))
+    let title = format!("{} — exhaustive: {} reads, 0 dB", r.file, r.beams);
+    plot::draw(&dir.join("loss_vs_reads.svg"), &title, &[panel], 1, (900, 600))
 }
 
 pub fn run(a: SweepsArgs) -> Result<()> {
@@ -143,10 +155,14 @@ pub fn run(a: SweepsArgs) -> Result<()> {
     let started = Instant::now();
     let mut scores = Vec::new();
     let mut calibration = None;
+    let mut mount_estimate = None;
     for spec in specs(&a.scheme)? {
         let run = replay::run(&data, &cb, spec, &opts)?;
         if calibration.is_none() {
             calibration = run.calibration.as_ref().map(CalibrationSummary::of);
+        }
+        if mount_estimate.is_none() {
+            mount_estimate = run.mount_report.clone();
         }
         scores.push(run.score);
     }
@@ -166,6 +182,7 @@ pub fn run(a: SweepsArgs) -> Result<()> {
         ignored_columns: data.ignored_columns.clone(),
         skipped_rows: data.skipped.clone(),
         calibration,
+        mount_estimate,
         scores,
         curve,
         replay_seconds,

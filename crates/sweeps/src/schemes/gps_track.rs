@@ -32,11 +32,14 @@ pub struct TrackParams {
     /// … and the correlation time of its error (s): the calibration
     /// filter's offset wanders with it.
     pub gps_tau_s: f64,
+    /// Read beams every this many samples (1: every sample); in between
+    /// the beam follows the prediction — the loss-against-reads trade.
+    pub read_every: usize,
 }
 
 impl Default for TrackParams {
     fn default() -> Self {
-        TrackParams { z: 1.5, max_window: 4, max_climb: 8, drift_per_sqrt_s: 0.01, lost_db: 8.0, gps_sigma_m: 2.0, gps_tau_s: 60.0 }
+        TrackParams { z: 1.5, max_window: 4, max_climb: 8, drift_per_sqrt_s: 0.01, lost_db: 8.0, gps_sigma_m: 2.0, gps_tau_s: 60.0, read_every: 1 }
     }
 }
 
@@ -215,7 +218,10 @@ impl GpsTrack {
 
 impl SweepScheme for GpsTrack {
     fn name(&self) -> String {
-        "gps-track".into()
+        match self.p.read_every {
+            0 | 1 => "gps-track".into(),
+            n => format!("gps-track(reads 1/{n})"),
+        }
     }
     fn uses_fixes(&self) -> bool {
         true
@@ -239,6 +245,11 @@ impl SweepScheme for GpsTrack {
         }
         self.var += self.p.drift_per_sqrt_s.powi(2) * dt;
         let centre = self.nb.nearest([uv[0] + self.bias, uv[1]]);
+        // Between reads (read_every > 1): the prediction alone.
+        if !s.index.is_multiple_of(self.p.read_every.max(1)) {
+            self.last = centre;
+            return Ok(centre);
+        }
         let sigma = (self.var + self.meas_var).sqrt();
         let w = ((self.p.z * sigma / self.nb.spacing() - 0.5).ceil().max(1.0) as usize).min(self.p.max_window);
         let read = self.read_around(centre, w, fe)?;
