@@ -142,7 +142,7 @@ fn bad_keys_and_values_name_the_key() {
         ("[array]\nnxx = 8\n", &["nxx", "array"]),
         ("[arrays]\nnx = 8\n", &["arrays"]),
         ("[array]\nnx = \"eight\"\n", &["array.nx"]),
-        ("[array]\nnx = 0\n", &["array.nx", "2..=64"]),
+        ("[array]\nnx = 0\n", &["array.nx", "1..=64"]),
         (
             "[array]\nphase_bits = 12\n",
             &["array.phase_bits", "1..=8", "12"],

@@ -28,6 +28,11 @@ pub fn ula_beam(n: usize, psi: f64) -> Vec<Complex64> {
 /// = exp(−jπ (n−1) d / 2) · sin(π n d / 2) / sin(π d / 2), with the removable
 /// singularity at d ∈ 2ℤ handled (value n·(±1)^{…} from the limit).
 pub fn dirichlet_sum(n: usize, d: f64) -> Complex64 {
+    // One element (or none): the sum is 1 (0) whatever d, even ±∞, where
+    // the closed form below is NaN — a 1-element axis has a flat pattern.
+    if n <= 1 {
+        return Complex64::new(n as f64, 0.0);
+    }
     let nf = n as f64;
     let half = 0.5 * PI * d;
     let den = half.sin();
@@ -316,6 +321,13 @@ impl Upa {
         self.len() == 0
     }
 
+    /// Whether the array resolves direction along each axis (u, v): an axis
+    /// of one element has a flat pattern — its gain does not depend on that
+    /// direction cosine, so no pilot can say anything about it (a ULA).
+    pub fn resolves(&self) -> [bool; 2] {
+        [self.nx >= 2, self.ny >= 2]
+    }
+
     /// a_g(u, v) = a_x(u) ⊗ a_y(v).
     pub fn response(&self, u: f64, v: f64) -> Vec<Complex64> {
         let ax = ula_response(self.nx, u);
@@ -498,12 +510,28 @@ impl CandidateSet {
         CandidateSet { us: axis(centre[0], step[0], half_points[0]), vs: axis(centre[1], step[1], half_points[1]), step, bits }
     }
 
+    /// [`CandidateSet::grid`] on `upa`: an axis the array does not resolve
+    /// ([`Upa::resolves`]) gets the one abscissa `centre` itself (not snapped
+    /// to the grid), since its pattern is flat and a pilot along it buys
+    /// nothing; the other axes are as [`CandidateSet::grid`] makes them.
+    pub fn grid_on(upa: &Upa, centre: [f64; 2], step: [f64; 2], half_points: [usize; 2], bits: u8) -> Self {
+        let mut cs = Self::grid(centre, step, half_points, bits);
+        let [ru, rv] = upa.resolves();
+        if !ru {
+            cs.us = vec![centre[0]];
+        }
+        if !rv {
+            cs.vs = vec![centre[1]];
+        }
+        cs
+    }
+
     /// The paper's D_s: the l-bit lattice (step 2/2^l) over B_s = 2/N on
-    /// each axis.
+    /// each axis (one point, the prediction, on an axis of one element).
     pub fn paper(upa: &Upa, u_pred: f64, v_pred: f64, bits: u8) -> Self {
         let l = Lattice::new(bits);
         let m = |n: usize| (2.0 / n as f64 / l.step).round() as usize;
-        Self::grid([u_pred, v_pred], [l.step, l.step], [m(upa.nx), m(upa.ny)], bits)
+        Self::grid_on(upa, [u_pred, v_pred], [l.step, l.step], [m(upa.nx), m(upa.ny)], bits)
     }
 
     /// Where each grid abscissa's realised axis beam actually peaks

@@ -112,6 +112,34 @@ pub fn crb_from_fisher(fisher: Matrix2<f64>) -> Result<Crb, CrbError> {
     Ok(Crb { fisher, matrix })
 }
 
+/// [`crb_from_fisher`] for an array that may not resolve an axis
+/// ([`Upa::resolves`]): on a one-element axis the pattern is flat, its
+/// Fisher row is zero by construction, and the bound is +∞ there (no
+/// estimator learns it from magnitudes) while the other axis's is 1/J of
+/// its own information — not a singular-matrix failure.
+pub fn crb_from_fisher_on(fisher: Matrix2<f64>, resolves: [bool; 2]) -> Result<Crb, CrbError> {
+    match resolves {
+        [true, true] => crb_from_fisher(fisher),
+        _ => {
+            if fisher.iter().any(|x| !x.is_finite()) {
+                return Err(CrbError::InvalidInput("non-finite Fisher information"));
+            }
+            let mut matrix = Matrix2::zeros();
+            for a in 0..2 {
+                let j = fisher[(a, a)];
+                matrix[(a, a)] = if !resolves[a] {
+                    f64::INFINITY
+                } else if j > 0.0 {
+                    1.0 / j
+                } else {
+                    return Err(CrbError::Singular { fisher });
+                };
+            }
+            Ok(Crb { fisher, matrix })
+        }
+    }
+}
+
 impl MagnitudeModel {
     /// Perfectly aligned UAV precoder: |c| = √N_u.
     pub fn aligned(upa: Upa, nu: usize) -> Self {
@@ -202,7 +230,7 @@ impl MagnitudeModel {
         if !(u.is_finite() && v.is_finite() && self.uav_amp.is_finite()) {
             return Err(CrbError::InvalidInput("non-finite direction or UAV amplitude"));
         }
-        crb_from_fisher(self.fisher(beams, u, v, noise_var))
+        crb_from_fisher_on(self.fisher(beams, u, v, noise_var), self.upa.resolves())
     }
 
     /// Per-axis CRB, with +∞ where (u, v) is not identifiable.

@@ -275,7 +275,8 @@ pub struct MlFit {
     pub uv: [f64; 2],
     pub amplitude: f64,
     /// Inverse Fisher information at the solution: the (u, v) block is the
-    /// CRB with the amplitude unknown.
+    /// CRB with the amplitude unknown. An axis the array does not resolve
+    /// (one element) has +∞ variance and no correlation: not measured.
     pub cov_uv: [[f64; 2]; 2],
     pub iterations: usize,
 }
@@ -288,28 +289,44 @@ pub struct MlFit {
 /// is the same algorithm evaluating every beam on its own, and gives the same
 /// result (tests compare them).
 pub fn fit_pattern(upa: &Upa, beams: &[Beam], y: &[f64], noise_var: f64, start: [f64; 2], span: [[f64; 2]; 2], max_iterations: usize) -> Option<MlFit> {
-    if !fit_inputs_valid(beams, y, noise_var) {
+    if !fit_inputs_valid(upa, beams, y, noise_var) {
         return None;
     }
-    fit_with(&mut AxisCached::new(upa, beams), y, noise_var, start, span, max_iterations)
+    fit_with(&mut AxisCached::new(upa, beams), upa.resolves(), y, noise_var, start, span, max_iterations)
 }
 
 /// [`fit_pattern`] with every beam's coupling evaluated on its own (slow
 /// reference path).
 pub fn fit_pattern_reference(upa: &Upa, beams: &[Beam], y: &[f64], noise_var: f64, start: [f64; 2], span: [[f64; 2]; 2], max_iterations: usize) -> Option<MlFit> {
-    if !fit_inputs_valid(beams, y, noise_var) {
+    if !fit_inputs_valid(upa, beams, y, noise_var) {
         return None;
     }
-    fit_with(&mut PerBeam { upa, beams }, y, noise_var, start, span, max_iterations)
+    fit_with(&mut PerBeam { upa, beams }, upa.resolves(), y, noise_var, start, span, max_iterations)
 }
 
-/// A magnitude per beam, at least three (u, v and A are unknown), and a
-/// positive noise variance: what both evaluation paths need to start.
-fn fit_inputs_valid(beams: &[Beam], y: &[f64], noise_var: f64) -> bool {
-    beams.len() == y.len() && beams.len() >= 3 && !noise_var.is_nan() && noise_var > 0.0
+/// A magnitude per beam, at least one per unknown (A and each axis the
+/// array resolves: three on a UPA, two on a ULA), and a positive noise
+/// variance: what both evaluation paths need to start.
+fn fit_inputs_valid(upa: &Upa, beams: &[Beam], y: &[f64], noise_var: f64) -> bool {
+    let unknowns = 1 + upa.resolves().iter().filter(|r| **r).count();
+    beams.len() == y.len() && beams.len() >= unknowns && !noise_var.is_nan() && noise_var > 0.0
 }
 
-fn fit_with(pat: &mut dyn PatternEval, y: &[f64], noise_var: f64, start: [f64; 2], span: [[f64; 2]; 2], max_iterations: usize) -> Option<MlFit> {
+/// Leave an axis the array does not resolve out of the fit: its magnitudes'
+/// derivatives are all zero (a flat pattern), so its Fisher row is zero and
+/// the 3×3 matrix singular. An identity row and a zero score keep it where
+/// it started while u (or v) and A are fitted as before.
+fn pin_unresolved(resolves: [bool; 2], f: &mut [f64; 6], sc: &mut [f64; 3]) {
+    // f = [uu, uv, uA, vv, vA, AA].
+    if !resolves[0] {
+        (f[0], f[1], f[2], sc[0]) = (1.0, 0.0, 0.0, 0.0);
+    }
+    if !resolves[1] {
+        (f[1], f[3], f[4], sc[1]) = (0.0, 1.0, 0.0, 0.0);
+    }
+}
+
+fn fit_with(pat: &mut dyn PatternEval, resolves: [bool; 2], y: &[f64], noise_var: f64, start: [f64; 2], span: [[f64; 2]; 2], max_iterations: usize) -> Option<MlFit> {
     if !(start[0].is_finite() && start[1].is_finite()) || y.iter().any(|v| !v.is_finite()) {
         return None;
     }
@@ -363,6 +380,7 @@ fn fit_with(pat: &mut dyn PatternEval, y: &[f64], noise_var: f64, start: [f64; 2
             f[4] += d[1] * d[2];
             f[5] += d[2] * d[2];
         }
+        pin_unresolved(resolves, &mut f, &mut sc);
         let score = Vector3::new(sc[0], sc[1], sc[2]) * inv_s2;
         fim = Matrix3::new(f[0], f[1], f[2], f[1], f[3], f[4], f[2], f[4], f[5]) * inv_s2;
         let step = fim.try_inverse()? * score;
@@ -390,12 +408,15 @@ fn fit_with(pat: &mut dyn PatternEval, y: &[f64], noise_var: f64, start: [f64; 2
         return None;
     }
     let cov = fim.try_inverse()?;
-    Some(MlFit {
-        uv: [th[0], th[1]],
-        amplitude: th[2],
-        cov_uv: [[cov[(0, 0)], cov[(0, 1)]], [cov[(1, 0)], cov[(1, 1)]]],
-        iterations,
-    })
+    let mut cov_uv = [[cov[(0, 0)], cov[(0, 1)]], [cov[(1, 0)], cov[(1, 1)]]];
+    // An axis left out carries no information: infinite variance, no
+    // correlation (the pinned row's 1/σ'² is not a variance of anything).
+    for a in (0..2).filter(|&a| !resolves[a]) {
+        cov_uv[a] = [0.0; 2];
+        cov_uv[1 - a][a] = 0.0;
+        cov_uv[a][a] = f64::INFINITY;
+    }
+    Some(MlFit { uv: [th[0], th[1]], amplitude: th[2], cov_uv, iterations })
 }
 
 #[cfg(test)]

@@ -85,9 +85,15 @@ impl<'a> BlockContext<'a> {
         self.params.grid_step(&self.upa)
     }
 
-    /// A grid of `half_points` steps either side of `centre`, per axis.
+    /// A grid of `half_points` steps either side of `centre`, per axis. On
+    /// an axis the array does not resolve (one element) the grid is the one
+    /// point of the prediction, wherever `centre` is: the pattern is flat
+    /// there, so no pilot is spent on it and the estimate keeps the flight
+    /// data's direction.
     pub fn grid_at(&self, centre: [f64; 2], half_points: [usize; 2]) -> CandidateSet {
-        CandidateSet::grid(centre, self.grid_step(), half_points, self.params.bits)
+        let r = self.upa.resolves();
+        let centre = [0, 1].map(|a| if r[a] { centre[a] } else { self.pred[a] });
+        CandidateSet::grid_on(&self.upa, centre, self.grid_step(), half_points, self.params.bits)
     }
 
     /// D_s around a centre, with the configured and widened half-width.

@@ -125,7 +125,10 @@ impl SchemeParams {
             let n_axis = if axis == 0 { upa.nx } else { upa.ny };
             let lo_here = lo * REFERENCE_ELEMENTS / n_axis as f64;
             let lobe = 2.0 / n_axis as f64;
-            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi && lo_here < lobe && hi >= step[axis]) {
+            // A one-element axis has no lobe to resolve: the GP's grid has
+            // one point along it, where its length scale does not matter.
+            let resolves = lo_here < lobe && hi >= step[axis];
+            if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi && (n_axis < 2 || resolves)) {
                 return Err(refuse(
                     if axis == 0 { "gp_bounds.length_u" } else { "gp_bounds.length_v" },
                     format!(

@@ -1,5 +1,5 @@
 //! `perturbation`: adaptive beamforming by perturbation (Fakharzadeh 2009, Zhao 2018).
-//! From the prediction, each iteration measures x ± δe_j on both axes (4 pilots), forms
+//! From the prediction, each iteration measures x ± δe_j on both axes (4 pilots; 2 on the one axis a ULA resolves), forms
 //! the finite-difference gradient, steps uphill and measures the new point (1 pilot),
 //! until the measured magnitude changes by less than ε or t_max is reached. A step
 //! that measures markedly worse is not taken (the best probe is, if it gained; else
@@ -28,6 +28,30 @@ pub fn fd_gradient(y: &[f64; 4], delta: [f64; 2]) -> [f64; 2] {
     [(y[0] - y[1]) / (2.0 * delta[0]), (y[2] - y[3]) / (2.0 * delta[1])]
 }
 
+/// The probe pairs x ± δ_a e_a of the resolved axes `axes`, in that order
+/// (u+, u−, v+, v− on a UPA).
+fn probes(x: [f64; 2], d: [f64; 2], axes: &[usize]) -> Vec<[f64; 2]> {
+    let mut out = Vec::with_capacity(2 * axes.len());
+    for &a in axes {
+        for sign in [1.0, -1.0] {
+            let mut q = x;
+            q[a] += sign * d[a];
+            out.push(q);
+        }
+    }
+    out
+}
+
+/// The finite-difference gradient of the probe magnitudes `m` ([`probes`]'
+/// order) scaled by `k`: [`fd_gradient`] on a UPA, 0 along an axis not probed.
+fn axis_gradient(m: &[f64], k: f64, d: [f64; 2], axes: &[usize]) -> [f64; 2] {
+    let mut g = [0.0; 2];
+    for (i, &a) in axes.iter().enumerate() {
+        g[a] = (m[2 * i] * k - m[2 * i + 1] * k) / (2.0 * d[a]);
+    }
+    g
+}
+
 impl Scheme for Perturbation {
     fn name(&self) -> &'static str {
         "perturbation"
@@ -45,6 +69,9 @@ impl Scheme for Perturbation {
         // Stay inside the span D_s would have: the same search region as the
         // GP schemes, so the comparison is like for like.
         let cs = ctx.candidate_set();
+        // Probe only the axes the array resolves: along a one-element axis
+        // the pattern is flat and a probe pair would measure nothing.
+        let axes: Vec<usize> = (0..2).filter(|&a| ctx.upa.resolves()[a]).collect();
         let mut x = ctx.pred;
         let y0 = fe.measure(&[Beam::exact(x[0], x[1])])?.magnitudes[0];
         // Magnitudes are normalised by the current point's, so η and ε are
@@ -59,17 +86,16 @@ impl Scheme for Perturbation {
         let mut iterations = 0;
         while iterations < p.max_iterations {
             iterations += 1;
-            let probe = [[x[0] + d[0], x[1]], [x[0] - d[0], x[1]], [x[0], x[1] + d[1]], [x[0], x[1] - d[1]]];
-            let beams = probe.map(|q| Beam::exact(q[0], q[1]));
+            let probe = probes(x, d, &axes);
+            let beams: Vec<Beam> = probe.iter().map(|q| Beam::exact(q[0], q[1])).collect();
             // Out of time after the first round: stop at the best point so far.
             let m = match fe.measure(&beams) {
                 Ok(m) => m.magnitudes,
                 Err(FrontEndError::OutOfTime) => break,
                 Err(e) => return Err(e),
             };
-            let m = [m[0], m[1], m[2], m[3]];
             let k = scale(y_prev);
-            let g = fd_gradient(&m.map(|v| v * k), d);
+            let g = axis_gradient(&m, k, d, &axes);
             // The gradient is a difference over ±δ: a step longer than δ
             // extrapolates it past where it was measured.
             let step = |a: usize| (eta[a] * g[a]).clamp(-d[a], d[a]);

@@ -39,7 +39,9 @@ impl SchemeOutput {
 pub struct PilotFit {
     pub uv: [f64; 2],
     /// The fit's covariance (the CRB), already inflated by the residual
-    /// ratio when the residuals say the pattern is not the ideal one.
+    /// ratio when the residuals say the pattern is not the ideal one. +∞
+    /// variance (no correlation) on an axis the array does not resolve: not
+    /// measured, and its NIS (below) leaves it out (one dof on a ULA).
     pub cov_uv: [[f64; 2]; 2],
     /// Running residual noise variance over the reported one (1 = the
     /// reported noise floor explains the residuals), with its effective

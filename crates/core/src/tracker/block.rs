@@ -106,6 +106,21 @@ pub fn resolve(out: Outcome, fallback: Option<Estimate>, coverage: Coverage, pre
     })
 }
 
+/// An axis the array does not resolve (one element: its pattern is flat)
+/// is not measured, whatever the scheme reports: its angular σ is +∞, so the
+/// innovation test, the expected gain and the predictor take no
+/// information from it (a finite σ there would be a fake measurement of the
+/// prediction fed back into the predictor).
+pub fn unmeasured_axes(mut out: SchemeOutput, upa: &Upa) -> SchemeOutput {
+    let r = upa.resolves();
+    if let Some(s) = out.angle_std.as_mut() {
+        for a in (0..2).filter(|&a| !r[a]) {
+            s[a] = f64::INFINITY;
+        }
+    }
+    out
+}
+
 /// What the beam direction rests on. `rejected`: the position update
 /// refused the estimate for a reason that says something about the beam.
 pub fn classify(fallback: Option<Estimate>, rejected: bool, pilots: usize, out: &SchemeOutput) -> Estimate {

@@ -65,6 +65,11 @@ impl Estimate {
 pub fn on_edge(uv: [f64; 2], span: [[f64; 2]; 2]) -> bool {
     (0..2).any(|a| {
         let (lo, hi) = (span[0][a], span[1][a]);
+        // A span of no width is an axis not searched (a one-element axis,
+        // one grid point): the estimate sits on it by construction.
+        if hi == lo {
+            return false;
+        }
         let tol = 1e-9 * (hi - lo).abs().max(1e-12);
         (uv[a] - lo).abs() <= tol || (uv[a] - hi).abs() <= tol
     })

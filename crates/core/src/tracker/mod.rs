@@ -230,7 +230,7 @@ impl Tracker {
         let cost = p.airtime.cost(pilots, rounds, p.pilot_period_s);
         let fallback = block::fallback(&out, &evidence, ctx.flight.as_ref(), t - fix.t, p);
         let contradicted = block::contradicted(&out, fallback, &evidence, ctx.nominal_rho, &p.upa, pred_uv);
-        let out = block::resolve(out, fallback, coverage, pred_uv, &p.fov);
+        let out = block::unmeasured_axes(block::resolve(out, fallback, coverage, pred_uv, &p.fov), &p.upa);
         if ran {
             self.calibrate(t, &raw_fix);
         }
@@ -376,7 +376,17 @@ fn angle_to_position_cov(frame: &ArrayFrame, pos: &Vector3<f64>, std: [f64; 2]) 
         b[axis] -= h;
         if let (Some(pa), Some(pb)) = (f(a[0], a[1]), f(b[0], b[1])) {
             let j = (pa - pb) / (2.0 * h);
-            cov += j * j.transpose() * (s * s);
+            if s.is_finite() {
+                cov += j * j.transpose() * (s * s);
+            } else {
+                // An axis the beam says nothing about (a one-element axis):
+                // the uninformative 1e6 m² along the direction it moves the
+                // position, so the predictor keeps its own there.
+                let n = j.norm();
+                if n > 0.0 {
+                    cov += (j / n) * (j / n).transpose() * 1e6;
+                }
+            }
         } else {
             return Matrix3::identity() * 1e6;
         }

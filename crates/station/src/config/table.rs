@@ -87,10 +87,11 @@ section! {
 
 section! {
     RawArray "array" {
-        // Below 2×2 the array has no beam to steer in one axis: the search
-        // never converges (a 1×1 array spent 55,807 pilots per block).
-        nx: i64 = Int(2, 64) => array.nx;
-        ny: i64 = Int(2, 64) => array.ny;
+        // One element on an axis is a linear array (a 16 × 1 ULA): the
+        // schemes spend no pilot along it. At least 2 elements in all
+        // (`validate::keys_agree`): a 1×1 array has no beam to steer.
+        nx: i64 = Int(1, 64) => array.nx;
+        ny: i64 = Int(1, 64) => array.ny;
         phase_bits: i64 = Int(1, 8) => array.phase_bits, core "bits" => scheme.bits;
         yaw_deg: f64 = Float(-360.0, 360.0) => array.yaw_deg;
         tilt_deg: f64 = Float(0.0, 90.0) => array.tilt_deg;

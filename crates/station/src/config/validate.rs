@@ -14,6 +14,15 @@ pub(super) fn config(r: RawConfig) -> Result<Config> {
 
 /// Checks across sections (also run after the command-line flags).
 pub(super) fn keys_agree(cfg: &Config) -> Result<()> {
+    // One element per axis is a ULA; one in all steers nothing (a 1×1
+    // array once spent 55,807 pilots per block searching for a beam).
+    if cfg.array.nx * cfg.array.ny < 2 {
+        return Err(ConfigError::invalid(
+            "array.ny",
+            format!("at least 2 elements in all (nx × ny ≥ 2; nx = {})", cfg.array.nx),
+            cfg.array.ny,
+        ));
+    }
     // A front-end request that may outlast the pilot block misses the
     // block's deadline every time it is slow (1000 ms with T_p 10 ms:
     // every late reply a miss). The in-process simulator has no timeout.

@@ -176,14 +176,19 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
-/// `NXxNY` (e.g. `16x16`) → the array, 1…64 elements per axis as the config allows.
+/// `NXxNY` (e.g. `16x16`, `16x1`) → the array, 1…64 elements per axis and
+/// at least 2 in all, as the config allows.
 fn parse_array(s: &str) -> Result<Upa, String> {
     let (a, b) = s.split_once(['x', 'X', '×']).ok_or_else(|| format!("{s:?}: expected NXxNY, e.g. 16x16"))?;
     let n = |t: &str| match t.trim().parse::<usize>() {
         Ok(n) if (1..=64).contains(&n) => Ok(n),
         _ => Err(format!("{s:?}: elements per axis must be 1…64")),
     };
-    Ok(Upa::new(n(a)?, n(b)?))
+    let upa = Upa::new(n(a)?, n(b)?);
+    if upa.len() < 2 {
+        return Err(format!("{s:?}: at least 2 elements in all"));
+    }
+    Ok(upa)
 }
 
 impl Options {

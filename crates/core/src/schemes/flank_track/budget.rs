@@ -27,8 +27,10 @@ pub struct BudgetInputs {
     pub kappa: [f64; 2],
     /// Aligned receive SNR ρ (linear).
     pub rho: f64,
-    /// Fisher information per axis one cross of four flank pilots carries.
+    /// Fisher information per axis one cross of flank pilots carries, and
+    /// its pilots (four; two on an array resolving one axis).
     pub info_per_cross: [f64; 2],
+    pub pilots_per_cross: usize,
     /// Air time of one pilot as a fraction of the block.
     pub pilot_cost: f64,
     /// The expected gain loss (1 − E[G]) never allowed to pass this.
@@ -92,13 +94,14 @@ pub fn decide(b: &BudgetInputs) -> Decision {
     // No cycle within the horizon costs less per block than its pilots
     // spread over the whole horizon, C_1/horizon: below that, and inside the
     // bound, nothing pays — the common case, decided without the look-ahead.
-    let floor = 4.0 * b.pilot_cost * se / b.horizon.max(1) as f64;
+    let pilots = b.pilots_per_cross as f64;
+    let floor = pilots * b.pilot_cost * se / b.horizon.max(1) as f64;
     if loss_now < floor && gl_now <= b.max_loss {
         return Decision { crosses: 0, loss_now, rate_star: floor, gain_loss_now: gl_now };
     }
     for m in 1..=b.max_crosses.max(1) {
         let mut f = after_crosses(b, m);
-        let cost = 4.0 * m as f64 * b.pilot_cost * se;
+        let cost = pilots * m as f64 * b.pilot_cost * se;
         let mut total = cost;
         let mut rate_m = f64::INFINITY;
         let mut due = b.fixes.map(|s| s.next_in);
@@ -161,6 +164,7 @@ mod tests {
             kappa: [51.8; 2],
             rho: 5120.0,
             info_per_cross: [6e5; 2],
+            pilots_per_cross: 4,
             pilot_cost: 8.93e-4,
             max_loss: 1e-4,
             max_crosses: 4,

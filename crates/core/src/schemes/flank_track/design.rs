@@ -35,7 +35,10 @@ pub fn flank_offset(n: usize) -> f64 {
     0.5 * (a + b)
 }
 
-/// A measurement design for one block.
+/// A measurement design for one block. An axis whose offset is 0 is one
+/// the array does not resolve (one element, a flat pattern): no beam is
+/// placed along it (a cross is then the pair of flank beams of the other
+/// axis, a grid one row).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Design {
     /// No pilots: the filter carries the beam.
@@ -47,10 +50,17 @@ pub enum Design {
 }
 
 impl Design {
+    /// Pilots of the design on an array that resolves both axes.
     pub fn pilots(self) -> usize {
+        self.pilots_with([1.0, 1.0])
+    }
+
+    /// Pilots of the design with these flank offsets (0: an axis not
+    /// resolved, which gets no flank pair).
+    pub fn pilots_with(self, offset: [f64; 2]) -> usize {
         match self {
             Design::None => 0,
-            Design::Cross { repeats } => 4 * repeats,
+            Design::Cross { repeats } => 2 * offset.iter().filter(|d| **d > 0.0).count() * repeats,
             Design::Grid { half } => (2 * half[0] + 1) * (2 * half[1] + 1),
         }
     }
@@ -63,11 +73,15 @@ impl Design {
             Design::None => Vec::new(),
             Design::Cross { repeats } => {
                 let cross = [[u + du, v], [u - du, v], [u, v + dv], [u, v - dv]];
+                // A flank pair along an axis with offset 0 would be two
+                // beams at the centre, saying nothing about either axis.
+                let used = |i: usize| offset[i / 2] > 0.0;
+                let cross: Vec<_> = cross.iter().enumerate().filter(|(i, _)| used(*i)).map(|(_, x)| *x).collect();
                 (0..repeats).flat_map(|_| cross.iter().map(|x| Beam::exact(x[0], x[1]))).collect()
             }
             Design::Grid { half } => {
                 let (hu, hv) = (half[0] as i64, half[1] as i64);
-                let mut b = Vec::with_capacity(self.pilots());
+                let mut b = Vec::with_capacity(self.pilots_with(offset));
                 for j in -hv..=hv {
                     for i in -hu..=hu {
                         b.push(Beam::exact(u + i as f64 * du, v + j as f64 * dv));
@@ -118,5 +132,19 @@ mod tests {
         assert_eq!((b.len(), g.pilots()), (15, 15));
         assert!((b[0].u + 0.1).abs() < 1e-12 && (b[0].v + 0.04).abs() < 1e-12);
         assert_eq!(Design::None.pilots(), 0);
+    }
+
+    /// With an axis not resolved (offset 0, a ULA) the cross is the other
+    /// axis's flank pair, and a grid with no half-width there is one row.
+    #[test]
+    fn a_flat_axis_gets_no_beams() {
+        let c = Design::Cross { repeats: 2 };
+        let b = c.beams([0.1, 0.2], [0.08, 0.0]);
+        assert_eq!((b.len(), c.pilots_with([0.08, 0.0])), (4, 4));
+        assert!(b.iter().all(|x| x.v == 0.2 && (x.u - 0.1).abs() > 0.07));
+        let g = Design::Grid { half: [2, 0] };
+        let b = g.beams([0.0, 0.3], [0.05, 0.0]);
+        assert_eq!((b.len(), g.pilots_with([0.05, 0.0])), (5, 5));
+        assert!(b.iter().all(|x| x.v == 0.3));
     }
 }

@@ -94,7 +94,9 @@ impl FlankTrack {
         match self.offsets {
             Some((n, d)) if n == ns => d,
             _ => {
-                let d = ns.map(flank_offset);
+                // A one-element axis has no flank (its pattern is flat):
+                // offset 0, which the designs read as "no beams along it".
+                let d = ns.map(|n| if n >= 2 { flank_offset(n) } else { 0.0 });
                 self.offsets = Some((ns, d));
                 d
             }
@@ -236,11 +238,13 @@ impl FlankTrack {
     fn decide(&self, ctx: &BlockContext, fl: &FlightPrior, track: &Track, offset: [f64; 2], kappa: [f64; 2]) -> (Design, Option<Decision>) {
         let p = &ctx.params.flank;
         let sigma = [track.axes[0].pxx.sqrt(), track.axes[1].pxx.sqrt()];
-        let needs_grid = (0..2).any(|a| 3.0 * sigma[a] > p.capture * offset[a]);
+        // Only the axes the array resolves (offset > 0): a flat axis's
+        // uncertainty costs no gain and no pilot can reduce it.
+        let needs_grid = (0..2).any(|a| offset[a] > 0.0 && 3.0 * sigma[a] > p.capture * offset[a]);
         let sig = self.signal(ctx);
         let mut decision = None;
         let candidate = if needs_grid {
-            let half = [0, 1].map(|a| ((3.0 * sigma[a] / offset[a]).ceil() as usize).clamp(1, p.max_grid_half));
+            let half = [0, 1].map(|a| if offset[a] > 0.0 { ((3.0 * sigma[a] / offset[a]).ceil() as usize).clamp(1, p.max_grid_half) } else { 0 });
             Design::Grid { half }
         } else if sig.rho < detection(p) {
             // Pilots too weak to be detected buy nothing: probe with one
@@ -263,7 +267,7 @@ impl FlankTrack {
                 Design::Cross { repeats: d.crosses }
             }
         };
-        let design = if !p.pilots || self.backs_off(ctx, candidate, sig.rho, kappa, track) { Design::None } else { candidate };
+        let design = if !p.pilots || self.backs_off(ctx, candidate, sig.rho, kappa, track, offset) { Design::None } else { candidate };
         (design, decision)
     }
 
@@ -295,6 +299,7 @@ impl FlankTrack {
             kappa,
             rho: sig.rho.max(1e-6),
             info_per_cross: info,
+            pilots_per_cross: probe.len(),
             pilot_cost: ctx.pilot_cost,
             max_loss: p.max_loss,
             max_crosses: p.max_crosses,
@@ -306,10 +311,10 @@ impl FlankTrack {
     /// miss (up to 32 blocks), but never waits longer than the beam loss
     /// being suffered takes to outweigh one attempt's air time: a narrow
     /// beam on the flight data alone loses far more than a grid costs.
-    fn backs_off(&self, ctx: &BlockContext, candidate: Design, rho: f64, kappa: [f64; 2], track: &Track) -> bool {
+    fn backs_off(&self, ctx: &BlockContext, candidate: Design, rho: f64, kappa: [f64; 2], track: &Track, offset: [f64; 2]) -> bool {
         self.misses >= 2 && candidate != Design::None && {
             let loss = budget::se_loss(rho, budget::gain_loss(kappa, [track.axes[0].pxx, track.axes[1].pxx]));
-            let attempt = candidate.pilots() as f64 * ctx.pilot_cost * (1.0 + rho).log2();
+            let attempt = candidate.pilots_with(offset) as f64 * ctx.pilot_cost * (1.0 + rho).log2();
             let by_loss = if loss > 0.0 { (attempt / loss).ceil().min(32.0) as u32 } else { 32 };
             let interval = (1u32 << (self.misses - 1).min(5)).min(by_loss.max(1));
             self.since_attempt + 1 < interval
@@ -356,7 +361,12 @@ impl FlankTrack {
             if inflate > 1.0 {
                 fit.cov_uv = fit.cov_uv.map(|row| row.map(|c| c * inflate));
             }
-            let nis = (0..2).map(|a| (fit.uv[a] - track.axes[a].x).powi(2) / (track.axes[a].pxx + fit.cov_uv[a][a]).max(f64::MIN_POSITIVE)).sum();
+            // Over the axes the fit measured (an unresolved axis has +∞
+            // variance: no information, and no innovation either).
+            let nis = (0..2)
+                .filter(|&a| fit.cov_uv[a][a].is_finite())
+                .map(|a| (fit.uv[a] - track.axes[a].x).powi(2) / (track.axes[a].pxx + fit.cov_uv[a][a]).max(f64::MIN_POSITIVE))
+                .sum();
             self.last_fit = Some(PilotFit { uv: fit.uv, cov_uv: fit.cov_uv, resid_ratio: self.resid_ratio(), nis: Some(nis) });
             self.fuse(ctx, fl, track, &fit, nv, &mut out);
         }
@@ -394,7 +404,10 @@ impl FlankTrack {
         // A fit off the visible region (u² + v² ≥ 1) is no direction: a fit
         // of a wide grid at the horizon can land there.
         let physical = fit.uv[0] * fit.uv[0] + fit.uv[1] * fit.uv[1] < 1.0;
-        let mut usable = physical && r.iter().all(|v| v.is_finite() && *v > 0.0);
+        // An axis the array does not resolve has r = +∞ (not measured): the
+        // filter's update skips it, and it does not make the fit unusable.
+        let resolves = ctx.upa.resolves();
+        let mut usable = physical && (0..2).all(|a| !resolves[a] || (r[a].is_finite() && r[a] > 0.0));
         if !consistent(track) {
             // The filter and the pilots disagree: if the flight
             // data sides with the pilots the filter was wrong.
@@ -445,6 +458,12 @@ impl Scheme for FlankTrack {
         let offset = self.flank_offsets(ns);
         let kappa = ns.map(|n| peak_curvature(n, true) / 2.0);
         let mut track = self.carry(ctx.t, &fl);
+        // An axis the array does not resolve stays on the prediction: no
+        // pilot can move it, and the beams and the estimate keep the flight
+        // data's direction there.
+        for a in (0..2).filter(|&a| !ctx.upa.resolves()[a]) {
+            track.axes[a].x = ctx.pred[a];
+        }
         let (design, decision) = self.decide(ctx, &fl, &track, offset, kappa);
         let measured = if design != Design::None {
             self.measure_and_fuse(ctx, fe, &fl, &mut track, design, offset)?

@@ -155,7 +155,8 @@ fn half_width(ctx: &BlockContext) -> [f64; 2] {
 /// Whether the serving beam lies outside ±B_s (widened) of the prediction.
 fn drifted(ctx: &BlockContext, beam: [f64; 2]) -> bool {
     let b = half_width(ctx);
-    (0..2).any(|a| (beam[a] - ctx.pred[a]).abs() > b[a] * (1.0 + 1e-9))
+    let r = ctx.upa.resolves();
+    (0..2).any(|a| r[a] && (beam[a] - ctx.pred[a]).abs() > b[a] * (1.0 + 1e-9))
 }
 
 /// The P1 sweep: (2m+1)² beams spanning ±B_s around the fine-grid point
@@ -177,8 +178,11 @@ fn p1_set(ctx: &BlockContext) -> CandidateSet {
     };
     let c = ctx.grid_at(ctx.pred, [0, 0]).point(0);
     let m = m as i64;
-    let axis = |c: f64, s: f64| (-m..=m).map(|i| c + i as f64 * s).collect::<Vec<_>>();
-    CandidateSet { us: axis(c[0], step[0]), vs: axis(c[1], step[1]), step, bits: ctx.params.bits }
+    // An axis the array does not resolve is swept at one point (its
+    // pattern is flat): `c` is the prediction there.
+    let r = ctx.upa.resolves();
+    let axis = |a: usize| if r[a] { (-m..=m).map(|i| c[a] + i as f64 * step[a]).collect::<Vec<_>>() } else { vec![c[a]] };
+    CandidateSet { us: axis(0), vs: axis(1), step, bits: ctx.params.bits }
 }
 
 /// The bounding box of a measured set's grid points and of where its beams

@@ -49,6 +49,30 @@ const MAX_OFFSET_M: f64 = 100.0;
 const MAX_LATENCY_S: f64 = 2.0;
 const MAX_MOUNT_RAD: f64 = 0.2;
 
+/// Take an axis the fit did not measure (+∞ variance: a one-element axis of
+/// the array, whose pattern is flat) out of the update: its row of H, its
+/// innovation and its noise become zero with a unit variance, so the gain
+/// on it is zero and the update is the scalar one of the measured axis —
+/// no information, rather than the fake measurement its value (the
+/// prediction) would be. Returns the measured axes (the NIS's dof) and the
+/// unit variance to add to the innovation covariance on the others (it
+/// keeps S invertible and, with H's row zero, moves nothing).
+fn unmeasured(hm: &mut H, nu: &mut Vector2<f64>, fit: &mut Matrix2<f64>) -> (f64, Matrix2<f64>) {
+    let (mut dof, mut pad) = (2.0, Matrix2::zeros());
+    for a in 0..2 {
+        if !fit[(a, a)].is_finite() {
+            hm.row_mut(a).fill(0.0);
+            nu[a] = 0.0;
+            fit[(a, 1 - a)] = 0.0;
+            fit[(1 - a, a)] = 0.0;
+            fit[(a, a)] = 0.0;
+            pad[(a, a)] = 1.0;
+            dof -= 1.0;
+        }
+    }
+    (dof, pad)
+}
+
 impl Calibration {
     pub fn new(params: &CalibrationParams) -> Self {
         let mut p = M::zeros();
@@ -138,18 +162,19 @@ impl Calibration {
         }
         self.declared_sigma = obs.gps_sigma[0];
         self.propagate(obs.t);
-        let Some((z, hm)) = Self::jacobian(&self.x, obs, frame) else { return };
-        let fit = Matrix2::new(obs.cov_uv[0][0], obs.cov_uv[0][1], obs.cov_uv[1][0], obs.cov_uv[1][1]);
+        let Some((z, mut hm)) = Self::jacobian(&self.x, obs, frame) else { return };
+        let mut fit = Matrix2::new(obs.cov_uv[0][0], obs.cov_uv[0][1], obs.cov_uv[1][0], obs.cov_uv[1][1]);
+        let mut nu = Vector2::new(obs.uv[0], obs.uv[1]) - z;
+        let (dof, pad) = unmeasured(&mut hm, &mut nu, &mut fit);
         let hph = hm * self.p * hm.transpose();
-        let nu = Vector2::new(obs.uv[0], obs.uv[1]) - z;
         let nis_of = |r: Matrix2<f64>| (hph + r).try_inverse().map(|si| (nu.transpose() * si * nu)[(0, 0)]);
-        let Some(nis_here) = nis_of(fit + Self::gps_noise(&hm, obs.gps_sigma)) else { return };
+        let Some(nis_here) = nis_of(fit + Self::gps_noise(&hm, obs.gps_sigma) + pad) else { return };
         // The model check judges the prediction the beam rests on: the
         // scheme's, when it says how sure it was; else this filter's.
-        self.check.push(obs.scheme_nis.unwrap_or(nis_here), 2.0, self.params.inflate_nis);
+        self.check.push(obs.scheme_nis.unwrap_or(nis_here), dof, self.params.inflate_nis);
         self.mismatch_run = if self.check.mismatch(self.params.mismatch_nis) { self.mismatch_run + 1 } else { 0 };
         self.latched |= self.mismatch_run >= 3;
-        let r = fit + Self::gps_noise(&hm, obs.gps_sigma);
+        let r = fit + Self::gps_noise(&hm, obs.gps_sigma) + pad;
         let s = hph + r;
         let Some(si) = s.try_inverse() else { return };
         let nis = (nu.transpose() * si * nu)[(0, 0)];

@@ -16,12 +16,14 @@ pub struct FitObservation {
     pub vel: Vector3<f64>,
     /// How old that fix is at `t` (s).
     pub fix_age_s: f64,
-    /// The pilots' direction (array frame) and its covariance.
+    /// The pilots' direction (array frame) and its covariance (+∞ variance
+    /// on an axis not measured: the calibration takes nothing from it).
     pub uv: [f64; 2],
     pub cov_uv: [[f64; 2]; 2],
     /// Declared GPS σ per horizontal axis and vertically (m).
     pub gps_sigma: [f64; 3],
-    /// The scheme's NIS of the fit against its own prediction (2 dof).
+    /// The scheme's NIS of the fit against its own prediction (one dof per
+    /// measured axis: 2 on a UPA).
     pub scheme_nis: Option<f64>,
 }
 
