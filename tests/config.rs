@@ -412,8 +412,9 @@ fn configs_that_cannot_work_are_refused_by_key() {
         (format!("{UDP_FE}timeout_ms = 10\n"), &["frontend.timeout_ms", "less than", "10 ms"]),
         (format!("{UDP_FE}timeout_ms = 5\n[tracker]\npilot_period_ms = 5\n"), &["frontend.timeout_ms", "(5 ms)"]),
         ("[tracker]\npilot_period_ms = 1\n".into(), &["tracker.pilot_period_ms", "2..=1000", "found 1"]),
-        ("[array]\nnx = 1\nny = 1\n".into(), &["array.nx", "2..=64", "found 1"]),
-        ("[array]\nny = 1\n".into(), &["array.ny", "2..=64"]),
+        // One element per axis is a ULA (issue 27); one in all is not an array.
+        ("[array]\nnx = 1\nny = 1\n".into(), &["array.ny", "at least 2 elements", "found 1"]),
+        ("[array]\nny = 0\n".into(), &["array.ny", "1..=64"]),
         ("[publish]\ntargets = [\"udpout:255.255.255.255:9000\"]\n".into(), &["publish.targets[0]", "broadcast", "allow_broadcast", "255.255.255.255:9000"]),
         ("[publish]\ntargets = [\"udpout:127.0.0.1:9000\", \"udpout:239.1.2.3:9000\"]\n".into(), &["publish.targets[1]", "multicast", "239.1.2.3"]),
         ("[publish]\ntargets = [\"udpout:[ff02::1]:9000\"]\nallow_broadcast = true\n".into(), &["publish.targets[0]", "multicast"]),
@@ -435,6 +436,9 @@ fn configs_that_cannot_work_are_refused_by_key() {
     assert_eq!(user("[tracker]\npilot_period_ms = 2\n").expect("T_p 2 ms").tracker.pilot_period, Duration::from_millis(2));
     let a = user("[array]\nnx = 2\nny = 2\n").expect("2×2");
     assert_eq!((a.array.nx, a.array.ny), (2, 2));
+    let l = user("[array]\nnx = 16\nny = 1\n").expect("16×1 ULA");
+    assert_eq!((l.array.nx, l.array.ny), (16, 1));
+    user("[array]\nnx = 2\nny = 1\n").expect("2 elements in all");
     let b = user("[publish]\ntargets = [\"udpout:255.255.255.255:9000\", \"udpout:10.0.0.255:9000\"]\nallow_broadcast = true\n").expect("broadcast allowed");
     assert!(b.publish.allow_broadcast && b.publish.targets.len() == 2);
     user("[publish]\ntargets = [\"udpout:127.0.0.1:65535\", \"udpout:localhost:9000\"]\n").expect("unicast");

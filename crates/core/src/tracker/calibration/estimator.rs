@@ -414,4 +414,29 @@ mod tests {
         let fresh = observe_aged(Vector3::new(2.0, -3.0, 1.0), 0.15, mount, 1200, false, 3, 0.4);
         assert!(fresh.report(0.5).fits > 1000, "a fix within the age limit is used");
     }
+
+    /// A fit from a one-row array (a ULA: v not measured, +∞ variance, its
+    /// value any — here far off) gives v no information: the update equals
+    /// the one with v's variance at 1e30, the filter stays finite, and the
+    /// model check counts one degree of freedom.
+    #[test]
+    fn an_unmeasured_axis_gives_no_information() {
+        let configured = ArrayFrame::default();
+        let (mut flat, mut huge) = (Calibration::new(&CalibrationParams::default()), Calibration::new(&CalibrationParams::default()));
+        for i in 0..200 {
+            let t = i as f64 * 0.1;
+            let (p, v) = diamond(t, false);
+            let d = configured.enu_to_array(&(p - Vector3::new(2.0, -3.0, 0.0))).normalize();
+            let obs = |var: f64| FitObservation { t, pos: p, vel: v, fix_age_s: 0.0, uv: [d.x, 0.9], cov_uv: [[1e-6, 0.0], [0.0, var]], gps_sigma: [0.5, 0.5, 0.75], scheme_nis: None };
+            flat.update(&obs(f64::INFINITY), &configured, None);
+            let mut o = obs(1e30);
+            o.uv[1] = d.y;
+            huge.update(&o, &configured, None);
+        }
+        assert!(flat.x.iter().chain(flat.p.iter()).all(|x| x.is_finite()), "{:?}", flat.x);
+        assert!((flat.x - huge.x).norm() < 1e-6, "{:?} vs {:?}", flat.x, huge.x);
+        assert!(flat.fits > 150, "the u measurements are used: {} fits", flat.fits);
+        let r = flat.report(0.5);
+        assert!(r.nis.is_finite(), "{r:?}");
+    }
 }
