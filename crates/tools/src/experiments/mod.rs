@@ -309,3 +309,16 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_array_accepts_a_ula_and_refuses_a_single_element() {
+        assert_eq!(parse_array("16x1"), Ok(Upa::new(16, 1)));
+        assert_eq!(parse_array("1×16"), Ok(Upa::new(1, 16)));
+        assert!(parse_array("1x1").is_err());
+        assert!(parse_array("16x0").is_err());
+    }
+}
