@@ -176,14 +176,19 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
-/// `NXxNY` (e.g. `16x16`) → the array, 1…64 elements per axis as the config allows.
+/// `NXxNY` (e.g. `16x16`, `16x1`) → the array, 1…64 elements per axis and
+/// at least 2 in all, as the config allows.
 fn parse_array(s: &str) -> Result<Upa, String> {
     let (a, b) = s.split_once(['x', 'X', '×']).ok_or_else(|| format!("{s:?}: expected NXxNY, e.g. 16x16"))?;
     let n = |t: &str| match t.trim().parse::<usize>() {
         Ok(n) if (1..=64).contains(&n) => Ok(n),
         _ => Err(format!("{s:?}: elements per axis must be 1…64")),
     };
-    Ok(Upa::new(n(a)?, n(b)?))
+    let upa = Upa::new(n(a)?, n(b)?);
+    if upa.len() < 2 {
+        return Err(format!("{s:?}: at least 2 elements in all"));
+    }
+    Ok(upa)
 }
 
 impl Options {
@@ -303,4 +308,17 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
         anyhow::bail!("{} required check(s) failed at the reference settings: {}", failed.len(), failed.join("; "));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parse_array_accepts_a_ula_and_refuses_a_single_element() {
+        assert_eq!(parse_array("16x1"), Ok(Upa::new(16, 1)));
+        assert_eq!(parse_array("1×16"), Ok(Upa::new(1, 16)));
+        assert!(parse_array("1x1").is_err());
+        assert!(parse_array("16x0").is_err());
+    }
 }

@@ -49,6 +49,30 @@ const MAX_OFFSET_M: f64 = 100.0;
 const MAX_LATENCY_S: f64 = 2.0;
 const MAX_MOUNT_RAD: f64 = 0.2;
 
+/// Take an axis the fit did not measure (+∞ variance: a one-element axis of
+/// the array, whose pattern is flat) out of the update: its row of H, its
+/// innovation and its noise become zero with a unit variance, so the gain
+/// on it is zero and the update is the scalar one of the measured axis —
+/// no information, rather than the fake measurement its value (the
+/// prediction) would be. Returns the measured axes (the NIS's dof) and the
+/// unit variance to add to the innovation covariance on the others (it
+/// keeps S invertible and, with H's row zero, moves nothing).
+fn unmeasured(hm: &mut H, nu: &mut Vector2<f64>, fit: &mut Matrix2<f64>) -> (f64, Matrix2<f64>) {
+    let (mut dof, mut pad) = (2.0, Matrix2::zeros());
+    for a in 0..2 {
+        if !fit[(a, a)].is_finite() {
+            hm.row_mut(a).fill(0.0);
+            nu[a] = 0.0;
+            fit[(a, 1 - a)] = 0.0;
+            fit[(1 - a, a)] = 0.0;
+            fit[(a, a)] = 0.0;
+            pad[(a, a)] = 1.0;
+            dof -= 1.0;
+        }
+    }
+    (dof, pad)
+}
+
 impl Calibration {
     pub fn new(params: &CalibrationParams) -> Self {
         let mut p = M::zeros();
@@ -138,18 +162,19 @@ impl Calibration {
         }
         self.declared_sigma = obs.gps_sigma[0];
         self.propagate(obs.t);
-        let Some((z, hm)) = Self::jacobian(&self.x, obs, frame) else { return };
-        let fit = Matrix2::new(obs.cov_uv[0][0], obs.cov_uv[0][1], obs.cov_uv[1][0], obs.cov_uv[1][1]);
+        let Some((z, mut hm)) = Self::jacobian(&self.x, obs, frame) else { return };
+        let mut fit = Matrix2::new(obs.cov_uv[0][0], obs.cov_uv[0][1], obs.cov_uv[1][0], obs.cov_uv[1][1]);
+        let mut nu = Vector2::new(obs.uv[0], obs.uv[1]) - z;
+        let (dof, pad) = unmeasured(&mut hm, &mut nu, &mut fit);
         let hph = hm * self.p * hm.transpose();
-        let nu = Vector2::new(obs.uv[0], obs.uv[1]) - z;
         let nis_of = |r: Matrix2<f64>| (hph + r).try_inverse().map(|si| (nu.transpose() * si * nu)[(0, 0)]);
-        let Some(nis_here) = nis_of(fit + Self::gps_noise(&hm, obs.gps_sigma)) else { return };
+        let Some(nis_here) = nis_of(fit + Self::gps_noise(&hm, obs.gps_sigma) + pad) else { return };
         // The model check judges the prediction the beam rests on: the
         // scheme's, when it says how sure it was; else this filter's.
-        self.check.push(obs.scheme_nis.unwrap_or(nis_here), 2.0, self.params.inflate_nis);
+        self.check.push(obs.scheme_nis.unwrap_or(nis_here), dof, self.params.inflate_nis);
         self.mismatch_run = if self.check.mismatch(self.params.mismatch_nis) { self.mismatch_run + 1 } else { 0 };
         self.latched |= self.mismatch_run >= 3;
-        let r = fit + Self::gps_noise(&hm, obs.gps_sigma);
+        let r = fit + Self::gps_noise(&hm, obs.gps_sigma) + pad;
         let s = hph + r;
         let Some(si) = s.try_inverse() else { return };
         let nis = (nu.transpose() * si * nu)[(0, 0)];
@@ -388,5 +413,30 @@ mod tests {
         assert_eq!(cal.correction(), Correction::default());
         let fresh = observe_aged(Vector3::new(2.0, -3.0, 1.0), 0.15, mount, 1200, false, 3, 0.4);
         assert!(fresh.report(0.5).fits > 1000, "a fix within the age limit is used");
+    }
+
+    /// A fit from a one-row array (a ULA: v not measured, +∞ variance, its
+    /// value any — here far off) gives v no information: the update equals
+    /// the one with v's variance at 1e30, the filter stays finite, and the
+    /// model check counts one degree of freedom.
+    #[test]
+    fn an_unmeasured_axis_gives_no_information() {
+        let configured = ArrayFrame::default();
+        let (mut flat, mut huge) = (Calibration::new(&CalibrationParams::default()), Calibration::new(&CalibrationParams::default()));
+        for i in 0..200 {
+            let t = i as f64 * 0.1;
+            let (p, v) = diamond(t, false);
+            let d = configured.enu_to_array(&(p - Vector3::new(2.0, -3.0, 0.0))).normalize();
+            let obs = |var: f64| FitObservation { t, pos: p, vel: v, fix_age_s: 0.0, uv: [d.x, 0.9], cov_uv: [[1e-6, 0.0], [0.0, var]], gps_sigma: [0.5, 0.5, 0.75], scheme_nis: None };
+            flat.update(&obs(f64::INFINITY), &configured, None);
+            let mut o = obs(1e30);
+            o.uv[1] = d.y;
+            huge.update(&o, &configured, None);
+        }
+        assert!(flat.x.iter().chain(flat.p.iter()).all(|x| x.is_finite()), "{:?}", flat.x);
+        assert!((flat.x - huge.x).norm() < 1e-6, "{:?} vs {:?}", flat.x, huge.x);
+        assert!(flat.fits > 150, "the u measurements are used: {} fits", flat.fits);
+        let r = flat.report(0.5);
+        assert!(r.nis.is_finite(), "{r:?}");
     }
 }
