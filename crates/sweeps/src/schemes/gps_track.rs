@@ -123,12 +123,12 @@ impl GpsTrack {
     }
 
     /// Feed a measured u to the calibration filter (v unmeasured on a ULA:
-    /// its variance spans the whole visible range).
+    /// an infinite variance takes it out of the update, one dof).
     fn observe(&mut self, s: &Step, u: f64, v_pred: f64) {
         let var_u = self.meas_var;
         let Some((f, frame)) = self.mount.as_mut() else { return };
         let g = self.p.gps_sigma_m;
-        let var_v = if self.nb.is_planar() { var_u } else { 1.0 };
+        let var_v = if self.nb.is_planar() { var_u } else { f64::INFINITY };
         let v = if self.nb.is_planar() { v_pred } else { frame.enu_to_array(&s.pos_enu).normalize().y };
         let obs = FitObservation {
             t: s.t,
