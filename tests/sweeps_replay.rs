@@ -51,6 +51,19 @@ fn targets_on_the_synthetic_campaign() {
     assert_eq!((f(ex, "mean_loss_db"), f(ex, "reads_per_sample"), f(ex, "top1")), (0.0, 64.0, 1.0));
     assert!(f(track, "mean_loss_db") < f(nr, "mean_loss_db") && f(track, "mean_loss_db") < f(local, "mean_loss_db"), "{track} {nr} {local}");
     assert!(r["calibration"]["sweeps"].as_u64() == Some(40), "{}", r["calibration"]);
+    // Calibration against the truth file: the generator's array is yawed 20°
+    // (frames.rs: its x-axis at compass 70°, level). The axis is found up to
+    // its sign (a ULA's u and −u are the same codebook reversed).
+    let truth = std::fs::read_to_string(d.join("codebook.truth.toml")).expect("truth");
+    assert!(truth.contains("yaw_deg = 20.0"), "{truth}");
+    let axis = |v: &Value| [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()];
+    let off = |[az, el]: [f64; 2]| {
+        let d = (az - 70.0).rem_euclid(180.0);
+        (d.min(180.0 - d), el.abs())
+    };
+    let (first, last) = (off(axis(&r["calibration"]["axis_deg"])), off(axis(&r["final_axis_deg"])));
+    eprintln!("axis off (az, el): {first:?} from the sweeps, {last:?} with the mount estimate");
+    assert!(first.0 < 8.0 && first.1 < 8.0 && last.0 < 3.0 && last.1 < 5.0, "{first:?} {last:?}");
     // --out: the report, the table and the curve (one line per family).
     let svg = std::fs::read_to_string(out.join("loss_vs_reads.svg")).expect("svg");
     assert!(svg.starts_with("<svg") && svg.matches("<polyline").count() >= 3, "{}", &svg[..200.min(svg.len())]);

@@ -59,6 +59,9 @@ pub struct Report {
     /// gps-track's calibration filter at the end: mount error, GPS offset,
     /// latency, each with its σ.
     pub mount_estimate: Option<uavbeam_core::tracker::calibration::CalibrationReport>,
+    /// The array x-axis at the end of gps-track's run (the calibration with
+    /// the filter's mount estimate applied): azimuth, elevation (deg).
+    pub final_axis_deg: Option<[f64; 2]>,
     pub scores: Vec<Score>,
     /// Loss against reads of every variant (with --out).
     pub curve: Vec<CurvePoint>,
@@ -112,6 +115,9 @@ fn print_table(r: &Report) {
             m.mount_deg[0], m.mount_sigma_deg[0], m.mount_deg[2], m.mount_sigma_deg[2], m.offset_enu_m[0], m.offset_sigma_m[0], m.offset_enu_m[1], m.offset_sigma_m[1], m.offset_enu_m[2], m.offset_sigma_m[2], m.latency_ms, m.latency_sigma_ms, m.fits
         );
     }
+    if let Some([az, el]) = r.final_axis_deg {
+        println!("array axis with the mount estimate: az {az:.1}° el {el:.1}°");
+    }
     println!("{:<24} {:>10} {:>10} {:>7} {:>7} {:>12} {:>10}", "scheme", "loss dB", "p95 dB", "top-1", "top-3", "reads/sample", "of which cal");
     for s in &r.scores {
         println!(
@@ -156,6 +162,7 @@ pub fn run(a: SweepsArgs) -> Result<()> {
     let mut scores = Vec::new();
     let mut calibration = None;
     let mut mount_estimate = None;
+    let mut final_axis_deg = None;
     for spec in specs(&a.scheme)? {
         let run = replay::run(&data, &cb, spec, &opts)?;
         if calibration.is_none() {
@@ -163,6 +170,7 @@ pub fn run(a: SweepsArgs) -> Result<()> {
         }
         if mount_estimate.is_none() {
             mount_estimate = run.mount_report.clone();
+            final_axis_deg = run.mount_report.as_ref().and(run.final_calibration.as_ref()).map(|c| c.geometry.axis_deg());
         }
         scores.push(run.score);
     }
@@ -183,6 +191,7 @@ pub fn run(a: SweepsArgs) -> Result<()> {
         skipped_rows: data.skipped.clone(),
         calibration,
         mount_estimate,
+        final_axis_deg,
         scores,
         curve,
         replay_seconds,
