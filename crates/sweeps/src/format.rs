@@ -189,7 +189,9 @@ fn row(rec: &csv::StringRecord, l: &Layout, frame: Option<&LocalFrame>, index: u
     let mut power = Vec::with_capacity(l.power.len());
     for (k, &c) in l.power.iter().enumerate() {
         let name = if l.db { format!("pdb_{}", k + 1) } else { format!("p_{}", k + 1) };
-        let x = number(rec, c, &name)?;
+        // −inf dB is a beam that measured nothing (a receiver's log of 0).
+        let neg_inf = l.db && rec.get(c).is_some_and(|f| f.eq_ignore_ascii_case("-inf"));
+        let x = if neg_inf { f64::NEG_INFINITY } else { number(rec, c, &name)? };
         if !l.db && x < 0.0 {
             return Err(Bad { column: c + 1, reason: "negative power", msg: format!("{name} = {x} is a negative linear power") });
         }
@@ -215,7 +217,8 @@ pub fn read<R: std::io::Read>(input: R, file: &str, opts: &ReadOptions) -> Resul
     }
     let mut rdr = csv::ReaderBuilder::new().has_headers(true).flexible(true).trim(csv::Trim::All).from_reader(input);
     let io = |e: csv::Error| FormatError::Io { file: file.to_string(), msg: e.to_string() };
-    let names: Vec<String> = rdr.headers().map_err(io)?.iter().map(str::to_string).collect();
+    // A spreadsheet's UTF-8 byte-order mark is not part of the first name.
+    let names: Vec<String> = rdr.headers().map_err(io)?.iter().map(|n| n.trim_start_matches('\u{feff}').to_string()).collect();
     let (l, ignored_columns) = layout(file, &names, opts)?;
     let frame = match opts.site {
         Some(s) => Some(LocalFrame::new(s).map_err(|e| header_err(file, format!("site: {e}")))?),
@@ -284,6 +287,15 @@ mod tests {
         assert!(e.starts_with("b.csv:3:1: t_s = 0 does not increase"), "{e}");
         let e = read("east_m,north_m,up_m,p_1\n1,2,3,1\n".as_bytes(), "c.csv", &opts(2)).unwrap_err().to_string();
         assert_eq!(e, "c.csv: 1 power columns, but the codebook has 2 beams");
+    }
+
+    #[test]
+    fn byte_order_mark_and_minus_infinity_db() {
+        let csv = "\u{feff}t_s,east_m,north_m,up_m,pdb_1,pdb_2\n0,1,2,3,-inf,3\n";
+        let d = read(csv.as_bytes(), "e.csv", &opts(2)).unwrap();
+        assert_eq!(d.samples[0].power[0], 0.0);
+        let e = read("t_s,east_m,north_m,up_m,pdb_1,pdb_2\n0,1,2,3,inf,3\n".as_bytes(), "e.csv", &opts(2)).unwrap_err();
+        assert_eq!(e.to_string(), "e.csv:2:5: pdb_1 = inf is not finite");
     }
 
     #[test]
