@@ -50,7 +50,10 @@ fn targets_on_the_synthetic_campaign() {
     assert!(f(pos, "mean_loss_db") <= 0.8, "{pos}");
     assert_eq!((f(ex, "mean_loss_db"), f(ex, "reads_per_sample"), f(ex, "top1")), (0.0, 64.0, 1.0));
     assert!(f(track, "mean_loss_db") < f(nr, "mean_loss_db") && f(track, "mean_loss_db") < f(local, "mean_loss_db"), "{track} {nr} {local}");
-    assert!(r["calibration"]["sweeps"].as_u64() == Some(40), "{}", r["calibration"]);
+    // gps-track stops calibrating once its fit predicts the next sweeps
+    // (12 at least, 40 at most).
+    let sweeps = r["calibration"]["sweeps"].as_u64().unwrap_or(0);
+    assert!((12..=40).contains(&sweeps), "{}", r["calibration"]);
     // Calibration against the truth file: the generator's array is yawed 20°
     // (frames.rs: its x-axis at compass 70°, level). The axis is found up to
     // its sign (a ULA's u and −u are the same codebook reversed).

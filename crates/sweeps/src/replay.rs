@@ -85,11 +85,22 @@ pub struct ReplayOptions {
     /// geometry must change between them for the array's axis to show);
     /// in between, a local search of ±1 beam around the last choice.
     pub calibration_stride: usize,
+    /// `gps-track` (which keeps calibrating from its reads) stops sweeping
+    /// once a fit of the sweeps so far has predicted the next
+    /// [`HELD_OUT_HITS`] sweeps' strongest beams within one beam, from
+    /// [`MIN_EARLY_SWEEPS`] sweeps on; position-only, which has nothing after
+    /// its calibration, always spends them all.
+    pub early_stop: bool,
 }
+
+/// Fewest sweeps before an early stop, and the held-out sweeps in a row a
+/// fit must predict.
+pub const MIN_EARLY_SWEEPS: usize = 12;
+pub const HELD_OUT_HITS: usize = 4;
 
 impl Default for ReplayOptions {
     fn default() -> Self {
-        ReplayOptions { calibration_sweeps: 40, calibration_stride: 25 }
+        ReplayOptions { calibration_sweeps: 40, calibration_stride: 25, early_stop: true }
     }
 }
 
@@ -139,6 +150,38 @@ fn velocity(s: &crate::format::Sample) -> Option<Vector3<f64>> {
     Some(Vector3::new(v * h.sin(), v * h.cos(), 0.0))
 }
 
+/// The early stop's bookkeeping: a fit of the sweeps so far and how many
+/// later sweeps it predicted in a row.
+#[derive(Default)]
+struct HeldOut {
+    fit: Option<Calibration>,
+    hits: usize,
+    done: bool,
+}
+
+impl HeldOut {
+    /// Judge the fit (made before this sweep) by this sweep's strongest beam.
+    fn check(&mut self, cb: &Codebook, sweeps: &[(Vector3<f64>, Vec<f64>)], pos: Vector3<f64>, k: usize) {
+        if self.fit.is_none() {
+            let sw: Vec<Sweep> = sweeps.iter().map(|(p, w)| Sweep { pos_enu: *p, power: w }).collect();
+            self.fit = calibrate(cb, &sw).ok();
+            self.hits = 0;
+        }
+        let Some(c) = &self.fit else { return };
+        let nb = crate::schemes::neighbours::Neighbours::new(&c.directions);
+        let hit = c.geometry.uv(&pos).is_some_and(|uv| {
+            let j = nb.nearest(uv);
+            j == k || nb.step(j, true) == Some(k) || nb.step(j, false) == Some(k)
+        });
+        if hit {
+            self.hits += 1;
+            self.done = self.hits >= HELD_OUT_HITS;
+        } else {
+            self.fit = None;
+        }
+    }
+}
+
 /// Whether a scheme that uses fixes must calibrate first.
 pub fn needs_calibration(cb: &Codebook) -> bool {
     cb.mount.is_none() || cb.directions == Directions::Unknown
@@ -159,15 +202,20 @@ pub fn run(data: &Dataset, cb: &Codebook, spec: SchemeSpec, opts: &ReplayOptions
     let mut calibration = None;
     let mut selected = Vec::with_capacity(data.samples.len());
     let mut cal_reads = 0u64;
+    let early = opts.early_stop && matches!(spec, SchemeSpec::GpsTrack(_));
+    let mut held_out = HeldOut::default();
     loop {
         let i = fe.index();
         let s = &data.samples[i];
         let pos = Vector3::from(s.pos_enu);
         let before = fe.reads();
-        let sel = if i < n_cal_samples {
+        let sel = if i < n_cal_samples && !held_out.done {
             let k = if i.is_multiple_of(stride) {
                 let (k, p) = full_sweep(&mut fe)?;
                 warmup.follow(k, p[k]);
+                if early && sweeps.len() >= MIN_EARLY_SWEEPS {
+                    held_out.check(cb, &sweeps, pos, k);
+                }
                 sweeps.push((pos, p));
                 k
             } else {

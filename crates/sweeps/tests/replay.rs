@@ -126,7 +126,7 @@ fn schemes_rank_as_their_reads_allow() {
 fn no_scheme_reads_the_future() {
     let data = campaign(300, 3);
     let other = campaign(300, 4);
-    let opts = ReplayOptions { calibration_sweeps: 10, calibration_stride: 10 };
+    let opts = ReplayOptions { calibration_sweeps: 10, calibration_stride: 10, early_stop: true };
     let cut = 150;
     let mut spliced = data.clone();
     spliced.samples.truncate(cut);

@@ -152,7 +152,7 @@ fn write_out(dir: &std::path::Path, r: &Report) -> Result<()> {
 
 pub fn run(a: SweepsArgs) -> Result<()> {
     let (cb, data) = load(&a)?;
-    let opts = ReplayOptions { calibration_sweeps: a.calibration_sweeps, calibration_stride: a.calibration_stride as usize };
+    let opts = ReplayOptions { calibration_sweeps: a.calibration_sweeps, calibration_stride: a.calibration_stride as usize, early_stop: true };
     let span = a.calibration_sweeps * opts.calibration_stride;
     let fixes = specs(&a.scheme)?.iter().any(|s| s.uses_fixes());
     if fixes && replay::needs_calibration(&cb) && data.samples.len() <= span {
