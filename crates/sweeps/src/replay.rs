@@ -97,6 +97,10 @@ pub struct ReplayOptions {
 /// fit must predict.
 pub const MIN_EARLY_SWEEPS: usize = 12;
 pub const HELD_OUT_HITS: usize = 4;
+/// An early stop also needs the sweeps' strongest beams to span this many
+/// beam steps: a UAV that hovered through them is predicted by any fit, and
+/// says nothing about the axis.
+pub const MIN_EARLY_SPAN: usize = 6;
 
 impl Default for ReplayOptions {
     fn default() -> Self {
@@ -173,9 +177,11 @@ impl HeldOut {
             let j = nb.nearest(uv);
             j == k || nb.step(j, true) == Some(k) || nb.step(j, false) == Some(k)
         });
+        let peaks = sweeps.iter().map(|(_, w)| crate::calibrate::peak(w).0);
+        let span = peaks.clone().max().unwrap_or(0) - peaks.min().unwrap_or(0);
         if hit {
             self.hits += 1;
-            self.done = self.hits >= HELD_OUT_HITS;
+            self.done = self.hits >= HELD_OUT_HITS && span >= MIN_EARLY_SPAN;
         } else {
             self.fit = None;
         }

@@ -178,3 +178,17 @@ fn known_codebook_estimates_the_mount_error() {
         assert!(run.score.mean_loss_db < 0.1, "{:?}", run.score);
     }
 }
+
+/// A UAV that hovers through the calibration: every fit predicts it, none
+/// knows the axis — gps-track does not stop early, and still tracks.
+#[test]
+fn hovering_spends_every_calibration_sweep() {
+    let mut data = campaign(1500, 7);
+    let first = data.samples[0].clone();
+    for (i, s) in data.samples.iter_mut().enumerate().take(1100) {
+        *s = uavbeam_sweeps::format::Sample { t: i as f64 * 0.1, ..first.clone() };
+    }
+    let run = replay::run(&data, &unknown(), SchemeSpec::by_name("gps-track").unwrap(), &ReplayOptions::default()).unwrap();
+    assert_eq!(run.calibration.map(|c| c.sweeps), Some(40));
+    assert!(run.score.mean_loss_db.is_finite(), "{:?}", run.score);
+}
