@@ -222,11 +222,10 @@ fn orient_upa(dirs: &[[f64; 2]], usable: &[(Vector3<f64>, usize, f64)], n: usize
     Calibration { geometry: Geometry::from_mount(&best.1), directions: dirs.to_vec(), sweeps: n, residual: (best.0 / usable.len() as f64).sqrt(), law: None }
 }
 
-/// The median spacing of consecutive beams in u.
+/// The median step between consecutive beams along u (the schemes' one
+/// definition, `Neighbours::spacing`).
 fn spacing_of(dirs: &[[f64; 2]]) -> f64 {
-    let mut s: Vec<f64> = dirs.windows(2).map(|w| (w[1][0] - w[0][0]).abs()).filter(|x| *x > 0.0).collect();
-    s.sort_by(f64::total_cmp);
-    s.get(s.len() / 2).copied().unwrap_or(0.1)
+    crate::schemes::neighbours::Neighbours::new(dirs).spacing()
 }
 
 /// u at a fractional beam index of a known ULA codebook.
