@@ -29,6 +29,7 @@ pub mod ml_fit;
 pub mod mission;
 pub mod motion;
 pub mod scenario;
+pub mod schedule;
 pub mod schemes;
 pub mod sensors;
 pub mod stats;
