@@ -2,7 +2,10 @@
 use proptest::prelude::*;
 use uavbeam_core::array::Upa;
 use uavbeam_core::schedule::allocation::separation;
+use num_complex::Complex64;
+use uavbeam_core::array::Beam;
 use uavbeam_core::schedule::sinr::{throughputs, throughputs_reference};
+use uavbeam_core::schedule::{Combiner, Streams};
 use uavbeam_core::schedule::{FrameParams, FrameSchedule, FrameScheduler, Policy, RunKind, Served};
 
 const N: usize = 1120;
@@ -147,7 +150,10 @@ fn one_chain_scores_each_stream_at_its_own_snr() {
     let plan = s.begin(&[0, 1]);
     let f = s.finish(plan, &served(&[10, 30], &uv));
     let signal = [100.0, 400.0];
-    let t = throughputs(&f, &signal, |_, _| 1e6);
+    let t = throughputs(&f, |i, on: &[usize]| {
+        assert_eq!(on.len(), 1, "one chain: one stream at a time");
+        signal[i]
+    });
     for (a, (t, sig)) in f.allocations.iter().zip(t.iter().zip(signal)) {
         assert!((t - a.share * (1.0f64 + sig).log2()).abs() < 1e-12, "{t} {a:?}");
     }
@@ -186,12 +192,60 @@ proptest! {
                 prop_assert!(a.data_symbols + 1 >= 23, "{a:?}");
             }
         }
-        let signal: Vec<f64> = list.iter().map(|s| 2f64.powf(s.se) - 1.0).collect();
-        let leak = |i: usize, j: usize| signal[j] * upa.normalised_gain(&uavbeam_core::array::Beam::exact(uv[i][0], uv[i][1]), uv[j][0], uv[j][1]);
-        let fast = throughputs(&f, &signal, leak);
-        let slow = throughputs_reference(&f, &signal, leak);
-        for (a, b) in fast.iter().zip(&slow) {
-            prop_assert!((a - b).abs() < 1e-9, "{a} {b}");
+        let rho: Vec<f64> = list.iter().map(|s| 2f64.powf(s.se) - 1.0).collect();
+        let beams: Vec<Beam> = uv.iter().map(|d| Beam::exact(d[0], d[1])).collect();
+        let streams = Streams::new(&upa, &beams, &uv, &rho);
+        for c in [Combiner::PerChain, Combiner::Mmse] {
+            let fast = throughputs(&f, |i, on: &[usize]| streams.sinr(c, i, on));
+            let slow = throughputs_reference(&f, |i, on: &[usize]| streams.sinr(c, i, on));
+            for (a, b) in fast.iter().zip(&slow) {
+                prop_assert!((a - b).abs() < 1e-9, "{a} {b}");
+            }
         }
     }
+}
+
+/// Two streams: the MMSE SINR against Sherman–Morrison's closed form, the
+/// per-chain SINR against the leakage formula, and orthogonal DFT beams
+/// (u 2/N apart) losing nothing to each other.
+#[test]
+fn mmse_and_per_chain_sinr_match_their_closed_forms() {
+    let upa = Upa::new(8, 8);
+    let dirs = [[0.1, -0.2], [0.3, 0.1]];
+    let beams: Vec<Beam> = dirs.iter().map(|d| Beam::exact(d[0] + 0.01, d[1] - 0.02)).collect();
+    let rho = [2000.0, 5000.0];
+    let s = Streams::new(&upa, &beams, &dirs, &rho);
+    let n = (upa.len() as f64).sqrt();
+    let h = |j: usize, k: usize| upa.coupling(&beams[k], dirs[j][0], dirs[j][1]) / n;
+    let w: Vec<Vec<Complex64>> = beams.iter().map(|b| upa.weights(b)).collect();
+    let q01: Complex64 = w[0].iter().zip(&w[1]).map(|(a, b)| a.conj() * b).sum();
+    // R = Q + ρ1 h1 h1ᴴ (2×2, Hermitian), inverted by hand.
+    let c = |x: f64| Complex64::from(x);
+    let r = [
+        [c(1.0 + rho[1] * h(1, 0).norm_sqr()), q01 + c(rho[1]) * h(1, 0) * h(1, 1).conj()],
+        [q01.conj() + c(rho[1]) * h(1, 1) * h(1, 0).conj(), c(1.0 + rho[1] * h(1, 1).norm_sqr())],
+    ];
+    let det = r[0][0] * r[1][1] - r[0][1] * r[1][0];
+    let inv = [[r[1][1] / det, -r[0][1] / det], [-r[1][0] / det, r[0][0] / det]];
+    let h0 = [h(0, 0), h(0, 1)];
+    let mut quad = Complex64::from(0.0);
+    for a in 0..2 {
+        for b in 0..2 {
+            quad += h0[a].conj() * inv[a][b] * h0[b];
+        }
+    }
+    let mmse = s.sinr(Combiner::Mmse, 0, &[0, 1]);
+    assert!((mmse - rho[0] * quad.re).abs() < 1e-6 * mmse, "{mmse} vs {}", rho[0] * quad.re);
+    let per_chain = s.sinr(Combiner::PerChain, 0, &[0, 1]);
+    let want = rho[0] * upa.normalised_gain(&beams[0], dirs[0][0], dirs[0][1]) / (1.0 + rho[1] * upa.normalised_gain(&beams[0], dirs[1][0], dirs[1][1]));
+    assert!((per_chain - want).abs() < 1e-9 * want);
+    assert!(mmse >= per_chain, "MMSE never does worse: {mmse} {per_chain}");
+    // Orthogonal beams: each stream keeps its own SNR.
+    let dirs = [[0.0, 0.0], [0.25, 0.0]];
+    let beams: Vec<Beam> = dirs.iter().map(|d| Beam::exact(d[0], d[1])).collect();
+    let s = Streams::new(&upa, &beams, &dirs, &rho);
+    for c in [Combiner::PerChain, Combiner::Mmse] {
+        assert!((s.sinr(c, 0, &[0, 1]) / rho[0] - 1.0).abs() < 1e-9, "{c:?}");
+    }
+    assert!((s.sinr(Combiner::Mmse, 1, &[1]) - rho[1]).abs() < 1e-6);
 }

@@ -17,7 +17,8 @@
 //!    time ([`FrameSchedule`], with its timeline of runs);
 //! 4. scores the timeline ([`sinr::throughputs`]): where streams overlap in
 //!    time, each receive beam collects the others' vehicles through its
-//!    sidelobes, |w_iᴴ a(u_j, v_j)|².
+//!    sidelobes, |w_iᴴ a(u_j, v_j)|², decoded per chain or by the
+//!    baseband's MMSE combiner across the chains.
 pub mod allocation;
 pub mod allowance;
 pub mod params;
@@ -26,4 +27,5 @@ pub mod sinr;
 
 pub use allowance::AllowanceFrontEnd;
 pub use params::{FrameParams, Policy};
+pub use sinr::{Combiner, Streams};
 pub use scheduler::{Allocation, AirSplit, FramePlan, FrameSchedule, FrameScheduler, Run, RunKind, Served};

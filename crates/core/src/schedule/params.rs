@@ -39,6 +39,8 @@ impl Policy {
 pub struct FrameParams {
     /// RF chains: beams the array forms at once (1: analog).
     pub rf_chains: usize,
+    /// How streams on the air together are decoded (R ≥ 2).
+    pub combiner: super::sinr::Combiner,
     pub policy: Policy,
     /// The least share of the frame's symbols an admitted vehicle's data
     /// gets; admission refuses vehicles beyond ⌊rf_chains / min_share⌋.
@@ -53,7 +55,7 @@ pub struct FrameParams {
 
 impl Default for FrameParams {
     fn default() -> Self {
-        FrameParams { rf_chains: 1, policy: Policy::RoundRobin, min_share: 0.02, min_separation: 1.0, pf_time_constant_frames: 100.0 }
+        FrameParams { rf_chains: 1, combiner: super::sinr::Combiner::Mmse, policy: Policy::RoundRobin, min_share: 0.02, min_separation: 0.25, pf_time_constant_frames: 100.0 }
     }
 }
 

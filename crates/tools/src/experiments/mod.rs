@@ -9,6 +9,7 @@
 //! | `bits` | Fig. cdb_sz | MSE vs phase-shifter bits l, with G_s |
 //! | `airtime` | beyond the paper | effective SE vs SNR on 8×8/16×16/32×32, high and poor accuracy, cold start and steady state, declared sensor model off the truth; MSE vs pilots per block with the full-grid CRB |
 //! | `realism` | beyond the paper | every impairment profile (SPEC §9) × every scheme × 8×8/16×16/32×32 × 0/10/20 dB in steady state; calibration convergence (not part of `all`: minutes of compute) |
+//! | `shared-array` | beyond the paper | 1–16 UAVs on one 8×8/16×16 array with R = 1 and 4 RF chains under the frame schedule: sum throughput, per-vehicle p5, the airtime bound (not part of `all`) |
 //!
 //! # Determinism
 //! Trial `i` of case `c` of experiment `e` runs with the seed
@@ -32,6 +33,7 @@ pub mod flights;
 pub mod realism;
 pub mod options;
 pub mod runners;
+pub mod shared_array;
 pub mod setup;
 pub mod gain;
 pub mod hybrid;
@@ -52,6 +54,7 @@ pub enum Which {
     Bits,
     Airtime,
     Realism,
+    SharedArray,
     All,
 }
 
@@ -69,12 +72,13 @@ impl Which {
             Which::Bits => "bits",
             Which::Airtime => "airtime",
             Which::Realism => "realism",
+            Which::SharedArray => "shared-array",
             Which::All => "all",
         }
     }
 }
 
-/// `uavbeam experiment <tracking|gain|hybrid|analog|bits|airtime|realism|all>` (`all` runs every one but realism).
+/// `uavbeam experiment <tracking|gain|hybrid|analog|bits|airtime|realism|shared-array|all>` (`all` runs every one but realism and shared-array).
 #[derive(Debug, Clone, clap::Args)]
 pub struct ExperimentArgs {
     /// The experiment to run.
@@ -225,6 +229,7 @@ pub fn run_experiment(which: Which, opts: &Options) -> anyhow::Result<Experiment
         Which::Bits => bits::run(opts),
         Which::Airtime => airtime::run(opts),
         Which::Realism => realism::run(opts),
+        Which::SharedArray => shared_array::run(opts),
         Which::All => anyhow::bail!("`all` is not a single experiment"),
     })?
 }
@@ -245,6 +250,7 @@ pub fn write_outputs(out: &ExperimentOutput, dir: &Path) -> anyhow::Result<()> {
         "bits" => bits::plot(out, &svg),
         "airtime" => airtime::plot(out, &svg),
         "realism" => realism::plot(out, &svg),
+        "shared-array" => shared_array::plot(out, &svg),
         other => anyhow::bail!("no plot for {other}"),
     }
 }
@@ -275,6 +281,8 @@ pub fn run(args: ExperimentArgs) -> anyhow::Result<()> {
             format!("{n} trajectories of {} blocks{steady}", opts.blocks)
         } else if which == Which::Realism {
             format!("{} flights of {:.0} s per case", opts.steady_flights(), opts.steady_seconds)
+        } else if which == Which::SharedArray {
+            format!("{} flights of {:.0} s per case", opts.steady_flights(), opts.steady_seconds / 6.0)
         } else {
             format!("{} trials", opts.trials)
         };

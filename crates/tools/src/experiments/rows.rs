@@ -48,6 +48,31 @@ pub struct Row {
     pub cal_gps_offset_err_m: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cal_latency_err_ms: Option<f64>,
+    /// shared-array: RF chains, UAVs on the array and their layout
+    /// (`spread`: evenly in azimuth; `close`: two of them within one beamwidth).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rf_chains: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vehicles: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub layout: Option<String>,
+    /// shared-array: how streams on the air together are decoded (`mmse`, `per-chain`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub combiner: Option<String>,
+    /// shared-array: mean data share of a vehicle, mean sum throughput of
+    /// the array (bit/s/Hz), the 5th percentile of the per-vehicle mean
+    /// throughput, the airtime bound (the same SEs, no pilots, the data
+    /// symbols fully shared) and sum / bound.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub share: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sum_throughput: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub throughput_p5: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub throughput_bound: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bound_ratio: Option<f64>,
     /// What a row could not measure yet, in words.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub todo: Option<String>,
@@ -170,7 +195,8 @@ impl Row {
 /// CSV column order (the struct's field order).
 pub const COLUMNS: &[&str] = &[
     "scheme", "variant", "case", "regime", "declared", "profile", "array", "flights", "flight_s", "scored_s", "t_s",
-    "cal_mount_err_deg", "cal_gps_offset_err_m", "cal_latency_err_ms", "todo", "kind", "k", "snr_db", "sigma_g_m", "sigma_g_ins_m", "sigma_i_deg", "bits", "g_s", "eta",
+    "cal_mount_err_deg", "cal_gps_offset_err_m", "cal_latency_err_ms", "rf_chains", "vehicles", "layout", "combiner", "share", "sum_throughput",
+    "throughput_p5", "throughput_bound", "bound_ratio", "todo", "kind", "k", "snr_db", "sigma_g_m", "sigma_g_ins_m", "sigma_i_deg", "bits", "g_s", "eta",
     "epsilon", "delta", "trials", "mse_u", "mse_v", "crb_u", "crb_v", "mse_crb_u", "mse_crb_v", "crb_ds_u", "crb_ds_v",
     "mae_u", "mae_v", "mae", "iterations", "pilots", "rounds", "overhead", "gain", "gain_p5", "se", "se_eff", "se_predicted", "rejected", "pos_rmse_m", "true_x",
     "true_y", "est_x", "est_y", "reference", "gain_improvement_pct", "se_improvement_pct",
