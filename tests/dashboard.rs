@@ -55,6 +55,8 @@ fn beam(sysid: u8, k: u64, t_us: u64, estimate: &str, gps_age_ms: f64) -> BeamCo
         se_eff_pred: Some(9.0),
         se_eff_achieved: Some(8.5),
         pred_enu_m: Some(enu),
+        share: None,
+        throughput: None,
         site: None,
     }
 }

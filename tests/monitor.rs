@@ -48,6 +48,8 @@ fn beam(sysid: u8, k: u64, gain: f64) -> BeamCommand {
         se_achieved: Some(11.0),
         compute_us: None,
         pred_enu_m: None,
+        share: None,
+        throughput: None,
         site: None,
     }
 }

@@ -59,6 +59,9 @@ fn gs_line(o: &mut String, view: &MonitorView) {
                 s.uptime_s,
                 r.datagrams_per_s, r.frames_per_s, r.position_per_s, r.attitude_per_s, r.rejected_per_s, r.blocks_per_s, r.pilots_per_s, r.pilot_airtime, s.deadline_misses, s.publish_errors, rej, s.links.len()
             );
+            if let Some(a) = &g.air {
+                let _ = write!(o, " rf_chains={} air_pilots={:.4} air_data={:.4} air_idle={:.4} air_refused={}", a.rf_chains, a.pilots, a.data, a.idle, a.vehicles_refused);
+            }
         }
         None => {
             let _ = write!(o, " gs=no-data status_age_s={}", opt(g.status_age_s, 1));
@@ -119,7 +122,7 @@ fn beam_fields(o: &mut String, v: &VehicleView, b: &BeamView) {
     let c = &b.command;
     let _ = writeln!(
         o,
-        " scheme={} k={} beam_age_s={} beam_commands_per_s={:.1} gps_age_ms={} range_m={} alt_m={} lat_deg={} lon_deg={} enu_m={},{},{} u={:.4} v={:.4} az_array_deg={:.2} el_array_deg={:.2} bearing_deg={:.2} elevation_deg={:.2} gain_pred={} estimate={} gain={} gain_1s={} se_pred={} se={} se_eff={} pilots={} rounds={} overhead={} iterations={} compute_us={}",
+        " scheme={} k={} beam_age_s={} beam_commands_per_s={:.1} gps_age_ms={} range_m={} alt_m={} lat_deg={} lon_deg={} enu_m={},{},{} u={:.4} v={:.4} az_array_deg={:.2} el_array_deg={:.2} bearing_deg={:.2} elevation_deg={:.2} gain_pred={} estimate={} gain={} gain_1s={} se_pred={} se={} se_eff={} share={} throughput={} pilots={} rounds={} overhead={} iterations={} compute_us={}",
         c.scheme,
         c.k,
         opt(v.beam_age_s, 2),
@@ -145,6 +148,8 @@ fn beam_fields(o: &mut String, v: &VehicleView, b: &BeamView) {
         opt(c.se_pred, 2),
         opt(c.se_achieved, 2),
         opt(b.se_eff, 2),
+        opt(c.share, 4),
+        opt(c.throughput, 3),
         c.pilots,
         c.rounds.map_or("-".into(), |r| r.to_string()),
         opt(c.overhead, 4),

@@ -232,6 +232,8 @@ pub struct GsView {
     pub bad_lines: u64,
     /// The array's geometry from the latest status line that had it.
     pub array: Option<ArrayLine>,
+    /// The array's air time in its last frame (pilots / data / idle).
+    pub air: Option<uavbeam_station::publish::AirLine>,
     /// With a bus: every site heard, its status age and bus counters.
     pub sites: Vec<SiteView>,
 }
@@ -412,6 +414,7 @@ impl MonitorState {
             lines: self.lines,
             bad_lines: self.bad_lines,
             array: self.status.as_ref().and_then(|(_, s)| s.array),
+            air: self.status.as_ref().and_then(|(_, s)| s.air),
             sites: self.site_views(now),
         };
         self.update_alerts(now, &gs, &vehicles);

@@ -143,6 +143,8 @@ pub fn vehicle_columns() -> Vec<Column<VehicleView>> {
         col("SE pred", 19, true, |v| beam(v, |b| f(b.command.se_pred, 2))),
         col("SE ach", 18, true, |v| beam(v, |b| f(b.command.se_achieved, 2))),
         col("SE eff", 23, true, |v| beam(v, |b| f(b.se_eff, 2))),
+        col("share %", 24, true, |v| beam(v, |b| f(b.command.share.map(|s| 100.0 * s), 1))),
+        col("thr", 24, true, |v| beam(v, |b| f(b.command.throughput, 2))),
         col("lat°", 13, true, |v| beam(v, |b| f(Some(b.command.lat_deg), 6))),
         col("lon°", 14, true, |v| beam(v, |b| f(Some(b.command.lon_deg), 6))),
         col("up m", 25, true, |v| beam(v, |b| f(Some(b.command.enu_m[2]), 0))),

@@ -38,7 +38,7 @@ use std::path::{Path, PathBuf};
 /// The sections of a ground-station config file, as the table (`table.rs`)
 /// has them (a test checks the two agree). The simulated vehicle reads a GS
 /// file's `[site]` and ignores the others.
-pub const SECTIONS: [&str; 10] = ["site", "array", "uav", "tracker", "airtime", "gpr", "mavlink", "frontend", "publish", "bus"];
+pub const SECTIONS: [&str; 11] = ["site", "array", "uav", "tracker", "airtime", "frame", "gpr", "mavlink", "frontend", "publish", "bus"];
 
 /// The environment variable naming a config file when `--config` is not given.
 pub const CONFIG_ENV: &str = "UAVBEAM_CONFIG";

@@ -13,6 +13,7 @@ use super::values::{Config, Direction, Predictor, Site};
 use crate::link::GsType;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
+use uavbeam_core::schedule::{Combiner, Policy};
 use uavbeam_core::schemes::GpTarget;
 use uavbeam_core::tracker::TrackerParams;
 
@@ -76,6 +77,8 @@ macro_rules! section {
 const PREDICTORS: Named<Predictor> = Named(&[("paper", Predictor::Paper), ("kalman", Predictor::Kalman)]);
 const GS_TYPES: Named<GsType> = Named(&[("antenna-tracker", GsType::AntennaTracker), ("gcs", GsType::Gcs)]);
 const GP_TARGETS: Named<GpTarget> = Named(&[("power", GpTarget::Power), ("magnitude", GpTarget::Magnitude)]);
+const COMBINERS: Named<Combiner> = Named(&[("mmse", Combiner::Mmse), ("per-chain", Combiner::PerChain)]);
+const POLICIES: Named<Policy> = Named(&[("round-robin", Policy::RoundRobin), ("proportional-fair", Policy::ProportionalFair)]);
 
 section! {
     RawSite "site" {
@@ -99,6 +102,19 @@ section! {
         // pilots cannot tell a direction from its mirror image.
         fov_deg: f64 = Float(1.0, 90.0) => array.fov_deg;
         element_exponent: f64 = Float(0.0, 10.0) => array.element_exponent;
+        // Beams the array forms at once (1: analog; a hybrid array's
+        // RF chains), and how streams on the air together are decoded.
+        rf_chains: i64 = Int(1, 64) => frame.rf_chains;
+        combiner: String = COMBINERS => frame.combiner;
+    }
+}
+
+section! {
+    RawFrame "frame" {
+        policy: String = POLICIES => frame.policy;
+        // Admission refuses vehicles beyond rf_chains / min_share.
+        min_share: f64 = Float(0.001, 1.0) => frame.min_share;
+        min_separation: f64 = Float(0.0, 10.0) => frame.min_separation;
     }
 }
 
@@ -269,6 +285,7 @@ pub(super) struct RawConfig {
     pub(super) uav: RawUav,
     pub(super) tracker: RawTracker,
     pub(super) airtime: RawAirtime,
+    pub(super) frame: RawFrame,
     pub(super) gpr: RawGpr,
     pub(super) mavlink: RawMavlink,
     pub(super) frontend: RawFrontend,
@@ -284,6 +301,7 @@ impl RawConfig {
         self.uav.check_into(c)?;
         self.tracker.check_into(c)?;
         self.airtime.check_into(c)?;
+        self.frame.check_into(c)?;
         self.gpr.check_into(c)?;
         self.mavlink.check_into(c)?;
         self.frontend.check_into(c)?;
@@ -299,6 +317,7 @@ impl RawConfig {
             uav: RawUav::print(c)?,
             tracker: RawTracker::print(c)?,
             airtime: RawAirtime::print(c)?,
+            frame: RawFrame::print(c)?,
             gpr: RawGpr::print(c)?,
             mavlink: RawMavlink::print(c)?,
             frontend: RawFrontend::print(c)?,
@@ -310,14 +329,14 @@ impl RawConfig {
     /// The config key of a core scheme parameter (the core's own name
     /// for one the config does not set).
     pub(super) fn key_of(param: &str) -> Option<&'static str> {
-        [RawSite::key_of, RawArray::key_of, RawUav::key_of, RawTracker::key_of, RawAirtime::key_of, RawGpr::key_of, RawMavlink::key_of, RawFrontend::key_of, RawPublish::key_of, RawBus::key_of]
+        [RawSite::key_of, RawArray::key_of, RawUav::key_of, RawTracker::key_of, RawAirtime::key_of, RawFrame::key_of, RawGpr::key_of, RawMavlink::key_of, RawFrontend::key_of, RawPublish::key_of, RawBus::key_of]
             .iter()
             .find_map(|key_of| key_of(param))
     }
 
     /// The tables' scalar tracker settings into `tp`.
     pub(super) fn to_core(c: &Config, tp: &mut TrackerParams) {
-        for to_core in [RawSite::to_core, RawArray::to_core, RawUav::to_core, RawTracker::to_core, RawAirtime::to_core, RawGpr::to_core, RawMavlink::to_core, RawFrontend::to_core, RawPublish::to_core, RawBus::to_core] {
+        for to_core in [RawSite::to_core, RawArray::to_core, RawUav::to_core, RawTracker::to_core, RawAirtime::to_core, RawFrame::to_core, RawGpr::to_core, RawMavlink::to_core, RawFrontend::to_core, RawPublish::to_core, RawBus::to_core] {
             to_core(c, tp);
         }
     }

@@ -199,6 +199,9 @@ pub struct Config {
     pub tracker: TrackerConfig,
     /// What a pilot and a measurement round cost on the air.
     pub airtime: uavbeam_core::airtime::Airtime,
+    /// How the array's symbols and RF chains are shared (`[array]
+    /// rf_chains`, `combiner` and `[frame]`).
+    pub frame: uavbeam_core::schedule::FrameParams,
     pub gpr: GprConfig,
     pub mavlink: MavlinkConfig,
     pub frontend: FrontendConfig,
@@ -215,6 +218,7 @@ impl Config {
             uav: UavConfig::default(),
             tracker: TrackerConfig::default(),
             airtime: uavbeam_core::airtime::Airtime::default(),
+            frame: uavbeam_core::schedule::FrameParams::default(),
             gpr: GprConfig::default(),
             mavlink: MavlinkConfig::default(),
             frontend: FrontendConfig::default(),

@@ -85,6 +85,13 @@ pub struct BeamCommand {
     /// GPS/INS extrapolated to the block time (schema 4; absent before).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pred_enu_m: Option<[f64; 3]>,
+    /// The vehicle's data share of the array's last frame (data symbols
+    /// over the frame's symbols) and its throughput there, share × the
+    /// expected SE (bit/s/Hz); absent before its first frame closes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub share: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub throughput: Option<f64>,
 }
 
 /// Per-second rates over the last status period.
@@ -168,6 +175,12 @@ pub struct VehicleLine {
     /// sensor model disagrees with the pilots).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub flags: Vec<String>,
+    /// Its data share of the array's last frame and the throughput there
+    /// (share × expected SE, bit/s/Hz); absent for a vehicle not tracked.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub share: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub throughput: Option<f64>,
 }
 
 pub use crate::link::line::LinkLine;
@@ -223,6 +236,25 @@ pub struct StatusLine {
     /// The array's geometry, for plan views (schema 4; absent before).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub array: Option<ArrayLine>,
+    /// The array's air time in its last frame (absent from older senders).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub air: Option<AirLine>,
+}
+
+/// How the array's last frame was spent: RF chains and symbols a chain,
+/// the fractions of its chain-symbols on pilots, data and idle, frames
+/// closed, vehicles tracked on it, and vehicles refused (distinct, so far)
+/// because the array had no room for their minimum share.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct AirLine {
+    pub rf_chains: usize,
+    pub symbols: usize,
+    pub pilots: f64,
+    pub data: f64,
+    pub idle: f64,
+    pub frames: u64,
+    pub vehicles: usize,
+    pub vehicles_refused: u64,
 }
 
 /// The bus part of a status line.
@@ -344,6 +376,8 @@ pub(crate) mod tests {
             se_eff_pred: Some(8.29),
             se_eff_achieved: None,
             pred_enu_m: None,
+            share: None,
+            throughput: None,
             site: None,
             gps_age_ms: Some(20.0),
             enu_m: [10.0, 20.0, 175.0],

@@ -134,6 +134,7 @@ impl StatusBuilder {
             gcs_peers: link.gcs_peers,
             bus: None,
             array: None,
+            air: None,
         }
     }
 

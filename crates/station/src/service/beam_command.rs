@@ -80,6 +80,9 @@ pub fn beam_command(site: &LocalFrame, key: VehicleKey, r: &BlockReport, epoch_u
         se_eff_achieved: r.ack.and_then(|a| a.se_achieved).map(|se| uavbeam_core::airtime::effective_se(se, r.overhead)),
         site: None,
         pred_enu_m: Some(r.pred_enu),
+        // The frame schedule's (filled in by the station).
+        share: None,
+        throughput: None,
     }
 }
 

@@ -14,6 +14,7 @@
 //! [`stats`] (statistics and summaries), [`beam_command`], [`router`],
 //! [`worker`], [`shutdown`].
 pub mod beam_command;
+pub mod frames;
 pub mod options;
 pub mod router;
 mod sites;
@@ -65,13 +66,15 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
     let link_opts = LinkTaskOptions { tlog: opts.tlog.clone(), tlog_rotate: opts.tlog_rotate, ..LinkTaskOptions::default() };
     let (link, mut events) = spawn_links(&opts, sockets.mavlink, link_opts).await?;
     let (report_tx, mut reports) = tokio::sync::mpsc::channel(REPORT_QUEUE);
-    let workers = WorkerPool::start(&opts, epoch, factory, ReportSink::new(report_tx))?;
+    let symbols = uavbeam_core::schedule::params::symbols_per_frame(opts.pilot_period.as_secs_f64(), opts.tracker.airtime.symbol_us);
+    let frames = frames::SharedFrames::new(opts.frame, opts.tracker.upa, symbols, epoch, opts.pilot_period);
+    let workers = WorkerPool::start(&opts, epoch, factory, ReportSink::new(report_tx), frames.clone())?;
     let mut publisher = publisher(&opts)?;
     let sites = bus.as_ref().map(|b| {
         publisher.add(Box::new(crate::bus::sink::BusSink::new(&b.site, b.out.clone(), b.shared.clone())));
         sites::Sites::new(&b.site, b.shared.clone(), opts.tracker.gps_sigma_h, opts.pilot_period)
     });
-    let mut station = Station::new(&opts, site, epoch, epoch_unix_us, workers, publisher, sites);
+    let mut station = Station::new(&opts, site, epoch, epoch_unix_us, workers, publisher, sites, frames);
 
     let mut status_timer = tokio::time::interval(opts.status_period);
     status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);

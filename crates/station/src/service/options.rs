@@ -86,6 +86,8 @@ pub struct ServiceOptions {
     pub admission: Admission,
     /// Share tracks with other sites (`--bus`); `None`: a single site.
     pub bus: Option<crate::bus::BusOptions>,
+    /// How the array's symbols and RF chains are shared among the vehicles.
+    pub frame: uavbeam_core::schedule::FrameParams,
 }
 
 /// The sockets the service runs on (bound by the caller, so tests can use
@@ -140,6 +142,7 @@ impl ServiceOptions {
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
             admission: Admission { utilisation: cfg.tracker.max_worker_load, ..Admission::default() },
             bus: crate::bus::BusOptions::from_config(&cfg.bus),
+            frame: cfg.frame,
         })
     }
 }

@@ -67,6 +67,10 @@ pub(super) struct Station {
     /// Block detail: the least interval per vehicle (None = off) and when each last had one.
     block_detail_every: Option<Duration>,
     block_detail_last: HashMap<VehicleKey, Instant>,
+    /// The array's frame schedule (shared with the workers), and the
+    /// vehicles it refused for want of air time (distinct).
+    frames: super::frames::SharedFrames,
+    refused_air: HashSet<VehicleKey>,
 }
 
 /// Whether a warning last logged at `at` may be logged again.
@@ -83,6 +87,7 @@ impl Station {
         workers: WorkerPool,
         publisher: Publisher,
         sites: Option<super::sites::Sites>,
+        frames: super::frames::SharedFrames,
     ) -> Self {
         Station {
             site,
@@ -118,6 +123,8 @@ impl Station {
             at_last_status: (0, 0),
             miss_warned: None,
             sites,
+            frames,
+            refused_air: HashSet::new(),
         }
     }
 
@@ -229,12 +236,13 @@ impl Station {
     /// A worker's report: statistics, and a beam command for every block.
     pub(super) fn on_report(&mut self, rep: WorkerReport) {
         match rep {
-            WorkerReport::Block { key, report, compute, missed, fe } => {
+            WorkerReport::Block { key, report, compute, missed, fe, air } => {
                 self.blocks_total += 1;
                 self.pilots_total += report.pilots as u64;
                 let s = self.stats.entry(key).or_default();
                 s.count_frontend(&fe.counts, fe.last_error);
                 s.record(&report, compute, missed);
+                s.record_air(&air);
                 if s.mismatch_news() {
                     if let Some(c) = &s.calibration {
                         tracing::warn!(
@@ -250,6 +258,8 @@ impl Station {
                 }
                 self.misses_total += u64::from(missed);
                 let mut cmd = beam_command(&self.site, key, &report, self.epoch_unix_us, Some(compute));
+                cmd.share = air.allocation.map(|a| a.share);
+                cmd.throughput = air.allocation.map(|a| a.throughput);
                 let t_us = cmd.t_us;
                 // With a bus only the site serving the vehicle publishes (the
                 // others keep tracking it, warm for a handover).
@@ -279,13 +289,13 @@ impl Station {
             WorkerReport::FrontEndUnavailable { key, reason } => {
                 tracing::error!(%key, %reason, "no front end for vehicle");
             }
-            WorkerReport::Refused { key, worker, vehicles, load, shed } => self.on_refused(key, worker, vehicles, load, shed),
+            WorkerReport::Refused { key, worker, vehicles, load, shed, air_time } => self.on_refused(key, worker, vehicles, load, shed, air_time),
         }
     }
 
     /// Admission control refused `key`: it keeps no worker, no statistics and
     /// no clock, and its telemetry is dropped until the next retry.
-    fn on_refused(&mut self, key: VehicleKey, worker: usize, vehicles: usize, load: f64, shed: bool) {
+    fn on_refused(&mut self, key: VehicleKey, worker: usize, vehicles: usize, load: f64, shed: bool, air_time: bool) {
         self.router.release(key);
         if self.stats.get(&key).is_some_and(|s| s.block.blocks() == 0) {
             self.stats.remove(&key);
@@ -299,6 +309,19 @@ impl Station {
                 self.shed_warned = Some(Instant::now());
                 tracing::warn!(vehicle = %key, worker, worker_vehicles = vehicles, shed = self.vehicles_shed,
                     "load shedding: the worker kept missing deadlines, its newest vehicle is no longer tracked (offered again every second)");
+            }
+        } else if air_time {
+            if self.refused_air.insert(key) && due(self.refusal_warned) {
+                self.refusal_warned = Some(Instant::now());
+                let p = self.frames.params;
+                tracing::warn!(
+                    vehicle = %key,
+                    tracked = self.frames.status().tracked,
+                    rf_chains = p.rf_chains,
+                    min_share = p.min_share,
+                    refused = self.refused_air.len(),
+                    "frame schedule: vehicle refused, the array has no room for its minimum data share (at most rf_chains / min_share vehicles; retried every second; count in the status line's air.vehicles_refused)"
+                );
             }
         } else if first && due(self.refusal_warned) {
             self.refusal_warned = Some(Instant::now());
@@ -409,6 +432,10 @@ impl Station {
             if v.calibration.as_ref().is_some_and(|c| c.model_mismatch) {
                 v.flags.push("model-mismatch".to_string());
             }
+            if let Some(a) = self.stats.get(&key).and_then(|s| s.air) {
+                v.share = Some(a.share);
+                v.throughput = Some(a.throughput);
+            }
         }
         line.frontend = frontend;
         line.links = self.status.links(&snap.links);
@@ -418,6 +445,18 @@ impl Station {
             line.bus = Some(s.status(&mut line.vehicles, unix_time_us()));
         }
         line.array = Some(self.array);
+        let air = self.frames.status();
+        let [pilots, data, idle] = air.split.fractions();
+        line.air = Some(crate::publish::AirLine {
+            rf_chains: self.frames.params.rf_chains,
+            symbols: self.frames.symbols,
+            pilots,
+            data,
+            idle,
+            frames: air.frames,
+            vehicles: air.tracked,
+            vehicles_refused: self.refused_air.len() as u64,
+        });
         self.warn_misses();
         self.publisher.status(line);
     }
@@ -458,6 +497,7 @@ impl Station {
             vehicles_refused_table: snap.counters.vehicles_refused,
             telemetry_dropped_refused: self.telemetry_dropped_refused,
             vehicles_shed: self.vehicles_shed,
+            vehicles_refused_air: self.refused_air.len() as u64,
         }
     }
 }

@@ -27,6 +27,14 @@ pub struct VehicleSummary {
     /// would not have finished in the block's slot.
     pub frontend_errors: u64,
     pub rounds_out_of_time: u64,
+    /// Mean data share of the array's frames and mean throughput there
+    /// (share × expected SE, bit/s/Hz); pilot rounds not sent because they
+    /// passed the frame's allowance.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub share: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub throughput: Option<f64>,
+    pub rounds_out_of_air: u64,
     /// The tracker's calibration at the end (estimates of GPS offset,
     /// latency, mount and noise-floor error with σ; the model check).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -60,6 +68,9 @@ pub struct Summary {
     pub telemetry_dropped_refused: u64,
     /// Tracked vehicles dropped (then refused) because their worker kept missing deadlines.
     pub vehicles_shed: u64,
+    /// Vehicles refused (distinct) because the array had no room for their
+    /// minimum data share (`[frame] min_share`).
+    pub vehicles_refused_air: u64,
 }
 
 pub(crate) struct VehicleStats {
@@ -85,6 +96,12 @@ pub(crate) struct VehicleStats {
     /// mismatch was logged (once per vehicle).
     pub(crate) calibration: Option<CalibrationReport>,
     pub(crate) mismatch_warned: bool,
+    /// Its latest frame allocation, the sums of its shares and throughputs
+    /// over the blocks that had one, and pilot rounds refused for want of
+    /// air time (the frame's allowance).
+    pub(crate) air: Option<uavbeam_core::schedule::Allocation<VehicleKey>>,
+    pub(crate) air_sums: (f64, f64, u64),
+    pub(crate) rounds_out_of_air: u64,
 }
 
 /// A vehicle's figures since the last status line.
@@ -146,7 +163,21 @@ impl VehicleStats {
             msgs_rejected: self.rejected,
             frontend_errors: self.fe_errors,
             rounds_out_of_time: self.fe_out_of_time,
+            share: (self.air_sums.2 > 0).then(|| self.air_sums.0 / self.air_sums.2 as f64),
+            throughput: (self.air_sums.2 > 0).then(|| self.air_sums.1 / self.air_sums.2 as f64),
+            rounds_out_of_air: self.rounds_out_of_air,
             calibration: self.calibration,
+        }
+    }
+
+    /// A block's place in the frame schedule.
+    pub(crate) fn record_air(&mut self, air: &super::worker::AirReport) {
+        self.rounds_out_of_air += air.rounds_refused as u64;
+        if let Some(a) = air.allocation {
+            self.air = Some(a);
+            self.air_sums.0 += a.share;
+            self.air_sums.1 += a.throughput;
+            self.air_sums.2 += 1;
         }
     }
 
@@ -213,6 +244,9 @@ impl Default for VehicleStats {
             slow_warned: false,
             calibration: None,
             mismatch_warned: false,
+            air: None,
+            air_sums: (0.0, 0.0, 0),
+            rounds_out_of_air: 0,
         }
     }
 }

@@ -16,7 +16,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::Arc;
 use tokio::sync::mpsc::error::TrySendError as ReportSendError;
+use super::frames::SharedFrames;
 use uavbeam_core::frontend::FrontEnd;
+use uavbeam_core::schedule::{Allocation, AllowanceFrontEnd, Served};
 use uavbeam_core::tracker::{BlockReport, Tracker, TrackerError, TrackerEvent, TrackerParams};
 use uavbeam_core::vehicle::VehicleKey;
 use std::time::{Duration, Instant};
@@ -102,7 +104,7 @@ pub struct WorkerStopped(pub usize);
 
 impl WorkerPool {
     /// Start `opts.workers` threads, each reporting to `reports`.
-    pub fn start(opts: &ServiceOptions, epoch: Instant, factory: FrontEndFactory, reports: ReportSink) -> anyhow::Result<Self> {
+    pub fn start(opts: &ServiceOptions, epoch: Instant, factory: FrontEndFactory, reports: ReportSink, frames: SharedFrames) -> anyhow::Result<Self> {
         let n = opts.workers.max(1);
         let mut workers = Vec::with_capacity(n);
         for i in 0..n {
@@ -114,6 +116,7 @@ impl WorkerPool {
                 epoch,
                 factory: factory.clone(),
                 admission: opts.admission,
+                frames: frames.clone(),
             };
             let out = reports.clone();
             let join = std::thread::Builder::new()
@@ -177,7 +180,7 @@ impl WorkerPool {
 /// What a worker reports.
 #[derive(Debug)]
 pub enum WorkerReport {
-    Block { key: VehicleKey, report: Box<BlockReport>, compute: Duration, missed: bool, fe: FrontEndReport },
+    Block { key: VehicleKey, report: Box<BlockReport>, compute: Duration, missed: bool, fe: FrontEndReport, air: AirReport },
     /// Slots that passed without a block (the worker was behind).
     Missed { key: VehicleKey, slots: u64 },
     /// The block could not run (front end failed): skipped and counted.
@@ -188,7 +191,16 @@ pub enum WorkerReport {
     /// its events are dropped; `load` is the worker's utilisation of T_p
     /// (its vehicles' recent block times) that admitting it would exceed.
     /// `shed`: it was tracked, and dropped because its worker kept missing deadlines.
-    Refused { key: VehicleKey, worker: usize, vehicles: usize, load: f64, shed: bool },
+    Refused { key: VehicleKey, worker: usize, vehicles: usize, load: f64, shed: bool, air_time: bool },
+}
+
+/// A block's place in the frame schedule.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AirReport {
+    /// Its share of the last closed frame (None before its first).
+    pub allocation: Option<Allocation<VehicleKey>>,
+    /// Rounds not sent because they would pass the block's pilot allowance.
+    pub rounds_refused: usize,
 }
 
 /// What a block's front end did (for the status line's front-end health).
@@ -206,6 +218,8 @@ pub struct WorkerConfig {
     pub epoch: Instant,
     pub factory: FrontEndFactory,
     pub admission: Admission,
+    /// The array's frame schedule, shared by every worker.
+    pub frames: SharedFrames,
 }
 
 struct Slot {
@@ -298,7 +312,10 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
                 slot.fe.arm(start + tp);
             }
             let t0 = Instant::now();
-            let result = slot.tracker.run_block(secs(t0), &mut slot.fe);
+            let allowance = cfg.frames.allowance(*key, start);
+            let mut held = AllowanceFrontEnd::new(&mut slot.fe, allowance);
+            let result = slot.tracker.run_block(secs(t0), &mut held);
+            let rounds_refused = held.refused_rounds;
             let finish = Instant::now();
             let fe = FrontEndReport { counts: slot.fe.take_counts(), last_error: slot.fe.last_error.take().map(|e| e.to_string()) };
             if finish > start + tp {
@@ -327,13 +344,17 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
                 slot.cost_us = Some(slot.cost_us.map_or(took, |c| c + COST_WEIGHT * (took - c)));
             }
             let report = match result {
-                Ok(r) => WorkerReport::Block {
-                    key: *key,
-                    report: Box::new(r),
-                    compute: finish - t0,
-                    missed: finish > start + tp,
-                    fe,
-                },
+                Ok(r) => {
+                    let allocation = cfg.frames.served(start, Served { key: *key, pilots: r.pilots, se: r.se_pred, uv: r.uv });
+                    WorkerReport::Block {
+                        key: *key,
+                        report: Box::new(r),
+                        compute: finish - t0,
+                        missed: finish > start + tp,
+                        fe,
+                        air: AirReport { allocation, rounds_refused },
+                    }
+                }
                 Err(TrackerError::NoFix) => continue,
                 Err(e) => WorkerReport::Skipped { key: *key, reason: e.to_string(), fe },
             };
@@ -366,9 +387,10 @@ fn shed_if_missing(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, w
     }
     let Some(newest) = slots.iter().max_by_key(|(_, s)| s.admitted).map(|(k, _)| *k) else { return true };
     slots.remove(&newest);
+    cfg.frames.forget(newest);
     ws.refused.insert(newest, now);
     let load = load_with_one_more(cfg, slots);
-    out.send(WorkerReport::Refused { key: newest, worker: ws.index, vehicles: slots.len(), load, shed: true })
+    out.send(WorkerReport::Refused { key: newest, worker: ws.index, vehicles: slots.len(), load, shed: true, air_time: false })
 }
 
 /// Spacing of first blocks of vehicles that appear together: a first block
@@ -393,6 +415,7 @@ fn handle(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, ws: &mut W
     let (key, event) = match msg {
         WorkerMsg::Evicted(key) => {
             slots.remove(&key);
+            cfg.frames.forget(key);
             ws.refused.remove(&key);
             return;
         }
@@ -430,18 +453,22 @@ fn admit(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, ws: &mut Wo
     let load = load_with_one_more(cfg, slots);
     let short = cfg.admission.utilisation.is_finite()
         && ws.last_miss.is_some_and(|t| now.duration_since(t) < cfg.admission.hold_after_miss) && !slots.is_empty();
-    if load > cfg.admission.utilisation || short {
+    let compute_full = load > cfg.admission.utilisation || short;
+    // The array's air time: a vehicle beyond rf_chains / min_share would
+    // push every admitted one below its minimum share.
+    if compute_full || !cfg.frames.admit(key) {
         if ws.refused.len() >= 4096 {
             ws.refused.retain(|_, at| now.duration_since(*at) < REFUSED_HOLD);
         }
         ws.refused.insert(key, now);
-        out.send(WorkerReport::Refused { key, worker: ws.index, vehicles: slots.len(), load, shed: false });
+        out.send(WorkerReport::Refused { key, worker: ws.index, vehicles: slots.len(), load, shed: false, air_time: !compute_full });
         return false;
     }
     ws.refused.remove(&key);
     let fe = match (cfg.factory)(key) {
         Ok(fe) => fe,
         Err(err) => {
+            cfg.frames.forget(key);
             out.send(WorkerReport::FrontEndUnavailable { key, reason: format!("{err:#}") });
             return false;
         }
@@ -449,6 +476,7 @@ fn admit(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, ws: &mut Wo
     let tracker = match Tracker::new(cfg.tracker.clone(), &cfg.scheme) {
         Ok(t) => t,
         Err(err) => {
+            cfg.frames.forget(key);
             out.send(WorkerReport::FrontEndUnavailable { key, reason: err.to_string() });
             return false;
         }

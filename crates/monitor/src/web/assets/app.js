@@ -143,9 +143,9 @@ function renderTable(view) {
     tr.dataset.pilots = d ? d.pilots : "";
     const html = `<td><span class="tag t-${cls === "ok" ? "ok" : cls}">●</span> ${key}</td><td class="site-col">${v.site || ""}</td><td>${link}</td><td>${est}</td>` +
       (d ? `<td class="n" data-f="gain">${fmt(d.gain_achieved, 4)}</td><td class="n">${fmt(d.gain_pred, 4)}</td><td class="n">${fmt(d.se_achieved ?? d.se_pred, 1)}</td>` +
-        `<td class="n">${fmt(d.se_eff, 1)}</td><td class="n">${d.pilots}</td><td class="n">${fmt(d.gps_age_ms, 0)} ms</td><td class="n">${fmt(d.range_m, 0)} m</td>` +
+        `<td class="n">${fmt(d.se_eff, 1)}</td><td class="n">${d.share == null ? "–" : fmt(d.share * 100, 1) + " %"}</td><td class="n">${fmt(d.throughput, 2)}</td><td class="n">${d.pilots}</td><td class="n">${fmt(d.gps_age_ms, 0)} ms</td><td class="n">${fmt(d.range_m, 0)} m</td>` +
         `<td class="n">${fmt(d.bearing_deg, 1)}° / ${fmt(d.elevation_deg, 1)}°</td><td class="n">${fmt(d.beam_commands_per_s, 0)}</td>`
-        : `<td class="n" data-f="gain">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td>`) +
+        : `<td class="n" data-f="gain">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td><td class="n">–</td>`) +
       `<td class="n">${v.loss === null ? "–" : fmt(v.loss * 100, 1) + " %"}</td>`;
     if (tr.dataset.html !== html) { tr.innerHTML = html; tr.dataset.html = html; }
   }
