@@ -1,4 +1,11 @@
-//! `uavbeam-sim capacity`: how many vehicles one ground station keeps at T_p = 10 ms with zero deadline misses.
+//! `uavbeam-sim capacity`: how many vehicles one ground station keeps at T_p = 10 ms with zero deadline misses (vehicles per host: its CPU), and how many one array serves at a required per-vehicle throughput (vehicles per array: its air time).
+//!
+//! The two are different questions: a host may drive several arrays, and an
+//! array's symbols are shared among its vehicles by the frame schedule
+//! whatever the CPU ([`uavbeam_core::schedule`]). Per fleet size the row has
+//! both the deadline misses and each vehicle's throughput (its data share ×
+//! SE, from the GS's own summary); `vehicles_per_array` is the largest size
+//! whose worst vehicle kept `--min-throughput`.
 //!
 //! For each fleet size N: the GS (default config, gpr-hybrid, in-process
 //! front-end emulator) and N simulated vehicles run for `seconds` on this
@@ -34,35 +41,61 @@ pub struct CapacityRow {
     pub compute_us_p99: f64,
     pub gain_mean: f64,
     pub gain_min_vehicle: f64,
+    /// Mean data share of a vehicle, the array's sum throughput and the
+    /// worst vehicle's mean throughput (bit/s/Hz).
+    pub share_mean: f64,
+    pub throughput_sum: f64,
+    pub throughput_min_vehicle: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
 pub struct CapacityReport {
     pub scheme: String,
     pub workers: usize,
+    pub rf_chains: usize,
     pub rows: Vec<CapacityRow>,
-    /// Largest N with zero deadline misses.
-    pub max_vehicles_zero_misses: u8,
+    /// Vehicles per host: the largest N with zero deadline misses (CPU).
+    pub vehicles_per_host: u8,
+    /// Vehicles per array: the largest N whose worst vehicle's throughput
+    /// kept `min_throughput` (air time); `None` without a requirement.
+    pub min_throughput: Option<f64>,
+    pub vehicles_per_array: Option<u8>,
 }
 
-/// `imp`: the world's departures (SPEC §9) — the vehicles' and the emulator's.
-pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize>, gs_process: Option<&Path>, imp: &ImpairmentsSpec) -> anyhow::Result<CapacityReport> {
+/// What `uavbeam-sim capacity` runs.
+#[derive(Debug, Clone)]
+pub struct CapacitySettings {
+    pub sizes: Vec<u8>,
+    pub seconds: f64,
+    pub scheme: String,
+    pub workers: Option<usize>,
+    /// Run the GS as this binary (`uavbeam gs`), else in-process.
+    pub gs_process: Option<std::path::PathBuf>,
+    /// The world's departures (SPEC §9) — the vehicles' and the emulator's.
+    pub impairments: ImpairmentsSpec,
+    pub rf_chains: usize,
+    pub min_throughput: Option<f64>,
+}
+
+pub async fn run(set: &CapacitySettings) -> anyhow::Result<CapacityReport> {
     let cfg = Config::from_sources(None)?;
     let mut rows = Vec::new();
     let mut used_workers = 0;
-    for &n in sizes {
-        if let Some(bin) = gs_process {
+    let (seconds, scheme, imp) = (set.seconds, set.scheme.as_str(), &set.impairments);
+    for &n in &set.sizes {
+        if let Some(bin) = &set.gs_process {
             // The GS's own default: one tracker worker per core.
             used_workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-            let row = run_process(bin, n, seconds, scheme, &cfg, imp).await?;
+            let row = run_process(bin, n, set, &cfg).await?;
             print_row(&row);
             rows.push(row);
             continue;
         }
         let mut opts = ServiceOptions::from_config(&cfg)?;
         opts.scheme = scheme.to_string();
+        opts.frame.rf_chains = set.rf_chains;
         opts.frontend = FrontEndSpec { impairments: imp.value.clone(), ..FrontEndSpec::sim(10.0, 1) };
-        if let Some(w) = workers {
+        if let Some(w) = set.workers {
             opts.workers = w;
         }
         used_workers = opts.workers;
@@ -86,6 +119,8 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
         let p99 = s.vehicles.iter().map(|v| v.block.compute_us_p99).fold(0.0, f64::max);
         let gain_mean = s.vehicles.iter().map(|v| v.block.gain_mean).sum::<f64>() / s.vehicles.len().max(1) as f64;
         let gain_min_vehicle = s.vehicles.iter().map(|v| v.block.gain_mean).fold(f64::INFINITY, f64::min);
+        let thr: Vec<f64> = s.vehicles.iter().map(|v| v.throughput.unwrap_or(0.0)).collect();
+        let share_mean = s.vehicles.iter().map(|v| v.share.unwrap_or(0.0)).sum::<f64>() / s.vehicles.len().max(1) as f64;
         let row = CapacityRow {
             vehicles: n,
             seconds,
@@ -96,12 +131,16 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
             compute_us_p99: p99,
             gain_mean,
             gain_min_vehicle,
+            share_mean,
+            throughput_sum: thr.iter().sum(),
+            throughput_min_vehicle: thr.iter().copied().fold(f64::INFINITY, f64::min),
         };
         print_row(&row);
         rows.push(row);
     }
-    let max_vehicles_zero_misses = rows.iter().filter(|r| r.deadline_misses == 0).map(|r| r.vehicles).max().unwrap_or(0);
-    Ok(CapacityReport { scheme: scheme.to_string(), workers: used_workers, rows, max_vehicles_zero_misses })
+    let vehicles_per_host = rows.iter().filter(|r| r.deadline_misses == 0).map(|r| r.vehicles).max().unwrap_or(0);
+    let vehicles_per_array = set.min_throughput.map(|m| rows.iter().filter(|r| r.throughput_min_vehicle >= m).map(|r| r.vehicles).max().unwrap_or(0));
+    Ok(CapacityReport { scheme: scheme.to_string(), workers: used_workers, rf_chains: set.rf_chains, rows, vehicles_per_host, min_throughput: set.min_throughput, vehicles_per_array })
 }
 
 /// Fly `n` simulated vehicles at the GS for `seconds` (seeded by the fleet
@@ -121,8 +160,9 @@ async fn fly(gs: std::net::SocketAddr, truth: std::net::SocketAddr, site: Site, 
 
 fn print_row(row: &CapacityRow) {
     eprintln!(
-        "{:>3} vehicles  {:>4.0} s  blocks {:>8} (≈{:>8} expected)  misses {:>5}  compute median {:>6.0} µs  p99 {:>6.0} µs  gain {:.4} (worst vehicle {:.4})",
-        row.vehicles, row.seconds, row.blocks, row.blocks_expected, row.deadline_misses, row.compute_us_median, row.compute_us_p99, row.gain_mean, row.gain_min_vehicle
+        "{:>3} vehicles  {:>4.0} s  blocks {:>8} (≈{:>8} expected)  misses {:>5}  compute median {:>6.0} µs  p99 {:>6.0} µs  gain {:.4} (worst vehicle {:.4})  share {:.4}  throughput sum {:.3}, worst vehicle {:.3} bit/s/Hz",
+        row.vehicles, row.seconds, row.blocks, row.blocks_expected, row.deadline_misses, row.compute_us_median, row.compute_us_p99, row.gain_mean, row.gain_min_vehicle,
+        row.share_mean, row.throughput_sum, row.throughput_min_vehicle
     );
 }
 
@@ -147,14 +187,16 @@ pub(crate) fn free_port() -> anyhow::Result<u16> {
 }
 
 /// One fleet size against `uavbeam gs` as its own process.
-async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config, imp: &ImpairmentsSpec) -> anyhow::Result<CapacityRow> {
+async fn run_process(bin: &Path, n: u8, set: &CapacitySettings, cfg: &Config) -> anyhow::Result<CapacityRow> {
+    let (seconds, scheme, imp) = (set.seconds, set.scheme.as_str(), &set.impairments);
     let (mav, truth) = (free_port()?, free_port()?);
     let dir = std::env::temp_dir().join(format!("uavbeam-capacity-{}-{n}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let config = dir.join("gs.toml");
     let toml = format!(
-        "[tracker]\nscheme = \"{scheme}\"\n[mavlink]\nlisten = \"udpin:127.0.0.1:{mav}\"\nmax_vehicles = {}\n\
+        "[tracker]\nscheme = \"{scheme}\"\n[array]\nrf_chains = {}\n[mavlink]\nlisten = \"udpin:127.0.0.1:{mav}\"\nmax_vehicles = {}\n\
          [frontend]\nkind = \"sim\"\ntruth = \"udpin:127.0.0.1:{truth}\"\nsnr_db = 10.0\nseed = 1\nimpairments = {:?}\n",
+        set.rf_chains,
         (n as usize + 4).max(cfg.mavlink.link.max_vehicles),
         imp.spec
     );
@@ -207,6 +249,9 @@ async fn run_process(bin: &Path, n: u8, seconds: f64, scheme: &str, cfg: &Config
         compute_us_p99: vehicles.iter().map(|v| num(v, "compute_us_p99")).fold(0.0, f64::max),
         gain_mean: vehicles.iter().map(|v| num(v, "gain_mean")).sum::<f64>() / vehicles.len().max(1) as f64,
         gain_min_vehicle: vehicles.iter().map(|v| num(v, "gain_mean")).fold(f64::INFINITY, f64::min),
+        share_mean: vehicles.iter().map(|v| v["share"].as_f64().unwrap_or(0.0)).sum::<f64>() / vehicles.len().max(1) as f64,
+        throughput_sum: vehicles.iter().map(|v| v["throughput"].as_f64().unwrap_or(0.0)).sum(),
+        throughput_min_vehicle: vehicles.iter().map(|v| v["throughput"].as_f64().unwrap_or(0.0)).fold(f64::INFINITY, f64::min),
     })
 }
 

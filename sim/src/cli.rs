@@ -185,6 +185,13 @@ pub struct CapacityArgs {
     /// The `uavbeam` binary for `--gs-process` (default: beside this one).
     #[arg(long, requires = "gs_process")]
     pub gs_bin: Option<std::path::PathBuf>,
+    /// RF chains of the array (`[array] rf_chains`: 1 analog).
+    #[arg(long, default_value_t = 1, value_parser = rf_chains)]
+    pub rf_chains: usize,
+    /// The per-vehicle throughput (bit/s/Hz: data share × SE) the array
+    /// must give its worst vehicle: reports vehicles per array.
+    #[arg(long, value_parser = flags::non_negative, allow_hyphen_values = true)]
+    pub min_throughput: Option<f64>,
     /// The world's departures from the GS's model (SPEC §9): a profile
     /// (ideal, typical-site, gps-offset, latency, mount-error, …) or a file
     /// with an [impairments] section.
@@ -235,6 +242,17 @@ pub struct DemoArgs {
     /// with an [impairments] section.
     #[arg(long, value_name = "NAME|FILE", value_parser = impairments)]
     pub impairments: Option<ImpairmentsSpec>,
+    /// RF chains of the array (`[array] rf_chains`: 1 analog).
+    #[arg(long, default_value_t = 1, value_parser = rf_chains)]
+    pub rf_chains: usize,
+}
+
+/// `--rf-chains N`: 1…64, as `[array] rf_chains`.
+fn rf_chains(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (1..=64).contains(&n) => Ok(n),
+        _ => Err(format!("{s:?}: expected RF chains 1…64")),
+    }
 }
 
 /// `--impairments NAME|FILE`.
@@ -401,6 +419,7 @@ impl DemoArgs {
             publish,
             pattern: self.pattern,
             impairments: self.impairments.clone().unwrap_or_default().value,
+            rf_chains: self.rf_chains,
             ..crate::demo::DemoOptions::default()
         })
     }

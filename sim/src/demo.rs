@@ -38,6 +38,8 @@ pub struct DemoOptions {
     /// The world's departures from the GS's model (SPEC §9): the vehicles
     /// apply the GPS/latency/manoeuvre ones, the emulator the RF ones.
     pub impairments: uavbeam_core::impairments::Impairments,
+    /// RF chains of the array (1: analog).
+    pub rf_chains: usize,
 }
 
 impl Default for DemoOptions {
@@ -55,6 +57,7 @@ impl Default for DemoOptions {
             publish: Vec::new(),
             pattern: uavbeam_core::mission::PatternKind::default(),
             impairments: Default::default(),
+            rf_chains: 1,
         }
     }
 }
@@ -82,6 +85,7 @@ impl DemoOptions {
         opts.frontend = FrontEndSpec { impairments: self.impairments.clone(), ..FrontEndSpec::sim(self.snr_db, fe_seed) };
         opts.tracker.nominal_snr_db = self.snr_db;
         opts.tracker.gps_sigma_h = self.gps_sigma;
+        opts.frame.rf_chains = self.rf_chains;
         opts.stdout = false;
         opts.publish_targets = vec![view];
         opts.publish_targets.extend(self.publish.iter().copied());
@@ -201,24 +205,26 @@ pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
 }
 
 /// The summary table's columns (their meanings: `uavbeam_core::legend`, as replay's).
-pub const COLUMNS: [&str; 12] = ["sysid", "scheme", "gain_mean", "gain_p5", "se_mean", "se_eff", "pilots/block", "rounds/block", "overhead", "misses", "msgs_in", "rejected"];
+pub const COLUMNS: [&str; 14] = ["sysid", "scheme", "gain_mean", "gain_p5", "se_mean", "se_eff", "share", "throughput", "pilots/block", "rounds/block", "overhead", "misses", "msgs_in", "rejected"];
 
 /// The summary as a table, its legend last.
 pub fn summary_table(s: &DemoSummary) -> String {
     let c = COLUMNS;
     let mut out = format!(
-        "{:>5}  {:<18} {:>9} {:>9} {:>8} {:>8} {:>12} {:>12} {:>10} {:>7} {:>8} {:>8}\n",
-        c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11]
+        "{:>5}  {:<18} {:>9} {:>9} {:>8} {:>8} {:>7} {:>10} {:>12} {:>12} {:>10} {:>7} {:>8} {:>8}\n",
+        c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11], c[12], c[13]
     );
     for v in &s.vehicles {
         out += &format!(
-            "{:>5}  {:<18} {:>9.4} {:>9.4} {:>8.3} {:>8.3} {:>12.1} {:>12.2} {:>9.1}% {:>7} {:>8} {:>8}\n",
+            "{:>5}  {:<18} {:>9.4} {:>9.4} {:>8.3} {:>8.3} {:>7.3} {:>10.3} {:>12.1} {:>12.2} {:>9.1}% {:>7} {:>8} {:>8}\n",
             v.sysid,
             v.scheme,
             v.block.gain_mean,
             v.block.gain_p5,
             v.block.se_mean,
             v.block.se_eff_mean,
+            v.share.unwrap_or(f64::NAN),
+            v.throughput.unwrap_or(f64::NAN),
             v.block.pilots_mean,
             v.block.rounds_mean,
             100.0 * v.block.overhead_mean,
@@ -226,6 +232,11 @@ pub fn summary_table(s: &DemoSummary) -> String {
             v.msgs_in,
             v.msgs_rejected
         );
+    }
+    // What the array gives all of them together (one frame schedule).
+    let thr: Vec<f64> = s.vehicles.iter().filter_map(|v| v.throughput).collect();
+    if !thr.is_empty() {
+        out += &format!("array: {} vehicle(s) share it, sum throughput {:.3} bit/s/Hz, least {:.3}\n", thr.len(), thr.iter().sum::<f64>(), thr.iter().copied().fold(f64::INFINITY, f64::min));
     }
     // The calibration beside the world's truth, when the demo flew an
     // impaired world; the legend stays last.

@@ -44,11 +44,25 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                 (true, Some(p)) => Some(p.clone()),
                 (true, None) => Some(std::env::current_exe()?.with_file_name("uavbeam")),
             };
-            let r = uavbeam_sim::capacity::run(&a.vehicles, a.seconds, &a.scheme, a.workers, gs.as_deref(), &a.impairments.clone().unwrap_or_default()).await?;
+            let set = uavbeam_sim::capacity::CapacitySettings {
+                sizes: a.vehicles.clone(),
+                seconds: a.seconds,
+                scheme: a.scheme.clone(),
+                workers: a.workers,
+                gs_process: gs,
+                impairments: a.impairments.clone().unwrap_or_default(),
+                rf_chains: a.rf_chains,
+                min_throughput: a.min_throughput,
+            };
+            let r = uavbeam_sim::capacity::run(&set).await?;
             if a.json {
                 println!("{}", serde_json::to_string(&r)?);
             } else {
-                println!("max vehicles with zero deadline misses: {} ({} workers, {})", r.max_vehicles_zero_misses, r.workers, r.scheme);
+                println!("vehicles per host (zero deadline misses): {} ({} workers, {})", r.vehicles_per_host, r.workers, r.scheme);
+                match (r.vehicles_per_array, r.min_throughput) {
+                    (Some(n), Some(m)) => println!("vehicles per array (worst vehicle ≥ {m} bit/s/Hz, {} RF chain(s)): {n}", r.rf_chains),
+                    _ => println!("vehicles per array: give --min-throughput (bit/s/Hz per vehicle)"),
+                }
             }
         }
         Command::Mission(a) => print!("{}", a.table()?),

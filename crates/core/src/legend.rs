@@ -14,6 +14,8 @@ pub const TERMS: &[(&[&str], &str)] = &[
     (&["pilots", "pilots/block"], "pilots measured per block"),
     (&["rounds", "rounds/block"], "measurement rounds (batches of pilots) per block"),
     (&["air_%", "overhead"], "pilot air time over the block period"),
+    (&["share"], "mean data share of the array's frame (data symbols over the frame's, all RF chains)"),
+    (&["throughput"], "mean share × SE, bit/s/Hz: what the vehicle gets of the shared array"),
     (&["fallback"], "blocks whose estimate was rejected, the beam on the prediction"),
     (&["compute_us"], "median compute time per block, µs"),
     (&["misses"], "blocks that missed their deadline"),
