@@ -1,6 +1,7 @@
-//! `uavbeam bench`: the benchmarks run from the command line — the tracker's per-block compute ([`tracker`]), the running service's MAVLink ingest ([`ingest`]) and the multi-site bus on a `nats-server` ([`bus`]).
+//! `uavbeam bench`: the benchmarks run from the command line — the tracker's per-block compute ([`tracker`]), the frame schedule's cost per vehicle ([`schedule`]), the running service's MAVLink ingest ([`ingest`]) and the multi-site bus on a `nats-server` ([`bus`]).
 pub mod bus;
 pub mod ingest;
+pub mod schedule;
 pub mod tracker;
 
 pub use tracker::TrackerBenchArgs;
@@ -17,6 +18,8 @@ pub struct BenchArgs {
 pub enum BenchWhat {
     /// Per-block compute of every scheme (and the dense-GP baseline).
     Tracker(TrackerBenchArgs),
+    /// The frame schedule's cost per vehicle per frame (1–32 vehicles, 1 and 4 RF chains).
+    Schedule(schedule::ScheduleBenchArgs),
     /// Sustained MAVLink ingest of the running service with no loss.
     Ingest(IngestBenchArgs),
     /// The multi-site bus: track-record renewals and beam-command latency on a nats-server.
@@ -86,6 +89,15 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         BenchWhat::Bus(a) => {
             uavbeam_station::config::bus_url("--url", &a.url).map_err(anyhow::Error::msg)?;
             let r = bus::run(&a.url, a.vehicles, a.rate, a.seconds, a.lines)?;
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                print!("{}", r.table());
+            }
+            Ok(())
+        }
+        BenchWhat::Schedule(a) => {
+            let r = schedule::run(a)?;
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
