@@ -43,7 +43,7 @@ fn every_experiment_is_deterministic_across_threads_and_well_formed() {
             }
             Which::Bits => &["bits", "g_s", "mse_u", "mse_v", "crb_u", "mae", "gain", "se"],
             Which::Airtime => &["case", "snr_db", "gain", "gain_p5", "se", "se_eff", "pilots", "rounds", "overhead", "mse_u", "crb_ds_u"],
-            Which::Realism | Which::All => unreachable!(),
+            Which::Realism | Which::SharedArray | Which::All => unreachable!(),
         };
         let sample = one
             .rows

@@ -1,4 +1,6 @@
 //! The frame scheduler against a symbol-by-symbol reference: no chain-symbol given twice, no vehicle on two chains at once, no two vehicles within the separation on the air together, shares by policy, admission and pilot allowances, and the interval-sweep SINR equal to the symbol-by-symbol one.
+// Symbol-by-symbol loops are the point of a reference.
+#![allow(clippy::needless_range_loop)]
 use proptest::prelude::*;
 use uavbeam_core::array::Upa;
 use uavbeam_core::schedule::allocation::separation;

@@ -26,6 +26,6 @@ pub mod scheduler;
 pub mod sinr;
 
 pub use allowance::AllowanceFrontEnd;
-pub use params::{FrameParams, Policy};
-pub use sinr::{Combiner, Streams};
+pub use params::{Combiner, FrameParams, Policy};
+pub use sinr::Streams;
 pub use scheduler::{Allocation, AirSplit, FramePlan, FrameSchedule, FrameScheduler, Run, RunKind, Served};

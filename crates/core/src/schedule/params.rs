@@ -1,6 +1,36 @@
 //! The frame's settings (config `[array] rf_chains` and `[frame]`): RF chains, the sharing policy, the minimum data share that admission guarantees, the angular separation below which two vehicles are never served at once.
 use serde::{Deserialize, Serialize};
 
+/// How the chains' outputs are decoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Combiner {
+    /// Each chain alone (an analog receive beam per stream).
+    PerChain,
+    /// MMSE across the chains on the air.
+    #[default]
+    Mmse,
+}
+
+impl Combiner {
+    pub const NAMES: [&'static str; 2] = ["per-chain", "mmse"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Combiner::PerChain => "per-chain",
+            Combiner::Mmse => "mmse",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "per-chain" => Some(Combiner::PerChain),
+            "mmse" => Some(Combiner::Mmse),
+            _ => None,
+        }
+    }
+}
+
 /// How the data symbols are shared among the admitted vehicles.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -40,7 +70,7 @@ pub struct FrameParams {
     /// RF chains: beams the array forms at once (1: analog).
     pub rf_chains: usize,
     /// How streams on the air together are decoded (R ≥ 2).
-    pub combiner: super::sinr::Combiner,
+    pub combiner: Combiner,
     pub policy: Policy,
     /// The least share of the frame's symbols an admitted vehicle's data
     /// gets; admission refuses vehicles beyond ⌊rf_chains / min_share⌋.
@@ -55,7 +85,7 @@ pub struct FrameParams {
 
 impl Default for FrameParams {
     fn default() -> Self {
-        FrameParams { rf_chains: 1, combiner: super::sinr::Combiner::Mmse, policy: Policy::RoundRobin, min_share: 0.02, min_separation: 0.25, pf_time_constant_frames: 100.0 }
+        FrameParams { rf_chains: 1, combiner: Combiner::Mmse, policy: Policy::RoundRobin, min_share: 0.02, min_separation: 0.25, pf_time_constant_frames: 100.0 }
     }
 }
 

@@ -1,8 +1,8 @@
 //! What a frame's timeline is worth: each vehicle's throughput (bit/s/Hz) from its data runs, where runs that overlap in time on other chains interfere — through the receive beams' sidelobes, or what is left of them after the baseband's MMSE combiner across the chains.
 //!
 //! Uplink reception (the UAVs send, each of the array's R chains forms one
-//! receive beam w_k, unit norm): the chain outputs are y = Σ_j √ρ_j h_j s_j
-//! + n with h_j[k] = w_kᴴ a(u_j, v_j)/√N (so |h_j[k]|² is the normalised
+//! receive beam w_k, unit norm): the chain outputs are y = Σ_j √ρ_j h_j s_j + n
+//! with h_j[k] = w_kᴴ a(u_j, v_j)/√N (so |h_j[k]|² is the normalised
 //! gain g(w_k, a_j)), ρ_j vehicle j's aligned SNR with the array gain, and
 //! noise of covariance Q = WᴴW (beams that overlap share noise). Each UAV
 //! has its own transmitter: no power is split between streams.
@@ -17,37 +17,7 @@ use super::scheduler::{FrameSchedule, RunKind};
 use crate::array::{Beam, Upa};
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
-use serde::{Deserialize, Serialize};
-
-/// How the chains' outputs are decoded.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Combiner {
-    /// Each chain alone (an analog receive beam per stream).
-    PerChain,
-    /// MMSE across the chains on the air.
-    #[default]
-    Mmse,
-}
-
-impl Combiner {
-    pub const NAMES: [&'static str; 2] = ["per-chain", "mmse"];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Combiner::PerChain => "per-chain",
-            Combiner::Mmse => "mmse",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "per-chain" => Some(Combiner::PerChain),
-            "mmse" => Some(Combiner::Mmse),
-            _ => None,
-        }
-    }
-}
+pub use super::params::Combiner;
 
 /// The streams of one frame: per vehicle (allocation index) its receive
 /// beam's channel to every vehicle and the noise shared between beams.

@@ -74,7 +74,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         publisher.add(Box::new(crate::bus::sink::BusSink::new(&b.site, b.out.clone(), b.shared.clone())));
         sites::Sites::new(&b.site, b.shared.clone(), opts.tracker.gps_sigma_h, opts.pilot_period)
     });
-    let mut station = Station::new(&opts, site, epoch, epoch_unix_us, workers, publisher, sites, frames);
+    let mut station = Station::new(&opts, site, (epoch, epoch_unix_us), workers, publisher, sites, frames);
 
     let mut status_timer = tokio::time::interval(opts.status_period);
     status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);

@@ -82,8 +82,7 @@ impl Station {
     pub(super) fn new(
         opts: &ServiceOptions,
         site: LocalFrame,
-        epoch: Instant,
-        epoch_unix_us: u64,
+        (epoch, epoch_unix_us): (Instant, u64),
         workers: WorkerPool,
         publisher: Publisher,
         sites: Option<super::sites::Sites>,

@@ -343,21 +343,7 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
                 let took = (finish - t0).as_secs_f64() * 1e6;
                 slot.cost_us = Some(slot.cost_us.map_or(took, |c| c + COST_WEIGHT * (took - c)));
             }
-            let report = match result {
-                Ok(r) => {
-                    let allocation = cfg.frames.served(start, Served { key: *key, pilots: r.pilots, se: r.se_pred, uv: r.uv });
-                    WorkerReport::Block {
-                        key: *key,
-                        report: Box::new(r),
-                        compute: finish - t0,
-                        missed: finish > start + tp,
-                        fe,
-                        air: AirReport { allocation, rounds_refused },
-                    }
-                }
-                Err(TrackerError::NoFix) => continue,
-                Err(e) => WorkerReport::Skipped { key: *key, reason: e.to_string(), fe },
-            };
+            let Some(report) = block_report(&cfg, *key, start, result, (t0, finish, tp), fe, rounds_refused) else { continue };
             if !out.send(report) {
                 return;
             }
@@ -368,6 +354,27 @@ fn run(cfg: WorkerConfig, index: usize, rx: Receiver<WorkerMsg>, out: ReportSink
         if !shed_if_missing(&cfg, &mut slots, &mut ws, ran, missed, &out) {
             return;
         }
+    }
+}
+
+/// A block's outcome as the worker reports it (its share of the frame
+/// schedule with it); `None` for a vehicle with no fix yet (nothing to say).
+fn block_report(
+    cfg: &WorkerConfig,
+    key: VehicleKey,
+    start: Instant,
+    result: Result<BlockReport, TrackerError>,
+    (t0, finish, tp): (Instant, Instant, Duration),
+    fe: FrontEndReport,
+    rounds_refused: usize,
+) -> Option<WorkerReport> {
+    match result {
+        Ok(r) => {
+            let allocation = cfg.frames.served(start, Served { key, pilots: r.pilots, se: r.se_pred, uv: r.uv });
+            Some(WorkerReport::Block { key, report: Box::new(r), compute: finish - t0, missed: finish > start + tp, fe, air: AirReport { allocation, rounds_refused } })
+        }
+        Err(TrackerError::NoFix) => None,
+        Err(e) => Some(WorkerReport::Skipped { key, reason: e.to_string(), fe }),
     }
 }
 
@@ -559,14 +566,9 @@ mod tests {
         let factory: FrontEndFactory = Arc::new(|_| {
             Ok(Box::new(uavbeam_core::frontend::sim::SimFrontEnd::new(Default::default(), 8, 10.0, 1)) as Box<dyn FrontEnd + Send>)
         });
-        WorkerConfig {
-            tracker: TrackerParams::default(),
-            scheme: "gps-only".into(),
-            pilot_period: TP,
-            epoch: Instant::now(),
-            factory,
-            admission: Admission::default(),
-        }
+        let epoch = Instant::now();
+        let frames = SharedFrames::new(Default::default(), Default::default(), 1120, epoch, TP);
+        WorkerConfig { tracker: TrackerParams::default(), scheme: "gps-only".into(), pilot_period: TP, epoch, factory, admission: Admission::default(), frames }
     }
 
     #[test]

@@ -148,7 +148,7 @@ fn score(recs: &[BlockRecord], frame: &uavbeam_core::schedule::FrameSchedule<usi
 }
 
 /// Fly one flight of a case with one variant into `out`.
-fn fly_one(case: &Case, v: &Variant, tp: &uavbeam_core::tracker::TrackerParams, sensing: &Sensing, imp: &Impairments, seed: u64, blocks: (usize, usize), out: &mut SharedFlown) -> anyhow::Result<()> {
+fn fly_one(case: &Case, v: &Variant, tp: &uavbeam_core::tracker::TrackerParams, (sensing, imp): (&Sensing, &Impairments), seed: u64, blocks: (usize, usize), out: &mut SharedFlown) -> anyhow::Result<()> {
     let upa = tp.upa;
     let mut fleet: Vec<Scenario> = Vec::with_capacity(case.vehicles);
     for (i, s0) in starts(case, sensing, seed).into_iter().enumerate() {
@@ -220,7 +220,7 @@ fn fly(case: &Case, v: &Variant, opts: &Options, sensing: &Sensing, imp: &Impair
     let mut out = SharedFlown::default();
     for f in 0..opts.steady_flights() {
         let seed = trial_seed(opts.seed, NAME, case.seed_key(), f as u64);
-        fly_one(case, v, &tp, sensing, imp, seed, blocks, &mut out)?;
+        fly_one(case, v, &tp, (sensing, imp), seed, blocks, &mut out)?;
     }
     Ok(out)
 }
@@ -253,7 +253,10 @@ fn row(case: &Case, v: &Variant, f: &SharedFlown, sensing: &Sensing, opts: &Opti
 }
 
 /// The rows of every case and variant.
-fn rows(opts: &Options, sensing: &Sensing, imp: &Impairments) -> anyhow::Result<(Vec<Row>, Vec<(Case, f64)>)> {
+/// The rows, and per close-pair case flank-track's mean pair separation (beamwidths).
+type RowsAndPairs = (Vec<Row>, Vec<(Case, f64)>);
+
+fn rows(opts: &Options, sensing: &Sensing, imp: &Impairments) -> anyhow::Result<RowsAndPairs> {
     let arrays = opts.arrays.clone().unwrap_or_else(|| ARRAYS.to_vec());
     let cases = cases(&arrays);
     let units: Vec<(Case, Variant)> = cases
