@@ -37,8 +37,8 @@ use std::time::Duration;
 #[derive(Debug, Clone, clap::Args)]
 pub struct MonitorArgs {
     /// Where to receive the GS's lines, bound here: udpin:HOST:PORT (the GS's --publish target).
-    /// Raw: parsed in [`run`], once logging is up, so a deprecated spelling's
-    /// warning is seen.
+    // Kept raw and parsed in `run`, once logging is up, so that a deprecated
+    // spelling's warning is seen (a `//` comment: clap shows `///` as help).
     #[arg(long, default_value = "udpin:127.0.0.1:9000")]
     pub listen: String,
     /// One block of key=value lines per interval instead of the terminal view.

@@ -197,7 +197,8 @@ fn spawn_task(
         tracing::debug!(bytes = sock.recv_buffer_size().ok(), "MAVLink receive buffer");
     }
     let recorder = match &opts.tlog {
-        Some(p) => Some(TlogRecorder::create(p, opts.tlog_rotate).with_context(|| format!("tlog {}", p.display()))?),
+        // The error names the file already (`cannot open tlog PATH: …`).
+        Some(p) => Some(TlogRecorder::create(p, opts.tlog_rotate)?),
         None => None,
     };
     let (tx, rx) = mpsc::channel(opts.event_capacity.max(1));

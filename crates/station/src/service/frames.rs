@@ -138,11 +138,12 @@ mod tests {
     fn frames_roll_on_the_block_clock_and_admission_holds_min_share() {
         let epoch = Instant::now();
         let tp = Duration::from_millis(10);
-        let params = FrameParams { min_share: 0.5, ..FrameParams::default() };
+        // Room for ⌊1/0.4⌋ = 2; their floors (2 × 448) leave 224 pilot symbols.
+        let params = FrameParams { min_share: 0.4, ..FrameParams::default() };
         let f = SharedFrames::new(params, Upa::new(8, 8), 1120, epoch, tp);
         let (a, b, c) = (VehicleKey { sysid: 1, compid: 1 }, VehicleKey { sysid: 2, compid: 1 }, VehicleKey { sysid: 3, compid: 1 });
         assert!(f.admit(a) && f.admit(b));
-        assert!(!f.admit(c), "two vehicles of min_share 0.5 fill an analog array");
+        assert!(!f.admit(c), "two vehicles of min_share 0.4 fill an analog array");
         let served = |key, pilots| Served { key, pilots, se: 8.0, uv: [0.0, 0.0] };
         for frame in 0..3u32 {
             let t = epoch + tp * frame + Duration::from_millis(1);
