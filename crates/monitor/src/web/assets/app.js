@@ -74,6 +74,8 @@ function renderHeader(view) {
   $("h-blocks").textContent = st ? fmt(st.rates.blocks_per_s, 0) : "–";
   $("h-pilots").textContent = st ? fmt(st.rates.pilots_per_s, 0) : "–";
   $("h-airtime").textContent = st ? fmt(st.rates.pilot_airtime * 100, 1) + " %" : "–";
+  const air = view.gs.air;
+  $("h-frame").textContent = st && air ? `${fmt(air.pilots * 100, 1)} / ${fmt(air.data * 100, 1)} / ${fmt(air.idle * 100, 1)} % ×${air.rf_chains}` : "–";
   const misses = $("h-misses");
   misses.textContent = st ? st.deadline_misses : "–";
   misses.className = st && st.deadline_misses > 0 ? "bad" : "";
