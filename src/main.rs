@@ -53,15 +53,41 @@ fn main() -> ExitCode {
         Err(e) => {
             // One line, whatever a message inside the chain holds.
             eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
-            ExitCode::FAILURE
+            if e.downcast_ref::<BadConfig>().is_some() {
+                ExitCode::from(EX_CONFIG)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
 
+/// sysexits.h's EX_CONFIG: the configuration cannot work. The systemd unit
+/// says `RestartPreventExitStatus=78`, so a bad config is not restarted in
+/// a loop the way a crash would be (exit 1).
+const EX_CONFIG: u8 = 78;
+
+/// An error in the configuration (file, flags, or what they name: a key
+/// file, an address), shown exactly as the error it wraps.
+#[derive(Debug)]
+struct BadConfig(anyhow::Error);
+
+impl std::fmt::Display for BadConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.0)
+    }
+}
+
+impl std::error::Error for BadConfig {}
+
+fn bad_config(e: impl Into<anyhow::Error>) -> anyhow::Error {
+    anyhow::Error::new(BadConfig(e.into()))
+}
+
 fn gs(args: uavbeam_station::config::GsArgs) -> anyhow::Result<()> {
     use uavbeam_station::service;
-    let (cfg, source) = uavbeam_station::config::Config::load(&args)?;
-    let opts = service::ServiceOptions::from_config(&cfg)?;
+    let (cfg, source) = uavbeam_station::config::Config::load(&args).map_err(bad_config)?;
+    let opts = service::ServiceOptions::from_config(&cfg).map_err(bad_config)?;
     // Logged once the configuration is usable (key read, addresses
     // resolved): a bad one is the error line alone.
     tracing::info!("configuration: {source}");
@@ -72,13 +98,14 @@ fn gs(args: uavbeam_station::config::GsArgs) -> anyhow::Result<()> {
         tracing::info!(scheme = %opts.scheme, site = %opts.site, "ground station running");
         service::run(opts, sockets, service::shutdown_signal()).await
     })?;
-    eprintln!("{}", serde_json::to_string_pretty(&summary)?);
+    // One line: one journal entry (a pretty object was 17).
+    eprintln!("{}", serde_json::to_string(&summary)?);
     Ok(())
 }
 
 /// `uavbeam config [--print]`: the configuration `uavbeam gs` would run with.
 fn config(args: uavbeam_station::config::ConfigArgs) -> anyhow::Result<()> {
-    let (cfg, source) = uavbeam_station::config::Config::load(&args.gs)?;
+    let (cfg, source) = uavbeam_station::config::Config::load(&args.gs).map_err(bad_config)?;
     tracing::info!("configuration: {source}: valid");
     if args.print {
         let mut out = std::io::stdout().lock();

@@ -61,6 +61,12 @@ fn config_mistakes_are_one_line_naming_the_key() {
     let cfg = tmp("syntax.toml");
     std::fs::write(&cfg, "[array]\nnx = 8\n[tracker\n").unwrap();
     fails_in_one_line(&["gs", "--config", cfg.to_str().unwrap()], &["syntax.toml", "line 3"]);
+    // EX_CONFIG (78): the unit's RestartPreventExitStatus keeps systemd from
+    // restarting a bad configuration in a loop; `config` says the same.
+    for cmd in ["gs", "config"] {
+        let (code, _, _, _) = uavbeam(&[cmd, "--config", cfg.to_str().unwrap()]);
+        assert_eq!(code, 78, "{cmd}");
+    }
     fails_in_one_line(&["gs", "--snr", "NaN"], &["--snr", "NaN"]);
     fails_in_one_line(&["gs", "--publish", "udpout:1.2.3.4"], &["--publish", "udpout:HOST:PORT", "\"udpout:1.2.3.4\""]);
     fails_in_one_line(&["gs", "--publish", "udpin:127.0.0.1:9000"], &["--publish", "udpout:HOST:PORT", "binds"]);

@@ -177,8 +177,13 @@ pub(crate) fn sigterm(pid: u32) {
 /// The summary a stopped `uavbeam gs` printed: the pretty-printed JSON
 /// object that ends its stderr.
 pub(crate) fn gs_summary(stderr: &str) -> anyhow::Result<serde_json::Value> {
-    let start = stderr.rfind("\n{\n").map(|i| i + 1).or_else(|| stderr.starts_with('{').then_some(0)).context("no summary on the GS's stderr")?;
-    serde_json::from_str(&stderr[start..]).context("parsing the GS summary")
+    // The summary is the GS's last line that is a JSON object with `vehicles`.
+    stderr
+        .lines()
+        .rev()
+        .filter(|l| l.starts_with('{'))
+        .find_map(|l| serde_json::from_str::<serde_json::Value>(l).ok().filter(|v| v.get("vehicles").is_some()))
+        .context("no summary on the GS's stderr")
 }
 
 /// A free loopback UDP port (bound and released: the GS binds it next).
