@@ -33,7 +33,7 @@ async fn pymavlink_vehicle_is_tracked_and_tlog_reads_back() {
     let opts = options(sub.local_addr().unwrap(), tlog.clone());
     let site = format!("{},{},{}", opts.site.lat_deg, opts.site.lon_deg, opts.site.alt_m);
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+    let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth), metrics: None }, async {
         let _ = stop_rx.await;
     }));
 

@@ -103,7 +103,7 @@ async fn no_stream_requests_to_a_gcs_on_loopback() {
     opts.publish_targets = vec![sub.local_addr().unwrap()];
     opts.status_period = Duration::from_millis(250);
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+    let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth), metrics: None }, async {
         let _ = stop_rx.await;
     }));
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/link_gcs.py");

@@ -75,7 +75,7 @@ pub async fn run(sizes: &[u8], seconds: f64, scheme: &str, workers: Option<usize
         let (gs_addr, truth_addr) = (mavlink.local_addr()?, truth.local_addr()?);
         let site = Site { lat_deg: opts.site.lat_deg, lon_deg: opts.site.lon_deg, alt_m: opts.site.alt_m };
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+        let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth), metrics: None }, async {
             let _ = stop_rx.await;
         }));
         fly(gs_addr, truth_addr, site, n, seconds, &imp.value).await?;

@@ -186,7 +186,7 @@ pub async fn run_demo(o: DemoOptions) -> anyhow::Result<DemoSummary> {
     let (gs_addr, truth_addr) = (mavlink.local_addr()?, truth.local_addr()?);
     let opts = o.service(&base, o.seed, view.local_addr()?);
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+    let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth), metrics: None }, async {
         let _ = stop_rx.await;
     }));
     let fleet = spawn_vehicles(o.vehicles(gs_addr, truth_addr, base.site)?).await?;

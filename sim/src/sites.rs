@@ -77,7 +77,7 @@ async fn start_sites(o: &DemoOptions, n: usize, bus: &str, base: &ServiceOptions
         c.radios.push(mavlink.local_addr()?);
         c.truths.push(truth.local_addr()?);
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+        let gs = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth), metrics: None }, async {
             let _ = stop_rx.await;
         }));
         c.gss.push((stop_tx, gs));

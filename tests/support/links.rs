@@ -66,7 +66,7 @@ pub async fn start(more: Vec<Endpoint>, forward: Vec<Endpoint>) -> LinkGs {
         }
     });
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let join = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+    let join = tokio::spawn(service::run(opts, Sockets { mavlink, truth: Some(truth), metrics: None }, async {
         let _ = stop_rx.await;
     }));
     LinkGs { udp, truth: truth_addr, site, stop: Some(stop_tx), join, beams, status }

@@ -45,7 +45,7 @@ impl Gs {
                 let mavlink = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
                 let truth = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
                 addr_tx.send((mavlink.local_addr()?, truth.local_addr()?)).ok();
-                service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+                service::run(opts, Sockets { mavlink, truth: Some(truth), metrics: None }, async {
                     let _ = stop_rx.await;
                 })
                 .await

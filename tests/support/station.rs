@@ -55,7 +55,19 @@ pub async fn start(opts: ServiceOptions) -> Gs {
 
 /// As [`start`]; with `external_truth`, the truth relay forwards to that
 /// address (a separate front-end emulator) instead of the GS's in-process one.
-pub async fn start_with(mut opts: ServiceOptions, external_truth: Option<SocketAddr>) -> Gs {
+pub async fn start_with(opts: ServiceOptions, external_truth: Option<SocketAddr>) -> Gs {
+    launch(opts, external_truth, None).await
+}
+
+/// As [`start_with`], serving `/metrics` and `/healthz` on an ephemeral
+/// loopback port (its address returned).
+pub async fn start_serving_metrics(opts: ServiceOptions, external_truth: Option<SocketAddr>) -> (Gs, SocketAddr) {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    (launch(opts, external_truth, Some(listener)).await, addr)
+}
+
+async fn launch(mut opts: ServiceOptions, external_truth: Option<SocketAddr>, metrics: Option<tokio::net::TcpListener>) -> Gs {
     let mavlink = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let truth = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let sub = UdpSocket::bind("127.0.0.1:0").await.unwrap();
@@ -105,7 +117,7 @@ pub async fn start_with(mut opts: ServiceOptions, external_truth: Option<SocketA
 
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let o2 = opts.clone();
-    let join = tokio::spawn(service::run(o2, Sockets { mavlink, truth: gs_truth }, async {
+    let join = tokio::spawn(service::run(o2, Sockets { mavlink, truth: gs_truth, metrics }, async {
         let _ = stop_rx.await;
     }));
     Gs { mavlink: mav_addr, truth_relay: relay_addr, opts, stop: Some(stop_tx), join, beams, status, truth: truth_log }

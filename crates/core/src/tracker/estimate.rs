@@ -39,6 +39,20 @@ pub enum Estimate {
 }
 
 impl Estimate {
+    /// Every kind, in declaration order (the states /metrics lists).
+    pub const ALL: [Estimate; 10] = [
+        Estimate::Measured,
+        Estimate::Prediction,
+        Estimate::Carried,
+        Estimate::FitFailed,
+        Estimate::AtEdge,
+        Estimate::Blockage,
+        Estimate::LowSnr,
+        Estimate::Inconsistent,
+        Estimate::OutsideFov,
+        Estimate::OutOfTime,
+    ];
+
     pub fn as_str(self) -> &'static str {
         match self {
             Estimate::Measured => "measured",

@@ -58,6 +58,10 @@ pub struct GsArgs {
     /// This site's name on the bus (with --bus).
     #[arg(long = "site-id", value_name = "NAME")]
     pub site_id: Option<String>,
+    /// Serve Prometheus /metrics and /healthz on this TCP address (e.g.
+    /// 127.0.0.1:9184; "" for none; config `[metrics] listen`).
+    #[arg(long = "metrics-listen", value_name = "HOST:PORT")]
+    pub metrics_listen: Option<String>,
 }
 
 /// `uavbeam config` flags: the ground station's, and what to do with the result.

@@ -38,7 +38,7 @@ use std::path::{Path, PathBuf};
 /// The sections of a ground-station config file, as the table (`table.rs`)
 /// has them (a test checks the two agree). The simulated vehicle reads a GS
 /// file's `[site]` and ignores the others.
-pub const SECTIONS: [&str; 10] = ["site", "array", "uav", "tracker", "airtime", "gpr", "mavlink", "frontend", "publish", "bus"];
+pub const SECTIONS: [&str; 11] = ["site", "array", "uav", "tracker", "airtime", "gpr", "mavlink", "frontend", "publish", "bus", "metrics"];
 
 /// The environment variable naming a config file when `--config` is not given.
 pub const CONFIG_ENV: &str = "UAVBEAM_CONFIG";
@@ -225,6 +225,9 @@ impl Config {
         }
         if self.bus.url.is_some() && self.bus.site_id.is_empty() {
             return Err(ConfigError::invalid("--site-id", "a site id with --bus (or bus.site_id)", "none"));
+        }
+        if let Some(s) = &args.metrics_listen {
+            self.metrics.listen = parse::metrics_listen("--metrics-listen", s)?;
         }
         if let Some(db) = args.snr {
             self.frontend.snr_db = parse::float_in("--snr", db, -50.0, 100.0)?;

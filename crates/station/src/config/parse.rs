@@ -31,6 +31,21 @@ pub fn udp_endpoint(key: &str, dir: Direction, s: &str) -> Result<HostPort> {
     Ok(hp)
 }
 
+/// The metrics server's TCP address, `HOST:PORT`; empty: no server. Any
+/// address written is taken (loopback or not: the operator chose it).
+pub(super) fn metrics_listen(key: &str, s: &str) -> Result<Option<HostPort>> {
+    let s = s.trim();
+    if s.is_empty() {
+        return Ok(None);
+    }
+    let expected = "\"HOST:PORT\" (e.g. \"127.0.0.1:9184\"; \"\" for no server)";
+    let hp = HostPort::parse(s).map_err(|why| ConfigError::invalid(key, format!("{expected} with {why}"), format!("{s:?}")))?;
+    if hp.port == 0 {
+        return Err(ConfigError::invalid(key, format!("{expected} with a port 1..=65535"), format!("{s:?}")));
+    }
+    Ok(Some(hp))
+}
+
 /// Parse a MAVLink connection string (`udpin:`, `udp:`, `udpout:`, `tcp:`,
 /// `tcpin:`, serial `DEV,BAUD` or `serial:DEV:BAUD`).
 pub fn parse_link(key: &str, s: &str) -> Result<crate::link::Endpoint> {

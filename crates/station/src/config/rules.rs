@@ -256,6 +256,18 @@ impl Rule<Option<String>, Option<Rotate>> for Rotation {
     }
 }
 
+/// The metrics server's address, empty for none.
+pub(super) struct MetricsListen;
+
+impl Rule<String, Option<HostPort>> for MetricsListen {
+    fn check(&self, key: &str, raw: &String) -> Result<Option<HostPort>> {
+        super::parse::metrics_listen(key, raw)
+    }
+    fn print(&self, _: &str, value: &Option<HostPort>) -> Result<String> {
+        Ok(value.as_ref().map(ToString::to_string).unwrap_or_default())
+    }
+}
+
 /// A bus url, empty for none.
 pub(super) struct BusUrl;
 

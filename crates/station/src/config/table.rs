@@ -260,6 +260,13 @@ fn bus_agrees(_: &RawBus, c: &mut Config) -> Result<()> {
     Ok(())
 }
 
+section! {
+    RawMetrics "metrics" {
+        listen: String = MetricsListen => metrics.listen;
+        stale_after_s: i64 = Secs(1, 86_400) => metrics.stale_after;
+    }
+}
+
 /// The whole file as written: one table per section.
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -274,6 +281,7 @@ pub(super) struct RawConfig {
     pub(super) frontend: RawFrontend,
     pub(super) publish: RawPublish,
     pub(super) bus: RawBus,
+    pub(super) metrics: RawMetrics,
 }
 
 impl RawConfig {
@@ -288,7 +296,8 @@ impl RawConfig {
         self.mavlink.check_into(c)?;
         self.frontend.check_into(c)?;
         self.publish.check_into(c)?;
-        self.bus.check_into(c)
+        self.bus.check_into(c)?;
+        self.metrics.check_into(c)
     }
 
     /// A validated config as written.
@@ -304,20 +313,21 @@ impl RawConfig {
             frontend: RawFrontend::print(c)?,
             publish: RawPublish::print(c)?,
             bus: RawBus::print(c)?,
+            metrics: RawMetrics::print(c)?,
         })
     }
 
     /// The config key of a core scheme parameter (the core's own name
     /// for one the config does not set).
     pub(super) fn key_of(param: &str) -> Option<&'static str> {
-        [RawSite::key_of, RawArray::key_of, RawUav::key_of, RawTracker::key_of, RawAirtime::key_of, RawGpr::key_of, RawMavlink::key_of, RawFrontend::key_of, RawPublish::key_of, RawBus::key_of]
+        [RawSite::key_of, RawArray::key_of, RawUav::key_of, RawTracker::key_of, RawAirtime::key_of, RawGpr::key_of, RawMavlink::key_of, RawFrontend::key_of, RawPublish::key_of, RawBus::key_of, RawMetrics::key_of]
             .iter()
             .find_map(|key_of| key_of(param))
     }
 
     /// The tables' scalar tracker settings into `tp`.
     pub(super) fn to_core(c: &Config, tp: &mut TrackerParams) {
-        for to_core in [RawSite::to_core, RawArray::to_core, RawUav::to_core, RawTracker::to_core, RawAirtime::to_core, RawGpr::to_core, RawMavlink::to_core, RawFrontend::to_core, RawPublish::to_core, RawBus::to_core] {
+        for to_core in [RawSite::to_core, RawArray::to_core, RawUav::to_core, RawTracker::to_core, RawAirtime::to_core, RawGpr::to_core, RawMavlink::to_core, RawFrontend::to_core, RawPublish::to_core, RawBus::to_core, RawMetrics::to_core] {
             to_core(c, tp);
         }
     }

@@ -190,6 +190,15 @@ pub struct PublishConfig {
     pub block_detail_hz: f64,
 }
 
+/// The `[metrics]` section: the /metrics and /healthz server (off by default).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MetricsConfig {
+    /// The TCP address it serves on; `None`: no server.
+    pub listen: Option<HostPort>,
+    /// `/healthz` fails when no vehicle has been heard for this long.
+    pub stale_after: Duration,
+}
+
 /// The validated configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
@@ -204,6 +213,7 @@ pub struct Config {
     pub frontend: FrontendConfig,
     pub publish: PublishConfig,
     pub bus: super::bus::BusConfig,
+    pub metrics: MetricsConfig,
 }
 
 impl Config {
@@ -220,6 +230,7 @@ impl Config {
             frontend: FrontendConfig::default(),
             publish: PublishConfig::default(),
             bus: super::bus::BusConfig::default(),
+            metrics: MetricsConfig::default(),
         }
     }
 }

@@ -61,6 +61,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         Some(b) => Some(join_bus(b, stop_rx.clone()).await?),
         None => None,
     };
+    let metrics = start_metrics(&opts, sockets.metrics, epoch, stop_rx.clone());
     let (factory, truth_task) = front_ends(&opts, sockets.truth, epoch, epoch_unix_us, stop_rx)?;
     let link_opts = LinkTaskOptions { tlog: opts.tlog.clone(), tlog_rotate: opts.tlog_rotate, ..LinkTaskOptions::default() };
     let (link, mut events) = spawn_links(&opts, sockets.mavlink, link_opts).await?;
@@ -72,6 +73,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
         sites::Sites::new(&b.site, b.shared.clone(), opts.tracker.gps_sigma_h, opts.pilot_period)
     });
     let mut station = Station::new(&opts, site, epoch, epoch_unix_us, workers, publisher, sites);
+    station.metrics = metrics.as_ref().map(|(shared, _)| shared.clone());
 
     let mut status_timer = tokio::time::interval(opts.status_period);
     status_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -114,8 +116,27 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
     if let Some(b) = bus {
         b.stop().await;
     }
+    if let Some((_, task)) = metrics {
+        // A scrape in flight may hold the server a moment; not the stop.
+        let _ = tokio::time::timeout(std::time::Duration::from_secs(2), task).await;
+    }
     result?;
     Ok(station.summary(&snap, dropped))
+}
+
+/// The `/metrics` and `/healthz` server on `listener`, if one was bound:
+/// the snapshot the station writes on each status tick, and its task.
+fn start_metrics(
+    opts: &ServiceOptions,
+    listener: Option<tokio::net::TcpListener>,
+    epoch: Instant,
+    stop: watch::Receiver<bool>,
+) -> Option<(crate::metrics::Shared, JoinHandle<()>)> {
+    let listener = listener?;
+    let shared = crate::metrics::Shared::new(epoch);
+    let rules = crate::metrics::HealthRules { stale_after: opts.metrics_stale_after, status_period: opts.status_period };
+    let task = tokio::spawn(crate::metrics::server::serve(listener, shared.clone(), rules, stop));
+    Some((shared, task))
 }
 
 /// A site on the bus: its shared state, the queue to the publishing task,

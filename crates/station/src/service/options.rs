@@ -86,6 +86,9 @@ pub struct ServiceOptions {
     pub admission: Admission,
     /// Share tracks with other sites (`--bus`); `None`: a single site.
     pub bus: Option<crate::bus::BusOptions>,
+    /// `/healthz` (when [`Sockets::metrics`] serves it): no vehicle heard
+    /// for this long is unhealthy (`[metrics] stale_after_s`).
+    pub metrics_stale_after: Duration,
 }
 
 /// The sockets the service runs on (bound by the caller, so tests can use
@@ -96,6 +99,8 @@ pub struct Sockets {
     pub mavlink: UdpSocket,
     /// Truth channel for the `Sim` front end.
     pub truth: Option<UdpSocket>,
+    /// `/metrics` and `/healthz` are served here (`[metrics] listen`); `None`: not served.
+    pub metrics: Option<tokio::net::TcpListener>,
 }
 
 impl ServiceOptions {
@@ -140,6 +145,7 @@ impl ServiceOptions {
             workers: std::thread::available_parallelism().map_or(2, |n| n.get()),
             admission: Admission { utilisation: cfg.tracker.max_worker_load, ..Admission::default() },
             bus: crate::bus::BusOptions::from_config(&cfg.bus),
+            metrics_stale_after: cfg.metrics.stale_after,
         })
     }
 }
@@ -157,7 +163,14 @@ pub async fn bind_sockets(cfg: &Config) -> anyhow::Result<Sockets> {
         }
         _ => None,
     };
-    Ok(Sockets { mavlink, truth })
+    let metrics = match &cfg.metrics.listen {
+        Some(hp) => {
+            let a = hp.resolve().with_context(|| format!("metrics.listen {hp}"))?;
+            Some(tokio::net::TcpListener::bind(a).await.with_context(|| format!("cannot bind the metrics listener {a} (metrics.listen)"))?)
+        }
+        None => None,
+    };
+    Ok(Sockets { mavlink, truth, metrics })
 }
 
 /// Admission control: a worker admits a new vehicle while its vehicles'

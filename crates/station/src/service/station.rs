@@ -67,6 +67,8 @@ pub(super) struct Station {
     /// Block detail: the least interval per vehicle (None = off) and when each last had one.
     block_detail_every: Option<Duration>,
     block_detail_last: HashMap<VehicleKey, Instant>,
+    /// With `[metrics] listen`: where each status tick's snapshot goes.
+    pub(super) metrics: Option<crate::metrics::Shared>,
 }
 
 /// Whether a warning last logged at `at` may be logged again.
@@ -118,6 +120,7 @@ impl Station {
             at_last_status: (0, 0),
             miss_warned: None,
             sites,
+            metrics: None,
         }
     }
 
@@ -401,6 +404,8 @@ impl Station {
         // The workers' count: a miss whose report was dropped still counts.
         self.misses_total = self.misses_total.max(self.workers.misses());
         let mut line = self.status.build(now, unix_time_us(), now, &snap.counters, &snap.vehicles, totals, self.misses_total, errors);
+        // The period's block figures, read before the period resets.
+        let figures = self.metrics.is_some().then(|| self.stats.iter().map(|(k, s)| (*k, s.figures())).collect());
         let (frontend, per) = self.frontend_period();
         for v in line.vehicles.iter_mut() {
             let key = VehicleKey { sysid: v.sysid, compid: v.compid };
@@ -419,6 +424,9 @@ impl Station {
         }
         line.array = Some(self.array);
         self.warn_misses();
+        if let (Some(m), Some(figures)) = (&self.metrics, figures) {
+            m.update(&line, totals, figures);
+        }
         self.publisher.status(line);
     }
 

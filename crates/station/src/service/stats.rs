@@ -1,10 +1,11 @@
 //! The service's statistics: per-vehicle accumulators, their summaries, the bounded list of finished vehicles and the run's summary.
 use serde::Serialize;
-use std::collections::VecDeque;
+use crate::metrics::snapshot::VehicleFigures;
+use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
 use uavbeam_core::stats::{BlockSample, BlockStats, BlockSummary};
 use uavbeam_core::tracker::calibration::CalibrationReport;
-use uavbeam_core::tracker::BlockReport;
+use uavbeam_core::tracker::{BlockReport, Estimate};
 use uavbeam_core::vehicle::VehicleKey;
 
 /// Per-vehicle results, for the operator summary at the end.
@@ -85,6 +86,12 @@ pub(crate) struct VehicleStats {
     /// mismatch was logged (once per vehicle).
     pub(crate) calibration: Option<CalibrationReport>,
     pub(crate) mismatch_warned: bool,
+    /// The latest block's GPS age (s) and what its beam rested on, and
+    /// blocks by that, over the run (for /metrics).
+    pub(crate) gps_age: Option<f64>,
+    pub(crate) estimate: Option<Estimate>,
+    pub(crate) by_estimate: BTreeMap<&'static str, u64>,
+    pub(crate) pilots: u64,
 }
 
 /// A vehicle's figures since the last status line.
@@ -94,6 +101,10 @@ pub(crate) struct PeriodStats {
     pub(crate) last_error: Option<String>,
     /// Block compute times (µs), for the median against T_p.
     pub(crate) compute_us: Vec<f64>,
+    /// The period's blocks as the run's accumulator takes them (gain and SE
+    /// as acknowledged), and with the predicted gain and SE instead.
+    pub(crate) achieved: BlockStats,
+    pub(crate) predicted: BlockStats,
 }
 
 /// Front-end health of one status period.
@@ -162,9 +173,40 @@ impl VehicleStats {
         }
         let gain = ack.and_then(|a| a.gain_achieved);
         let se = ack.and_then(|a| a.se_achieved);
-        self.block.push(&BlockSample { gain, se, pilots: r.pilots, rounds: r.rounds, overhead: r.overhead, iterations: r.iterations, compute_us: Some(compute_us), fallback: r.rejection.is_some() });
+        let sample = BlockSample { gain, se, pilots: r.pilots, rounds: r.rounds, overhead: r.overhead, iterations: r.iterations, compute_us: Some(compute_us), fallback: r.rejection.is_some() };
+        self.block.push(&sample);
+        self.period.achieved.push(&sample);
+        self.period.predicted.push(&BlockSample { gain: Some(r.gain_pred), se: Some(r.se_pred), ..sample });
+        self.gps_age = r.gps_age;
+        self.estimate = Some(r.estimate);
+        *self.by_estimate.entry(r.estimate.as_str()).or_default() += 1;
+        self.pilots += r.pilots as u64;
         if r.calibration.is_some() {
             self.calibration = r.calibration.clone();
+        }
+    }
+
+    /// What /metrics shows of the vehicle: the period's means (before the
+    /// status tick resets them) and the run's counts.
+    pub(crate) fn figures(&self) -> VehicleFigures {
+        let mean = |s: &uavbeam_core::stats::ErrorStats| (s.count() > 0).then(|| s.mean());
+        let (a, p) = (&self.period.achieved, &self.period.predicted);
+        VehicleFigures {
+            period_blocks: a.blocks(),
+            gain: mean(a.gain()),
+            gain_pred: mean(p.gain()),
+            se: mean(a.se()),
+            se_pred: mean(p.se()),
+            se_eff: mean(a.se_eff()),
+            se_eff_pred: mean(p.se_eff()),
+            pilots_per_block: mean(a.pilots()),
+            gps_age_s: self.gps_age,
+            beam: self.estimate.map(Estimate::as_str),
+            blocks_by_estimate: self.by_estimate.clone(),
+            pilots: self.pilots,
+            deadline_misses: self.misses,
+            blocks_skipped: self.skipped,
+            frontend_errors: self.fe_errors,
         }
     }
 
@@ -213,6 +255,10 @@ impl Default for VehicleStats {
             slow_warned: false,
             calibration: None,
             mismatch_warned: false,
+            gps_age: None,
+            estimate: None,
+            by_estimate: BTreeMap::new(),
+            pilots: 0,
         }
     }
 }

@@ -97,7 +97,7 @@ pub fn run(base: &ServiceOptions, rates: &[f64], seconds: f64, vehicles: u32, fr
             let truth = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
             let addr = mavlink.local_addr()?;
             let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-            let svc = tokio::spawn(uavbeam_station::service::run(opts, Sockets { mavlink, truth: Some(truth) }, async {
+            let svc = tokio::spawn(uavbeam_station::service::run(opts, Sockets { mavlink, truth: Some(truth), metrics: None }, async {
                 let _ = stop_rx.await;
             }));
             tokio::time::sleep(Duration::from_millis(100)).await;
