@@ -37,9 +37,9 @@ impl Samples {
     }
 
     /// A state set: 1 for `current`, 0 for the other `states`.
-    fn states(&mut self, name: &'static str, labels: &Labels, states: &[&str], current: &str) {
+    fn states(&mut self, name: &'static str, labels: &[(&'static str, String)], states: &[&str], current: &str) {
         for s in states {
-            let mut l = labels.clone();
+            let mut l = labels.to_vec();
             l.push(("state", s.to_string()));
             self.level(name, l, Some(f64::from(u8::from(*s == current))));
         }
@@ -101,7 +101,7 @@ fn station(s: &mut Samples, snap: &Snapshot) {
     for (o, n) in outcomes {
         s.count("uavbeam_frontend_requests", vec![("outcome", o.to_string())], n);
     }
-    s.states("uavbeam_frontend_state", &vec![], &["ok", "degraded", "failing"], &st.frontend.state);
+    s.states("uavbeam_frontend_state", &[], &["ok", "degraded", "failing"], &st.frontend.state);
 }
 
 /// Each MAVLink link of the status line.
