@@ -78,9 +78,17 @@ fn frontend_options(listen: HostPort, truth: HostPort, seed: u64) -> FrontendOpt
     FrontendOptions::new(listen, truth, params)
 }
 
-/// Both vehicles' block series, once each has an achieved gain.
+/// Blocks of vehicle `v` by every estimate.
+fn blocks_of(samples: &[Sample], v: &str) -> f64 {
+    samples.iter().filter(|(n, l, _)| n == "uavbeam_vehicle_blocks_total" && l.get("vehicle").map(String::as_str) == Some(v)).map(|s| s.2).sum()
+}
+
+/// Both vehicles' block series, once each has an achieved gain and 20 blocks.
 fn vehicle_series(samples: &[Sample]) -> Option<[(f64, f64, f64); 2]> {
     let one = |v: &str| {
+        if blocks_of(samples, v) < 20.0 {
+            return None;
+        }
         let g = value(samples, "uavbeam_vehicle_gain", &[("vehicle", v), ("kind", "achieved")])?;
         let se = value(samples, "uavbeam_vehicle_se", &[("vehicle", v), ("kind", "achieved")])?;
         let eff = value(samples, "uavbeam_vehicle_se_effective", &[("vehicle", v), ("kind", "achieved")])?;
@@ -120,11 +128,9 @@ async fn two_vehicles_are_scraped_and_healthz_follows_the_front_end() {
         let states: Vec<&Sample> = samples.iter().filter(|(n, l, _)| n == "uavbeam_vehicle_beam_state" && l["vehicle"] == *v).collect();
         assert_eq!(states.len(), 10, "{v}: one series per state");
         assert_eq!(states.iter().filter(|s| s.2 == 1.0).count(), 1, "{v}: one current state");
-        let blocks: f64 = samples.iter().filter(|(n, l, _)| n == "uavbeam_vehicle_blocks_total" && l["vehicle"] == *v).map(|s| s.2).sum();
-        assert!(blocks > 10.0, "{v}: {blocks} blocks");
         assert_eq!(value(&samples, "uavbeam_vehicle_link_up", &[("vehicle", v)]), Some(1.0), "{v}");
     }
-    assert!(value(&samples, "uavbeam_blocks_total", &[]).is_some_and(|b| b > 20.0));
+    assert!(value(&samples, "uavbeam_blocks_total", &[]).is_some_and(|b| b >= 40.0));
     assert_eq!(value(&samples, "uavbeam_vehicles", &[]), Some(2.0));
     assert!(samples.iter().any(|(n, l, _)| n == "uavbeam_link_frames_received_total" && l.get("link").is_some_and(|l| l.starts_with("udpin:"))));
     let (code, body) = poll(Duration::from_secs(30), "/healthz 200 while tracking", || async move { Some(get(http, "/healthz").await).filter(|(c, _)| *c == 200) }).await;
