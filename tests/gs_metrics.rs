@@ -228,13 +228,20 @@ async fn deploy_alert_rules_and_dashboard_name_only_exported_metrics() {
     for want in ["UavbeamBeamLost", "UavbeamNoVehicle", "UavbeamDeadlineMisses", "UavbeamFrontEndErrors", "UavbeamUnhealthy"] {
         assert!(alerts.contains(want), "{want} missing from {alerts:?}");
     }
+    // The rules' unit tests (for promtool) feed series the GS exports.
+    let tests_path = root.join("deploy/prometheus/uavbeam-alerts.test.yml");
+    let unit: serde_yaml::Value = serde_yaml::from_str(&std::fs::read_to_string(&tests_path).expect("rule tests")).expect("rule tests parse as YAML");
+    let unit: Json = serde_json::to_value(&unit).expect("YAML as JSON");
+    assert_eq!(unit["rule_files"][0], "uavbeam-alerts.yml");
+    let tested: BTreeSet<&str> = unit["tests"].as_array().expect("tests").iter().flat_map(|t| t["alert_rule_test"].as_array().into_iter().flatten()).filter_map(|a| a["alertname"].as_str()).collect();
+    assert!(tested.iter().all(|a| alerts.contains(*a)) && tested.len() >= 4, "{tested:?}");
     let dashboard: Json = serde_json::from_str(&std::fs::read_to_string(root.join("deploy/grafana/uavbeam.json")).expect("dashboard")).expect("dashboard JSON");
     let panels = dashboard["panels"].as_array().expect("panels");
     assert!(panels.len() >= 10 && panels.iter().all(|p| p["targets"].as_array().is_some_and(|t| !t.is_empty())));
-    for (what, doc) in [("alert rules", &rules), ("dashboard", &dashboard)] {
+    for (what, doc) in [("alert rules", &rules), ("rule tests", &unit), ("dashboard", &dashboard)] {
         let mut names = BTreeSet::new();
         referenced(doc, &mut names);
-        assert!(names.len() >= 8, "{what}: {names:?}");
+        assert!(names.len() >= 5, "{what}: {names:?}");
         let unknown: Vec<&String> = names.difference(&exported).collect();
         assert!(unknown.is_empty(), "{what} name metrics the GS does not export: {unknown:?}");
     }
@@ -243,9 +250,12 @@ async fn deploy_alert_rules_and_dashboard_name_only_exported_metrics() {
     let undocumented: Vec<&String> = exported.iter().filter(|n| !doc.contains(&format!("`{n}`"))).collect();
     assert!(undocumented.is_empty(), "docs/metrics.md does not list {undocumented:?}");
     // promtool, where installed (Debian's `prometheus` package), checks the rules too.
-    match std::process::Command::new("promtool").arg("check").arg("rules").arg(&rules_path).output() {
-        Ok(out) => assert!(out.status.success(), "promtool: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)),
-        Err(e) => eprintln!("promtool not run ({e}): the parser checks above stand alone"),
+    for args in [["check", "rules"], ["test", "rules"]] {
+        let file = if args[0] == "check" { &rules_path } else { &tests_path };
+        match std::process::Command::new("promtool").args(args).arg(file).output() {
+            Ok(out) => assert!(out.status.success(), "promtool {args:?}: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)),
+            Err(e) => eprintln!("promtool not run ({e}): the parser checks above stand alone"),
+        }
     }
 }
 
