@@ -172,6 +172,42 @@ async fn two_vehicles_are_scraped_and_healthz_follows_the_front_end() {
     assert!(tokio::net::TcpStream::connect(http).await.is_err(), "the metrics server outlived the service");
 }
 
+/// With a bus: the lease state on `/metrics`, and `/healthz` 503 while the
+/// site is cut off from the bus (its held lease goes unrenewed), 200 once back.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_bus_lease_is_on_metrics_and_a_lost_bus_fails_healthz() {
+    let Some(nats) = support::sites::Nats::start("metrics") else { return };
+    let proxy = support::sites::Proxy::start(nats.port);
+    let cfg = Config::from_sources(Some(("bus.toml", &format!("[bus]\nurl = \"{}\"\nsite_id = \"m1\"\n", proxy.url())))).expect("bus config");
+    let mut o = options();
+    o.bus = uavbeam_station::bus::BusOptions::from_config(&cfg.bus);
+    o.status_period = Duration::from_millis(200);
+    let (gs, http) = start_serving_metrics(o, None).await;
+    let fleet = spawn(gs.vehicle_options(5, 1, 31)).await;
+    let samples = poll(Duration::from_secs(60), "the site serving its vehicle on the bus, healthy", || async move {
+        let s = parse(&get(http, "/metrics").await.1);
+        let serving = value(&s, "uavbeam_bus_connected", &[("site", "m1")]) == Some(1.0) && value(&s, "uavbeam_vehicle_serving", &[("vehicle", "5/1")]) == Some(1.0);
+        (serving && value(&s, "uavbeam_healthy", &[]) == Some(1.0)).then_some(s)
+    })
+    .await;
+    let age = value(&samples, "uavbeam_vehicle_lease_age_seconds", &[("vehicle", "5/1"), ("owner", "m1")]).expect("lease age");
+    assert!((0.0..0.5).contains(&age), "lease age {age}");
+    assert!(value(&samples, "uavbeam_bus_events_total", &[("event", "created")]) == Some(1.0), "one record created");
+
+    proxy.cut();
+    let body = poll(Duration::from_secs(30), "/healthz 503 with the bus cut", || async move {
+        let (code, body) = get(http, "/healthz").await;
+        (code == 503 && body.contains("bus: site m1")).then_some(body)
+    })
+    .await;
+    eprintln!("/healthz 503, bus cut: {body}");
+    proxy.restore();
+    let body = poll(Duration::from_secs(60), "/healthz 200 with the bus back", || async move { Some(get(http, "/healthz").await).filter(|(c, _)| *c == 200).map(|(_, b)| b) }).await;
+    eprintln!("/healthz 200, bus back: {body}");
+    fleet.stop().await.unwrap();
+    gs.stop().await;
+}
+
 /// Every name a scrape describes (`# TYPE`), as its samples are named.
 fn described(text: &str) -> BTreeSet<String> {
     text.lines()

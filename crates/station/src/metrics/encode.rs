@@ -259,7 +259,7 @@ mod tests {
     #[test]
     fn every_family_is_declared_and_every_declared_one_has_a_sample_in_a_full_snapshot() {
         let snap = full();
-        let rules = HealthRules { stale_after: Duration::from_secs(5), status_period: Duration::from_secs(1) };
+        let rules = HealthRules { stale_after: Duration::from_secs(5), status_period: Duration::from_secs(1), bus_lease: None };
         let v = judge(Some(&snap), snap.at, Instant::now(), &rules);
         let s = samples(Some(&snap), &v, Instant::now());
         for name in s.0.keys() {
@@ -280,7 +280,7 @@ mod tests {
         let snap = full();
         shared.update(&snap.status, snap.totals, snap.vehicles.clone());
         let mut registry = prometheus_client::registry::Registry::default();
-        registry.register_collector(Box::new(GsCollector::new(shared, HealthRules { stale_after: Duration::from_secs(5), status_period: Duration::from_secs(1) })));
+        registry.register_collector(Box::new(GsCollector::new(shared, HealthRules { stale_after: Duration::from_secs(5), status_period: Duration::from_secs(1), bus_lease: None })));
         let mut text = String::new();
         prometheus_client::encoding::text::encode(&mut text, &registry).expect("encodes");
         for f in FAMILIES {

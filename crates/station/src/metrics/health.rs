@@ -1,4 +1,4 @@
-//! The `/healthz` rules: the ground station is unhealthy while its front end is failing, no vehicle has been heard for `[metrics] stale_after_s`, its bus's track bucket is out of view, or its status ticks have stopped.
+//! The `/healthz` rules: the ground station is unhealthy while its front end is failing, no vehicle has been heard for `[metrics] stale_after_s`, its bus lease is lost (the track bucket out of view, or leases it holds on vehicles it hears not renewed within `[bus] lease_ms`), or its status ticks have stopped.
 use super::snapshot::Snapshot;
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -12,6 +12,8 @@ pub struct HealthRules {
     /// The status period: a snapshot older than [`STALLED_PERIODS`] of them
     /// (at least [`STALLED_MIN`]) means the service loop has stopped.
     pub status_period: Duration,
+    /// With a bus: the lease (`[bus] lease_ms`) a held lease must be renewed within.
+    pub bus_lease: Option<Duration>,
 }
 
 /// Status periods without a tick before the loop counts as stalled.
@@ -74,8 +76,8 @@ pub fn judge(snap: Option<&Snapshot>, started: Instant, now: Instant, rules: &He
         None if uptime > rules.stale_after => reasons.push(format!("no vehicle heard since the start {:.1} s ago (stale after {} s)", uptime.as_secs_f64(), rules.stale_after.as_secs_f64())),
         _ => {}
     }
-    if let Some(bus) = s.status.bus.as_ref().filter(|b| !b.connected) {
-        reasons.push(format!("bus: site {} has lost the track bucket (leases are not renewed)", bus.site));
+    if let Some(bus) = &s.status.bus {
+        bus_rules(bus, &s.status.vehicles, rules.bus_lease, &mut reasons);
     }
     Verdict {
         status: if reasons.is_empty() { "ok" } else { "unhealthy" },
@@ -84,6 +86,26 @@ pub fn judge(snap: Option<&Snapshot>, started: Instant, now: Instant, rules: &He
         vehicles: s.status.vehicles.len(),
         last_heard_s: heard.map(|d| d.as_secs_f64()),
         frontend: f.state.clone(),
+    }
+}
+
+/// The bus lease is lost: the track bucket is out of view, or a lease this
+/// site holds on a vehicle it still hears has gone unrenewed past `lease`
+/// (its writes fail while the bucket still looks open).
+fn bus_rules(bus: &crate::publish::BusLine, vehicles: &[crate::publish::VehicleLine], lease: Option<Duration>, reasons: &mut Vec<String>) {
+    if !bus.connected {
+        reasons.push(format!("bus: site {} has lost the track bucket (leases are not renewed)", bus.site));
+        return;
+    }
+    let Some(lease) = lease else { return };
+    let lapsed: Vec<String> = vehicles
+        .iter()
+        .filter(|v| v.link == "up" && v.owner.as_deref() == Some(bus.site.as_str()))
+        .filter(|v| v.lease_age_ms.is_some_and(|ms| u128::from(ms) > lease.as_millis()))
+        .map(|v| format!("{}/{}", v.sysid, v.compid))
+        .collect();
+    if !lapsed.is_empty() {
+        reasons.push(format!("bus: site {} has not renewed its lease on {} for over {} ms (lease lost)", bus.site, lapsed.join(", "), lease.as_millis()));
     }
 }
 
@@ -96,7 +118,7 @@ mod tests {
         Snapshot { at, status, vehicles: Default::default(), totals: Default::default(), frontend: Default::default(), last_heard }
     }
 
-    const RULES: HealthRules = HealthRules { stale_after: Duration::from_secs(5), status_period: Duration::from_secs(1) };
+    const RULES: HealthRules = HealthRules { stale_after: Duration::from_secs(5), status_period: Duration::from_secs(1), bus_lease: Some(Duration::from_millis(500)) };
 
     #[test]
     fn each_rule_fails_alone_and_says_why() {
@@ -123,8 +145,21 @@ mod tests {
 
         let mut bus = st.clone();
         bus.bus = Some(BusLine { site: "north".into(), connected: false, ..BusLine::default() });
-        let v = judge(Some(&snap(now, bus, Some(now))), t0, now, &RULES);
-        assert!(v.reasons.len() == 1 && v.reasons[0].contains("bus: site north"), "{v:?}");
+        let v = judge(Some(&snap(now, bus.clone(), Some(now))), t0, now, &RULES);
+        assert!(v.reasons.len() == 1 && v.reasons[0].contains("bus: site north has lost"), "{v:?}");
+        // Connected, but a held lease on a vehicle still heard is 600 ms old;
+        // another site's lease, or a silent vehicle's, is not ours to renew.
+        if let Some(b) = bus.bus.as_mut() {
+            b.connected = true;
+        }
+        let held = |owner: &str, link: &str| VehicleLine { sysid: 4, compid: 1, link: link.into(), owner: Some(owner.into()), lease_age_ms: Some(600), ..VehicleLine::default() };
+        bus.vehicles = vec![held("north", "up")];
+        let v = judge(Some(&snap(now, bus.clone(), Some(now))), t0, now, &RULES);
+        assert!(v.reasons.len() == 1 && v.reasons[0].contains("lease on 4/1"), "{v:?}");
+        for other in [held("south", "up"), held("north", "lost")] {
+            bus.vehicles = vec![other];
+            assert!(judge(Some(&snap(now, bus.clone(), Some(now))), t0, now, &RULES).healthy());
+        }
 
         let v = judge(Some(&snap(now - Duration::from_secs(4), st, Some(now))), t0, now, &RULES);
         assert!(v.reasons.len() == 1 && v.reasons[0].contains("not updated"), "{v:?}");

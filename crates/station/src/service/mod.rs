@@ -134,7 +134,11 @@ fn start_metrics(
 ) -> Option<(crate::metrics::Shared, JoinHandle<()>)> {
     let listener = listener?;
     let shared = crate::metrics::Shared::new(epoch);
-    let rules = crate::metrics::HealthRules { stale_after: opts.metrics_stale_after, status_period: opts.status_period };
+    let rules = crate::metrics::HealthRules {
+        stale_after: opts.metrics_stale_after,
+        status_period: opts.status_period,
+        bus_lease: opts.bus.as_ref().map(|b| std::time::Duration::from_micros(b.handover.lease_us)),
+    };
     let task = tokio::spawn(crate::metrics::server::serve(listener, shared.clone(), rules, stop));
     Some((shared, task))
 }
