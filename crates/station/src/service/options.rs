@@ -89,6 +89,8 @@ pub struct ServiceOptions {
     /// `/healthz` (when [`Sockets::metrics`] serves it): no vehicle heard
     /// for this long is unhealthy (`[metrics] stale_after_s`).
     pub metrics_stale_after: Duration,
+    /// How the array's symbols and RF chains are shared among the vehicles.
+    pub frame: uavbeam_core::schedule::FrameParams,
 }
 
 /// The sockets the service runs on (bound by the caller, so tests can use
@@ -146,6 +148,7 @@ impl ServiceOptions {
             admission: Admission { utilisation: cfg.tracker.max_worker_load, ..Admission::default() },
             bus: crate::bus::BusOptions::from_config(&cfg.bus),
             metrics_stale_after: cfg.metrics.stale_after,
+            frame: cfg.frame,
         })
     }
 }
