@@ -285,13 +285,14 @@ async fn deploy_alert_rules_and_dashboard_name_only_exported_metrics() {
     let doc = std::fs::read_to_string(root.join("docs/metrics.md")).expect("docs/metrics.md");
     let undocumented: Vec<&String> = exported.iter().filter(|n| !doc.contains(&format!("`{n}`"))).collect();
     assert!(undocumented.is_empty(), "docs/metrics.md does not list {undocumented:?}");
-    // promtool, where installed (Debian's `prometheus` package), checks the rules too.
+    // promtool (Debian's `prometheus` package, installed by .ci/run) checks
+    // the rules and runs their unit tests; without it (and without
+    // UAVBEAM_REQUIRE_ALL) the parser checks above stand alone.
+    let Some(promtool) = support::prerequisites::binary("promtool", "prometheus", &["/usr/bin/promtool"]) else { return };
     for args in [["check", "rules"], ["test", "rules"]] {
         let file = if args[0] == "check" { &rules_path } else { &tests_path };
-        match std::process::Command::new("promtool").args(args).arg(file).output() {
-            Ok(out) => assert!(out.status.success(), "promtool {args:?}: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)),
-            Err(e) => eprintln!("promtool not run ({e}): the parser checks above stand alone"),
-        }
+        let out = std::process::Command::new(&promtool).args(args).arg(file).output().expect("run promtool");
+        assert!(out.status.success(), "promtool {args:?}: {}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     }
 }
 
