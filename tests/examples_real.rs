@@ -223,7 +223,8 @@ fn example_vehicles_are_tracked_by_the_real_binary() {
     // says which front end and where its truth is expected.
     assert!(!stderr.contains("deprecated"), "{stderr}");
     assert!(stderr.contains("simulated one in process") && stderr.contains(&format!("expected on udpin:127.0.0.1:{truth_port}")), "{stderr}");
-    let json = &stderr[stderr.find("\n{\n").map(|i| i + 1).unwrap_or_else(|| panic!("no JSON summary on stderr:\n{stderr}"))..];
+    // The summary: the GS's last stderr line, one JSON object.
+    let json = stderr.lines().rev().find(|l| l.starts_with('{')).unwrap_or_else(|| panic!("no JSON summary on stderr:\n{stderr}"));
     let summary: serde_json::Value = serde_json::from_str(json.trim()).unwrap_or_else(|e| panic!("summary ({e}):\n{json}"));
     let in_summary: BTreeMap<u64, &serde_json::Value> =
         summary["vehicles"].as_array().expect("summary.vehicles").iter().map(|v| (v["sysid"].as_u64().unwrap(), v)).collect();
