@@ -300,7 +300,7 @@ fn the_documented_lines_are_shown_with_position_loss_and_rates() {
         assert_eq!(v.get(k).map(String::as_str), Some(want), "{k} in {}", lines[1]);
     }
     let l = fields(lines[2]);
-    for (k, want) in [("link_name", "udpin:0.0.0.0:14550"), ("kind", "udp"), ("state", "up"), ("peers", "1"), ("frames_in", "4210"), ("frames_out", "61"), ("bytes_in", "221043"), ("errors", "0"), ("seq_lost", "3"), ("loss", "0.0400")] {
+    for (k, want) in [("link_name", "udpin:0.0.0.0:14550"), ("kind", "udpin"), ("state", "up"), ("peers", "1"), ("frames_in", "4210"), ("frames_out", "61"), ("bytes_in", "221043"), ("errors", "0"), ("seq_lost", "3"), ("loss", "0.0400")] {
         assert_eq!(l.get(k).map(String::as_str), Some(want), "{k} in {}", lines[2]);
     }
     // The terminal view at 80×24 shows the same numbers.
