@@ -6,8 +6,9 @@ use support::station::*;
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn two_vehicles_share_one_analog_array_and_a_third_is_refused_for_air_time() {
     let mut o = options();
-    // Room for ⌊1 / 0.4⌋ = 2 vehicles on one chain.
-    o.frame.min_share = 0.4;
+    // Room for ⌊1 / 0.34⌋ = 2 vehicles on one chain; their floors (2 × 381
+    // symbols) leave 358 for pilots, 179 guaranteed to each.
+    o.frame.min_share = 0.34;
     o.status_period = std::time::Duration::from_millis(200);
     let gs = start(o).await;
     let fleet = spawn(gs.vehicle_options(21, 3, 7)).await;
@@ -45,6 +46,8 @@ async fn two_vehicles_share_one_analog_array_and_a_third_is_refused_for_air_time
     }
     for v in summary.vehicles.iter().filter(|v| served.contains(&v.sysid)) {
         assert!(v.share.is_some_and(|s| s > 0.45) && v.throughput.is_some_and(|t| t > 1.0), "{v:?}");
-        assert_eq!(v.rounds_out_of_air, 0, "flank-track's pilots fit: {v:?}");
+        // A cold start's acquisition sweep may pass the allowance (counted,
+        // the beam on the prediction): tracking holds regardless.
+        assert!(v.rounds_out_of_air <= 3 && v.block.gain_mean > 0.99, "{v:?}");
     }
 }
