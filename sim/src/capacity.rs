@@ -114,27 +114,8 @@ pub async fn run(set: &CapacitySettings) -> anyhow::Result<CapacityReport> {
         fly(gs_addr, truth_addr, site, n, seconds, &imp.value).await?;
         let _ = stop_tx.send(());
         let s = gs.await??;
-        let blocks: u64 = s.vehicles.iter().map(|v| v.block.blocks).sum();
-        let median = median_of(s.vehicles.iter().map(|v| v.block.compute_us_median));
-        let p99 = s.vehicles.iter().map(|v| v.block.compute_us_p99).fold(0.0, f64::max);
-        let gain_mean = s.vehicles.iter().map(|v| v.block.gain_mean).sum::<f64>() / s.vehicles.len().max(1) as f64;
-        let gain_min_vehicle = s.vehicles.iter().map(|v| v.block.gain_mean).fold(f64::INFINITY, f64::min);
-        let thr: Vec<f64> = s.vehicles.iter().map(|v| v.throughput.unwrap_or(0.0)).collect();
-        let share_mean = s.vehicles.iter().map(|v| v.share.unwrap_or(0.0)).sum::<f64>() / s.vehicles.len().max(1) as f64;
-        let row = CapacityRow {
-            vehicles: n,
-            seconds,
-            blocks,
-            blocks_expected: (n as f64 * seconds / tp) as u64,
-            deadline_misses: s.deadline_misses,
-            compute_us_median: median,
-            compute_us_p99: p99,
-            gain_mean,
-            gain_min_vehicle,
-            share_mean,
-            throughput_sum: thr.iter().sum(),
-            throughput_min_vehicle: thr.iter().copied().fold(f64::INFINITY, f64::min),
-        };
+        // The same reading of the summary as the --gs-process path's.
+        let row = row_of(n, seconds, tp, &serde_json::to_value(&s)?);
         print_row(&row);
         rows.push(row);
     }
@@ -240,11 +221,19 @@ async fn run_process(bin: &Path, n: u8, set: &CapacitySettings, cfg: &Config) ->
         eprintln!("gs: {l}");
     }
     anyhow::ensure!(status.success(), "GS exited with {status}: {}", err.lines().last().unwrap_or(""));
-    let s = gs_summary(&err)?;
+    Ok(row_of(n, seconds, cfg.tracker.pilot_period.as_secs_f64(), &gs_summary(&err)?))
+}
+
+/// A fleet size's row from the GS's summary (as JSON: the in-process
+/// summary serialised, or the one `uavbeam gs` printed).
+fn row_of(n: u8, seconds: f64, tp: f64, s: &serde_json::Value) -> CapacityRow {
     let vehicles = s["vehicles"].as_array().cloned().unwrap_or_default();
     let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-    let tp = cfg.tracker.pilot_period.as_secs_f64();
-    Ok(CapacityRow {
+    let mean = |k: &str| vehicles.iter().map(|v| num(v, k)).sum::<f64>() / vehicles.len().max(1) as f64;
+    // `missing`: what a vehicle without the figure counts as (NaN: left out
+    // of the minimum; 0: it got nothing).
+    let least = |k: &str, missing: f64| vehicles.iter().map(|v| v[k].as_f64().unwrap_or(missing)).fold(f64::INFINITY, f64::min);
+    CapacityRow {
         vehicles: n,
         seconds,
         blocks: vehicles.iter().map(|v| v["blocks"].as_u64().unwrap_or(0)).sum(),
@@ -252,12 +241,12 @@ async fn run_process(bin: &Path, n: u8, set: &CapacitySettings, cfg: &Config) ->
         deadline_misses: s["deadline_misses"].as_u64().unwrap_or(u64::MAX),
         compute_us_median: median_of(vehicles.iter().map(|v| num(v, "compute_us_median"))),
         compute_us_p99: vehicles.iter().map(|v| num(v, "compute_us_p99")).fold(0.0, f64::max),
-        gain_mean: vehicles.iter().map(|v| num(v, "gain_mean")).sum::<f64>() / vehicles.len().max(1) as f64,
-        gain_min_vehicle: vehicles.iter().map(|v| num(v, "gain_mean")).fold(f64::INFINITY, f64::min),
+        gain_mean: mean("gain_mean"),
+        gain_min_vehicle: least("gain_mean", f64::NAN),
         share_mean: vehicles.iter().map(|v| v["share"].as_f64().unwrap_or(0.0)).sum::<f64>() / vehicles.len().max(1) as f64,
         throughput_sum: vehicles.iter().map(|v| v["throughput"].as_f64().unwrap_or(0.0)).sum(),
-        throughput_min_vehicle: vehicles.iter().map(|v| v["throughput"].as_f64().unwrap_or(0.0)).fold(f64::INFINITY, f64::min),
-    })
+        throughput_min_vehicle: least("throughput", 0.0),
+    }
 }
 
 /// The median of the finite values (the core's one percentile definition).

@@ -34,6 +34,12 @@ pub struct PilotCost {
 }
 
 impl Airtime {
+    /// Symbols in a block (frame) of `period_s`: 1120 for 10 ms of NR
+    /// numerology 3 (a small tolerance so that 10 ms / 8.93 µs is 1120, not 1119).
+    pub fn symbols_per_frame(&self, period_s: f64) -> usize {
+        ((period_s * 1e6 / self.symbol_us) + 1e-9).floor() as usize
+    }
+
     /// The cost of `pilots` pilots in `rounds` rounds in a block of `period_s`.
     pub fn cost(&self, pilots: usize, rounds: usize, period_s: f64) -> PilotCost {
         let pilot_us = pilots as f64 * self.symbol_us;
@@ -61,6 +67,7 @@ mod tests {
     fn the_papers_302_pilots_are_27_percent_of_a_10_ms_block() {
         let a = Airtime::default();
         assert!((a.symbol_us - 8.928_571_428_571_429).abs() < 1e-12);
+        assert_eq!(a.symbols_per_frame(0.010), 1120);
         let c = a.cost(302, 9, 0.010);
         assert!((c.overhead - 0.269_642_857).abs() < 1e-6, "{c:?}");
         assert!((c.air_latency_us - (9.0 * 125.0 + 302.0 * 125.0 / 14.0)).abs() < 1e-9);

@@ -13,20 +13,11 @@ pub enum Combiner {
 }
 
 impl Combiner {
-    pub const NAMES: [&'static str; 2] = ["per-chain", "mmse"];
-
+    /// Its name in the config and the experiment's rows.
     pub fn name(self) -> &'static str {
         match self {
             Combiner::PerChain => "per-chain",
             Combiner::Mmse => "mmse",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "per-chain" => Some(Combiner::PerChain),
-            "mmse" => Some(Combiner::Mmse),
-            _ => None,
         }
     }
 }
@@ -43,25 +34,6 @@ pub enum Policy {
     /// a vehicle in a fade waits, one at a peak goes first; with steady SEs
     /// it settles at equal time, like round-robin.
     ProportionalFair,
-}
-
-impl Policy {
-    pub const NAMES: [&'static str; 2] = ["round-robin", "proportional-fair"];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Policy::RoundRobin => "round-robin",
-            Policy::ProportionalFair => "proportional-fair",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Self> {
-        match s {
-            "round-robin" => Some(Policy::RoundRobin),
-            "proportional-fair" => Some(Policy::ProportionalFair),
-            _ => None,
-        }
-    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -90,23 +62,6 @@ impl Default for FrameParams {
 }
 
 impl FrameParams {
-    /// The first setting out of range, as `name: why`.
-    pub fn check(&self) -> Result<(), String> {
-        if self.rf_chains == 0 || self.rf_chains > 64 {
-            return Err(format!("rf_chains: {} is not in 1..=64", self.rf_chains));
-        }
-        if !(self.min_share > 0.0 && self.min_share <= 1.0) {
-            return Err(format!("min_share: {} is not in (0, 1]", self.min_share));
-        }
-        if !(self.min_separation >= 0.0 && self.min_separation.is_finite()) {
-            return Err(format!("min_separation: {} is not a finite number ≥ 0", self.min_separation));
-        }
-        if !(self.pf_time_constant_frames >= 1.0 && self.pf_time_constant_frames.is_finite()) {
-            return Err(format!("pf_time_constant_frames: {} is not a finite number ≥ 1", self.pf_time_constant_frames));
-        }
-        Ok(())
-    }
-
     /// Vehicles one frame admits: ⌊R / min_share⌋ (a small tolerance so
     /// that 1/0.02 is 50, not 49).
     pub fn max_vehicles(&self) -> usize {
@@ -114,26 +69,14 @@ impl FrameParams {
     }
 }
 
-/// Symbols in a frame of `period_s` of `symbol_us` each (1120 for 10 ms of
-/// NR numerology 3).
-pub fn symbols_per_frame(period_s: f64, symbol_us: f64) -> usize {
-    ((period_s * 1e6 / symbol_us) + 1e-9).floor() as usize
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn ten_ms_of_numerology_3_is_1120_symbols_and_admission_follows_min_share() {
-        assert_eq!(symbols_per_frame(0.010, 125.0 / 14.0), 1120);
+    fn admission_follows_min_share() {
         let p = FrameParams::default();
         assert_eq!(p.max_vehicles(), 50);
         assert_eq!(FrameParams { rf_chains: 4, min_share: 0.1, ..p }.max_vehicles(), 40);
-        assert!(FrameParams { rf_chains: 0, ..p }.check().is_err());
-        assert!(FrameParams { min_share: 0.0, ..p }.check().is_err());
-        for n in Policy::NAMES {
-            assert_eq!(Policy::parse(n).map(Policy::name), Some(n));
-        }
     }
 }

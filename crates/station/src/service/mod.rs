@@ -67,7 +67,7 @@ pub async fn run(opts: ServiceOptions, sockets: Sockets, shutdown: impl Future<O
     let link_opts = LinkTaskOptions { tlog: opts.tlog.clone(), tlog_rotate: opts.tlog_rotate, ..LinkTaskOptions::default() };
     let (link, mut events) = spawn_links(&opts, sockets.mavlink, link_opts).await?;
     let (report_tx, mut reports) = tokio::sync::mpsc::channel(REPORT_QUEUE);
-    let symbols = uavbeam_core::schedule::params::symbols_per_frame(opts.pilot_period.as_secs_f64(), opts.tracker.airtime.symbol_us);
+    let symbols = opts.tracker.airtime.symbols_per_frame(opts.pilot_period.as_secs_f64());
     let frames = frames::SharedFrames::new(opts.frame, opts.tracker.upa, symbols, epoch, opts.pilot_period);
     let workers = WorkerPool::start(&opts, epoch, factory, ReportSink::new(report_tx), frames.clone())?;
     let mut publisher = publisher(&opts)?;

@@ -3,7 +3,7 @@ use super::beam_command::beam_command;
 use super::options::ServiceOptions;
 use super::router::Router;
 use super::stats::{Finished, Health, Summary, VehicleStats};
-use super::worker::{WorkerMsg, WorkerPool, WorkerReport, WorkerStopped};
+use super::worker::{RefusedFor, WorkerMsg, WorkerPool, WorkerReport, WorkerStopped};
 use crate::link::task::LinkSnapshot;
 use crate::link::{LinkEvent, TelemetryData, ToTracker};
 use crate::frontend::slot::FrontEndCounts;
@@ -291,13 +291,13 @@ impl Station {
             WorkerReport::FrontEndUnavailable { key, reason } => {
                 tracing::error!(%key, %reason, "no front end for vehicle");
             }
-            WorkerReport::Refused { key, worker, vehicles, load, shed, air_time } => self.on_refused(key, worker, vehicles, load, shed, air_time),
+            WorkerReport::Refused { key, worker, vehicles, load, why } => self.on_refused(key, worker, vehicles, load, why),
         }
     }
 
     /// Admission control refused `key`: it keeps no worker, no statistics and
     /// no clock, and its telemetry is dropped until the next retry.
-    fn on_refused(&mut self, key: VehicleKey, worker: usize, vehicles: usize, load: f64, shed: bool, air_time: bool) {
+    fn on_refused(&mut self, key: VehicleKey, worker: usize, vehicles: usize, load: f64, why: RefusedFor) {
         self.router.release(key);
         if self.stats.get(&key).is_some_and(|s| s.block.blocks() == 0) {
             self.stats.remove(&key);
@@ -305,14 +305,14 @@ impl Station {
         }
         self.refused.insert(key, Instant::now());
         let first = self.refused_ever.insert(key);
-        if shed {
+        if why == RefusedFor::Shed {
             self.vehicles_shed += 1;
             if due(self.shed_warned) {
                 self.shed_warned = Some(Instant::now());
                 tracing::warn!(vehicle = %key, worker, worker_vehicles = vehicles, shed = self.vehicles_shed,
                     "load shedding: the worker kept missing deadlines, its newest vehicle is no longer tracked (offered again every second)");
             }
-        } else if air_time {
+        } else if why == RefusedFor::AirTime {
             if self.refused_air.insert(key) && due(self.refusal_warned) {
                 self.refusal_warned = Some(Instant::now());
                 let p = self.frames.params;

@@ -190,8 +190,19 @@ pub enum WorkerReport {
     /// Admission control refused the vehicle: nothing was created for it and
     /// its events are dropped; `load` is the worker's utilisation of T_p
     /// (its vehicles' recent block times) that admitting it would exceed.
-    /// `shed`: it was tracked, and dropped because its worker kept missing deadlines.
-    Refused { key: VehicleKey, worker: usize, vehicles: usize, load: f64, shed: bool, air_time: bool },
+    /// `why`: which limit refused it.
+    Refused { key: VehicleKey, worker: usize, vehicles: usize, load: f64, why: RefusedFor },
+}
+
+/// Why admission refused a vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RefusedFor {
+    /// Its worker's load (the compute admission).
+    Load,
+    /// It was tracked, and dropped because its worker kept missing deadlines.
+    Shed,
+    /// The array had no room for its minimum data share (the frame schedule).
+    AirTime,
 }
 
 /// A block's place in the frame schedule.
@@ -397,7 +408,7 @@ fn shed_if_missing(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, w
     cfg.frames.forget(newest);
     ws.refused.insert(newest, now);
     let load = load_with_one_more(cfg, slots);
-    out.send(WorkerReport::Refused { key: newest, worker: ws.index, vehicles: slots.len(), load, shed: true, air_time: false })
+    out.send(WorkerReport::Refused { key: newest, worker: ws.index, vehicles: slots.len(), load, why: RefusedFor::Shed })
 }
 
 /// Spacing of first blocks of vehicles that appear together: a first block
@@ -468,7 +479,7 @@ fn admit(cfg: &WorkerConfig, slots: &mut BTreeMap<VehicleKey, Slot>, ws: &mut Wo
             ws.refused.retain(|_, at| now.duration_since(*at) < REFUSED_HOLD);
         }
         ws.refused.insert(key, now);
-        out.send(WorkerReport::Refused { key, worker: ws.index, vehicles: slots.len(), load, shed: false, air_time: !compute_full });
+        out.send(WorkerReport::Refused { key, worker: ws.index, vehicles: slots.len(), load, why: if compute_full { RefusedFor::Load } else { RefusedFor::AirTime } });
         return false;
     }
     ws.refused.remove(&key);
@@ -615,7 +626,7 @@ mod tests {
         ws.window = (Instant::now() - SHED_WINDOW, 0, 0);
         while rx.try_recv().is_ok() {}
         assert!(shed_if_missing(&cfg, &mut slots, &mut ws, 100, 5, &out));
-        assert!(matches!(rx.try_recv(), Ok(WorkerReport::Refused { key: k, shed: true, .. }) if k == key(6)));
+        assert!(matches!(rx.try_recv(), Ok(WorkerReport::Refused { key: k, why: RefusedFor::Shed, .. }) if k == key(6)));
         assert!(!slots.contains_key(&key(6)) && slots.contains_key(&key(2)));
         ws.window = (Instant::now() - SHED_WINDOW, 0, 0);
         assert!(shed_if_missing(&cfg, &mut slots, &mut ws, 100, 1, &out));

@@ -159,7 +159,7 @@ fn fly_one(case: &Case, v: &Variant, tp: &uavbeam_core::tracker::TrackerParams, 
         }
         fleet.push(Scenario::from_state(w, tp.clone(), v.scheme, s0, vseed)?);
     }
-    let symbols = uavbeam_core::schedule::params::symbols_per_frame(tp.pilot_period_s, tp.airtime.symbol_us);
+    let symbols = tp.airtime.symbols_per_frame(tp.pilot_period_s);
     let params = FrameParams { rf_chains: case.chains, combiner: case.combiner, min_separation: case.min_separation, ..FrameParams::default() };
     let mut sched = FrameScheduler::new(params, upa, symbols);
     let keys: Vec<usize> = (0..case.vehicles).collect();
