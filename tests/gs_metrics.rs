@@ -129,7 +129,14 @@ async fn two_vehicles_are_scraped_and_healthz_follows_the_front_end() {
         assert_eq!(states.len(), 10, "{v}: one series per state");
         assert_eq!(states.iter().filter(|s| s.2 == 1.0).count(), 1, "{v}: one current state");
         assert_eq!(value(&samples, "uavbeam_vehicle_link_up", &[("vehicle", v)]), Some(1.0), "{v}");
+        // Two vehicles on one analog array: about half the frame each.
+        let share = value(&samples, "uavbeam_vehicle_share", &[("vehicle", v)]).expect("share");
+        let thr = value(&samples, "uavbeam_vehicle_throughput", &[("vehicle", v)]).expect("throughput");
+        assert!(share > 0.3 && share <= 1.0 && thr > 0.0 && thr <= share * se * 1.1, "{v}: share {share}, throughput {thr}, SE {se}");
     }
+    let air: f64 = ["pilots", "data", "idle"].iter().map(|u| value(&samples, "uavbeam_air_fraction", &[("use", u)]).expect("air fraction")).sum();
+    assert!((air - 1.0).abs() < 1e-9, "air fractions sum to {air}");
+    assert_eq!(value(&samples, "uavbeam_air_rf_chains", &[]), Some(1.0));
     assert!(value(&samples, "uavbeam_blocks_total", &[]).is_some_and(|b| b >= 40.0));
     assert_eq!(value(&samples, "uavbeam_vehicles", &[]), Some(2.0));
     assert!(samples.iter().any(|(n, l, _)| n == "uavbeam_link_frames_received_total" && l.get("link").is_some_and(|l| l.starts_with("udpin:"))));

@@ -78,6 +78,13 @@ fn station(s: &mut Samples, snap: &Snapshot) {
     s.count("uavbeam_deadline_misses", vec![], st.deadline_misses);
     s.count("uavbeam_vehicles_refused", vec![], st.vehicles_refused);
     s.level("uavbeam_vehicles_waiting", vec![], Some(st.vehicles_waiting as f64));
+    if let Some(a) = &st.air {
+        for (u, x) in [("pilots", a.pilots), ("data", a.data), ("idle", a.idle)] {
+            s.level("uavbeam_air_fraction", vec![("use", u.to_string())], Some(x));
+        }
+        s.level("uavbeam_air_rf_chains", vec![], Some(a.rf_chains as f64));
+        s.level("uavbeam_air_vehicles_refused", vec![], Some(a.vehicles_refused as f64));
+    }
     for (reason, n) in &st.rejections {
         s.count("uavbeam_mavlink_rejected", vec![("reason", reason.clone())], *n);
     }
@@ -131,6 +138,8 @@ fn vehicle_link(s: &mut Samples, v: &crate::publish::VehicleLine) {
     s.level("uavbeam_vehicle_silent_seconds", at(), Some(v.silent_ms as f64 / 1e3));
     s.count("uavbeam_vehicle_frames_lost", at(), v.seq_lost);
     s.level("uavbeam_vehicle_loss_ratio", at(), Some(v.loss));
+    s.level("uavbeam_vehicle_share", at(), v.share);
+    s.level("uavbeam_vehicle_throughput", at(), v.throughput);
     for (m, x) in [("position", v.position_per_s), ("attitude", v.attitude_per_s)] {
         let mut l = at();
         l.push(("message", m.to_string()));
@@ -247,7 +256,8 @@ mod tests {
     fn full() -> Snapshot {
         let mut status = StatusLine::default();
         status.frontend.state = "degraded".into();
-        status.vehicles = vec![VehicleLine { sysid: 3, compid: 1, link: "up".into(), owner: Some("north".into()), serving: Some(true), lease_age_ms: Some(40), ..VehicleLine::default() }];
+        status.vehicles = vec![VehicleLine { sysid: 3, compid: 1, link: "up".into(), owner: Some("north".into()), serving: Some(true), lease_age_ms: Some(40), share: Some(0.5), throughput: Some(6.0), ..VehicleLine::default() }];
+        status.air = Some(crate::publish::AirLine { rf_chains: 1, symbols: 1120, pilots: 0.01, data: 0.99, ..Default::default() });
         status.links = vec![LinkLine { name: "udpin:127.0.0.1:14550".into(), kind: "udpin".into(), role: "vehicles".into(), state: "listening".into(), ..LinkLine::default() }];
         status.rejections.insert("bad_crc".into(), 2);
         status.bus = Some(BusLine { site: "north".into(), connected: true, ..BusLine::default() });
